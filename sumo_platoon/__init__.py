@@ -1,0 +1,17 @@
+"""sumo_platoon: the switched platoon feedback of Arefizadeh, Talebpour and Zelenko
+driving platoons through work zones in Eclipse SUMO.
+
+Rooms of the package:
+
+- :mod:`sumo_platoon.control`    the switched feedback law (pure numpy)
+- :mod:`sumo_platoon.profile`    the desired speed profile v_d(x) (pure numpy)
+- :mod:`sumo_platoon.network`    netconvert and route geometry from ``.net.xml``
+- :mod:`sumo_platoon.platoon`    the initial state and its placement
+- :mod:`sumo_platoon.kernel`     the only module that talks to libsumo/traci
+- :mod:`sumo_platoon.simulation` the stepping loop and the run folder
+- :mod:`sumo_platoon.metrics`    run metrics (pure)
+- :mod:`sumo_platoon.outputs`    streamed and atomic outputs
+- :mod:`sumo_platoon.scenario`   the TOML scenario schema and its validation
+- :mod:`sumo_platoon.cli`        the ``sumo-platoon`` command
+"""
+__version__ = "0.1.0"

@@ -1,0 +1,127 @@
+"""The ``sumo-platoon`` command line.
+
+Exit status: 0 the run completed, 1 the run failed (collision with
+``on_collision = "stop"``, SUMO error, interrupted), 2 a user error in the
+scenario or the arguments (one line per problem, no traceback unless
+``--debug``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _overrides(args) -> dict:
+    out = {}
+    if getattr(args, "step_length", None) is not None:
+        out["simulation.step_length"] = args.step_length
+    if getattr(args, "end", None) is not None:
+        out["simulation.end"] = args.end
+    for item in getattr(args, "set", None) or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(_usage_error(f"--set {item}: expected KEY=VALUE, for example platoon.vehicles=10"))
+        out[key.strip()] = _parse_value(value.strip())
+    return out
+
+
+def _parse_value(text: str):
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _usage_error(msg: str) -> int:
+    print(f"sumo-platoon: error: {msg}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def format_summary(summary: dict) -> str:
+    """A short human-readable table of a run's summary."""
+    rows = [
+        ("status", summary.get("status")),
+        ("vehicles", summary.get("vehicles")),
+        ("steps", summary.get("steps")),
+        ("simulated time [s]", f"{summary.get('time_end', 0):.1f}"),
+        ("collisions", summary.get("collisions")),
+        ("follower headway min [s]", _f(summary.get("headway_min"), 4)),
+        ("follower headway max [s]", _f(summary.get("headway_max"), 4)),
+        ("max |v - v_d| [m/s]", _f(summary.get("max_speed_error"), 4)),
+        ("last vehicle max |v - v_d| [m/s]", _f(summary.get("last_vehicle", {}).get("max_speed_error"), 4)),
+        ("last vehicle final headway [s]", _f(summary.get("last_vehicle", {}).get("headway_final"), 4)),
+        ("max |u| [m/s^2]", _f(summary.get("max_abs_accel"), 3)),
+        ("min gap [m]", _f(summary.get("min_gap"), 3)),
+        ("wall time [s]", _f(summary.get("wall_seconds"), 1)),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines = [f"  {name:<{width}}  {value}" for name, value in rows]
+    if summary.get("cause"):
+        lines.append(f"  cause: {summary['cause']}")
+    return "\n".join(lines)
+
+
+def _f(v, digits):
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def cmd_run(args) -> int:
+    from .scenario import load_scenario
+    from .simulation import run_scenario
+
+    sc = load_scenario(args.scenario, _overrides(args))
+    out = Path(args.out)
+    summary = run_scenario(sc, out, progress=not args.no_progress)
+    print(f"run folder: {out}")
+    print(format_summary(summary))
+    return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario headless and write its run folder")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", required=True, help="run folder to write")
+    run.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
+    run.add_argument("--end", type=float, help="override [simulation] end [s]")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+    return parser
+
+
+def main(argv=None) -> int:
+    from .kernel import SumoError
+    from .scenario import ScenarioError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        if args.debug:
+            raise
+        for line in exc.problems:
+            print(f"error: {line}", file=sys.stderr)
+        return EXIT_USAGE
+    except SumoError as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

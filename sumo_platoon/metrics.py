@@ -1,0 +1,111 @@
+"""Run metrics as pure numpy/pandas functions (no SUMO).
+
+:class:`RunningStats` keeps per-vehicle extremes while the run streams, so
+the summary costs no second pass over the trajectories.  The other functions
+work on a trajectories DataFrame (the ``trajectories.csv`` schema).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+
+class RunningStats:
+    """Per-vehicle running extremes over a run, updated once per step."""
+
+    def __init__(self, n: int):
+        self.headway_min = np.full(n, np.inf)
+        self.headway_max = np.full(n, -np.inf)
+        self.speed_error_max = np.zeros(n)
+        self.accel_abs_max = np.zeros(n)
+        self.accel_min = np.full(n, np.inf)
+        self.gap_min = np.full(n, np.inf)
+        self.headway_last = np.full(n, np.nan)
+        self.samples = np.zeros(n, dtype=np.int64)
+
+    def update(self, idx, headway, speed_error, accel, gap) -> None:
+        """Fold one step in; ``idx`` are 0-based platoon indices of the rows."""
+        follow = ~np.isnan(headway)
+        hi = idx[follow]
+        h = headway[follow]
+        self.headway_min[hi] = np.minimum(self.headway_min[hi], h)
+        self.headway_max[hi] = np.maximum(self.headway_max[hi], h)
+        self.headway_last[hi] = h
+        self.gap_min[hi] = np.minimum(self.gap_min[hi], gap[follow])
+        self.speed_error_max[idx] = np.maximum(self.speed_error_max[idx], np.abs(speed_error))
+        self.accel_abs_max[idx] = np.maximum(self.accel_abs_max[idx], np.abs(accel))
+        self.accel_min[idx] = np.minimum(self.accel_min[idx], accel)
+        self.samples[idx] += 1
+
+    def frame(self, ids) -> pd.DataFrame:
+        """One row per vehicle (``vehicles.csv``)."""
+        def nan_inf(a):
+            return np.where(np.isfinite(a), a, np.nan)
+
+        return pd.DataFrame({
+            "vehicle": list(ids), "index": np.arange(1, len(ids) + 1),
+            "headway_min": nan_inf(self.headway_min), "headway_max": nan_inf(self.headway_max),
+            "headway_final": self.headway_last, "max_speed_error": self.speed_error_max,
+            "max_abs_accel": self.accel_abs_max, "min_accel": nan_inf(self.accel_min),
+            "min_gap": nan_inf(self.gap_min), "steps": self.samples,
+        })
+
+    @staticmethod
+    def summary(per_vehicle: pd.DataFrame) -> dict:
+        """Platoon-wide figures for ``summary.json``."""
+        last = per_vehicle.iloc[-1]
+        return {
+            "headway_min": _nanmin(per_vehicle["headway_min"]),
+            "headway_max": _nanmax(per_vehicle["headway_max"]),
+            "max_speed_error": _nanmax(per_vehicle["max_speed_error"]),
+            "max_abs_accel": _nanmax(per_vehicle["max_abs_accel"]),
+            "min_gap": _nanmin(per_vehicle["min_gap"]),
+            "last_vehicle": {
+                "index": int(last["index"]), "max_speed_error": float(last["max_speed_error"]),
+                "headway_min": float(last["headway_min"]), "headway_max": float(last["headway_max"]),
+                "headway_final": float(last["headway_final"]),
+            },
+        }
+
+
+def _nanmin(s) -> float:
+    s = pd.Series(s).dropna()
+    return float(s.min()) if len(s) else float("nan")
+
+
+def _nanmax(s) -> float:
+    s = pd.Series(s).dropna()
+    return float(s.max()) if len(s) else float("nan")
+
+
+def max_error(e1, e2):
+    """delta = max(|e1|, |e2|), with a missing e2 (leader) counting as 0."""
+    return np.fmax(np.abs(e1), np.abs(np.nan_to_num(e2, nan=0.0)))
+
+
+def decay_envelope_ratio(time, delta, t0=None, rate: float = 1.0):
+    """delta(t) / (delta(t0) * exp(-rate*(t - t0))) for one vehicle.
+
+    The theorem (item 1, Lemma 1) says the ratio is 1 while the active error
+    is the larger one.  Returns (t, ratio) from ``t0`` (default the first sample).
+    """
+    time = np.asarray(time, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    if t0 is None:
+        t0 = time[0]
+    sel = time >= t0
+    t, d = time[sel], delta[sel]
+    envelope = d[0] * np.exp(-rate * (t - t[0]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return t, d / envelope
+
+
+def headway_band(traj: pd.DataFrame, vehicles=None, t_from: float | None = None) -> tuple[float, float]:
+    """Smallest and largest follower headway [s] in a trajectories frame."""
+    sel = traj["headway"].notna()
+    if vehicles is not None:
+        sel &= traj["index"].isin(list(vehicles))
+    if t_from is not None:
+        sel &= traj["time"] >= t_from
+    h = traj.loc[sel, "headway"]
+    return float(h.min()), float(h.max())

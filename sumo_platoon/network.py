@@ -1,0 +1,195 @@
+"""SUMO networks: building them with netconvert and reading a route's geometry.
+
+The route coordinate x [m] runs along the platoon's lane from the start of the
+route's first edge, through the junction (internal) lanes between edges, as
+SUMO's odometer (``vehicle.getDistance``) counts it.  This module reads
+``.net.xml`` files directly (no libsumo), so profiles and placement can be
+computed and tested without a running simulation.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+class NetworkError(ValueError):
+    """A network file or a route that cannot be used."""
+
+
+def sumo_binary(name: str) -> str:
+    """Path of a SUMO program (``sumo``, ``netconvert``...) from the eclipse-sumo wheel.
+
+    Falls back on ``$SUMO_HOME/bin`` and the ``PATH``.
+    """
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        path = Path(sumo.SUMO_HOME) / "bin" / name
+        if path.exists():
+            return str(path)
+    except ImportError:
+        pass
+    home = os.environ.get("SUMO_HOME")
+    if home and (Path(home) / "bin" / name).exists():
+        return str(Path(home) / "bin" / name)
+    from shutil import which
+
+    found = which(name)
+    if not found:
+        raise NetworkError(f"SUMO program '{name}' not found: install eclipse-sumo")
+    return found
+
+
+def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
+    """Run netconvert on plain nodes/edges XML; return the written ``.net.xml``."""
+    out = Path(out)
+    cmd = [sumo_binary("netconvert"), "--node-files", str(nodes), "--edge-files", str(edges),
+           "--output-file", str(out), "--no-warnings", "true", *extra_args]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0 or not out.exists():
+        msg = (proc.stderr or proc.stdout).strip().splitlines()
+        raise NetworkError(f"netconvert failed on {nodes} / {edges}: {msg[-1] if msg else 'no output'}")
+    return out
+
+
+@dataclass
+class Lane:
+    id: str
+    index: int
+    speed: float   # speed limit [m/s]
+    length: float  # [m]
+
+
+@dataclass
+class Connection:
+    from_lane: int
+    to_lane: int
+    via: str | None
+
+
+@dataclass
+class Network:
+    """The parts of a ``.net.xml`` the plugin needs."""
+
+    path: Path
+    lanes: dict[str, list[Lane]] = field(default_factory=dict)      # normal edge id -> lanes by index
+    internal: dict[str, Lane] = field(default_factory=dict)         # internal lane id -> lane
+    connections: dict[tuple[str, str], list[Connection]] = field(default_factory=dict)
+    internal_next: dict[str, str] = field(default_factory=dict)     # internal lane -> next internal lane (via chains)
+
+    @classmethod
+    def read(cls, path: Path) -> "Network":
+        path = Path(path)
+        net = cls(path)
+        try:
+            for _, el in ET.iterparse(path, events=("end",)):
+                if el.tag == "edge":
+                    lanes = [Lane(ln.get("id"), int(ln.get("index")), float(ln.get("speed")),
+                                  float(ln.get("length"))) for ln in el.iter("lane")]
+                    if el.get("function") == "internal":
+                        for ln in lanes:
+                            net.internal[ln.id] = ln
+                    else:
+                        net.lanes[el.get("id")] = sorted(lanes, key=lambda ln: ln.index)
+                    el.clear()
+                elif el.tag == "connection":
+                    frm, to = el.get("from"), el.get("to")
+                    if frm.startswith(":"):
+                        if to.startswith(":"):
+                            net.internal_next[f"{frm}_{el.get('fromLane')}"] = f"{to}_{el.get('toLane')}"
+                        elif el.get("via"):
+                            net.internal_next[f"{frm}_{el.get('fromLane')}"] = el.get("via")
+                    else:
+                        net.connections.setdefault((frm, to), []).append(
+                            Connection(int(el.get("fromLane")), int(el.get("toLane")), el.get("via")))
+        except (ET.ParseError, TypeError, ValueError) as exc:
+            raise NetworkError(f"{path}: not a readable SUMO network ({exc})") from None
+        if not net.lanes:
+            raise NetworkError(f"{path}: no edges found; is this a SUMO .net.xml?")
+        return net
+
+    def via_length(self, via: str | None) -> float:
+        """Length [m] of the junction lanes a connection drives through."""
+        total, seen = 0.0, set()
+        while via and via in self.internal and via not in seen:
+            seen.add(via)
+            total += self.internal[via].length
+            via = self.internal_next.get(via)
+        return total
+
+
+@dataclass
+class RouteGeometry:
+    """Where each route edge lies on the route coordinate, for one lane.
+
+    ``start[k]`` and ``end[k]`` [m] bound the platoon's lane on edge k;
+    the gap ``start[k+1] - end[k]`` is the junction lane between them.
+    """
+
+    edges: list[str]
+    lane_index: list[int]   # platoon's lane index on each edge
+    lane_ids: list[str]
+    start: np.ndarray       # [m]
+    end: np.ndarray         # [m]
+    speed_limit: np.ndarray  # [m/s] of the platoon's lane on each edge
+
+    @property
+    def length(self) -> float:
+        return float(self.end[-1])
+
+    def locate(self, x):
+        """Edge index and lane position [m] of route positions x (array).
+
+        A position inside a junction gap is put at the end of the edge before.
+        """
+        x = np.asarray(x, dtype=float)
+        k = np.clip(np.searchsorted(self.start, x, side="right") - 1, 0, len(self.edges) - 1)
+        pos = np.minimum(x - self.start[k], self.end[k] - self.start[k])
+        return k, pos
+
+
+def route_geometry(net: Network, edges: list[str], lane: int) -> RouteGeometry:
+    """Route coordinate of each edge of ``edges`` for a platoon starting on lane ``lane``.
+
+    The platoon keeps its lane index where the next edge has it; otherwise it
+    follows the connection SUMO has from its lane.  Raises :class:`NetworkError`
+    naming the first unknown edge, missing lane or missing connection.
+    """
+    if not edges:
+        raise NetworkError("the route has no edges")
+    for e in edges:
+        if e not in net.lanes:
+            raise NetworkError(f"edge '{e}' is not in the network {net.path.name}")
+    lanes_first = net.lanes[edges[0]]
+    if not 0 <= lane < len(lanes_first):
+        raise NetworkError(f"edge '{edges[0]}' has {len(lanes_first)} lane(s): lane {lane} does not exist "
+                           f"(allowed 0..{len(lanes_first) - 1})")
+    start, end, limits, idx, ids = [], [], [], [], []
+    x, cur = 0.0, lane
+    for k, e in enumerate(edges):
+        ln = net.lanes[e][cur]
+        start.append(x)
+        x += ln.length
+        end.append(x)
+        limits.append(ln.speed)
+        idx.append(cur)
+        ids.append(ln.id)
+        if k + 1 < len(edges):
+            nxt = edges[k + 1]
+            conns = net.connections.get((e, nxt), [])
+            if not conns:
+                raise NetworkError(f"route is not connected: no connection from edge '{e}' to edge '{nxt}'")
+            mine = [c for c in conns if c.from_lane == cur]
+            if not mine:
+                raise NetworkError(f"lane {cur} of edge '{e}' has no connection to edge '{nxt}' "
+                                   f"(lanes connected: {sorted({c.from_lane for c in conns})})")
+            same = [c for c in mine if c.to_lane == cur]
+            c = (same or mine)[0]
+            x += net.via_length(c.via)
+            cur = c.to_lane
+    return RouteGeometry(list(edges), idx, ids, np.array(start), np.array(end), np.array(limits))

@@ -1,0 +1,142 @@
+"""Run-folder outputs: streamed trajectories, atomic JSON/CSV writes.
+
+Files are written under a temporary name and renamed when complete, so a
+file under its final name is never half written.  Trajectories are streamed
+in chunks; on an interrupted run what was logged so far is still closed and
+renamed, and ``summary.json`` says how far the run got.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+#: Columns of ``trajectories.csv`` / ``.parquet``, in order, with units.
+TRAJECTORY_COLUMNS = {
+    "time": "s",
+    "vehicle": "SUMO vehicle id",
+    "index": "1 = leader",
+    "x": "route position of the front bumper, m",
+    "speed": "m/s, as SUMO reports it",
+    "accel": "commanded acceleration, m/s^2",
+    "mode": '"speed" or "spacing" (active branch)',
+    "e1": "speed error v - v_d(x), m/s",
+    "e2": "spacing error (x_ahead - x) - T*v, m; empty for the leader",
+    "v_desired": "v_d(x), m/s",
+    "headway": "(x_ahead - x) / v, s; empty for the leader",
+    "gap": "bumper-to-bumper gap to the vehicle ahead, m; empty for the leader",
+    "edge": "SUMO edge id",
+    "lane": "SUMO lane index",
+}
+
+
+def _clean(obj):
+    """JSON-safe copy: NaN/inf become null, numpy scalars become Python."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write JSON atomically (temporary file, then rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(_clean(data), indent=2, sort_keys=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_csv(path: Path, df: pd.DataFrame) -> None:
+    """Write a DataFrame as CSV atomically."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def write_text(path: Path, text: str) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def parquet_available() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class TrajectoryWriter:
+    """Stream trajectory rows to CSV (and Parquet) in chunks.
+
+    ``append`` takes one step's columns as arrays; rows are buffered and
+    flushed every ``chunk_rows`` rows, so memory stays flat on long runs.
+    ``close`` flushes and renames the files to their final names.
+    """
+
+    def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
+                 name: str = "trajectories"):
+        self.out_dir = Path(out_dir)
+        self.csv_path = self.out_dir / f"{name}.csv"
+        self.parquet_path = self.out_dir / f"{name}.parquet"
+        self._csv_tmp = self.csv_path.with_name(self.csv_path.name + ".part")
+        self._pq_tmp = self.parquet_path.with_name(self.parquet_path.name + ".part")
+        self.parquet = parquet and parquet_available()
+        self.chunk_rows = chunk_rows
+        self._buf: list[dict] = []
+        self._rows_buffered = 0
+        self.rows_written = 0
+        self._csv = open(self._csv_tmp, "w", encoding="utf-8", newline="")
+        self._header = True
+        self._pq_writer = None
+
+    def append(self, columns: dict) -> None:
+        n = len(columns["time"])
+        if n == 0:
+            return
+        self._buf.append(columns)
+        self._rows_buffered += n
+        if self._rows_buffered >= self.chunk_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._buf:
+            return
+        df = pd.DataFrame({c: np.concatenate([np.asarray(b[c]) for b in self._buf]) for c in TRAJECTORY_COLUMNS})
+        self._buf.clear()
+        self._rows_buffered = 0
+        df.to_csv(self._csv, index=False, header=self._header)
+        self._header = False
+        if self.parquet:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            if self._pq_writer is None:
+                self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema)
+            self._pq_writer.write_table(table)
+        self.rows_written += len(df)
+
+    def close(self) -> None:
+        """Flush what is buffered and give the files their final names."""
+        self.flush()
+        if self._header:  # nothing was ever written: still a readable CSV with a header
+            self._csv.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        self._csv.close()
+        os.replace(self._csv_tmp, self.csv_path)
+        if self._pq_writer is not None:
+            self._pq_writer.close()
+            os.replace(self._pq_tmp, self.parquet_path)

@@ -1,0 +1,264 @@
+"""Scenario files (TOML): schema, defaults, validation, resolution.
+
+Every key the plugin understands is declared once in :data:`SCHEMA` with its
+type, default, allowed range and unit.  :func:`load_scenario` checks a file
+against it and reports *all* problems at once as one line each (file, key,
+what is allowed) in a :class:`ScenarioError`; the CLI turns that into exit
+status 2 without a traceback.
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+REQUIRED = object()
+
+
+class ScenarioError(ValueError):
+    """One or more problems in a scenario file; ``problems`` holds one line each."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: expected type, default (or REQUIRED), check, unit, doc."""
+
+    type: type | tuple
+    default: Any = REQUIRED
+    check: Callable[[Any], str | None] | None = None
+    unit: str = ""
+    doc: str = ""
+
+
+def positive(v):
+    return None if v > 0 and math.isfinite(v) else "must be a finite number > 0"
+
+
+def non_negative(v):
+    return None if v >= 0 and math.isfinite(v) else "must be a finite number >= 0"
+
+
+def finite(v):
+    return None if math.isfinite(v) else "must be a finite number"
+
+
+def one_of(*choices):
+    def check(v):
+        return None if v in choices else "must be one of " + ", ".join(f'"{c}"' for c in choices)
+    return check
+
+
+def at_least(lo):
+    def check(v):
+        return None if v >= lo else f"must be >= {lo}"
+    return check
+
+
+def nonempty_str_list(v):
+    if not v:
+        return "must list at least one edge id"
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of non-empty strings (edge ids)"
+    return None
+
+
+#: Controller models accepted by ``[controller] model``; other modules add theirs.
+CONTROLLER_MODELS = ["paper"]
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "simulation": {
+        "step_length": Key(float, 0.1, positive, "s", "SUMO step length"),
+        "end": Key(float, REQUIRED, positive, "s", "simulation end time"),
+        "integrator": Key(str, "euler", one_of("euler", "ballistic"), "",
+                          "SUMO position update: euler (x += v_new*dt) or ballistic"),
+        "seed": Key(int, 42, None, "", "SUMO random seed"),
+        "on_collision": Key(str, "continue", one_of("continue", "stop"), "",
+                            "what a physical contact between vehicles does to the run"),
+    },
+    "network": {
+        "net": Key(str, None, None, "", "existing .net.xml (relative to the scenario file)"),
+        "nodes": Key(str, None, None, "", "plain SUMO nodes XML for netconvert"),
+        "edges": Key(str, None, None, "", "plain SUMO edges XML for netconvert"),
+    },
+    "route": {
+        "edges": Key(list, REQUIRED, nonempty_str_list, "", "edge ids in driving order"),
+    },
+    "platoon": {
+        "id": Key(str, "platoon", None, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
+        "vehicles": Key(int, REQUIRED, at_least(1), "", "number of vehicles n"),
+        "time_headway": Key(float, REQUIRED, positive, "s", "constant time headway T"),
+        "speed": Key(float, None, non_negative, "m/s",
+                     "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)"),
+        "leader_position": Key(float, REQUIRED, finite, "m", "leader's front bumper along the route"),
+        "lane": Key(int, 0, at_least(0), "", "lane index on the route's edges"),
+        "vehicle_length": Key(float, 5.0, positive, "m", "vehicle length"),
+        "perturbations": Key(list, [], None, "", "list of {vehicle, dx, dv} tables"),
+    },
+    "profile": {
+        "ramp_length": Key(float, 500.0, non_negative, "m", "length of the ramp replacing each limit change"),
+    },
+    "controller": {
+        "model": Key(str, "paper", lambda v: one_of(*CONTROLLER_MODELS)(v), "", "who drives the platoon"),
+    },
+    "output": {
+        "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
+        "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
+    },
+}
+
+PERTURBATION_KEYS = {
+    "vehicle": Key(int, REQUIRED, at_least(1), "", "1-based vehicle index (1 = leader)"),
+    "dx": Key(float, 0.0, finite, "m", "added to the vehicle's initial position (+ is forward)"),
+    "dv": Key(float, 0.0, finite, "m/s", "added to the vehicle's initial speed"),
+}
+
+
+def _type_ok(value, typ) -> bool:
+    if typ is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if typ is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, typ)
+
+
+def _type_name(typ) -> str:
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false",
+            list: "a list", dict: "a table"}.get(typ, str(typ))
+
+
+def _check_table(where: str, table: dict, keys: dict[str, Key], problems: list[str]) -> dict:
+    """Validate one table against its keys; return it with defaults filled in."""
+    out = {}
+    for name in table:
+        if name not in keys:
+            near = difflib.get_close_matches(name, keys, n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else f" (allowed: {', '.join(keys)})"
+            problems.append(f"{where}.{name}: unknown key{hint}")
+    for name, key in keys.items():
+        if name not in table:
+            if key.default is REQUIRED:
+                unit = f" [{key.unit}]" if key.unit else ""
+                problems.append(f"{where}.{name}: missing; required: {key.doc}{unit}")
+            else:
+                out[name] = copy.deepcopy(key.default)
+            continue
+        value = table[name]
+        if not _type_ok(value, key.type):
+            problems.append(f"{where}.{name}: must be {_type_name(key.type)}, got {value!r}")
+            continue
+        if key.type is float:
+            value = float(value)
+        if key.check:
+            msg = key.check(value)
+            if msg:
+                unit = f" [{key.unit}]" if key.unit else ""
+                problems.append(f"{where}.{name}: {msg}{unit}, got {value!r}")
+                continue
+        out[name] = value
+    return out
+
+
+def validate(raw: dict, source: str = "<scenario>") -> dict:
+    """Check a parsed scenario dict; return it resolved (all defaults filled in).
+
+    Raises :class:`ScenarioError` listing every problem.  File existence and
+    network consistency are checked by :func:`resolve_paths` and the runner.
+    """
+    problems: list[str] = []
+    for table in raw:
+        if table not in SCHEMA:
+            near = difflib.get_close_matches(table, SCHEMA, n=1)
+            hint = f" (did you mean [{near[0]}]?)" if near else f" (allowed: {', '.join(SCHEMA)})"
+            problems.append(f"{source}: [{table}]: unknown table{hint}")
+    out: dict[str, dict] = {}
+    for table, keys in SCHEMA.items():
+        given = raw.get(table, {})
+        if not isinstance(given, dict):
+            problems.append(f"{source}: [{table}] must be a table, got {given!r}")
+            given = {}
+        sub: list[str] = []
+        out[table] = _check_table(f"[{table}]", given, keys, sub)
+        problems += [f"{source}: {p}" for p in sub]
+
+    net = out["network"]
+    if net.get("net") is None and (net.get("nodes") is None or net.get("edges") is None):
+        problems.append(f"{source}: [network]: give either 'net' (a .net.xml) or both 'nodes' and 'edges'")
+    if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
+        problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
+
+    pl = out["platoon"]
+    perts = []
+    for j, p in enumerate(pl.get("perturbations", [])):
+        where = f"[platoon].perturbations[{j}]"
+        if not isinstance(p, dict):
+            problems.append(f"{source}: {where}: must be a table with vehicle, dx, dv")
+            continue
+        sub = []
+        q = _check_table(where, p, PERTURBATION_KEYS, sub)
+        problems += [f"{source}: {s}" for s in sub]
+        n = pl.get("vehicles")
+        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
+            problems.append(f"{source}: {where}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
+        perts.append(q)
+    if "perturbations" in pl:
+        pl["perturbations"] = perts
+
+    sim = out["simulation"]
+    if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:
+        problems.append(f"{source}: [simulation].end: must be at least one step_length "
+                        f"({sim['step_length']} s), got {sim['end']}")
+    if problems:
+        raise ScenarioError(problems)
+    return out
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
+    """Read, override (dotted keys such as ``simulation.end``) and validate a scenario file.
+
+    File paths in ``[network]`` are made absolute relative to the scenario file
+    and checked for existence.  The result carries ``_source`` (the file).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: scenario file not found"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{path}: cannot read scenario file ({exc})"]) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([f"{path}: not valid TOML: {exc}"]) from None
+    for dotted, value in (overrides or {}).items():
+        apply_override(raw, dotted, value)
+    sc = validate(raw, str(path))
+    problems = []
+    for key in ("net", "nodes", "edges"):
+        rel = sc["network"].get(key)
+        if rel is None:
+            continue
+        full = (path.parent / rel).resolve()
+        if not full.is_file():
+            problems.append(f"{path}: [network].{key}: file not found: {full}")
+        sc["network"][key] = str(full)
+    if problems:
+        raise ScenarioError(problems)
+    sc["_source"] = str(path.resolve())
+    return sc
+
+
+def apply_override(raw: dict, dotted: str, value) -> None:
+    """Set ``raw[table][key] = value`` for a dotted key ``table.key``."""
+    parts = dotted.split(".")
+    node = raw
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value

@@ -2,15 +2,14 @@
 
 One step of the loop, in order:
 
-1. read every platoon vehicle's odometer and speed from SUMO (kernel);
-2. compute x = depart route position + odometer, v_d(x), v_d'(x) and the
-   switched feedback on whole arrays (control, profile);
-3. log the state and command, and apply ``setSpeed(v + u*dt)`` (kernel);
-4. let SUMO step; count collisions and drop vehicles that arrived.
+1. the :class:`~sumo_platoon.controller.PlatoonController` reads every
+   member's odometer and speed, computes x, v_d(x), v_d'(x) and the switched
+   feedback on whole arrays, and applies ``setSpeed(v + u*dt)``;
+2. the state and command are logged;
+3. SUMO steps; collisions are counted and arrived vehicles leave the platoon.
 """
 from __future__ import annotations
 
-import shutil
 import sys
 import time as wallclock
 from dataclasses import dataclass, field
@@ -20,7 +19,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from . import __version__
-from .control import MODE_NAMES, switched_feedback
+from .control import MODE_NAMES
+from .controller import PlatoonController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
@@ -156,29 +156,67 @@ class Progress:
             sys.stderr.write("\n")
 
 
+class RunHook:
+    """Extension point of a run (detectors, emissions, validation...).
+
+    Subclass and override what you need; register with :func:`register_hook`.
+    Hooks run in registration order.
+    """
+
+    def sumo_args(self, p: Prepared) -> list[str]:
+        """Extra SUMO command-line arguments (e.g. additional files)."""
+        return []
+
+    def on_start(self, p: Prepared, kernel: SumoKernel) -> None:
+        """Called once the platoon is inserted, before the first control step."""
+
+    def after_step(self, p: Prepared, kernel: SumoKernel, state) -> None:
+        """Called after each SUMO step with the state that was applied."""
+
+    def after_run(self, p: Prepared, summary: dict) -> None:
+        """Called after SUMO closed; may add entries to ``summary``."""
+
+
+RUN_HOOKS: list[type[RunHook]] = []
+
+
+def register_hook(cls: type[RunHook]) -> type[RunHook]:
+    """Class decorator: run this hook in every scenario run."""
+    RUN_HOOKS.append(cls)
+    return cls
+
+
+def log_columns(state) -> dict:
+    """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller)."""
+    fb = state.feedback
+    return {"time": np.full(state.ids.size, state.time), "vehicle": state.ids, "index": state.index,
+            "x": state.x, "speed": state.speed, "accel": fb.accel, "mode": MODE_NAMES[fb.mode],
+            "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
+            "headway": state.headway, "gap": state.gap}
+
+
 def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo") -> dict:
     """Run a validated scenario; write the run folder; return the summary dict."""
     t_wall = wallclock.perf_counter()
     p = prepare(sc, out_dir)
     sim, pl = sc["simulation"], sc["platoon"]
     dt = float(sim["step_length"])
-    T = float(pl["time_headway"])
-    L = float(pl["vehicle_length"])
+    end = float(sim["end"])
     log_every = int(sc["output"]["log_every"])
     write_json(p.out_dir / "scenario.json", {k: v for k, v in sc.items()})
     write_csv(p.out_dir / "profile.csv", _profile_frame(p.profile))
 
+    hooks = [h() for h in RUN_HOOKS]
     kernel = SumoKernel(backend)
-    cmd = sumo_command(p)
+    cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
+    controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
+                                   pl["vehicle_length"])
     status, cause = "completed", ""
-    ids = np.array(p.ids, dtype=object)
-    n = len(ids)
-    active = np.ones(n, dtype=bool)            # still in the platoon (not arrived)
-    stats = RunningStats(n)
+    stats = RunningStats(len(p.ids))
     collisions: list = []
     steps = 0
     writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"])
-    bar = Progress(float(sim["end"]), progress)
+    bar = Progress(end, progress)
     kernel.start(cmd)
     try:
         kernel.step()  # inserts the platoon at t = dt without moving it
@@ -186,48 +224,30 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         missing = [i for i in p.ids if i not in present]
         if missing:
             raise SumoError(f"SUMO did not insert {len(missing)} platoon vehicle(s), first {missing[0]}; see sumo.log")
-        kernel.take_control(p.ids)
-        while True:
-            t = kernel.time()
-            live = ids[active]
-            if live.size == 0 or t > float(sim["end"]) - 0.5 * dt:
+        controller.attach()
+        for h in hooks:
+            h.on_start(p, kernel)
+        while kernel.time() < end - 0.5 * dt:
+            state = controller.step()          # read, compute, apply
+            if state is None:
                 break
-            # 1. read
-            dist, y = kernel.read_motion(live)
-            x = p.depart_x[active] + dist
-            # 2. compute
-            v_d = p.profile(x)
-            fb = switched_feedback(x, y, v_d, p.profile.derivative(x), T)
-            cmd_speed = np.maximum(y + fb.accel * dt, 0.0)
-            # 3. log and apply
-            idx = np.flatnonzero(active)
-            spacing = np.r_[np.nan, x[:-1] - x[1:]]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                headway = np.where(y > 0, spacing / y, np.inf)
-            headway[0] = np.nan
-            gap = spacing - L
-            stats.update(idx, headway, fb.speed_error, fb.accel, gap)
+            stats.update(state.index - 1, state.headway, state.feedback.speed_error, state.feedback.accel,
+                         state.gap)
             if steps % log_every == 0:
-                edges, lanes = kernel.read_location(live)
-                writer.append({
-                    "time": np.full(live.size, t), "vehicle": live, "index": idx + 1, "x": x, "speed": y,
-                    "accel": fb.accel, "mode": MODE_NAMES[fb.mode], "e1": fb.speed_error, "e2": fb.spacing_error,
-                    "v_desired": v_d, "headway": headway, "gap": gap, "edge": np.array(edges, dtype=object),
-                    "lane": lanes})
-            kernel.set_speeds(live, cmd_speed)
-            # 4. step
+                edges, lanes = kernel.read_location(state.ids)
+                writer.append(log_columns(state) | {"edge": np.array(edges, dtype=object), "lane": lanes})
             kernel.step()
             steps += 1
+            for h in hooks:
+                h.after_step(p, kernel, state)
             new = kernel.collisions()
             if new:
                 collisions += new
                 if sim["on_collision"] == "stop":
                     status, cause = "collision", _describe_collision(new[0])
                     break
-            arrived = set(kernel.arrived_ids())
-            if arrived:
-                active &= ~np.isin(ids, list(arrived))
-            bar.update(t)
+            controller.drop(kernel.arrived_ids())
+            bar.update(state.time)
     except KeyboardInterrupt:
         status, cause = "interrupted", "interrupted by the user (Ctrl-C)"
     except kernel.errors as exc:
@@ -244,15 +264,17 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
     summary = stats.summary(per_vehicle)
     summary.update({
-        "status": status, "cause": cause, "vehicles": n, "steps": steps,
-        "time_end": steps * dt, "step_length": dt, "time_headway": T,
+        "status": status, "cause": cause, "vehicles": len(p.ids), "steps": steps,
+        "time_end": steps * dt, "step_length": dt, "time_headway": float(pl["time_headway"]),
         "collisions": len({(c.collider, c.victim) for c in collisions}),
         "collision_events": [c.__dict__ for c in collisions[:100]],
         "profile_lipschitz": p.profile.lipschitz, "profile_v_min": p.profile.v_min,
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
-        "wall_seconds": wallclock.perf_counter() - t_wall,
     })
+    for h in hooks:
+        h.after_run(p, summary)
+    summary["wall_seconds"] = wallclock.perf_counter() - t_wall
     write_json(p.out_dir / "summary.json", summary)
     return summary
 
@@ -265,10 +287,3 @@ def _profile_frame(profile: SpeedProfile):
     import pandas as pd
 
     return pd.DataFrame({"x": profile.knots_x, "v_desired": profile.knots_v})
-
-
-def copy_inputs(sc: dict, out_dir: Path) -> None:
-    """Copy the scenario file into the run folder (for provenance)."""
-    src = sc.get("_source")
-    if src:
-        shutil.copy(src, Path(out_dir) / "scenario.toml")

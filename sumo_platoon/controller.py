@@ -1,0 +1,118 @@
+"""PlatoonController: the switched feedback attached to a running SUMO simulation.
+
+The controller owns a platoon (SUMO vehicle ids, leader first) and, once per
+SUMO step, does the three visible things of the loop:
+
+1. ``read``    every member's odometer and speed (one batched read);
+2. ``compute`` route positions, v_d(x), v_d'(x) and the feedback on arrays;
+3. ``apply``   ``setSpeed(v + u*dt)`` for every member.
+
+It leaves every other vehicle alone.  :mod:`sumo_platoon.simulation` drives
+it for scenario files; a user can drive it from their own loop.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .control import Feedback, switched_feedback
+from .kernel import SumoKernel
+from .profile import SpeedProfile
+
+
+@dataclass
+class PlatoonState:
+    """One step of a platoon, leader first (only members still driving)."""
+
+    time: float             # [s]
+    ids: np.ndarray         # SUMO vehicle ids
+    index: np.ndarray       # 1-based position in the original platoon
+    x: np.ndarray           # route position of the front bumper [m]
+    speed: np.ndarray       # [m/s] as SUMO reports it
+    v_desired: np.ndarray   # v_d(x) [m/s]
+    feedback: Feedback      # command, branch, errors
+    command_speed: np.ndarray  # speed sent to SUMO for the next step [m/s]
+    headway: np.ndarray     # (x_ahead - x) / v [s], NaN for the leader
+    gap: np.ndarray         # bumper-to-bumper gap [m], NaN for the leader
+
+
+class PlatoonController:
+    """The paper's switched feedback for one platoon in a SUMO simulation.
+
+    Parameters
+    ----------
+    kernel : SumoKernel
+        The simulation (libsumo or traci).
+    vehicle_ids : sequence of str
+        Platoon members, leader first.
+    profile : SpeedProfile
+        v_d(x) along the platoon's route.
+    time_headway : float
+        T [s].
+    step_length : float
+        SUMO step length dt [s]; the command is ``v + u*dt``.
+    depart_x : array_like
+        Route position [m] of each member's depart point; x = depart_x + odometer.
+    vehicle_length : float or array_like
+        [m], for the bumper-to-bumper gap.
+    """
+
+    def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
+                 step_length: float, depart_x, vehicle_length=5.0):
+        self.kernel = kernel
+        self.ids = np.array(list(vehicle_ids), dtype=object)
+        self.profile = profile
+        self.time_headway = float(time_headway)
+        self.step_length = float(step_length)
+        self.depart_x = np.asarray(depart_x, dtype=float)
+        self.vehicle_length = np.broadcast_to(np.asarray(vehicle_length, dtype=float), self.ids.shape)
+        self.active = np.ones(self.ids.size, dtype=bool)
+
+    @property
+    def members(self) -> np.ndarray:
+        """Ids still driving, leader first."""
+        return self.ids[self.active]
+
+    def attach(self) -> None:
+        """Take the members over from SUMO's car-following model."""
+        self.kernel.take_control(self.members)
+
+    def drop(self, gone) -> None:
+        """Remove vehicles that left the simulation (arrived or removed)."""
+        if gone:
+            self.active &= ~np.isin(self.ids, list(gone))
+
+    # --- the three steps --------------------------------------------------
+    def read(self):
+        live = self.members
+        dist, speed = self.kernel.read_motion(live)
+        return live, self.depart_x[self.active] + dist, speed
+
+    def compute(self, time: float, live, x, y) -> PlatoonState:
+        v_d = self.profile(x)
+        fb = switched_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway)
+        command = np.maximum(y + fb.accel * self.step_length, 0.0)
+        idx = np.flatnonzero(self.active)
+        spacing = np.empty_like(x)
+        spacing[:1] = np.nan
+        spacing[1:] = x[:-1] - x[1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            headway = np.where(y > 0, spacing / y, np.inf)
+        headway[:1] = np.nan
+        length = self.vehicle_length[idx]
+        gap = spacing.copy()
+        gap[1:] -= length[:-1]  # minus the length of the vehicle ahead
+        return PlatoonState(time, live, idx + 1, x, y, v_d, fb, command, headway, gap)
+
+    def apply(self, state: PlatoonState) -> None:
+        self.kernel.set_speeds(state.ids, state.command_speed)
+
+    def step(self) -> PlatoonState | None:
+        """Read, compute, apply for the current SUMO time; None if the platoon is empty."""
+        if not self.active.any():
+            return None
+        live, x, y = self.read()
+        state = self.compute(self.kernel.time(), live, x, y)
+        self.apply(state)
+        return state

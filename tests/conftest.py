@@ -1,0 +1,69 @@
+"""Shared fixtures: a short real SUMO work zone and scenario writers."""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parent / "data"
+SHORT = DATA / "short.toml"
+
+
+def scenario_dict(base: Path = SHORT) -> dict:
+    """The base scenario as a dict, with network paths made absolute."""
+    raw = tomllib.loads(base.read_text())
+    for key in ("net", "nodes", "edges"):
+        if key in raw.get("network", {}):
+            raw["network"][key] = str((base.parent / raw["network"][key]).resolve())
+    return raw
+
+
+def dump_toml(data: dict) -> str:
+    """A small TOML writer for test scenarios (tables of scalars, lists, inline tables)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return repr(v)
+
+    lines = []
+    for table, keys in data.items():
+        if isinstance(keys, dict):
+            lines.append(f"[{table}]")
+            lines += [f"{k} = {value(v)}" for k, v in keys.items()]
+            lines.append("")
+    return "\n".join(lines)
+
+
+@pytest.fixture
+def write_scenario(tmp_path):
+    """Write a variant of the short scenario: ``write_scenario({"platoon": {"vehicles": 3}})``.
+
+    Nested dicts update the base tables; a value of ``None`` deletes the key.
+    """
+    def write(changes: dict | None = None, name: str = "scenario.toml", base: Path = SHORT) -> Path:
+        data = scenario_dict(base)
+        for table, keys in (changes or {}).items():
+            if keys is None:
+                data.pop(table, None)
+                continue
+            if not isinstance(keys, dict):
+                data[table] = keys
+                continue
+            tab = data.setdefault(table, {})
+            for k, v in keys.items():
+                if v is None:
+                    tab.pop(k, None)
+                else:
+                    tab[k] = v
+        path = tmp_path / name
+        path.write_text(dump_toml(data), encoding="utf-8")
+        return path
+
+    return write

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control import Feedback, switched_feedback
+from .control import Feedback, predecessor_states, switched_feedback
 from .kernel import SumoKernel
 from .profile import SpeedProfile
 
@@ -89,17 +89,32 @@ class PlatoonController:
         dist, speed = self.kernel.read_motion(live)
         return live, self.depart_x[self.active] + dist, speed
 
+    def predecessors(self, live, x, y):
+        """Position [m] and speed [m/s] of the vehicle each member follows (NaN: none).
+
+        The paper's choice: the platoon member ahead.
+        """
+        return predecessor_states(x, y)
+
+    def law(self, x, y, v_d, dv_d, x_ahead, y_ahead) -> Feedback:
+        """The feedback: the paper's switched law, eq. (1)."""
+        return switched_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead)
+
+    def command(self, y, accel):
+        """Speed [m/s] to send to SUMO for the next step: ``v + u*dt``, not below 0."""
+        return np.maximum(y + accel * self.step_length, 0.0)
+
     def compute(self, time: float, live, x, y) -> PlatoonState:
+        """Errors, branch and command for every member, on whole arrays."""
+        x_ahead, y_ahead = self.predecessors(live, x, y)
         v_d = self.profile(x)
-        fb = switched_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway)
-        command = np.maximum(y + fb.accel * self.step_length, 0.0)
+        fb = self.law(x, y, v_d, self.profile.derivative(x), x_ahead, y_ahead)
+        command = self.command(y, fb.accel)
         idx = np.flatnonzero(self.active)
-        spacing = np.empty_like(x)
-        spacing[:1] = np.nan
-        spacing[1:] = x[:-1] - x[1:]
+        spacing = x_ahead - x
         with np.errstate(divide="ignore", invalid="ignore"):
             headway = np.where(y > 0, spacing / y, np.inf)
-        headway[:1] = np.nan
+        headway[np.isnan(spacing)] = np.nan
         length = self.vehicle_length[idx]
         gap = spacing.copy()
         gap[1:] -= length[:-1]  # minus the length of the vehicle ahead

@@ -68,11 +68,18 @@ class PlatoonController:
         self.depart_x = np.asarray(depart_x, dtype=float)
         self.vehicle_length = np.broadcast_to(np.asarray(vehicle_length, dtype=float), self.ids.shape)
         self.active = np.ones(self.ids.size, dtype=bool)
+        self._refresh_members()
+
+    def _refresh_members(self) -> None:
+        # cached between arrivals: the step passes a plain list to the kernel (fastest to iterate)
+        self._members = self.ids[self.active]
+        self._member_list = self._members.tolist()
+        self._member_index = np.flatnonzero(self.active)
 
     @property
     def members(self) -> np.ndarray:
         """Ids still driving, leader first."""
-        return self.ids[self.active]
+        return self._members
 
     def attach(self) -> None:
         """Take the members over from SUMO's car-following model."""
@@ -82,12 +89,12 @@ class PlatoonController:
         """Remove vehicles that left the simulation (arrived or removed)."""
         if gone:
             self.active &= ~np.isin(self.ids, list(gone))
+            self._refresh_members()
 
     # --- the three steps --------------------------------------------------
     def read(self):
-        live = self.members
-        dist, speed = self.kernel.read_motion(live)
-        return live, self.depart_x[self.active] + dist, speed
+        dist, speed = self.kernel.read_motion(self._member_list)
+        return self._members, self.depart_x[self._member_index] + dist, speed
 
     def predecessors(self, live, x, y):
         """Position [m] and speed [m/s] of the vehicle each member follows (NaN: none).
@@ -110,7 +117,7 @@ class PlatoonController:
         v_d = self.profile(x)
         fb = self.law(x, y, v_d, self.profile.derivative(x), x_ahead, y_ahead)
         command = self.command(y, fb.accel)
-        idx = np.flatnonzero(self.active)
+        idx = self._member_index
         spacing = x_ahead - x
         with np.errstate(divide="ignore", invalid="ignore"):
             headway = np.where(y > 0, spacing / y, np.inf)
@@ -121,11 +128,12 @@ class PlatoonController:
         return PlatoonState(time, live, idx + 1, x, y, v_d, fb, command, headway, gap)
 
     def apply(self, state: PlatoonState) -> None:
-        self.kernel.set_speeds(state.ids, state.command_speed)
+        self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),
+                               state.command_speed)
 
     def step(self) -> PlatoonState | None:
         """Read, compute, apply for the current SUMO time; None if the platoon is empty."""
-        if not self.active.any():
+        if not self._member_list:
             return None
         live, x, y = self.read()
         state = self.compute(self.kernel.time(), live, x, y)

@@ -2,11 +2,19 @@
 
 Everything else in the package works on numpy arrays; this thin layer turns
 them into per-vehicle SUMO calls and back.  With libsumo, plain getters are
-cheaper than subscriptions (measured: see ``tools/bench.py``), so reads are
-one getter per vehicle and variable.
+cheaper than subscriptions, so reads are one getter per vehicle and
+variable, driven by ``map`` so that the per-vehicle loop runs in C.
+
+Measured with libsumo 1.28 on 1000 vehicles (microseconds per vehicle):
+``getSpeed``/``getDistance`` through ``map`` 0.30/0.36, a list comprehension
+0.29-0.33, ``setSpeed`` 0.33; ``vehicle.getAllSubscriptionResults`` 0.71 for
+two subscribed variables, and the subscriptions themselves make every
+``simulationStep`` 0.8 slower.  libsumo 1.28 has no batch getter over many
+vehicles.  ``tools/bench.py`` measures the loop against this floor.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,22 +110,22 @@ class SumoKernel:
         return tuple(self.sumo.simulation.getArrivedIDList())
 
     def read_motion(self, ids) -> tuple[np.ndarray, np.ndarray]:
-        """Odometer [m] and speed [m/s] of each vehicle in ``ids``."""
+        """Odometer [m] and speed [m/s] of each vehicle in ``ids`` (a list is fastest)."""
         v = self.sumo.vehicle
-        dist = np.fromiter((v.getDistance(i) for i in ids), float, len(ids))
-        speed = np.fromiter((v.getSpeed(i) for i in ids), float, len(ids))
-        return dist, speed
+        n = len(ids)
+        return np.fromiter(map(v.getDistance, ids), float, n), np.fromiter(map(v.getSpeed, ids), float, n)
 
-    def read_location(self, ids) -> tuple[list[str], np.ndarray]:
-        """Edge id and lane index of each vehicle."""
+    def read_location(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """Edge id (object array) and lane index of each vehicle."""
         v = self.sumo.vehicle
-        return [v.getRoadID(i) for i in ids], np.fromiter((v.getLaneIndex(i) for i in ids), int, len(ids))
+        n = len(ids)
+        edges = np.empty(n, dtype=object)
+        edges[:] = list(map(v.getRoadID, ids))
+        return edges, np.fromiter(map(v.getLaneIndex, ids), np.int64, n)
 
     def set_speeds(self, ids, speeds) -> None:
         """Command each vehicle's speed for the next step [m/s]."""
-        set_speed = self.sumo.vehicle.setSpeed
-        for i, s in zip(ids, speeds.tolist()):
-            set_speed(i, s)
+        deque(map(self.sumo.vehicle.setSpeed, ids, speeds.tolist()), maxlen=0)
 
     def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
         """Turn SUMO's own speed checks and lane changes off for ``ids``."""

@@ -85,23 +85,35 @@ class TrajectoryWriter:
     ``append`` takes one step's columns as arrays; rows are buffered and
     flushed every ``chunk_rows`` rows, so memory stays flat on long runs.
     ``close`` flushes and renames the files to their final names.
+
+    ``categories`` maps a column to its labels: that column is then appended
+    as integer codes (cheap per step) and written as the labels (a
+    dictionary column in Parquet).  A missing ``vehicle`` column is taken
+    from ``vehicle_ids[index - 1]``.  With pyarrow installed both files are
+    written by Arrow (several times faster than pandas' CSV writer); without
+    it, pandas writes the CSV.
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
-                 name: str = "trajectories"):
+                 name: str = "trajectories", categories: dict | None = None, vehicle_ids=None):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
         self._csv_tmp = self.csv_path.with_name(self.csv_path.name + ".part")
         self._pq_tmp = self.parquet_path.with_name(self.parquet_path.name + ".part")
-        self.parquet = parquet and parquet_available()
+        self.arrow = parquet_available()
+        self.parquet = parquet and self.arrow
         self.chunk_rows = chunk_rows
+        self.categories = {c: [str(x) for x in labels] for c, labels in (categories or {}).items()}
+        self.vehicle_ids = None if vehicle_ids is None else [str(v) for v in vehicle_ids]
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
-        self._csv = open(self._csv_tmp, "w", encoding="utf-8", newline="")
-        self._header = True
+        self._csv = open(self._csv_tmp, "wb")
+        self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
+        self._csv_writer = None
         self._pq_writer = None
+        self._schema = None
 
     def append(self, columns: dict) -> None:
         n = len(columns["time"])
@@ -112,31 +124,67 @@ class TrajectoryWriter:
         if self._rows_buffered >= self.chunk_rows:
             self.flush()
 
+    def _column(self, name: str) -> np.ndarray:
+        if name == "vehicle" and "vehicle" not in self._buf[0] and self.vehicle_ids is not None:
+            return np.concatenate([np.asarray(b["index"]) for b in self._buf]) - 1
+        return np.concatenate([np.asarray(b[name]) for b in self._buf])
+
     def flush(self) -> None:
         if not self._buf:
             return
-        df = pd.DataFrame({c: np.concatenate([np.asarray(b[c]) for b in self._buf]) for c in TRAJECTORY_COLUMNS})
+        cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
+        labels = dict(self.categories)
+        if "vehicle" not in self._buf[0] and self.vehicle_ids is not None:
+            labels["vehicle"] = self.vehicle_ids
         self._buf.clear()
         self._rows_buffered = 0
-        df.to_csv(self._csv, index=False, header=self._header)
-        self._header = False
-        if self.parquet:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+        n = len(cols["time"])
+        if self.arrow:
+            self._write_arrow(cols, labels)
+        else:
+            self._write_pandas(cols, labels)
+        self.rows_written += n
 
-            table = pa.Table.from_pandas(df, preserve_index=False)
+    def _write_arrow(self, cols: dict, labels: dict) -> None:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+
+        arrays = {}
+        for c, a in cols.items():
+            if c in labels:
+                arrays[c] = pa.DictionaryArray.from_arrays(pa.array(a.astype(np.int32)), pa.array(labels[c]))
+            else:
+                arrays[c] = pa.array(a, from_pandas=True)  # NaN -> null: an empty CSV cell
+        table = pa.table(arrays)
+        if self._schema is None:
+            self._schema = table.schema
+        else:
+            table = table.cast(self._schema)
+        if self._csv_writer is None:
+            self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
+                                               write_options=pacsv.WriteOptions(include_header=False))
+        self._csv_writer.write_table(table)
+        if self.parquet:
             if self._pq_writer is None:
                 self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema)
             self._pq_writer.write_table(table)
-        self.rows_written += len(df)
+
+    def _write_pandas(self, cols: dict, labels: dict) -> None:
+        for c, codes in list(cols.items()):
+            if c in labels:
+                cols[c] = np.asarray(labels[c], dtype=object)[codes]
+        pd.DataFrame(cols).to_csv(self._csv, index=False, header=False)
 
     def close(self) -> None:
         """Flush what is buffered and give the files their final names."""
-        self.flush()
-        if self._header:  # nothing was ever written: still a readable CSV with a header
-            self._csv.write(",".join(TRAJECTORY_COLUMNS) + "\n")
-        self._csv.close()
-        os.replace(self._csv_tmp, self.csv_path)
-        if self._pq_writer is not None:
-            self._pq_writer.close()
-            os.replace(self._pq_tmp, self.parquet_path)
+        try:
+            self.flush()
+        finally:
+            if self._csv_writer is not None:
+                self._csv_writer.close()
+            self._csv.close()
+            os.replace(self._csv_tmp, self.csv_path)
+            if self._pq_writer is not None:
+                self._pq_writer.close()
+                os.replace(self._pq_tmp, self.parquet_path)

@@ -111,6 +111,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "output": {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
         "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
+        "vehicles": Key(list, None, None, "", "1-based indices of the vehicles to log (omitted: all)"),
     },
 }
 
@@ -210,6 +211,12 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         perts.append(q)
     if "perturbations" in pl:
         pl["perturbations"] = perts
+
+    chosen = out["output"].get("vehicles")
+    n = pl.get("vehicles")
+    if chosen is not None and isinstance(n, int):
+        if not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n for i in chosen):
+            problems.append(f"{source}: [output].vehicles: must list vehicle indices 1..{n}, got {chosen!r}")
 
     sim = out["simulation"]
     if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:

@@ -186,13 +186,38 @@ def register_hook(cls: type[RunHook]) -> type[RunHook]:
     return cls
 
 
-def log_columns(state) -> dict:
-    """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller)."""
+def log_columns(state, rows=None) -> dict:
+    """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller).
+
+    ``rows`` (positions in the state's arrays) selects the vehicles to log.
+    ``mode`` stays an integer code and ``vehicle`` is left to the writer,
+    which turns both into labels once per chunk rather than once per step.
+    """
     fb = state.feedback
-    return {"time": np.full(state.ids.size, state.time), "vehicle": state.ids, "index": state.index,
-            "x": state.x, "speed": state.speed, "accel": fb.accel, "mode": MODE_NAMES[fb.mode],
+    cols = {"index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel, "mode": fb.mode,
             "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
+    if rows is not None:
+        cols = {k: v[rows] for k, v in cols.items()}
+    return {"time": np.full(cols["index"].size, state.time)} | cols
+
+
+def _log_selection(sc: dict, n: int):
+    """Boolean mask over the platoon of the vehicles to log (None: all)."""
+    chosen = sc["output"].get("vehicles")
+    if chosen is None:
+        return None
+    mask = np.zeros(n, dtype=bool)
+    mask[np.asarray(chosen, dtype=int) - 1] = True
+    return mask
+
+
+class _Terminated(Exception):
+    """SIGTERM received during a run (a cluster or a sweep cancelling it)."""
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated()
 
 
 def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo") -> dict:
@@ -215,10 +240,17 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     stats = RunningStats(len(p.ids))
     collisions: list = []
     steps = 0
-    writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"])
+    log_mask = _log_selection(sc, len(p.ids))
+    writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"], categories={"mode": MODE_NAMES},
+                              vehicle_ids=p.ids)
     bar = Progress(end, progress)
-    kernel.start(cmd)
+    # a run folder that a hard kill leaves behind still says what happened
+    write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": len(p.ids), "time_reached": 0.0})
+    old_term = _install_sigterm()
+    failure = None
+    t_loop = 0.0
     try:
+        kernel.start(cmd)
         kernel.step()  # inserts the platoon at t = dt without moving it
         present = set(kernel.vehicle_ids())
         missing = [i for i in p.ids if i not in present]
@@ -227,6 +259,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         controller.attach()
         for h in hooks:
             h.on_start(p, kernel)
+        t_loop = wallclock.perf_counter()
         while kernel.time() < end - 0.5 * dt:
             state = controller.step()          # read, compute, apply
             if state is None:
@@ -234,8 +267,13 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
             stats.update(state.index - 1, state.headway, state.feedback.speed_error, state.feedback.accel,
                          state.gap)
             if steps % log_every == 0:
-                edges, lanes = kernel.read_location(state.ids)
-                writer.append(log_columns(state) | {"edge": np.array(edges, dtype=object), "lane": lanes})
+                if log_mask is None:
+                    edges, lanes = kernel.read_location(state.ids)
+                    writer.append(log_columns(state) | {"edge": edges, "lane": lanes})
+                else:
+                    rows = np.flatnonzero(log_mask[state.index - 1])
+                    edges, lanes = kernel.read_location(state.ids[rows])
+                    writer.append(log_columns(state, rows) | {"edge": edges, "lane": lanes})
             kernel.step()
             steps += 1
             for h in hooks:
@@ -250,33 +288,67 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
             bar.update(state.time)
     except KeyboardInterrupt:
         status, cause = "interrupted", "interrupted by the user (Ctrl-C)"
+    except _Terminated:
+        status, cause = "interrupted", "terminated (SIGTERM)"
     except kernel.errors as exc:
-        status, cause = "sumo_error", f"SUMO error at t = {kernel.time():.2f} s: {exc}"
+        status, cause = "sumo_error", f"SUMO error at t = {_time_or_nan(kernel):.2f} s: {exc}"
     except SumoError as exc:
         status, cause = "sumo_error", str(exc)
+    except Exception as exc:  # a bug or a hook's error: still leave a readable run folder, then re-raise
+        status, cause, failure = "error", f"{type(exc).__name__}: {exc}", exc
     finally:
+        t_loop = wallclock.perf_counter() - t_loop if t_loop else 0.0
+        time_reached = _time_or_nan(kernel)
         bar.close()
         writer.close()
         sumo_version = kernel.version()
         kernel.close()
+        _restore_sigterm(old_term)
 
     per_vehicle = stats.frame(p.ids)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
     summary = stats.summary(per_vehicle)
     summary.update({
         "status": status, "cause": cause, "vehicles": len(p.ids), "steps": steps,
-        "time_end": steps * dt, "step_length": dt, "time_headway": float(pl["time_headway"]),
+        "time_end": steps * dt, "time_reached": time_reached, "step_length": dt,
+        "time_headway": float(pl["time_headway"]),
         "collisions": len({(c.collider, c.victim) for c in collisions}),
         "collision_events": [c.__dict__ for c in collisions[:100]],
         "profile_lipschitz": p.profile.lipschitz, "profile_v_min": p.profile.v_min,
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
+        "loop_seconds": t_loop, "step_seconds": t_loop / steps if steps else None,
     })
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall
     write_json(p.out_dir / "summary.json", summary)
+    if failure is not None:
+        raise failure
     return summary
+
+
+def _time_or_nan(kernel: SumoKernel) -> float:
+    try:
+        return kernel.time()
+    except Exception:
+        return float("nan")
+
+
+def _install_sigterm():
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def _restore_sigterm(old) -> None:
+    import signal
+
+    if old is not None:
+        signal.signal(signal.SIGTERM, old)
 
 
 def _describe_collision(c) -> str:

@@ -82,6 +82,20 @@ def cmd_run(args) -> int:
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import FINISHED, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        return _usage_error(f"--workers {args.workers}: must be >= 1")
+    frame = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                      progress=not args.no_progress)
+    failed = frame[~frame["status"].isin(FINISHED)]
+    print(f"sweep folder: {args.out}  ({len(frame)} cases, {len(failed)} failed; table: sweep.parquet, sweep.csv)")
+    for _, row in failed.iterrows():
+        print(f"  failed {row['case']}: {row['error']}")
+    return EXIT_OK if failed.empty else EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
@@ -96,6 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
+    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
+    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
+    sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
     return parser
 
 

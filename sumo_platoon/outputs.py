@@ -7,9 +7,12 @@ renamed, and ``summary.json`` says how far the run got.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import signal
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +71,28 @@ def write_text(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".part")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Hold SIGINT/SIGTERM back while a chunk is written, so a file never ends mid-chunk.
+
+    Python's handlers run in the main thread whichever thread the signal hits
+    (Arrow's writer calls back into Python), so they are swapped for one that
+    only notes the signal; it is raised again, to the old handler, when the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    old = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        if caught:
+            signal.raise_signal(caught[0])
 
 
 def parquet_available() -> bool:
@@ -132,6 +157,10 @@ class TrajectoryWriter:
     def flush(self) -> None:
         if not self._buf:
             return
+        with signals_deferred():
+            self._flush()
+
+    def _flush(self) -> None:
         cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
         labels = dict(self.categories)
         if "vehicle" not in self._buf[0] and self.vehicle_ids is not None:

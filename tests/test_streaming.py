@@ -1,0 +1,118 @@
+"""Streamed logs: chunks, vehicle selection, and a run folder that survives interruption."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sumo_platoon import simulation
+from sumo_platoon.cli import main
+from sumo_platoon.outputs import TrajectoryWriter
+from sumo_platoon.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+WORKZONE = ROOT / "scenarios" / "workzone.toml"
+
+
+def fake_step(n: int, t: float, offset: int = 0) -> dict:
+    index = np.arange(1, n + 1)
+    return {"time": np.full(n, t), "index": index, "x": 1000.0 - 20 * index, "speed": np.full(n, 20.0),
+            "accel": np.zeros(n), "mode": (index % 2).astype(np.int8), "e1": np.zeros(n),
+            "e2": np.where(index == 1, np.nan, 0.5), "v_desired": np.full(n, 20.0),
+            "headway": np.where(index == 1, np.nan, 1.0), "gap": np.where(index == 1, np.nan, 15.0),
+            "edge": np.array(["up"] * n, dtype=object), "lane": np.zeros(n, dtype=np.int64)}
+
+
+def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
+    pytest.importorskip("pyarrow")
+    ids = [f"p.{i}" for i in range(1, 51)]
+    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]}, vehicle_ids=ids)
+    most = 0
+    for k in range(101):
+        w.append(fake_step(50, 0.1 * k))
+        most = max(most, w._rows_buffered)
+    w.close()
+    assert most < 500 and w.rows_written == 5050
+    csv = pd.read_csv(tmp_path / "trajectories.csv")
+    pq = pd.read_parquet(tmp_path / "trajectories.parquet")
+    assert len(csv) == len(pq) == 5050
+    assert list(csv.columns) == list(pq.columns)
+    assert csv["vehicle"].iloc[:3].tolist() == ["p.1", "p.2", "p.3"]
+    assert set(csv["mode"]) == {"speed", "spacing"}
+    assert csv["e2"].isna().sum() == 101  # the leader's missing spacing error is an empty cell
+    pd.testing.assert_frame_equal(csv, pq.astype({"vehicle": str, "mode": str, "edge": str}), check_dtype=False)
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_log_every_and_selected_vehicles(tmp_path, write_scenario):
+    path = write_scenario({"simulation": {"end": 20.0}, "output": {"log_every": 10, "vehicles": [1, 4, 10]}})
+    summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
+    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    steps = summary["steps"]
+    assert sorted(traj["index"].unique()) == [1, 4, 10]
+    assert sorted(traj["vehicle"].unique()) == ["platoon.1", "platoon.10", "platoon.4"]
+    assert len(traj) == 3 * len(range(0, steps, 10)) == summary["trajectory_rows"]
+    assert np.allclose(np.diff(np.unique(traj["time"])), 1.0)
+    # the metrics still see every vehicle at every step
+    assert len(pd.read_csv(tmp_path / "run" / "vehicles.csv")) == 10
+
+
+def test_selected_vehicles_out_of_range_is_a_user_error(write_scenario, capsys):
+    path = write_scenario({"output": {"vehicles": [0, 11]}})
+    assert main(["run", str(path), "--out", str(path.parent / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "[output].vehicles: must list vehicle indices 1..10" in err and "Traceback" not in err
+
+
+def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario, monkeypatch):
+    class BadHook(simulation.RunHook):
+        def after_step(self, p, kernel, state):
+            if state.time > 5.0:
+                kernel.sumo.vehicle.getSpeed("no-such-vehicle")  # SUMO raises TraCIException
+
+    monkeypatch.setattr(simulation, "RUN_HOOKS", [BadHook])
+    summary = simulation.run_scenario(load_scenario(write_scenario()), tmp_path / "run", progress=False)
+    assert summary["status"] == "sumo_error" and "no-such-vehicle" in summary["cause"]
+    assert 5.0 < summary["time_reached"] < 6.0
+    saved = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert saved["status"] == "sumo_error"
+    traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
+    assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "sumo_platoon", "run", str(WORKZONE), "--out", str(out),
+                             "--no-progress"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 30
+    # wait until the loop runs (sumo.log exists once SUMO started) and a second of it has passed
+    while not (out / "sumo.log").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 1, stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    assert 0 < summary["time_reached"] < 450.0
+    traj = pd.read_csv(out / "trajectories.csv")
+    # the signal may land between logging a step and SUMO taking it
+    assert len(traj) == summary["trajectory_rows"] in (100 * summary["steps"], 100 * (summary["steps"] + 1))
+    assert summary["time_reached"] - 0.1 - 1e-6 <= traj["time"].max() <= summary["time_reached"] + 1e-6
+    assert (traj.groupby("time").size() == 100).all()
+    assert len(pd.read_parquet(out / "trajectories.parquet")) == len(traj)
+    assert len(pd.read_csv(out / "vehicles.csv")) == 100
+    assert not list(out.glob("*.part"))
+    assert "interrupted" in stdout

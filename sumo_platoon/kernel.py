@@ -10,12 +10,16 @@ Measured with libsumo 1.28 on 1000 vehicles (microseconds per vehicle):
 0.29-0.33, ``setSpeed`` 0.33; ``vehicle.getAllSubscriptionResults`` 0.71 for
 two subscribed variables, and the subscriptions themselves make every
 ``simulationStep`` 0.8 slower.  libsumo 1.28 has no batch getter over many
-vehicles.  ``tools/bench.py`` measures the loop against this floor.
+vehicles.  Its ``vehicle.getSpeed`` etc. are Python wrappers around the
+compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
+25-30 % per call, so the kernel does when the backend has them.
+``tools/bench.py`` measures the loop against this floor.
 """
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -58,6 +62,24 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
     return tuple(excs)
 
 
+#: The per-vehicle calls of the hot path.
+_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getRoadID", "getLaneIndex")
+
+
+def hot_vehicle_calls(backend) -> SimpleNamespace:
+    """The cheapest callables for the per-vehicle calls of each step.
+
+    libsumo's compiled entry points (``_libsumo.vehicle_getSpeed``...) where
+    they exist, else the backend's ``vehicle.getSpeed``... (traci).
+    """
+    compiled = getattr(backend, "_libsumo", None)
+    calls = {}
+    for name in _HOT_CALLS:
+        fast = getattr(compiled, f"vehicle_{name}", None) if compiled is not None else None
+        calls[name] = fast if callable(fast) else getattr(backend.vehicle, name)
+    return SimpleNamespace(**calls)
+
+
 class SumoKernel:
     """A SUMO simulation: start, step, batched reads and writes of vehicles.
 
@@ -72,6 +94,7 @@ class SumoKernel:
     def __init__(self, backend="libsumo"):
         self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
         self.errors = sumo_exceptions(self.sumo)
+        self.hot = hot_vehicle_calls(self.sumo)
         self._started = False
 
     # --- life cycle -------------------------------------------------------
@@ -111,13 +134,13 @@ class SumoKernel:
 
     def read_motion(self, ids) -> tuple[np.ndarray, np.ndarray]:
         """Odometer [m] and speed [m/s] of each vehicle in ``ids`` (a list is fastest)."""
-        v = self.sumo.vehicle
+        v = self.hot
         n = len(ids)
         return np.fromiter(map(v.getDistance, ids), float, n), np.fromiter(map(v.getSpeed, ids), float, n)
 
     def read_location(self, ids) -> tuple[np.ndarray, np.ndarray]:
         """Edge id (object array) and lane index of each vehicle."""
-        v = self.sumo.vehicle
+        v = self.hot
         n = len(ids)
         edges = np.empty(n, dtype=object)
         edges[:] = list(map(v.getRoadID, ids))
@@ -125,7 +148,7 @@ class SumoKernel:
 
     def set_speeds(self, ids, speeds) -> None:
         """Command each vehicle's speed for the next step [m/s]."""
-        deque(map(self.sumo.vehicle.setSpeed, ids, speeds.tolist()), maxlen=0)
+        deque(map(self.hot.setSpeed, ids, speeds.tolist()), maxlen=0)
 
     def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
         """Turn SUMO's own speed checks and lane changes off for ``ids``."""

@@ -24,18 +24,21 @@ class RunningStats:
         self.samples = np.zeros(n, dtype=np.int64)
 
     def update(self, idx, headway, speed_error, accel, gap) -> None:
-        """Fold one step in; ``idx`` are 0-based platoon indices of the rows."""
-        follow = ~np.isnan(headway)
-        hi = idx[follow]
-        h = headway[follow]
-        self.headway_min[hi] = np.minimum(self.headway_min[hi], h)
-        self.headway_max[hi] = np.maximum(self.headway_max[hi], h)
-        self.headway_last[hi] = h
-        self.gap_min[hi] = np.minimum(self.gap_min[hi], gap[follow])
-        self.speed_error_max[idx] = np.maximum(self.speed_error_max[idx], np.abs(speed_error))
-        self.accel_abs_max[idx] = np.maximum(self.accel_abs_max[idx], np.abs(accel))
-        self.accel_min[idx] = np.minimum(self.accel_min[idx], accel)
-        self.samples[idx] += 1
+        """Fold one step in; ``idx`` are 0-based platoon indices of the rows.
+
+        NaN headways and gaps (a vehicle with nobody ahead) leave that
+        vehicle's extremes unchanged.  The members still driving are
+        usually a contiguous block, indexed by a slice (no fancy-index copies).
+        """
+        key = _as_slice(idx)
+        self.headway_min[key] = np.fmin(self.headway_min[key], headway)
+        self.headway_max[key] = np.fmax(self.headway_max[key], headway)
+        self.headway_last[key] = np.where(np.isnan(headway), self.headway_last[key], headway)
+        self.gap_min[key] = np.fmin(self.gap_min[key], gap)
+        self.speed_error_max[key] = np.maximum(self.speed_error_max[key], np.abs(speed_error))
+        self.accel_abs_max[key] = np.maximum(self.accel_abs_max[key], np.abs(accel))
+        self.accel_min[key] = np.minimum(self.accel_min[key], accel)
+        self.samples[key] += 1
 
     def frame(self, ids) -> pd.DataFrame:
         """One row per vehicle (``vehicles.csv``)."""
@@ -66,6 +69,14 @@ class RunningStats:
                 "headway_final": float(last["headway_final"]),
             },
         }
+
+
+def _as_slice(idx):
+    """``idx`` as a slice when it is a run of consecutive integers, else unchanged."""
+    idx = np.asarray(idx)
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
 
 
 def _nanmin(s) -> float:

@@ -116,11 +116,13 @@ class TrajectoryWriter:
     dictionary column in Parquet).  A missing ``vehicle`` column is taken
     from ``vehicle_ids[index - 1]``.  With pyarrow installed both files are
     written by Arrow (several times faster than pandas' CSV writer); without
-    it, pandas writes the CSV.
+    it, pandas writes the CSV.  ``csv=False`` writes Parquet alone (when
+    pyarrow is there): formatting floats as text is most of a chunk's cost.
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
-                 name: str = "trajectories", categories: dict | None = None, vehicle_ids=None):
+                 name: str = "trajectories", categories: dict | None = None, vehicle_ids=None,
+                 csv: bool = True):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
@@ -128,14 +130,16 @@ class TrajectoryWriter:
         self._pq_tmp = self.parquet_path.with_name(self.parquet_path.name + ".part")
         self.arrow = parquet_available()
         self.parquet = parquet and self.arrow
+        self.csv = csv or not self.parquet
         self.chunk_rows = chunk_rows
         self.categories = {c: [str(x) for x in labels] for c, labels in (categories or {}).items()}
         self.vehicle_ids = None if vehicle_ids is None else [str(v) for v in vehicle_ids]
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
-        self._csv = open(self._csv_tmp, "wb")
-        self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
+        self._csv = open(self._csv_tmp, "wb") if self.csv else None
+        if self._csv:
+            self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
         self._csv_writer = None
         self._pq_writer = None
         self._schema = None
@@ -190,10 +194,11 @@ class TrajectoryWriter:
             self._schema = table.schema
         else:
             table = table.cast(self._schema)
-        if self._csv_writer is None:
-            self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
-                                               write_options=pacsv.WriteOptions(include_header=False))
-        self._csv_writer.write_table(table)
+        if self._csv is not None:
+            if self._csv_writer is None:
+                self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
+                                                   write_options=pacsv.WriteOptions(include_header=False))
+            self._csv_writer.write_table(table)
         if self.parquet:
             if self._pq_writer is None:
                 self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema)
@@ -212,8 +217,9 @@ class TrajectoryWriter:
         finally:
             if self._csv_writer is not None:
                 self._csv_writer.close()
-            self._csv.close()
-            os.replace(self._csv_tmp, self.csv_path)
+            if self._csv is not None:
+                self._csv.close()
+                os.replace(self._csv_tmp, self.csv_path)
             if self._pq_writer is not None:
                 self._pq_writer.close()
                 os.replace(self._pq_tmp, self.parquet_path)

@@ -112,6 +112,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
         "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
         "vehicles": Key(list, None, None, "", "1-based indices of the vehicles to log (omitted: all)"),
+        "csv": Key(bool, True, None, "", "write trajectories.csv (false: Parquet only, much cheaper)"),
     },
 }
 
@@ -217,6 +218,8 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     if chosen is not None and isinstance(n, int):
         if not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n for i in chosen):
             problems.append(f"{source}: [output].vehicles: must list vehicle indices 1..{n}, got {chosen!r}")
+    if out["output"].get("csv") is False and out["output"].get("parquet") is False:
+        problems.append(f"{source}: [output].csv: false needs parquet = true (else no trajectories are written)")
 
     sim = out["simulation"]
     if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:

@@ -241,8 +241,8 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     collisions: list = []
     steps = 0
     log_mask = _log_selection(sc, len(p.ids))
-    writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"], categories={"mode": MODE_NAMES},
-                              vehicle_ids=p.ids)
+    writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"], csv=sc["output"]["csv"],
+                              categories={"mode": MODE_NAMES}, vehicle_ids=p.ids)
     bar = Progress(end, progress)
     # a run folder that a hard kill leaves behind still says what happened
     write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": len(p.ids), "time_reached": 0.0})

@@ -116,3 +116,15 @@ def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
     assert len(pd.read_csv(out / "vehicles.csv")) == 100
     assert not list(out.glob("*.part"))
     assert "interrupted" in stdout
+
+
+def test_parquet_only_logging(tmp_path, write_scenario, capsys):
+    pytest.importorskip("pyarrow")
+    path = write_scenario({"simulation": {"end": 5.0}, "output": {"csv": False}})
+    summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / "trajectories.csv").exists()
+    traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
+    assert len(traj) == summary["trajectory_rows"] == 10 * summary["steps"]
+    both_off = write_scenario({"output": {"csv": False, "parquet": False}}, name="off.toml")
+    assert main(["run", str(both_off), "--out", str(tmp_path / "o")]) == 2
+    assert "[output].csv: false needs parquet = true" in capsys.readouterr().err

@@ -119,8 +119,7 @@ class PlatoonController:
         command = self.command(y, fb.accel)
         idx = self._member_index
         spacing = x_ahead - x
-        with np.errstate(divide="ignore", invalid="ignore"):
-            headway = np.where(y > 0, spacing / y, np.inf)
+        headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
         headway[np.isnan(spacing)] = np.nan
         length = self.vehicle_length[idx]
         gap = spacing.copy()

@@ -63,7 +63,7 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 
 #: The per-vehicle calls of the hot path.
-_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getRoadID", "getLaneIndex")
+_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -95,6 +95,7 @@ class SumoKernel:
         self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
         self.errors = sumo_exceptions(self.sumo)
         self.hot = hot_vehicle_calls(self.sumo)
+        self._lanes: dict[str, tuple[str, int]] = {}   # lane id -> (edge id, lane index)
         self._started = False
 
     # --- life cycle -------------------------------------------------------
@@ -139,12 +140,29 @@ class SumoKernel:
         return np.fromiter(map(v.getDistance, ids), float, n), np.fromiter(map(v.getSpeed, ids), float, n)
 
     def read_location(self, ids) -> tuple[np.ndarray, np.ndarray]:
-        """Edge id (object array) and lane index of each vehicle."""
-        v = self.hot
-        n = len(ids)
-        edges = np.empty(n, dtype=object)
-        edges[:] = list(map(v.getRoadID, ids))
-        return edges, np.fromiter(map(v.getLaneIndex, ids), np.int64, n)
+        """Edge id (object array) and lane index of each vehicle.
+
+        One ``getLaneID`` call per vehicle (half the cost of ``getRoadID`` plus
+        ``getLaneIndex``); the few distinct lane ids are resolved to their edge
+        and index once and remembered.
+        """
+        import pandas as pd
+
+        lane_ids = list(map(self.hot.getLaneID, ids))
+        codes, uniques = pd.factorize(np.array(lane_ids, dtype=object))
+        cache = self._lanes
+        where = [cache.get(u) or self._lane_location(u, ids[lane_ids.index(u)]) for u in uniques]
+        edges = np.empty(len(where), dtype=object)
+        edges[:] = [w[0] for w in where]
+        lanes = np.array([w[1] for w in where], dtype=np.int64)
+        return edges[codes], lanes[codes]
+
+    def _lane_location(self, lane_id: str, vehicle: str) -> tuple[str, int]:
+        """Edge id and lane index of a lane id seen for the first time (on ``vehicle``)."""
+        if not lane_id:  # not on a lane (SUMO's empty id): nothing to remember
+            return self.sumo.vehicle.getRoadID(vehicle), -1
+        self._lanes[lane_id] = (self.sumo.lane.getEdgeID(lane_id), self.hot.getLaneIndex(vehicle))
+        return self._lanes[lane_id]
 
     def set_speeds(self, ids, speeds) -> None:
         """Command each vehicle's speed for the next step [m/s]."""

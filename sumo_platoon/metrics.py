@@ -24,7 +24,7 @@ class RunningStats:
         self.samples = np.zeros(n, dtype=np.int64)
 
     def update(self, idx, headway, speed_error, accel, gap) -> None:
-        """Fold one step in; ``idx`` are 0-based platoon indices of the rows.
+        """Fold one step in; ``idx`` are the rows' 0-based platoon indices, sorted and distinct.
 
         NaN headways and gaps (a vehicle with nobody ahead) leave that
         vehicle's extremes unchanged.  The members still driving are
@@ -72,9 +72,9 @@ class RunningStats:
 
 
 def _as_slice(idx):
-    """``idx`` as a slice when it is a run of consecutive integers, else unchanged."""
+    """Sorted, distinct indices ``idx`` as a slice when they are consecutive, else unchanged."""
     idx = np.asarray(idx)
-    if idx.size and idx[-1] - idx[0] + 1 == idx.size and np.all(np.diff(idx) == 1):
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
         return slice(int(idx[0]), int(idx[-1]) + 1)
     return idx
 

@@ -201,7 +201,11 @@ class TrajectoryWriter:
             self._csv_writer.write_table(table)
         if self.parquet:
             if self._pq_writer is None:
-                self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema)
+                # dictionary pages only where values repeat (ids, labels, edges): trying them on
+                # the float columns is most of Parquet's default cost (measured 2.4x slower)
+                self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
+                                                   use_dictionary=[c for c in ("vehicle", "mode", "edge")
+                                                                   if c in table.column_names])
             self._pq_writer.write_table(table)
 
     def _write_pandas(self, cols: dict, labels: dict) -> None:

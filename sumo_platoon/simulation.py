@@ -241,6 +241,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     collisions: list = []
     steps = 0
     log_mask = _log_selection(sc, len(p.ids))
+    logging = log_mask is None or bool(log_mask.any())
     writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"], csv=sc["output"]["csv"],
                               categories={"mode": MODE_NAMES}, vehicle_ids=p.ids)
     bar = Progress(end, progress)
@@ -248,7 +249,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": len(p.ids), "time_reached": 0.0})
     old_term = _install_sigterm()
     failure = None
-    t_loop = 0.0
+    t_loop = cpu_loop = 0.0
     try:
         kernel.start(cmd)
         kernel.step()  # inserts the platoon at t = dt without moving it
@@ -259,14 +260,14 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         controller.attach()
         for h in hooks:
             h.on_start(p, kernel)
-        t_loop = wallclock.perf_counter()
+        t_loop, cpu_loop = wallclock.perf_counter(), wallclock.process_time()
         while kernel.time() < end - 0.5 * dt:
             state = controller.step()          # read, compute, apply
             if state is None:
                 break
             stats.update(state.index - 1, state.headway, state.feedback.speed_error, state.feedback.accel,
                          state.gap)
-            if steps % log_every == 0:
+            if logging and steps % log_every == 0:
                 if log_mask is None:
                     edges, lanes = kernel.read_location(state.ids)
                     writer.append(log_columns(state) | {"edge": edges, "lane": lanes})
@@ -298,6 +299,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         status, cause, failure = "error", f"{type(exc).__name__}: {exc}", exc
     finally:
         t_loop = wallclock.perf_counter() - t_loop if t_loop else 0.0
+        cpu_loop = wallclock.process_time() - cpu_loop if cpu_loop else 0.0
         time_reached = _time_or_nan(kernel)
         bar.close()
         writer.close()
@@ -318,6 +320,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
         "loop_seconds": t_loop, "step_seconds": t_loop / steps if steps else None,
+        "loop_cpu_seconds": cpu_loop,
     })
     for h in hooks:
         h.after_run(p, summary)

@@ -82,12 +82,12 @@ def _started(scenario: Path, out: Path):
 def child_bare(scenario: Path, out: Path, steps: int) -> dict:
     """SUMO stepping the platoon with its own car-following model, nothing else."""
     _, p, kernel = _started(scenario, out)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         kernel.step()
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     kernel.close()
-    return {"step_seconds": dt / steps, "vehicles": len(p.ids)}
+    return {"step_seconds": dt / steps, "step_cpu_seconds": dc / steps, "vehicles": len(p.ids)}
 
 
 def child_floor(scenario: Path, out: Path, steps: int) -> dict:
@@ -100,15 +100,15 @@ def child_floor(scenario: Path, out: Path, steps: int) -> dict:
     kernel.take_control(p.ids)  # same speed mode as the controlled loop
     v = kernel.hot  # the cheapest per-vehicle calls the backend offers (libsumo's compiled ones)
     ids, n = list(p.ids), len(p.ids)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         dist = np.fromiter(map(v.getDistance, ids), float, n)  # noqa: F841 (read, not used)
         speed = np.fromiter(map(v.getSpeed, ids), float, n)
         deque(map(v.setSpeed, ids, speed.tolist()), maxlen=0)
         kernel.step()
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     kernel.close()
-    return {"step_seconds": dt / steps, "vehicles": n}
+    return {"step_seconds": dt / steps, "step_cpu_seconds": dc / steps, "vehicles": n}
 
 
 def child_controlled(scenario: Path, out: Path, steps: int) -> dict:
@@ -118,18 +118,23 @@ def child_controlled(scenario: Path, out: Path, steps: int) -> dict:
 
     s = run_scenario(load_scenario(scenario), out, progress=False)
     assert s["status"] == "completed" and s["steps"] == steps, (s["status"], s["steps"], s.get("cause"))
-    return {"step_seconds": s["step_seconds"], "vehicles": s["vehicles"], "wall_seconds": s["wall_seconds"],
+    return {"step_seconds": s["step_seconds"], "step_cpu_seconds": s["loop_cpu_seconds"] / s["steps"],
+            "vehicles": s["vehicles"], "wall_seconds": s["wall_seconds"],
             "trajectory_rows": s["trajectory_rows"], "collisions": s["collisions"]}
 
 
-def child_paper(scenario: Path, out: Path, full_log: bool) -> dict:
+#: Logging variants of the paper run.
+LOGGING = {"full": {}, "parquet": {"output.csv": False}, "none": {"output.vehicles": [], "output.parquet": False}}
+
+
+def child_paper(scenario: Path, out: Path, logging: str) -> dict:
     from sumo_platoon.scenario import load_scenario
     from sumo_platoon.simulation import run_scenario
 
-    t0 = time.perf_counter()
-    over = {} if full_log else {"output.vehicles": [], "output.parquet": False}
-    s = run_scenario(load_scenario(scenario, over), out, progress=False)
-    return {"wall_seconds": time.perf_counter() - t0, "status": s["status"], "steps": s["steps"]}
+    t0, c0 = time.perf_counter(), time.process_time()
+    s = run_scenario(load_scenario(scenario, LOGGING[logging]), out, progress=False)
+    return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+            "status": s["status"], "steps": s["steps"]}
 
 
 def child_cacc(scenario: Path, out: Path) -> dict:
@@ -138,7 +143,7 @@ def child_cacc(scenario: Path, out: Path) -> dict:
     from sumo_platoon.scenario import load_scenario
     from sumo_platoon.simulation import prepare, sumo_command
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sc = load_scenario(scenario)
     p = prepare(sc, out)
     text = p.routes_path.read_text()
@@ -154,7 +159,7 @@ def child_cacc(scenario: Path, out: Path) -> dict:
         kernel.step()
         steps += 1
     kernel.close()
-    return {"wall_seconds": time.perf_counter() - t0, "steps": steps}
+    return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0, "steps": steps}
 
 
 def child_main(kind: str, args: list[str]) -> None:
@@ -167,7 +172,7 @@ def child_main(kind: str, args: list[str]) -> None:
     elif kind == "controlled":
         res = child_controlled(scenario, out, int(args[2]))
     elif kind == "paper":
-        res = child_paper(scenario, out, args[2] == "full")
+        res = child_paper(scenario, out, args[2])
     elif kind == "cacc":
         res = child_cacc(scenario, out)
     else:
@@ -199,50 +204,58 @@ def med(values):
 
 def fmt_ms(values) -> str:
     m, lo, hi = med([v * 1e3 for v in values])
-    return f"{m:8.3f} ms" + (f" [{lo:.3f}-{hi:.3f}]" if len(values) > 1 else "")
+    return f"{m:.3f}" + (f" [{lo:.3f}-{hi:.3f}]" if len(values) > 1 else "")
 
 
 def bench_steps(work: Path, sizes, steps: int, repeat: int) -> dict:
-    print(f"\n1. per-step cost, {steps} steps, median of {repeat} [min-max]; per vehicle in us")
+    print(f"\n1. per-step cost [ms], {steps} steps, median of {repeat} runs [min-max]: wall clock, then CPU time"
+          " of the run's process (less sensitive to other work on the machine)")
     kinds = ["bare", "floor", "controlled", "logged"]
+    names = {"bare": "bare SUMO", "floor": "I/O floor", "controlled": "controlled", "logged": "controlled+log"}
     results = {}
     for n in sizes:
         folder = work / f"n{n}"
         folder.mkdir()
         plain = long_platoon(folder, n, steps, full_log=False)
         logged = long_platoon(folder, n, steps, full_log=True)
-        times = {k: [] for k in kinds}
+        wall = {k: [] for k in kinds}
+        cpu = {k: [] for k in kinds}
         for r in range(repeat):  # interleaved, so slow phases of the machine hit every kind
             for k in kinds:
                 scen = logged if k == "logged" else plain
                 res = child("controlled" if k in ("controlled", "logged") else k, scen, folder / f"{k}{r}", steps)
-                times[k].append(res["step_seconds"])
+                wall[k].append(res["step_seconds"])
+                cpu[k].append(res["step_cpu_seconds"])
                 shutil.rmtree(folder / f"{k}{r}", ignore_errors=True)
-        m = {k: statistics.median(v) for k, v in times.items()}
-        results[n] = {"times": times, "median": m}
-        print(f"  N = {n:5d}  bare SUMO {fmt_ms(times['bare'])}  I/O floor {fmt_ms(times['floor'])}  "
-              f"controlled {fmt_ms(times['controlled'])}  controlled + full log {fmt_ms(times['logged'])}")
-        print(f"           per vehicle: bare {m['bare'] / n * 1e6:.2f}  floor {m['floor'] / n * 1e6:.2f}  "
-              f"controlled {m['controlled'] / n * 1e6:.2f}  logged {m['logged'] / n * 1e6:.2f} us")
-        print(f"           controlled / floor = {m['controlled'] / m['floor']:.3f}   controlled / bare = "
-              f"{m['controlled'] / m['bare']:.3f}   logged / floor = {m['logged'] / m['floor']:.3f}   "
-              f"logged / bare = {m['logged'] / m['bare']:.3f}")
+        results[n] = {"wall": wall, "cpu": cpu}
+        print(f"  N = {n}")
+        for label, t in (("wall", wall), ("cpu ", cpu)):
+            m = {k: statistics.median(v) for k, v in t.items()}
+            print(f"    {label}  " + "  ".join(f"{names[k]} {fmt_ms(t[k])}" for k in kinds))
+            print(f"          controlled/floor {m['controlled'] / m['floor']:.3f}  controlled/bare "
+                  f"{m['controlled'] / m['bare']:.3f}  logged/floor {m['logged'] / m['floor']:.3f}  logged/bare "
+                  f"{m['logged'] / m['bare']:.3f}   (per vehicle: bare {m['bare'] / n * 1e6:.2f} us, floor "
+                  f"{m['floor'] / n * 1e6:.2f} us, controlled {m['controlled'] / n * 1e6:.2f} us)")
     return results
 
 
 def bench_paper(work: Path, repeat: int) -> dict:
-    print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps), whole wall time, median of {repeat}")
-    t = {"paper": [], "paper_nolog": [], "cacc": []}
+    print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps), whole run, median of {repeat}")
+    kinds = {"full": "sumo-platoon, CSV+Parquet log", "parquet": "Parquet-only log", "none": "no trajectories",
+             "cacc": "SUMO CACC (tau = T)"}
+    wall = {k: [] for k in kinds}
+    cpu = {k: [] for k in kinds}
     for r in range(repeat):
-        t["paper"].append(child("paper", WORKZONE, work / f"paper{r}", "full")["wall_seconds"])
-        t["paper_nolog"].append(child("paper", WORKZONE, work / f"papern{r}", "none")["wall_seconds"])
-        t["cacc"].append(child("cacc", WORKZONE, work / f"cacc{r}")["wall_seconds"])
-    m = {k: statistics.median(v) for k, v in t.items()}
-    print(f"  sumo-platoon, full logging {m['paper']:.2f} s   without trajectories {m['paper_nolog']:.2f} s   "
-          f"SUMO CACC (tau = T) {m['cacc']:.2f} s")
-    print(f"  paper / CACC = {m['paper'] / m['cacc']:.3f} (full logging)   {m['paper_nolog'] / m['cacc']:.3f} "
-          f"(no trajectories)")
-    return {"times": t, "median": m}
+        for k in kinds:
+            res = child("cacc", WORKZONE, work / f"cacc{r}") if k == "cacc" else \
+                child("paper", WORKZONE, work / f"paper-{k}{r}", k)
+            wall[k].append(res["wall_seconds"])
+            cpu[k].append(res["cpu_seconds"])
+    for label, t in (("wall", wall), ("cpu ", cpu)):
+        m = {k: statistics.median(v) for k, v in t.items()}
+        print(f"  {label}  " + "   ".join(f"{kinds[k]} {m[k]:.2f} s" for k in kinds))
+        print("        paper / CACC: " + "   ".join(f"{kinds[k]} {m[k] / m['cacc']:.3f}" for k in kinds if k != "cacc"))
+    return {"wall": wall, "cpu": cpu}
 
 
 def bench_memory(work: Path, steps_short: int, steps_long: int) -> dict:

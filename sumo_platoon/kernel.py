@@ -95,7 +95,10 @@ class SumoKernel:
         self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
         self.errors = sumo_exceptions(self.sumo)
         self.hot = hot_vehicle_calls(self.sumo)
-        self._lanes: dict[str, tuple[str, int]] = {}   # lane id -> (edge id, lane index)
+        # lane ids seen so far -> code; the code's edge id and lane index
+        self._lane_code: dict[str, int] = {}
+        self._lane_edge = np.empty(0, dtype=object)
+        self._lane_index = np.empty(0, dtype=np.int64)
         self._started = False
 
     # --- life cycle -------------------------------------------------------
@@ -143,26 +146,27 @@ class SumoKernel:
         """Edge id (object array) and lane index of each vehicle.
 
         One ``getLaneID`` call per vehicle (half the cost of ``getRoadID`` plus
-        ``getLaneIndex``); the few distinct lane ids are resolved to their edge
-        and index once and remembered.
+        ``getLaneIndex``); each lane id is resolved to its edge and index the
+        first time it is seen, then looked up by a dict in C (``map``).
         """
-        import pandas as pd
-
         lane_ids = list(map(self.hot.getLaneID, ids))
-        codes, uniques = pd.factorize(np.array(lane_ids, dtype=object))
-        cache = self._lanes
-        where = [cache.get(u) or self._lane_location(u, ids[lane_ids.index(u)]) for u in uniques]
-        edges = np.empty(len(where), dtype=object)
-        edges[:] = [w[0] for w in where]
-        lanes = np.array([w[1] for w in where], dtype=np.int64)
-        return edges[codes], lanes[codes]
+        try:
+            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+        except KeyError:
+            for lane_id in set(lane_ids) - self._lane_code.keys():
+                self._add_lane(lane_id, ids[lane_ids.index(lane_id)])
+            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+        return self._lane_edge[codes], self._lane_index[codes]
 
-    def _lane_location(self, lane_id: str, vehicle: str) -> tuple[str, int]:
-        """Edge id and lane index of a lane id seen for the first time (on ``vehicle``)."""
-        if not lane_id:  # not on a lane (SUMO's empty id): nothing to remember
-            return self.sumo.vehicle.getRoadID(vehicle), -1
-        self._lanes[lane_id] = (self.sumo.lane.getEdgeID(lane_id), self.hot.getLaneIndex(vehicle))
-        return self._lanes[lane_id]
+    def _add_lane(self, lane_id: str, vehicle: str) -> None:
+        """Remember the edge id and index of a lane id seen for the first time (on ``vehicle``)."""
+        if lane_id:
+            edge, index = self.sumo.lane.getEdgeID(lane_id), self.hot.getLaneIndex(vehicle)
+        else:  # SUMO's empty lane id: not on a lane
+            edge, index = self.sumo.vehicle.getRoadID(vehicle), -1
+        self._lane_code[lane_id] = len(self._lane_code)
+        self._lane_edge = np.append(self._lane_edge, np.array([edge], dtype=object))
+        self._lane_index = np.append(self._lane_index, index)
 
     def set_speeds(self, ids, speeds) -> None:
         """Command each vehicle's speed for the next step [m/s]."""
@@ -183,6 +187,8 @@ class SumoKernel:
             v.setSpeedMode(i, 31)
 
     def collisions(self) -> list[CollisionEvent]:
+        found = self.sumo.simulation.getCollisions()
+        if not found:  # the usual step: no second call for the time
+            return []
         t = self.time()
-        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos)
-                for c in self.sumo.simulation.getCollisions()]
+        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]

@@ -137,8 +137,12 @@ def child_paper(scenario: Path, out: Path, logging: str) -> dict:
             "status": s["status"], "steps": s["steps"]}
 
 
-def child_cacc(scenario: Path, out: Path) -> dict:
-    """The same scenario, route file and SUMO options, the platoon driven by SUMO's CACC (tau = T)."""
+def child_cacc(scenario: Path, out: Path, fcd: bool = False) -> dict:
+    """The same scenario, route file and SUMO options, the platoon driven by SUMO's CACC (tau = T).
+
+    With ``fcd`` SUMO also writes every vehicle's state every step (``--fcd-output``), the
+    counterpart of our trajectory log.
+    """
     from sumo_platoon.kernel import SumoKernel
     from sumo_platoon.scenario import load_scenario
     from sumo_platoon.simulation import prepare, sumo_command
@@ -152,7 +156,7 @@ def child_cacc(scenario: Path, out: Path) -> dict:
             f'minGap="0" accel="2.6" decel="4.5" emergencyDecel="9" speedFactor="1" speedDev="0" sigma="0"/>')
     p.routes_path.write_text(re.sub(r"<vType [^>]*/>", cacc, text, count=1))
     kernel = SumoKernel("libsumo")
-    kernel.start(sumo_command(p))
+    kernel.start(sumo_command(p) + (["--fcd-output", str(out / "fcd.xml")] if fcd else []))
     end = float(sc["simulation"]["end"])
     steps = 0
     while kernel.time() < end - 0.05:
@@ -174,7 +178,7 @@ def child_main(kind: str, args: list[str]) -> None:
     elif kind == "paper":
         res = child_paper(scenario, out, args[2])
     elif kind == "cacc":
-        res = child_cacc(scenario, out)
+        res = child_cacc(scenario, out, len(args) > 2 and args[2] == "fcd")
     else:
         raise SystemExit(f"unknown child {kind}")
     # the process's peak resident memory, libsumo included (kB on Linux)
@@ -242,19 +246,24 @@ def bench_steps(work: Path, sizes, steps: int, repeat: int) -> dict:
 def bench_paper(work: Path, repeat: int) -> dict:
     print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps), whole run, median of {repeat}")
     kinds = {"full": "sumo-platoon, CSV+Parquet log", "parquet": "Parquet-only log", "none": "no trajectories",
-             "cacc": "SUMO CACC (tau = T)"}
+             "cacc": "SUMO CACC (tau = T)", "cacc_fcd": "CACC + fcd-output"}
     wall = {k: [] for k in kinds}
     cpu = {k: [] for k in kinds}
     for r in range(repeat):
         for k in kinds:
-            res = child("cacc", WORKZONE, work / f"cacc{r}") if k == "cacc" else \
-                child("paper", WORKZONE, work / f"paper-{k}{r}", k)
+            if k.startswith("cacc"):
+                res = child("cacc", WORKZONE, work / f"{k}{r}", "fcd" if k == "cacc_fcd" else "plain")
+            else:
+                res = child("paper", WORKZONE, work / f"paper-{k}{r}", k)
             wall[k].append(res["wall_seconds"])
             cpu[k].append(res["cpu_seconds"])
     for label, t in (("wall", wall), ("cpu ", cpu)):
         m = {k: statistics.median(v) for k, v in t.items()}
         print(f"  {label}  " + "   ".join(f"{kinds[k]} {m[k]:.2f} s" for k in kinds))
-        print("        paper / CACC: " + "   ".join(f"{kinds[k]} {m[k] / m['cacc']:.3f}" for k in kinds if k != "cacc"))
+        print("        paper / CACC: " + "   ".join(f"{kinds[k]} {m[k] / m['cacc']:.3f}" for k in kinds
+                                             if not k.startswith("cacc"))
+              + f"   |  with trajectories on both sides: CSV+Parquet log / CACC + fcd-output "
+                f"{m['full'] / m['cacc_fcd']:.3f}")
     return {"wall": wall, "cpu": cpu}
 
 

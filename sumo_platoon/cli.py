@@ -76,7 +76,7 @@ def cmd_run(args) -> int:
 
     sc = load_scenario(args.scenario, _overrides(args))
     out = Path(args.out)
-    summary = run_scenario(sc, out, progress=not args.no_progress)
+    summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=args.gui)
     print(f"run folder: {out}")
     print(format_summary(summary))
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
@@ -95,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
+                     help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
+    run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (through traci)")
     run.set_defaults(func=cmd_run)
     return parser
 

@@ -65,6 +65,9 @@ class SumoKernel:
         self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
         self.errors = sumo_exceptions(self.sumo)
         self._started = False
+        # over a socket one subscription per vehicle beats two getters by far
+        self.subscribe = "libsumo" not in getattr(self.sumo, "__name__", "")
+        self._subscribed: set[str] = set()
 
     # --- life cycle -------------------------------------------------------
     def start(self, cmd: list[str]) -> None:
@@ -104,6 +107,17 @@ class SumoKernel:
     def read_motion(self, ids) -> tuple[np.ndarray, np.ndarray]:
         """Odometer [m] and speed [m/s] of each vehicle in ``ids``."""
         v = self.sumo.vehicle
+        if self.subscribe:
+            from traci.constants import VAR_DISTANCE, VAR_SPEED
+
+            for i in ids:
+                if i not in self._subscribed:
+                    v.subscribe(i, (VAR_DISTANCE, VAR_SPEED))
+                    self._subscribed.add(i)
+            res = v.getAllSubscriptionResults()
+            dist = np.fromiter((res[i][VAR_DISTANCE] for i in ids), float, len(ids))
+            speed = np.fromiter((res[i][VAR_SPEED] for i in ids), float, len(ids))
+            return dist, speed
         dist = np.fromiter((v.getDistance(i) for i in ids), float, len(ids))
         speed = np.fromiter((v.getSpeed(i) for i in ids), float, len(ids))
         return dist, speed
@@ -133,7 +147,75 @@ class SumoKernel:
             v.setSpeed(i, -1)
             v.setSpeedMode(i, 31)
 
+    def lane_positions(self, ids) -> tuple[list[str], np.ndarray]:
+        """Lane id and lane position [m] of each vehicle."""
+        v = self.sumo.vehicle
+        return [v.getLaneID(i) for i in ids], np.fromiter((v.getLanePosition(i) for i in ids), float, len(ids))
+
+    def routes(self, ids) -> list[tuple[str, ...]]:
+        """Each vehicle's route (edge ids)."""
+        return [tuple(self.sumo.vehicle.getRoute(i)) for i in ids]
+
+    def lengths(self, ids) -> np.ndarray:
+        """Vehicle lengths [m]."""
+        return np.fromiter((self.sumo.vehicle.getLength(i) for i in ids), float, len(ids))
+
+    def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
+        """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
+
+        SUMO's ``getLeader`` measures from the ego's front plus its minGap to
+        the leader's rear; the minGap is added back.  No vehicle within
+        ``sensor_range`` [m]: id ``""`` and gap NaN.
+        """
+        v = self.sumo.vehicle
+        out_id, out_gap = [], np.full(len(ids), np.nan)
+        for j, i in enumerate(ids):
+            hit = v.getLeader(i, sensor_range)
+            if hit and hit[0] and hit[1] <= sensor_range:
+                out_id.append(hit[0])
+                out_gap[j] = hit[1] + v.getMinGap(i)
+            else:
+                out_id.append("")
+        return out_id, out_gap
+
+    def speeds(self, ids) -> np.ndarray:
+        """Speed [m/s] of arbitrary vehicles (not necessarily subscribed)."""
+        return np.fromiter((self.sumo.vehicle.getSpeed(i) for i in ids), float, len(ids))
+
+    def lane_max_speeds(self, lane_ids) -> np.ndarray:
+        """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""
+        return np.fromiter((self.sumo.lane.getMaxSpeed(i) for i in lane_ids), float, len(lane_ids))
+
+    def change_lanes(self, ids, lane_index: int, duration: float) -> None:
+        """Ask each vehicle to move to ``lane_index`` of its edge and stay there for ``duration`` [s]."""
+        for i in ids:
+            self.sumo.vehicle.changeLane(i, int(lane_index), float(duration))
+
+    def lane_vehicles(self, lane_id: str) -> tuple[list[str], np.ndarray]:
+        """Vehicles on a lane and their lane positions [m]."""
+        ids = list(self.sumo.lane.getLastStepVehicleIDs(lane_id))
+        return ids, np.fromiter((self.sumo.vehicle.getLanePosition(i) for i in ids), float, len(ids))
+
+    def option(self, name: str) -> str:
+        """A SUMO option's value as SUMO holds it (for example ``net-file``)."""
+        return self.sumo.simulation.getOption(name)
+
+    def step_length(self) -> float:
+        return float(self.sumo.simulation.getDeltaT())
+
     def collisions(self) -> list[CollisionEvent]:
         t = self.time()
         return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos)
                 for c in self.sumo.simulation.getCollisions()]
+
+
+def step_listener(callback):
+    """A ``traci.StepListener`` that calls ``callback()`` after every ``traci.simulationStep``."""
+    import traci
+
+    class _Listener(traci.StepListener):
+        def step(self, t=0):
+            callback()
+            return True
+
+    return _Listener()

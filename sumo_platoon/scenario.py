@@ -101,6 +101,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "lane": Key(int, 0, at_least(0), "", "lane index on the route's edges"),
         "vehicle_length": Key(float, 5.0, positive, "m", "vehicle length"),
         "perturbations": Key(list, [], None, "", "list of {vehicle, dx, dv} tables"),
+        "leader": Key(str, "platoon", one_of("platoon", "radar"), "",
+                      "who each member follows: the member ahead, or SUMO's vehicle ahead within sensor_range"),
+        "sensor_range": Key(float, 150.0, positive, "m", "radar range (leader = \"radar\")"),
     },
     "profile": {
         "ramp_length": Key(float, 500.0, non_negative, "m", "length of the ramp replacing each limit change"),

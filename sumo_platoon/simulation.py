@@ -20,12 +20,12 @@ import numpy as np
 
 from . import __version__
 from .control import MODE_NAMES
-from .controller import PlatoonController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
 from .outputs import TrajectoryWriter, write_csv, write_json
 from .platoon import PlacementError, check_fits, initial_state
+from .plugin import Platoon
 from .profile import ProfileError, SpeedProfile
 from .scenario import ScenarioError
 
@@ -195,8 +195,14 @@ def log_columns(state) -> dict:
             "headway": state.headway, "gap": state.gap}
 
 
-def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo") -> dict:
-    """Run a validated scenario; write the run folder; return the summary dict."""
+def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo",
+                 gui: bool = False) -> dict:
+    """Run a validated scenario; write the run folder; return the summary dict.
+
+    ``gui`` runs sumo-gui through traci (``backend`` is then ``"traci"``).
+    """
+    if gui:
+        backend = "traci"
     t_wall = wallclock.perf_counter()
     p = prepare(sc, out_dir)
     sim, pl = sc["simulation"], sc["platoon"]
@@ -209,8 +215,12 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     hooks = [h() for h in RUN_HOOKS]
     kernel = SumoKernel(backend)
     cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
-    controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
-                                   pl["vehicle_length"])
+    if gui:
+        cmd[0] = sumo_binary("sumo-gui")
+        cmd += ["--start", "true", "--quit-on-end", "true"]
+    controller = Platoon(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x, pl["vehicle_length"],
+                         geometry=p.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
+                         sensor_range=pl["sensor_range"])
     status, cause = "completed", ""
     stats = RunningStats(len(p.ids))
     collisions: list = []
@@ -272,6 +282,12 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
     })
+    changes = controller.watcher.changes if controller.watcher else []
+    if changes:
+        import pandas as pd
+
+        write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
+        summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall

@@ -1,0 +1,183 @@
+"""The controller as a plugin for a user's own SUMO simulation (libsumo or traci).
+
+    import traci
+    from sumo_platoon.plugin import attach_platoon
+
+    traci.start(["sumo", "-n", "my.net.xml", "-r", "my.rou.xml"])
+    platoon = attach_platoon(traci, ["p.1", "p.2", "p.3"], time_headway=1.0)
+    traci.addStepListener(platoon.listener())   # or call platoon.step() after each simulationStep
+    while traci.simulation.getMinExpectedNumber() > 0:
+        traci.simulationStep()
+
+:class:`Platoon` is a :class:`~sumo_platoon.controller.PlatoonController`
+that also knows who is ahead (``leader = "platoon"`` or ``"radar"``), watches
+the speed limits of its lanes (VSS, ``lane.setMaxSpeed``) and rebuilds v_d
+when they change, and, given a lane plan, moves the whole platoon to another
+lane before a closed one.  It touches only its members.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .controller import PlatoonController, PlatoonState
+from .kernel import SumoError, SumoKernel, step_listener
+from .network import Network, NetworkError, RouteGeometry, route_geometry
+from .profile import ProfileError, SpeedProfile
+from .vss import LimitWatcher
+
+LEADER_MODES = ("platoon", "radar")
+
+
+class Platoon(PlatoonController):
+    """One platoon under the paper's law inside a running simulation.
+
+    Parameters (beyond :class:`PlatoonController`'s)
+    ----------
+    geometry : RouteGeometry
+        The platoon's lanes along its route (for limit changes and lane moves).
+    ramp_length : float
+        [m] used to rebuild v_d when a limit changes.
+    leader : {"platoon", "radar"}
+        Who each member follows: the member ahead (the paper), or whatever
+        SUMO reports as the vehicle ahead on its lane within ``sensor_range``.
+    sensor_range : float
+        [m], radar only.
+    watch_limits : bool
+        Poll the lanes' limits every step and rebuild v_d on a change.
+    lane_moves : list of LaneMove, optional
+        Planned moves of the whole platoon (see :mod:`sumo_platoon.traffic`).
+    """
+
+    def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
+                 step_length: float, depart_x, vehicle_length=5.0, *, geometry: RouteGeometry | None = None,
+                 ramp_length: float = 500.0, leader: str = "platoon", sensor_range: float = 150.0,
+                 watch_limits: bool = True, lane_moves=()):
+        super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length)
+        if leader not in LEADER_MODES:
+            raise ValueError(f"leader must be one of {LEADER_MODES}, got {leader!r}")
+        self.geometry = geometry
+        self.leader_mode = leader
+        self.sensor_range = float(sensor_range)
+        self.watcher = LimitWatcher(geometry, ramp_length, time_headway) if (geometry and watch_limits) else None
+        self.lane_moves = list(lane_moves)
+        self.seen_ahead: np.ndarray | None = None   # radar: id each member follows
+        self.last_state: PlatoonState | None = None
+        self._listener = None
+
+    # --- who is ahead ----------------------------------------------------
+    def predecessors(self, live, x, y):
+        """Position [m] and speed [m/s] of the vehicle each member follows (NaN: none).
+
+        ``"platoon"``: the member ahead.  ``"radar"``: SUMO's leader on the
+        member's lane within the sensor range, whoever it is; its position is
+        the member's x plus the bumper gap plus the leader's length, so both
+        modes agree when the radar sees the member ahead.
+        """
+        if self.leader_mode == "platoon":
+            return super().predecessors(live, x, y)
+        ahead, gap = self.kernel.leaders(live, self.sensor_range)
+        seen = np.array(ahead, dtype=object)
+        self.seen_ahead = seen
+        x_ahead = np.full(x.shape, np.nan)
+        y_ahead = np.full(y.shape, np.nan)
+        hit = np.flatnonzero(seen != "")
+        if hit.size:
+            others = list(seen[hit])
+            x_ahead[hit] = x[hit] + gap[hit] + self.kernel.lengths(others)
+            y_ahead[hit] = self.kernel.speeds(others)
+        return x_ahead, y_ahead
+
+    # --- one step --------------------------------------------------------
+    def watch_limits(self, time: float) -> None:
+        """Rebuild v_d if a limit of the platoon's lanes changed since the last step."""
+        if self.watcher is None:
+            return
+        try:
+            new = self.watcher.update(time, self.kernel.lane_max_speeds(self.geometry.lane_ids))
+        except ProfileError as exc:
+            raise SumoError(str(exc)) from None
+        if new is not None:
+            self.profile = new
+
+    def step(self) -> PlatoonState | None:
+        """Watch limits, move lanes if planned, then read, compute, apply."""
+        if not self.active.any():
+            self.last_state = None
+            return None
+        live, x, y = self.read()
+        time = self.kernel.time()
+        self.watch_limits(time)
+        for move in self.lane_moves:
+            move.update(self, time, live, x)
+        state = self.compute(time, live, x, y)
+        self.apply(state)
+        self.last_state = state
+        return state
+
+    # --- traci / libsumo glue --------------------------------------------
+    def listener(self):
+        """A ``traci.StepListener``: add it with ``traci.addStepListener``.
+
+        It steps the platoon after every ``traci.simulationStep()``.
+        """
+        if self._listener is None:
+            self._listener = step_listener(self._on_step)
+        return self._listener
+
+    def _on_step(self) -> None:
+        self.drop(self.kernel.arrived_ids())
+        self.step()
+
+
+def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float = 500.0,
+                   leader: str = "platoon", sensor_range: float = 150.0, net_file: str | Path | None = None,
+                   watch_limits: bool = True) -> Platoon:
+    """Take over vehicles of a running simulation as one platoon, leader first.
+
+    Every member must be in the simulation already (call it after the step
+    that inserts them).  The route is the rearmost member's; the others'
+    routes must be parts of it.  The network is read from ``net_file`` or
+    from SUMO's own ``net-file`` option; v_d is built from the speed limits of
+    the lanes the platoon is on, with ramps of ``ramp_length`` [m].
+
+    Parameters
+    ----------
+    sumo : module or connection
+        ``libsumo``, ``traci`` or a traci connection, already started.
+    vehicle_ids : sequence of str
+        Members, leader first.
+    time_headway : float
+        T [s].
+    """
+    kernel = SumoKernel(sumo)
+    ids = [str(i) for i in vehicle_ids]
+    present = set(kernel.vehicle_ids())
+    missing = [i for i in ids if i not in present]
+    if missing:
+        raise SumoError(f"platoon member(s) not in the simulation yet: {', '.join(missing[:5])}")
+    net_path = Path(net_file) if net_file else Path(kernel.option("net-file"))
+    try:
+        net = Network.read(net_path)
+        route = list(kernel.routes([ids[-1]])[0])
+        _, lanes = kernel.read_location([ids[-1]])
+        geometry = route_geometry(net, route, int(lanes[0]))
+    except NetworkError as exc:
+        raise SumoError(f"cannot attach the platoon: {exc}") from None
+    lane_ids, lane_pos = kernel.lane_positions(ids)
+    depart_x = np.empty(len(ids))
+    dist, _ = kernel.read_motion(ids)
+    for j, (lane, pos) in enumerate(zip(lane_ids, lane_pos)):
+        edge = lane.rsplit("_", 1)[0]
+        if edge not in geometry.edges:
+            raise SumoError(f"vehicle '{ids[j]}' is on '{lane}', not on the route of '{ids[-1]}' "
+                            f"(attach the platoon while every member is on a normal edge of one route)")
+        k = geometry.edges.index(edge)
+        depart_x[j] = geometry.start[k] + pos - dist[j]
+    profile = SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
+    platoon = Platoon(kernel, ids, profile, time_headway, kernel.step_length(), depart_x, kernel.lengths(ids),
+                      geometry=geometry, ramp_length=ramp_length, leader=leader, sensor_range=sensor_range,
+                      watch_limits=watch_limits)
+    platoon.attach()
+    return platoon

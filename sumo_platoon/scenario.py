@@ -70,6 +70,15 @@ def nonempty_str_list(v):
     return None
 
 
+def _file_list(v):
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of file names (strings)"
+    return None
+
+
+#: Tables whose list-of-files keys are resolved relative to the scenario file.
+FILE_LIST_KEYS = {"traffic": ("routes", "additional")}
+
 #: Controller models accepted by ``[controller] model``; other modules add theirs.
 CONTROLLER_MODELS = ["paper"]
 
@@ -110,6 +119,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "controller": {
         "model": Key(str, "paper", lambda v: one_of(*CONTROLLER_MODELS)(v), "", "who drives the platoon"),
+    },
+    "traffic": {
+        "routes": Key(list, [], _file_list, "",
+                      "SUMO route files with background vehicles or flows, any SUMO model"),
+        "additional": Key(list, [], _file_list, "",
+                          "SUMO additional files (variable speed signs, detectors, ...)"),
     },
     "output": {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
@@ -252,6 +267,15 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
         if not full.is_file():
             problems.append(f"{path}: [network].{key}: file not found: {full}")
         sc["network"][key] = str(full)
+    for table, keys in FILE_LIST_KEYS.items():
+        for key in keys:
+            files = []
+            for rel in sc[table].get(key, []):
+                full = (path.parent / rel).resolve()
+                if not full.is_file():
+                    problems.append(f"{path}: [{table}].{key}: file not found: {full}")
+                files.append(str(full))
+            sc[table][key] = files
     if problems:
         raise ScenarioError(problems)
     sc["_source"] = str(path.resolve())

@@ -28,6 +28,7 @@ from .platoon import PlacementError, check_fits, initial_state
 from .plugin import Platoon
 from .profile import ProfileError, SpeedProfile
 from .scenario import ScenarioError
+from .traffic import additional_files, check_additional, route_files
 
 
 @dataclass
@@ -71,6 +72,9 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
         geometry = route_geometry(net, sc["route"]["edges"], pl["lane"])
     except NetworkError as exc:
         raise ScenarioError([f"{src}: [network]/[route]: {exc}"]) from None
+    problems = check_additional(sc, net, geometry.edges)
+    if problems:
+        raise ScenarioError([f"{src}: {p}" for p in problems])
     try:
         profile = speed_profile(geometry, sc["profile"]["ramp_length"])
         profile.check_theorem(pl["time_headway"])
@@ -120,7 +124,8 @@ def write_routes(path: Path, sc: dict, geometry: RouteGeometry, ids, x0, y0) -> 
 
 def sumo_command(p: Prepared) -> list[str]:
     sim = p.scenario["simulation"]
-    cmd = [sumo_binary("sumo"), "--net-file", str(p.net_path), "--route-files", str(p.routes_path),
+    routes = ",".join([str(p.routes_path)] + route_files(p.scenario))
+    cmd = [sumo_binary("sumo"), "--net-file", str(p.net_path), "--route-files", routes,
            "--begin", "0", "--end", repr(float(sim["end"])), "--step-length", repr(float(sim["step_length"])),
            "--seed", str(sim["seed"]),
            "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
@@ -129,6 +134,8 @@ def sumo_command(p: Prepared) -> list[str]:
            "--time-to-teleport", "-1", "--no-step-log", "true", "--log", str(p.out_dir / "sumo.log")]
     if sim["integrator"] == "ballistic":
         cmd += ["--step-method.ballistic", "true"]
+    if additional_files(p.scenario):
+        cmd += ["--additional-files", ",".join(additional_files(p.scenario))]
     return cmd
 
 

@@ -47,13 +47,20 @@ class Platoon(PlatoonController):
     watch_limits : bool
         Poll the lanes' limits every step and rebuild v_d on a change.
     lane_moves : list of LaneMove, optional
-        Planned moves of the whole platoon (see :mod:`sumo_platoon.traffic`).
+        Planned moves of the whole platoon (see :mod:`sumo_platoon.closure`).
+    safety_decel : float or None
+        [m/s^2] collision-avoidance cap on the commanded speed: never faster
+        than the speed from which the member can stop behind the vehicle ahead
+        if both brake at this deceleration.  None: 9 m/s^2 with the radar
+        (other traffic can cut in, far outside the theorem's non-collision
+        bound), off with ``leader = "platoon"`` (the paper's law untouched);
+        0 turns it off.
     """
 
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
                  step_length: float, depart_x, vehicle_length=5.0, *, geometry: RouteGeometry | None = None,
                  ramp_length: float = 500.0, leader: str = "platoon", sensor_range: float = 150.0,
-                 watch_limits: bool = True, lane_moves=()):
+                 watch_limits: bool = True, lane_moves=(), safety_decel: float | None = None):
         super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length)
         if leader not in LEADER_MODES:
             raise ValueError(f"leader must be one of {LEADER_MODES}, got {leader!r}")
@@ -63,6 +70,11 @@ class Platoon(PlatoonController):
         self.watcher = LimitWatcher(geometry, ramp_length, time_headway) if (geometry and watch_limits) else None
         self.lane_moves = list(lane_moves)
         self.seen_ahead: np.ndarray | None = None   # radar: id each member follows
+        if safety_decel is None:
+            safety_decel = 9.0 if leader == "radar" else 0.0
+        self.safety_decel = float(safety_decel)
+        self.capped_steps = 0   # member-steps where the safety cap lowered the law's command
+        self._ahead = None
         self.last_state: PlatoonState | None = None
         self._listener = None
 
@@ -76,7 +88,8 @@ class Platoon(PlatoonController):
         modes agree when the radar sees the member ahead.
         """
         if self.leader_mode == "platoon":
-            return super().predecessors(live, x, y)
+            self._ahead = super().predecessors(live, x, y)
+            return self._ahead
         ahead, gap = self.kernel.leaders(live, self.sensor_range)
         seen = np.array(ahead, dtype=object)
         self.seen_ahead = seen
@@ -87,7 +100,37 @@ class Platoon(PlatoonController):
             others = list(seen[hit])
             x_ahead[hit] = x[hit] + gap[hit] + self.kernel.lengths(others)
             y_ahead[hit] = self.kernel.speeds(others)
+        self._ahead = (x_ahead, y_ahead, gap)
         return x_ahead, y_ahead
+
+    def compute(self, time: float, live, x, y) -> PlatoonState:
+        """The law's command, then (if on) the collision-avoidance cap."""
+        state = super().compute(time, live, x, y)
+        if self.safety_decel > 0:
+            self.cap(state)
+        return state
+
+    def cap(self, state: PlatoonState) -> None:
+        """Lower commands above the safe speed ``-b*dt + sqrt((b*dt)^2 + v_ahead^2 + 2*b*gap)``.
+
+        With that speed the member's stopping distance (one step of reaction
+        plus braking at b) fits in the gap plus the stopping distance of the
+        vehicle ahead braking at b.  The logged ``accel`` is the one applied.
+        """
+        ahead = self._ahead
+        if len(ahead) == 3:
+            gap, y_ahead = ahead[2], ahead[1]
+        else:   # platoon mode: gap from the platoon order
+            gap, y_ahead = state.gap, ahead[1]
+        b, dt = self.safety_decel, self.step_length
+        with np.errstate(invalid="ignore"):
+            safe = -b * dt + np.sqrt((b * dt) ** 2 + y_ahead ** 2 + 2 * b * np.maximum(gap, 0.0))
+        over = np.isfinite(safe) & (state.command_speed > safe)
+        if over.any():
+            self.capped_steps += int(over.sum())
+            state.command_speed = np.where(over, np.maximum(safe, 0.0), state.command_speed)
+            accel = np.where(over, (state.command_speed - state.speed) / dt, state.feedback.accel)
+            state.feedback = state.feedback._replace(accel=accel)
 
     # --- one step --------------------------------------------------------
     def watch_limits(self, time: float) -> None:

@@ -101,6 +101,9 @@ class SumoKernel:
     def vehicle_ids(self) -> tuple[str, ...]:
         return tuple(self.sumo.vehicle.getIDList())
 
+    def departed_ids(self) -> tuple[str, ...]:
+        return tuple(self.sumo.simulation.getDepartedIDList())
+
     def arrived_ids(self) -> tuple[str, ...]:
         return tuple(self.sumo.simulation.getArrivedIDList())
 

@@ -113,6 +113,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "leader": Key(str, "platoon", one_of("platoon", "radar"), "",
                       "who each member follows: the member ahead, or SUMO's vehicle ahead within sensor_range"),
         "sensor_range": Key(float, 150.0, positive, "m", "radar range (leader = \"radar\")"),
+        "safety_decel": Key(float, None, non_negative, "m/s^2",
+                            "collision-avoidance speed cap (0: off); omitted: 9 with the radar, off otherwise"),
     },
     "profile": {
         "ramp_length": Key(float, 500.0, non_negative, "m", "length of the ramp replacing each limit change"),
@@ -192,12 +194,14 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     """
     problems: list[str] = []
     for table in raw:
-        if table not in SCHEMA:
+        if table not in SCHEMA and table != "platoons":
             near = difflib.get_close_matches(table, SCHEMA, n=1)
             hint = f" (did you mean [{near[0]}]?)" if near else f" (allowed: {', '.join(SCHEMA)})"
             problems.append(f"{source}: [{table}]: unknown table{hint}")
     out: dict[str, dict] = {}
     for table, keys in SCHEMA.items():
+        if table == "platoon":
+            continue   # checked by _check_platoons, with its perturbations
         given = raw.get(table, {})
         if not isinstance(given, dict):
             problems.append(f"{source}: [{table}] must be a table, got {given!r}")
@@ -212,22 +216,7 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
         problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
 
-    pl = out["platoon"]
-    perts = []
-    for j, p in enumerate(pl.get("perturbations", [])):
-        where = f"[platoon].perturbations[{j}]"
-        if not isinstance(p, dict):
-            problems.append(f"{source}: {where}: must be a table with vehicle, dx, dv")
-            continue
-        sub = []
-        q = _check_table(where, p, PERTURBATION_KEYS, sub)
-        problems += [f"{source}: {s}" for s in sub]
-        n = pl.get("vehicles")
-        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
-            problems.append(f"{source}: {where}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
-        perts.append(q)
-    if "perturbations" in pl:
-        pl["perturbations"] = perts
+    out["platoons"] = _check_platoons(raw, out, source, problems)
 
     sim = out["simulation"]
     if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:
@@ -236,6 +225,56 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     if problems:
         raise ScenarioError(problems)
     return out
+
+
+def _check_platoon(where: str, given: dict, source: str, problems: list[str]) -> dict:
+    """One platoon table (``[platoon]`` or an entry of ``[[platoons]]``), with its perturbations."""
+    sub: list[str] = []
+    pl = _check_table(where, given, SCHEMA["platoon"], sub)
+    problems += [f"{source}: {p}" for p in sub]
+    perts = []
+    for j, p in enumerate(pl.get("perturbations", [])):
+        at = f"{where}.perturbations[{j}]"
+        if not isinstance(p, dict):
+            problems.append(f"{source}: {at}: must be a table with vehicle, dx, dv")
+            continue
+        sub = []
+        q = _check_table(at, p, PERTURBATION_KEYS, sub)
+        problems += [f"{source}: {s}" for s in sub]
+        n = pl.get("vehicles")
+        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
+            problems.append(f"{source}: {at}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
+        perts.append(q)
+    if "perturbations" in pl:
+        pl["perturbations"] = perts
+    return pl
+
+
+def _check_platoons(raw: dict, out: dict, source: str, problems: list[str]) -> list[dict]:
+    """``[platoon]`` (one platoon) or ``[[platoons]]`` (several, each with its own id, T, lane...)."""
+    if "platoons" not in raw:
+        given = raw.get("platoon", {})
+        if not isinstance(given, dict):
+            problems.append(f"{source}: [platoon] must be a table, got {given!r}")
+            given = {}
+        out["platoon"] = _check_platoon("[platoon]", given, source, problems)
+        return [out["platoon"]]
+    given = raw["platoons"]
+    if "platoon" in raw:
+        problems.append(f"{source}: [platoon] and [[platoons]]: give one platoon as [platoon] "
+                        f"or several as [[platoons]], not both")
+    if not isinstance(given, list) or not given or not all(isinstance(t, dict) for t in given):
+        problems.append(f"{source}: [[platoons]]: must be an array of tables, one per platoon")
+        out["platoon"] = {}
+        return []
+    platoons = [_check_platoon(f"[[platoons]][{j}]", t, source, problems) for j, t in enumerate(given)]
+    ids = [p.get("id") for p in platoons]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        problems.append(f"{source}: [[platoons]].id: every platoon needs its own id, "
+                        f"{', '.join(repr(d) for d in dup)} is used more than once")
+    out["platoon"] = platoons[0]
+    return platoons
 
 
 def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:

@@ -46,6 +46,7 @@ class Prepared:
     routes_path: Path
     depart_x: np.ndarray   # route position of each vehicle's depart point [m]
     extra_files: dict = field(default_factory=dict)
+    platoons: list = field(default_factory=list)   # every PreparedPlatoon; the fields above are the first's
 
 
 def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
@@ -53,8 +54,59 @@ def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
     return SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
 
 
+@dataclass
+class PreparedPlatoon:
+    """One platoon of a scenario, ready to insert."""
+
+    config: dict           # its [platoon] / [[platoons]] table
+    geometry: RouteGeometry
+    profile: SpeedProfile
+    x0: np.ndarray
+    y0: np.ndarray
+    ids: list[str]
+    depart_x: np.ndarray | None = None
+
+
+def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPlatoon:
+    """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake)."""
+    src = sc.get("_source", "<scenario>")
+    try:
+        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"])
+    except NetworkError as exc:
+        raise ScenarioError([f"{src}: [network]/[route]{where}: {exc}"]) from None
+    try:
+        profile = speed_profile(geometry, sc["profile"]["ramp_length"])
+        profile.check_theorem(pl["time_headway"])
+    except ProfileError as exc:
+        raise ScenarioError([f"{src}: [profile].ramp_length{where}: {exc}"]) from None
+    x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
+                           pl["speed"], pl["perturbations"])
+    try:
+        check_fits(x0, y0, pl["vehicle_length"], geometry)
+    except PlacementError as exc:
+        raise ScenarioError([f"{src}: [platoon]{where}: {exc}"]) from None
+    ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
+    return PreparedPlatoon(pl, geometry, profile, x0, y0, ids)
+
+
+def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
+    """Platoons that start on the same lane must not overlap."""
+    problems = []
+    for i, a in enumerate(platoons):
+        for b in platoons[i + 1:]:
+            if a.geometry.lane_ids[0] != b.geometry.lane_ids[0]:
+                continue
+            a_lo, a_hi = a.x0.min() - a.config["vehicle_length"], a.x0.max()
+            b_lo, b_hi = b.x0.min() - b.config["vehicle_length"], b.x0.max()
+            if a_lo < b_hi and b_lo < a_hi:
+                problems.append(f"[[platoons]]: platoons '{a.config['id']}' ({a_lo:.1f}..{a_hi:.1f} m) and "
+                                f"'{b.config['id']}' ({b_lo:.1f}..{b_hi:.1f} m) overlap on lane "
+                                f"{a.geometry.lane_index[0]}: move one leader_position")
+    return problems
+
+
 def prepare(sc: dict, out_dir: Path) -> Prepared:
-    """Build the network, the profile and the platoon; write the route file.
+    """Build the network, the profiles and the platoons; write the route file.
 
     Problems a user can fix are raised as :class:`ScenarioError`.
     """
@@ -68,58 +120,56 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
         else:
             net_path = build_network(Path(net_cfg["nodes"]), Path(net_cfg["edges"]), out_dir / "network.net.xml")
         net = Network.read(net_path)
-        pl = sc["platoon"]
-        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"])
     except NetworkError as exc:
         raise ScenarioError([f"{src}: [network]/[route]: {exc}"]) from None
-    problems = check_additional(sc, net, geometry.edges)
+    configs = sc.get("platoons") or [sc["platoon"]]
+    several = len(configs) > 1
+    platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl['id']}')" if several else "") for pl in configs]
+    problems = check_additional(sc, net, platoons[0].geometry.edges) + check_apart(platoons)
     if problems:
         raise ScenarioError([f"{src}: {p}" for p in problems])
-    try:
-        profile = speed_profile(geometry, sc["profile"]["ramp_length"])
-        profile.check_theorem(pl["time_headway"])
-    except ProfileError as exc:
-        raise ScenarioError([f"{src}: [profile].ramp_length: {exc}"]) from None
-    x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
-                           pl["speed"], pl["perturbations"])
-    try:
-        check_fits(x0, y0, pl["vehicle_length"], geometry)
-    except PlacementError as exc:
-        raise ScenarioError([f"{src}: [platoon]: {exc}"]) from None
-    ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
-    routes_path, depart_x = write_routes(out_dir / "platoon.rou.xml", sc, geometry, ids, x0, y0)
-    return Prepared(sc, out_dir, net_path, geometry, profile, x0, y0, ids, routes_path, depart_x)
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons)
+    first = platoons[0]
+    return Prepared(sc, out_dir, net_path, first.geometry, first.profile, first.x0, first.y0, first.ids,
+                    routes_path, first.depart_x, platoons=platoons)
 
 
-def vtype_attributes(sc: dict) -> dict:
+def vtype_attributes(pl: dict) -> dict:
     """vType attributes for platoon vehicles under the paper's law.
 
     SUMO's car-following model is overridden by setSpeed every step; its
     limits are set wide so that nothing of SUMO's clamps the command.
     """
-    return {"length": sc["platoon"]["vehicle_length"], "minGap": 0.0, "accel": 50.0, "decel": 50.0,
+    return {"length": pl["vehicle_length"], "minGap": 0.0, "accel": 50.0, "decel": 50.0,
             "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def write_routes(path: Path, sc: dict, geometry: RouteGeometry, ids, x0, y0) -> tuple[Path, np.ndarray]:
-    """SUMO route file inserting the platoon exactly at (x0, y0) at time 0.
+def write_routes(path: Path, platoons: list[PreparedPlatoon]) -> Path:
+    """SUMO route file inserting every platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
+    Sets each platoon's ``depart_x`` (route position of the depart point).
     """
-    k, pos = geometry.locate(x0)
-    attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(sc).items())
-    lines = ["<routes>", f'    <vType id="platoon_type" {attrs}/>']
-    for vid, ki, p, y in zip(ids, k, pos, y0):
-        edges = " ".join(geometry.edges[ki:])
-        lines.append(
-            f'    <vehicle id={quoteattr(vid)} type="platoon_type" depart="0" departPos="{p:.9f}" '
-            f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
-            f'<route edges="{edges}"/></vehicle>')
+    lines = ["<routes>"]
+    for pp in platoons:
+        vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
+        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(pp.config).items())
+        lines.append(f'    <vType id={quoteattr(vtype)} {attrs}/>')
+    for pp in platoons:
+        vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
+        geometry = pp.geometry
+        k, pos = geometry.locate(pp.x0)
+        for vid, ki, p, y in zip(pp.ids, k, pos, pp.y0):
+            edges = " ".join(geometry.edges[ki:])
+            lines.append(
+                f'    <vehicle id={quoteattr(vid)} type={quoteattr(vtype)} depart="0" departPos="{p:.9f}" '
+                f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
+                f'<route edges="{edges}"/></vehicle>')
+        pp.depart_x = geometry.start[k] + pos
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    depart_x = geometry.start[k] + pos
-    return path, depart_x
+    return path
 
 
 def sumo_command(p: Prepared) -> list[str]:
@@ -193,6 +243,14 @@ def register_hook(cls: type[RunHook]) -> type[RunHook]:
     return cls
 
 
+def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float) -> Platoon:
+    """The controller of one prepared platoon."""
+    pl = pp.config
+    return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
+                   geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
+                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"])
+
+
 def log_columns(state) -> dict:
     """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller)."""
     fb = state.feedback
@@ -225,34 +283,37 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     if gui:
         cmd[0] = sumo_binary("sumo-gui")
         cmd += ["--start", "true", "--quit-on-end", "true"]
-    controller = Platoon(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x, pl["vehicle_length"],
-                         geometry=p.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
-                         sensor_range=pl["sensor_range"])
+    controllers = [make_controller(kernel, sc, pp, dt) for pp in p.platoons]
     status, cause = "completed", ""
-    stats = RunningStats(len(p.ids))
+    stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
     collisions: list = []
+    departed: set[str] = set()
     steps = 0
     writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"])
     bar = Progress(end, progress)
     kernel.start(cmd)
     try:
-        kernel.step()  # inserts the platoon at t = dt without moving it
+        kernel.step()  # inserts the platoons at t = dt without moving them
         present = set(kernel.vehicle_ids())
-        missing = [i for i in p.ids if i not in present]
+        missing = [i for pp in p.platoons for i in pp.ids if i not in present]
         if missing:
             raise SumoError(f"SUMO did not insert {len(missing)} platoon vehicle(s), first {missing[0]}; see sumo.log")
-        controller.attach()
+        for c in controllers:
+            c.attach()
         for h in hooks:
             h.on_start(p, kernel)
         while kernel.time() < end - 0.5 * dt:
-            state = controller.step()          # read, compute, apply
-            if state is None:
+            states = [c.step() for c in controllers]    # read, compute, apply
+            if all(st is None for st in states):
                 break
-            stats.update(state.index - 1, state.headway, state.feedback.speed_error, state.feedback.accel,
-                         state.gap)
-            if steps % log_every == 0:
-                edges, lanes = kernel.read_location(state.ids)
-                writer.append(log_columns(state) | {"edge": np.array(edges, dtype=object), "lane": lanes})
+            for st, run_stats in zip(states, stats):
+                if st is None:
+                    continue
+                run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
+                if steps % log_every == 0:
+                    edges, lanes = kernel.read_location(st.ids)
+                    writer.append(log_columns(st) | {"edge": np.array(edges, dtype=object), "lane": lanes})
+            state = next(st for st in states if st is not None)
             kernel.step()
             steps += 1
             for h in hooks:
@@ -263,7 +324,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
                 if sim["on_collision"] == "stop":
                     status, cause = "collision", _describe_collision(new[0])
                     break
-            controller.drop(kernel.arrived_ids())
+            departed.update(kernel.departed_ids())
+            arrived = kernel.arrived_ids()
+            for c in controllers:
+                c.drop(arrived)
             bar.update(state.time)
     except KeyboardInterrupt:
         status, cause = "interrupted", "interrupted by the user (Ctrl-C)"
@@ -277,24 +341,39 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         sumo_version = kernel.version()
         kernel.close()
 
-    per_vehicle = stats.frame(p.ids)
+    frames = [st.frame(pp.ids) for st, pp in zip(stats, p.platoons)]
+    import pandas as pd
+
+    if len(frames) > 1:
+        for f, pp in zip(frames, p.platoons):
+            f.insert(0, "platoon", pp.config["id"])
+    per_vehicle = pd.concat(frames, ignore_index=True)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
-    summary = stats.summary(per_vehicle)
+    summary = RunningStats.summary(per_vehicle)
+    members = {i for pp in p.platoons for i in pp.ids}
     summary.update({
-        "status": status, "cause": cause, "vehicles": len(p.ids), "steps": steps,
+        "status": status, "cause": cause, "vehicles": len(per_vehicle), "steps": steps,
         "time_end": steps * dt, "step_length": dt, "time_headway": float(pl["time_headway"]),
         "collisions": len({(c.collider, c.victim) for c in collisions}),
+        "platoon_collisions": len({(c.collider, c.victim) for c in collisions
+                                   if c.collider in members or c.victim in members}),
         "collision_events": [c.__dict__ for c in collisions[:100]],
+        "background_vehicles": len(departed - members),
         "profile_lipschitz": p.profile.lipschitz, "profile_v_min": p.profile.v_min,
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
     })
-    changes = controller.watcher.changes if controller.watcher else []
+    if len(frames) > 1:
+        summary["platoons"] = {pp.config["id"]: RunningStats.summary(f) | {
+            "vehicles": len(pp.ids), "time_headway": pp.config["time_headway"]}
+            for f, pp in zip(frames, p.platoons)}
+    changes = [ch for c in controllers if c.watcher for ch in c.watcher.changes]
     if changes:
-        import pandas as pd
-
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
         summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
+    capped = sum(c.capped_steps for c in controllers)
+    if capped:
+        summary["safety_capped_steps"] = capped
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall

@@ -137,6 +137,8 @@ class RouteGeometry:
     start: np.ndarray       # [m]
     end: np.ndarray         # [m]
     speed_limit: np.ndarray  # [m/s] of the platoon's lane on each edge
+    #: planned moves of the whole platoon: (edge index k, from lane, to lane) on edge k
+    moves: list = field(default_factory=list)
 
     @property
     def length(self) -> float:
@@ -153,12 +155,16 @@ class RouteGeometry:
         return k, pos
 
 
-def route_geometry(net: Network, edges: list[str], lane: int) -> RouteGeometry:
+def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool = False) -> RouteGeometry:
     """Route coordinate of each edge of ``edges`` for a platoon starting on lane ``lane``.
 
     The platoon keeps its lane index where the next edge has it; otherwise it
-    follows the connection SUMO has from its lane.  Raises :class:`NetworkError`
-    naming the first unknown edge, missing lane or missing connection.
+    follows the connection SUMO has from its lane.  Where its lane has no
+    connection to the next edge (a closed or ending lane), ``change_lanes``
+    plans a move of the whole platoon, on that edge, to the nearest lane
+    that has one (recorded in ``moves``; the edge's limit is the lower of the
+    two lanes').  Raises :class:`NetworkError` naming the first unknown edge,
+    missing lane or missing connection.
     """
     if not edges:
         raise NetworkError("the route has no edges")
@@ -169,7 +175,7 @@ def route_geometry(net: Network, edges: list[str], lane: int) -> RouteGeometry:
     if not 0 <= lane < len(lanes_first):
         raise NetworkError(f"edge '{edges[0]}' has {len(lanes_first)} lane(s): lane {lane} does not exist "
                            f"(allowed 0..{len(lanes_first) - 1})")
-    start, end, limits, idx, ids = [], [], [], [], []
+    start, end, limits, idx, ids, moves = [], [], [], [], [], []
     x, cur = 0.0, lane
     for k, e in enumerate(edges):
         ln = net.lanes[e][cur]
@@ -185,11 +191,20 @@ def route_geometry(net: Network, edges: list[str], lane: int) -> RouteGeometry:
             if not conns:
                 raise NetworkError(f"route is not connected: no connection from edge '{e}' to edge '{nxt}'")
             mine = [c for c in conns if c.from_lane == cur]
+            if not mine and change_lanes:
+                target = min({c.from_lane for c in conns}, key=lambda j: (abs(j - cur), j))
+                moves.append((k, cur, target))
+                cur = target
+                to = net.lanes[e][cur]
+                limits[-1] = min(limits[-1], to.speed)
+                ids[-1] = to.id
+                mine = [c for c in conns if c.from_lane == cur]
             if not mine:
                 raise NetworkError(f"lane {cur} of edge '{e}' has no connection to edge '{nxt}' "
-                                   f"(lanes connected: {sorted({c.from_lane for c in conns})})")
+                                   f"(lanes connected: {sorted({c.from_lane for c in conns})}; "
+                                   f"[platoon] change_lanes = true lets the platoon move there as a whole)")
             same = [c for c in mine if c.to_lane == cur]
             c = (same or mine)[0]
             x += net.via_length(c.via)
             cur = c.to_lane
-    return RouteGeometry(list(edges), idx, ids, np.array(start), np.array(end), np.array(limits))
+    return RouteGeometry(list(edges), idx, ids, np.array(start), np.array(end), np.array(limits), moves)

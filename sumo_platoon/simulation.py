@@ -19,6 +19,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from . import __version__
+from .closure import plan_moves
 from .control import MODE_NAMES
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
@@ -71,7 +72,7 @@ def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPla
     """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake)."""
     src = sc.get("_source", "<scenario>")
     try:
-        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"])
+        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"], pl["change_lanes"])
     except NetworkError as exc:
         raise ScenarioError([f"{src}: [network]/[route]{where}: {exc}"]) from None
     try:
@@ -248,7 +249,8 @@ def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float
     pl = pp.config
     return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
                    geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
-                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"])
+                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
+                   lane_moves=plan_moves(pp.geometry, pl["move_before"]))
 
 
 def log_columns(state) -> dict:
@@ -371,6 +373,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     if changes:
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
         summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
+    moves = [m.record() | {"platoon": pp.config["id"], "edge": pp.geometry.edges[m.edge_index]}
+             for c, pp in zip(controllers, p.platoons) for m in c.lane_moves]
+    if moves:
+        summary["lane_moves"] = moves
     capped = sum(c.capped_steps for c in controllers)
     if capped:
         summary["safety_capped_steps"] = capped

@@ -59,9 +59,12 @@ class LaneMove:
         # ask every member still before the closure's end and not yet on the target lane;
         # a one-step request, repeated, so nobody is held on that lane index after the edge
         edges, lanes = kernel.read_location(live)
-        ask = [v for v, e, ln, xi in zip(live, edges, lanes, x)
-               if v in self.pending and xi < self.end_x and ln != self.to_lane and not e.startswith(":")]
-        self.pending = set(ask)
+        edge = geometry.edges[self.edge_index]
+        moved = {v for v, e, ln, xi in zip(live, edges, lanes, x)
+                 if (e == edge and ln == self.to_lane) or xi >= self.end_x}
+        self.pending = {v for v in self.pending if v in set(live)} - moved
+        # members on a junction lane are asked on the next edge
+        ask = [v for v, e in zip(live, edges) if v in self.pending and not e.startswith(":")]
         if ask:
             kernel.change_lanes(ask, self.to_lane, platoon.step_length)
 

@@ -85,7 +85,10 @@ class Platoon(PlatoonController):
         ``"platoon"``: the member ahead.  ``"radar"``: SUMO's leader on the
         member's lane within the sensor range, whoever it is; its position is
         the member's x plus the bumper gap plus the leader's length, so both
-        modes agree when the radar sees the member ahead.
+        modes agree when the radar sees the member ahead.  A vehicle that is
+        not a member counts only while it is closer than ``T*v`` (spacing error
+        e2 < 0): the law would otherwise chase anything the radar sees with
+        u = e2/T, for instance 118 m/s^2 towards a car 150 m ahead.
         """
         if self.leader_mode == "platoon":
             self._ahead = super().predecessors(live, x, y)
@@ -100,7 +103,13 @@ class Platoon(PlatoonController):
             others = list(seen[hit])
             x_ahead[hit] = x[hit] + gap[hit] + self.kernel.lengths(others)
             y_ahead[hit] = self.kernel.speeds(others)
-        self._ahead = (x_ahead, y_ahead, gap)
+        y_seen = y_ahead.copy()   # the safety cap uses what the radar sees, chased or not
+        if hit.size:
+            stranger = ~np.isin(seen[hit], self.ids)
+            far = hit[stranger & (x_ahead[hit] - x[hit] - self.time_headway * y[hit] > 0)]
+            x_ahead[far] = np.nan
+            y_ahead[far] = np.nan
+        self._ahead = (x_ahead, y_seen, gap)
         return x_ahead, y_ahead
 
     def compute(self, time: float, live, x, y) -> PlatoonState:

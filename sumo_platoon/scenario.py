@@ -281,6 +281,23 @@ def _check_platoons(raw: dict, out: dict, source: str, problems: list[str]) -> l
     return platoons
 
 
+#: Prefix of a path inside the installed eclipse-sumo package (its SUMO_HOME).
+SUMO_PREFIX = "sumo:"
+
+
+def resolve_file(scenario: Path, rel: str) -> Path:
+    """A scenario's file path: ``sumo:tools/game/...`` is looked up in the installed
+    eclipse-sumo wheel (``sumo.SUMO_HOME``) at run time; anything else is relative to
+    the scenario file."""
+    if rel.startswith(SUMO_PREFIX):
+        try:
+            import sumo  # the eclipse-sumo wheel, no simulation started
+        except ImportError:
+            return Path(rel)
+        return (Path(sumo.SUMO_HOME) / rel[len(SUMO_PREFIX):]).resolve()
+    return (scenario.parent / rel).resolve()
+
+
 def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
     """Read, override (dotted keys such as ``simulation.end``) and validate a scenario file.
 
@@ -306,7 +323,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
         rel = sc["network"].get(key)
         if rel is None:
             continue
-        full = (path.parent / rel).resolve()
+        full = resolve_file(path, rel)
         if not full.is_file():
             problems.append(f"{path}: [network].{key}: file not found: {full}")
         sc["network"][key] = str(full)
@@ -314,7 +331,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
         for key in keys:
             files = []
             for rel in sc[table].get(key, []):
-                full = (path.parent / rel).resolve()
+                full = resolve_file(path, rel)
                 if not full.is_file():
                     problems.append(f"{path}: [{table}].{key}: file not found: {full}")
                 files.append(str(full))

@@ -25,7 +25,8 @@ from .controller import PlatoonController, PlatoonState
 from .kernel import SumoError, SumoKernel, step_listener
 from .network import Network, NetworkError, RouteGeometry, route_geometry
 from .profile import ProfileError, SpeedProfile
-from .vss import LimitWatcher
+from .control import SPEED
+from .vss import BlendedProfile, LimitWatcher
 
 LEADER_MODES = ("platoon", "radar")
 
@@ -46,6 +47,10 @@ class Platoon(PlatoonController):
         [m], radar only.
     watch_limits : bool
         Poll the lanes' limits every step and rebuild v_d on a change.
+    limit_change_time : float
+        [s] over which v_d moves from the old to the rebuilt profile (0: at
+        once).  While it moves, the speed branch adds dv_d/dt so that e1 still
+        decays like exp(-t).
     lane_moves : list of LaneMove, optional
         Planned moves of the whole platoon (see :mod:`sumo_platoon.closure`).
     safety_decel : float or None
@@ -60,7 +65,8 @@ class Platoon(PlatoonController):
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
                  step_length: float, depart_x, vehicle_length=5.0, *, geometry: RouteGeometry | None = None,
                  ramp_length: float = 500.0, leader: str = "platoon", sensor_range: float = 150.0,
-                 watch_limits: bool = True, lane_moves=(), safety_decel: float | None = None):
+                 watch_limits: bool = True, lane_moves=(), safety_decel: float | None = None,
+                 limit_change_time: float = 0.0):
         super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length)
         if leader not in LEADER_MODES:
             raise ValueError(f"leader must be one of {LEADER_MODES}, got {leader!r}")
@@ -69,6 +75,7 @@ class Platoon(PlatoonController):
         self.sensor_range = float(sensor_range)
         self.watcher = LimitWatcher(geometry, ramp_length, time_headway) if (geometry and watch_limits) else None
         self.lane_moves = list(lane_moves)
+        self.limit_change_time = float(limit_change_time)
         self.seen_ahead: np.ndarray | None = None   # radar: id each member follows
         if safety_decel is None:
             safety_decel = 9.0 if leader == "radar" else 0.0
@@ -113,8 +120,13 @@ class Platoon(PlatoonController):
         return x_ahead, y_ahead
 
     def compute(self, time: float, live, x, y) -> PlatoonState:
-        """The law's command, then (if on) the collision-avoidance cap."""
+        """The law's command, the feedforward of a moving v_d, then (if on) the collision-avoidance cap."""
         state = super().compute(time, live, x, y)
+        if isinstance(self.profile, BlendedProfile):
+            fb = state.feedback
+            accel = fb.accel + np.where(fb.mode == SPEED, self.profile.time_derivative(x), 0.0)
+            state.feedback = fb._replace(accel=accel)
+            state.command_speed = self.command(y, accel)
         if self.safety_decel > 0:
             self.cap(state)
         return state
@@ -151,7 +163,13 @@ class Platoon(PlatoonController):
         except ProfileError as exc:
             raise SumoError(str(exc)) from None
         if new is not None:
-            self.profile = new
+            if self.limit_change_time > 0:
+                old = self.profile.frozen() if isinstance(self.profile, BlendedProfile) else self.profile
+                self.profile = BlendedProfile(old, new, time, self.limit_change_time)
+            else:
+                self.profile = new
+        if isinstance(self.profile, BlendedProfile) and self.profile.at(time):
+            self.profile = self.profile.new
 
     def step(self) -> PlatoonState | None:
         """Watch limits, move lanes if planned, then read, compute, apply."""

@@ -122,6 +122,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "profile": {
         "ramp_length": Key(float, 500.0, non_negative, "m", "length of the ramp replacing each limit change"),
+        "limit_change_time": Key(float, 0.0, non_negative, "s",
+                                 "time over which v_d moves to a profile rebuilt after a limit change (0: at once)"),
     },
     "controller": {
         "model": Key(str, "paper", lambda v: one_of(*CONTROLLER_MODELS)(v), "", "who drives the platoon"),

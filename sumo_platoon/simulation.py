@@ -250,7 +250,8 @@ def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float
     return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
                    geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
                    sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
-                   lane_moves=plan_moves(pp.geometry, pl["move_before"]))
+                   lane_moves=plan_moves(pp.geometry, pl["move_before"]),
+                   limit_change_time=sc["profile"]["limit_change_time"])
 
 
 def log_columns(state) -> dict:

@@ -120,3 +120,51 @@ class LimitWatcher:
                                             float(limits[k]), profile.lipschitz))
         self.limits = limits.copy()
         return profile
+
+
+class BlendedProfile:
+    """v_d(x, t) moving from one profile to another over ``duration`` [s] from ``t0`` [s].
+
+    v_d = (1 - w) * old(x) + w * new(x) with w = (t - t0)/duration clipped to
+    [0, 1].  A convex mix of two functions with slope at most M has slope at
+    most M: the ramp rule holds at every instant.  ``time_derivative`` is
+    dv_d/dt [m/s^2], for the feedforward that keeps e1' = -e1 while v_d moves.
+    """
+
+    def __init__(self, old, new: SpeedProfile, t0: float, duration: float):
+        self.old, self.new = old, new
+        self.t0, self.duration = float(t0), float(duration)
+        self.w = 0.0
+        self.held = False
+
+    def at(self, time: float) -> bool:
+        """Set the time; True once the blend has reached the new profile."""
+        if self.held:
+            return False
+        self.w = min(max((time - self.t0) / self.duration, 0.0), 1.0)
+        return self.w >= 1.0
+
+    def __call__(self, x):
+        return (1.0 - self.w) * self.old(x) + self.w * self.new(x)
+
+    def derivative(self, x):
+        return (1.0 - self.w) * self.old.derivative(x) + self.w * self.new.derivative(x)
+
+    def time_derivative(self, x):
+        if self.held or self.w >= 1.0:
+            return np.zeros_like(np.asarray(x, dtype=float))
+        return (self.new(x) - self.old(x)) / self.duration
+
+    def frozen(self) -> "BlendedProfile":
+        """This blend held at its current w (the start of a newer blend)."""
+        f = BlendedProfile(self.old, self.new, self.t0, self.duration)
+        f.w, f.held = self.w, True
+        return f
+
+    @property
+    def lipschitz(self) -> float:
+        return max(self.old.lipschitz, self.new.lipschitz)
+
+    @property
+    def v_min(self) -> float:
+        return min(self.old.v_min, self.new.v_min)

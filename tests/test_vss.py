@@ -75,3 +75,31 @@ def test_speed_sign_off_the_route_is_a_clear_error(write_scenario, tmp_path, cap
     assert "Traceback" not in err
     assert "variableSpeedSign 'far': lane 'zone_0' is off the platoon's route" in err
     assert "lane 'elsewhere_0' is not in the network" in err
+
+
+def test_limit_change_spread_over_time_keeps_the_leader_on_v_d(write_scenario, tmp_path):
+    """With limit_change_time, v_d moves over that time and the feedforward keeps e1 ~ 0."""
+    scenario = write_scenario({"traffic": {"additional": [VSS]}, "simulation": {"end": 20.0},
+                               "profile": {"limit_change_time": 5.0}})
+    out = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    lead = pd.read_csv(out / "trajectories.csv").query("index == 1").set_index("time")
+    np.testing.assert_allclose(lead.loc[7.6, "v_desired"], 17.5, atol=0.11)   # halfway through 5.1..10.1 s
+    assert np.all(lead.loc[10.2:, "v_desired"] == 15.0)
+    assert np.abs(lead["e1"]).max() < 0.05                 # instead of the 5 m/s jump
+
+
+def test_blended_profile_keeps_the_ramp_rule():
+    from sumo_platoon.profile import SpeedProfile
+    from sumo_platoon.vss import BlendedProfile
+
+    old = SpeedProfile.from_limits([0, 1000], [1000, 2000], [20, 10], 200.0)
+    new = SpeedProfile.from_limits([0, 1000], [1000, 2000], [30, 10], 400.0)
+    blend = BlendedProfile(old, new, t0=0.0, duration=10.0)
+    x = np.linspace(0, 2000, 4001)
+    for t in (0.0, 2.5, 5.0, 10.0):
+        blend.at(t)
+        slope = np.abs(np.diff(blend(x)) / np.diff(x))
+        assert slope.max() <= max(old.lipschitz, new.lipschitz) + 1e-12
+    blend.at(5.0)
+    np.testing.assert_allclose(blend.time_derivative(np.array([0.0, 1500.0])), [1.0, 0.0])

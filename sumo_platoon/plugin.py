@@ -110,18 +110,28 @@ class Platoon(PlatoonController):
             others = list(seen[hit])
             x_ahead[hit] = x[hit] + gap[hit] + self.kernel.lengths(others)
             y_ahead[hit] = self.kernel.speeds(others)
-        y_seen = y_ahead.copy()   # the safety cap uses what the radar sees, chased or not
+        x_seen, y_seen = x_ahead.copy(), y_ahead.copy()   # logs and the safety cap: what the radar sees
         if hit.size:
             stranger = ~np.isin(seen[hit], self.ids)
             far = hit[stranger & (x_ahead[hit] - x[hit] - self.time_headway * y[hit] > 0)]
             x_ahead[far] = np.nan
             y_ahead[far] = np.nan
-        self._ahead = (x_ahead, y_seen, gap)
+        self._ahead = (x_seen, y_seen, gap)
         return x_ahead, y_ahead
 
     def compute(self, time: float, live, x, y) -> PlatoonState:
         """The law's command, the feedforward of a moving v_d, then (if on) the collision-avoidance cap."""
         state = super().compute(time, live, x, y)
+        if self.leader_mode == "radar":
+            # followers' headway and gap to whatever the radar sees; the platoon's leader
+            # has none in the logs and metrics (they are about the platoon), as in "platoon" mode
+            x_seen, _, gap = self._ahead
+            with np.errstate(divide="ignore", invalid="ignore"):
+                state.headway = np.where(y > 0, (x_seen - x) / y, np.inf)
+            state.headway[np.isnan(x_seen)] = np.nan
+            state.gap = gap.copy()
+            state.headway[:1] = np.nan
+            state.gap[:1] = np.nan
         if isinstance(self.profile, BlendedProfile):
             fb = state.feedback
             accel = fb.accel + np.where(fb.mode == SPEED, self.profile.time_derivative(x), 0.0)

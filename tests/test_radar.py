@@ -55,8 +55,8 @@ def test_cut_in_with_radar_is_handled_without_collision(tmp_path):
     assert collisions == []
     assert followed == {"p.2", "intruder"}                 # member 3 saw p.2, then the intruder
     assert gaps.min() > 0
-    # member 3 settles behind the intruder at about T*v again (they are in the ramp by now)
-    assert abs(state.headway[2] - 1.0) < 0.05
+    # member 3 is back at T*v or more behind the intruder (other traffic is followed only inside T*v)
+    assert state.headway[2] >= 0.98
 
 
 def test_same_cut_in_without_radar_collides(tmp_path):

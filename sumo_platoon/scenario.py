@@ -112,6 +112,20 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
         "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
     },
+    "detectors": {
+        "enabled": Key(bool, True, None, "", "place SUMO detectors and validate the steady state"),
+        "list": Key(list, [], None, "",
+                    "detectors {position, kind, length, period, window, id} (see detectors.DETECTOR_KEYS); "
+                    "empty: the default set"),
+        "e1_period": Key(float, None, positive, "s", "E1 aggregation period (default 10*T)"),
+        "e2_period": Key(float, None, positive, "s", "E2 aggregation period (default T)"),
+        "e2_length": Key(float, None, positive, "m", "E2 length (default a whole number of spacings T*v_d)"),
+        "spacing_policy": Key(str, "front_to_front", one_of("front_to_front", "bumper"), "",
+                              "spacing of the prediction: T*v front to front (the paper) or s0 + L + T*v"),
+        "standstill_gap": Key(float, 0.0, non_negative, "m", "s0 of the bumper spacing policy"),
+        "flow_tolerance": Key(float, 0.01, positive, "", "relative flow error that passes"),
+        "density_tolerance": Key(float, 0.02, positive, "", "relative density error that passes"),
+    },
 }
 
 PERTURBATION_KEYS = {

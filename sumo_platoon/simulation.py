@@ -132,6 +132,31 @@ def sumo_command(p: Prepared) -> list[str]:
     return cmd
 
 
+#: SUMO options that take a comma-separated list and may be given only once.
+LIST_OPTIONS = ("--additional-files", "--route-files")
+
+
+def merge_list_options(cmd: list[str]) -> list[str]:
+    """Join repeated list options (several hooks adding additional files) into one, in order.
+
+    SUMO refuses an option given twice.
+    """
+    out, merged = [], {}
+    i = 0
+    while i < len(cmd):
+        if cmd[i] in LIST_OPTIONS and i + 1 < len(cmd):
+            if cmd[i] in merged:
+                out[merged[cmd[i]]] += "," + cmd[i + 1]
+            else:
+                out += [cmd[i], cmd[i + 1]]
+                merged[cmd[i]] = len(out) - 1
+            i += 2
+        else:
+            out.append(cmd[i])
+            i += 1
+    return out
+
+
 class Progress:
     """A one-line progress bar on stderr (only on a terminal unless forced)."""
 
@@ -208,7 +233,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
 
     hooks = [h() for h in RUN_HOOKS]
     kernel = SumoKernel(backend)
-    cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
+    cmd = merge_list_options(sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)])
     controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
                                    pl["vehicle_length"])
     status, cause = "completed", ""
@@ -287,3 +312,7 @@ def _profile_frame(profile: SpeedProfile):
     import pandas as pd
 
     return pd.DataFrame({"x": profile.knots_x, "v_desired": profile.knots_v})
+
+
+# Modules that register run hooks (imported last: they import this module).
+from . import detectors  # noqa: E402,F401

@@ -79,7 +79,39 @@ def cmd_run(args) -> int:
     summary = run_scenario(sc, out, progress=not args.no_progress)
     print(f"run folder: {out}")
     print(format_summary(summary))
+    if (out / "validation.csv").exists():
+        _print_validation(out)
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+
+
+def _print_validation(run_dir: Path):
+    import pandas as pd
+
+    from .validation import format_table
+
+    print("steady state against q = 1/T, k = 1/(T v_d) (validation.csv):")
+    print(format_table(pd.read_csv(run_dir / "validation.csv")))
+
+
+def cmd_validate(args) -> int:
+    import json
+
+    from .detectors import LAYOUT_FILE, validate_run
+    from .outputs import write_json
+    from .scenario import ScenarioError
+
+    run_dir = Path(args.run_dir)
+    needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
+    missing = [n for n in needed if not (run_dir / n).is_file()]
+    if missing:
+        raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
+                             "run it with [detectors] enabled = true"])
+    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    _, entries = validate_run(run_dir, summary)
+    summary["validation"] = entries
+    write_json(run_dir / "summary.json", summary)
+    _print_validation(run_dir)
+    return EXIT_OK if entries["passed"] else EXIT_FAILED
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,6 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    val = sub.add_parser("validate", help="check a run folder's detector readings against q = 1/T, k = 1/(T v_d)",
+                         description="Re-parse the detector outputs of a run folder, write detectors.csv, "
+                                     "passages.csv and validation.csv, update summary.json and print the "
+                                     "table. Exit status 0 if every detector passes, 1 if one fails.")
+    val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    val.set_defaults(func=cmd_validate)
     return parser
 
 

@@ -79,6 +79,21 @@ def steady_density(v, time_headway: float, policy: str = "front_to_front", stand
         return 1.0 / s
 
 
+def ramp_time_headway(slope: float, time_headway: float) -> float:
+    """Time headway [s] at a fixed place on a linear ramp of v_d, for vehicles exactly on the target curve.
+
+    On v_d(x) = v0 - M (x - a) every vehicle follows the same trajectory
+    X(t) shifted in time by h, and ``X(t + h) - X(t) = T X'(t)`` gives
+    h = -ln(1 - M T) / M (for a rise, M < 0 the same with its sign), which
+    is T (1 + M T/2 + ...): the paper's q = 1/T holds on a ramp to O(M T / 2)
+    only, 1% for its 20 -> 10 m/s ramp over 500 m.
+    """
+    m = float(slope)
+    if m == 0.0:
+        return float(time_headway)
+    return float(-np.log1p(-m * time_headway) / m)
+
+
 def relative_error(measured, predicted):
     """(measured - predicted) / predicted, NaN where either is missing."""
     measured = np.asarray(measured, dtype=float)
@@ -266,9 +281,13 @@ def summary_entries(table: pd.DataFrame) -> dict:
 
 
 def format_table(table: pd.DataFrame) -> str:
-    """The validation table as text, one line per detector."""
+    """The validation table as text, one line per detector.
+
+    The last column says which error is checked (q at a loop, k at an area
+    detector) and whether it is within its tolerance.
+    """
     head = (f"  {'detector':<16} {'x [m]':>15} {'window [s]':>15} {'n':>4} {'q [veh/h]':>9} {'pred':>6} "
-            f"{'err':>7} {'k [veh/km]':>10} {'pred':>6} {'err':>7} {'v [m/s]':>7}  ok")
+            f"{'err':>7} {'k [veh/km]':>10} {'pred':>6} {'err':>7} {'v [m/s]':>7}  check")
     lines = [head]
 
     def f(v, fmt):
@@ -280,5 +299,5 @@ def format_table(table: pd.DataFrame) -> str:
         lines.append(f"  {r.detector:<16} {span:>15} {win:>15} {r.samples:>4} {f(r.flow, '9.1f'):>9} "
                      f"{f(r.flow_pred, '6.0f'):>6} {f(100 * r.flow_err, '+6.2f'):>6}% {f(r.density, '10.2f'):>10} "
                      f"{f(r.density_pred, '6.1f'):>6} {f(100 * r.density_err, '+6.2f'):>6}% "
-                     f"{f(r.speed, '7.2f'):>7}  {'yes' if r.passed else 'NO'}")
+                     f"{f(r.speed, '7.2f'):>7}  {'q' if r.checked == 'flow' else 'k'} {'ok' if r.passed else 'FAILED'}")
     return "\n".join(lines)

@@ -10,6 +10,8 @@ Rooms of the package:
 - :mod:`sumo_platoon.kernel`     the only module that talks to libsumo/traci
 - :mod:`sumo_platoon.simulation` the stepping loop and the run folder
 - :mod:`sumo_platoon.metrics`    run metrics (pure)
+- :mod:`sumo_platoon.detectors`  SUMO's E1/E2 detectors: placement, outputs
+- :mod:`sumo_platoon.validation` the steady state q = 1/T, k = 1/(T v_d) against them (pure)
 - :mod:`sumo_platoon.outputs`    streamed and atomic outputs
 - :mod:`sumo_platoon.scenario`   the TOML scenario schema and its validation
 - :mod:`sumo_platoon.cli`        the ``sumo-platoon`` command

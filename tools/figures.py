@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""The paper's two figures for one or more run folders (needs matplotlib).
+
+For each RUN_DIR written by ``sumo-platoon run``, draws
+
+* ``speed_vs_location.png``: speed of vehicles 10, 20, ..., 100 against their
+  route position, over the desired speed v_d(x) (paper Fig. 2a / 3a);
+* ``headway_vs_distance.png``: time headway of the same vehicles against the
+  distance they have travelled (paper Fig. 2b / 3b), with the paper's band
+  [0.98, 1.04] s and our 1.5 % band around T.
+
+Usage: python tools/figures.py RUN_DIR [RUN_DIR ...] [--vehicles 10,20,...] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+
+def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict, pd.DataFrame]:
+    run_dir = Path(run_dir)
+    pq, csv = run_dir / "trajectories.parquet", run_dir / "trajectories.csv"
+    cols = ["time", "index", "x", "speed", "headway", "v_desired"]
+    try:
+        traj = pd.read_parquet(pq, columns=cols) if pq.exists() else pd.read_csv(csv, usecols=cols)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{run_dir}: no trajectories.csv (not a sumo-platoon run folder)") from None
+    summary = json.loads((run_dir / "summary.json").read_text())
+    profile = pd.read_csv(run_dir / "profile.csv")
+    return traj, summary, profile
+
+
+def default_vehicles(n: int) -> list[int]:
+    """Vehicles 10, 20, ..., as in the paper; every vehicle for short platoons."""
+    return list(range(10, n + 1, 10)) if n >= 10 else list(range(1, n + 1))
+
+
+def draw(run_dir: Path, vehicles=None, out_dir: Path | None = None) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    traj, summary, profile = load_run(run_dir)
+    out_dir = Path(out_dir or run_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    vehicles = vehicles or default_vehicles(int(summary["vehicles"]))
+    T = summary["time_headway"]
+    cmap = plt.get_cmap("viridis")
+    title = Path(run_dir).name
+    written = []
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    x_lo, x_hi = traj["x"].min(), traj["x"].max()
+    prof = profile[(profile["x"] >= x_lo - 1) & (profile["x"] <= x_hi + 1)]
+    px = pd.concat([pd.Series([x_lo]), prof["x"], pd.Series([x_hi])])
+    ax.plot(px, pd.Series(profile_eval(profile, px)), color="k", lw=2.5, alpha=0.35, label="v_d(x)")
+    for j, i in enumerate(vehicles):
+        v = traj[traj["index"] == i]
+        ax.plot(v["x"], v["speed"], lw=1, color=cmap(j / max(len(vehicles) - 1, 1)), label=f"vehicle {i}")
+    ax.set_xlabel("location x along the route [m]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_title(f"{title}: speed versus location")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    path = out_dir / "speed_vs_location.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(path)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j, i in enumerate(vehicles):
+        v = traj[(traj["index"] == i) & traj["headway"].notna()]
+        if v.empty:
+            continue
+        ax.plot(v["x"] - v["x"].iloc[0], v["headway"], lw=1, color=cmap(j / max(len(vehicles) - 1, 1)),
+                label=f"vehicle {i}")
+    ax.axhspan(0.98 * T, 1.04 * T, color="tab:orange", alpha=0.08, label="paper's band [0.98, 1.04] T")
+    for b in (0.985 * T, 1.015 * T):
+        ax.axhline(b, color="tab:red", lw=0.8, ls="--")
+    ax.set_xlabel("distance travelled [m]")
+    ax.set_ylabel("time headway [s]")
+    ax.set_title(f"{title}: time headway versus distance (dashed: T +/- 1.5 %)")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    path = out_dir / "headway_vs_distance.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(path)
+    return written
+
+
+def profile_eval(profile: pd.DataFrame, x):
+    import numpy as np
+
+    return np.interp(np.asarray(x, dtype=float), profile["x"], profile["v_desired"])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders")
+    ap.add_argument("--vehicles", help="comma-separated vehicle indices (default 10, 20, ...)")
+    ap.add_argument("--out", type=Path, help="write figures here instead of into each run folder")
+    args = ap.parse_args(argv)
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("error: the figures need matplotlib: pip install -e '.[figures]'", file=sys.stderr)
+        return 2
+    vehicles = [int(v) for v in args.vehicles.split(",")] if args.vehicles else None
+    for run in args.runs:
+        out = args.out / run.name if args.out else None
+        try:
+            paths = draw(run, vehicles, out)
+        except FileNotFoundError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for path in paths:
+            print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

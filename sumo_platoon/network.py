@@ -8,6 +8,7 @@ computed and tested without a running simulation.
 """
 from __future__ import annotations
 
+import difflib
 import os
 import subprocess
 import xml.etree.ElementTree as ET
@@ -162,9 +163,11 @@ def route_geometry(net: Network, edges: list[str], lane: int) -> RouteGeometry:
     """
     if not edges:
         raise NetworkError("the route has no edges")
-    for e in edges:
-        if e not in net.lanes:
-            raise NetworkError(f"edge '{e}' is not in the network {net.path.name}")
+    unknown = [e for e in edges if e not in net.lanes]
+    if unknown:
+        near = {e: difflib.get_close_matches(e, net.lanes, n=1) for e in unknown}
+        raise NetworkError("; ".join(f"edge '{e}' is not in the network {net.path.name}"
+                                     + (f" (did you mean '{near[e][0]}'?)" if near[e] else "") for e in unknown))
     lanes_first = net.lanes[edges[0]]
     if not 0 <= lane < len(lanes_first):
         raise NetworkError(f"edge '{edges[0]}' has {len(lanes_first)} lane(s): lane {lane} does not exist "

@@ -62,6 +62,27 @@ def at_least(lo):
     return check
 
 
+def between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be between {lo} and {hi}"
+    return check
+
+
+def step_length_ok(v):
+    # SUMO keeps time in whole milliseconds
+    if not (0 < v <= 60 and math.isfinite(v)):
+        return "must be a number > 0 and <= 60"
+    if abs(v * 1000 - round(v * 1000)) > 1e-6:
+        return "must be a whole number of milliseconds (SUMO's time resolution)"
+    return None
+
+
+def sumo_id(v):
+    if not v or not all(c.isalnum() or c in "_-" for c in v) or not v.isascii():
+        return "must be a non-empty ASCII name of letters, digits, '_' or '-'"
+    return None
+
+
 def nonempty_str_list(v):
     if not v:
         return "must list at least one edge id"
@@ -75,8 +96,8 @@ CONTROLLER_MODELS = ["paper"]
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "simulation": {
-        "step_length": Key(float, 0.1, positive, "s", "SUMO step length"),
-        "end": Key(float, REQUIRED, positive, "s", "simulation end time"),
+        "step_length": Key(float, 0.1, step_length_ok, "s", "SUMO step length"),
+        "end": Key(float, REQUIRED, between(0.001, 1e7), "s", "simulation end time"),
         "integrator": Key(str, "euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic"),
         "seed": Key(int, 42, None, "", "SUMO random seed"),
@@ -92,8 +113,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "edges": Key(list, REQUIRED, nonempty_str_list, "", "edge ids in driving order"),
     },
     "platoon": {
-        "id": Key(str, "platoon", None, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
-        "vehicles": Key(int, REQUIRED, at_least(1), "", "number of vehicles n"),
+        "id": Key(str, "platoon", sumo_id, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
+        "vehicles": Key(int, REQUIRED, between(1, 100_000), "", "number of vehicles n"),
         "time_headway": Key(float, REQUIRED, positive, "s", "constant time headway T"),
         "speed": Key(float, None, non_negative, "m/s",
                      "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)"),
@@ -212,9 +233,14 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         pl["perturbations"] = perts
 
     sim = out["simulation"]
-    if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:
-        problems.append(f"{source}: [simulation].end: must be at least one step_length "
-                        f"({sim['step_length']} s), got {sim['end']}")
+    if "step_length" in sim and "end" in sim:
+        steps = sim["end"] / sim["step_length"]
+        if steps < 1:
+            problems.append(f"{source}: [simulation].end: must be at least one step_length "
+                            f"({sim['step_length']} s), got {sim['end']}")
+        elif abs(steps - round(steps)) > 1e-6 * max(steps, 1):
+            problems.append(f"{source}: [simulation].end: must be a whole number of steps of "
+                            f"{sim['step_length']} s, got {sim['end']} ({steps:.3f} steps)")
     if problems:
         raise ScenarioError(problems)
     return out

@@ -17,7 +17,7 @@ def errors_of(capsys, scenario, tmp_path):
     ({"platoon": {"time_headway": None}}, "[platoon].time_headway: missing"),
     ({"platoon": {"vehicles": "ten"}}, "[platoon].vehicles: must be an integer, got 'ten'"),
     ({"platoon": {"time_headway": -1.0}}, "[platoon].time_headway: must be a finite number > 0 [s], got -1.0"),
-    ({"simulation": {"step_length": 0}}, "[simulation].step_length: must be a finite number > 0"),
+    ({"simulation": {"step_length": 0}}, "[simulation].step_length: must be a number > 0 and <= 60 [s], got 0.0"),
     ({"simulation": {"integrator": "rk4"}}, '[simulation].integrator: must be one of "euler", "ballistic"'),
     ({"route": {"edges": ["up", "nowhere"]}}, "edge 'nowhere' is not in the network"),
     ({"route": {"edges": ["up", "down"]}}, "route is not connected"),

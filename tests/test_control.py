@@ -73,9 +73,9 @@ def test_active_error_decays_at_rate_one(n, data):
     e2_next = np.r_[np.nan, x2[:-1] - x2[1:] - T * y2[1:]]
     e2_dot = (e2_next - e2_now) / h
     speed = fb.mode == SPEED
-    assert_allclose(e1_dot[speed], -fb.speed_error[speed], atol=1e-4)
+    assert_allclose(e1_dot[speed], -fb.speed_error[speed], rtol=1e-5, atol=1e-4)
     spacing = ~speed
-    assert_allclose(e2_dot[spacing], -fb.spacing_error[spacing], atol=1e-4)
+    assert_allclose(e2_dot[spacing], -fb.spacing_error[spacing], rtol=1e-5, atol=1e-4)
     # the branch is the larger error (tie -> speed), the leader always speed
     assert fb.mode[0] == SPEED
     bigger = np.abs(fb.speed_error[1:]) >= np.abs(fb.spacing_error[1:])

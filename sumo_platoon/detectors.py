@@ -123,7 +123,8 @@ def profile_pieces(profile: SpeedProfile, route_length: float) -> list[tuple[flo
     pieces = []
     for a, b in zip(kx[:-1], kx[1:]):
         if b - a > 1.0:
-            va, vb = float(profile(a)), float(profile(b))
+            # knots come from sums of lane lengths: speeds equal to 1e-9 m/s are one speed
+            va, vb = (round(float(v), 9) for v in profile(np.array([a, b])))
             if pieces and va == vb and pieces[-1][2] == pieces[-1][3] == va:
                 pieces[-1] = (pieces[-1][0], b, va, vb)
             else:

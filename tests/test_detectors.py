@@ -39,7 +39,7 @@ def _additional(run_dir):
 def test_user_detectors_are_written_where_asked(write_scenario, tmp_path):
     sc = write_scenario({"simulation": {"end": 5.0}, "detectors": {"list": [
         {"id": "loop_up", "position": 600.0},
-        {"id": "area_zone", "position": 1500.0, "kind": "E2", "length": 40.0, "period": 2.0},
+        {"id": "area_zone", "position": 2000.0, "kind": "E2", "length": 40.0, "period": 2.0},
     ]}})
     out = tmp_path / "run"
     assert main(["run", str(sc), "--out", str(out), "--no-progress"]) == 0
@@ -51,7 +51,8 @@ def test_user_detectors_are_written_where_asked(write_scenario, tmp_path):
     area = dets["area_zone"]
     assert area.tag == "laneAreaDetector" and area.get("lane") == "zone_0"
     # the zone edge starts after the junction lane: lane positions are route positions minus its start
-    assert float(area.get("pos")) == pytest.approx(1500.0 - geo.start[1], abs=1e-4)
+    assert float(area.get("pos")) == pytest.approx(2000.0 - geo.start[1], abs=1e-4)
+    assert geo.start[1] > geo.end[0]
     assert float(area.get("endPos")) - float(area.get("pos")) == pytest.approx(40.0, abs=1e-4)
     assert float(area.get("period")) == 2.0
     # the instant loops that time the platoon
@@ -63,8 +64,8 @@ def test_user_detectors_are_written_where_asked(write_scenario, tmp_path):
 
 
 @pytest.mark.parametrize("entry, key, words", [
-    ({"position": 3500.0}, "[detectors].list[0].position", "0 .. 3000"),
-    ({"position": 980.0, "kind": "E2", "length": 50.0}, "[detectors].list[0].length", "one edge"),
+    ({"position": 3600.0}, "[detectors].list[0].position", "0 .. 3500"),
+    ({"position": 1480.0, "kind": "E2", "length": 50.0}, "[detectors].list[0].length", "one edge"),
     ({"position": 10.0, "kind": "E3"}, "[detectors].list[0].kind", '"E1", "E2"'),
 ])
 def test_a_detector_off_the_route_is_a_clear_error(write_scenario, tmp_path, capsys, entry, key, words):
@@ -86,7 +87,8 @@ def test_loop_counts_equal_platoon_vehicles_crossing_in_the_trajectories(default
     passages = pd.read_csv(out / "passages.csv")
     layout = json.loads((out / "detectors.json").read_text())
     loops = [d for d in layout["detectors"] if d["kind"] == "E1"]
-    assert len(loops) == 5
+    # the route ends inside the ramp up: no downstream stretch, so no loop there
+    assert [d["label"] for d in loops] == ["upstream", "ramp_down", "zone", "ramp_up"]
     seen_some = 0
     for d in loops:
         crossing = int(((span["min"] < d["x"]) & (span["max"] >= d["x"])).sum())
@@ -110,8 +112,8 @@ def test_validation_reproduces_the_flow_1_over_T(default_run):
     assert table.at["e2_zone", "density"] == pytest.approx(100.0, rel=0.02)
     # Wardrop: the area detector's k*v is the loop's flow
     assert abs(table.at["e2_zone", "wardrop_err"]) <= 0.01
-    # on the ramp (M T = 0.05 here) the flow lies between 1/T and the ramp law of the target curve
-    q_ramp = 3600.0 / ramp_time_headway(10.0 / 200.0, T)
+    # on the ramp (M T = 0.02 here) the flow lies between 1/T and the ramp law of the target curve
+    q_ramp = 3600.0 / ramp_time_headway(10.0 / 500.0, T)
     assert q_ramp * 0.995 <= table.at["e1_ramp_down", "flow"] <= 3600.0 * 1.01
     v = summary["validation"]
     assert v["max_flow_rel_error"] == pytest.approx(table.loc[table["kind"] == "E1", "flow_err"].abs().max())
@@ -160,3 +162,17 @@ def test_default_e2_lies_on_one_edge_inside_its_stretch(default_run):
             spacing = 20.0 if d["label"] != "zone" else 10.0
             assert (d["x_end"] - d["x"]) / spacing == pytest.approx(3.0)
     np.testing.assert_array_less(0, [float(dets[i].get("pos")) for i in layout])
+
+
+def test_figures_tool_draws_the_flow_density_plot(default_run):
+    pytest.importorskip("matplotlib")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out, _ = default_run
+    tool = Path(__file__).parents[1] / "tools" / "figures.py"
+    proc = subprocess.run([sys.executable, str(tool), str(out), "--bumper", "0"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    png = out / "flow_density.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

@@ -7,9 +7,17 @@ For each RUN_DIR written by ``sumo-platoon run``, draws
   route position, over the desired speed v_d(x) (paper Fig. 2a / 3a);
 * ``headway_vs_distance.png``: time headway of the same vehicles against the
   distance they have travelled (paper Fig. 2b / 3b), with the paper's band
-  [0.98, 1.04] s and our 1.5 % band around T.
+  [0.98, 1.04] s and our 1.5 % band around T;
+* ``flow_density.png`` (when the folder has a ``validation.csv``): the
+  detectors' validated readings (loops, area detectors) and SUMO's intervals
+  inside each detector's window over the predicted steady-state curve, the
+  flat q = 1/T of the paper between the lowest and highest v_d, and with
+  ``--bumper S0`` the line q = (1 - k (s0 + L)) / T of the bumper spacing
+  policy (for a Krauss run of ``tools/krauss_validation.py``).
 
-Usage: python tools/figures.py RUN_DIR [RUN_DIR ...] [--vehicles 10,20,...] [--out DIR]
+A folder with detector readings but no trajectories gets the flow-density plot only.
+
+Usage: python tools/figures.py RUN_DIR [RUN_DIR ...] [--vehicles 10,20,...] [--out DIR] [--bumper S0]
 """
 from __future__ import annotations
 
@@ -18,7 +26,12 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sumo_platoon.validation import steady_density, steady_flow  # noqa: E402
 
 
 def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict, pd.DataFrame]:
@@ -97,9 +110,64 @@ def draw(run_dir: Path, vehicles=None, out_dir: Path | None = None) -> list[Path
 
 
 def profile_eval(profile: pd.DataFrame, x):
-    import numpy as np
-
     return np.interp(np.asarray(x, dtype=float), profile["x"], profile["v_desired"])
+
+
+def predicted_curve(sc: dict, v_min: float, v_max: float, points: int = 100):
+    """(density [veh/km], flow [veh/h]) of the steady states from v_min to v_max [m/s]."""
+    v = np.linspace(v_min, v_max, points)
+    cfg = sc["detectors"]
+    args = (float(sc["platoon"]["time_headway"]), cfg["spacing_policy"], float(cfg["standstill_gap"]),
+            float(sc["platoon"]["vehicle_length"]))
+    return steady_density(v, *args) * 1000.0, steady_flow(v, *args) * 3600.0
+
+
+def draw_flow_density(run_dir: Path, out_dir: Path | None = None, bumper: float | None = None) -> Path:
+    """Flow-density plot of a run's detector readings over the predicted curve; returns the PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    out_dir = Path(out_dir or run_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sc = json.loads((run_dir / "scenario.json").read_text(encoding="utf-8"))
+    table = pd.read_csv(run_dir / "validation.csv")
+    intervals = pd.read_csv(run_dir / "detectors.csv")
+    v = pd.read_csv(run_dir / "profile.csv")["v_desired"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    k, q = predicted_curve(sc, v.min(), v.max())
+    ax.plot(k, q, "-", lw=2, color="tab:blue", label=f"predicted ({sc['detectors']['spacing_policy']})")
+    if bumper is not None:
+        sc["detectors"] |= {"spacing_policy": "bumper", "standstill_gap": bumper}
+        k, q = predicted_curve(sc, 0.5 * v.min(), v.max())
+        ax.plot(k, q, "--", lw=1.5, color="black",
+                label=f"bumper policy, s0 = {bumper:g} m, L = {sc['platoon']['vehicle_length']:g} m")
+    for r in table.itertuples():
+        if np.isfinite(r.window_begin) and np.isfinite(r.window_end):
+            iv = intervals[(intervals["detector"] == r.detector) & (intervals["begin"] >= r.window_begin)
+                           & (intervals["end"] <= r.window_end)]
+            ax.plot(iv["density"], iv["flow"], ".", ms=3, alpha=0.3, color="grey")
+    for kind, marker, color in (("E1", "o", "tab:orange"), ("E2", "s", "tab:green")):
+        sub = table[table["kind"] == kind]
+        ax.plot(sub["density"], sub["flow"], marker, ms=8, mfc="none", mew=1.5, color=color,
+                label="E1 loops (q measured)" if kind == "E1" else "E2 area detectors (k measured)")
+        for r in sub.itertuples():
+            if np.isfinite(r.density) and np.isfinite(r.flow):
+                ax.annotate(r.label, (r.density, r.flow), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.set_xlabel("density k [veh/km]")
+    ax.set_ylabel("flow q [veh/h]")
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"{run_dir.name}: flow-density from SUMO's detectors (grey: intervals)")
+    path = out_dir / "flow_density.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def main(argv=None) -> int:
@@ -107,6 +175,8 @@ def main(argv=None) -> int:
     ap.add_argument("runs", nargs="+", type=Path, help="run folders")
     ap.add_argument("--vehicles", help="comma-separated vehicle indices (default 10, 20, ...)")
     ap.add_argument("--out", type=Path, help="write figures here instead of into each run folder")
+    ap.add_argument("--bumper", type=float, metavar="S0",
+                    help="flow-density plot: also draw the bumper policy's q = (1 - k (s0 + L)) / T")
     args = ap.parse_args(argv)
     try:
         import matplotlib  # noqa: F401
@@ -116,11 +186,14 @@ def main(argv=None) -> int:
     vehicles = [int(v) for v in args.vehicles.split(",")] if args.vehicles else None
     for run in args.runs:
         out = args.out / run.name if args.out else None
+        has_detectors = (run / "validation.csv").is_file()
         try:
-            paths = draw(run, vehicles, out)
+            paths = draw(run, vehicles, out) if not has_detectors or (run / "trajectories.csv").exists() else []
         except FileNotFoundError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        if has_detectors:
+            paths.append(draw_flow_density(run, out, args.bumper))
         for path in paths:
             print(path)
     return 0

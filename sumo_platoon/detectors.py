@@ -291,12 +291,16 @@ def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, 
 
 # --- SUMO's outputs ----------------------------------------------------------
 def _elements(path: Path, tag: str):
+    """Attributes of every ``tag`` element; a file cut short (a run that failed) yields what is complete."""
     if not path.exists():
         return
-    for _, el in ET.iterparse(path, events=("end",)):
-        if el.tag == tag:
-            yield el.attrib
-            el.clear()
+    try:
+        for _, el in ET.iterparse(path, events=("end",)):
+            if el.tag == tag:
+                yield dict(el.attrib)
+                el.clear()
+    except ET.ParseError:
+        return
 
 
 def read_passages(run_dir: Path) -> pd.DataFrame:

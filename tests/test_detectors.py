@@ -176,3 +176,22 @@ def test_figures_tool_draws_the_flow_density_plot(default_run):
     assert proc.returncode == 0, proc.stderr
     png = out / "flow_density.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_outputs_cut_short_still_validate(default_run, tmp_path):
+    """A run that fails mid-way leaves unterminated XML: what is complete is used, nothing crashes."""
+    import shutil
+
+    from sumo_platoon.detectors import validate_run
+
+    out, _ = default_run
+    cut = tmp_path / "cut"
+    shutil.copytree(out, cut)
+    for name in ("e1.xml", "e1_instant.xml", "e2.xml"):
+        text = (cut / name).read_text()
+        (cut / name).write_text(text[: len(text) // 2])
+    table, entries = validate_run(cut)
+    assert len(table) == len(pd.read_csv(out / "validation.csv"))
+    assert entries["detectors"] == len(table)
+    # the upstream loop's passages all lie in the first half of the file: its flow is still measured
+    assert table.set_index("detector").at["e1_upstream", "flow"] == pytest.approx(3600.0, rel=0.01)

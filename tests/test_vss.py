@@ -14,7 +14,8 @@ VSS = str(DATA / "vss_up.add.xml")
 
 
 def test_vss_change_mid_run_changes_v_d_and_the_platoon_follows(write_scenario, tmp_path):
-    scenario = write_scenario({"traffic": {"additional": [VSS]}, "simulation": {"end": 30.0}})
+    scenario = write_scenario({"traffic": {"additional": [VSS]}, "simulation": {"end": 30.0},
+                               "platoon": {"leader_position": 400.0}, "profile": {"ramp_length": 200.0}})
     out = tmp_path / "run"
     assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
@@ -80,7 +81,8 @@ def test_speed_sign_off_the_route_is_a_clear_error(write_scenario, tmp_path, cap
 def test_limit_change_spread_over_time_keeps_the_leader_on_v_d(write_scenario, tmp_path):
     """With limit_change_time, v_d moves over that time and the feedforward keeps e1 ~ 0."""
     scenario = write_scenario({"traffic": {"additional": [VSS]}, "simulation": {"end": 20.0},
-                               "profile": {"limit_change_time": 5.0}})
+                               "platoon": {"leader_position": 400.0},
+                               "profile": {"ramp_length": 200.0, "limit_change_time": 5.0}})
     out = tmp_path / "run"
     assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
     lead = pd.read_csv(out / "trajectories.csv").query("index == 1").set_index("time")

@@ -7,6 +7,10 @@ Rooms of the package:
 - :mod:`sumo_platoon.profile`    the desired speed profile v_d(x) (pure numpy)
 - :mod:`sumo_platoon.network`    netconvert and route geometry from ``.net.xml``
 - :mod:`sumo_platoon.platoon`    the initial state and its placement
+- :mod:`sumo_platoon.plugin`     the controller attached to a user's own simulation (by ids)
+- :mod:`sumo_platoon.vss`        speed limits that change: speed signs, v_d rebuilt in time
+- :mod:`sumo_platoon.traffic`    background traffic and additional files
+- :mod:`sumo_platoon.closure`    the whole platoon leaving a closed lane
 - :mod:`sumo_platoon.kernel`     the only module that talks to libsumo/traci
 - :mod:`sumo_platoon.simulation` the stepping loop and the run folder
 - :mod:`sumo_platoon.metrics`    run metrics (pure)

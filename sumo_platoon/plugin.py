@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .closure import plan_moves
 from .controller import PlatoonController, PlatoonState
 from .kernel import SumoError, SumoKernel, step_listener
 from .network import Network, NetworkError, RouteGeometry, route_geometry
@@ -213,7 +214,7 @@ class Platoon(PlatoonController):
 
 def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float = 500.0,
                    leader: str = "platoon", sensor_range: float = 150.0, net_file: str | Path | None = None,
-                   watch_limits: bool = True) -> Platoon:
+                   change_lanes: bool = False, move_before: float = 400.0, **options) -> Platoon:
     """Take over vehicles of a running simulation as one platoon, leader first.
 
     Every member must be in the simulation already (call it after the step
@@ -230,7 +231,14 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
         Members, leader first.
     time_headway : float
         T [s].
+    change_lanes, move_before
+        Plan moves of the whole platoon off lanes that end or are closed on
+        its route (see :mod:`sumo_platoon.closure`).
+    **options
+        Passed to :class:`Platoon` (``watch_limits``, ``safety_decel``,
+        ``limit_change_time``).
     """
+
     kernel = SumoKernel(sumo)
     ids = [str(i) for i in vehicle_ids]
     present = set(kernel.vehicle_ids())
@@ -242,7 +250,7 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
         net = Network.read(net_path)
         route = list(kernel.routes([ids[-1]])[0])
         _, lanes = kernel.read_location([ids[-1]])
-        geometry = route_geometry(net, route, int(lanes[0]))
+        geometry = route_geometry(net, route, int(lanes[0]), change_lanes)
     except NetworkError as exc:
         raise SumoError(f"cannot attach the platoon: {exc}") from None
     lane_ids, lane_pos = kernel.lane_positions(ids)
@@ -258,6 +266,6 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
     profile = SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
     platoon = Platoon(kernel, ids, profile, time_headway, kernel.step_length(), depart_x, kernel.lengths(ids),
                       geometry=geometry, ramp_length=ramp_length, leader=leader, sensor_range=sensor_range,
-                      watch_limits=watch_limits)
+                      lane_moves=plan_moves(geometry, move_before), **options)
     platoon.attach()
     return platoon

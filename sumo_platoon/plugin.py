@@ -238,7 +238,6 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
         Passed to :class:`Platoon` (``watch_limits``, ``safety_decel``,
         ``limit_change_time``).
     """
-
     kernel = SumoKernel(sumo)
     ids = [str(i) for i in vehicle_ids]
     present = set(kernel.vehicle_ids())

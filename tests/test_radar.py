@@ -4,7 +4,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from sumo_platoon.network import build_network, sumo_binary
 from sumo_platoon.plugin import attach_platoon

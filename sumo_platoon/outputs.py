@@ -113,16 +113,14 @@ class TrajectoryWriter:
 
     ``categories`` maps a column to its labels: that column is then appended
     as integer codes (cheap per step) and written as the labels (a
-    dictionary column in Parquet).  A missing ``vehicle`` column is taken
-    from ``vehicle_ids[index - 1]``.  With pyarrow installed both files are
+    dictionary column in Parquet).  With pyarrow installed both files are
     written by Arrow (several times faster than pandas' CSV writer); without
     it, pandas writes the CSV.  ``csv=False`` writes Parquet alone (when
     pyarrow is there): formatting floats as text is most of a chunk's cost.
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
-                 name: str = "trajectories", categories: dict | None = None, vehicle_ids=None,
-                 csv: bool = True):
+                 name: str = "trajectories", categories: dict | None = None, csv: bool = True):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
@@ -133,7 +131,6 @@ class TrajectoryWriter:
         self.csv = csv or not self.parquet
         self.chunk_rows = chunk_rows
         self.categories = {c: [str(x) for x in labels] for c, labels in (categories or {}).items()}
-        self.vehicle_ids = None if vehicle_ids is None else [str(v) for v in vehicle_ids]
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
@@ -154,8 +151,6 @@ class TrajectoryWriter:
             self.flush()
 
     def _column(self, name: str) -> np.ndarray:
-        if name == "vehicle" and "vehicle" not in self._buf[0] and self.vehicle_ids is not None:
-            return np.concatenate([np.asarray(b["index"]) for b in self._buf]) - 1
         return np.concatenate([np.asarray(b[name]) for b in self._buf])
 
     def flush(self) -> None:
@@ -166,9 +161,7 @@ class TrajectoryWriter:
 
     def _flush(self) -> None:
         cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
-        labels = dict(self.categories)
-        if "vehicle" not in self._buf[0] and self.vehicle_ids is not None:
-            labels["vehicle"] = self.vehicle_ids
+        labels = self.categories
         self._buf.clear()
         self._rows_buffered = 0
         n = len(cols["time"])
@@ -209,6 +202,7 @@ class TrajectoryWriter:
             self._pq_writer.write_table(table)
 
     def _write_pandas(self, cols: dict, labels: dict) -> None:
+        cols = dict(cols)
         for c, codes in list(cols.items()):
             if c in labels:
                 cols[c] = np.asarray(labels[c], dtype=object)[codes]

@@ -62,6 +62,27 @@ def at_least(lo):
     return check
 
 
+def between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be between {lo} and {hi}"
+    return check
+
+
+def step_length_ok(v):
+    # SUMO keeps time in whole milliseconds
+    if not (0 < v <= 60 and math.isfinite(v)):
+        return "must be a number > 0 and <= 60"
+    if abs(v * 1000 - round(v * 1000)) > 1e-6:
+        return "must be a whole number of milliseconds (SUMO's time resolution)"
+    return None
+
+
+def sumo_id(v):
+    if not v or not all(c.isalnum() or c in "_-" for c in v) or not v.isascii():
+        return "must be a non-empty ASCII name of letters, digits, '_' or '-'"
+    return None
+
+
 def nonempty_str_list(v):
     if not v:
         return "must list at least one edge id"
@@ -70,13 +91,22 @@ def nonempty_str_list(v):
     return None
 
 
+def _file_list(v):
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of file names (strings)"
+    return None
+
+
+#: Tables whose list-of-files keys are resolved relative to the scenario file.
+FILE_LIST_KEYS = {"traffic": ("routes", "additional")}
+
 #: Controller models accepted by ``[controller] model``; other modules add theirs.
 CONTROLLER_MODELS = ["paper"]
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "simulation": {
-        "step_length": Key(float, 0.1, positive, "s", "SUMO step length"),
-        "end": Key(float, REQUIRED, positive, "s", "simulation end time"),
+        "step_length": Key(float, 0.1, step_length_ok, "s", "SUMO step length"),
+        "end": Key(float, REQUIRED, between(0.001, 1e7), "s", "simulation end time"),
         "integrator": Key(str, "euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic"),
         "seed": Key(int, 42, None, "", "SUMO random seed"),
@@ -92,8 +122,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "edges": Key(list, REQUIRED, nonempty_str_list, "", "edge ids in driving order"),
     },
     "platoon": {
-        "id": Key(str, "platoon", None, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
-        "vehicles": Key(int, REQUIRED, at_least(1), "", "number of vehicles n"),
+        "id": Key(str, "platoon", sumo_id, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
+        "vehicles": Key(int, REQUIRED, between(1, 100_000), "", "number of vehicles n"),
         "time_headway": Key(float, REQUIRED, positive, "s", "constant time headway T"),
         "speed": Key(float, None, non_negative, "m/s",
                      "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)"),
@@ -101,18 +131,49 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "lane": Key(int, 0, at_least(0), "", "lane index on the route's edges"),
         "vehicle_length": Key(float, 5.0, positive, "m", "vehicle length"),
         "perturbations": Key(list, [], None, "", "list of {vehicle, dx, dv} tables"),
+        "leader": Key(str, "platoon", one_of("platoon", "radar"), "",
+                      "who each member follows: the member ahead, or SUMO's vehicle ahead within sensor_range"),
+        "sensor_range": Key(float, 150.0, positive, "m", "radar range (leader = \"radar\")"),
+        "change_lanes": Key(bool, False, None, "",
+                            "let the platoon move, as a whole, off a lane that ends or is closed on the route"),
+        "move_before": Key(float, 400.0, positive, "m",
+                           "how far before the end of a closed lane the platoon may start its move"),
+        "safety_decel": Key(float, None, non_negative, "m/s^2",
+                            "collision-avoidance speed cap (0: off); omitted: 9 with the radar, off otherwise"),
     },
     "profile": {
         "ramp_length": Key(float, 500.0, non_negative, "m", "length of the ramp replacing each limit change"),
+        "limit_change_time": Key(float, 0.0, non_negative, "s",
+                                 "time over which v_d moves to a profile rebuilt after a limit change (0: at once)"),
     },
     "controller": {
         "model": Key(str, "paper", lambda v: one_of(*CONTROLLER_MODELS)(v), "", "who drives the platoon"),
+    },
+    "traffic": {
+        "routes": Key(list, [], _file_list, "",
+                      "SUMO route files with background vehicles or flows, any SUMO model"),
+        "additional": Key(list, [], _file_list, "",
+                          "SUMO additional files (variable speed signs, detectors, ...)"),
     },
     "output": {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
         "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
         "vehicles": Key(list, None, None, "", "1-based indices of the vehicles to log (omitted: all)"),
         "csv": Key(bool, True, None, "", "write trajectories.csv (false: Parquet only, much cheaper)"),
+    },
+    "detectors": {
+        "enabled": Key(bool, True, None, "", "place SUMO detectors and validate the steady state"),
+        "list": Key(list, [], None, "",
+                    "detectors {position, kind, length, period, window, id} (see detectors.DETECTOR_KEYS); "
+                    "empty: the default set"),
+        "e1_period": Key(float, None, positive, "s", "E1 aggregation period (default 10*T)"),
+        "e2_period": Key(float, None, positive, "s", "E2 aggregation period (default T)"),
+        "e2_length": Key(float, None, positive, "m", "E2 length (default a whole number of spacings T*v_d)"),
+        "spacing_policy": Key(str, "front_to_front", one_of("front_to_front", "bumper"), "",
+                              "spacing of the prediction: T*v front to front (the paper) or s0 + L + T*v"),
+        "standstill_gap": Key(float, 0.0, non_negative, "m", "s0 of the bumper spacing policy"),
+        "flow_tolerance": Key(float, 0.01, positive, "", "relative flow error that passes"),
+        "density_tolerance": Key(float, 0.02, positive, "", "relative density error that passes"),
     },
 }
 
@@ -176,12 +237,14 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     """
     problems: list[str] = []
     for table in raw:
-        if table not in SCHEMA:
+        if table not in SCHEMA and table != "platoons":
             near = difflib.get_close_matches(table, SCHEMA, n=1)
             hint = f" (did you mean [{near[0]}]?)" if near else f" (allowed: {', '.join(SCHEMA)})"
             problems.append(f"{source}: [{table}]: unknown table{hint}")
     out: dict[str, dict] = {}
     for table, keys in SCHEMA.items():
+        if table == "platoon":
+            continue   # checked by _check_platoons, with its perturbations
         given = raw.get(table, {})
         if not isinstance(given, dict):
             problems.append(f"{source}: [{table}] must be a table, got {given!r}")
@@ -196,25 +259,11 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
     if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
         problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
 
-    pl = out["platoon"]
-    perts = []
-    for j, p in enumerate(pl.get("perturbations", [])):
-        where = f"[platoon].perturbations[{j}]"
-        if not isinstance(p, dict):
-            problems.append(f"{source}: {where}: must be a table with vehicle, dx, dv")
-            continue
-        sub = []
-        q = _check_table(where, p, PERTURBATION_KEYS, sub)
-        problems += [f"{source}: {s}" for s in sub]
-        n = pl.get("vehicles")
-        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
-            problems.append(f"{source}: {where}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
-        perts.append(q)
-    if "perturbations" in pl:
-        pl["perturbations"] = perts
+    out["platoons"] = _check_platoons(raw, out, source, problems)
 
     chosen = out["output"].get("vehicles")
-    n = pl.get("vehicles")
+    sizes = [q.get("vehicles") for q in out["platoons"] or []]
+    n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
     if chosen is not None and isinstance(n, int):
         if not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n for i in chosen):
             problems.append(f"{source}: [output].vehicles: must list vehicle indices 1..{n}, got {chosen!r}")
@@ -222,12 +271,84 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         problems.append(f"{source}: [output].csv: false needs parquet = true (else no trajectories are written)")
 
     sim = out["simulation"]
-    if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:
-        problems.append(f"{source}: [simulation].end: must be at least one step_length "
-                        f"({sim['step_length']} s), got {sim['end']}")
+    if "step_length" in sim and "end" in sim:
+        steps = sim["end"] / sim["step_length"]
+        if steps < 1:
+            problems.append(f"{source}: [simulation].end: must be at least one step_length "
+                            f"({sim['step_length']} s), got {sim['end']}")
+        elif abs(steps - round(steps)) > 1e-6 * max(steps, 1):
+            problems.append(f"{source}: [simulation].end: must be a whole number of steps of "
+                            f"{sim['step_length']} s, got {sim['end']} ({steps:.3f} steps)")
     if problems:
         raise ScenarioError(problems)
     return out
+
+
+def _check_platoon(where: str, given: dict, source: str, problems: list[str]) -> dict:
+    """One platoon table (``[platoon]`` or an entry of ``[[platoons]]``), with its perturbations."""
+    sub: list[str] = []
+    pl = _check_table(where, given, SCHEMA["platoon"], sub)
+    problems += [f"{source}: {p}" for p in sub]
+    perts = []
+    for j, p in enumerate(pl.get("perturbations", [])):
+        at = f"{where}.perturbations[{j}]"
+        if not isinstance(p, dict):
+            problems.append(f"{source}: {at}: must be a table with vehicle, dx, dv")
+            continue
+        sub = []
+        q = _check_table(at, p, PERTURBATION_KEYS, sub)
+        problems += [f"{source}: {s}" for s in sub]
+        n = pl.get("vehicles")
+        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
+            problems.append(f"{source}: {at}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
+        perts.append(q)
+    if "perturbations" in pl:
+        pl["perturbations"] = perts
+    return pl
+
+
+def _check_platoons(raw: dict, out: dict, source: str, problems: list[str]) -> list[dict]:
+    """``[platoon]`` (one platoon) or ``[[platoons]]`` (several, each with its own id, T, lane...)."""
+    if "platoons" not in raw:
+        given = raw.get("platoon", {})
+        if not isinstance(given, dict):
+            problems.append(f"{source}: [platoon] must be a table, got {given!r}")
+            given = {}
+        out["platoon"] = _check_platoon("[platoon]", given, source, problems)
+        return [out["platoon"]]
+    given = raw["platoons"]
+    if "platoon" in raw:
+        problems.append(f"{source}: [platoon] and [[platoons]]: give one platoon as [platoon] "
+                        f"or several as [[platoons]], not both")
+    if not isinstance(given, list) or not given or not all(isinstance(t, dict) for t in given):
+        problems.append(f"{source}: [[platoons]]: must be an array of tables, one per platoon")
+        out["platoon"] = {}
+        return []
+    platoons = [_check_platoon(f"[[platoons]][{j}]", t, source, problems) for j, t in enumerate(given)]
+    ids = [p.get("id") for p in platoons]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        problems.append(f"{source}: [[platoons]].id: every platoon needs its own id, "
+                        f"{', '.join(repr(d) for d in dup)} is used more than once")
+    out["platoon"] = platoons[0]
+    return platoons
+
+
+#: Prefix of a path inside the installed eclipse-sumo package (its SUMO_HOME).
+SUMO_PREFIX = "sumo:"
+
+
+def resolve_file(scenario: Path, rel: str) -> Path:
+    """A scenario's file path: ``sumo:tools/game/...`` is looked up in the installed
+    eclipse-sumo wheel (``sumo.SUMO_HOME``) at run time; anything else is relative to
+    the scenario file."""
+    if rel.startswith(SUMO_PREFIX):
+        try:
+            import sumo  # the eclipse-sumo wheel, no simulation started
+        except ImportError:
+            return Path(rel)
+        return (Path(sumo.SUMO_HOME) / rel[len(SUMO_PREFIX):]).resolve()
+    return (scenario.parent / rel).resolve()
 
 
 def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
@@ -255,10 +376,19 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
         rel = sc["network"].get(key)
         if rel is None:
             continue
-        full = (path.parent / rel).resolve()
+        full = resolve_file(path, rel)
         if not full.is_file():
             problems.append(f"{path}: [network].{key}: file not found: {full}")
         sc["network"][key] = str(full)
+    for table, keys in FILE_LIST_KEYS.items():
+        for key in keys:
+            files = []
+            for rel in sc[table].get(key, []):
+                full = resolve_file(path, rel)
+                if not full.is_file():
+                    problems.append(f"{path}: [{table}].{key}: file not found: {full}")
+                files.append(str(full))
+            sc[table][key] = files
     if problems:
         raise ScenarioError(problems)
     sc["_source"] = str(path.resolve())

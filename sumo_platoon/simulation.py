@@ -19,15 +19,17 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from . import __version__
+from .closure import plan_moves
 from .control import MODE_NAMES
-from .controller import PlatoonController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
 from .outputs import TrajectoryWriter, write_csv, write_json
 from .platoon import PlacementError, check_fits, initial_state
+from .plugin import Platoon
 from .profile import ProfileError, SpeedProfile
 from .scenario import ScenarioError
+from .traffic import additional_files, check_additional, route_files
 
 
 @dataclass
@@ -45,6 +47,7 @@ class Prepared:
     routes_path: Path
     depart_x: np.ndarray   # route position of each vehicle's depart point [m]
     extra_files: dict = field(default_factory=dict)
+    platoons: list = field(default_factory=list)   # every PreparedPlatoon; the fields above are the first's
 
 
 def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
@@ -52,8 +55,59 @@ def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
     return SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
 
 
+@dataclass
+class PreparedPlatoon:
+    """One platoon of a scenario, ready to insert."""
+
+    config: dict           # its [platoon] / [[platoons]] table
+    geometry: RouteGeometry
+    profile: SpeedProfile
+    x0: np.ndarray
+    y0: np.ndarray
+    ids: list[str]
+    depart_x: np.ndarray | None = None
+
+
+def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPlatoon:
+    """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake)."""
+    src = sc.get("_source", "<scenario>")
+    try:
+        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"], pl["change_lanes"])
+    except NetworkError as exc:
+        raise ScenarioError([f"{src}: [network]/[route]{where}: {exc}"]) from None
+    try:
+        profile = speed_profile(geometry, sc["profile"]["ramp_length"])
+        profile.check_theorem(pl["time_headway"])
+    except ProfileError as exc:
+        raise ScenarioError([f"{src}: [profile].ramp_length{where}: {exc}"]) from None
+    x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
+                           pl["speed"], pl["perturbations"])
+    try:
+        check_fits(x0, y0, pl["vehicle_length"], geometry)
+    except PlacementError as exc:
+        raise ScenarioError([f"{src}: [platoon]{where}: {exc}"]) from None
+    ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
+    return PreparedPlatoon(pl, geometry, profile, x0, y0, ids)
+
+
+def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
+    """Platoons that start on the same lane must not overlap."""
+    problems = []
+    for i, a in enumerate(platoons):
+        for b in platoons[i + 1:]:
+            if a.geometry.lane_ids[0] != b.geometry.lane_ids[0]:
+                continue
+            a_lo, a_hi = a.x0.min() - a.config["vehicle_length"], a.x0.max()
+            b_lo, b_hi = b.x0.min() - b.config["vehicle_length"], b.x0.max()
+            if a_lo < b_hi and b_lo < a_hi:
+                problems.append(f"[[platoons]]: platoons '{a.config['id']}' ({a_lo:.1f}..{a_hi:.1f} m) and "
+                                f"'{b.config['id']}' ({b_lo:.1f}..{b_hi:.1f} m) overlap on lane "
+                                f"{a.geometry.lane_index[0]}: move one leader_position")
+    return problems
+
+
 def prepare(sc: dict, out_dir: Path) -> Prepared:
-    """Build the network, the profile and the platoon; write the route file.
+    """Build the network, the profiles and the platoons; write the route file.
 
     Problems a user can fix are raised as :class:`ScenarioError`.
     """
@@ -67,60 +121,62 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
         else:
             net_path = build_network(Path(net_cfg["nodes"]), Path(net_cfg["edges"]), out_dir / "network.net.xml")
         net = Network.read(net_path)
-        pl = sc["platoon"]
-        geometry = route_geometry(net, sc["route"]["edges"], pl["lane"])
     except NetworkError as exc:
         raise ScenarioError([f"{src}: [network]/[route]: {exc}"]) from None
-    try:
-        profile = speed_profile(geometry, sc["profile"]["ramp_length"])
-        profile.check_theorem(pl["time_headway"])
-    except ProfileError as exc:
-        raise ScenarioError([f"{src}: [profile].ramp_length: {exc}"]) from None
-    x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
-                           pl["speed"], pl["perturbations"])
-    try:
-        check_fits(x0, y0, pl["vehicle_length"], geometry)
-    except PlacementError as exc:
-        raise ScenarioError([f"{src}: [platoon]: {exc}"]) from None
-    ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
-    routes_path, depart_x = write_routes(out_dir / "platoon.rou.xml", sc, geometry, ids, x0, y0)
-    return Prepared(sc, out_dir, net_path, geometry, profile, x0, y0, ids, routes_path, depart_x)
+    configs = sc.get("platoons") or [sc["platoon"]]
+    several = len(configs) > 1
+    platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl['id']}')" if several else "") for pl in configs]
+    problems = check_additional(sc, net, platoons[0].geometry.edges) + check_apart(platoons)
+    if problems:
+        raise ScenarioError([f"{src}: {p}" for p in problems])
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons)
+    first = platoons[0]
+    return Prepared(sc, out_dir, net_path, first.geometry, first.profile, first.x0, first.y0, first.ids,
+                    routes_path, first.depart_x, platoons=platoons)
 
 
-def vtype_attributes(sc: dict) -> dict:
+def vtype_attributes(pl: dict) -> dict:
     """vType attributes for platoon vehicles under the paper's law.
 
     SUMO's car-following model is overridden by setSpeed every step; its
     limits are set wide so that nothing of SUMO's clamps the command.
     """
-    return {"length": sc["platoon"]["vehicle_length"], "minGap": 0.0, "accel": 50.0, "decel": 50.0,
+    return {"length": pl["vehicle_length"], "minGap": 0.0, "accel": 50.0, "decel": 50.0,
             "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def write_routes(path: Path, sc: dict, geometry: RouteGeometry, ids, x0, y0) -> tuple[Path, np.ndarray]:
-    """SUMO route file inserting the platoon exactly at (x0, y0) at time 0.
+def write_routes(path: Path, platoons: list[PreparedPlatoon]) -> Path:
+    """SUMO route file inserting every platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
+    Sets each platoon's ``depart_x`` (route position of the depart point).
     """
-    k, pos = geometry.locate(x0)
-    attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(sc).items())
-    lines = ["<routes>", f'    <vType id="platoon_type" {attrs}/>']
-    for vid, ki, p, y in zip(ids, k, pos, y0):
-        edges = " ".join(geometry.edges[ki:])
-        lines.append(
-            f'    <vehicle id={quoteattr(vid)} type="platoon_type" depart="0" departPos="{p:.9f}" '
-            f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
-            f'<route edges="{edges}"/></vehicle>')
+    lines = ["<routes>"]
+    for pp in platoons:
+        vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
+        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(pp.config).items())
+        lines.append(f'    <vType id={quoteattr(vtype)} {attrs}/>')
+    for pp in platoons:
+        vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
+        geometry = pp.geometry
+        k, pos = geometry.locate(pp.x0)
+        for vid, ki, p, y in zip(pp.ids, k, pos, pp.y0):
+            edges = " ".join(geometry.edges[ki:])
+            lines.append(
+                f'    <vehicle id={quoteattr(vid)} type={quoteattr(vtype)} depart="0" departPos="{p:.9f}" '
+                f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
+                f'<route edges="{edges}"/></vehicle>')
+        pp.depart_x = geometry.start[k] + pos
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    depart_x = geometry.start[k] + pos
-    return path, depart_x
+    return path
 
 
 def sumo_command(p: Prepared) -> list[str]:
     sim = p.scenario["simulation"]
-    cmd = [sumo_binary("sumo"), "--net-file", str(p.net_path), "--route-files", str(p.routes_path),
+    routes = ",".join([str(p.routes_path)] + route_files(p.scenario))
+    cmd = [sumo_binary("sumo"), "--net-file", str(p.net_path), "--route-files", routes,
            "--begin", "0", "--end", repr(float(sim["end"])), "--step-length", repr(float(sim["step_length"])),
            "--seed", str(sim["seed"]),
            "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
@@ -129,7 +185,34 @@ def sumo_command(p: Prepared) -> list[str]:
            "--time-to-teleport", "-1", "--no-step-log", "true", "--log", str(p.out_dir / "sumo.log")]
     if sim["integrator"] == "ballistic":
         cmd += ["--step-method.ballistic", "true"]
+    if additional_files(p.scenario):
+        cmd += ["--additional-files", ",".join(additional_files(p.scenario))]
     return cmd
+
+
+#: SUMO options that take a comma-separated list and may be given only once.
+LIST_OPTIONS = ("--additional-files", "--route-files")
+
+
+def merge_list_options(cmd: list[str]) -> list[str]:
+    """Join repeated list options (several hooks adding additional files) into one, in order.
+
+    SUMO refuses an option given twice.
+    """
+    out, merged = [], {}
+    i = 0
+    while i < len(cmd):
+        if cmd[i] in LIST_OPTIONS and i + 1 < len(cmd):
+            if cmd[i] in merged:
+                out[merged[cmd[i]]] += "," + cmd[i + 1]
+            else:
+                out += [cmd[i], cmd[i + 1]]
+                merged[cmd[i]] = len(out) - 1
+            i += 2
+        else:
+            out.append(cmd[i])
+            i += 1
+    return out
 
 
 class Progress:
@@ -186,16 +269,26 @@ def register_hook(cls: type[RunHook]) -> type[RunHook]:
     return cls
 
 
+def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float) -> Platoon:
+    """The controller of one prepared platoon."""
+    pl = pp.config
+    return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
+                   geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
+                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
+                   lane_moves=plan_moves(pp.geometry, pl["move_before"]),
+                   limit_change_time=sc["profile"]["limit_change_time"])
+
+
 def log_columns(state, rows=None) -> dict:
     """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller).
 
     ``rows`` (positions in the state's arrays) selects the vehicles to log.
-    ``mode`` stays an integer code and ``vehicle`` is left to the writer,
-    which turns both into labels once per chunk rather than once per step.
+    ``mode`` stays an integer code: the writer turns it into its label once
+    per chunk rather than once per step.
     """
     fb = state.feedback
-    cols = {"index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel, "mode": fb.mode,
-            "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
+    cols = {"vehicle": state.ids, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
+            "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
@@ -203,13 +296,26 @@ def log_columns(state, rows=None) -> dict:
 
 
 def _log_selection(sc: dict, n: int):
-    """Boolean mask over the platoon of the vehicles to log (None: all)."""
+    """Boolean mask over a platoon of n of the vehicles to log (None: all)."""
     chosen = sc["output"].get("vehicles")
     if chosen is None:
         return None
     mask = np.zeros(n, dtype=bool)
-    mask[np.asarray(chosen, dtype=int) - 1] = True
+    chosen = np.asarray(chosen, dtype=int)
+    mask[chosen[chosen <= n] - 1] = True
     return mask
+
+
+def _log_step(kernel: SumoKernel, writer: TrajectoryWriter, st, mask) -> None:
+    """Log one platoon's step: every member, or those of ``mask`` (by 1-based index)."""
+    if mask is None:
+        edges, lanes = kernel.read_location(st.ids)
+        writer.append(log_columns(st) | {"edge": edges, "lane": lanes})
+    else:
+        rows = np.flatnonzero(mask[st.index - 1])
+        if rows.size:
+            edges, lanes = kernel.read_location(st.ids[rows])
+            writer.append(log_columns(st, rows) | {"edge": edges, "lane": lanes})
 
 
 class _Terminated(Exception):
@@ -220,8 +326,14 @@ def _raise_terminated(signum, frame):
     raise _Terminated()
 
 
-def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo") -> dict:
-    """Run a validated scenario; write the run folder; return the summary dict."""
+def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo",
+                 gui: bool = False) -> dict:
+    """Run a validated scenario; write the run folder; return the summary dict.
+
+    ``gui`` runs sumo-gui through traci (``backend`` is then ``"traci"``).
+    """
+    if gui:
+        backend = "traci"
     t_wall = wallclock.perf_counter()
     p = prepare(sc, out_dir)
     sim, pl = sc["simulation"], sc["platoon"]
@@ -233,48 +345,51 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
 
     hooks = [h() for h in RUN_HOOKS]
     kernel = SumoKernel(backend)
-    cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
-    controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
-                                   pl["vehicle_length"])
+    cmd = merge_list_options(sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)])
+    if gui:
+        cmd[0] = sumo_binary("sumo-gui")
+        cmd += ["--start", "true", "--quit-on-end", "true"]
+    controllers = [make_controller(kernel, sc, pp, dt) for pp in p.platoons]
     status, cause = "completed", ""
-    stats = RunningStats(len(p.ids))
+    stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
     collisions: list = []
+    departed: set[str] = set()
     steps = 0
-    log_mask = _log_selection(sc, len(p.ids))
-    logging = log_mask is None or bool(log_mask.any())
+    log_masks = [_log_selection(sc, len(pp.ids)) for pp in p.platoons]
+    logging = any(m is None or m.any() for m in log_masks)
     writer = TrajectoryWriter(p.out_dir, parquet=sc["output"]["parquet"], csv=sc["output"]["csv"],
-                              categories={"mode": MODE_NAMES}, vehicle_ids=p.ids)
+                              categories={"mode": MODE_NAMES})
     bar = Progress(end, progress)
+    n_members = sum(len(pp.ids) for pp in p.platoons)
     # a run folder that a hard kill leaves behind still says what happened
-    write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": len(p.ids), "time_reached": 0.0})
+    write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": n_members, "time_reached": 0.0})
     old_term = _install_sigterm()
     failure = None
     t_loop = cpu_loop = 0.0
     try:
         kernel.start(cmd)
-        kernel.step()  # inserts the platoon at t = dt without moving it
+        kernel.step()  # inserts the platoons at t = dt without moving them
         present = set(kernel.vehicle_ids())
-        missing = [i for i in p.ids if i not in present]
+        missing = [i for pp in p.platoons for i in pp.ids if i not in present]
         if missing:
             raise SumoError(f"SUMO did not insert {len(missing)} platoon vehicle(s), first {missing[0]}; see sumo.log")
-        controller.attach()
+        for c in controllers:
+            c.attach()
         for h in hooks:
             h.on_start(p, kernel)
         t_loop, cpu_loop = wallclock.perf_counter(), wallclock.process_time()
         while kernel.time() < end - 0.5 * dt:
-            state = controller.step()          # read, compute, apply
-            if state is None:
+            states = [c.step() for c in controllers]    # read, compute, apply
+            if all(st is None for st in states):
                 break
-            stats.update(state.index - 1, state.headway, state.feedback.speed_error, state.feedback.accel,
-                         state.gap)
-            if logging and steps % log_every == 0:
-                if log_mask is None:
-                    edges, lanes = kernel.read_location(state.ids)
-                    writer.append(log_columns(state) | {"edge": edges, "lane": lanes})
-                else:
-                    rows = np.flatnonzero(log_mask[state.index - 1])
-                    edges, lanes = kernel.read_location(state.ids[rows])
-                    writer.append(log_columns(state, rows) | {"edge": edges, "lane": lanes})
+            log_now = logging and steps % log_every == 0
+            for st, run_stats, mask in zip(states, stats, log_masks):
+                if st is None:
+                    continue
+                run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
+                if log_now:
+                    _log_step(kernel, writer, st, mask)
+            state = next(st for st in states if st is not None)
             kernel.step()
             steps += 1
             for h in hooks:
@@ -285,7 +400,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
                 if sim["on_collision"] == "stop":
                     status, cause = "collision", _describe_collision(new[0])
                     break
-            controller.drop(kernel.arrived_ids())
+            departed.update(kernel.departed_ids())
+            arrived = kernel.arrived_ids()
+            for c in controllers:
+                c.drop(arrived)
             bar.update(state.time)
     except KeyboardInterrupt:
         status, cause = "interrupted", "interrupted by the user (Ctrl-C)"
@@ -307,21 +425,45 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         kernel.close()
         _restore_sigterm(old_term)
 
-    per_vehicle = stats.frame(p.ids)
+    frames = [st.frame(pp.ids) for st, pp in zip(stats, p.platoons)]
+    import pandas as pd
+
+    if len(frames) > 1:
+        for f, pp in zip(frames, p.platoons):
+            f.insert(0, "platoon", pp.config["id"])
+    per_vehicle = pd.concat(frames, ignore_index=True)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
-    summary = stats.summary(per_vehicle)
+    summary = RunningStats.summary(per_vehicle)
+    members = {i for pp in p.platoons for i in pp.ids}
     summary.update({
-        "status": status, "cause": cause, "vehicles": len(p.ids), "steps": steps,
+        "status": status, "cause": cause, "vehicles": len(per_vehicle), "steps": steps,
         "time_end": steps * dt, "time_reached": time_reached, "step_length": dt,
         "time_headway": float(pl["time_headway"]),
         "collisions": len({(c.collider, c.victim) for c in collisions}),
+        "platoon_collisions": len({(c.collider, c.victim) for c in collisions
+                                   if c.collider in members or c.victim in members}),
         "collision_events": [c.__dict__ for c in collisions[:100]],
+        "background_vehicles": len(departed - members),
         "profile_lipschitz": p.profile.lipschitz, "profile_v_min": p.profile.v_min,
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
-        "loop_seconds": t_loop, "step_seconds": t_loop / steps if steps else None,
-        "loop_cpu_seconds": cpu_loop,
+        "loop_seconds": t_loop, "step_seconds": t_loop / steps if steps else None, "loop_cpu_seconds": cpu_loop,
     })
+    if len(frames) > 1:
+        summary["platoons"] = {pp.config["id"]: RunningStats.summary(f) | {
+            "vehicles": len(pp.ids), "time_headway": pp.config["time_headway"]}
+            for f, pp in zip(frames, p.platoons)}
+    changes = [ch for c in controllers if c.watcher for ch in c.watcher.changes]
+    if changes:
+        write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
+        summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
+    moves = [m.record() | {"platoon": pp.config["id"], "edge": pp.geometry.edges[m.edge_index]}
+             for c, pp in zip(controllers, p.platoons) for m in c.lane_moves]
+    if moves:
+        summary["lane_moves"] = moves
+    capped = sum(c.capped_steps for c in controllers)
+    if capped:
+        summary["safety_capped_steps"] = capped
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall
@@ -362,3 +504,7 @@ def _profile_frame(profile: SpeedProfile):
     import pandas as pd
 
     return pd.DataFrame({"x": profile.knots_x, "v_desired": profile.knots_v})
+
+
+# Modules that register run hooks (imported last: they import this module).
+from . import detectors  # noqa: E402,F401

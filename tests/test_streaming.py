@@ -24,7 +24,7 @@ WORKZONE = ROOT / "scenarios" / "workzone.toml"
 
 def fake_step(n: int, t: float, offset: int = 0) -> dict:
     index = np.arange(1, n + 1)
-    return {"time": np.full(n, t), "index": index, "x": 1000.0 - 20 * index, "speed": np.full(n, 20.0),
+    return {"time": np.full(n, t), "vehicle": np.array([f"p.{i}" for i in index], dtype=object), "index": index, "x": 1000.0 - 20 * index, "speed": np.full(n, 20.0),
             "accel": np.zeros(n), "mode": (index % 2).astype(np.int8), "e1": np.zeros(n),
             "e2": np.where(index == 1, np.nan, 0.5), "v_desired": np.full(n, 20.0),
             "headway": np.where(index == 1, np.nan, 1.0), "gap": np.where(index == 1, np.nan, 15.0),
@@ -33,8 +33,7 @@ def fake_step(n: int, t: float, offset: int = 0) -> dict:
 
 def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
     pytest.importorskip("pyarrow")
-    ids = [f"p.{i}" for i in range(1, 51)]
-    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]}, vehicle_ids=ids)
+    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]})
     most = 0
     for k in range(101):
         w.append(fake_step(50, 0.1 * k))
@@ -48,7 +47,7 @@ def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
     assert csv["vehicle"].iloc[:3].tolist() == ["p.1", "p.2", "p.3"]
     assert set(csv["mode"]) == {"speed", "spacing"}
     assert csv["e2"].isna().sum() == 101  # the leader's missing spacing error is an empty cell
-    pd.testing.assert_frame_equal(csv, pq.astype({"vehicle": str, "mode": str, "edge": str}), check_dtype=False)
+    pd.testing.assert_frame_equal(csv, pq.astype({"mode": str}), check_dtype=False)
     assert not list(tmp_path.glob("*.part"))
 
 

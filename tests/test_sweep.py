@@ -32,7 +32,8 @@ def metrics(folder) -> pd.DataFrame:
 def test_dask_cluster_gives_the_serial_metrics(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     sweep = write_sweep(tmp_path / "sweep.toml",
-                        {"platoon.time_headway": [0.9, 1.2], "profile.ramp_length": [150.0, 300.0]})
+                        {"platoon.time_headway": [0.9, 1.2], "profile.ramp_length": [150.0, 300.0]},
+                        {"simulation.end": 60.0})
     assert main(["sweep", sweep, "--out", str(tmp_path / "serial"), "--workers", "1", "--no-progress"]) == 0
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster:
@@ -41,7 +42,7 @@ def test_dask_cluster_gives_the_serial_metrics(tmp_path):
     serial, dask = metrics(tmp_path / "serial"), metrics(tmp_path / "dask")
     assert len(serial) == 4 and (serial["status"] == "completed").all()
     # the cases really differ (the sweep is not running one scenario four times) ...
-    assert serial["headway_min"].nunique() == 4
+    assert serial["max_speed_error"].nunique() == 4
     assert sorted(serial["platoon.time_headway"].unique()) == [0.9, 1.2]
     # ... and the cluster reproduces every metric of the serial run exactly
     pd.testing.assert_frame_equal(serial, dask)

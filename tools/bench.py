@@ -60,6 +60,8 @@ time_headway = 1.0
 leader_position = {leader}
 [profile]
 ramp_length = 500.0
+[detectors]
+enabled = false
 [output]
 {log}""")
     return path
@@ -125,6 +127,8 @@ def child_controlled(scenario: Path, out: Path, steps: int) -> dict:
 
 #: Logging variants of the paper run.
 LOGGING = {"full": {}, "parquet": {"output.csv": False}, "none": {"output.vehicles": [], "output.parquet": False}}
+#: The paper runs compare the control loop with SUMO's model: no detectors on either side.
+NO_DETECTORS = {"detectors.enabled": False}
 
 
 def child_paper(scenario: Path, out: Path, logging: str) -> dict:
@@ -132,7 +136,7 @@ def child_paper(scenario: Path, out: Path, logging: str) -> dict:
     from sumo_platoon.simulation import run_scenario
 
     t0, c0 = time.perf_counter(), time.process_time()
-    s = run_scenario(load_scenario(scenario, LOGGING[logging]), out, progress=False)
+    s = run_scenario(load_scenario(scenario, LOGGING[logging] | NO_DETECTORS), out, progress=False)
     return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
             "status": s["status"], "steps": s["steps"]}
 
@@ -148,7 +152,7 @@ def child_cacc(scenario: Path, out: Path, fcd: bool = False) -> dict:
     from sumo_platoon.simulation import prepare, sumo_command
 
     t0, c0 = time.perf_counter(), time.process_time()
-    sc = load_scenario(scenario)
+    sc = load_scenario(scenario, NO_DETECTORS)
     p = prepare(sc, out)
     text = p.routes_path.read_text()
     T = sc["platoon"]["time_headway"]
@@ -244,7 +248,8 @@ def bench_steps(work: Path, sizes, steps: int, repeat: int) -> dict:
 
 
 def bench_paper(work: Path, repeat: int) -> dict:
-    print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps), whole run, median of {repeat}")
+    print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps, detectors off), whole run, "
+          f"median of {repeat}")
     kinds = {"full": "sumo-platoon, CSV+Parquet log", "parquet": "Parquet-only log", "none": "no trajectories",
              "cacc": "SUMO CACC (tau = T)", "cacc_fcd": "CACC + fcd-output"}
     wall = {k: [] for k in kinds}
@@ -289,7 +294,7 @@ def bench_memory(work: Path, steps_short: int, steps_long: int) -> dict:
 def bench_sweep(work: Path) -> dict:
     print("\n4. a 16-case sweep of the paper scenario (60 s each), 2 workers against 1")
     sweep = work / "sweep.toml"
-    sweep.write_text(f'scenario = "{WORKZONE}"\n[set]\nsimulation.end = 60.0\n[grid]\n'
+    sweep.write_text(f'scenario = "{WORKZONE}"\n[set]\nsimulation.end = 60.0\ndetectors.enabled = false\n[grid]\n'
                      'platoon.time_headway = [0.9, 1.0, 1.1, 1.2]\nprofile.ramp_length = [400.0, 500.0, 600.0, 700.0]\n')
     t = {}
     for workers in (1, 2):

@@ -249,26 +249,29 @@ def _execute_local(specs: list[dict], workers: int):
             raise
 
 
-def _execute_dask(specs: list[dict], address: str):
+def dask_client(address: str):
+    """A client of the Dask scheduler at ``address``; a user error if it cannot be reached."""
     try:
-        from dask.distributed import Client, as_completed as dask_completed
+        from dask.distributed import Client
     except ImportError:
         raise ScenarioError(["--scheduler needs dask.distributed: pip install 'sumo_platoon[dask]'"]) from None
     try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
         raise ScenarioError([f"--scheduler {address}: cannot reach the Dask scheduler ({exc})"]) from None
-    try:
-        futures = [client.submit(run_case, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False)
-                   for s in specs]
-        for fut in dask_completed(futures):
-            try:
-                yield fut.result()
-            except Exception as exc:  # the worker itself died or the task was lost
-                spec = specs[futures.index(fut)]
-                yield _record(spec, {"status": "error"}, f"Dask: {type(exc).__name__}: {exc}")
-    finally:
-        client.close()
+
+
+def _execute_dask(specs: list[dict], client):
+    from dask.distributed import as_completed as dask_completed
+
+    futures = [client.submit(run_case, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False)
+               for s in specs]
+    for fut in dask_completed(futures):
+        try:
+            yield fut.result()
+        except Exception as exc:  # the worker itself died or the task was lost
+            spec = specs[futures.index(fut)]
+            yield _record(spec, {"status": "error"}, f"Dask: {type(exc).__name__}: {exc}")
 
 
 def records_frame(records: list[dict]) -> pd.DataFrame:
@@ -291,6 +294,7 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
     """Run every case of a sweep not already finished; write and return the sweep table."""
     out_dir = Path(out_dir)
     cases = load_sweep(sweep_file, out_dir)
+    client = dask_client(scheduler) if scheduler else None  # before anything is written
     out_dir.mkdir(parents=True, exist_ok=True)
     records, todo = [], []
     for case in cases:
@@ -300,8 +304,8 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
     for rec in records:
         bar.update(rec)
     specs = [c.spec() for c in todo]
-    if scheduler:
-        results = _execute_dask(specs, scheduler)
+    if client is not None:
+        results = _execute_dask(specs, client)
     else:
         results = _execute_local(specs, workers or os.cpu_count() or 1)
     try:
@@ -310,6 +314,8 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
             bar.update(rec)
     finally:
         bar.close()
+        if client is not None:
+            client.close()
         frame = records_frame(records)
         write_csv(out_dir / "sweep.csv", frame)
         if parquet_available():

@@ -82,6 +82,17 @@ def cmd_run(args) -> int:
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
 
 
+def cmd_compare(args) -> int:
+    from .compare import compare
+
+    out = Path(args.out)
+    df = compare(Path(args.scenario), out, args.models, _overrides(args),
+                 log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
+    print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'}")
+    print((out / "comparison.md").read_text(encoding="utf-8").split("\n\nColumns:")[0])
+    return EXIT_OK if (df["status"] == "completed").all() else EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
@@ -96,6 +107,19 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    from .models import ALL_MODELS
+
+    cmp_ = sub.add_parser("compare", help="run the paper's law and SUMO's car-following models on one scenario")
+    cmp_.add_argument("scenario", help="scenario TOML file")
+    cmp_.add_argument("--out", required=True, help="folder for the run folders, comparison.csv and comparison.md")
+    cmp_.add_argument("--models", nargs="+", metavar="MODEL",
+                      help="models to run (default: all): " + ", ".join(ALL_MODELS))
+    cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
+    cmp_.add_argument("--end", type=float, help="override [simulation] end [s]")
+    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    cmp_.add_argument("--no-progress", action="store_true", help="no per-model progress lines")
+    cmp_.set_defaults(func=cmd_compare)
     return parser
 
 

@@ -16,7 +16,9 @@ import numpy as np
 #: Active branch codes returned in :attr:`Feedback.mode`.
 SPEED = 0
 SPACING = 1
-MODE_NAMES = np.array(["speed", "spacing"])
+#: Code of a vehicle driven by SUMO's own car-following model (nothing commanded).
+SUMO_DRIVEN = 2
+MODE_NAMES = np.array(["speed", "spacing", "sumo"])
 
 
 class Feedback(NamedTuple):

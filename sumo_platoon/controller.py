@@ -12,11 +12,11 @@ it for scenario files; a user can drive it from their own loop.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .control import Feedback, predecessor_states, switched_feedback
+from .control import SUMO_DRIVEN, Feedback, predecessor_states, switched_feedback
 from .kernel import SumoKernel
 from .profile import SpeedProfile
 
@@ -131,3 +131,53 @@ class PlatoonController:
         state = self.compute(self.kernel.time(), live, x, y)
         self.apply(state)
         return state
+
+
+class SumoDrivenController(PlatoonController):
+    """The same platoon, driven by SUMO's own car-following model.
+
+    Reads and computes exactly like :class:`PlatoonController` (so e1, e2,
+    headway and gap are logged against the same v_d(x) and T), but commands
+    nothing: ``accel`` is SUMO's acceleration over the last step and the mode
+    is ``sumo``.  Lane changes are off; SUMO's speed checks stay on.
+
+    Parameters
+    ----------
+    parameters : dict, optional
+        ``vehicle.setParameter`` keys set once on every member at attach
+        (for example Plexe's ``carFollowModel.ccac``).
+    cruise_parameter : str, optional
+        A parameter that must carry the desired speed [m/s] (Plexe's
+        ``carFollowModel.ccds``): it is set to the limit of each member's
+        current lane whenever that limit changes, the step drop SUMO's own
+        models see.
+    """
+
+    def __init__(self, *args, parameters: dict | None = None, cruise_parameter: str | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.parameters = dict(parameters or {})
+        self.cruise_parameter = cruise_parameter
+        self._cruise = np.full(self.ids.size, np.nan)
+
+    def attach(self) -> None:
+        self.kernel.keep_lane(self.members)
+        if self.parameters:
+            self.kernel.set_parameters(self.members, self.parameters)
+
+    def compute(self, time: float, live, x, y) -> PlatoonState:
+        state = super().compute(time, live, x, y)
+        fb = state.feedback
+        accel = self.kernel.read_accel(live)
+        sumo_fb = Feedback(accel, np.full(live.size, SUMO_DRIVEN, dtype=np.int8), fb.speed_error, fb.spacing_error)
+        return replace(state, feedback=sumo_fb, command_speed=np.full(live.size, np.nan))
+
+    def apply(self, state: PlatoonState) -> None:
+        """Nothing is commanded; only a cruise-speed parameter follows the lane limit."""
+        if self.cruise_parameter is None:
+            return
+        idx = state.index - 1
+        limits = self.kernel.lane_speed_limits(state.ids)
+        changed = limits != self._cruise[idx]
+        for vid, v in zip(state.ids[changed], limits[changed].tolist()):
+            self.kernel.set_parameters([vid], {self.cruise_parameter: repr(v)})
+        self._cruise[idx] = limits

@@ -126,6 +126,29 @@ class SumoKernel:
             v.setSpeedMode(i, speed_mode)
             v.setLaneChangeMode(i, lane_change_mode)
 
+    def read_accel(self, ids) -> np.ndarray:
+        """SUMO's acceleration of each vehicle over the last step [m/s^2]."""
+        v = self.sumo.vehicle
+        return np.fromiter((v.getAcceleration(i) for i in ids), float, len(ids))
+
+    def lane_speed_limits(self, ids) -> np.ndarray:
+        """Speed limit [m/s] of the lane each vehicle is on (junction lanes included)."""
+        v, lane = self.sumo.vehicle, self.sumo.lane
+        return np.fromiter((lane.getMaxSpeed(v.getLaneID(i)) for i in ids), float, len(ids))
+
+    def set_parameters(self, ids, parameters: dict) -> None:
+        """``vehicle.setParameter(id, key, value)`` for each vehicle and key (e.g. a car-following model's)."""
+        set_parameter = self.sumo.vehicle.setParameter
+        for i in ids:
+            for key, value in parameters.items():
+                set_parameter(i, key, str(value))
+
+    def keep_lane(self, ids, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
+        """Forbid SUMO's own lane changes for ``ids``, leaving its speed control on."""
+        v = self.sumo.vehicle
+        for i in ids:
+            v.setLaneChangeMode(i, lane_change_mode)
+
     def release(self, ids) -> None:
         """Give vehicles back to SUMO's car-following model."""
         v = self.sumo.vehicle

@@ -262,3 +262,6 @@ def apply_override(raw: dict, dotted: str, value) -> None:
     for p in parts[:-1]:
         node = node.setdefault(p, {})
     node[parts[-1]] = value
+
+
+from . import models as _models  # noqa: E402,F401  (adds SUMO's car-following models to CONTROLLER_MODELS)

@@ -20,7 +20,8 @@ import numpy as np
 
 from . import __version__
 from .control import MODE_NAMES
-from .controller import PlatoonController
+from . import models
+from .controller import PlatoonController, SumoDrivenController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
@@ -104,7 +105,7 @@ def write_routes(path: Path, sc: dict, geometry: RouteGeometry, ids, x0, y0) -> 
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
     """
     k, pos = geometry.locate(x0)
-    attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(sc).items())
+    attrs = " ".join(f'{a}="{v}"' for a, v in models.vtype_attributes(sc).items())
     lines = ["<routes>", f'    <vType id="platoon_type" {attrs}/>']
     for vid, ki, p, y in zip(ids, k, pos, y0):
         edges = " ".join(geometry.edges[ki:])
@@ -195,6 +196,17 @@ def log_columns(state) -> dict:
             "headway": state.headway, "gap": state.gap}
 
 
+def make_controller(sc: dict, kernel: SumoKernel, p: Prepared) -> PlatoonController:
+    """The paper's law, or a read-only controller when one of SUMO's models drives."""
+    pl, model = sc["platoon"], sc["controller"]["model"]
+    args = (kernel, p.ids, p.profile, pl["time_headway"], float(sc["simulation"]["step_length"]), p.depart_x,
+            pl["vehicle_length"])
+    if model == "paper":
+        return PlatoonController(*args)
+    spec = models.SUMO_MODELS[model]
+    return SumoDrivenController(*args, parameters=spec.vehicle_parameters(sc), cruise_parameter=spec.cruise_parameter)
+
+
 def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo") -> dict:
     """Run a validated scenario; write the run folder; return the summary dict."""
     t_wall = wallclock.perf_counter()
@@ -209,8 +221,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     hooks = [h() for h in RUN_HOOKS]
     kernel = SumoKernel(backend)
     cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
-    controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
-                                   pl["vehicle_length"])
+    controller = make_controller(sc, kernel, p)
     status, cause = "completed", ""
     stats = RunningStats(len(p.ids))
     collisions: list = []

@@ -11,9 +11,10 @@ What differs from the paper's law, on purpose and for every SUMO model:
   junction lane in between), not the Lipschitz ramp v_d(x) of the paper.
   Errors are still logged against the same v_d(x), so the comparison
   measures how far each model is from the paper's target.
-* SUMO's ``tau`` is a gap from the rear bumper ahead (plus ``minGap``, set
-  to 0 here); the paper's T*v is front to front.  At equal tau = T a SUMO
-  model's equilibrium front-to-front headway is T + length/v.
+* SUMO's ``tau`` is a gap from the rear bumper ahead, kept on top of
+  ``minGap`` (SUMO's default 2.5 m, the standstill buffer its models are
+  built around); the paper's T*v is front to front.  At equal tau = T a SUMO
+  model's equilibrium front-to-front headway is about T + (length + minGap)/v.
 * Randomness is off (Krauss ``sigma = 0``, EIDM's driver errors 0,
   ``speedDev = 0``) so that runs are reproducible and the comparison is
   between the control laws, not the noise.
@@ -37,9 +38,9 @@ from .scenario import CONTROLLER_MODELS
 #: set explicitly on every platoon vehicle so fuel and CO2 are comparable.
 EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
 
-#: Shared by every SUMO model: the platoon's length, no standstill gap, no
-#: speed deviation, SUMO's passenger-car acceleration limits [m/s^2].
-_COMMON = {"minGap": 0.0, "accel": 2.6, "decel": 4.5, "emergencyDecel": 9.0,
+#: Shared by every SUMO model: SUMO's default standstill gap [m] and
+#: passenger-car acceleration limits [m/s^2], no speed deviation.
+_COMMON = {"minGap": 2.5, "accel": 2.6, "decel": 4.5, "emergencyDecel": 9.0,
            "speedFactor": 1.0, "speedDev": 0.0}
 
 

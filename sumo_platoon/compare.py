@@ -48,7 +48,9 @@ COLUMNS = [
     ("zone_travel_time_mean_s", "zone time mean [s]", 2, "travel time through the zone, mean over vehicles"),
     ("zone_travel_time_std_s", "zone time std [s]", 3, "its standard deviation (population), travel-time reliability"),
     ("zone_vehicles", "n in zone", 0, "vehicles that crossed the whole zone (those the two columns above use)"),
-    ("zone_flow_veh_h", "zone flow [veh/h]", 0, "detector flow inside the zone (detectors.csv), empty without it"),
+    ("zone_flow_veh_h", "zone flow [veh/h]", 0,
+     "flow measured by the induction loop(s) inside the zone (validation.csv, else detectors.csv); "
+     "empty without detectors or when the platoon has not passed them"),
     ("target_flow_veh_h", "1/T [veh/h]", 0, "the paper's steady-state flow 1/T"),
     ("string_stability_ratio", "string ratio", 3,
      "max delta of the last vehicle / max delta of vehicle 3, delta = max(|e1|, |e2|)"),
@@ -155,9 +157,10 @@ def model_row(model: str, run_dir: Path, summary: dict) -> dict:
     tt = cm.zone_travel_times(traj, zone_start, zone_end)
     T = float(summary.get("time_headway") or math.nan)
     flow = math.nan
-    detectors = run_dir / "detectors.csv"
-    if detectors.is_file():
-        flow = cm.zone_flow_from_detectors(pd.read_csv(detectors), zone_start, zone_end)
+    for name in ("validation.csv", "detectors.csv"):  # the passage-based flow first, SUMO's intervals else
+        if (run_dir / name).is_file():
+            flow = cm.zone_flow_from_detectors(pd.read_csv(run_dir / name), zone_start, zone_end)
+            break
     fuel = co2 = math.nan
     tripinfo = run_dir / "tripinfo.xml"
     if tripinfo.is_file():
@@ -242,6 +245,6 @@ def comparison_markdown(df: pd.DataFrame, sc: dict) -> str:
     ]
     lines += [f"- `{name}` ({header}): {doc}" for name, header, _, doc in COLUMNS]
     if no_detectors:
-        lines += ["", "Zone flow is empty: no run folder has a detectors.csv (the detectors of the "
-                      "detectors issue are not part of this build)."]
+        lines += ["", "Zone flow is empty: no run measured a flow inside the zone (detectors off, "
+                      "or the platoon did not pass the zone's loop before the end)."]
     return "\n".join(lines) + "\n"

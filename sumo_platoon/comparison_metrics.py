@@ -163,13 +163,17 @@ def per_vehicle_km(total_mg: float, total_m: float) -> float:
     return total_mg / total_m if total_m > 0 else math.nan  # mg/m == g/km
 
 
-def zone_flow_from_detectors(detectors: pd.DataFrame, zone_start: float, zone_end: float) -> float:
-    """Mean measured flow [veh/h] of the detectors inside the zone.
+def zone_flow_from_detectors(table: pd.DataFrame, zone_start: float, zone_end: float) -> float:
+    """Mean measured flow [veh/h] of the induction loops (E1) inside the zone.
 
-    Expects columns ``x`` (route position of the detector [m]) and
-    ``flow_veh_h``; NaN when the frame has neither or no detector lies in the zone.
+    ``table`` is a run folder's ``validation.csv`` (one passage-based flow per
+    detector) or ``detectors.csv`` (one row per aggregation interval; intervals
+    nobody passed are skipped).  Needs columns ``kind``, ``x`` [m] and ``flow``
+    [veh/h]; NaN when they are missing or no loop inside the zone measured a flow.
     """
-    if not {"x", "flow_veh_h"} <= set(detectors.columns):
+    if not {"kind", "x", "flow"} <= set(table.columns):
         return math.nan
-    inside = detectors[(detectors["x"] >= zone_start) & (detectors["x"] <= zone_end)]
-    return float(inside["flow_veh_h"].mean()) if len(inside) else math.nan
+    sel = (table["kind"] == "E1") & (table["x"] >= zone_start) & (table["x"] <= zone_end) & table["flow"].notna()
+    if "vehicles" in table.columns:
+        sel &= table["vehicles"] > 0
+    return float(table.loc[sel, "flow"].mean()) if sel.any() else math.nan

@@ -62,6 +62,27 @@ def at_least(lo):
     return check
 
 
+def between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be between {lo} and {hi}"
+    return check
+
+
+def step_length_ok(v):
+    # SUMO keeps time in whole milliseconds
+    if not (0 < v <= 60 and math.isfinite(v)):
+        return "must be a number > 0 and <= 60"
+    if abs(v * 1000 - round(v * 1000)) > 1e-6:
+        return "must be a whole number of milliseconds (SUMO's time resolution)"
+    return None
+
+
+def sumo_id(v):
+    if not v or not all(c.isalnum() or c in "_-" for c in v) or not v.isascii():
+        return "must be a non-empty ASCII name of letters, digits, '_' or '-'"
+    return None
+
+
 def nonempty_str_list(v):
     if not v:
         return "must list at least one edge id"
@@ -75,8 +96,8 @@ CONTROLLER_MODELS = ["paper"]
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "simulation": {
-        "step_length": Key(float, 0.1, positive, "s", "SUMO step length"),
-        "end": Key(float, REQUIRED, positive, "s", "simulation end time"),
+        "step_length": Key(float, 0.1, step_length_ok, "s", "SUMO step length"),
+        "end": Key(float, REQUIRED, between(0.001, 1e7), "s", "simulation end time"),
         "integrator": Key(str, "euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic"),
         "seed": Key(int, 42, None, "", "SUMO random seed"),
@@ -92,8 +113,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "edges": Key(list, REQUIRED, nonempty_str_list, "", "edge ids in driving order"),
     },
     "platoon": {
-        "id": Key(str, "platoon", None, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
-        "vehicles": Key(int, REQUIRED, at_least(1), "", "number of vehicles n"),
+        "id": Key(str, "platoon", sumo_id, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)"),
+        "vehicles": Key(int, REQUIRED, between(1, 100_000), "", "number of vehicles n"),
         "time_headway": Key(float, REQUIRED, positive, "s", "constant time headway T"),
         "speed": Key(float, None, non_negative, "m/s",
                      "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)"),
@@ -111,6 +132,20 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "output": {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
         "log_every": Key(int, 1, at_least(1), "", "log every k-th step"),
+    },
+    "detectors": {
+        "enabled": Key(bool, True, None, "", "place SUMO detectors and validate the steady state"),
+        "list": Key(list, [], None, "",
+                    "detectors {position, kind, length, period, window, id} (see detectors.DETECTOR_KEYS); "
+                    "empty: the default set"),
+        "e1_period": Key(float, None, positive, "s", "E1 aggregation period (default 10*T)"),
+        "e2_period": Key(float, None, positive, "s", "E2 aggregation period (default T)"),
+        "e2_length": Key(float, None, positive, "m", "E2 length (default a whole number of spacings T*v_d)"),
+        "spacing_policy": Key(str, "front_to_front", one_of("front_to_front", "bumper"), "",
+                              "spacing of the prediction: T*v front to front (the paper) or s0 + L + T*v"),
+        "standstill_gap": Key(float, 0.0, non_negative, "m", "s0 of the bumper spacing policy"),
+        "flow_tolerance": Key(float, 0.01, positive, "", "relative flow error that passes"),
+        "density_tolerance": Key(float, 0.02, positive, "", "relative density error that passes"),
     },
 }
 
@@ -212,9 +247,14 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         pl["perturbations"] = perts
 
     sim = out["simulation"]
-    if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:
-        problems.append(f"{source}: [simulation].end: must be at least one step_length "
-                        f"({sim['step_length']} s), got {sim['end']}")
+    if "step_length" in sim and "end" in sim:
+        steps = sim["end"] / sim["step_length"]
+        if steps < 1:
+            problems.append(f"{source}: [simulation].end: must be at least one step_length "
+                            f"({sim['step_length']} s), got {sim['end']}")
+        elif abs(steps - round(steps)) > 1e-6 * max(steps, 1):
+            problems.append(f"{source}: [simulation].end: must be a whole number of steps of "
+                            f"{sim['step_length']} s, got {sim['end']} ({steps:.3f} steps)")
     if problems:
         raise ScenarioError(problems)
     return out

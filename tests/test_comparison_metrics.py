@@ -103,6 +103,11 @@ def test_string_stability_ratio_of_a_decaying_disturbance():
 
 def test_per_vehicle_km_and_detector_flow():
     assert cm.per_vehicle_km(150_000.0, 1000.0) == pytest.approx(150.0)  # 150 g over 1 km
-    det = pd.DataFrame({"x": [500.0, 1200.0, 1400.0], "flow_veh_h": [1000.0, 3600.0, 3400.0]})
-    assert cm.zone_flow_from_detectors(det, 1000.0, 1500.0) == pytest.approx(3500.0)
+    # validation.csv: one flow per detector; only the loops (E1) inside the zone count
+    val = pd.DataFrame({"kind": ["E1", "E1", "E2", "E1"], "x": [500.0, 1200.0, 1200.0, 1400.0],
+                        "flow": [1000.0, 3600.0, 9999.0, 3400.0]})
+    assert cm.zone_flow_from_detectors(val, 1000.0, 1500.0) == pytest.approx(3500.0)
+    # detectors.csv: intervals nobody passed are left out
+    det = pd.DataFrame({"kind": ["E1", "E1"], "x": [1200.0, 1200.0], "flow": [3240.0, 0.0], "vehicles": [9, 0]})
+    assert cm.zone_flow_from_detectors(det, 1000.0, 1500.0) == pytest.approx(3240.0)
     assert math.isnan(cm.zone_flow_from_detectors(pd.DataFrame({"a": [1]}), 0, 1))

@@ -153,6 +153,13 @@ class SumoDrivenController(PlatoonController):
         models see.
     """
 
+    #: What the run loop reads of :class:`~sumo_platoon.plugin.Platoon`: SUMO's model
+    #: needs no limit watcher (v_d stays the run's profile), makes its own lane
+    #: decisions and has no safety cap of ours.
+    watcher = None
+    lane_moves: tuple = ()
+    capped_steps = 0
+
     def __init__(self, *args, parameters: dict | None = None, cruise_parameter: str | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.parameters = dict(parameters or {})
@@ -176,7 +183,8 @@ class SumoDrivenController(PlatoonController):
         if self.cruise_parameter is None:
             return
         idx = state.index - 1
-        limits = self.kernel.lane_speed_limits(state.ids)
+        lanes, _ = self.kernel.lane_positions(state.ids)
+        limits = self.kernel.lane_max_speeds(lanes)   # junction lanes included
         changed = limits != self._cruise[idx]
         for vid, v in zip(state.ids[changed], limits[changed].tolist()):
             self.kernel.set_parameters([vid], {self.cruise_parameter: repr(v)})

@@ -57,20 +57,20 @@ class SumoModel:
     headway_parameter: str | None = None             # setParameter key that gets T
     cruise_parameter: str | None = None              # setParameter key that gets the lane limit
 
-    def vtype(self, sc: dict) -> dict:
-        """vType attributes for this model in scenario ``sc``."""
-        attrs = {"carFollowModel": self.car_follow_model, "length": sc["platoon"]["vehicle_length"]}
+    def vtype(self, pl: dict) -> dict:
+        """vType attributes for this model driving platoon ``pl`` (a ``[platoon]`` table)."""
+        attrs = {"carFollowModel": self.car_follow_model, "length": pl["vehicle_length"]}
         attrs |= _COMMON | self.attributes
         if self.headway_attribute:
-            attrs[self.headway_attribute] = sc["platoon"]["time_headway"]
+            attrs[self.headway_attribute] = pl["time_headway"]
         attrs["emissionClass"] = EMISSION_CLASS
         return attrs
 
-    def vehicle_parameters(self, sc: dict) -> dict:
-        """``setParameter`` keys and values set on every member when the run starts."""
+    def vehicle_parameters(self, pl: dict) -> dict:
+        """``setParameter`` keys and values set on every member of platoon ``pl`` when the run starts."""
         params = dict(self.parameters)
         if self.headway_parameter:
-            params[self.headway_parameter] = sc["platoon"]["time_headway"]
+            params[self.headway_parameter] = pl["time_headway"]
         return params
 
 
@@ -94,11 +94,10 @@ ALL_MODELS = ["paper", *SUMO_MODELS]
 CONTROLLER_MODELS.extend(m for m in SUMO_MODELS if m not in CONTROLLER_MODELS)
 
 
-def vtype_attributes(sc: dict) -> dict:
-    """vType attributes of the platoon for the scenario's ``[controller] model``."""
-    model = sc["controller"]["model"]
+def vtype_attributes(model: str, pl: dict) -> dict:
+    """vType attributes of platoon ``pl`` (a ``[platoon]`` table) driven by ``model``."""
     if model == "paper":
         from .simulation import vtype_attributes as paper_vtype
 
-        return paper_vtype(sc) | {"emissionClass": EMISSION_CLASS}
-    return SUMO_MODELS[model].vtype(sc)
+        return paper_vtype(pl) | {"emissionClass": EMISSION_CLASS}
+    return SUMO_MODELS[model].vtype(pl)

@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Try many kinds of bad scenario input and print the one-line error each gives.
+
+Usage: python tools/bad_inputs.py [--markdown]
+
+Each case is a variant of ``tests/data/short.toml`` (or raw text); the tool
+runs ``sumo-platoon run`` on it in-process and prints the exit status and the
+error lines.  ``tests/test_cli_errors.py`` runs the same cases and asserts
+exit status 2, one ``error:`` line naming the file and the expected words.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from conftest import SHORT, dump_toml, scenario_dict  # noqa: E402
+
+GARBAGE_NET = "<net><edge id='a'"
+
+#: (kind of mistake, change to the short scenario or raw TOML text, words the error must contain)
+CASES = [
+    ("required key missing", {"platoon": {"time_headway": None}}, "[platoon].time_headway: missing"),
+    ("wrong type: text for an integer", {"platoon": {"vehicles": "ten"}},
+     "[platoon].vehicles: must be an integer, got 'ten'"),
+    ("wrong type: boolean for a number", {"platoon": {"time_headway": True}}, "[platoon].time_headway: must be a number"),
+    ("negative time headway", {"platoon": {"time_headway": -1.0}},
+     "[platoon].time_headway: must be a finite number > 0 [s], got -1.0"),
+    ("zero step length", {"simulation": {"step_length": 0}},
+     "[simulation].step_length: must be a number > 0 and <= 60 [s], got 0.0"),
+    ("step length finer than SUMO's millisecond", {"simulation": {"step_length": 0.0005}},
+     "whole number of milliseconds"),
+    ("end not a whole number of steps", {"simulation": {"end": 10.05}}, "[simulation].end: must be a whole number of steps"),
+    ("end beyond 1e7 s", {"simulation": {"end": 1e12}}, "[simulation].end: must be between"),
+    ("unknown integrator", {"simulation": {"integrator": "rk4"}},
+     '[simulation].integrator: must be one of "euler", "ballistic"'),
+    ("unknown on_collision", {"simulation": {"on_collision": "ignore"}}, "[simulation].on_collision: must be one of"),
+    ("misspelt key", {"platoon": {"time_headwy": 1.0}}, "[platoon].time_headwy: unknown key (did you mean 'time_headway'?)"),
+    ("misspelt table", {"simulaton": {"end": 10.0}}, "[simulaton]: unknown table (did you mean [simulation]?)"),
+    ("a table that is not a table", lambda t: "controller = 5\n" + t.replace("[controller]", "[controller_x]"),
+     "[controller] must be a table"),
+    ("unknown edge", {"route": {"edges": ["up", "zoen"]}}, "edge 'zoen' is not in the network"),
+    ("route not connected", {"route": {"edges": ["up", "down"]}}, "route is not connected"),
+    ("empty route", {"route": {"edges": []}}, "[route].edges: must list at least one edge id"),
+    ("lane missing on the route", {"platoon": {"lane": 1}}, "lane 1 does not exist"),
+    ("platoon longer than the road behind the leader", {"platoon": {"vehicles": 60}},
+     "[platoon]: the last vehicle's rear is"),
+    ("leader beyond the route's end", {"platoon": {"leader_position": 99999.0}}, "beyond the route's end"),
+    ("leader position not a number (nan)", lambda t: t.replace("leader_position = 700.0", "leader_position = nan"),
+     "[platoon].leader_position: must be a finite number"),
+    ("too many vehicles", {"platoon": {"vehicles": 10**6}}, "[platoon].vehicles: must be between 1 and 100000"),
+    ("no vehicles", {"platoon": {"vehicles": 0}}, "[platoon].vehicles: must be between 1 and 100000"),
+    ("platoon id SUMO cannot use", {"platoon": {"id": "my platoon"}}, "[platoon].id: must be a non-empty ASCII name"),
+    ("ramp too steep for the theorem (M >= 1/T)", {"profile": {"ramp_length": 5.0}},
+     "[profile].ramp_length: speed profile slope M = 2 1/s is not below 1/T"),
+    ("speed drop without a ramp", {"profile": {"ramp_length": 0.0}}, "ramp_length must be > 0 m"),
+    ("perturbation of a vehicle that does not exist", {"platoon": {"perturbations": [{"vehicle": 11, "dx": 1.0}]}},
+     "perturbations[0].vehicle: must name a vehicle 1..10"),
+    ("perturbation that reorders the platoon", {"platoon": {"perturbations": [{"vehicle": 2, "dx": 30.0}]}},
+     "perturbations reorder the platoon"),
+    ("perturbation that makes a speed negative", {"platoon": {"perturbations": [{"vehicle": 2, "dv": -30.0}]}},
+     "initial speeds must be >= 0"),
+    ("perturbation with an unknown key", {"platoon": {"perturbations": [{"vehicle": 2, "dz": 1.0}]}},
+     "perturbations[0].dz: unknown key (allowed: vehicle, dx, dv)"),
+    ("network file missing", {"network": {"nodes": "missing.nod.xml"}}, "[network].nodes: file not found"),
+    ("network given twice", {"network": {"net": str(SHORT)}}, "give 'net' or 'nodes' + 'edges', not both"),
+    ("no network", {"network": {"nodes": None, "edges": None}}, "give either 'net'"),
+    ("network file that is not a SUMO network", "garbage-net", "not a readable SUMO network"),
+    ("unknown controller model", {"controller": {"model": "pid"}}, "[controller].model: must be one of"),
+    ("detector beyond the route's end", {"detectors": {"list": [{"position": 99999.0, "kind": "E1"}]}},
+     "beyond"),
+    ("not TOML at all", lambda t: t.replace("[platoon]", "[platoon"), "not valid TOML"),
+    ("scenario file missing", None, "scenario file not found"),
+]
+
+
+def write_case(change, folder: Path) -> Path:
+    """Write one case's scenario file into ``folder``."""
+    path = folder / "scenario.toml"
+    if change is None:
+        return folder / "missing.toml"
+    if change == "garbage-net":
+        bad = folder / "bad.net.xml"
+        bad.write_text(GARBAGE_NET)
+        data = scenario_dict()
+        data["network"] = {"net": str(bad)}
+        path.write_text(dump_toml(data), encoding="utf-8")
+    elif callable(change):
+        # a change of the text itself, for what a dict cannot say
+        path.write_text(change(dump_toml(scenario_dict())), encoding="utf-8")
+    else:
+        data = scenario_dict()
+        for table, keys in change.items():
+            tab = data.setdefault(table, {})
+            for k, v in keys.items():
+                if v is None:
+                    tab.pop(k, None)
+                else:
+                    tab[k] = v
+        path.write_text(dump_toml(data), encoding="utf-8")
+    return path
+
+
+def run_case(change, folder: Path) -> tuple[int, list[str]]:
+    """Exit status and stderr lines of ``sumo-platoon run`` on one case."""
+    from sumo_platoon.cli import main
+
+    scenario = write_case(change, folder)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(scenario), "--out", str(folder / "out"), "--no-progress"])
+    return code, [ln for ln in err.getvalue().splitlines() if ln.strip()]
+
+
+def main(argv=None) -> int:
+    print(f"| # | kind of bad input | exit | error (file path shortened) |")
+    print("|---|---|---|---|")
+    worst = 0
+    for n, (kind, change, _expected) in enumerate(CASES, 1):
+        with tempfile.TemporaryDirectory() as tmp:
+            code, lines = run_case(change, Path(tmp))
+            shown = " / ".join(ln.replace(tmp + "/", "") for ln in lines)
+        worst = max(worst, 0 if code == 2 else 1)
+        print(f"| {n} | {kind} | {code} | `{shown}` |")
+    return worst
+
+
+if __name__ == "__main__":
+    sys.exit(main())

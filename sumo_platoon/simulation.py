@@ -18,9 +18,10 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from . import __version__
+from . import __version__, models
 from .closure import plan_moves
 from .control import MODE_NAMES
+from .controller import SumoDrivenController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
@@ -129,7 +130,7 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
     problems = check_additional(sc, net, platoons[0].geometry.edges) + check_apart(platoons)
     if problems:
         raise ScenarioError([f"{src}: {p}" for p in problems])
-    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons)
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc["controller"]["model"])
     first = platoons[0]
     return Prepared(sc, out_dir, net_path, first.geometry, first.profile, first.x0, first.y0, first.ids,
                     routes_path, first.depart_x, platoons=platoons)
@@ -145,7 +146,7 @@ def vtype_attributes(pl: dict) -> dict:
             "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def write_routes(path: Path, platoons: list[PreparedPlatoon]) -> Path:
+def write_routes(path: Path, platoons: list[PreparedPlatoon], model: str = "paper") -> Path:
     """SUMO route file inserting every platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
@@ -155,7 +156,7 @@ def write_routes(path: Path, platoons: list[PreparedPlatoon]) -> Path:
     lines = ["<routes>"]
     for pp in platoons:
         vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
-        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(pp.config).items())
+        attrs = " ".join(f'{a}="{v}"' for a, v in models.vtype_attributes(model, pp.config).items())
         lines.append(f'    <vType id={quoteattr(vtype)} {attrs}/>')
     for pp in platoons:
         vtype = "platoon_type" if len(platoons) == 1 else f"{pp.config['id']}_type"
@@ -270,8 +271,14 @@ def register_hook(cls: type[RunHook]) -> type[RunHook]:
 
 
 def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float) -> Platoon:
-    """The controller of one prepared platoon."""
+    """The controller of one prepared platoon; read-only when one of SUMO's own models drives it."""
     pl = pp.config
+    model = sc["controller"]["model"]
+    if model != "paper":
+        spec = models.SUMO_MODELS[model]
+        return SumoDrivenController(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x,
+                                    pl["vehicle_length"], parameters=spec.vehicle_parameters(pl),
+                                    cruise_parameter=spec.cruise_parameter)
     return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
                    geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
                    sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],

@@ -131,12 +131,14 @@ LOGGING = {"full": {}, "parquet": {"output.csv": False}, "none": {"output.vehicl
 NO_DETECTORS = {"detectors.enabled": False}
 
 
-def child_paper(scenario: Path, out: Path, logging: str) -> dict:
+def child_paper(scenario: Path, out: Path, logging: str, model: str = "paper") -> dict:
+    """A whole sumo-platoon run; ``model`` other than "paper" is one of SUMO's (issue 4's models)."""
     from sumo_platoon.scenario import load_scenario
     from sumo_platoon.simulation import run_scenario
 
     t0, c0 = time.perf_counter(), time.process_time()
-    s = run_scenario(load_scenario(scenario, LOGGING[logging] | NO_DETECTORS), out, progress=False)
+    over = LOGGING[logging] | NO_DETECTORS | ({"controller.model": model} if model != "paper" else {})
+    s = run_scenario(load_scenario(scenario, over), out, progress=False)
     return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
             "status": s["status"], "steps": s["steps"]}
 
@@ -180,7 +182,7 @@ def child_main(kind: str, args: list[str]) -> None:
     elif kind == "controlled":
         res = child_controlled(scenario, out, int(args[2]))
     elif kind == "paper":
-        res = child_paper(scenario, out, args[2])
+        res = child_paper(scenario, out, args[2], args[3] if len(args) > 3 else "paper")
     elif kind == "cacc":
         res = child_cacc(scenario, out, len(args) > 2 and args[2] == "fcd")
     else:
@@ -251,12 +253,14 @@ def bench_paper(work: Path, repeat: int) -> dict:
     print(f"\n2. paper scenario ({WORKZONE.name}, 100 vehicles, 4500 steps, detectors off), whole run, "
           f"median of {repeat}")
     kinds = {"full": "sumo-platoon, CSV+Parquet log", "parquet": "Parquet-only log", "none": "no trajectories",
-             "cacc": "SUMO CACC (tau = T)", "cacc_fcd": "CACC + fcd-output"}
+             "cacc": "SUMO CACC (tau = T)", "cacc_fcd": "CACC + fcd-output", "cacc_run": "sumo-platoon run, model cacc"}
     wall = {k: [] for k in kinds}
     cpu = {k: [] for k in kinds}
     for r in range(repeat):
         for k in kinds:
-            if k.startswith("cacc"):
+            if k == "cacc_run":  # the plugin's own run folder (CSV + Parquet log), SUMO's CACC driving
+                res = child("paper", WORKZONE, work / f"{k}{r}", "full", "cacc")
+            elif k.startswith("cacc"):
                 res = child("cacc", WORKZONE, work / f"{k}{r}", "fcd" if k == "cacc_fcd" else "plain")
             else:
                 res = child("paper", WORKZONE, work / f"paper-{k}{r}", k)
@@ -268,7 +272,7 @@ def bench_paper(work: Path, repeat: int) -> dict:
         print("        paper / CACC: " + "   ".join(f"{kinds[k]} {m[k] / m['cacc']:.3f}" for k in kinds
                                              if not k.startswith("cacc"))
               + f"   |  with trajectories on both sides: CSV+Parquet log / CACC + fcd-output "
-                f"{m['full'] / m['cacc_fcd']:.3f}")
+                f"{m['full'] / m['cacc_fcd']:.3f}, / sumo-platoon run with model cacc {m['full'] / m['cacc_run']:.3f}")
     return {"wall": wall, "cpu": cpu}
 
 

@@ -82,6 +82,68 @@ def cmd_run(args) -> int:
     return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
 
 
+def format_guarantees(g: dict, observed: dict | None = None) -> str:
+    """The theorem's hypotheses and bounds, with a run's figures beside them when given."""
+    ob = observed or {}
+    T = g["time_headway"]
+
+    def row(name, bound, seen="", ok=""):
+        return f"  {name:<44} {bound:>14} {seen:>14} {ok}"
+
+    def verdict(flag):
+        return "ok" if flag else "VIOLATED"
+
+    lines = [row("quantity", "theorem", "observed" if observed else "")]
+    lines.append(row("Lipschitz M [1/s] < 1/T", f"{g['lipschitz']:.4g} < {1 / T:.4g}", "",
+                     verdict(g["lipschitz"] < 1 / T)))
+    lines.append(row("inf v_d [m/s] > 0", f"{g['v_inf']:.4g}", "", verdict(g["v_inf"] > 0)))
+    lines.append(row("dist(initial state, Gamma*) <= bound", f"{g['distance']:.4g} <= {g['noncollision_bound']:.4g}",
+                     "", verdict(g["distance"] <= g["noncollision_bound"])))
+    lines.append(row("max delta_i(t0) < (s0 + T inf v_d)/(1+T)", f"{g['max_delta0']:.4g} < {g['delta_bound']:.4g}",
+                     "", verdict(g["max_delta0"] < g["delta_bound"])))
+    seen = ob.get("max_delta")
+    lines.append(row("max delta_i(t) <= max delta_i(t0) (Lemma 1)", f"{g['max_delta0']:.4g}",
+                     "" if seen is None else f"{seen:.4g}", "" if seen is None else verdict(not ob["delta_grew"])))
+    seen = ob.get("min_spacing")
+    lines.append(row("min spacing - offset [m] >= floor", f"{g['spacing_floor']:.4g}",
+                     "" if seen is None else f"{seen:.4g}",
+                     "" if seen is None else verdict(seen >= g["spacing_floor"] - 1e-9)))
+    seen = ob.get("max_abs_accel")
+    lines.append(row("max |u| [m/s^2] <= eq. (18)/(20)", f"{g['control_bound']:.4g}",
+                     "" if seen is None else f"{seen:.4g}",
+                     "" if seen is None else verdict(seen <= g["control_bound"] + 1e-9)))
+    if ob.get("collisions") is not None:
+        lines.append(row("collisions (SUMO contacts)", "", str(ob["collisions"])))
+    lines += [f"  warning: {w}" for w in g.get("warnings", [])]
+    lines += [f"  note: {w}" for w in g.get("notes", [])]
+    return "\n".join(lines)
+
+
+def cmd_check(args) -> int:
+    import json
+    import tempfile
+
+    from .actuation import ControlOptions
+    from .scenario import ScenarioError, load_scenario
+    from .simulation import prepare
+    from .theorem import assess
+
+    sc = load_scenario(args.scenario, _overrides(args))
+    with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
+        g = assess(prepare(sc, Path(tmp)), ControlOptions.from_scenario(sc)).as_dict()
+    observed = None
+    if args.run:
+        path = Path(args.run) / "summary.json"
+        try:
+            observed = json.loads(path.read_text(encoding="utf-8"))["theorem"]["observed"]
+        except (OSError, ValueError, KeyError):
+            raise ScenarioError([f"{path}: not a run folder of this version (no summary.json with 'theorem')"]) \
+                from None
+    print(f"scenario: {args.scenario}")
+    print(format_guarantees(g, observed))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
@@ -96,6 +158,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+
+    check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
+    check.add_argument("scenario", help="scenario TOML file")
+    check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
+    check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    check.set_defaults(func=cmd_check)
     return parser
 
 

@@ -113,3 +113,163 @@ def switched_feedback(x, y, v_d, dv_d, time_headway, x_ahead=None, y_ahead=None,
     accel = np.where(use_spacing, u_spacing, u_speed)
     mode = use_spacing.astype(np.int8)
     return Feedback(accel, mode, e1, e2)
+
+
+# --- the generalized family (the paper's Remark after the theorem) -----------
+#
+# Each error obeys its own decay law e' = g(e).  Every law here is written with
+# a rate k [1/s] that holds for small errors (g(e) = -k*e near 0), and the
+# bounded laws with a scale e0 (m/s for e1, m for e2) beyond which the rate of
+# change saturates at k*e0.  All of them are odd, strictly decreasing through
+# 0 and globally asymptotically stable, as the Remark asks.
+
+#: Decay-law codes, in the order of :data:`DECAY_LAWS`.
+LINEAR, SATURATED, TANH = 0, 1, 2
+DECAY_LAWS = ("linear", "saturated", "tanh")
+
+
+def decay_rate(e, law, k, e0):
+    """de/dt = g(e) of a decay law, elementwise.
+
+    Parameters
+    ----------
+    e : array_like
+        Error (m/s or m).
+    law : array_like of int
+        :data:`LINEAR` (``-k*e``), :data:`SATURATED` (``-k*clip(e, -e0, e0)``)
+        or :data:`TANH` (``-k*e0*tanh(e/e0)``).
+    k : array_like
+        Small-error rate [1/s], > 0.
+    e0 : array_like
+        Saturation scale of the bounded laws (same unit as e), > 0.
+    """
+    e = np.asarray(e, dtype=float)
+    law = np.asarray(law)
+    k = np.asarray(k, dtype=float)
+    e0 = np.asarray(e0, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.where(law == LINEAR, -k * e,
+                        np.where(law == SATURATED, -k * np.clip(e, -e0, e0), -k * e0 * np.tanh(e / e0)))
+
+
+def decay_flow(e, dt, law, k, e0):
+    """The exact solution e(t + dt) of e' = g(e) from e(t) = ``e``, elementwise.
+
+    linear: ``e*exp(-k*dt)``; saturated: a straight line at rate k*e0 down to
+    |e| = e0, then exponential; tanh: ``sinh(e/e0)`` decays like exp(-k*t).
+    """
+    e = np.asarray(e, dtype=float)
+    law = np.asarray(law)
+    k = np.asarray(k, dtype=float)
+    e0 = np.asarray(e0, dtype=float)
+    z = np.abs(e)
+    sign = np.sign(e)
+    lin = z * np.exp(-k * dt)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # saturated: time to come down to e0, then the linear law
+        t1 = np.where(z > e0, (z - e0) / (k * e0), 0.0)
+        sat = np.where(dt <= t1, z - k * e0 * dt, np.minimum(z, e0) * np.exp(-k * (dt - t1)))
+        # tanh: asinh(sinh(z/e0)*exp(-k*dt)), in the log domain for large z/e0
+        s = z / e0
+        log_w = np.where(s > 20.0, s - np.log(2.0), np.log(np.sinh(np.minimum(s, 20.0)))) - k * dt
+        s_new = np.where(log_w > 20.0, log_w + np.log(2.0), np.arcsinh(np.exp(np.minimum(log_w, 20.0))))
+        tanh = e0 * s_new
+    out = np.where(law == LINEAR, lin, np.where(law == SATURATED, sat, tanh))
+    return sign * np.where(z > 0, out, 0.0)
+
+
+def spacing_error(x, y, x_ahead, time_headway, offset=0.0):
+    """e2 = x_ahead - x - offset - T*y [m]; NaN where there is nothing ahead.
+
+    ``offset`` is 0 for the paper's front-to-front policy and
+    ``length_ahead + s0`` for a bumper-to-bumper gap with standstill distance s0.
+    """
+    return np.asarray(x_ahead, dtype=float) - x - offset - np.asarray(time_headway, dtype=float) * y
+
+
+def generalized_feedback(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, law1=LINEAR, k1=1.0, e01=1.0,
+                         law2=LINEAR, k2=1.0, e02=1.0, offset=0.0):
+    """The switched feedback with decay laws g1, g2 and a spacing offset.
+
+    Same switch as :func:`switched_feedback` (speed branch when |e1| >= |e2|
+    or nothing ahead), with
+
+    * speed branch:   ``u = y*v_d'(x) + g1(e1)``     so that ``e1' = g1(e1)``;
+    * spacing branch: ``u = (y_ahead - y - g2(e2)) / T``  so that ``e2' = g2(e2)``,
+
+    where ``e2 = x_ahead - x - offset - T*y``.  Laws, gains and scales may be
+    per vehicle (arrays).  With linear laws, gains 1 and offset 0 it is the
+    paper's law (use :func:`switched_feedback` for bit-identical results).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    T = np.asarray(time_headway, dtype=float)
+    e1 = y - np.asarray(v_d, dtype=float)
+    e2 = spacing_error(x, y, x_ahead, T, offset)
+    has_ahead = ~np.isnan(e2)
+    e2_or_0 = np.where(has_ahead, e2, 0.0)
+    use_spacing = has_ahead & (np.abs(e1) < np.abs(e2_or_0))
+    u_speed = y * np.asarray(dv_d, dtype=float) + decay_rate(e1, law1, k1, e01)
+    with np.errstate(invalid="ignore"):
+        u_spacing = (np.asarray(y_ahead, dtype=float) - y - decay_rate(e2_or_0, law2, k2, e02)) / T
+    accel = np.where(use_spacing, u_spacing, u_speed)
+    return Feedback(accel, use_spacing.astype(np.int8), e1, e2)
+
+
+def step_exact_speeds(x, y, profile, time_headway, x_ahead, y_ahead, mode, target1, target2, dt,
+                      ballistic=False, offset=0.0, chained=None, tol=1e-12, max_iter=200):
+    """Speeds for the next step that put the active error exactly on its target.
+
+    SUMO moves a vehicle commanded to speed v by ``x += v*dt`` (Euler) or
+    ``x += (y + v)/2*dt`` (ballistic).  This solves, per vehicle,
+
+    * speed branch:   ``v - v_d(x_new(v)) = target1``;
+    * spacing branch: ``x_ahead_new - x_new(v) - offset - T*v = target2``,
+
+    where ``x_ahead_new`` moves with the new speed of the vehicle ahead when it
+    is the previous entry (``chained``), else with its current speed.  Both
+    maps are contractions (factor T*M... and dt/(T + dt)), solved by
+    fixed-point iteration on whole arrays.
+
+    Parameters
+    ----------
+    profile : callable
+        v_d(x) on arrays.
+    mode : array_like of int
+        Active branch per vehicle (:data:`SPEED` / :data:`SPACING`).
+    target1, target2 : array_like
+        Error each vehicle's active branch must reach after the step.
+    chained : array_like of bool, optional
+        True where the vehicle ahead is entry i - 1 of these arrays.
+
+    Returns
+    -------
+    ndarray
+        Speed to command [m/s] (may be negative: the caller clips).
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    T = np.asarray(time_headway, dtype=float)
+    spacing = np.asarray(mode) == SPACING
+    w_old = 0.5 if ballistic else 0.0    # weight of the old speed in the position update
+    w_new = 1.0 - w_old
+    if chained is None:
+        chained = np.zeros(x.size, dtype=bool)
+    chained = np.asarray(chained, dtype=bool) & spacing
+    x_a = np.where(spacing, x_ahead, 0.0)
+    y_a = np.where(spacing, y_ahead, 0.0)
+    # the spacing branch, solved for v: linear in v and in the leader's new speed
+    sp_const = x_a + w_old * y_a * dt - x - w_old * y * dt - offset - np.where(spacing, target2, 0.0)
+    sp_denom = T + w_new * dt
+    v = y.copy()
+    for _ in range(max_iter):
+        v_ahead = y_a.copy()
+        v_ahead[1:] = np.where(chained[1:], v[:-1], y_a[1:])
+        v_sp = (sp_const + w_new * dt * v_ahead) / sp_denom
+        v_speed = target1 + profile(x + dt * (w_old * y + w_new * v))
+        new = np.where(spacing, v_sp, v_speed)
+        done = np.max(np.abs(new - v), initial=0.0) < tol
+        v = new
+        if done:
+            break
+    return v

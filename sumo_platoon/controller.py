@@ -16,7 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .control import Feedback, predecessor_states, switched_feedback
+from .actuation import Actuator, ControlOptions, Sensor
+from .control import (Feedback, decay_flow, generalized_feedback, predecessor_states, spacing_error,
+                      step_exact_speeds, switched_feedback)
 from .kernel import SumoKernel
 from .profile import SpeedProfile
 
@@ -56,10 +58,13 @@ class PlatoonController:
         Route position [m] of each member's depart point; x = depart_x + odometer.
     vehicle_length : float or array_like
         [m], for the bumper-to-bumper gap.
+    options : ControlOptions, optional
+        Decay laws, gains, spacing policy, step-exact update, actuator and
+        sensor models; by default the paper's law alone.
     """
 
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
-                 step_length: float, depart_x, vehicle_length=5.0):
+                 step_length: float, depart_x, vehicle_length=5.0, options: ControlOptions | None = None):
         self.kernel = kernel
         self.ids = np.array(list(vehicle_ids), dtype=object)
         self.profile = profile
@@ -68,6 +73,11 @@ class PlatoonController:
         self.depart_x = np.asarray(depart_x, dtype=float)
         self.vehicle_length = np.broadcast_to(np.asarray(vehicle_length, dtype=float), self.ids.shape)
         self.active = np.ones(self.ids.size, dtype=bool)
+        n = self.ids.size
+        self.options = options if options is not None else ControlOptions.paper(n)
+        self.offset = self.options.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
+        self.actuator = Actuator(n, self.options, self.step_length)
+        self.sensor = Sensor(n, self.options, self.step_length)
 
     @property
     def members(self) -> np.ndarray:
@@ -97,11 +107,50 @@ class PlatoonController:
         return predecessor_states(x, y)
 
     def law(self, x, y, v_d, dv_d, x_ahead, y_ahead) -> Feedback:
-        """The feedback: the paper's switched law, eq. (1)."""
-        return switched_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead)
+        """The feedback: the paper's switched law, eq. (1), or its generalization.
+
+        With the default options this is exactly :func:`switched_feedback`.
+        Otherwise the law sees the sensor's (noisy, delayed) measurements,
+        uses the configured decay laws and spacing policy, and with the
+        step-exact option returns the acceleration that puts the active error
+        on its decay law's exact value after one SUMO step.  The errors
+        returned are the true ones.
+        """
+        opt = self.options
+        if opt.paper_feedback and opt.senses_exactly:
+            idx = np.flatnonzero(self.active)
+            return switched_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
+                                     k_speed=opt.k1[idx], k_spacing=opt.k2[idx])
+        idx = np.flatnonzero(self.active)
+        chained = np.zeros(x.size, dtype=bool)
+        chained[1:] = x_ahead[1:] == x[:-1]
+        e1_true = y - v_d
+        e2_true = spacing_error(x, y, x_ahead, self.time_headway, self.offset)
+        if not opt.senses_exactly:
+            x, y, x_ahead, y_ahead = self.sensor.measure(idx, x, y, x_ahead, y_ahead)
+            v_d, dv_d = self.profile(x), self.profile.derivative(x)
+        fb = generalized_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
+                                  opt.law1[idx], opt.k1[idx], opt.e01[idx], opt.law2[idx], opt.k2[idx],
+                                  opt.e02[idx], self.offset)
+        accel = fb.accel
+        if opt.step_exact:
+            dt = self.step_length
+            e2 = np.nan_to_num(fb.spacing_error)
+            target1 = decay_flow(fb.speed_error, dt, opt.law1[idx], opt.k1[idx], opt.e01[idx])
+            target2 = decay_flow(e2, dt, opt.law2[idx], opt.k2[idx], opt.e02[idx])
+            v_new = step_exact_speeds(x, y, self.profile, self.time_headway, x_ahead, y_ahead, fb.mode,
+                                      target1, target2, dt, opt.ballistic, self.offset, chained)
+            accel = (v_new - y) / dt
+        return Feedback(accel, fb.mode, e1_true, e2_true)
 
     def command(self, y, accel):
-        """Speed [m/s] to send to SUMO for the next step: ``v + u*dt``, not below 0."""
+        """Speed [m/s] to send to SUMO for the next step: ``v + a*dt``, not below 0.
+
+        ``a`` is the law's acceleration after the actuator model (saturation
+        to [-max_decel, max_accel], then the first-order lag), if any.
+        """
+        if not self.options.actuates_exactly:
+            accel = self.actuator.apply(np.flatnonzero(self.active), accel)
         return np.maximum(y + accel * self.step_length, 0.0)
 
     def compute(self, time: float, live, x, y) -> PlatoonState:

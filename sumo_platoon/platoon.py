@@ -12,14 +12,16 @@ class PlacementError(ValueError):
 
 
 def initial_state(profile: SpeedProfile, vehicles: int, time_headway: float, leader_position: float,
-                  speed: float | None = None, perturbations=()) -> tuple[np.ndarray, np.ndarray]:
+                  speed: float | None = None, perturbations=(), spacing_offset: float = 0.0
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Initial positions [m] and speeds [m/s], leader first.
 
     Without ``speed`` the platoon starts on the target curve Gamma*: each
     y_i = v_d(x_i) and x_{i-1} - x_i = T*y_i, solved vehicle by vehicle by
     fixed-point iteration (a contraction, since T*M < 1).  With ``speed`` all
     vehicles drive at that speed, ``T*speed`` apart.  Then each perturbation
-    ``{vehicle, dx, dv}`` (1-based index) is added.
+    ``{vehicle, dx, dv}`` (1-based index) is added.  ``spacing_offset`` [m] is
+    added to every spacing (vehicle length + s0 for the standstill policy).
     """
     T = float(time_headway)
     x = np.empty(vehicles)
@@ -28,15 +30,15 @@ def initial_state(profile: SpeedProfile, vehicles: int, time_headway: float, lea
     y[0] = profile(x[0]) if speed is None else speed
     for i in range(1, vehicles):
         if speed is None:
-            xi = x[i - 1] - T * y[i - 1]
+            xi = x[i - 1] - spacing_offset - T * y[i - 1]
             for _ in range(100):
-                new = x[i - 1] - T * profile(xi)
+                new = x[i - 1] - spacing_offset - T * profile(xi)
                 if abs(new - xi) < 1e-12:
                     break
                 xi = new
             x[i], y[i] = xi, profile(xi)
         else:
-            x[i], y[i] = x[i - 1] - T * speed, speed
+            x[i], y[i] = x[i - 1] - spacing_offset - T * speed, speed
     for p in perturbations:
         x[p["vehicle"] - 1] += p.get("dx", 0.0)
         y[p["vehicle"] - 1] += p.get("dv", 0.0)

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .control import DECAY_LAWS
+
 REQUIRED = object()
 
 
@@ -107,6 +109,32 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "controller": {
         "model": Key(str, "paper", lambda v: one_of(*CONTROLLER_MODELS)(v), "", "who drives the platoon"),
+        **{f"{err}_{name}": key for err, scale_unit in (("speed", "m/s"), ("spacing", "m"))
+           for name, key in (
+               ("law", Key(str, "linear", one_of(*DECAY_LAWS), "",
+                           f"decay law of the {err} error: linear -k*e, saturated -k*clip(e, -e0, e0), "
+                           "tanh -k*e0*tanh(e/e0)")),
+               ("gain", Key(float, 1.0, positive, "1/s", f"decay rate k of the {err} error near 0")),
+               ("scale", Key(float, 1.0, positive, scale_unit,
+                             f"e0 of the saturated/tanh {err} law (the rate saturates at k*e0)")))},
+        "spacing_policy": Key(str, "paper", one_of("paper", "standstill"), "",
+                              "paper: x_ahead - x = T*v front to front; standstill: gap = s0 + T*v bumper to bumper"),
+        "standstill_distance": Key(float, 2.0, non_negative, "m", "s0 of the standstill policy"),
+        "discretization": Key(str, "plain", one_of("plain", "step_exact"), "",
+                              "plain: setSpeed(v + u*dt); step_exact: the active error lands on its law's "
+                              "exact value after one step of SUMO's position update"),
+        "overrides": Key(list, [], None, "", "list of {vehicle, <law key> = value} tables for single vehicles"),
+    },
+    "actuator": {
+        "max_accel": Key(float, None, positive, "m/s^2", "acceleration limit (omitted: none)"),
+        "max_decel": Key(float, None, positive, "m/s^2", "braking limit, a positive number (omitted: none)"),
+        "lag": Key(float, 0.0, non_negative, "s", "time constant tau of a first-order actuator lag (0: none)"),
+    },
+    "sensor": {
+        "gap_noise": Key(float, 0.0, non_negative, "m", "standard deviation of the measured gap"),
+        "speed_noise": Key(float, 0.0, non_negative, "m/s", "standard deviation of the measured speeds"),
+        "delay": Key(float, 0.0, non_negative, "s", "measurement delay (rounded to whole steps)"),
+        "seed": Key(int, 0, None, "", "seed of the sensor noise"),
     },
     "output": {
         "parquet": Key(bool, True, None, "", "also write trajectories.parquet (needs pyarrow)"),
@@ -210,6 +238,27 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         perts.append(q)
     if "perturbations" in pl:
         pl["perturbations"] = perts
+
+    ctl = out["controller"]
+    overrides = []
+    law_keys = {"vehicle": PERTURBATION_KEYS["vehicle"]} | {
+        k: v for k, v in SCHEMA["controller"].items() if k.startswith(("speed_", "spacing_")) and k != "spacing_policy"}
+    for j, ov in enumerate(ctl.get("overrides", [])):
+        where = f"[controller].overrides[{j}]"
+        if not isinstance(ov, dict):
+            problems.append(f"{source}: {where}: must be a table with vehicle and law keys")
+            continue
+        sub = []
+        given = {k: v for k, v in ov.items()}
+        q = _check_table(where, given, {k: (v if k == "vehicle" else Key(v.type, None, v.check, v.unit, v.doc))
+                                        for k, v in law_keys.items()}, sub)
+        problems += [f"{source}: {s}" for s in sub]
+        n = pl.get("vehicles")
+        if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
+            problems.append(f"{source}: {where}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
+        overrides.append({k: v for k, v in q.items() if v is not None})
+    if "overrides" in ctl:
+        ctl["overrides"] = overrides
 
     sim = out["simulation"]
     if "step_length" in sim and "end" in sim and sim["end"] < sim["step_length"]:

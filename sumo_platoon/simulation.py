@@ -18,7 +18,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from . import __version__
+from . import __version__, theorem
+from .actuation import ControlOptions
 from .control import MODE_NAMES
 from .controller import PlatoonController
 from .kernel import SumoError, SumoKernel
@@ -76,8 +77,9 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
         profile.check_theorem(pl["time_headway"])
     except ProfileError as exc:
         raise ScenarioError([f"{src}: [profile].ramp_length: {exc}"]) from None
+    offset = ControlOptions.from_scenario(sc).spacing_offset(pl["vehicle_length"])
     x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
-                           pl["speed"], pl["perturbations"])
+                           pl["speed"], pl["perturbations"], offset)
     try:
         check_fits(x0, y0, pl["vehicle_length"], geometry)
     except PlacementError as exc:
@@ -210,7 +212,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     kernel = SumoKernel(backend)
     cmd = sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)]
     controller = PlatoonController(kernel, p.ids, p.profile, pl["time_headway"], dt, p.depart_x,
-                                   pl["vehicle_length"])
+                                   pl["vehicle_length"], ControlOptions.from_scenario(sc))
+    guarantees = theorem.assess(p, controller.options)
+    for line in guarantees.warnings:
+        print(f"warning: {line}", file=sys.stderr)
     status, cause = "completed", ""
     stats = RunningStats(len(p.ids))
     collisions: list = []
@@ -272,6 +277,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         "sumo_version": sumo_version, "package_version": __version__,
         "sumo_command": cmd, "trajectory_rows": writer.rows_written,
     })
+    summary["theorem"] = guarantees.as_dict() | {"observed": theorem.observed(p.out_dir, summary, guarantees)}
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall

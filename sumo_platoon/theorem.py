@@ -13,10 +13,15 @@ Theorem (Arefizadeh, Talebpour, Zelenko), for the switched feedback (1):
 
 With the decay laws of the Remark (|g(e)| <= k*|e| for every law here) the
 same proofs give eq. (18) with k1*delta_i(t0) as the last term and eq. (20)
-with (1 + k2)*delta_i(t0) in place of 2*delta_i(t0).  With the standstill
-spacing policy the whole state space is shifted by length + s0 per vehicle,
-so the same bounds hold for the bumper-to-bumper gap, with T*inf(v_d)
-replaced by s0 + T*inf(v_d) in item 2.
+with (1 + k2)*delta_i(t0) in place of 2*delta_i(t0).
+
+The standstill spacing policy (e2 = x_{i-1} - x_i - c - T*y_i with c =
+length + s0) is outside the theorem where v_d has a slope: on Gamma* the
+speed branch gives de2/dt = v_d(x_{i-1}) - v_d(x_i) - T*y_i*v_d'(x_i) =
+M*c on a ramp of slope M, so Gamma* is not invariant and each follower adds
+its own M*c to the errors it inherits.  Only c = 0 (the paper's policy) is
+consistent on a linear ramp.  The figures below are still computed for it,
+with s0 + T*inf(v_d) in the numerator of item 2, and a warning is given.
 
 :func:`assess` evaluates all of this for a prepared scenario before a run and
 lists every guarantee that does not hold; :func:`observed` puts a run's
@@ -172,6 +177,10 @@ def assess(prepared, options, step_length: float | None = None) -> Guarantees:
     if not options.standstill and floor > 0 and floor < length:
         w.append(f"item 2 keeps fronts {floor:.3g} m apart, less than the vehicle length {length:g} m: "
                  "bumpers may touch in SUMO even inside the bound (use spacing_policy = \"standstill\")")
+    if options.standstill and M > 0:
+        w.append(f"standstill spacing policy on a profile with slope M = {M:.4g} 1/s: the target curve is not "
+                 f"invariant (each follower's spacing error is driven at M*(length + s0) = {M * offset:.3g} m/s "
+                 "on a ramp) and the errors add along the platoon; items 1-3 do not hold")
     if np.isfinite(options.max_accel) or np.isfinite(options.max_decel):
         if u_bound > min(options.max_accel, options.max_decel):
             w.append(f"the control bound {u_bound:.3g} m/s^2 (item 3) exceeds the actuator limits "
@@ -214,3 +223,15 @@ def observed(out_dir, summary: dict, g: Guarantees) -> dict:
         out["max_delta0"] = g.max_delta0
         out["delta_grew"] = bool(delta.max() > g.max_delta0 * (1 + 1e-9) + 1e-9)
     return out
+
+
+def steady_state(v_d, time_headway: float, offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Flow q [veh/s] and density k [veh/m] on Gamma* where the desired speed is ``v_d`` [m/s].
+
+    Front-to-front spacing on Gamma* is offset + T*v: the paper's policy
+    (offset 0) gives q = 1/T everywhere; the standstill policy (offset =
+    length + s0) gives q = v/(offset + T*v), lower where v is lower.  q = k*v.
+    """
+    v = np.asarray(v_d, dtype=float)
+    spacing = offset + time_headway * v
+    return v / spacing, 1.0 / spacing

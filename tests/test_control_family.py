@@ -130,3 +130,14 @@ def test_plain_update_follows_the_ode_to_first_order(write_scenario, tmp_path):
     ratio = seg["e1"].to_numpy()[1:] / seg["e1"].to_numpy()[:-1]
     np.testing.assert_allclose(ratio, 1 - k * dt, atol=1e-9)
     assert abs(ratio[0] - math.exp(-k * dt)) > 1e-3
+
+
+def test_steady_state_flow_follows_the_policy():
+    from sumo_platoon.theorem import steady_state
+
+    q, k = steady_state([20.0, 10.0], 1.0)
+    np.testing.assert_allclose(q * 3600, [3600, 3600])
+    np.testing.assert_allclose(k * 1000, [50, 100])
+    q, k = steady_state([20.0, 10.0], 1.0, offset=5.0 + 2.0)   # length 5 m, s0 = 2 m
+    np.testing.assert_allclose(q * 3600, [3600 * 20 / 27, 3600 * 10 / 17])
+    np.testing.assert_allclose(q, k * np.array([20.0, 10.0]))

@@ -147,6 +147,8 @@ def decay_rate(e, law, k, e0):
     law = np.asarray(law)
     k = np.asarray(k, dtype=float)
     e0 = np.asarray(e0, dtype=float)
+    if np.all(law == LINEAR):
+        return -k * e
     with np.errstate(invalid="ignore"):
         return np.where(law == LINEAR, -k * e,
                         np.where(law == SATURATED, -k * np.clip(e, -e0, e0), -k * e0 * np.tanh(e / e0)))
@@ -162,6 +164,8 @@ def decay_flow(e, dt, law, k, e0):
     law = np.asarray(law)
     k = np.asarray(k, dtype=float)
     e0 = np.asarray(e0, dtype=float)
+    if np.all(law == LINEAR):
+        return e * np.exp(-k * dt)
     z = np.abs(e)
     sign = np.sign(e)
     lin = z * np.exp(-k * dt)
@@ -217,7 +221,7 @@ def generalized_feedback(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, law1=L
 
 
 def step_exact_speeds(x, y, profile, time_headway, x_ahead, y_ahead, mode, target1, target2, dt,
-                      ballistic=False, offset=0.0, chained=None, tol=1e-12, max_iter=200):
+                      ballistic=False, offset=0.0, chained=None, tol=1e-12, max_iter=200, guess=None):
     """Speeds for the next step that put the active error exactly on its target.
 
     SUMO moves a vehicle commanded to speed v by ``x += v*dt`` (Euler) or
@@ -241,6 +245,8 @@ def step_exact_speeds(x, y, profile, time_headway, x_ahead, y_ahead, mode, targe
         Error each vehicle's active branch must reach after the step.
     chained : array_like of bool, optional
         True where the vehicle ahead is entry i - 1 of these arrays.
+    guess : array_like, optional
+        Starting point of the iteration (default: the current speeds).
 
     Returns
     -------
@@ -261,7 +267,7 @@ def step_exact_speeds(x, y, profile, time_headway, x_ahead, y_ahead, mode, targe
     # the spacing branch, solved for v: linear in v and in the leader's new speed
     sp_const = x_a + w_old * y_a * dt - x - w_old * y * dt - offset - np.where(spacing, target2, 0.0)
     sp_denom = T + w_new * dt
-    v = y.copy()
+    v = y.copy() if guess is None else np.asarray(guess, dtype=float).copy()
     for _ in range(max_iter):
         v_ahead = y_a.copy()
         v_ahead[1:] = np.where(chained[1:], v[:-1], y_a[1:])

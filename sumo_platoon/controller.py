@@ -139,7 +139,8 @@ class PlatoonController:
             target1 = decay_flow(fb.speed_error, dt, opt.law1[idx], opt.k1[idx], opt.e01[idx])
             target2 = decay_flow(e2, dt, opt.law2[idx], opt.k2[idx], opt.e02[idx])
             v_new = step_exact_speeds(x, y, self.profile, self.time_headway, x_ahead, y_ahead, fb.mode,
-                                      target1, target2, dt, opt.ballistic, self.offset, chained)
+                                      target1, target2, dt, opt.ballistic, self.offset, chained,
+                                      guess=y + accel * dt)
             accel = (v_new - y) / dt
         return Feedback(accel, fb.mode, e1_true, e2_true)
 

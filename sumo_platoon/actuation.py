@@ -54,9 +54,13 @@ class ControlOptions:
         return cls(code, one, one.copy(), code.copy(), one.copy(), one.copy())
 
     @classmethod
-    def from_scenario(cls, sc: dict) -> "ControlOptions":
-        """Options of a validated scenario (see scenario.SCHEMA for the keys)."""
-        n = sc["platoon"]["vehicles"]
+    def from_scenario(cls, sc: dict, platoon: dict | None = None) -> "ControlOptions":
+        """Options of a validated scenario (see scenario.SCHEMA for the keys) for one platoon.
+
+        ``platoon`` is that platoon's table (default ``[platoon]``); the
+        ``[controller]``, ``[actuator]`` and ``[sensor]`` tables apply to every platoon.
+        """
+        n = (platoon or sc["platoon"])["vehicles"]
         c, a, s = sc["controller"], sc["actuator"], sc["sensor"]
         per = {key: np.full(n, c[key], dtype=object) for key in LAW_KEYS}
         for ov in c["overrides"]:
@@ -117,11 +121,17 @@ class Actuator:
         self.accel = np.zeros(n)
 
     def apply(self, idx, accel):
-        """Applied acceleration [m/s^2] of the vehicles ``idx`` (0-based) for a command."""
+        """Applied acceleration [m/s^2] of the vehicles ``idx`` (0-based) for a command.
+
+        Pure: the lag's state moves on only with :meth:`commit`, so a caller may
+        recompute a command within a step.
+        """
         c = np.clip(accel, self.lo, self.hi)
-        a = self.accel[idx] + (c - self.accel[idx]) * self.blend
-        self.accel[idx] = a
-        return a
+        return self.accel[idx] + (c - self.accel[idx]) * self.blend
+
+    def commit(self, idx, applied) -> None:
+        """Record the acceleration [m/s^2] really applied over the step just commanded."""
+        self.accel[idx] = applied
 
 
 class Sensor:

@@ -73,6 +73,10 @@ class PlatoonController:
         self.depart_x = np.asarray(depart_x, dtype=float)
         self.vehicle_length = np.broadcast_to(np.asarray(vehicle_length, dtype=float), self.ids.shape)
         self.active = np.ones(self.ids.size, dtype=bool)
+        self.configure(options)
+
+    def configure(self, options: ControlOptions | None = None) -> None:
+        """Set the laws, gains, policy, update, actuator and sensor (None: the paper's law alone)."""
         n = self.ids.size
         self.options = options if options is not None else ControlOptions.paper(n)
         self.offset = self.options.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
@@ -172,6 +176,9 @@ class PlatoonController:
 
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(state.ids, state.command_speed)
+        if not self.options.actuates_exactly:
+            # the lag's state is what is really applied (after any later cap on the command)
+            self.actuator.commit(np.flatnonzero(self.active), (state.command_speed - state.speed) / self.step_length)
 
     def step(self) -> PlatoonState | None:
         """Read, compute, apply for the current SUMO time; None if the platoon is empty."""

@@ -137,23 +137,28 @@ class Guarantees:
         return asdict(self)
 
 
-def assess(prepared, options, step_length: float | None = None) -> Guarantees:
-    """The theorem's figures for a prepared scenario and the guarantees that fail.
+def assess(prepared, options, platoon=None, step_length: float | None = None) -> Guarantees:
+    """The theorem's figures for one platoon of a prepared scenario and the guarantees that fail.
 
     Parameters
     ----------
     prepared : simulation.Prepared
-        Profile, initial state and scenario.
+        The scenario, its profile and initial state.
     options : actuation.ControlOptions
+    platoon : simulation.PreparedPlatoon, optional
+        The platoon (its table, profile and initial state); default the first.
     """
     sc = prepared.scenario
-    pl = sc["platoon"]
+    if platoon is None and getattr(prepared, "platoons", None):
+        platoon = prepared.platoons[0]
+    pl = platoon.config if platoon is not None else sc["platoon"]
     T = float(pl["time_headway"])
     length = float(pl["vehicle_length"])
     dt = float(sc["simulation"]["step_length"]) if step_length is None else step_length
-    prof = prepared.profile
+    src = platoon if platoon is not None else prepared
+    prof = src.profile
     offset = options.spacing_offset(length)
-    x0, y0 = prepared.x0, prepared.y0
+    x0, y0 = src.x0, src.y0
     M, v_inf, v_sup = prof.lipschitz, prof.v_min, prof.v_max
     s0 = options.s0 if options.standstill else 0.0
     dist = distance_to_target(prof, x0, y0, T, offset)

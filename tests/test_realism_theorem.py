@@ -72,7 +72,8 @@ def test_check_bounds_equal_the_papers_formulas(write_scenario, capsys, tmp_path
     Spacing floor: T*inf v_d - (1+T)*max delta = 10 - 2 = 8.
     """
     path = write_scenario({"platoon": {"vehicles": 3, "leader_position": 300.0,
-                                       "perturbations": [{"vehicle": 2, "dx": 0.0, "dv": -1.0}]}})
+                                       "perturbations": [{"vehicle": 2, "dx": 0.0, "dv": -1.0}]},
+                           "profile": {"ramp_length": 200.0}})
     # dv = -1 (SUMO refuses to insert above the lane limit): the same |delta|
     assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out

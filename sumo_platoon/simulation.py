@@ -18,7 +18,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from . import __version__, models
+from . import __version__, models, theorem
+from .actuation import ControlOptions
 from .closure import plan_moves
 from .control import MODE_NAMES
 from .controller import SumoDrivenController
@@ -81,8 +82,9 @@ def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPla
         profile.check_theorem(pl["time_headway"])
     except ProfileError as exc:
         raise ScenarioError([f"{src}: [profile].ramp_length{where}: {exc}"]) from None
+    offset = ControlOptions.from_scenario(sc, pl).spacing_offset(pl["vehicle_length"])
     x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
-                           pl["speed"], pl["perturbations"])
+                           pl["speed"], pl["perturbations"], offset)
     try:
         check_fits(x0, y0, pl["vehicle_length"], geometry)
     except PlacementError as exc:
@@ -279,11 +281,13 @@ def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float
         return SumoDrivenController(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x,
                                     pl["vehicle_length"], parameters=spec.vehicle_parameters(pl),
                                     cruise_parameter=spec.cruise_parameter)
-    return Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
-                   geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
-                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
-                   lane_moves=plan_moves(pp.geometry, pl["move_before"]),
-                   limit_change_time=sc["profile"]["limit_change_time"])
+    ctl = Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
+                  geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
+                  sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
+                  lane_moves=plan_moves(pp.geometry, pl["move_before"]),
+                  limit_change_time=sc["profile"]["limit_change_time"])
+    ctl.configure(ControlOptions.from_scenario(sc, pl))
+    return ctl
 
 
 def log_columns(state) -> dict:
@@ -319,6 +323,11 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         cmd[0] = sumo_binary("sumo-gui")
         cmd += ["--start", "true", "--quit-on-end", "true"]
     controllers = [make_controller(kernel, sc, pp, dt) for pp in p.platoons]
+    guarantees = [theorem.assess(p, c.options, pp) for c, pp in zip(controllers, p.platoons)]
+    for g, pp in zip(guarantees, p.platoons):
+        where = f"platoon '{pp.config['id']}': " if len(p.platoons) > 1 else ""
+        for line in g.warnings:
+            print(f"warning: {where}{line}", file=sys.stderr)
     status, cause = "completed", ""
     stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
     collisions: list = []
@@ -413,6 +422,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     capped = sum(c.capped_steps for c in controllers)
     if capped:
         summary["safety_capped_steps"] = capped
+    summary["theorem"] = guarantees[0].as_dict() | {
+        "observed": theorem.observed(p.out_dir, summary, guarantees[0])}
+    if len(guarantees) > 1:
+        summary["theorem_platoons"] = {pp.config["id"]: g.as_dict() for g, pp in zip(guarantees, p.platoons)}
     for h in hooks:
         h.after_run(p, summary)
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall

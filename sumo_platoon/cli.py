@@ -81,7 +81,13 @@ def cmd_run(args) -> int:
     print(format_summary(summary))
     if (out / "validation.csv").exists():
         _print_validation(out)
-    return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+    return EXIT_OK if run_succeeded(summary) else EXIT_FAILED
+
+
+def run_succeeded(summary: dict) -> bool:
+    """A run succeeded if it completed with no platoon collision and no fault."""
+    return (summary.get("status") == "completed" and not summary.get("platoon_collisions", summary.get("collisions"))
+            and not summary.get("faults"))
 
 
 def cmd_compare(args) -> int:

@@ -112,6 +112,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "integrator": Key(str, "euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic"),
         "seed": Key(int, 42, None, "", "SUMO random seed"),
+        "on_vehicle_lost": Key(str, "continue", one_of("continue", "stop"), "",
+                               "what a platoon vehicle that leaves SUMO without arriving does to the run"),
         "on_collision": Key(str, "continue", one_of("continue", "stop"), "",
                             "what a physical contact between vehicles does to the run"),
     },

@@ -10,6 +10,7 @@ One step of the loop, in order:
 """
 from __future__ import annotations
 
+import shlex
 import sys
 import time as wallclock
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from .controller import SumoDrivenController
 from .kernel import SumoError, SumoKernel
 from .metrics import RunningStats
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry, sumo_binary
-from .outputs import TrajectoryWriter, write_csv, write_json
+from .outputs import TrajectoryWriter, write_csv, write_json, write_text
 from .platoon import PlacementError, check_fits, initial_state
 from .plugin import Platoon
 from .profile import ProfileError, SpeedProfile
@@ -337,11 +338,77 @@ def _raise_terminated(signum, frame):
     raise _Terminated()
 
 
+class PluginError(Exception):
+    """An exception raised by a run hook (user plugin code) during a run."""
+
+    def __init__(self, hook, exc: BaseException):
+        self.hook, self.exc = hook, exc
+        super().__init__(f"{type(hook).__name__}: {type(exc).__name__}: {exc}")
+
+
+def _call_hooks(hooks, method: str, *args, passthrough=()) -> None:
+    """Call ``method`` of every hook; wrap what they raise (but ``passthrough`` types, e.g. SUMO's errors)."""
+    for h in hooks:
+        try:
+            getattr(h, method)(*args)
+        except passthrough:
+            raise
+        except Exception as exc:
+            raise PluginError(h, exc) from exc
+
+
+def _step_platoons(kernel: SumoKernel, controllers, on_lost: str, faults: list):
+    """One control step of every platoon; members SUMO no longer knows are handled per ``on_lost``.
+
+    A member that vanishes without arriving (removed from outside, teleported away) makes the
+    read fail; it is recorded in ``faults`` and, with ``on_lost = "continue"``, leaves its
+    platoon (the one behind then follows the next one ahead) and the step is redone.
+    """
+    states = []
+    for c in controllers:
+        while True:
+            try:
+                states.append(c.step())
+                break
+            except kernel.errors:
+                present = set(kernel.vehicle_ids())
+                lost = [str(i) for i in c.members if i not in present]
+                if not lost:
+                    raise
+                t = kernel.time()
+                faults += [{"time": t, "kind": "vehicle_lost", "vehicle": v,
+                            "cause": f"platoon vehicle {v} left the simulation without arriving"} for v in lost]
+                if on_lost == "stop":
+                    raise VehicleLost(f"platoon vehicle(s) {', '.join(lost)} left the simulation without "
+                                      f"arriving at t = {t:.2f} s") from None
+                c.drop(lost)
+    return states
+
+
+def lost_members(state, arrived, route_end: float, dt: float) -> list[str]:
+    """Members SUMO reports as gone although they were not about to reach the route's end.
+
+    SUMO lists a vehicle removed from outside (``vehicle.remove``) among the arrived
+    ones; a real arrival had its front within one step (plus 1 m) of the route's end.
+    """
+    if state is None:
+        return []
+    gone = np.isin(state.ids, list(arrived))
+    early = gone & (state.x + state.speed * dt * 2 + 1.0 < route_end)
+    return [str(v) for v in state.ids[early]]
+
+
+class VehicleLost(SumoError):
+    """A platoon vehicle vanished from SUMO and ``on_vehicle_lost = "stop"``."""
+
+
 def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False) -> dict:
+                 gui: bool = False, hooks=()) -> dict:
     """Run a validated scenario; write the run folder; return the summary dict.
 
-    ``gui`` runs sumo-gui through traci (``backend`` is then ``"traci"``).
+    ``gui`` runs sumo-gui through traci (``backend`` is then ``"traci"``).  ``hooks`` are
+    extra :class:`RunHook` instances for this run only (user plugin code); an exception in
+    one stops the run cleanly with status ``plugin_error``.
     """
     if gui:
         backend = "traci"
@@ -354,7 +421,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     write_json(p.out_dir / "scenario.json", {k: v for k, v in sc.items()})
     write_csv(p.out_dir / "profile.csv", _profile_frame(p.profile))
 
-    hooks = [h() for h in RUN_HOOKS]
+    hooks = [h() for h in RUN_HOOKS] + list(hooks)
     kernel = SumoKernel(backend)
     cmd = merge_list_options(sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)])
     if gui:
@@ -369,6 +436,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     status, cause = "completed", ""
     stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
     collisions: list = []
+    faults: list[dict] = []
     departed: set[str] = set()
     steps = 0
     log_masks = [_log_selection(sc, len(pp.ids)) for pp in p.platoons]
@@ -379,6 +447,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     n_members = sum(len(pp.ids) for pp in p.platoons)
     # a run folder that a hard kill leaves behind still says what happened
     write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": n_members, "time_reached": 0.0})
+    write_text(p.out_dir / "sumo_command.txt", shlex.join(cmd) + "\n")
     old_term = _install_sigterm()
     failure = None
     t_loop = cpu_loop = 0.0
@@ -391,11 +460,10 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
             raise SumoError(f"SUMO did not insert {len(missing)} platoon vehicle(s), first {missing[0]}; see sumo.log")
         for c in controllers:
             c.attach()
-        for h in hooks:
-            h.on_start(p, kernel)
+        _call_hooks(hooks, "on_start", p, kernel, passthrough=kernel.errors)
         t_loop, cpu_loop = wallclock.perf_counter(), wallclock.process_time()
         while kernel.time() < end - 0.5 * dt:
-            states = [c.step() for c in controllers]    # read, compute, apply
+            states = _step_platoons(kernel, controllers, sim["on_vehicle_lost"], faults)  # read, compute, apply
             if all(st is None for st in states):
                 break
             log_now = logging and steps % log_every == 0
@@ -408,8 +476,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
             state = next(st for st in states if st is not None)
             kernel.step()
             steps += 1
-            for h in hooks:
-                h.after_step(p, kernel, state)
+            _call_hooks(hooks, "after_step", p, kernel, state, passthrough=kernel.errors)
             new = kernel.collisions()
             if new:
                 collisions += new
@@ -418,15 +485,32 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
                     break
             departed.update(kernel.departed_ids())
             arrived = kernel.arrived_ids()
-            for c in controllers:
-                c.drop(arrived)
+            if arrived:
+                for st, pp in zip(states, p.platoons):
+                    lost = lost_members(st, arrived, pp.geometry.length, dt)
+                    if lost:
+                        faults += [{"time": kernel.time(), "kind": "vehicle_lost", "vehicle": v,
+                                    "cause": f"platoon vehicle {v} left the simulation before its route's end"}
+                                   for v in lost]
+                        if sim["on_vehicle_lost"] == "stop":
+                            raise VehicleLost(f"platoon vehicle(s) {', '.join(lost)} left the simulation "
+                                              f"before the route's end at t = {kernel.time():.2f} s")
+                for c in controllers:
+                    c.drop(arrived)
             bar.update(state.time)
     except KeyboardInterrupt:
         status, cause = "interrupted", "interrupted by the user (Ctrl-C)"
     except _Terminated:
         status, cause = "interrupted", "terminated (SIGTERM)"
+    except PluginError as exc:
+        import traceback
+
+        status, cause = "plugin_error", f"at t = {_time_or_nan(kernel):.2f} s in {exc}"
+        (p.out_dir / "plugin_error.txt").write_text("".join(traceback.format_exception(exc.exc)))
     except kernel.errors as exc:
         status, cause = "sumo_error", f"SUMO error at t = {_time_or_nan(kernel):.2f} s: {exc}"
+    except VehicleLost as exc:
+        status, cause = "vehicle_lost", str(exc)
     except SumoError as exc:
         status, cause = "sumo_error", str(exc)
     except Exception as exc:  # a bug or a hook's error: still leave a readable run folder, then re-raise
@@ -459,10 +543,11 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         "platoon_collisions": len({(c.collider, c.victim) for c in collisions
                                    if c.collider in members or c.victim in members}),
         "collision_events": [c.__dict__ for c in collisions[:100]],
+        "faults": faults[:100],
         "background_vehicles": len(departed - members),
         "profile_lipschitz": p.profile.lipschitz, "profile_v_min": p.profile.v_min,
         "sumo_version": sumo_version, "package_version": __version__,
-        "sumo_command": cmd, "trajectory_rows": writer.rows_written,
+        "sumo_command": portable_command(cmd, p.out_dir), "trajectory_rows": writer.rows_written,
         "loop_seconds": t_loop, "step_seconds": t_loop / steps if steps else None, "loop_cpu_seconds": cpu_loop,
     })
     if len(frames) > 1:
@@ -484,13 +569,32 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
         "observed": theorem.observed(p.out_dir, summary, guarantees[0])}
     if len(guarantees) > 1:
         summary["theorem_platoons"] = {pp.config["id"]: g.as_dict() for g, pp in zip(guarantees, p.platoons)}
-    for h in hooks:
-        h.after_run(p, summary)
+    try:
+        _call_hooks(hooks, "after_run", p, summary)
+    except PluginError as exc:
+        summary["status"], summary["cause"] = "plugin_error", f"after the run in {exc}"
     summary["wall_seconds"] = wallclock.perf_counter() - t_wall
     write_json(p.out_dir / "summary.json", summary)
     if failure is not None:
         raise failure
     return summary
+
+
+def portable_command(cmd: list[str], out_dir: Path) -> list[str]:
+    """The SUMO command with paths inside the run folder written relative to it.
+
+    ``summary.json`` then does not depend on where the run folder lies; the exact
+    command is in ``sumo_command.txt``.
+    """
+    roots = sorted({str(Path(out_dir)), str(Path(out_dir).resolve())}, key=len, reverse=True)
+
+    def rel(arg: str) -> str:
+        parts = arg.split(",")
+        for root in roots:
+            parts = ["./" + a[len(root) + 1:] if a.startswith(root + "/") else a for a in parts]
+        return ",".join(parts)
+
+    return [rel(a) for a in cmd]
 
 
 def _time_or_nan(kernel: SumoKernel) -> float:

@@ -53,13 +53,12 @@ def predecessor_states(x, y):
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    x_ahead = np.empty_like(x)
-    y_ahead = np.empty_like(y)
-    x_ahead[:1] = np.nan
-    y_ahead[:1] = np.nan
-    x_ahead[1:] = x[:-1]
-    y_ahead[1:] = y[:-1]
-    return x_ahead, y_ahead
+    if x.size == 0:
+        return x.copy(), y.copy()
+    return np.concatenate((_NAN, x[:-1])), np.concatenate((_NAN, y[:-1]))
+
+
+_NAN = np.array([np.nan])
 
 
 def switched_feedback(x, y, v_d, dv_d, time_headway, x_ahead=None, y_ahead=None,
@@ -106,15 +105,20 @@ def switched_feedback(x, y, v_d, dv_d, time_headway, x_ahead=None, y_ahead=None,
 
     e1 = y - v_d
     e2 = x_ahead - x - T * y
-    has_ahead = ~np.isnan(e2)
-    use_spacing = has_ahead & (np.abs(e1) < np.abs(np.where(has_ahead, e2, 0.0)))
+    # a NaN e2 (nothing ahead) compares False: the speed branch
+    use_spacing = np.abs(e1) < np.abs(e2)
 
-    u_speed = y * dv_d - k_speed * e1
-    with np.errstate(invalid="ignore"):
-        u_spacing = (k_spacing * e2 + y_ahead - y) / T
+    # unit gains (the paper's) skip their products: k*e == e exactly for k = 1
+    u_speed = y * dv_d - (e1 if _is_one(k_speed) else k_speed * e1)
+    # NaN operands (nothing ahead) raise no floating-point warning; only T = 0 could
+    u_spacing = ((e2 if _is_one(k_spacing) else k_spacing * e2) + y_ahead - y) / T
     accel = np.where(use_spacing, u_spacing, u_speed)
-    mode = use_spacing.astype(np.int8)
+    mode = use_spacing.view(np.int8)
     return Feedback(accel, mode, e1, e2)
+
+
+def _is_one(k) -> bool:
+    return isinstance(k, (int, float)) and k == 1
 
 
 # --- the generalized family (the paper's Remark after the theorem) -----------

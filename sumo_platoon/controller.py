@@ -73,22 +73,37 @@ class PlatoonController:
         self.depart_x = np.asarray(depart_x, dtype=float)
         self.vehicle_length = np.broadcast_to(np.asarray(vehicle_length, dtype=float), self.ids.shape)
         self.active = np.ones(self.ids.size, dtype=bool)
-        self._refresh_members()
         self.configure(options)
 
     def _refresh_members(self) -> None:
-        # cached between arrivals: the step passes a plain list to the kernel (fastest to iterate)
+        # cached between arrivals: the step passes a plain list to the kernel (fastest to iterate),
+        # and the per-member constants are indexed once here rather than every step
         self._members = self.ids[self.active]
         self._member_list = self._members.tolist()
-        self._member_index = np.flatnonzero(self.active)
+        self._member_index = idx = np.flatnonzero(self.active)
+        self._member_depart_x = self.depart_x[idx]
+        # length of the vehicle ahead (0 for the first member): gap = spacing - that length
+        self._length_ahead = np.concatenate(([0.0], self.vehicle_length[idx][:-1]))
+        opt = self.options
+        self._k1, self._k2 = opt.k1[idx], opt.k2[idx]
 
     def configure(self, options: ControlOptions | None = None) -> None:
-        """Set the laws, gains, policy, update, actuator and sensor (None: the paper's law alone)."""
+        """Set the laws, gains, policy, update, actuator and sensor (None: the paper's law alone).
+
+        The options are read here once (which models are on, the gains): call
+        ``configure`` again after changing them.
+        """
         n = self.ids.size
-        self.options = options if options is not None else ControlOptions.paper(n)
-        self.offset = self.options.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
-        self.actuator = Actuator(n, self.options, self.step_length)
-        self.sensor = Sensor(n, self.options, self.step_length)
+        self.options = opt = options if options is not None else ControlOptions.paper(n)
+        self.offset = opt.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
+        self.actuator = Actuator(n, opt, self.step_length)
+        self.sensor = Sensor(n, opt, self.step_length)
+        # decided once, not every step: the paper's law on exact measurements, with unit gains,
+        # and an ideal actuator are the defaults, and skip all the realism models
+        self._paper_law = opt.paper_feedback and opt.senses_exactly
+        self._unit_gains = bool(np.all(opt.k1 == 1.0) and np.all(opt.k2 == 1.0))
+        self._ideal_actuator = opt.actuates_exactly
+        self._refresh_members()
 
     @property
     def members(self) -> np.ndarray:
@@ -108,7 +123,7 @@ class PlatoonController:
     # --- the three steps --------------------------------------------------
     def read(self):
         dist, speed = self.kernel.read_motion(self._member_list)
-        return self._members, self.depart_x[self._member_index] + dist, speed
+        return self._members, self._member_depart_x + dist, speed
 
     def predecessors(self, live, x, y):
         """Position [m] and speed [m/s] of the vehicle each member follows (NaN: none).
@@ -127,11 +142,12 @@ class PlatoonController:
         on its decay law's exact value after one SUMO step.  The errors
         returned are the true ones.
         """
-        opt = self.options
-        if opt.paper_feedback and opt.senses_exactly:
-            idx = self._member_index
+        if self._paper_law:
+            if self._unit_gains:   # the paper's k1 = k2 = 1: no products with the gains
+                return switched_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead)
             return switched_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
-                                     k_speed=opt.k1[idx], k_spacing=opt.k2[idx])
+                                     k_speed=self._k1, k_spacing=self._k2)
+        opt = self.options
         idx = self._member_index
         chained = np.zeros(x.size, dtype=bool)
         chained[1:] = x_ahead[1:] == x[:-1]
@@ -161,7 +177,7 @@ class PlatoonController:
         ``a`` is the law's acceleration after the actuator model (saturation
         to [-max_decel, max_accel], then the first-order lag), if any.
         """
-        if not self.options.actuates_exactly:
+        if not self._ideal_actuator:
             accel = self.actuator.apply(self._member_index, accel)
         return np.maximum(y + accel * self.step_length, 0.0)
 
@@ -173,17 +189,18 @@ class PlatoonController:
         command = self.command(y, fb.accel)
         idx = self._member_index
         spacing = x_ahead - x
-        headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
-        headway[np.isnan(spacing)] = np.nan
-        length = self.vehicle_length[idx]
-        gap = spacing.copy()
-        gap[1:] -= length[:-1]  # minus the length of the vehicle ahead
+        if y.size and y.min() > 0:   # the usual step: a NaN spacing (nobody ahead) stays NaN
+            headway = spacing / y
+        else:
+            headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
+            headway[np.isnan(spacing)] = np.nan
+        gap = spacing - self._length_ahead  # minus the length of the vehicle ahead
         return PlatoonState(time, live, idx + 1, x, y, v_d, fb, command, headway, gap)
 
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),
                                state.command_speed)
-        if not self.options.actuates_exactly:
+        if not self._ideal_actuator:
             # the lag's state is what is really applied (after any later cap on the command)
             self.actuator.commit(self._member_index, (state.command_speed - state.speed) / self.step_length)
 

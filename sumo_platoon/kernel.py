@@ -95,6 +95,8 @@ class SumoKernel:
         self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
         self.errors = sumo_exceptions(self.sumo)
         self.hot = hot_vehicle_calls(self.sumo)
+        compiled = getattr(self.sumo, "_libsumo", None)
+        self._lane_max_speed = getattr(compiled, "lane_getMaxSpeed", None) or self.sumo.lane.getMaxSpeed
         # lane ids seen so far -> code; the code's edge id and lane index
         self._lane_code: dict[str, int] = {}
         self._lane_edge = np.empty(0, dtype=object)
@@ -258,7 +260,11 @@ class SumoKernel:
 
     def lane_max_speeds(self, lane_ids) -> np.ndarray:
         """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""
-        return np.fromiter((self.sumo.lane.getMaxSpeed(i) for i in lane_ids), float, len(lane_ids))
+        return np.fromiter(map(self._lane_max_speed, lane_ids), float, len(lane_ids))
+
+    def lane_limits(self, lane_ids) -> list[float]:
+        """:meth:`lane_max_speeds` as a list (a per-step poll compares it without numpy)."""
+        return list(map(self._lane_max_speed, lane_ids))
 
     def change_lanes(self, ids, lane_index: int, duration: float) -> None:
         """Ask each vehicle to move to ``lane_index`` of its edge and stay there for ``duration`` [s]."""

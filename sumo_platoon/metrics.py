@@ -31,6 +31,9 @@ class RunningStats:
         usually a contiguous block, indexed by a slice (no fancy-index copies).
         """
         key = _as_slice(idx)
+        if isinstance(key, slice):   # views: each extreme updated in place, no temporaries
+            self._update_views(key, headway, speed_error, accel, gap)
+            return
         self.headway_min[key] = np.fmin(self.headway_min[key], headway)
         self.headway_max[key] = np.fmax(self.headway_max[key], headway)
         self.headway_last[key] = np.where(np.isnan(headway), self.headway_last[key], headway)
@@ -38,6 +41,18 @@ class RunningStats:
         self.speed_error_max[key] = np.maximum(self.speed_error_max[key], np.abs(speed_error))
         self.accel_abs_max[key] = np.maximum(self.accel_abs_max[key], np.abs(accel))
         self.accel_min[key] = np.minimum(self.accel_min[key], accel)
+        self.samples[key] += 1
+
+    def _update_views(self, key: slice, headway, speed_error, accel, gap) -> None:
+        h_min, h_max, g_min = self.headway_min[key], self.headway_max[key], self.gap_min[key]
+        np.fmin(h_min, headway, out=h_min)
+        np.fmax(h_max, headway, out=h_max)
+        np.copyto(self.headway_last[key], headway, where=headway == headway)   # not NaN
+        np.fmin(g_min, gap, out=g_min)
+        e_max, a_max, a_min = self.speed_error_max[key], self.accel_abs_max[key], self.accel_min[key]
+        np.maximum(e_max, np.abs(speed_error), out=e_max)
+        np.maximum(a_max, np.abs(accel), out=a_max)
+        np.minimum(a_min, accel, out=a_min)
         self.samples[key] += 1
 
     def frame(self, ids) -> pd.DataFrame:
@@ -73,9 +88,14 @@ class RunningStats:
 
 def _as_slice(idx):
     """Sorted, distinct indices ``idx`` as a slice when they are consecutive, else unchanged."""
+    if isinstance(idx, slice):
+        return idx
     idx = np.asarray(idx)
-    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
-        return slice(int(idx[0]), int(idx[-1]) + 1)
+    n = idx.size
+    if n:
+        first, last = int(idx[0]), int(idx[-1])
+        if last - first + 1 == n:
+            return slice(first, last + 1)
     return idx
 
 

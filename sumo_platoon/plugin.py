@@ -170,7 +170,7 @@ class Platoon(PlatoonController):
         if self.watcher is None:
             return
         try:
-            new = self.watcher.update(time, self.kernel.lane_max_speeds(self.geometry.lane_ids))
+            new = self.watcher.update(time, self.kernel.lane_limits(self.geometry.lane_ids))
         except ProfileError as exc:
             raise SumoError(str(exc)) from None
         if new is not None:
@@ -184,7 +184,7 @@ class Platoon(PlatoonController):
 
     def step(self) -> PlatoonState | None:
         """Watch limits, move lanes if planned, then read, compute, apply."""
-        if not self.active.any():
+        if not self._member_list:
             self.last_state = None
             return None
         live, x, y = self.read()

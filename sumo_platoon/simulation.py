@@ -422,6 +422,8 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     write_csv(p.out_dir / "profile.csv", _profile_frame(p.profile))
 
     hooks = [h() for h in RUN_HOOKS] + list(hooks)
+    # called every step: only the hooks that do something after a step
+    stepping = [h for h in hooks if type(h).after_step is not RunHook.after_step]
     kernel = SumoKernel(backend)
     cmd = merge_list_options(sumo_command(p) + [a for h in hooks for a in h.sumo_args(p)])
     if gui:
@@ -476,7 +478,8 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
             state = next(st for st in states if st is not None)
             kernel.step()
             steps += 1
-            _call_hooks(hooks, "after_step", p, kernel, state, passthrough=kernel.errors)
+            if stepping:
+                _call_hooks(stepping, "after_step", p, kernel, state, passthrough=kernel.errors)
             new = kernel.collisions()
             if new:
                 collisions += new

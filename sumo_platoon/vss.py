@@ -93,6 +93,7 @@ class LimitWatcher:
         self.ramp_length = float(ramp_length)
         self.time_headway = float(time_headway)
         self.limits = np.array(geometry.speed_limit if limits is None else limits, dtype=float)
+        self._limits_list = self.limits.tolist()
         self.changes: list[LimitChange] = []
 
     def profile_for(self, limits) -> SpeedProfile:
@@ -104,8 +105,11 @@ class LimitWatcher:
     def update(self, time: float, limits) -> SpeedProfile | None:
         """The new profile if ``limits`` differ from the last ones, else None.
 
-        Raises :class:`ProfileError` if the new limits break M < 1/T.
+        Raises :class:`ProfileError` if the new limits break M < 1/T.  A list
+        (the usual per-step poll) that equals the last limits costs one comparison.
         """
+        if isinstance(limits, list) and limits == self._limits_list:
+            return None
         limits = np.asarray(limits, dtype=float)
         changed = np.flatnonzero(limits != self.limits)
         if changed.size == 0:
@@ -119,6 +123,7 @@ class LimitWatcher:
             self.changes.append(LimitChange(time, self.geometry.lane_ids[k], float(self.limits[k]),
                                             float(limits[k]), profile.lipschitz))
         self.limits = limits.copy()
+        self._limits_list = self.limits.tolist()
         return profile
 
 

@@ -81,6 +81,7 @@ class PlatoonController:
         self._members = self.ids[self.active]
         self._member_list = self._members.tolist()
         self._member_index = idx = np.flatnonzero(self.active)
+        self._member_number = idx + 1   # 1-based, as the states carry it (never written to)
         self._member_depart_x = self.depart_x[idx]
         # length of the vehicle ahead (0 for the first member): gap = spacing - that length
         self._length_ahead = np.concatenate(([0.0], self.vehicle_length[idx][:-1]))
@@ -187,7 +188,6 @@ class PlatoonController:
         v_d = self.profile(x)
         fb = self.law(x, y, v_d, self.profile.derivative(x), x_ahead, y_ahead)
         command = self.command(y, fb.accel)
-        idx = self._member_index
         spacing = x_ahead - x
         if y.size and y.min() > 0:   # the usual step: a NaN spacing (nobody ahead) stays NaN
             headway = spacing / y
@@ -195,7 +195,7 @@ class PlatoonController:
             headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
             headway[np.isnan(spacing)] = np.nan
         gap = spacing - self._length_ahead  # minus the length of the vehicle ahead
-        return PlatoonState(time, live, idx + 1, x, y, v_d, fb, command, headway, gap)
+        return PlatoonState(time, live, self._member_number, x, y, v_d, fb, command, headway, gap)
 
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),

@@ -11,9 +11,19 @@ import pandas as pd
 
 
 class RunningStats:
-    """Per-vehicle running extremes over a run, updated once per step."""
+    """Per-vehicle running extremes over a run, updated once per step.
 
-    def __init__(self, n: int):
+    A step's rows are copied into a block of recent steps; the extremes fold
+    a whole block in at once (a few reductions every ``block`` steps instead
+    of a dozen small array operations every step).  Extremes of floats do not
+    depend on the order they are taken in, so the figures are the same as
+    step by step.  Read them through :meth:`frame`, or call :meth:`fold` first.
+    """
+
+    #: Floats a block holds (4 per vehicle and step): about 2 MiB.
+    BLOCK_FLOATS = 2 ** 18
+
+    def __init__(self, n: int, block: int | None = None):
         self.headway_min = np.full(n, np.inf)
         self.headway_max = np.full(n, -np.inf)
         self.speed_error_max = np.zeros(n)
@@ -22,18 +32,52 @@ class RunningStats:
         self.gap_min = np.full(n, np.inf)
         self.headway_last = np.full(n, np.nan)
         self.samples = np.zeros(n, dtype=np.int64)
+        self.block = block if block is not None else int(min(64, max(1, self.BLOCK_FLOATS // (4 * max(n, 1)))))
+        self._buf = np.empty((self.block, 4, n))
+        self._rows = 0
+        self._key: slice | None = None
 
     def update(self, idx, headway, speed_error, accel, gap) -> None:
         """Fold one step in; ``idx`` are the rows' 0-based platoon indices, sorted and distinct.
 
         NaN headways and gaps (a vehicle with nobody ahead) leave that
         vehicle's extremes unchanged.  The members still driving are
-        usually a contiguous block, indexed by a slice (no fancy-index copies).
+        usually a contiguous block (a slice); a step with another set of
+        members than the buffered ones folds the buffer in first.
         """
         key = _as_slice(idx)
-        if isinstance(key, slice):   # views: each extreme updated in place, no temporaries
-            self._update_views(key, headway, speed_error, accel, gap)
+        if not isinstance(key, slice):
+            self.fold()
+            self._update_indexed(key, headway, speed_error, accel, gap)
             return
+        if self._rows and (key != self._key or self._rows == self.block):
+            self.fold()
+        if not self._rows:
+            self._key = key
+        row = self._buf[self._rows, :, : key.stop - key.start]
+        row[0], row[1], row[2], row[3] = headway, speed_error, accel, gap
+        self._rows += 1
+
+    def fold(self) -> None:
+        """Fold the buffered steps into the extremes."""
+        r, key = self._rows, self._key
+        if not r:
+            return
+        self._rows = 0
+        b = self._buf[:r, :, : key.stop - key.start]
+        h, e1, a, g = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+        for target, ufunc, values in ((self.headway_min, np.fmin, h), (self.headway_max, np.fmax, h),
+                                      (self.gap_min, np.fmin, g), (self.accel_min, np.minimum, a),
+                                      (self.speed_error_max, np.maximum, np.abs(e1)),
+                                      (self.accel_abs_max, np.maximum, np.abs(a))):
+            view = target[key]
+            ufunc(view, ufunc.reduce(values, axis=0), out=view)
+        seen = h == h   # not NaN
+        last = r - 1 - np.argmax(seen[::-1], axis=0)   # the last step with a headway, per vehicle
+        np.copyto(self.headway_last[key], h[last, np.arange(h.shape[1])], where=seen.any(axis=0))
+        self.samples[key] += r
+
+    def _update_indexed(self, key, headway, speed_error, accel, gap) -> None:
         self.headway_min[key] = np.fmin(self.headway_min[key], headway)
         self.headway_max[key] = np.fmax(self.headway_max[key], headway)
         self.headway_last[key] = np.where(np.isnan(headway), self.headway_last[key], headway)
@@ -43,20 +87,10 @@ class RunningStats:
         self.accel_min[key] = np.minimum(self.accel_min[key], accel)
         self.samples[key] += 1
 
-    def _update_views(self, key: slice, headway, speed_error, accel, gap) -> None:
-        h_min, h_max, g_min = self.headway_min[key], self.headway_max[key], self.gap_min[key]
-        np.fmin(h_min, headway, out=h_min)
-        np.fmax(h_max, headway, out=h_max)
-        np.copyto(self.headway_last[key], headway, where=headway == headway)   # not NaN
-        np.fmin(g_min, gap, out=g_min)
-        e_max, a_max, a_min = self.speed_error_max[key], self.accel_abs_max[key], self.accel_min[key]
-        np.maximum(e_max, np.abs(speed_error), out=e_max)
-        np.maximum(a_max, np.abs(accel), out=a_max)
-        np.minimum(a_min, accel, out=a_min)
-        self.samples[key] += 1
-
     def frame(self, ids) -> pd.DataFrame:
         """One row per vehicle (``vehicles.csv``)."""
+        self.fold()
+
         def nan_inf(a):
             return np.where(np.isfinite(a), a, np.nan)
 

@@ -20,6 +20,8 @@ def _overrides(args) -> dict:
         out["simulation.step_length"] = args.step_length
     if getattr(args, "end", None) is not None:
         out["simulation.end"] = args.end
+    if getattr(args, "start", None) is not None:
+        out["controller.initial_state"] = args.start
     for item in getattr(args, "set", None) or []:
         key, sep, value = item.partition("=")
         if not sep:
@@ -256,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     cmp_.add_argument("--end", type=float, help="override [simulation] end [s]")
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    cmp_.add_argument("--start", choices=["shared", "equilibrium"],
+                      help="override [controller] initial_state: SUMO models start from the paper's initial "
+                           "state (shared) or on their own steady-state gap (equilibrium)")
     cmp_.add_argument("--no-progress", action="store_true", help="no per-model progress lines")
     cmp_.set_defaults(func=cmd_compare)
     return parser

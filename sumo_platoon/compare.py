@@ -53,7 +53,8 @@ COLUMNS = [
      "empty without detectors or when the platoon has not passed them"),
     ("target_flow_veh_h", "1/T [veh/h]", 0, "the paper's steady-state flow 1/T"),
     ("string_stability_ratio", "string ratio", 3,
-     "max delta of the last vehicle / max delta of vehicle 3, delta = max(|e1|, |e2|)"),
+     "max delta of the last vehicle / max delta of vehicle 3, delta = max(|e1|, |e2|); only for the paper's "
+     "law in a scenario with perturbations (empty otherwise: see the note below the table)"),
     ("fuel_g_per_km", "fuel [g/km]", 1, f"fuel per vehicle-km, SUMO emission device, {EMISSION_CLASS}"),
     ("co2_g_per_km", "CO2 [g/km]", 1, f"CO2 per vehicle-km, SUMO emission device, {EMISSION_CLASS}"),
     ("cause", "cause", None, "why the run stopped early or failed"),
@@ -176,9 +177,35 @@ def model_row(model: str, run_dir: Path, summary: dict) -> dict:
         "zone_travel_time_mean_s": float(tt.mean()) if len(tt) else math.nan,
         "zone_travel_time_std_s": float(tt.std(ddof=0)) if len(tt) else math.nan,
         "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / T,
-        "string_stability_ratio": cm.string_stability_ratio(traj),
+        "string_stability_ratio": cm.string_stability_ratio(traj) if string_ratio_applies(model, summary_scenario(run_dir))
+        else math.nan,
         "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.get("cause") or "",
     }
+
+
+def summary_scenario(run_dir: Path) -> dict:
+    """The resolved scenario of a run folder (``scenario.json``); {} if missing."""
+    import json
+
+    path = Path(run_dir) / "scenario.json"
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+
+
+def has_perturbations(sc: dict) -> bool:
+    """Whether any platoon of the scenario starts with a perturbation."""
+    platoons = sc.get("platoons") or [sc.get("platoon") or {}]
+    return any(pl.get("perturbations") for pl in platoons)
+
+
+def string_ratio_applies(model: str, sc: dict) -> bool:
+    """The string ratio measures how a disturbance spreads along the paper's errors e1, e2.
+
+    It means something only for the paper's law (SUMO's models are not on the
+    paper's target curve, so delta measures their steady offset from it, not a
+    disturbance) and only when the scenario has a disturbance (without one,
+    delta is the ramp's own small error).
+    """
+    return model == "paper" and has_perturbations(sc)
 
 
 def _cell(value, digits) -> str:
@@ -244,6 +271,20 @@ def comparison_markdown(df: pd.DataFrame, sc: dict) -> str:
         "",
     ]
     lines += [f"- `{name}` ({header}): {doc}" for name, header, _, doc in COLUMNS]
+    lines += ["", "String ratio: " + (
+        "only the paper's law has one: SUMO's models are not on the paper's target curve, so their "
+        "delta = max(|e1|, |e2|) is their steady offset from it, not a disturbance."
+        if has_perturbations(sc) else
+        "empty, the scenario has no perturbation (without one, delta is the ramp's own error, not a "
+        "disturbance travelling down the platoon); SUMO's models never get one (they are not on the "
+        "paper's target curve).")]
+    start = sc["controller"].get("initial_state", "shared")
+    lines += ["", "Initial state: " + (
+        "shared, every model starts from the scenario's initial state (the paper's target curve unless "
+        "`speed` is given); a SUMO model starts out of its own equilibrium."
+        if start == "shared" else
+        "equilibrium, the paper's law starts from the scenario's initial state, each SUMO model on its own "
+        "steady-state gap at the same speed (measured by a two-vehicle SUMO run, `<model>/equilibrium.json`).")]
     if no_detectors:
         lines += ["", "Zone flow is empty: no run measured a flow inside the zone (detectors off, "
                       "or the platoon did not pass the zone's loop before the end)."]

@@ -51,6 +51,8 @@ ADDITIONAL_FILE = "detectors.add.xml"
 LAYOUT_FILE = "detectors.json"
 E1_OUTPUT, INSTANT_OUTPUT, E2_OUTPUT = "e1.xml", "e1_instant.xml", "e2.xml"
 DETECTORS_CSV, PASSAGES_CSV = "detectors.csv", "passages.csv"
+#: Every profile the limit watcher rebuilt during the run: ``platoon``, ``time`` [s], knots ``x`` [m], ``v_desired`` [m/s].
+PROFILE_CHANGES_CSV = "profile_changes.csv"
 
 #: Default E2 length in steady spacings T*v_d, at most (fewer for short platoons).
 DEFAULT_E2_SPACINGS = 10
@@ -278,14 +280,24 @@ def additional_xml(detectors: list[Detector]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, platoon_x0) -> Path:
-    """Write the additional file and the layout (``detectors.json``: detectors, platoon ids, initial x)."""
+def platoon_layout(pp) -> dict:
+    """What the check needs of one platoon (a ``PreparedPlatoon``): ids, start, T, L, lanes, initial v_d."""
+    return {"id": str(pp.config["id"]), "ids": [str(i) for i in pp.ids], "x0": [float(x) for x in pp.x0],
+            "time_headway": float(pp.config["time_headway"]), "vehicle_length": float(pp.config["vehicle_length"]),
+            "lanes": [str(lane) for lane in pp.geometry.lane_ids],
+            "knots_x": [float(x) for x in pp.profile.knots_x], "knots_v": [float(v) for v in pp.profile.knots_v]}
+
+
+def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, platoon_x0, platoons=()) -> Path:
+    """Write the additional file and the layout (``detectors.json``: detectors, the first platoon's ids
+    and initial x, and ``platoons``: every platoon's :func:`platoon_layout`)."""
     out_dir = Path(out_dir)
     path = out_dir / ADDITIONAL_FILE
     write_text(path, additional_xml(detectors))
     write_json(out_dir / LAYOUT_FILE, {"detectors": [asdict(d) for d in detectors],
                                        "platoon_ids": [str(i) for i in platoon_ids],
-                                       "platoon_x0": [float(x) for x in platoon_x0]})
+                                       "platoon_x0": [float(x) for x in platoon_x0],
+                                       "platoons": [platoon_layout(pp) for pp in platoons]})
     return path
 
 
@@ -386,7 +398,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     Writes ``detectors.csv``, ``passages.csv`` and ``validation.csv``; returns
     the validation table and the entries for ``summary.json``.
     """
-    from .validation import summary_entries, validate_detectors
+    from .validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
 
     run_dir = Path(run_dir)
     sc = json.loads((run_dir / "scenario.json").read_text(encoding="utf-8"))
@@ -394,19 +406,51 @@ def validate_run(run_dir: Path, summary: dict | None = None):
         summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
     layout = json.loads((run_dir / LAYOUT_FILE).read_text(encoding="utf-8"))
     detectors = [Detector(**d) for d in layout["detectors"]]
-    knots = pd.read_csv(run_dir / "profile.csv")
-    profile = SpeedProfile(knots["x"].to_numpy(), knots["v_desired"].to_numpy())
-    pl, cfg = sc["platoon"], sc["detectors"]
-    length = float(pl["vehicle_length"])
-    intervals, passages = write_detector_tables(run_dir, detectors, length)
+    cfg = sc["detectors"]
+    platoons = layout.get("platoons") or [_first_platoon_layout(run_dir, sc, layout)]
+    intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
     dt = float(sc["simulation"]["step_length"])
-    table = validate_detectors(
-        detectors, passages, intervals, profile, layout["platoon_ids"], layout["platoon_x0"],
-        float(pl["time_headway"]), length, run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
-        policy=cfg["spacing_policy"], standstill_gap=float(cfg["standstill_gap"]),
-        flow_tolerance=float(cfg["flow_tolerance"]), density_tolerance=float(cfg["density_tolerance"]))
+    rebuilt = _read_rebuilt(run_dir)
+    tables = []
+    for pl in platoons:
+        initial = SpeedProfile(np.asarray(pl["knots_x"]), np.asarray(pl["knots_v"]))
+        history = VdHistory(initial, rebuilt.get(pl["id"], []), float(sc["profile"].get("limit_change_time", 0.0)))
+        lanes = set(pl["lanes"])
+        mine = [d for d in detectors if d.lane in lanes]   # a platoon on another lane never passes
+        if not mine:
+            continue
+        t = validate_detectors(
+            mine, passages, intervals, initial, pl["ids"], pl["x0"], float(pl["time_headway"]),
+            float(pl["vehicle_length"]), run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
+            policy=cfg["spacing_policy"], standstill_gap=float(cfg["standstill_gap"]),
+            flow_tolerance=float(cfg["flow_tolerance"]), density_tolerance=float(cfg["density_tolerance"]),
+            v_desired_at=history if history.changes else None)
+        tables.append(t.assign(platoon=pl["id"]))
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=[*VALIDATION_COLUMNS, "platoon"])
     write_csv(run_dir / "validation.csv", table)
     return table, summary_entries(table)
+
+
+def _first_platoon_layout(run_dir: Path, sc: dict, layout: dict) -> dict:
+    """The layout of a run folder written before ``platoons`` was stored: its first platoon only."""
+    knots = pd.read_csv(run_dir / "profile.csv")
+    pl = sc["platoon"]
+    lanes = sorted({d["lane"] for d in layout["detectors"]})
+    return {"id": str(pl["id"]), "ids": layout["platoon_ids"], "x0": layout["platoon_x0"],
+            "time_headway": float(pl["time_headway"]), "vehicle_length": float(pl["vehicle_length"]),
+            "lanes": lanes, "knots_x": knots["x"].tolist(), "knots_v": knots["v_desired"].tolist()}
+
+
+def _read_rebuilt(run_dir: Path) -> dict:
+    """``profile_changes.csv`` as {platoon id: [(time [s], SpeedProfile), ...]} (empty without one)."""
+    path = run_dir / PROFILE_CHANGES_CSV
+    if not path.is_file():
+        return {}
+    df = pd.read_csv(path)
+    out: dict = {}
+    for (pid, t), g in df.groupby(["platoon", "time"], sort=True):
+        out.setdefault(str(pid), []).append((float(t), SpeedProfile(g["x"].to_numpy(), g["v_desired"].to_numpy())))
+    return out
 
 
 @register_hook
@@ -418,7 +462,7 @@ class DetectorHook(RunHook):
         if not self.enabled:
             return []
         detectors = place_detectors(p.scenario, p.geometry, p.profile, float(p.x0[0]))
-        path = write_detector_files(p.out_dir, detectors, p.ids, p.x0)
+        path = write_detector_files(p.out_dir, detectors, p.ids, p.x0, p.platoons)
         return ["--additional-files", str(path), "--precision", str(OUTPUT_PRECISION)]
 
     def after_run(self, p, summary: dict) -> None:

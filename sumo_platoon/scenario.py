@@ -167,6 +167,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               "plain: setSpeed(v + u*dt); step_exact: the active error lands on its law's "
                               "exact value after one step of SUMO's position update"),
         "overrides": Key(list, [], None, "", "list of {vehicle, <law key> = value} tables for single vehicles"),
+        "initial_state": Key(str, "shared", one_of("shared", "equilibrium"), "",
+                             "shared: every model starts from the paper's initial state; equilibrium: a SUMO "
+                             "model starts on its own steady-state gap at the same speed (measured by a "
+                             "two-vehicle SUMO run)"),
     },
     "actuator": {
         "max_accel": Key(float, None, positive, "m/s^2", "acceleration limit (omitted: none)"),

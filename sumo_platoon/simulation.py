@@ -69,6 +69,7 @@ class PreparedPlatoon:
     y0: np.ndarray
     ids: list[str]
     depart_x: np.ndarray | None = None
+    equilibrium: dict | None = None   # the measured steady state of initial_state = "equilibrium"
 
 
 def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPlatoon:
@@ -86,12 +87,21 @@ def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPla
     offset = ControlOptions.from_scenario(sc, pl).spacing_offset(pl["vehicle_length"])
     x0, y0 = initial_state(profile, pl["vehicles"], pl["time_headway"], pl["leader_position"],
                            pl["speed"], pl["perturbations"], offset)
+    equilibrium = None
+    if sc["controller"]["initial_state"] == "equilibrium" and sc["controller"]["model"] != "paper":
+        from .equilibrium import equilibrium_start
+
+        try:
+            x0, y0, equilibrium = equilibrium_start(profile, pl, sc["controller"]["model"],
+                                                    sc["simulation"]["step_length"], sc["simulation"]["integrator"])
+        except RuntimeError as exc:
+            raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
     try:
         check_fits(x0, y0, pl["vehicle_length"], geometry)
     except PlacementError as exc:
         raise ScenarioError([f"{src}: [platoon]{where}: {exc}"]) from None
     ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
-    return PreparedPlatoon(pl, geometry, profile, x0, y0, ids)
+    return PreparedPlatoon(pl, geometry, profile, x0, y0, ids, equilibrium=equilibrium)
 
 
 def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
@@ -134,6 +144,10 @@ def prepare(sc: dict, out_dir: Path) -> Prepared:
     if problems:
         raise ScenarioError([f"{src}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc["controller"]["model"])
+    if any(pp.equilibrium for pp in platoons):
+        from .equilibrium import write_record
+
+        write_record(out_dir, {pp.config["id"]: pp.equilibrium for pp in platoons if pp.equilibrium})
     first = platoons[0]
     return Prepared(sc, out_dir, net_path, first.geometry, first.profile, first.x0, first.y0, first.ids,
                     routes_path, first.depart_x, platoons=platoons)
@@ -558,10 +572,17 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     if changes:
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
         summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
+        rebuilt = [{"platoon": pp.config["id"], "time": t, "x": x, "v_desired": v}
+                   for c, pp in zip(controllers, p.platoons) if c.watcher for t, prof in c.watcher.rebuilt
+                   for x, v in zip(prof.knots_x, prof.knots_v)]
+        write_csv(p.out_dir / "profile_changes.csv",  # detectors.PROFILE_CHANGES_CSV
+                  pd.DataFrame(rebuilt, columns=["platoon", "time", "x", "v_desired"]))
     moves = [m.record() | {"platoon": pp.config["id"], "edge": pp.geometry.edges[m.edge_index]}
              for c, pp in zip(controllers, p.platoons) for m in c.lane_moves]
     if moves:
         summary["lane_moves"] = moves
+    if any(pp.equilibrium for pp in p.platoons):
+        summary["equilibrium"] = {pp.config["id"]: pp.equilibrium for pp in p.platoons if pp.equilibrium}
     capped = sum(c.capped_steps for c in controllers)
     if capped:
         summary["safety_capped_steps"] = capped

@@ -94,6 +94,38 @@ def ramp_time_headway(slope: float, time_headway: float) -> float:
     return float(-np.log1p(-m * time_headway) / m)
 
 
+class VdHistory:
+    """v_d(x, t) of a run whose speed limits changed: the initial profile and every rebuilt one.
+
+    Replays the controller's rule: a profile rebuilt at t_k replaces the
+    current one at once (``duration`` 0) or is blended in linearly over
+    ``duration`` [s], starting from the current v_d frozen at t_k:
+    v_k(x, t) = (1 - w_k(t)) v_{k-1}(x, t_k) + w_k(t) P_k(x), w_k = clip((t - t_k)/duration, 0, 1).
+    """
+
+    def __init__(self, initial, changes, duration: float = 0.0):
+        self.initial = initial
+        self.changes = sorted(changes, key=lambda c: c[0])   # [(t_k [s], P_k), ...]
+        self.duration = float(duration)
+
+    def __call__(self, x, time: float):
+        return self._value(np.asarray(x, dtype=float), float(time), len(self.changes))
+
+    def _value(self, x, time, k):
+        # the changes up to k that took effect by ``time``
+        while k > 0 and self.changes[k - 1][0] > time:
+            k -= 1
+        if k == 0:
+            return np.asarray(self.initial(x), dtype=float)
+        t_k, new = self.changes[k - 1]
+        if self.duration <= 0:
+            return np.asarray(new(x), dtype=float)
+        w = min(max((time - t_k) / self.duration, 0.0), 1.0)
+        if w >= 1.0:
+            return np.asarray(new(x), dtype=float)
+        return (1.0 - w) * self._value(x, t_k, k - 1) + w * np.asarray(new(x), dtype=float)
+
+
 def relative_error(measured, predicted):
     """(measured - predicted) / predicted, NaN where either is missing."""
     measured = np.asarray(measured, dtype=float)
@@ -164,7 +196,8 @@ def mean_over_span(f, x0: float, x1: float, points: int = 201) -> float:
 def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFrame, v_desired, platoon_ids,
                        platoon_x0, time_headway: float, vehicle_length: float, run_begin: float, run_end: float,
                        policy: str = "front_to_front", standstill_gap: float = 0.0,
-                       flow_tolerance: float = 0.01, density_tolerance: float = 0.02) -> pd.DataFrame:
+                       flow_tolerance: float = 0.01, density_tolerance: float = 0.02,
+                       v_desired_at=None) -> pd.DataFrame:
     """Measured against predicted flow and density at every detector (the ``validation.csv`` table).
 
     Parameters
@@ -186,6 +219,13 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
         The spacing policy of the prediction (:func:`steady_spacing`).
     flow_tolerance, density_tolerance : float
         Relative errors that pass (E1 flow, E2 density).
+    v_desired_at : callable, optional
+        v_d(x, t) when the limits changed during the run (:class:`VdHistory`):
+        a loop's prediction is then the mean over the platoon's passages of the
+        prediction at v_d(loop, passage time) (the flow as (N-1) over the sum of
+        the predicted headways), an area detector's the time mean over its
+        window's intervals of the spatial mean over its length at each
+        interval's middle.  Without it, v_d(x) is the same at every time.
     """
     ids = list(platoon_ids)
     x0 = np.asarray(platoon_x0, dtype=float)
@@ -208,6 +248,12 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
         if d.kind == "E1":
             p = by_det.get(f"{d.id}.i", empty)
             t0, t1, t = loop_window(p["enter"].to_numpy(), d.window)
+            if v_desired_at is not None and t.size:
+                v_at = np.array([float(v_desired_at(np.array([d.x]), tj)[0]) for tj in t])
+                q_at, k_at = pred(v_at)
+                heads = 1.0 / q_at[1:] if t.size > 1 else 1.0 / q_at
+                row |= {"flow_pred": float(1.0 / np.mean(heads)), "density_pred": float(np.mean(k_at)),
+                        "v_desired": float(np.mean(v_at))}
             speeds = p[p["enter"].isin(t)]["speed"].to_numpy()
             q = headway_flow(t) * 3600.0
             v = harmonic_mean(speeds)
@@ -230,6 +276,14 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
                                      bool(x0[0] - vehicle_length > d.x_end), bool(x0[-1] > d.x))
             inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.iloc[:0]
             dur = (inside["end"] - inside["begin"]).to_numpy()
+            if v_desired_at is not None and dur.sum() > 0:
+                mids = 0.5 * (inside["begin"].to_numpy() + inside["end"].to_numpy())
+                span = np.linspace(d.x, d.x_end, 201)
+                v_t = [v_desired_at(span, tm) for tm in mids]
+                w = dur / dur.sum()
+                row |= {"flow_pred": float(np.sum(w * [np.mean(pred(v)[0]) for v in v_t])),
+                        "density_pred": float(np.sum(w * [np.mean(pred(v)[1]) for v in v_t])),
+                        "v_desired": float(np.sum(w * [np.mean(v) for v in v_t]))}
             k = float(np.sum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
             ok = inside["speed"].notna().to_numpy()
             v = float(np.sum(inside["speed"].to_numpy()[ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 \
@@ -262,22 +316,35 @@ def _wardrop(df: pd.DataFrame) -> None:
 
 
 def summary_entries(table: pd.DataFrame) -> dict:
-    """The largest relative errors of a validation table, for ``summary.json``."""
+    """The largest relative errors of a validation table, for ``summary.json``.
+
+    With several platoons checked, detectors are named ``id (platoon)``.
+    """
+    names = row_names(table)
+
     def worst(kind, col):
         sub = table[(table["kind"] == kind) & table[col].notna()]
         if sub.empty:
             return None, None
         i = sub[col].abs().idxmax()
-        return float(abs(sub.at[i, col])), str(sub.at[i, "detector"])
+        return float(abs(sub.at[i, col])), names[i]
 
     q, q_at = worst("E1", "flow_err")
     k, k_at = worst("E2", "density_err")
     w, w_at = worst("E2", "wardrop_err")
     return {"detectors": int(len(table)), "passed": bool(table["passed"].all()) if len(table) else False,
-            "failed": [str(d) for d in table.loc[~table["passed"], "detector"]],
+            "failed": [names[i] for i in table.index[~table["passed"].astype(bool)]],
             "max_flow_rel_error": q, "max_flow_rel_error_at": q_at,
             "max_density_rel_error": k, "max_density_rel_error_at": k_at,
             "max_wardrop_rel_error": w, "max_wardrop_rel_error_at": w_at}
+
+
+def row_names(table: pd.DataFrame) -> pd.Series:
+    """Each row's detector id, as ``id (platoon)`` when the table checks more than one platoon."""
+    det = table["detector"].astype(str)
+    if "platoon" in table.columns and table["platoon"].nunique() > 1:
+        return det + " (" + table["platoon"].astype(str) + ")"
+    return det
 
 
 def format_table(table: pd.DataFrame) -> str:
@@ -293,10 +360,10 @@ def format_table(table: pd.DataFrame) -> str:
     def f(v, fmt):
         return "-" if v is None or not np.isfinite(v) else format(v, fmt)
 
-    for r in table.itertuples():
+    for r, name in zip(table.itertuples(), row_names(table)):
         span = f"{r.x:.0f}" if r.kind == "E1" else f"{r.x:.0f}-{r.x_end:.0f}"
         win = f"{f(r.window_begin, '.1f')}-{f(r.window_end, '.1f')}"
-        lines.append(f"  {r.detector:<16} {span:>15} {win:>15} {r.samples:>4} {f(r.flow, '9.1f'):>9} "
+        lines.append(f"  {name:<16} {span:>15} {win:>15} {r.samples:>4} {f(r.flow, '9.1f'):>9} "
                      f"{f(r.flow_pred, '6.0f'):>6} {f(100 * r.flow_err, '+6.2f'):>6}% {f(r.density, '10.2f'):>10} "
                      f"{f(r.density_pred, '6.1f'):>6} {f(100 * r.density_err, '+6.2f'):>6}% "
                      f"{f(r.speed, '7.2f'):>7}  {'q' if r.checked == 'flow' else 'k'} {'ok' if r.passed else 'FAILED'}")

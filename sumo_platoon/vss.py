@@ -94,6 +94,7 @@ class LimitWatcher:
         self.time_headway = float(time_headway)
         self.limits = np.array(geometry.speed_limit if limits is None else limits, dtype=float)
         self.changes: list[LimitChange] = []
+        self.rebuilt: list[tuple[float, SpeedProfile]] = []   # (time [s], the profile built then)
 
     def profile_for(self, limits) -> SpeedProfile:
         g = self.geometry
@@ -119,6 +120,7 @@ class LimitWatcher:
             self.changes.append(LimitChange(time, self.geometry.lane_ids[k], float(self.limits[k]),
                                             float(limits[k]), profile.lipschitz))
         self.limits = limits.copy()
+        self.rebuilt.append((float(time), profile))
         return profile
 
 

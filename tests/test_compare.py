@@ -28,14 +28,17 @@ def test_every_model_runs_and_has_a_row(comparison):
     assert (df["collisions"] == 0).all()
     # the same v_d and the same platoon for everyone: every metric is a number
     for col in ["headway_min_s", "headway_max_s", "speed_error_rms_mps", "decel_max_mps2", "jerk_max_mps3",
-                "zone_entry_overspeed_mps", "string_stability_ratio"]:
+                "zone_entry_overspeed_mps"]:
         assert df[col].notna().all(), col
+    # no perturbation in the short scenario: no string ratio for anyone, and the table says why
+    assert df["string_stability_ratio"].isna().all()
     assert (df["fuel_g_per_km"] > 0).all() and (df["co2_g_per_km"] > df["fuel_g_per_km"]).all()
     assert (df["target_flow_veh_h"] == 3600.0).all()
     on_disk = pd.read_csv(out / "comparison.csv")
     assert on_disk["model"].tolist() == ALL_MODELS
     md = (out / "comparison.md").read_text()
     assert all(f"| {m} |" in md for m in ALL_MODELS)
+    assert "String ratio: empty, the scenario has no perturbation" in md
     for m in ALL_MODELS:
         assert (out / m / "trajectories.csv").is_file()
 

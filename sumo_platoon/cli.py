@@ -20,21 +20,13 @@ def _overrides(args) -> dict:
         out["simulation.step_length"] = args.step_length
     if getattr(args, "end", None) is not None:
         out["simulation.end"] = args.end
-    for item in getattr(args, "set", None) or []:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(_usage_error(f"--set {item}: expected KEY=VALUE, for example platoon.vehicles=10"))
-        out[key.strip()] = _parse_value(value.strip())
-    return out
-
-
-def _parse_value(text: str):
-    import tomllib
+    from .scenario import parse_assignments
 
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
+        out.update(parse_assignments(getattr(args, "set", None)))
+    except ValueError as exc:
+        raise SystemExit(_usage_error(f"--set {exc}")) from None
+    return out
 
 
 def _usage_error(msg: str) -> int:

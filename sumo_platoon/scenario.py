@@ -313,7 +313,6 @@ def validate(raw: dict, source: str = "<scenario>") -> dict:
         q = _check_table(where, given, {k: (v if k == "vehicle" else Key(v.type, None, v.check, v.unit, v.doc))
                                         for k, v in law_keys.items()}, sub)
         problems += [f"{source}: {s}" for s in sub]
-        n = pl.get("vehicles")
         if "vehicle" in q and isinstance(n, int) and q["vehicle"] > n:
             problems.append(f"{source}: {where}.vehicle: must name a vehicle 1..{n}, got {q['vehicle']}")
         overrides.append({k: v for k, v in q.items() if v is not None})
@@ -443,6 +442,25 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> dict:
         raise ScenarioError(problems)
     sc["_source"] = str(path.resolve())
     return sc
+
+
+def parse_value(text: str):
+    """A command-line value as TOML (``1.5``, ``true``, ``[1, 2]``, ``"x"``); bare words stay strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_assignments(items) -> dict:
+    """``["platoon.vehicles=10", ...]`` -> ``{"platoon.vehicles": 10, ...}``; a ValueError names a bad item."""
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"{item}: expected KEY=VALUE, for example platoon.vehicles=10")
+        out[key.strip()] = parse_value(value.strip())
+    return out
 
 
 def apply_override(raw: dict, dotted: str, value) -> None:

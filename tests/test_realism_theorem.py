@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario

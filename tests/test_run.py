@@ -1,5 +1,4 @@
 """Real SUMO runs through libsumo: the short work zone and the paper's two scenarios."""
-import hashlib
 import json
 from pathlib import Path
 

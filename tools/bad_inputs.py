@@ -72,6 +72,10 @@ CASES = [
     ("network given twice", {"network": {"net": str(SHORT)}}, "give 'net' or 'nodes' + 'edges', not both"),
     ("no network", {"network": {"nodes": None, "edges": None}}, "give either 'net'"),
     ("network file that is not a SUMO network", "garbage-net", "not a readable SUMO network"),
+    ("per-vehicle override of a vehicle that does not exist",
+     {"controller": {"overrides": [{"vehicle": 11, "speed_gain": 2.0}]}},
+     "[controller].overrides[0].vehicle: must name a vehicle 1..10"),
+    ("unknown decay law", {"controller": {"speed_law": "cubic"}}, "[controller].speed_law: must be one of"),
     ("unknown controller model", {"controller": {"model": "pid"}}, "[controller].model: must be one of"),
     ("detector beyond the route's end", {"detectors": {"list": [{"position": 99999.0, "kind": "E1"}]}},
      "beyond"),
@@ -119,7 +123,7 @@ def run_case(change, folder: Path) -> tuple[int, list[str]]:
 
 
 def main(argv=None) -> int:
-    print(f"| # | kind of bad input | exit | error (file path shortened) |")
+    print("| # | kind of bad input | exit | error (file path shortened) |")
     print("|---|---|---|---|")
     worst = 0
     for n, (kind, change, _expected) in enumerate(CASES, 1):

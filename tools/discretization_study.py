@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 from _study import SCENARIO_1, SCENARIO_2, envelope_figures, run
+from sumo_platoon.scenario import parse_assignments  # noqa: E402
 
 import pandas as pd
 
@@ -32,11 +33,7 @@ def main(argv=None):
     ap.add_argument("--methods", nargs="*", default=["plain", "step_exact"])
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override for all runs")
     args = ap.parse_args(argv)
-    extra = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        import tomllib
-        extra[key] = tomllib.loads(f"v = {value}")["v"]
+    extra = parse_assignments(args.set)
     rows = []
     for dt in args.steps:
         for k in args.gains:

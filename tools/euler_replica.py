@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sumo_platoon.actuation import ControlOptions  # noqa: E402
-from sumo_platoon.cli import _parse_value  # noqa: E402
+from sumo_platoon.scenario import parse_value  # noqa: E402
 from sumo_platoon.controller import PlatoonController  # noqa: E402
 from sumo_platoon.scenario import load_scenario  # noqa: E402
 from sumo_platoon.simulation import prepare  # noqa: E402
@@ -94,7 +94,7 @@ def main(argv=None):
     over = {}
     for item in args.set:
         key, _, value = item.partition("=")
-        over[key] = _parse_value(value)
+        over[key] = parse_value(value)
     r = run(load_scenario(args.scenario, over))
     print(f"headway [{r['headway_min']:.5f}, {r['headway_max']:.5f}] s  max|e1| {r['max_speed_error']:.4f} m/s  "
           f"max|u| {r['max_abs_accel']:.3f} m/s^2  min gap {r['min_gap']:.3f} m")

@@ -16,7 +16,7 @@ import itertools
 from euler_replica import run
 
 from _study import SCENARIO_1
-from sumo_platoon.scenario import load_scenario
+from sumo_platoon.scenario import load_scenario, parse_assignments
 
 
 def settings():
@@ -39,8 +39,7 @@ def main(argv=None):
     ap.add_argument("--vehicles", type=int, default=100)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
-    import tomllib
-    extra = {k: tomllib.loads(f"v = {v}")["v"] for k, _, v in (s.partition("=") for s in args.set)}
+    extra = parse_assignments(args.set)
     rows = []
     for over in settings():
         sc = load_scenario(SCENARIO_1, extra | over | {"simulation.step_length": args.step,

@@ -18,13 +18,13 @@ Directions (T = 1 s, the paper's work zone, 10 vehicles, 60 s):
 from __future__ import annotations
 
 import argparse
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from _study import SCENARIO_2, run
+from sumo_platoon.scenario import parse_assignments  # noqa: E402
 
 DIRECTIONS = {
     "dx3": (lambda s: [{"vehicle": 3, "dx": s}], np.linspace(0.5, 14.5, 15)),
@@ -52,10 +52,7 @@ def main(argv=None):
     ap.add_argument("--directions", nargs="*", default=list(DIRECTIONS))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
-    extra = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        extra[key] = tomllib.loads(f"v = {value}")["v"]
+    extra = parse_assignments(args.set)
     rows = []
     for d in args.directions:
         last_ok, first_bad = None, None

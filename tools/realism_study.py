@@ -13,13 +13,12 @@ worst ratio of delta_i(t) to delta_i(t0)*exp(-(t - t0)).
 from __future__ import annotations
 
 import argparse
-import tomllib
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from _study import SCENARIO_1, SCENARIO_2, envelope_figures, run
+from sumo_platoon.scenario import parse_assignments  # noqa: E402
 
 CONFIGS = {
     "paper": {},
@@ -44,10 +43,7 @@ def main(argv=None):
     ap.add_argument("--configs", nargs="*", default=list(CONFIGS))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
-    extra = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        extra[key] = tomllib.loads(f"v = {value}")["v"]
+    extra = parse_assignments(args.set)
     rows = []
     for name in args.configs:
         for label, path in (("s1", SCENARIO_1), ("s2", SCENARIO_2)):

@@ -41,6 +41,23 @@ def dump_toml(data: dict) -> str:
     return "\n".join(lines)
 
 
+def apply_changes(data: dict, changes: dict | None) -> dict:
+    """Update scenario tables in place: nested dicts update a table, ``None`` deletes a table or key."""
+    for table, keys in (changes or {}).items():
+        if keys is None:
+            data.pop(table, None)
+        elif not isinstance(keys, dict):
+            data[table] = keys
+        else:
+            tab = data.setdefault(table, {})
+            for k, v in keys.items():
+                if v is None:
+                    tab.pop(k, None)
+                else:
+                    tab[k] = v
+    return data
+
+
 @pytest.fixture
 def write_scenario(tmp_path):
     """Write a variant of the short scenario: ``write_scenario({"platoon": {"vehicles": 3}})``.
@@ -48,20 +65,7 @@ def write_scenario(tmp_path):
     Nested dicts update the base tables; a value of ``None`` deletes the key.
     """
     def write(changes: dict | None = None, name: str = "scenario.toml", base: Path = SHORT) -> Path:
-        data = scenario_dict(base)
-        for table, keys in (changes or {}).items():
-            if keys is None:
-                data.pop(table, None)
-                continue
-            if not isinstance(keys, dict):
-                data[table] = keys
-                continue
-            tab = data.setdefault(table, {})
-            for k, v in keys.items():
-                if v is None:
-                    tab.pop(k, None)
-                else:
-                    tab[k] = v
+        data = apply_changes(scenario_dict(base), changes)
         path = tmp_path / name
         path.write_text(dump_toml(data), encoding="utf-8")
         return path

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from conftest import SHORT, dump_toml, scenario_dict  # noqa: E402
+from conftest import SHORT, apply_changes, dump_toml, scenario_dict  # noqa: E402
 
 GARBAGE_NET = "<net><edge id='a'"
 
@@ -99,15 +99,7 @@ def write_case(change, folder: Path) -> Path:
         # a change of the text itself, for what a dict cannot say
         path.write_text(change(dump_toml(scenario_dict())), encoding="utf-8")
     else:
-        data = scenario_dict()
-        for table, keys in change.items():
-            tab = data.setdefault(table, {})
-            for k, v in keys.items():
-                if v is None:
-                    tab.pop(k, None)
-                else:
-                    tab[k] = v
-        path.write_text(dump_toml(data), encoding="utf-8")
+        path.write_text(dump_toml(apply_changes(scenario_dict(), change)), encoding="utf-8")
     return path
 
 

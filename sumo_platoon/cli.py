@@ -179,6 +179,10 @@ def cmd_validate(args) -> int:
     if missing:
         raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
                              "run it with [detectors] enabled = true"])
+    if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
+        raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
+                             "profile_changes.csv (written since the check follows v_d in time): re-run "
+                             "the scenario to check it"])
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
     _, entries = validate_run(run_dir, summary)
     summary["validation"] = entries

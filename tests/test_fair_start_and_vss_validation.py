@@ -43,6 +43,9 @@ def test_density_prediction_follows_the_speed_signs(tmp_path):
     assert abs(e2["density_err"]) < 0.02 and bool(e2["passed"])
     assert (out / "profile_changes.csv").is_file()
     assert json.loads((out / "summary.json").read_text())["validation"]["passed"]
+    assert main(["validate", str(out)]) == 0
+    (out / "profile_changes.csv").unlink()      # a folder without the rebuilt profiles is refused, not misjudged
+    assert main(["validate", str(out)]) == 2
 
 
 def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):

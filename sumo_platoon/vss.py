@@ -95,6 +95,7 @@ class LimitWatcher:
         self.limits = np.array(geometry.speed_limit if limits is None else limits, dtype=float)
         self._limits_list = self.limits.tolist()
         self.changes: list[LimitChange] = []
+        self.rebuilt: list[tuple[float, SpeedProfile]] = []   # (time [s], the profile built then)
 
     def profile_for(self, limits) -> SpeedProfile:
         g = self.geometry
@@ -124,6 +125,7 @@ class LimitWatcher:
                                             float(limits[k]), profile.lipschitz))
         self.limits = limits.copy()
         self._limits_list = self.limits.tolist()
+        self.rebuilt.append((float(time), profile))
         return profile
 
 

@@ -1,22 +1,50 @@
-"""Lane closures: the platoon leaves a closed lane as a whole, before the taper.
+"""Lane closures: the platoon leaves a closed lane as a whole, before the taper, safely.
 
 A lane that has no connection to the next route edge (a work zone lane
 closed with ``disallow="all"``, a lane drop) ends the platoon's lane.  With
 ``[platoon] change_lanes = true`` :func:`~sumo_platoon.network.route_geometry`
 plans a move to the nearest connected lane on that edge; :class:`LaneMove`
-carries it out: once the leader is ``move_before`` metres before the end of
-the edge, and as soon as the target lane is clear alongside the whole
-platoon (no other vehicle within ``T*v`` ahead of the leader or behind the
-last member), every member moves at the same step.  A lateral move at the same
-instant keeps every spacing, so the platoon's errors do not change.  If the
-lane never clears, the move is made when the leader is one step of travel plus
-``T*v`` before the lane's end, and recorded as forced.
+carries it out:
+
+* once the leader is ``move_before`` metres before the end of the edge, every
+  step it checks whether the target lane has a gap for the whole platoon: no
+  other vehicle alongside it, and each neighbour (the first vehicle ahead of
+  the leader, the first behind the last member) at a distance from which the
+  one behind can stop behind the one ahead if both brake at ``move_decel``
+  (one step of reaction, at least ``MIN_GAP`` metres left);
+* as soon as it has one, every member moves at the same step (a lateral move
+  at one instant keeps every spacing, so the platoon's errors do not jump);
+* until then no member may be faster than the speed from which it stops,
+  braking at ``move_decel``, ``MIN_GAP`` metres before the closed lane's end
+  (the leader) or behind the stopped members ahead of it (the others).
+  Far away that cap does nothing; near the end it slows the platoon down (the
+  traffic of the target lane passes it and a gap comes by), at worst to a
+  stop at the end of the lane, where it waits.  A move is never forced into
+  a lane that has no gap.
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from .network import RouteGeometry
+
+#: [m] bumper gap left at a stop before the lane's end, and the least gap accepted in the target lane
+MIN_GAP = 2.0
+#: [m/s^2] default ``move_decel``: a firm but ordinary braking (SUMO's default passenger-car decel)
+MOVE_DECEL = 4.5
+
+
+def stopping_speed(gap, speed_ahead, decel: float, dt: float):
+    """Highest speed [m/s] from which a vehicle stops behind one driving ``speed_ahead`` ``gap`` metres ahead.
+
+    Both brake at ``decel`` [m/s^2], the one behind one step ``dt`` late
+    (``-b*dt + sqrt((b*dt)^2 + v_ahead^2 + 2*b*gap)``; the same rule as the
+    radar's safety cap).  A negative gap gives 0.
+    """
+    b = float(decel)
+    return -b * dt + np.sqrt((b * dt) ** 2 + np.asarray(speed_ahead) ** 2 + 2 * b * np.maximum(gap, 0.0))
 
 
 @dataclass
@@ -28,10 +56,14 @@ class LaneMove:
     to_lane: int
     trigger_x: float            # [m] leader's route position from which the move may start
     end_x: float                # [m] end of the edge (the closed lane ends here)
+    move_decel: float = MOVE_DECEL  # [m/s^2] braking used to wait for a gap and assumed in the gap check
     time: float | None = None   # [s] when the members were asked to move
     leader_x: float | None = None
-    waited_steps: int = 0       # steps spent waiting for a clear target lane
-    forced: bool = False
+    leader_speed: float | None = None   # [m/s] at the move
+    waited_steps: int = 0       # steps spent waiting for a gap in the target lane
+    slowed_steps: int = 0       # member-steps where the stop-before-the-end cap lowered a command
+    min_speed: float | None = None      # [m/s] lowest member speed between the trigger and the move
+    forced: bool = False        # always False: a move waits for a gap (kept for the summary's schema)
     pending: set | None = None  # members not yet on the target lane
 
     @property
@@ -48,13 +80,12 @@ class LaneMove:
             if x[0] < self.trigger_x:
                 return
             y = kernel.read_motion(live)[1]
-            margin = platoon.time_headway * y.max()
-            last_call = x[0] >= self.end_x - margin - y[0] * platoon.step_length
-            if not self.target_clear(kernel, geometry, live, x, margin) and not last_call:
+            lowest = float(y.min())
+            self.min_speed = lowest if self.min_speed is None else min(self.min_speed, lowest)
+            if not self.gap_in_target_lane(platoon, live, x, y):
                 self.waited_steps += 1
                 return
-            self.forced = not self.target_clear(kernel, geometry, live, x, margin)
-            self.time, self.leader_x = time, float(x[0])
+            self.time, self.leader_x, self.leader_speed = time, float(x[0]), float(y[0])
             self.pending = set(live)
         # ask every member still before the closure's end and not yet on the target lane;
         # a one-step request, repeated, so nobody is held on that lane index after the edge
@@ -68,21 +99,66 @@ class LaneMove:
         if ask:
             kernel.change_lanes(ask, self.to_lane, platoon.step_length)
 
-    def target_clear(self, kernel, geometry: RouteGeometry, live, x, margin: float) -> bool:
-        """No other vehicle on the target lane from ``margin`` behind the last member to ``margin`` ahead of the leader."""
-        lo = x[-1] - margin - 10.0
-        hi = x[0] + margin
-        members = set(live)
+    def target_lane_traffic(self, kernel, geometry: RouteGeometry, members) -> tuple[list, np.ndarray]:
+        """Other vehicles on the target lane of this edge and the one before: ids and route positions [m]."""
+        ids, xs = [], []
         k = self.edge_index
         for j in range(max(k - 1, 0), k + 1):
             try:
-                ids, pos = kernel.lane_vehicles(f"{geometry.edges[j]}_{self.to_lane}")
+                found, pos = kernel.lane_vehicles(f"{geometry.edges[j]}_{self.to_lane}")
             except kernel.errors:   # the edge before has no lane with that index
                 continue
-            xs = geometry.start[j] + pos
-            if any(v not in members and lo <= xv <= hi for v, xv in zip(ids, xs)):
+            for v, p in zip(found, pos.tolist()):
+                if v not in members:
+                    ids.append(v)
+                    xs.append(geometry.start[j] + p)
+        return ids, np.array(xs, dtype=float)
+
+    def gap_in_target_lane(self, platoon, live, x, y) -> bool:
+        """True if the whole platoon fits into the target lane now (see the module's docstring)."""
+        kernel, dt, b = platoon.kernel, platoon.step_length, self.move_decel
+        others, xo = self.target_lane_traffic(kernel, platoon.geometry, set(live))
+        if not others:
+            return True
+        length_o = kernel.lengths(others)
+        speed_o = kernel.speeds(others)
+        length_last = float(platoon.vehicle_length[platoon._member_index[-1]])
+        front, rear = float(x[0]), float(x[-1]) - length_last
+        if np.any((xo > rear) & (xo - length_o < front)):   # somebody alongside the platoon
+            return False
+        ahead = xo >= front
+        if ahead.any():
+            j = int(np.argmin(np.where(ahead, xo, np.inf)))
+            gap = xo[j] - length_o[j] - front
+            if gap < MIN_GAP or y[0] > stopping_speed(gap - MIN_GAP, speed_o[j], b, dt):
+                return False
+        behind = xo <= rear
+        if behind.any():
+            j = int(np.argmax(np.where(behind, xo, -np.inf)))
+            gap = rear - xo[j]
+            if gap < MIN_GAP or speed_o[j] > stopping_speed(gap - MIN_GAP, y[-1], b, dt):
                 return False
         return True
+
+    def limit(self, platoon, state) -> None:
+        """Until the move, no member before the lane's end faster than it can stop ``MIN_GAP`` before it."""
+        if self.time is not None:
+            return
+        waiting = state.x < self.end_x
+        if not waiting.any():
+            return
+        # each member's stop: MIN_GAP before the end, or behind the stopped members ahead of it
+        length = platoon.vehicle_length[state.index - 1]
+        queue = np.concatenate(([0.0], np.cumsum(length[:-1] + MIN_GAP)))
+        stop_x = self.end_x - MIN_GAP - queue
+        safe = stopping_speed(stop_x - state.x, 0.0, self.move_decel, platoon.step_length)
+        over = waiting & (state.command_speed > safe)
+        if over.any():
+            self.slowed_steps += int(over.sum())
+            state.command_speed = np.where(over, np.maximum(safe, 0.0), state.command_speed)
+            accel = np.where(over, (state.command_speed - state.speed) / platoon.step_length,
+                             state.feedback.accel)
+            state.feedback = state.feedback._replace(accel=accel)
 
     def record(self) -> dict:
         """The move as a summary entry (``pending`` left out)."""
@@ -91,10 +167,25 @@ class LaneMove:
         return r
 
 
-def plan_moves(geometry: RouteGeometry, move_before: float) -> list[LaneMove]:
+def check_can_stop(moves: list[LaneMove], x0, y0, step_length: float) -> list[str]:
+    """Problems of an initial state whose members could not stop before a closed lane's end at ``move_decel``."""
+    problems = []
+    for m in moves:
+        need = y0 ** 2 / (2 * m.move_decel) + y0 * step_length + MIN_GAP
+        short = (x0 < m.end_x) & (m.end_x - x0 < need)
+        if short.any():
+            i = int(np.argmax(short))
+            problems.append(f"vehicle {i + 1} starts {m.end_x - x0[i]:.1f} m before the end of the closed lane "
+                            f"{m.from_lane} (x = {m.end_x:.1f} m) at {y0[i]:.2f} m/s: it needs {need[i]:.1f} m "
+                            f"to stop there at move_decel = {m.move_decel:g} m/s^2 if no gap comes; start "
+                            f"the platoon farther back or raise move_decel")
+    return problems
+
+
+def plan_moves(geometry: RouteGeometry, move_before: float, move_decel: float = MOVE_DECEL) -> list[LaneMove]:
     """A :class:`LaneMove` for every move the geometry plans, starting ``move_before`` [m] before the edge's end."""
     moves = []
     for k, a, b in geometry.moves:
         end = float(geometry.end[k])
-        moves.append(LaneMove(k, a, b, max(end - move_before, float(geometry.start[k])), end))
+        moves.append(LaneMove(k, a, b, max(end - move_before, float(geometry.start[k])), end, float(move_decel)))
     return moves

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .closure import plan_moves
+from .closure import MOVE_DECEL, plan_moves
 from .controller import PlatoonController, PlatoonState
 from .kernel import SumoError, SumoKernel, step_listener
 from .network import Network, NetworkError, RouteGeometry, route_geometry
@@ -140,6 +140,8 @@ class Platoon(PlatoonController):
             state.command_speed = self.command(y, accel)
         if self.safety_decel > 0:
             self.cap(state)
+        for move in self.lane_moves:   # before a closed lane's end: slow down to wait for a gap
+            move.limit(self, state)
         return state
 
     def cap(self, state: PlatoonState) -> None:
@@ -214,7 +216,8 @@ class Platoon(PlatoonController):
 
 def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float = 500.0,
                    leader: str = "platoon", sensor_range: float = 150.0, net_file: str | Path | None = None,
-                   change_lanes: bool = False, move_before: float = 400.0, **options) -> Platoon:
+                   change_lanes: bool = False, move_before: float = 400.0, move_decel: float = MOVE_DECEL,
+                   **options) -> Platoon:
     """Take over vehicles of a running simulation as one platoon, leader first.
 
     Every member must be in the simulation already (call it after the step
@@ -231,7 +234,7 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
         Members, leader first.
     time_headway : float
         T [s].
-    change_lanes, move_before
+    change_lanes, move_before, move_decel
         Plan moves of the whole platoon off lanes that end or are closed on
         its route (see :mod:`sumo_platoon.closure`).
     **options
@@ -265,6 +268,6 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, ramp_length: float
     profile = SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
     platoon = Platoon(kernel, ids, profile, time_headway, kernel.step_length(), depart_x, kernel.lengths(ids),
                       geometry=geometry, ramp_length=ramp_length, leader=leader, sensor_range=sensor_range,
-                      lane_moves=plan_moves(geometry, move_before), **options)
+                      lane_moves=plan_moves(geometry, move_before, move_decel), **options)
     platoon.attach()
     return platoon

@@ -142,6 +142,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                             "let the platoon move, as a whole, off a lane that ends or is closed on the route"),
         "move_before": Key(float, 400.0, positive, "m",
                            "how far before the end of a closed lane the platoon may start its move"),
+        "move_decel": Key(float, 4.5, positive, "m/s^2",
+                          "braking the platoon may use to wait for a gap before a closed lane's end, "
+                          "and that the gap check assumes for everybody"),
         "safety_decel": Key(float, None, non_negative, "m/s^2",
                             "collision-avoidance speed cap (0: off); omitted: 9 with the radar, off otherwise"),
     },

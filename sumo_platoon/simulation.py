@@ -21,7 +21,7 @@ import numpy as np
 
 from . import __version__, models, theorem
 from .actuation import ControlOptions
-from .closure import plan_moves
+from .closure import check_can_stop, plan_moves
 from .control import MODE_NAMES
 from .controller import SumoDrivenController
 from .kernel import SumoError, SumoKernel
@@ -90,6 +90,10 @@ def prepare_platoon(sc: dict, net: Network, pl: dict, where: str) -> PreparedPla
         check_fits(x0, y0, pl["vehicle_length"], geometry)
     except PlacementError as exc:
         raise ScenarioError([f"{src}: [platoon]{where}: {exc}"]) from None
+    stop = check_can_stop(plan_moves(geometry, pl["move_before"], pl["move_decel"]), x0, y0,
+                          sc["simulation"]["step_length"])
+    if stop:
+        raise ScenarioError([f"{src}: [platoon]{where}.leader_position: {p}" for p in stop])
     ids = [f"{pl['id']}.{i + 1}" for i in range(pl["vehicles"])]
     return PreparedPlatoon(pl, geometry, profile, x0, y0, ids)
 
@@ -285,7 +289,7 @@ def make_controller(kernel: SumoKernel, sc: dict, pp: PreparedPlatoon, dt: float
     ctl = Platoon(kernel, pp.ids, pp.profile, pl["time_headway"], dt, pp.depart_x, pl["vehicle_length"],
                   geometry=pp.geometry, ramp_length=sc["profile"]["ramp_length"], leader=pl["leader"],
                   sensor_range=pl["sensor_range"], safety_decel=pl["safety_decel"],
-                  lane_moves=plan_moves(pp.geometry, pl["move_before"]),
+                  lane_moves=plan_moves(pp.geometry, pl["move_before"], pl["move_decel"]),
                   limit_change_time=sc["profile"]["limit_change_time"])
     ctl.configure(ControlOptions.from_scenario(sc, pl))
     return ctl

@@ -141,10 +141,12 @@ class LaneMove:
         return True
 
     def limit(self, platoon, state) -> None:
-        """Until the move, no member before the lane's end faster than it can stop ``MIN_GAP`` before it."""
-        if self.time is not None:
+        """Until it has moved, no member before the lane's end faster than it can stop ``MIN_GAP`` before it."""
+        if self.done:
             return
         waiting = state.x < self.end_x
+        if self.time is not None:   # the move has started: only members still on the closed lane
+            waiting &= np.isin(state.ids, list(self.pending))
         if not waiting.any():
             return
         # each member's stop: MIN_GAP before the end, or behind the stopped members ahead of it

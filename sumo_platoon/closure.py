@@ -32,6 +32,10 @@ from .network import RouteGeometry
 
 #: [m] bumper gap left at a stop before the lane's end, and the least gap accepted in the target lane
 MIN_GAP = 2.0
+#: [m] how far behind the platoon's rear and ahead of its leader the target lane is searched:
+#: a car at 50 m/s (180 km/h) stops in 278 m at 4.5 m/s^2
+LOOK_BEHIND = 300.0
+LOOK_AHEAD = 300.0
 #: [m/s^2] default ``move_decel``: a firm but ordinary braking (SUMO's default passenger-car decel)
 MOVE_DECEL = 4.5
 
@@ -99,14 +103,25 @@ class LaneMove:
         if ask:
             kernel.change_lanes(ask, self.to_lane, platoon.step_length)
 
-    def target_lane_traffic(self, kernel, geometry: RouteGeometry, members) -> tuple[list, np.ndarray]:
-        """Other vehicles on the target lane of this edge and the one before: ids and route positions [m]."""
-        ids, xs = [], []
+    def target_lane_traffic(self, kernel, geometry: RouteGeometry, members, lo: float, hi: float
+                            ) -> tuple[list, np.ndarray]:
+        """Other vehicles on the target lane between route positions ``lo`` and ``hi`` [m]: ids, positions.
+
+        The target lane is lane ``to_lane`` of this edge and of the route edges
+        before it (where they have one), and the platoon's lane on the next edge
+        (where the target lane leads).
+        """
         k = self.edge_index
-        for j in range(max(k - 1, 0), k + 1):
+        lanes = [(j, self.to_lane) for j in range(k + 1)]
+        if k + 1 < len(geometry.edges):
+            lanes.append((k + 1, geometry.lane_index[k + 1]))
+        ids, xs = [], []
+        for j, lane in lanes:
+            if geometry.end[j] < lo or geometry.start[j] > hi:
+                continue
             try:
-                found, pos = kernel.lane_vehicles(f"{geometry.edges[j]}_{self.to_lane}")
-            except kernel.errors:   # the edge before has no lane with that index
+                found, pos = kernel.lane_vehicles(f"{geometry.edges[j]}_{lane}")
+            except kernel.errors:   # an edge before has no lane with that index
                 continue
             for v, p in zip(found, pos.tolist()):
                 if v not in members:
@@ -117,13 +132,14 @@ class LaneMove:
     def gap_in_target_lane(self, platoon, live, x, y) -> bool:
         """True if the whole platoon fits into the target lane now (see the module's docstring)."""
         kernel, dt, b = platoon.kernel, platoon.step_length, self.move_decel
-        others, xo = self.target_lane_traffic(kernel, platoon.geometry, set(live))
+        length_last = float(platoon.vehicle_length[platoon._member_index[-1]])
+        front, rear = float(x[0]), float(x[-1]) - length_last
+        others, xo = self.target_lane_traffic(kernel, platoon.geometry, set(live), rear - LOOK_BEHIND,
+                                              front + LOOK_AHEAD)
         if not others:
             return True
         length_o = kernel.lengths(others)
         speed_o = kernel.speeds(others)
-        length_last = float(platoon.vehicle_length[platoon._member_index[-1]])
-        front, rear = float(x[0]), float(x[-1]) - length_last
         if np.any((xo > rear) & (xo - length_o < front)):   # somebody alongside the platoon
             return False
         ahead = xo >= front

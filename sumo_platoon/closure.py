@@ -11,7 +11,9 @@ carries it out:
   other vehicle alongside it, and each neighbour (the first vehicle ahead of
   the leader, the first behind the last member) at a distance from which the
   one behind can stop behind the one ahead if both brake at ``move_decel``
-  (one step of reaction, at least ``MIN_GAP`` metres left);
+  (one step of reaction, at least ``MIN_GAP`` metres left); the vehicle ahead
+  also at least ``T*v`` ahead of the leader (front to front), so that the
+  leader does not start out on the spacing branch behind it;
 * as soon as it has one, every member moves at the same step (a lateral move
   at one instant keeps every spacing, so the platoon's errors do not jump);
 * until then no member may be faster than the speed from which it stops,
@@ -24,7 +26,7 @@ carries it out:
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -32,8 +34,9 @@ from .network import RouteGeometry
 
 #: [m] bumper gap left at a stop before the lane's end, and the least gap accepted in the target lane
 MIN_GAP = 2.0
-#: [m] how far behind the platoon's rear and ahead of its leader the target lane is searched:
-#: a car at 50 m/s (180 km/h) stops in 278 m at 4.5 m/s^2
+#: [m] how far behind the platoon's rear and ahead of its leader the target lane is searched
+#: (within the lanes :func:`~sumo_platoon.network.route_geometry` found, 300 m upstream of the
+#: edge): a car at 50 m/s (180 km/h) stops in 278 m at 4.5 m/s^2
 LOOK_BEHIND = 300.0
 LOOK_AHEAD = 300.0
 #: [m/s^2] default ``move_decel``: a firm but ordinary braking (SUMO's default passenger-car decel)
@@ -69,6 +72,7 @@ class LaneMove:
     min_speed: float | None = None      # [m/s] lowest member speed between the trigger and the move
     forced: bool = False        # always False: a move waits for a gap (kept for the summary's schema)
     pending: set | None = None  # members not yet on the target lane
+    lanes: list = field(default_factory=list)   # (lane id, route position of its start [m]) of the target lane
 
     @property
     def done(self) -> bool:
@@ -98,35 +102,25 @@ class LaneMove:
         moved = {v for v, e, ln, xi in zip(live, edges, lanes, x)
                  if (e == edge and ln == self.to_lane) or xi >= self.end_x}
         self.pending = {v for v in self.pending if v in set(live)} - moved
-        # members on a junction lane are asked on the next edge
-        ask = [v for v, e in zip(live, edges) if v in self.pending and not e.startswith(":")]
+        # members behind, on an edge before (or a junction lane), are asked when they reach this edge,
+        # whose lane index is the one meant; until then the stop-before-the-end cap holds them
+        ask = [v for v, e in zip(live, edges) if v in self.pending and e == edge]
         if ask:
             kernel.change_lanes(ask, self.to_lane, platoon.step_length)
 
-    def target_lane_traffic(self, kernel, geometry: RouteGeometry, members, lo: float, hi: float
-                            ) -> tuple[list, np.ndarray]:
+    def target_lane_traffic(self, kernel, members, lo: float, hi: float) -> tuple[list, np.ndarray]:
         """Other vehicles on the target lane between route positions ``lo`` and ``hi`` [m]: ids, positions.
 
-        The target lane is lane ``to_lane`` of this edge and of the route edges
-        before it (where they have one), and the platoon's lane on the next edge
-        (where the target lane leads).
+        The target lane is every lane in ``lanes``: this edge's, those that lead
+        into it (on the route or merging into it) and the one it leads to.
         """
-        k = self.edge_index
-        lanes = [(j, self.to_lane) for j in range(k + 1)]
-        if k + 1 < len(geometry.edges):
-            lanes.append((k + 1, geometry.lane_index[k + 1]))
         ids, xs = [], []
-        for j, lane in lanes:
-            if geometry.end[j] < lo or geometry.start[j] > hi:
-                continue
-            try:
-                found, pos = kernel.lane_vehicles(f"{geometry.edges[j]}_{lane}")
-            except kernel.errors:   # an edge before has no lane with that index
-                continue
+        for lane_id, x0 in self.lanes:
+            found, pos = kernel.lane_vehicles(lane_id)
             for v, p in zip(found, pos.tolist()):
-                if v not in members:
+                if v not in members and lo <= x0 + p <= hi:
                     ids.append(v)
-                    xs.append(geometry.start[j] + p)
+                    xs.append(x0 + p)
         return ids, np.array(xs, dtype=float)
 
     def gap_in_target_lane(self, platoon, live, x, y) -> bool:
@@ -134,8 +128,7 @@ class LaneMove:
         kernel, dt, b = platoon.kernel, platoon.step_length, self.move_decel
         length_last = float(platoon.vehicle_length[platoon._member_index[-1]])
         front, rear = float(x[0]), float(x[-1]) - length_last
-        others, xo = self.target_lane_traffic(kernel, platoon.geometry, set(live), rear - LOOK_BEHIND,
-                                              front + LOOK_AHEAD)
+        others, xo = self.target_lane_traffic(kernel, set(live), rear - LOOK_BEHIND, front + LOOK_AHEAD)
         if not others:
             return True
         length_o = kernel.lengths(others)
@@ -147,6 +140,10 @@ class LaneMove:
             j = int(np.argmin(np.where(ahead, xo, np.inf)))
             gap = xo[j] - length_o[j] - front
             if gap < MIN_GAP or y[0] > stopping_speed(gap - MIN_GAP, speed_o[j], b, dt):
+                return False
+            if xo[j] - front < platoon.time_headway * y[0]:
+                # the leader would start behind it with e2 < 0, and the spacing branch
+                # (e2 + v_ahead - v)/T would chase a faster car (+11 m/s^2 measured on a merge)
                 return False
         behind = xo <= rear
         if behind.any():
@@ -179,9 +176,10 @@ class LaneMove:
             state.feedback = state.feedback._replace(accel=accel)
 
     def record(self) -> dict:
-        """The move as a summary entry (``pending`` left out)."""
+        """The move as a summary entry (``pending`` and ``lanes`` left out)."""
         r = asdict(self)
         r.pop("pending")
+        r.pop("lanes")
         return r
 
 
@@ -203,7 +201,8 @@ def check_can_stop(moves: list[LaneMove], x0, y0, step_length: float) -> list[st
 def plan_moves(geometry: RouteGeometry, move_before: float, move_decel: float = MOVE_DECEL) -> list[LaneMove]:
     """A :class:`LaneMove` for every move the geometry plans, starting ``move_before`` [m] before the edge's end."""
     moves = []
-    for k, a, b in geometry.moves:
+    for (k, a, b), lanes in zip(geometry.moves, geometry.move_lanes):
         end = float(geometry.end[k])
-        moves.append(LaneMove(k, a, b, max(end - move_before, float(geometry.start[k])), end, float(move_decel)))
+        moves.append(LaneMove(k, a, b, max(end - move_before, float(geometry.start[k])), end, float(move_decel),
+                              lanes=[(lane, float(x0)) for lane, x0 in lanes]))
     return moves

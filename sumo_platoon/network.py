@@ -140,6 +140,11 @@ class RouteGeometry:
     speed_limit: np.ndarray  # [m/s] of the platoon's lane on each edge
     #: planned moves of the whole platoon: (edge index k, from lane, to lane) on edge k
     moves: list = field(default_factory=list)
+    #: for each move, the lanes that make up its target lane around edge k, as (lane id, route
+    #: position [m] of the lane's start): the target lane itself, every lane (junction lanes
+    #: included) that leads into it within ``reach`` metres upstream, on the route or not (a merging
+    #: main line), and the lane it leads to on the next route edge with the junction lanes between
+    move_lanes: list = field(default_factory=list)
 
     @property
     def length(self) -> float:
@@ -156,7 +161,8 @@ class RouteGeometry:
         return k, pos
 
 
-def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool = False) -> RouteGeometry:
+def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool = False,
+                   reach: float = 300.0) -> RouteGeometry:
     """Route coordinate of each edge of ``edges`` for a platoon starting on lane ``lane``.
 
     The platoon keeps its lane index where the next edge has it; otherwise it
@@ -164,7 +170,8 @@ def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool
     connection to the next edge (a closed or ending lane), ``change_lanes``
     plans a move of the whole platoon, on that edge, to the nearest lane
     that has one (recorded in ``moves``; the edge's limit is the lower of the
-    two lanes').  Raises :class:`NetworkError` naming the first unknown edge,
+    two lanes'; ``move_lanes`` lists the lanes of each move's target lane, ``reach``
+    [m] upstream and on the next edge).  Raises :class:`NetworkError` naming the first unknown edge,
     missing lane or missing connection.
     """
     if not edges:
@@ -210,4 +217,48 @@ def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool
             c = (same or mine)[0]
             x += net.via_length(c.via)
             cur = c.to_lane
-    return RouteGeometry(list(edges), idx, ids, np.array(start), np.array(end), np.array(limits), moves)
+    move_lanes = [_target_lanes(net, edges, k, b, start, idx, reach) for k, _, b in moves]
+    return RouteGeometry(list(edges), idx, ids, np.array(start), np.array(end), np.array(limits), moves,
+                         move_lanes)
+
+
+def _via_lanes(net: Network, via: str | None, x: float) -> list[tuple[str, float]]:
+    """The junction lanes of a connection's ``via`` chain with the route position [m] each starts at (from x)."""
+    out, seen = [], set()
+    while via and via in net.internal and via not in seen:
+        seen.add(via)
+        out.append((via, x))
+        x += net.internal[via].length
+        via = net.internal_next.get(via)
+    return out
+
+
+def _target_lanes(net: Network, edges: list[str], k: int, lane: int, start: list, idx: list,
+                  reach: float) -> list[tuple[str, float]]:
+    """Lanes of a move's target lane (see :attr:`RouteGeometry.move_lanes`)."""
+    out = [(net.lanes[edges[k]][lane].id, start[k])]
+    seen = {out[0][0]}
+    frontier = [(edges[k], lane, start[k])]
+    while frontier:   # upstream, against the connections
+        e, ln, x0 = frontier.pop()
+        for (frm, to), conns in net.connections.items():
+            if to != e:
+                continue
+            for c in conns:
+                up = net.lanes[frm][c.from_lane]
+                if c.to_lane != ln or up.id in seen:
+                    continue
+                x_via = x0 - net.via_length(c.via)
+                out += [v for v in _via_lanes(net, c.via, x_via) if v[0] not in seen]
+                seen.update(v for v, _ in out)
+                out.append((up.id, x_via - up.length))
+                seen.add(up.id)
+                if x_via - up.length > start[k] - reach:
+                    frontier.append((frm, c.from_lane, x_via - up.length))
+    if k + 1 < len(edges):   # downstream: where the target lane leads on the route
+        nxt = [c for c in net.connections.get((edges[k], edges[k + 1]), [])
+               if c.from_lane == lane and c.to_lane == idx[k + 1]]
+        if nxt:
+            out += _via_lanes(net, nxt[0].via, start[k] + net.lanes[edges[k]][lane].length)
+        out.append((net.lanes[edges[k + 1]][idx[k + 1]].id, start[k + 1]))
+    return out

@@ -52,3 +52,29 @@ def test_real_links_route_profile_and_run(tmp_path):
     followers = traj[traj["index"] > 1]
     assert np.all(np.abs(followers["headway"] - 1.0) < 0.05)
     assert traj["e1"].abs().max() < 1.0
+
+
+RAMP = Path(__file__).resolve().parents[1] / "scenarios" / "real_ramp.toml"
+
+
+def test_real_ramp_merges_into_main_line_traffic(tmp_path):
+    """The on-ramp of the wheel's highway network: ramp meter switched green by the scenario,
+    the acceleration lane ends, the platoon joins the main line's right lane among its traffic."""
+    sc = load_scenario(RAMP)
+    g = route_geometry(Network.read(Path(sc["network"]["net"])), sc["route"]["edges"], 0, True)
+    assert g.moves == [(4, 0, 1)]                                          # E0: lane 0 -> 1
+    assert "189597495_0" in {lane for lane, _ in g.move_lanes[0]}         # the main line behind is searched
+    out = tmp_path / "run"
+    assert main(["run", str(RAMP), "--out", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["collisions"] == 0 and summary["background_vehicles"] > 20
+    (move,) = summary["lane_moves"]
+    assert move["time"] is not None and not move["forced"] and move["leader_x"] < move["end_x"]
+    traj = pd.read_csv(out / "trajectories.csv")
+    assert (traj["edge"] == "191842213").any() and set(traj[traj["edge"] == "191842213"]["lane"]) == {0}
+    assert traj[traj["edge"].isin(["201283198", "201283198.145"])]["speed"].min() > 15.0   # no stop at J2
+    profile = pd.read_csv(out / "profile.csv")
+    assert profile["v_desired"].min() == g.speed_limit[0] and profile["v_desired"].max() == g.speed_limit[-1]
+    headway = traj[traj["index"] > 1]["headway"].dropna()   # NaN: leaders after the first ones arrived
+    assert len(headway) > 2000 and np.all(np.abs(headway - 1.0) < 0.05)
+    assert traj["e1"].abs().max() < 1.0 and traj["accel"].abs().max() < 3.0

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from conftest import SHORT, dump_toml, scenario_dict  # noqa: E402
+from conftest import SHORT, apply_changes, dump_toml, scenario_dict  # noqa: E402
 
 GARBAGE_NET = "<net><edge id='a'"
 
@@ -72,6 +72,10 @@ CASES = [
     ("network given twice", {"network": {"net": str(SHORT)}}, "give 'net' or 'nodes' + 'edges', not both"),
     ("no network", {"network": {"nodes": None, "edges": None}}, "give either 'net'"),
     ("network file that is not a SUMO network", "garbage-net", "not a readable SUMO network"),
+    ("per-vehicle override of a vehicle that does not exist",
+     {"controller": {"overrides": [{"vehicle": 11, "speed_gain": 2.0}]}},
+     "[controller].overrides[0].vehicle: must name a vehicle 1..10"),
+    ("unknown decay law", {"controller": {"speed_law": "cubic"}}, "[controller].speed_law: must be one of"),
     ("unknown controller model", {"controller": {"model": "pid"}}, "[controller].model: must be one of"),
     ("detector beyond the route's end", {"detectors": {"list": [{"position": 99999.0, "kind": "E1"}]}},
      "beyond"),
@@ -95,15 +99,7 @@ def write_case(change, folder: Path) -> Path:
         # a change of the text itself, for what a dict cannot say
         path.write_text(change(dump_toml(scenario_dict())), encoding="utf-8")
     else:
-        data = scenario_dict()
-        for table, keys in change.items():
-            tab = data.setdefault(table, {})
-            for k, v in keys.items():
-                if v is None:
-                    tab.pop(k, None)
-                else:
-                    tab[k] = v
-        path.write_text(dump_toml(data), encoding="utf-8")
+        path.write_text(dump_toml(apply_changes(scenario_dict(), change)), encoding="utf-8")
     return path
 
 
@@ -119,7 +115,7 @@ def run_case(change, folder: Path) -> tuple[int, list[str]]:
 
 
 def main(argv=None) -> int:
-    print(f"| # | kind of bad input | exit | error (file path shortened) |")
+    print("| # | kind of bad input | exit | error (file path shortened) |")
     print("|---|---|---|---|")
     worst = 0
     for n, (kind, change, _expected) in enumerate(CASES, 1):

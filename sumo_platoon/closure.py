@@ -14,8 +14,9 @@ carries it out:
   (one step of reaction, at least ``MIN_GAP`` metres left); the vehicle ahead
   also at least ``T*v`` ahead of the leader (front to front), so that the
   leader does not start out on the spacing branch behind it;
-* as soon as it has one, every member moves at the same step (a lateral move
-  at one instant keeps every spacing, so the platoon's errors do not jump);
+* as soon as it has one, every member on that edge moves at the same step (a
+  lateral move at one instant keeps every spacing, so the platoon's errors do
+  not jump); members still on an edge before move when they reach it;
 * until then no member may be faster than the speed from which it stops,
   braking at ``move_decel``, ``MIN_GAP`` metres before the closed lane's end
   (the leader) or behind the stopped members ahead of it (the others).
@@ -48,7 +49,7 @@ def stopping_speed(gap, speed_ahead, decel: float, dt: float):
 
     Both brake at ``decel`` [m/s^2], the one behind one step ``dt`` late
     (``-b*dt + sqrt((b*dt)^2 + v_ahead^2 + 2*b*gap)``; the same rule as the
-    radar's safety cap).  A negative gap gives 0.
+    radar's safety cap).  A negative gap counts as 0.
     """
     b = float(decel)
     return -b * dt + np.sqrt((b * dt) ** 2 + np.asarray(speed_ahead) ** 2 + 2 * b * np.maximum(gap, 0.0))

@@ -20,6 +20,8 @@ def _overrides(args) -> dict:
         out["simulation.step_length"] = args.step_length
     if getattr(args, "end", None) is not None:
         out["simulation.end"] = args.end
+    if getattr(args, "start", None) is not None:
+        out["controller.initial_state"] = args.start
     from .scenario import parse_assignments
 
     try:
@@ -177,6 +179,10 @@ def cmd_validate(args) -> int:
     if missing:
         raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
                              "run it with [detectors] enabled = true"])
+    if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
+        raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
+                             "profile_changes.csv (written since the check follows v_d in time): re-run "
+                             "the scenario to check it"])
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
     _, entries = validate_run(run_dir, summary)
     summary["validation"] = entries
@@ -248,6 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     cmp_.add_argument("--end", type=float, help="override [simulation] end [s]")
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    cmp_.add_argument("--start", choices=["shared", "equilibrium"],
+                      help="override [controller] initial_state: SUMO models start from the paper's initial "
+                           "state (shared) or on their own steady-state gap (equilibrium)")
     cmp_.add_argument("--no-progress", action="store_true", help="no per-model progress lines")
     cmp_.set_defaults(func=cmd_compare)
     return parser

@@ -203,14 +203,29 @@ def assess(prepared, options, platoon=None, step_length: float | None = None) ->
     return g
 
 
-def _read_trajectories(out_dir: Path) -> pd.DataFrame | None:
+def _error_chunks(out_dir: Path):
+    """The logged (e1, e2) columns in chunks, so memory stays flat on long runs."""
     pq = out_dir / "trajectories.parquet"
     if pq.is_file():
-        return pd.read_parquet(pq, columns=["time", "index", "e1", "e2"])
+        import pyarrow.parquet as papq
+
+        for batch in papq.ParquetFile(pq).iter_batches(batch_size=200_000, columns=["e1", "e2"]):
+            yield batch.column("e1").to_numpy(zero_copy_only=False), batch.column("e2").to_numpy(zero_copy_only=False)
+        return
     csv = out_dir / "trajectories.csv"
     if csv.is_file():
-        return pd.read_csv(csv, usecols=["time", "index", "e1", "e2"])
-    return None
+        for chunk in pd.read_csv(csv, usecols=["e1", "e2"], chunksize=200_000):
+            yield chunk["e1"].to_numpy(), chunk["e2"].to_numpy()
+
+
+def max_logged_delta(out_dir: Path) -> float | None:
+    """Largest delta = max(|e1|, |e2|) over the logged trajectories (None: nothing logged)."""
+    best = None
+    for e1, e2 in _error_chunks(Path(out_dir)):
+        if len(e1):
+            m = float(np.max(np.fmax(np.abs(e1), np.abs(np.nan_to_num(e2.astype(float), nan=0.0)))))
+            best = m if best is None else max(best, m)
+    return best
 
 
 def observed(out_dir, summary: dict, g: Guarantees) -> dict:
@@ -221,12 +236,11 @@ def observed(out_dir, summary: dict, g: Guarantees) -> dict:
         "min_spacing": (summary["min_gap"] + g.contact_floor) if summary.get("min_gap") is not None else None,
         "spacing_floor": g.spacing_floor, "collisions": summary.get("collisions"),
     }
-    traj = _read_trajectories(Path(out_dir))
-    if traj is not None and len(traj):
-        delta = np.fmax(traj["e1"].abs().to_numpy(), traj["e2"].abs().fillna(0.0).to_numpy())
-        out["max_delta"] = float(delta.max())
+    max_delta = max_logged_delta(Path(out_dir))
+    if max_delta is not None:
+        out["max_delta"] = max_delta
         out["max_delta0"] = g.max_delta0
-        out["delta_grew"] = bool(delta.max() > g.max_delta0 * (1 + 1e-9) + 1e-9)
+        out["delta_grew"] = bool(max_delta > g.max_delta0 * (1 + 1e-9) + 1e-9)
     return out
 
 

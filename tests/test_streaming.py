@@ -127,3 +127,16 @@ def test_parquet_only_logging(tmp_path, write_scenario, capsys):
     both_off = write_scenario({"output": {"csv": False, "parquet": False}}, name="off.toml")
     assert main(["run", str(both_off), "--out", str(tmp_path / "o")]) == 2
     assert "[output].csv: false needs parquet = true" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("parquet", [True, False])
+def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
+    """The after-run max delta is computed chunk by chunk (flat memory) and equals a full read."""
+    from sumo_platoon.theorem import max_logged_delta
+
+    sc = load_scenario(write_scenario({"output": {"parquet": parquet}}))
+    summary = simulation.run_scenario(sc, tmp_path / "run", progress=False)
+    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    full = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0)).max()
+    assert max_logged_delta(tmp_path / "run") == pytest.approx(full, rel=0, abs=0)
+    assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full, rel=0, abs=0)

@@ -11,7 +11,7 @@ The 0.01 s rows use 20 vehicles and end = 120 s (ten times the steps of the
 0.1 s rows); the others the paper's 100 vehicles and 450 s.  Runs one SUMO at
 a time; about six minutes on a shared two-core machine.
 
-    /work/venv/bin/python tools/discretization_study.py --out /tmp/disc [--steps 0.1 0.5] [--gains 1 2]
+    python tools/discretization_study.py --out runs/disc [--steps 0.1 0.5] [--gains 1 2]
 """
 from __future__ import annotations
 

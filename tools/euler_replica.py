@@ -6,7 +6,7 @@ kernel that integrates exactly as SUMO does under speed mode 32 (Euler:
 road, without any other vehicle.  Figures that go into the README come from
 real SUMO runs (tools/discretization_study.py); this is for searching.
 
-    /work/venv/bin/python tools/euler_replica.py scenarios/workzone.toml --set controller.speed_gain=5
+    python tools/euler_replica.py scenarios/workzone.toml --set controller.speed_gain=5
 """
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ SUMO with ``sumo-platoon run``.  Prints one line per setting, sorted by the
 band's half-width max(1 - min, max - 1)/T, with max |u| so that settings
 needing unrealistic accelerations can be ruled out.
 
-    /work/venv/bin/python tools/headway_search.py [--step 0.1] [--vehicles 100]
+    python tools/headway_search.py [--step 0.1] [--vehicles 100]
 """
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ Directions (T = 1 s, the paper's work zone, 10 vehicles, 60 s):
   dv3        vehicle 3 s m/s slower (vehicle 4 closes in);
   dv2_dx3    vehicle 2 s m/s slower and vehicle 3 s metres closer to it.
 
-    /work/venv/bin/python tools/perturbation_sweep.py --out /tmp/sweep [--set actuator.max_decel=6]
+    python tools/perturbation_sweep.py --out runs/sweep [--set actuator.max_decel=6]
 """
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ max |v - v_d|, the largest acceleration applied (from the speeds SUMO
 reports), the smallest bumper gap, SUMO's contacts, and for scenario 2 the
 worst ratio of delta_i(t) to delta_i(t0)*exp(-(t - t0)).
 
-    /work/venv/bin/python tools/realism_study.py --out /tmp/realism [--set controller.discretization='"step_exact"']
+    python tools/realism_study.py --out runs/realism [--set controller.discretization='"step_exact"']
 """
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ factor delta(dt)/delta(0) (compare exp(-k*dt)), the exponential rate fitted
 from delta's first fall below 1/2 to below 1/50 of delta(0), and the
 kinematic prediction 1/(1+T).
 
-    /work/venv/bin/python tools/sliding_rate.py --out /tmp/sliding
+    python tools/sliding_rate.py --out runs/sliding
 """
 from __future__ import annotations
 

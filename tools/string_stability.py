@@ -1,6 +1,6 @@
 """Peak errors along the platoon after a perturbation: table, amplification ratios, plot.
 
-    /work/venv/bin/python tools/string_stability.py RUN_DIR [--baseline RUN_DIR] [--from 0]
+    python tools/string_stability.py RUN_DIR [--baseline RUN_DIR] [--from 0]
 
 With ``--baseline`` (the same scenario without the perturbation, same step)
 the baseline's errors are subtracted sample by sample, so the peaks are the

@@ -51,8 +51,8 @@ def predecessor_states(x, y):
     x, y : array_like
         Route positions [m] and speeds [m/s] ordered leader first.
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
+    x = np.atleast_1d(np.asarray(x, dtype=float))   # a lone scalar vehicle is a platoon of one
+    y = np.atleast_1d(np.asarray(y, dtype=float))
     if x.size == 0:
         return x.copy(), y.copy()
     return np.concatenate((_NAN, x[:-1])), np.concatenate((_NAN, y[:-1]))

@@ -474,6 +474,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
     try:
         kernel.start(cmd)
         kernel.step()  # inserts the platoons at t = dt without moving them
+        departed.update(kernel.departed_ids())  # background traffic departing at t = 0 counts too
         present = set(kernel.vehicle_ids())
         missing = [i for pp in p.platoons for i in pp.ids if i not in present]
         if missing:

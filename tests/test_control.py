@@ -93,3 +93,9 @@ def test_vectorized_shapes(n):
     x = np.linspace(2000, 0, n)
     fb = switched_feedback(x, np.full(n, 20.0), np.full(n, 20.0), np.zeros(n), 1.0)
     assert fb.accel.shape == (n,) and fb.mode.shape == (n,)
+
+
+def test_a_single_vehicle_given_as_scalars():
+    fb = switched_feedback(100.0, 18.0, 20.0, -0.02, 1.0)
+    assert_allclose(fb.accel, [1.64])
+    assert fb.mode[0] == SPEED

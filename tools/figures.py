@@ -81,10 +81,7 @@ def draw(run_dir: Path, vehicles=None, out_dir: Path | None = None) -> list[Path
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     path = out_dir / "speed_vs_location.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, path))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for j, i in enumerate(vehicles):
@@ -102,10 +99,7 @@ def draw(run_dir: Path, vehicles=None, out_dir: Path | None = None) -> list[Path
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     path = out_dir / "headway_vs_distance.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, path))
     return written
 
 
@@ -163,7 +157,13 @@ def draw_flow_density(run_dir: Path, out_dir: Path | None = None, bumper: float 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title(f"{run_dir.name}: flow-density from SUMO's detectors (grey: intervals)")
-    path = out_dir / "flow_density.png"
+    return save_figure(fig, out_dir / "flow_density.png")
+
+
+def save_figure(fig, path: Path) -> Path:
+    """Write a figure as PNG (120 dpi) and free it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -393,12 +393,7 @@ def _step_platoons(kernel: SumoKernel, controllers, on_lost: str, faults: list):
                 lost = [str(i) for i in c.members if i not in present]
                 if not lost:
                     raise
-                t = kernel.time()
-                faults += [{"time": t, "kind": "vehicle_lost", "vehicle": v,
-                            "cause": f"platoon vehicle {v} left the simulation without arriving"} for v in lost]
-                if on_lost == "stop":
-                    raise VehicleLost(f"platoon vehicle(s) {', '.join(lost)} left the simulation without "
-                                      f"arriving at t = {t:.2f} s") from None
+                record_lost(faults, lost, kernel.time(), on_lost)
                 c.drop(lost)
     return states
 
@@ -418,6 +413,15 @@ def lost_members(state, arrived, route_end: float, dt: float) -> list[str]:
 
 class VehicleLost(SumoError):
     """A platoon vehicle vanished from SUMO and ``on_vehicle_lost = "stop"``."""
+
+
+def record_lost(faults: list, lost, time: float, on_lost: str) -> None:
+    """Record platoon vehicles that left SUMO before their route's end; stop if so configured."""
+    faults += [{"time": time, "kind": "vehicle_lost", "vehicle": v,
+                "cause": f"platoon vehicle {v} left the simulation before its route's end"} for v in lost]
+    if on_lost == "stop":
+        raise VehicleLost(f"platoon vehicle(s) {', '.join(lost)} left the simulation before the route's end "
+                          f"at t = {time:.2f} s")
 
 
 def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = "libsumo",
@@ -511,12 +515,7 @@ def run_scenario(sc: dict, out_dir: Path, progress: bool = True, backend: str = 
                 for st, pp in zip(states, p.platoons):
                     lost = lost_members(st, arrived, pp.geometry.length, dt)
                     if lost:
-                        faults += [{"time": kernel.time(), "kind": "vehicle_lost", "vehicle": v,
-                                    "cause": f"platoon vehicle {v} left the simulation before its route's end"}
-                                   for v in lost]
-                        if sim["on_vehicle_lost"] == "stop":
-                            raise VehicleLost(f"platoon vehicle(s) {', '.join(lost)} left the simulation "
-                                              f"before the route's end at t = {kernel.time():.2f} s")
+                        record_lost(faults, lost, kernel.time(), sim["on_vehicle_lost"])
                 for c in controllers:
                     c.drop(arrived)
             bar.update(state.time)

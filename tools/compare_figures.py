@@ -26,6 +26,9 @@ import pandas as pd  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sumo_platoon.compare import read_trajectories  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from figures import save_figure  # noqa: E402
+
 
 def _vehicles(traj: pd.DataFrame, wanted) -> list[int]:
     n = int(traj["index"].max())
@@ -50,7 +53,7 @@ def model_figures(run_dir: Path, wanted, every: int) -> list[Path]:
     ax.set_xlim(traj["x"].min(), traj["x"].max())
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
-    written.append(_save(fig, run_dir / "speed_vs_location.png"))
+    written.append(save_figure(fig, run_dir / "speed_vs_location.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for i in chosen:
@@ -60,7 +63,7 @@ def model_figures(run_dir: Path, wanted, every: int) -> list[Path]:
     _clip_headway(ax)
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
-    written.append(_save(fig, run_dir / "headway_vs_distance.png"))
+    written.append(save_figure(fig, run_dir / "headway_vs_distance.png"))
 
     fig, ax = plt.subplots(figsize=(8, 5))
     steps = sorted(traj["time"].unique())[::every]
@@ -68,7 +71,7 @@ def model_figures(run_dir: Path, wanted, every: int) -> list[Path]:
     sc = ax.scatter(sub["time"], sub["x"], c=sub["speed"], s=0.5, cmap="viridis", rasterized=True)
     fig.colorbar(sc, ax=ax, label="speed [m/s]")
     ax.set(xlabel="time [s]", ylabel="location x [m]", title=f"{model}: time-space diagram")
-    written.append(_save(fig, run_dir / "time_space.png"))
+    written.append(save_figure(fig, run_dir / "time_space.png"))
     return written
 
 
@@ -91,7 +94,7 @@ def overlay_last_vehicle(compare_dir: Path, run_dirs: list[Path]) -> Path:
     for a in (a1, a2):
         a.grid(alpha=0.3)
         a.legend(fontsize=7, ncol=4)
-    return _save(fig, compare_dir / "last_vehicle.png")
+    return save_figure(fig, compare_dir / "last_vehicle.png")
 
 
 def _clip_headway(ax, top: float = 5.0) -> None:
@@ -100,13 +103,6 @@ def _clip_headway(ax, top: float = 5.0) -> None:
     if hi > top:
         ax.set_ylim(max(lo, 0.0), top)
         ax.text(0.99, 0.98, f"clipped at {top:g} s", transform=ax.transAxes, ha="right", va="top", fontsize=7)
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
 
 
 def main(argv=None) -> int:

@@ -1,23 +1,51 @@
 """sumo_platoon: the switched platoon feedback of Arefizadeh, Talebpour and Zelenko
 driving platoons through work zones in Eclipse SUMO.
 
-Rooms of the package:
+The layers, each depending only on those above it:
 
-- :mod:`sumo_platoon.control`    the switched feedback law (pure numpy)
-- :mod:`sumo_platoon.profile`    the desired speed profile v_d(x) (pure numpy)
-- :mod:`sumo_platoon.network`    netconvert and route geometry from ``.net.xml``
-- :mod:`sumo_platoon.platoon`    the initial state and its placement
-- :mod:`sumo_platoon.plugin`     the controller attached to a user's own simulation (by ids)
-- :mod:`sumo_platoon.vss`        speed limits that change: speed signs, v_d rebuilt in time
-- :mod:`sumo_platoon.traffic`    background traffic and additional files
-- :mod:`sumo_platoon.closure`    the whole platoon leaving a closed lane
-- :mod:`sumo_platoon.kernel`     the only module that talks to libsumo/traci
-- :mod:`sumo_platoon.simulation` the stepping loop and the run folder
-- :mod:`sumo_platoon.metrics`    run metrics (pure)
-- :mod:`sumo_platoon.detectors`  SUMO's E1/E2 detectors: placement, outputs
-- :mod:`sumo_platoon.validation` the steady state q = 1/T, k = 1/(T v_d) against them (pure)
-- :mod:`sumo_platoon.outputs`    streamed and atomic outputs
-- :mod:`sumo_platoon.scenario`   the TOML scenario schema and its validation
-- :mod:`sumo_platoon.cli`        the ``sumo-platoon`` command
+- :mod:`sumo_platoon.control`      the law, its options, v_d(x), the target curve, the theorem (pure numpy)
+- :mod:`sumo_platoon.scenario`     the scenario schema and its typed, frozen objects
+- :mod:`sumo_platoon.analysis`     metrics, comparison metrics, string stability, the steady-state check (pure)
+- :mod:`sumo_platoon.io`           run-folder files: atomic writes, trajectories, progress bars
+- :mod:`sumo_platoon.sumo`         the kernel (the only module importing libsumo/traci), the controller, the run loop
+- :mod:`sumo_platoon.experiments`  comparisons of models and parameter sweeps
+- :mod:`sumo_platoon.cli`          the ``sumo-platoon`` command
+
+The public API is importable from here and loaded on first use, so that
+``import sumo_platoon`` stays cheap:
+
+- :func:`attach_platoon`, :func:`run_scenario`, :func:`load_scenario`,
+  :func:`switched_feedback`, :class:`SpeedProfile`, :class:`Scenario`,
+  :class:`ControlOptions`.
 """
-__version__ = "0.1.0"
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.2.0"
+
+#: Public name -> the module that defines it.
+_API = {
+    "attach_platoon": "sumo_platoon.sumo.plugin",
+    "run_scenario": "sumo_platoon.sumo.run",
+    "load_scenario": "sumo_platoon.scenario.loader",
+    "Scenario": "sumo_platoon.scenario.model",
+    "ScenarioError": "sumo_platoon.scenario.loader",
+    "switched_feedback": "sumo_platoon.control.law",
+    "SpeedProfile": "sumo_platoon.control.profile",
+    "ControlOptions": "sumo_platoon.control.options",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        value = getattr(importlib.import_module(_API[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'sumo_platoon' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

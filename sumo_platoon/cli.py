@@ -14,7 +14,8 @@ from pathlib import Path
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
-def _overrides(args) -> dict:
+def overrides_from_args(args) -> dict:
+    """The scenario overrides of a command line: ``--step-length``, ``--end``, ``--start`` and every ``--set``."""
     out = {}
     if getattr(args, "step_length", None) is not None:
         out["simulation.step_length"] = args.step_length
@@ -66,9 +67,9 @@ def _f(v, digits):
 
 def cmd_run(args) -> int:
     from .scenario import load_scenario
-    from .simulation import run_scenario
+    from .sumo.run import run_scenario, run_succeeded
 
-    sc = load_scenario(args.scenario, _overrides(args))
+    sc = load_scenario(args.scenario, overrides_from_args(args))
     out = Path(args.out)
     summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=args.gui)
     print(f"run folder: {out}")
@@ -78,17 +79,11 @@ def cmd_run(args) -> int:
     return EXIT_OK if run_succeeded(summary) else EXIT_FAILED
 
 
-def run_succeeded(summary: dict) -> bool:
-    """A run succeeded if it completed with no platoon collision and no fault."""
-    return (summary.get("status") == "completed" and not summary.get("platoon_collisions", summary.get("collisions"))
-            and not summary.get("faults"))
-
-
 def cmd_compare(args) -> int:
-    from .compare import compare
+    from .experiments.compare import compare
 
     out = Path(args.out)
-    df = compare(Path(args.scenario), out, args.models, _overrides(args),
+    df = compare(Path(args.scenario), out, args.models, overrides_from_args(args),
                  log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
     print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'}")
     print((out / "comparison.md").read_text(encoding="utf-8").split("\n\nColumns:")[0])
@@ -136,14 +131,15 @@ def cmd_check(args) -> int:
     import json
     import tempfile
 
-    from .actuation import ControlOptions
+    from .control.theorem import assess
     from .scenario import ScenarioError, load_scenario
-    from .simulation import prepare
-    from .theorem import assess
+    from .sumo.prepare import prepare
 
-    sc = load_scenario(args.scenario, _overrides(args))
+    sc = load_scenario(args.scenario, overrides_from_args(args))
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
-        g = assess(prepare(sc, Path(tmp)), ControlOptions.from_scenario(sc)).as_dict()
+        pp = prepare(sc, Path(tmp)).platoons[0]
+        g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
+                   sc.control_options(pp.config), sc.simulation.step_length).as_dict()
     observed = None
     if args.run:
         path = Path(args.run) / "summary.json"
@@ -160,7 +156,7 @@ def cmd_check(args) -> int:
 def _print_validation(run_dir: Path):
     import pandas as pd
 
-    from .validation import format_table
+    from .analysis.validation import format_table
 
     print("steady state against q = 1/T, k = 1/(T v_d) (validation.csv):")
     print(format_table(pd.read_csv(run_dir / "validation.csv")))
@@ -169,9 +165,9 @@ def _print_validation(run_dir: Path):
 def cmd_validate(args) -> int:
     import json
 
-    from .detectors import LAYOUT_FILE, validate_run
-    from .outputs import write_json
+    from .io.files import write_json
     from .scenario import ScenarioError
+    from .sumo.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
     needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
@@ -192,7 +188,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import FINISHED, run_sweep
+    from .experiments.sweep import FINISHED, run_sweep
 
     if args.workers is not None and args.workers < 1:
         return _usage_error(f"--workers {args.workers}: must be >= 1")
@@ -244,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
     val.set_defaults(func=cmd_validate)
 
-    from .models import ALL_MODELS
+    from .sumo.models import ALL_MODELS
 
     cmp_ = sub.add_parser("compare", help="run the paper's law and SUMO's car-following models on one scenario")
     cmp_.add_argument("scenario", help="scenario TOML file")
@@ -263,8 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from .kernel import SumoError
     from .scenario import ScenarioError
+    from .sumo.kernel import SumoError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -1,0 +1,131 @@
+"""Options of the generalized controller and the realism models (pure numpy).
+
+:class:`ControlOptions` collects, per vehicle, the decay laws and gains of
+the two errors, the spacing policy, the discretization, the actuator limits
+and lag, and the sensor noise and delay.  A scenario builds them with
+:meth:`sumo_platoon.scenario.Scenario.control_options`; the paper's law alone
+is :meth:`ControlOptions.paper`.  :class:`Actuator` and :class:`Sensor` hold
+the state those models carry from one step to the next.
+:class:`~sumo_platoon.sumo.controller.PlatoonController` uses them when it
+computes and applies a command.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .law import LINEAR
+
+#: Per-vehicle law settings: a scenario's ``[controller]`` keys, and what an override may set.
+LAW_KEYS = ("speed_law", "speed_gain", "speed_scale", "spacing_law", "spacing_gain", "spacing_scale")
+
+
+@dataclass
+class ControlOptions:
+    """Everything beyond the paper's law, per vehicle where it can differ.
+
+    Arrays have one entry per platoon vehicle (leader first); the names are
+    the scenario's ``[controller]``, ``[actuator]`` and ``[sensor]`` keys.
+    """
+
+    speed_law: np.ndarray       # decay-law code of e1 (law.DECAY_LAWS)
+    speed_gain: np.ndarray      # k of e1 [1/s]
+    speed_scale: np.ndarray     # e0 of e1 [m/s]
+    spacing_law: np.ndarray     # decay-law code of e2
+    spacing_gain: np.ndarray    # k of e2 [1/s]
+    spacing_scale: np.ndarray   # e0 of e2 [m]
+    standstill: bool = False    # gap = s0 + T*v bumper to bumper (else the paper's front to front)
+    standstill_distance: float = 0.0   # s0 [m]
+    step_exact: bool = False
+    ballistic: bool = False     # SUMO's position update (for the step-exact solve)
+    max_accel: float = np.inf   # [m/s^2]
+    max_decel: float = np.inf   # braking limit, a positive number [m/s^2]
+    lag: float = 0.0            # actuator time constant tau [s]
+    gap_noise: float = 0.0      # std of the measured gap [m]
+    speed_noise: float = 0.0    # std of the measured speeds [m/s]
+    delay: float = 0.0          # sensor delay [s]
+    seed: int = 0
+
+    @classmethod
+    def paper(cls, n: int) -> "ControlOptions":
+        """The published law: linear decay with rate 1 on both errors, nothing else."""
+        one = np.ones(n)
+        code = np.full(n, LINEAR)
+        return cls(code, one, one.copy(), code.copy(), one.copy(), one.copy())
+
+    @property
+    def linear(self) -> bool:
+        return bool(np.all(self.speed_law == LINEAR) and np.all(self.spacing_law == LINEAR))
+
+    @property
+    def paper_feedback(self) -> bool:
+        """True when the law itself is the paper's switched feedback, possibly with gains."""
+        return self.linear and not self.standstill and not self.step_exact
+
+    @property
+    def senses_exactly(self) -> bool:
+        return self.gap_noise == 0 and self.speed_noise == 0 and self.delay == 0
+
+    @property
+    def actuates_exactly(self) -> bool:
+        return not (np.isfinite(self.max_accel) or np.isfinite(self.max_decel) or self.lag > 0)
+
+    def spacing_offset(self, vehicle_length: float) -> float:
+        """What the spacing error subtracts besides T*y: 0 (paper) or length + s0 [m]."""
+        return float(vehicle_length) + self.standstill_distance if self.standstill else 0.0
+
+class Actuator:
+    """Acceleration saturation, then a first-order lag, per vehicle.
+
+    The applied acceleration a follows the (saturated) command c by
+    ``tau*a' = c - a``, integrated exactly over a step with c held constant.
+    """
+
+    def __init__(self, n: int, options: ControlOptions, dt: float):
+        self.lo = -options.max_decel
+        self.hi = options.max_accel
+        self.blend = 1.0 - np.exp(-dt / options.lag) if options.lag > 0 else 1.0
+        self.accel = np.zeros(n)
+
+    def apply(self, idx, accel):
+        """Applied acceleration [m/s^2] of the vehicles ``idx`` (0-based) for a command.
+
+        Pure: the lag's state moves on only with :meth:`commit`, so a caller may
+        recompute a command within a step.
+        """
+        c = np.clip(accel, self.lo, self.hi)
+        return self.accel[idx] + (c - self.accel[idx]) * self.blend
+
+    def commit(self, idx, applied) -> None:
+        """Record the acceleration [m/s^2] really applied over the step just commanded."""
+        self.accel[idx] = applied
+
+
+class Sensor:
+    """Measured gap and speeds: seeded Gaussian noise, then a delay of whole steps."""
+
+    def __init__(self, n: int, options: ControlOptions, dt: float):
+        self.rng = np.random.default_rng(options.seed)
+        self.gap_noise = options.gap_noise
+        self.speed_noise = options.speed_noise
+        self.steps = int(round(options.delay / dt))
+        self.n = n
+        self.buffer: deque = deque(maxlen=self.steps + 1)
+
+    def measure(self, idx, x, y, x_ahead, y_ahead):
+        """What the controller sees of (x, y, x_ahead, y_ahead) for the vehicles ``idx``."""
+        k = idx.size
+        gap = x_ahead - x + self.gap_noise * self.rng.standard_normal(k)
+        y_m = y + self.speed_noise * self.rng.standard_normal(k)
+        ya_m = y_ahead + self.speed_noise * self.rng.standard_normal(k)
+        row = np.full((4, self.n), np.nan)
+        row[:, idx] = np.vstack([x, y_m, x + gap, ya_m])
+        if not self.buffer:
+            self.buffer.extend([row] * (self.steps + 1))
+        self.buffer.append(row)
+        old = self.buffer[0][:, idx]
+        # a vehicle seen for fewer steps than the delay falls back on the oldest it has
+        old = np.where(np.isnan(old[0]) & ~np.isnan(row[0, idx]), row[:, idx], old)
+        return old[0], old[1], old[2], old[3]

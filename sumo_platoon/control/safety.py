@@ -1,0 +1,56 @@
+"""Speed caps that keep a vehicle able to stop in time (pure numpy).
+
+Two parts of the controller lower the law's command to a safe speed: the
+collision-avoidance cap (behind whatever the radar sees) and a lane move
+waiting before a closed lane's end.  Both use :func:`stopping_speed` and
+:func:`cap_speeds`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def stopping_speed(gap, speed_ahead, decel: float, dt: float):
+    """Highest speed [m/s] from which a vehicle stops behind one driving ``speed_ahead`` ``gap`` metres ahead.
+
+    Both brake at ``decel`` [m/s^2], the one behind one step ``dt`` [s] late:
+    ``-b*dt + sqrt((b*dt)^2 + v_ahead^2 + 2*b*gap)``.  Its stopping distance
+    (one step of reaction plus braking) then fits in the gap plus the
+    stopping distance of the vehicle ahead.  A negative gap counts as 0; a
+    NaN gap or speed (nothing ahead) gives NaN.
+    """
+    b = float(decel)
+    with np.errstate(invalid="ignore"):
+        return -b * dt + np.sqrt((b * dt) ** 2 + np.asarray(speed_ahead) ** 2 + 2 * b * np.maximum(gap, 0.0))
+
+
+def cap_speeds(command, speed, accel, safe, dt: float, where=None):
+    """Commands lowered to ``safe`` where they exceed it; the acceleration that is then applied.
+
+    Parameters
+    ----------
+    command, speed, accel : ndarray
+        Commanded speed for the next step [m/s], current speed [m/s] and the
+        law's acceleration [m/s^2], per vehicle.
+    safe : ndarray
+        The cap [m/s]; NaN caps nothing.
+    dt : float
+        Step length [s].
+    where : ndarray of bool, optional
+        Only these vehicles are capped.
+
+    Returns
+    -------
+    command, accel : ndarray
+        Unchanged arrays when nothing is capped.
+    capped : int
+        How many vehicles were capped.
+    """
+    over = np.isfinite(safe) & (command > safe)
+    if where is not None:
+        over &= where
+    if not over.any():
+        return command, accel, 0
+    command = np.where(over, np.maximum(safe, 0.0), command)
+    accel = np.where(over, (command - speed) / dt, accel)
+    return command, accel, int(over.sum())

@@ -1,0 +1,247 @@
+"""Head-to-head: one scenario driven by the paper's law and by SUMO's own models.
+
+``sumo-platoon compare SCENARIO --out DIR [--models ...]`` runs the scenario
+once per model (``[controller] model`` overridden), each run in its own
+process because libsumo allows one simulation per process
+(:mod:`sumo_platoon.sumo.child`), into ``DIR/<model>/``; then measures every
+run with the same pure functions of :mod:`sumo_platoon.analysis.comparison`
+and writes ``DIR/comparison.csv`` and ``DIR/comparison.md``.  A model whose run fails still gets its row, with the
+status and the reason.
+
+SUMO's emission device is on in these runs (``tripinfo.xml`` carries each
+vehicle's fuel and CO2 over the distance it drove); the emission class is
+:data:`sumo_platoon.sumo.models.EMISSION_CLASS` for every model.
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time as wallclock
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..analysis import comparison as cm
+from ..io.files import write_csv, write_text
+from ..io.trajectories import read_trajectories
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..sumo.child import run_child
+from ..sumo.detectors import run_scenario_of
+from ..sumo.models import ALL_MODELS, EMISSION_CLASS
+
+#: comparison.csv columns: (name, header in comparison.md, digits, meaning with unit).
+COLUMNS = [
+    ("model", "model", None, "[controller] model"),
+    ("status", "status", None, "run status (completed, collision, sumo_error, failed, ...)"),
+    ("collisions", "collisions", 0, "distinct colliding pairs SUMO reported"),
+    ("headway_min_s", "h min [s]", 3, "smallest follower time headway (x_ahead - x)/v"),
+    ("headway_max_s", "h max [s]", 3, "largest follower time headway"),
+    ("ttc_min_s", "TTC min [s]", 1, "smallest time-to-collision gap/(v - v_ahead) while closing in"),
+    ("speed_error_rms_mps", "RMS abs(v-v_d) [m/s]", 3, "RMS of |v - v_d(x)|, every vehicle and step"),
+    ("speed_error_max_mps", "max abs(v-v_d) [m/s]", 3, "largest |v - v_d(x)|"),
+    ("zone_entry_overspeed_mps", "entry v - limit [m/s]", 3,
+     "largest speed on entering the zone minus the zone limit (> 0: too fast)"),
+    ("decel_max_mps2", "max decel [m/s^2]", 3, "largest deceleration, from speed differences"),
+    ("jerk_max_mps3", "max abs(jerk) [m/s^3]", 2, "largest |jerk|, from speed differences"),
+    ("zone_travel_time_mean_s", "zone time mean [s]", 2, "travel time through the zone, mean over vehicles"),
+    ("zone_travel_time_std_s", "zone time std [s]", 3, "its standard deviation (population), travel-time reliability"),
+    ("zone_vehicles", "n in zone", 0, "vehicles that crossed the whole zone (those the two columns above use)"),
+    ("zone_flow_veh_h", "zone flow [veh/h]", 0,
+     "flow measured by the induction loop(s) inside the zone (validation.csv, else detectors.csv); "
+     "empty without detectors or when the platoon has not passed them"),
+    ("target_flow_veh_h", "1/T [veh/h]", 0, "the paper's steady-state flow 1/T"),
+    ("string_stability_ratio", "string ratio", 3,
+     "max delta of the last vehicle / max delta of vehicle 3, delta = max(|e1|, |e2|); only for the paper's "
+     "law in a scenario with perturbations (empty otherwise: see the note below the table)"),
+    ("fuel_g_per_km", "fuel [g/km]", 1, f"fuel per vehicle-km, SUMO emission device, {EMISSION_CLASS}"),
+    ("co2_g_per_km", "CO2 [g/km]", 1, f"CO2 per vehicle-km, SUMO emission device, {EMISSION_CLASS}"),
+    ("cause", "cause", None, "why the run stopped early or failed"),
+]
+COLUMN_NAMES = [c[0] for c in COLUMNS]
+
+
+#: The hooks of every model's run: SUMO's detectors and its emission device.
+COMPARE_HOOKS = ["detectors", "emissions"]
+
+
+def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None = None) -> dict:
+    """Run one model in its own process and return its comparison row."""
+    spec = {"scenario": str(scenario), "overrides": dict(overrides or {}) | {"controller.model": model},
+            "out_dir": str(run_dir), "hooks": COMPARE_HOOKS}
+    t0 = wallclock.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="sumo_platoon_compare_") as tmp:
+        result = run_child(spec, Path(tmp) / "spec.json")
+    wall = wallclock.perf_counter() - t0
+    summary_path = run_dir / "summary.json"
+    if not summary_path.is_file():
+        return failed_row(model, result.get("error") or f"the run's process ended with exit code "
+                                                       f"{result.get('exit')} and wrote no summary.json")
+    import json
+
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    try:
+        row = model_row(model, run_dir, summary)
+    except Exception as exc:  # a run that wrote nothing usable still gets a row
+        row = failed_row(model, f"metrics failed: {type(exc).__name__}: {exc}")
+    row["wall_s"] = wall
+    return row
+
+
+def failed_row(model: str, reason: str) -> dict:
+    row = {c: math.nan for c in COLUMN_NAMES}
+    row.update(model=model, status="failed", cause=reason)
+    return row
+
+
+def emission_totals(tripinfo: Path) -> dict:
+    """Sum of fuel [mg], CO2 [mg] and distance driven [m] over the trips in a tripinfo file."""
+    fuel = co2 = dist = 0.0
+    n = 0
+    for _, el in ET.iterparse(tripinfo):
+        if el.tag != "tripinfo":
+            continue
+        em = el.find("emissions")
+        if em is not None:
+            fuel += float(em.get("fuel_abs", "nan"))
+            co2 += float(em.get("CO2_abs", "nan"))
+            dist += float(el.get("routeLength", "nan"))
+            n += 1
+        el.clear()
+    return {"fuel_mg": fuel, "co2_mg": co2, "distance_m": dist, "trips": n}
+
+
+def model_row(model: str, run_dir: Path, summary: dict) -> dict:
+    """Every comparison metric of one finished run folder."""
+    traj = read_trajectories(run_dir)
+    profile = pd.read_csv(run_dir / "profile.csv")
+    zone_start, zone_end, zone_limit = cm.zone_from_profile(profile["x"], profile["v_desired"])
+    h_min, h_max = cm.follower_headway_band(traj)
+    rms, e_max = cm.speed_error_rms_max(traj)
+    decel, jerk = cm.max_deceleration_and_jerk(traj)
+    tt = cm.zone_travel_times(traj, zone_start, zone_end)
+    T = float(summary.get("time_headway") or math.nan)
+    flow = math.nan
+    for name in ("validation.csv", "detectors.csv"):  # the passage-based flow first, SUMO's intervals else
+        if (run_dir / name).is_file():
+            flow = cm.zone_flow_from_detectors(pd.read_csv(run_dir / name), zone_start, zone_end)
+            break
+    fuel = co2 = math.nan
+    tripinfo = run_dir / "tripinfo.xml"
+    if tripinfo.is_file():
+        tot = emission_totals(tripinfo)
+        fuel = cm.per_vehicle_km(tot["fuel_mg"], tot["distance_m"])
+        co2 = cm.per_vehicle_km(tot["co2_mg"], tot["distance_m"])
+    return {
+        "model": model, "status": summary.get("status"), "collisions": summary.get("collisions"),
+        "headway_min_s": h_min, "headway_max_s": h_max, "ttc_min_s": cm.min_time_to_collision(traj),
+        "speed_error_rms_mps": rms, "speed_error_max_mps": e_max,
+        "zone_entry_overspeed_mps": cm.worst_entry_overspeed(traj, zone_start, zone_limit),
+        "decel_max_mps2": decel, "jerk_max_mps3": jerk,
+        "zone_travel_time_mean_s": float(tt.mean()) if len(tt) else math.nan,
+        "zone_travel_time_std_s": float(tt.std(ddof=0)) if len(tt) else math.nan,
+        "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / T,
+        "string_stability_ratio": cm.string_stability_ratio(traj)
+        if string_ratio_applies(model, run_scenario_of(run_dir)) else math.nan,
+        "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.get("cause") or "",
+    }
+
+
+def has_perturbations(sc: Scenario) -> bool:
+    """Whether any platoon of the scenario starts with a perturbation."""
+    return any(pl.perturbations for pl in sc.platoons)
+
+
+def string_ratio_applies(model: str, sc: Scenario) -> bool:
+    """The string ratio measures how a disturbance spreads along the paper's errors e1, e2.
+
+    It means something only for the paper's law (SUMO's models are not on the
+    paper's target curve, so delta measures their steady offset from it, not a
+    disturbance) and only when the scenario has a disturbance (without one,
+    delta is the ramp's own small error).
+    """
+    return model == "paper" and has_perturbations(sc)
+
+
+def _cell(value, digits) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if digits is None:
+        return str(value).replace("|", "/").replace("\n", " ")
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return f"{float(value):.{digits}f}"
+
+
+def markdown_table(df: pd.DataFrame) -> str:
+    """comparison.csv as a Markdown table (one row per model)."""
+    cols = [c for c in COLUMNS if c[0] in df.columns]
+    lines = ["| " + " | ".join(c[1] for c in cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        lines.append("| " + " | ".join(_cell(r[c[0]], c[2]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None = None,
+            log=print) -> pd.DataFrame:
+    """Run every model on ``scenario`` and write comparison.csv and comparison.md under ``out_dir``."""
+    models = list(models or ALL_MODELS)
+    unknown = [m for m in models if m not in ALL_MODELS]
+    if unknown:
+        raise ScenarioError([f"--models: unknown model(s) {', '.join(unknown)}; allowed: {', '.join(ALL_MODELS)}"])
+    sc = load_scenario(scenario, overrides)  # a scenario mistake is reported once, before any run
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for m in models:
+        log(f"[{m}] running ...")
+        row = run_model(Path(scenario), m, out_dir / m, overrides)
+        log(f"[{m}] {row['status']}" + (f": {row['cause']}" if row.get("cause") else "")
+            + (f" ({row['wall_s']:.1f} s)" if "wall_s" in row else ""))
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    for c in COLUMN_NAMES + ["wall_s"]:
+        if c not in df.columns:
+            df[c] = np.nan
+    df = df[COLUMN_NAMES + ["wall_s"]]
+    write_csv(out_dir / "comparison.csv", df)
+    write_text(out_dir / "comparison.md", comparison_markdown(df, sc))
+    return df
+
+
+def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:
+    """comparison.md: what was run, the table, and what each column means."""
+    pl, sim = sc.platoon, sc.simulation
+    no_detectors = df["zone_flow_veh_h"].isna().all()
+    lines = [
+        f"# Comparison: {Path(sc.source).name}",
+        "",
+        f"{pl.vehicles} vehicles, T = {pl.time_headway:g} s, step {sim.step_length:g} s, "
+        f"{sim.end:g} s simulated; SUMO models have tau = T and follow the lane limits as a step; "
+        f"emission class {EMISSION_CLASS}.",
+        "",
+        markdown_table(df),
+        "",
+        "Columns:",
+        "",
+    ]
+    lines += [f"- `{name}` ({header}): {doc}" for name, header, _, doc in COLUMNS]
+    lines += ["", "String ratio: " + (
+        "only the paper's law has one: SUMO's models are not on the paper's target curve, so their "
+        "delta = max(|e1|, |e2|) is their steady offset from it, not a disturbance."
+        if has_perturbations(sc) else
+        "empty, the scenario has no perturbation (without one, delta is the ramp's own error, not a "
+        "disturbance travelling down the platoon); SUMO's models never get one (they are not on the "
+        "paper's target curve).")]
+    start = sc.controller.initial_state
+    lines += ["", "Initial state: " + (
+        "shared, every model starts from the scenario's initial state (the paper's target curve unless "
+        "`speed` is given); a SUMO model starts out of its own equilibrium."
+        if start == "shared" else
+        "equilibrium, the paper's law starts from the scenario's initial state, each SUMO model on its own "
+        "steady-state gap at the same speed (measured by a two-vehicle SUMO run, `<model>/equilibrium.json`).")]
+    if no_detectors:
+        lines += ["", "Zone flow is empty: no run measured a flow inside the zone (detectors off, "
+                      "or the platoon did not pass the zone's loop before the end)."]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,341 @@
+"""Reading scenario files (TOML): validation against the schema, overrides, paths.
+
+:func:`load_scenario` checks a file against :mod:`~sumo_platoon.scenario.schema`
+and reports *all* problems at once as one line each (file, key, what is
+allowed) in a :class:`ScenarioError`; the CLI turns that into exit status 2
+without a traceback.  What it returns is a frozen
+:class:`~sumo_platoon.scenario.model.Scenario`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import tomllib
+from pathlib import Path
+
+from .model import Scenario
+from .schema import FILE_LIST_KEYS, REQUIRED, TABLES, keys_of
+
+
+class ScenarioError(ValueError):
+    """One or more problems in a scenario file; ``problems`` holds one line each."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+def _type_ok(value, typ) -> bool:
+    if typ is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if typ is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, typ)
+
+
+def _type_name(typ) -> str:
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false",
+            list: "a list", dict: "a table"}.get(typ, str(typ))
+
+
+def _unknown(where: str, name: str, allowed, problems: list[str], table: bool = False) -> None:
+    near = difflib.get_close_matches(name, allowed, n=1)
+    if table:
+        hint = f" (did you mean [{near[0]}]?)" if near else f" (allowed: {', '.join(allowed)})"
+        problems.append(f"{where}: [{name}]: unknown table{hint}")
+    else:
+        hint = f" (did you mean '{near[0]}'?)" if near else f" (allowed: {', '.join(allowed)})"
+        problems.append(f"{where}.{name}: unknown key{hint}")
+
+
+def check_table(where: str, given: dict, table: type, problems: list[str]) -> dict:
+    """Check one table against its declaration; return its values with defaults filled in.
+
+    A list of tables (perturbations, overrides, detectors) comes back as a
+    tuple of checked dicts; a list of values as a tuple.
+    """
+    keys = keys_of(table)
+    out: dict = {}
+    for name in given:
+        if name not in keys:
+            _unknown(where, name, keys, problems)
+    for name, spec in keys.items():
+        k = spec.key
+        if name not in given:
+            if k.default is REQUIRED:
+                unit = f" [{k.unit}]" if k.unit else ""
+                problems.append(f"{where}.{name}: missing; required: {k.doc}{unit}")
+            else:
+                out[name] = k.default
+            continue
+        value = given[name]
+        if not _type_ok(value, spec.type):
+            problems.append(f"{where}.{name}: must be {_type_name(spec.type)}, got {value!r}")
+            continue
+        if spec.type is float:
+            value = float(value)
+        if k.check:
+            msg = k.check(value)
+            if msg:
+                unit = f" [{k.unit}]" if k.unit else ""
+                problems.append(f"{where}.{name}: {msg}{unit}, got {value!r}")
+                continue
+        if spec.table is not None:
+            entries = []
+            for j, entry in enumerate(value):
+                at = f"{where}.{name}[{j}]"
+                if not isinstance(entry, dict):
+                    problems.append(f"{at}: must be a table with {', '.join(keys_of(spec.table))}")
+                    continue
+                entries.append(check_table(at, entry, spec.table, problems))
+            value = tuple(entries)
+        elif spec.type is list:
+            value = tuple(float(v) for v in value) if spec.element is float else tuple(value)
+        out[name] = value
+    return out
+
+
+def _build(table: type, values: dict):
+    """The table object of checked values (nested lists of tables included)."""
+    args = {}
+    for name, spec in keys_of(table).items():
+        v = values.get(name)
+        if spec.table is not None and v is not None:
+            v = tuple(_build(spec.table, e) for e in v)
+        args[name] = v
+    return table(**args)
+
+
+def validate(raw: dict, source: str = "<scenario>") -> Scenario:
+    """Check a parsed scenario dict (the file's shape); return the typed :class:`Scenario`.
+
+    Raises :class:`ScenarioError` listing every problem.  File existence and
+    network consistency are checked by :func:`load_scenario` and the run.
+    """
+    problems: list[str] = []
+    for name in raw:
+        if name not in TABLES and name != "platoons":
+            _unknown(source, name, TABLES, problems, table=True)
+    out: dict[str, dict] = {}
+    for name, table in TABLES.items():
+        if name == "platoon":
+            continue   # one [platoon] or several [[platoons]]: below
+        given = raw.get(name, {})
+        if not isinstance(given, dict):
+            problems.append(f"{source}: [{name}] must be a table, got {given!r}")
+            given = {}
+        sub: list[str] = []
+        out[name] = check_table(f"[{name}]", given, table, sub)
+        problems += [f"{source}: {p}" for p in sub]
+
+    net = out["network"]
+    if net.get("net") is None and (net.get("nodes") is None or net.get("edges") is None):
+        problems.append(f"{source}: [network]: give either 'net' (a .net.xml) or both 'nodes' and 'edges'")
+    if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
+        problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
+
+    platoons = _check_platoons(raw, source, problems)
+    sizes = [p.get("vehicles") for p in platoons]
+    n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
+    _check_indices(out, n, source, problems)
+    _check_detectors(out["detectors"], source, problems)
+
+    sim = out["simulation"]
+    if "step_length" in sim and "end" in sim:
+        steps = sim["end"] / sim["step_length"]
+        if steps < 1:
+            problems.append(f"{source}: [simulation].end: must be at least one step_length "
+                            f"({sim['step_length']} s), got {sim['end']}")
+        elif abs(steps - round(steps)) > 1e-6 * max(steps, 1):
+            problems.append(f"{source}: [simulation].end: must be a whole number of steps of "
+                            f"{sim['step_length']} s, got {sim['end']} ({steps:.3f} steps)")
+    if problems:
+        raise ScenarioError(problems)
+    tables = {name: _build(TABLES[name], values) for name, values in out.items()}
+    return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source, **tables)
+
+
+def _check_indices(out: dict, n: int | None, source: str, problems: list[str]) -> None:
+    """Vehicle indices that must lie in 1..n: the logged vehicles and the per-vehicle overrides."""
+    chosen = out["output"].get("vehicles")
+    if chosen is not None and isinstance(n, int):
+        if not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n for i in chosen):
+            problems.append(f"{source}: [output].vehicles: must list vehicle indices 1..{n}, got {list(chosen)!r}")
+    if out["output"].get("csv") is False and out["output"].get("parquet") is False:
+        problems.append(f"{source}: [output].csv: false needs parquet = true (else no trajectories are written)")
+    for j, ov in enumerate(out["controller"].get("overrides", ())):
+        if "vehicle" in ov and ov["vehicle"] is not None and isinstance(n, int) and ov["vehicle"] > n:
+            problems.append(f"{source}: [controller].overrides[{j}].vehicle: must name a vehicle 1..{n}, "
+                            f"got {ov['vehicle']}")
+
+
+def _check_detectors(cfg: dict, source: str, problems: list[str]) -> None:
+    """The listed detectors: ids unique (the default ``<kind>_<n>`` included), a length only for an E2."""
+    seen: set[str] = set()
+    for j, d in enumerate(cfg.get("list", ())):
+        where = f"[detectors].list[{j}]"
+        det_id = d.get("id") or f"{str(d.get('kind', 'E1')).lower()}_{j + 1}"
+        if det_id in seen:
+            problems.append(f"{source}: {where}.id: '{det_id}' is used twice; ids must be unique")
+        seen.add(det_id)
+        if d.get("kind") == "E1" and d.get("length") is not None:
+            problems.append(f"{source}: {where}.length: only an E2 has a length (this is an E1)")
+
+
+def _check_platoon(where: str, given: dict, source: str, problems: list[str]) -> dict:
+    """One platoon table (``[platoon]`` or an entry of ``[[platoons]]``), with its perturbations."""
+    sub: list[str] = []
+    pl = check_table(where, given, TABLES["platoon"], sub)
+    n = pl.get("vehicles")
+    for j, p in enumerate(pl.get("perturbations", ())):
+        if isinstance(n, int) and p.get("vehicle") is not None and p["vehicle"] > n:
+            sub.append(f"{where}.perturbations[{j}].vehicle: must name a vehicle 1..{n}, got {p['vehicle']}")
+    problems += [f"{source}: {p}" for p in sub]
+    return pl
+
+
+def _check_platoons(raw: dict, source: str, problems: list[str]) -> list[dict]:
+    """``[platoon]`` (one platoon) or ``[[platoons]]`` (several, each with its own id, T, lane...)."""
+    if "platoons" not in raw:
+        given = raw.get("platoon", {})
+        if not isinstance(given, dict):
+            problems.append(f"{source}: [platoon] must be a table, got {given!r}")
+            given = {}
+        return [_check_platoon("[platoon]", given, source, problems)]
+    given = raw["platoons"]
+    if "platoon" in raw:
+        problems.append(f"{source}: [platoon] and [[platoons]]: give one platoon as [platoon] "
+                        f"or several as [[platoons]], not both")
+    if not isinstance(given, list) or not given or not all(isinstance(t, dict) for t in given):
+        problems.append(f"{source}: [[platoons]]: must be an array of tables, one per platoon")
+        return []
+    platoons = [_check_platoon(f"[[platoons]][{j}]", t, source, problems) for j, t in enumerate(given)]
+    ids = [p.get("id") for p in platoons]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        problems.append(f"{source}: [[platoons]].id: every platoon needs its own id, "
+                        f"{', '.join(repr(d) for d in dup)} is used more than once")
+    return platoons
+
+
+#: Prefix of a path inside the installed eclipse-sumo package (its SUMO_HOME).
+SUMO_PREFIX = "sumo:"
+
+
+def resolve_file(scenario: Path, rel: str) -> Path:
+    """A scenario's file path: ``sumo:tools/game/...`` is looked up in the installed
+    eclipse-sumo wheel (``sumo.SUMO_HOME``) at run time; anything else is relative to
+    the scenario file."""
+    if rel.startswith(SUMO_PREFIX):
+        try:
+            import sumo  # the eclipse-sumo wheel, no simulation started
+        except ImportError:
+            return Path(rel)
+        return (Path(sumo.SUMO_HOME) / rel[len(SUMO_PREFIX):]).resolve()
+    return (scenario.parent / rel).resolve()
+
+
+def read_toml(path: Path, what: str = "scenario") -> dict:
+    """A TOML file as a dict; a missing, unreadable or malformed file is a :class:`ScenarioError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: {what} file not found"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{path}: cannot read {what} file ({exc})"]) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([f"{path}: not valid TOML: {exc}"]) from None
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read, override (dotted keys such as ``simulation.end``) and validate a scenario file.
+
+    File paths in ``[network]`` and ``[traffic]`` are made absolute relative to
+    the scenario file (``sumo:`` paths inside eclipse-sumo) and checked for
+    existence.  The result's ``source`` is the file.
+    """
+    path = Path(path)
+    raw = read_toml(path)
+    for dotted, value in (overrides or {}).items():
+        apply_override(raw, dotted, value)
+    sc = validate(raw, str(path))
+    problems = []
+    network = {}
+    for name in ("net", "nodes", "edges"):
+        rel = getattr(sc.network, name)
+        if rel is None:
+            continue
+        full = resolve_file(path, rel)
+        if not full.is_file():
+            problems.append(f"{path}: [network].{name}: file not found: {full}")
+        network[name] = str(full)
+    lists = {}
+    for table, names in FILE_LIST_KEYS.items():
+        for name in names:
+            files = []
+            for rel in getattr(getattr(sc, table), name):
+                full = resolve_file(path, rel)
+                if not full.is_file():
+                    problems.append(f"{path}: [{table}].{name}: file not found: {full}")
+                files.append(str(full))
+            lists.setdefault(table, {})[name] = tuple(files)
+    if problems:
+        raise ScenarioError(problems)
+    changes = {"network": dataclasses.replace(sc.network, **network), "source": str(path.resolve())}
+    changes |= {t: dataclasses.replace(getattr(sc, t), **v) for t, v in lists.items()}
+    return dataclasses.replace(sc, **changes)
+
+
+#: Keys of older run folders' ``scenario.json`` that this version no longer has.
+_RETIRED = {"detectors": ("spacing_policy", "standstill_gap")}
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """The :class:`Scenario` stored in a run folder's ``scenario.json`` (:meth:`Scenario.to_dict`).
+
+    Its paths are taken as they are (not checked: the files may have moved since the run).
+    """
+    raw = {k: _drop_none(v) for k, v in data.items() if k not in ("_source", "platoon" if "platoons" in data else "")}
+    for table, names in _RETIRED.items():
+        for name in names:
+            raw.get(table, {}).pop(name, None)
+    return validate(raw, str(data.get("_source", "<scenario.json>")))
+
+
+def _drop_none(v):
+    if isinstance(v, dict):
+        return {k: _drop_none(x) for k, x in v.items() if x is not None}
+    if isinstance(v, list):
+        return [_drop_none(x) for x in v]
+    return v
+
+
+def parse_value(text: str):
+    """A command-line value as TOML (``1.5``, ``true``, ``[1, 2]``, ``"x"``); bare words stay strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_assignments(items) -> dict:
+    """``["platoon.vehicles=10", ...]`` -> ``{"platoon.vehicles": 10, ...}``; a ValueError names a bad item."""
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"{item}: expected KEY=VALUE, for example platoon.vehicles=10")
+        out[name.strip()] = parse_value(value.strip())
+    return out
+
+
+def apply_override(raw: dict, dotted: str, value) -> None:
+    """Set ``raw[table][key] = value`` for a dotted key ``table.key``."""
+    parts = dotted.split(".")
+    node = raw
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value

@@ -1,0 +1,91 @@
+"""The typed scenario: what the loader returns and what flows through the package."""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, is_dataclass
+
+import numpy as np
+
+from ..control.law import DECAY_LAWS
+from ..control.options import LAW_KEYS, ControlOptions
+from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
+                     ProfileTable, RouteTable, SensorTable, SimulationTable, TrafficTable)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario: one object per table, defaults filled in, paths absolute.
+
+    ``platoons`` holds every platoon (``[platoon]`` is a scenario with one);
+    ``source`` is the scenario file.  Build it with
+    :func:`~sumo_platoon.scenario.load_scenario` (a file) or
+    :func:`~sumo_platoon.scenario.validate` (a dict in the file's shape).
+    """
+
+    simulation: SimulationTable
+    network: NetworkTable
+    route: RouteTable
+    platoons: tuple[PlatoonTable, ...]
+    profile: ProfileTable
+    controller: ControllerTable
+    actuator: ActuatorTable
+    sensor: SensorTable
+    traffic: TrafficTable
+    output: OutputTable
+    detectors: DetectorsTable
+    source: str = "<scenario>"
+
+    @property
+    def platoon(self) -> PlatoonTable:
+        """The first platoon (the only one of a ``[platoon]`` scenario)."""
+        return self.platoons[0]
+
+    @property
+    def paper_law(self) -> bool:
+        """True when the paper's law drives the platoons (not one of SUMO's models)."""
+        return self.controller.model == "paper"
+
+    def control_options(self, platoon: PlatoonTable | None = None) -> ControlOptions:
+        """The law's settings for one platoon (default the first): ``[controller]``,
+        ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index."""
+        n = (platoon or self.platoon).vehicles
+        c, a, s = self.controller, self.actuator, self.sensor
+        per = {name: np.full(n, getattr(c, name), dtype=object) for name in LAW_KEYS}
+        for ov in c.overrides:
+            for name in LAW_KEYS:
+                value = getattr(ov, name)
+                if value is not None:
+                    per[name][ov.vehicle - 1] = value
+
+        def code(v):
+            return np.array([DECAY_LAWS.index(x) for x in v])
+
+        return ControlOptions(
+            code(per["speed_law"]), per["speed_gain"].astype(float), per["speed_scale"].astype(float),
+            code(per["spacing_law"]), per["spacing_gain"].astype(float), per["spacing_scale"].astype(float),
+            standstill=c.spacing_policy == "standstill", standstill_distance=float(c.standstill_distance),
+            step_exact=c.discretization == "step_exact", ballistic=self.simulation.integrator == "ballistic",
+            max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
+            gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
+            seed=int(s.seed))
+
+    def to_dict(self) -> dict:
+        """The resolved scenario as plain data (``scenario.json`` in a run folder)."""
+        out = {f.name: plain(getattr(self, f.name)) for f in fields(self)
+               if f.name not in ("platoons", "source")}
+        out["platoon"] = plain(self.platoon)
+        out["platoons"] = [plain(p) for p in self.platoons]
+        out["_source"] = self.source
+        return out
+
+
+def plain(obj):
+    """Dataclasses and tuples as dicts and lists (JSON-ready)."""
+    if is_dataclass(obj):
+        return {f.name: plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, (tuple, list)):
+        return [plain(v) for v in obj]
+    return obj
+
+
+def _limit(v) -> float:
+    return np.inf if v is None else float(v)

@@ -1,0 +1,369 @@
+"""The scenario schema: one frozen dataclass per TOML table, one field per key.
+
+Every key is declared once, as a field whose metadata is a :class:`Key`
+(default or :data:`REQUIRED`, the check of its value, unit, meaning); its type
+is the field's annotation.  The loader (:mod:`sumo_platoon.scenario.loader`)
+checks a file against these declarations and builds the objects; the
+reference documentation is generated from them.  Nothing else in the package
+states a default of a scenario key: code that needs one reads it from here
+(:func:`default`).
+"""
+from __future__ import annotations
+
+import math
+import types
+import typing
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Any, Callable
+
+from ..control.law import DECAY_LAWS
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: The default of a key that a scenario must give.
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class Key:
+    """What a scenario key accepts: default (or :data:`REQUIRED`), check, unit, meaning."""
+
+    default: Any = REQUIRED
+    check: Callable[[Any], str | None] | None = None
+    unit: str = ""
+    doc: str = ""
+
+
+def key(default: Any = REQUIRED, check=None, unit: str = "", doc: str = ""):
+    """A dataclass field declaring one scenario key."""
+    k = Key(default, check, unit, doc)
+    if default is REQUIRED:
+        return field(default=None, metadata={"key": k})
+    return field(default=default, metadata={"key": k})
+
+
+# --- checks: a value in, an explanation of what is allowed out (None: fine) ---------------------
+def positive(v):
+    return None if v > 0 and math.isfinite(v) else "must be a finite number > 0"
+
+
+def non_negative(v):
+    return None if v >= 0 and math.isfinite(v) else "must be a finite number >= 0"
+
+
+def finite(v):
+    return None if math.isfinite(v) else "must be a finite number"
+
+
+def one_of(*choices):
+    def check(v):
+        return None if v in choices else "must be one of " + ", ".join(f'"{c}"' for c in choices)
+    check.choices = choices
+    return check
+
+
+def at_least(lo):
+    def check(v):
+        return None if v >= lo else f"must be >= {lo}"
+    return check
+
+
+def between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be between {lo} and {hi}"
+    return check
+
+
+def step_length_ok(v):
+    # SUMO keeps time in whole milliseconds
+    if not (0 < v <= 60 and math.isfinite(v)):
+        return "must be a number > 0 and <= 60"
+    if abs(v * 1000 - round(v * 1000)) > 1e-6:
+        return "must be a whole number of milliseconds (SUMO's time resolution)"
+    return None
+
+
+def sumo_id(v):
+    if not v or not all(c.isalnum() or c in "_-" for c in v) or not v.isascii():
+        return "must be a non-empty ASCII name of letters, digits, '_' or '-'"
+    return None
+
+
+def nonempty_str_list(v):
+    if not v:
+        return "must list at least one edge id"
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of non-empty strings (edge ids)"
+    return None
+
+
+def file_list(v):
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of file names (strings)"
+    return None
+
+
+def time_window(v):
+    if not (len(v) == 2 and all(isinstance(w, (int, float)) and not isinstance(w, bool) for w in v)
+            and v[0] < v[1]):
+        return "must be [begin, end] in s with begin < end"
+    return None
+
+
+#: Who may drive a platoon: the paper's law, or one of SUMO's car-following models
+#: (:data:`sumo_platoon.sumo.models.SUMO_MODELS` has one entry for each name after "paper").
+MODELS = ("paper", "krauss", "idm", "eidm", "acc", "cacc", "cc")
+
+
+# --- the tables ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SimulationTable:
+    """``[simulation]``: time and how SUMO runs."""
+
+    step_length: float = key(0.1, step_length_ok, "s", "SUMO step length")
+    end: float = key(REQUIRED, between(0.001, 1e7), "s", "simulation end time")
+    integrator: str = key("euler", one_of("euler", "ballistic"), "",
+                          "SUMO position update: euler (x += v_new*dt) or ballistic")
+    seed: int = key(42, None, "", "SUMO random seed")
+    on_vehicle_lost: str = key("continue", one_of("continue", "stop"), "",
+                               "what a platoon vehicle that leaves SUMO without arriving does to the run")
+    on_collision: str = key("continue", one_of("continue", "stop"), "",
+                            "what a physical contact between vehicles does to the run")
+
+
+@dataclass(frozen=True)
+class NetworkTable:
+    """``[network]``: an existing ``.net.xml``, or plain nodes and edges for netconvert."""
+
+    net: str | None = key(None, None, "", "existing .net.xml (relative to the scenario file)")
+    nodes: str | None = key(None, None, "", "plain SUMO nodes XML for netconvert")
+    edges: str | None = key(None, None, "", "plain SUMO edges XML for netconvert")
+
+
+@dataclass(frozen=True)
+class RouteTable:
+    """``[route]``: the platoon's route."""
+
+    edges: tuple[str, ...] = key(REQUIRED, nonempty_str_list, "", "edge ids in driving order")
+
+
+@dataclass(frozen=True)
+class PerturbationTable:
+    """One entry of ``[platoon] perturbations``."""
+
+    vehicle: int = key(REQUIRED, at_least(1), "", "1-based vehicle index (1 = leader)")
+    dx: float = key(0.0, finite, "m", "added to the vehicle's initial position (+ is forward)")
+    dv: float = key(0.0, finite, "m/s", "added to the vehicle's initial speed")
+
+
+@dataclass(frozen=True)
+class PlatoonTable:
+    """``[platoon]``, or one entry of ``[[platoons]]``: who drives, where they start, who they follow."""
+
+    id: str = key("platoon", sumo_id, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)")
+    vehicles: int = key(REQUIRED, between(1, 100_000), "", "number of vehicles n")
+    time_headway: float = key(REQUIRED, positive, "s", "constant time headway T")
+    speed: float | None = key(None, non_negative, "m/s",
+                              "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)")
+    leader_position: float = key(REQUIRED, finite, "m", "leader's front bumper along the route")
+    lane: int = key(0, at_least(0), "", "lane index on the route's edges")
+    vehicle_length: float = key(5.0, positive, "m", "vehicle length")
+    perturbations: tuple[PerturbationTable, ...] = key((), None, "", "list of {vehicle, dx, dv} tables")
+    leader: str = key("platoon", one_of("platoon", "radar"), "",
+                      "who each member follows: the member ahead, or SUMO's vehicle ahead within sensor_range")
+    sensor_range: float = key(150.0, positive, "m", "radar range (leader = \"radar\")")
+    change_lanes: bool = key(False, None, "",
+                             "let the platoon move, as a whole, off a lane that ends or is closed on the route")
+    move_before: float = key(400.0, positive, "m",
+                             "how far before the end of a closed lane the platoon may start its move")
+    move_decel: float = key(4.5, positive, "m/s^2",
+                            "braking the platoon may use to wait for a gap before a closed lane's end, "
+                            "and that the gap check assumes for everybody")
+    safety_decel: float | None = key(None, non_negative, "m/s^2",
+                                     "collision-avoidance speed cap (0: off); omitted: 9 with the radar, off otherwise")
+
+    def vehicle_ids(self) -> list[str]:
+        """SUMO ids of the members, leader first: ``<id>.1`` ... ``<id>.n``."""
+        return [f"{self.id}.{i + 1}" for i in range(self.vehicles)]
+
+
+@dataclass(frozen=True)
+class ProfileTable:
+    """``[profile]``: how the lane limits become v_d(x)."""
+
+    ramp_length: float = key(500.0, non_negative, "m", "length of the ramp replacing each limit change")
+    limit_change_time: float = key(0.0, non_negative, "s",
+                                   "time over which v_d moves to a profile rebuilt after a limit change (0: at once)")
+
+
+def _law_doc(err: str) -> str:
+    return (f"decay law of the {err} error: linear -k*e, saturated -k*clip(e, -e0, e0), "
+            "tanh -k*e0*tanh(e/e0)")
+
+
+@dataclass(frozen=True)
+class LawOverrideTable:
+    """One entry of ``[controller] overrides``: law settings of one vehicle (omitted keys: the table's)."""
+
+    vehicle: int = key(REQUIRED, at_least(1), "", "1-based vehicle index (1 = leader)")
+    speed_law: str | None = key(None, one_of(*DECAY_LAWS), "", _law_doc("speed"))
+    speed_gain: float | None = key(None, positive, "1/s", "decay rate k of the speed error near 0")
+    speed_scale: float | None = key(None, positive, "m/s", "e0 of the saturated/tanh speed law")
+    spacing_law: str | None = key(None, one_of(*DECAY_LAWS), "", _law_doc("spacing"))
+    spacing_gain: float | None = key(None, positive, "1/s", "decay rate k of the spacing error near 0")
+    spacing_scale: float | None = key(None, positive, "m", "e0 of the saturated/tanh spacing law")
+
+
+@dataclass(frozen=True)
+class ControllerTable:
+    """``[controller]``: who drives the platoon and, for the paper's law, its settings."""
+
+    model: str = key("paper", one_of(*MODELS), "", "who drives the platoon")
+    speed_law: str = key("linear", one_of(*DECAY_LAWS), "", _law_doc("speed"))
+    speed_gain: float = key(1.0, positive, "1/s", "decay rate k of the speed error near 0")
+    speed_scale: float = key(1.0, positive, "m/s", "e0 of the saturated/tanh speed law (the rate saturates at k*e0)")
+    spacing_law: str = key("linear", one_of(*DECAY_LAWS), "", _law_doc("spacing"))
+    spacing_gain: float = key(1.0, positive, "1/s", "decay rate k of the spacing error near 0")
+    spacing_scale: float = key(1.0, positive, "m", "e0 of the saturated/tanh spacing law (the rate saturates at k*e0)")
+    spacing_policy: str = key("paper", one_of("paper", "standstill"), "",
+                              "paper: x_ahead - x = T*v front to front; standstill: gap = s0 + T*v bumper to bumper "
+                              "(the detectors' prediction follows it)")
+    standstill_distance: float = key(2.0, non_negative, "m", "s0 of the standstill policy")
+    discretization: str = key("plain", one_of("plain", "step_exact"), "",
+                              "plain: setSpeed(v + u*dt); step_exact: the active error lands on its law's "
+                              "exact value after one step of SUMO's position update")
+    overrides: tuple[LawOverrideTable, ...] = key((), None, "",
+                                                  "list of {vehicle, <law key> = value} tables for single vehicles")
+    initial_state: str = key("shared", one_of("shared", "equilibrium"), "",
+                             "shared: every model starts from the paper's initial state; equilibrium: a SUMO "
+                             "model starts on its own steady-state gap at the same speed (measured by a "
+                             "two-vehicle SUMO run)")
+
+
+@dataclass(frozen=True)
+class ActuatorTable:
+    """``[actuator]``: limits and lag between the command and the applied acceleration."""
+
+    max_accel: float | None = key(None, positive, "m/s^2", "acceleration limit (omitted: none)")
+    max_decel: float | None = key(None, positive, "m/s^2", "braking limit, a positive number (omitted: none)")
+    lag: float = key(0.0, non_negative, "s", "time constant tau of a first-order actuator lag (0: none)")
+
+
+@dataclass(frozen=True)
+class SensorTable:
+    """``[sensor]``: noise and delay of what the law measures."""
+
+    gap_noise: float = key(0.0, non_negative, "m", "standard deviation of the measured gap")
+    speed_noise: float = key(0.0, non_negative, "m/s", "standard deviation of the measured speeds")
+    delay: float = key(0.0, non_negative, "s", "measurement delay (rounded to whole steps)")
+    seed: int = key(0, None, "", "seed of the sensor noise")
+
+
+@dataclass(frozen=True)
+class TrafficTable:
+    """``[traffic]``: everything on the road besides the platoons (SUMO's own files)."""
+
+    routes: tuple[str, ...] = key((), file_list, "",
+                                  "SUMO route files with background vehicles or flows, any SUMO model")
+    additional: tuple[str, ...] = key((), file_list, "",
+                                      "SUMO additional files (variable speed signs, detectors, ...)")
+
+
+@dataclass(frozen=True)
+class OutputTable:
+    """``[output]``: what the run folder holds."""
+
+    parquet: bool = key(True, None, "", "also write trajectories.parquet (needs pyarrow)")
+    log_every: int = key(1, at_least(1), "", "log every k-th step")
+    vehicles: tuple[int, ...] | None = key(None, None, "", "1-based indices of the vehicles to log (omitted: all)")
+    csv: bool = key(True, None, "", "write trajectories.csv (false: Parquet only, much cheaper)")
+
+
+@dataclass(frozen=True)
+class DetectorTable:
+    """One entry of ``[detectors] list``."""
+
+    id: str | None = key(None, None, "", "detector id (default: <kind>_<n>)")
+    position: float = key(REQUIRED, finite, "m", "route position; E2: where the detector begins")
+    kind: str = key("E1", one_of("E1", "E2"), "", "E1 induction loop or E2 lane-area detector")
+    length: float | None = key(None, positive, "m", "E2 length (default [detectors] e2_length rule)")
+    period: float | None = key(None, positive, "s",
+                               "aggregation period (default [detectors] e1_period / e2_period)")
+    window: tuple[float, ...] | None = key(None, time_window, "s",
+                                           "[begin, end] of the validation window (default: the platoon's passage)")
+
+
+@dataclass(frozen=True)
+class DetectorsTable:
+    """``[detectors]``: SUMO's detectors along the route and the steady-state check."""
+
+    enabled: bool = key(True, None, "", "place SUMO detectors and validate the steady state")
+    list: tuple[DetectorTable, ...] = key((), None, "",
+                                          "detectors {position, kind, length, period, window, id}; "
+                                          "empty: the default set")
+    e1_period: float | None = key(None, positive, "s", "E1 aggregation period (default 10*T)")
+    e2_period: float | None = key(None, positive, "s", "E2 aggregation period (default T)")
+    e2_length: float | None = key(None, positive, "m", "E2 length (default a whole number of spacings T*v_d)")
+    flow_tolerance: float = key(0.01, positive, "", "relative flow error that passes")
+    density_tolerance: float = key(0.02, positive, "", "relative density error that passes")
+
+
+#: The scenario's tables, in the order of a scenario file; ``platoon`` also stands for ``[[platoons]]``.
+TABLES: dict[str, type] = {
+    "simulation": SimulationTable, "network": NetworkTable, "route": RouteTable, "platoon": PlatoonTable,
+    "profile": ProfileTable, "controller": ControllerTable, "actuator": ActuatorTable, "sensor": SensorTable,
+    "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable,
+}
+
+#: Tables whose list-of-files keys are resolved relative to the scenario file.
+FILE_LIST_KEYS = {"traffic": ("routes", "additional")}
+
+
+# --- reading the declarations ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class KeySpec:
+    """A declared key with what its annotation says: the TOML type, optional, nested table."""
+
+    name: str
+    key: Key
+    type: type               # float, int, str, bool or list
+    optional: bool           # None is allowed
+    table: type | None       # the dataclass of a list of tables (perturbations, overrides, detectors)
+    element: type | None = None   # the type of a list's values (str, int, float)
+
+
+_SPECS: dict[type, dict[str, KeySpec]] = {}
+
+
+def keys_of(table: type) -> dict[str, KeySpec]:
+    """The keys of a table class, in declaration order."""
+    if table not in _SPECS:
+        hints = typing.get_type_hints(table)
+        out = {}
+        for f in fields(table):
+            if "key" not in f.metadata:
+                continue
+            hint, optional = hints[f.name], False
+            if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+                args = [a for a in typing.get_args(hint) if a is not type(None)]
+                optional, hint = True, args[0]
+            nested = element = None
+            if typing.get_origin(hint) is tuple:
+                element = typing.get_args(hint)[0]
+                nested = element if hasattr(element, "__dataclass_fields__") else None
+                hint = list
+            out[f.name] = KeySpec(f.name, f.metadata["key"], hint, optional, nested, element)
+        _SPECS[table] = out
+    return _SPECS[table]
+
+
+def default(table: type, name: str):
+    """The declared default of one key (what code outside the schema uses instead of repeating it)."""
+    value = keys_of(table)[name].key.default
+    if value is REQUIRED or value is MISSING:
+        raise KeyError(f"{table.__name__}.{name} has no default: it is required")
+    return value

@@ -1,0 +1,427 @@
+"""SUMO's own detectors along the platoon's route: placement, additional file, outputs.
+
+The scenario's ``[detectors]`` table says where induction loops (E1) and
+lane-area detectors (E2) go, by route position x [m] (the coordinate of
+:mod:`sumo_platoon.network`).  This module maps each position to a lane and a
+lane position, writes the SUMO additional file into the run folder, and after
+the run parses SUMO's XML outputs into ``detectors.csv`` (one row per detector
+per aggregation interval) and ``passages.csv`` (one row per vehicle passing a
+loop).
+
+Why per-vehicle outputs as well as intervals: the platoon passes a loop in a
+window much shorter than the run, and an aggregation interval cut by the
+window's edge holds a fraction of a headway, which alone is worth 1% of the
+flow for a 100-vehicle platoon.  So every E1 gets an ``instantInductionLoop``
+twin at the same place (SUMO interpolates each enter/leave time inside the
+step), and every E2 gets two at its ends, from which
+:mod:`sumo_platoon.validation` finds the window in which the detector lies
+wholly inside the platoon.
+
+:class:`~sumo_platoon.sumo.hooks.DetectorHook` plugs all of this into a
+scenario run; :func:`validate_run` checks a run folder's readings against the
+steady state (:mod:`sumo_platoon.analysis.validation`).
+"""
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
+from ..control.profile import SpeedProfile
+from ..io.files import write_csv, write_json, write_text
+from ..scenario import DetectorsTable, PlatoonTable, Scenario, ScenarioError, scenario_from_dict
+from .network import RouteGeometry
+
+#: Files of a run folder written or read by this module.
+ADDITIONAL_FILE = "detectors.add.xml"
+LAYOUT_FILE = "detectors.json"
+E1_OUTPUT, INSTANT_OUTPUT, E2_OUTPUT = "e1.xml", "e1_instant.xml", "e2.xml"
+DETECTORS_CSV, PASSAGES_CSV = "detectors.csv", "passages.csv"
+#: Every profile the limit watcher rebuilt during the run: ``platoon``, ``time`` [s], knots ``x`` [m], ``v_desired`` [m/s].
+PROFILE_CHANGES_CSV = "profile_changes.csv"
+
+#: Default E2 length in steady spacings T*v_d, at most (fewer for short platoons).
+DEFAULT_E2_SPACINGS = 10
+#: SUMO's default output precision (2 decimals) rounds loop times to 10 ms,
+#: 1% of a 1 s headway; 6 decimals keep the interpolated passage times.
+OUTPUT_PRECISION = 6
+
+
+@dataclass
+class Detector:
+    """One SUMO detector on the platoon's route.
+
+    ``x``/``x_end`` [m] are route positions (equal for an E1); ``lane``,
+    ``pos``/``end_pos`` [m] the SUMO lane and lane positions.
+    """
+
+    id: str
+    kind: str            # "E1" or "E2"
+    label: str           # where: upstream, ramp_down, zone, ramp_up, downstream, user
+    x: float
+    x_end: float
+    lane: str
+    pos: float
+    end_pos: float
+    period: float        # [s]
+    window: list | None = None  # [begin, end] [s] or None: the platoon's passage
+
+    @property
+    def length(self) -> float:
+        return self.x_end - self.x
+
+    def helper_ids(self) -> list[str]:
+        """Ids of the instantInductionLoops that time the platoon at this detector."""
+        return [f"{self.id}.i"] if self.kind == "E1" else [f"{self.id}.begin", f"{self.id}.end"]
+
+
+# --- route position -> lane ------------------------------------------------
+def lane_position(geometry: RouteGeometry, x: float) -> tuple[int, float]:
+    """Route edge index and lane position [m] of route position ``x``.
+
+    Raises ValueError (with the allowed range) when x is off the route or on
+    a junction lane between two edges, where SUMO takes no detectors.
+    """
+    if not 0.0 <= x <= geometry.length:
+        raise ValueError(f"must lie on the route, 0 .. {geometry.length:.2f} m, got {x:g}")
+    k = int(np.searchsorted(geometry.start, x, side="right") - 1)
+    if x > geometry.end[k] + 1e-9:
+        raise ValueError(f"x = {x:g} m lies on the junction between edges '{geometry.edges[k]}' and "
+                         f"'{geometry.edges[k + 1]}' ({geometry.end[k]:.2f} .. {geometry.start[k + 1]:.2f} m): "
+                         "move it onto an edge")
+    return k, min(x - geometry.start[k], geometry.end[k] - geometry.start[k])
+
+
+def _make(det_id, kind, label, x, x_end, geometry, period, window=None) -> Detector:
+    k, pos = lane_position(geometry, x)
+    if kind == "E1":
+        return Detector(det_id, kind, label, x, x, geometry.lane_ids[k], pos, pos, period, window)
+    k2, end_pos = lane_position(geometry, x_end)
+    if k2 != k:
+        raise ValueError(f"an E2 must lie on one edge: {x:g} .. {x_end:g} m runs from edge "
+                         f"'{geometry.edges[k]}' (ends at {geometry.end[k]:.2f} m) into '{geometry.edges[k2]}'")
+    return Detector(det_id, kind, label, x, x_end, geometry.lane_ids[k], pos, end_pos, period, window)
+
+
+# --- placement ---------------------------------------------------------------
+def profile_pieces(profile: SpeedProfile, route_length: float) -> list[tuple[float, float, float, float]]:
+    """The pieces ``(a, b, v_a, v_b)`` of v_d along the route: constant stretches and ramps."""
+    kx = np.concatenate(([0.0], profile.knots_x, [route_length]))
+    kx = np.clip(kx, 0.0, route_length)
+    pieces = []
+    for a, b in zip(kx[:-1], kx[1:]):
+        if b - a > 1.0:
+            # knots come from sums of lane lengths: speeds equal to 1e-9 m/s are one speed
+            va, vb = (round(float(v), 9) for v in profile(np.array([a, b])))
+            if pieces and va == vb and pieces[-1][2] == pieces[-1][3] == va:
+                pieces[-1] = (pieces[-1][0], b, va, vb)
+            else:
+                pieces.append((float(a), float(b), va, vb))
+    return pieces
+
+
+def default_detectors(geometry: RouteGeometry, profile: SpeedProfile, time_headway: float, vehicles: int,
+                      leader_x: float, e1_period: float, e2_period: float,
+                      e2_length: float | None = None) -> list[Detector]:
+    """Loops in every piece of v_d and an E2 in every constant stretch.
+
+    A loop in a constant stretch sits in the middle of the part ahead of the
+    leader's start (so the whole platoon passes it) when that part is at
+    least 10 m long, else in the middle of the stretch; a ramp's loop in its
+    middle.  The E2 is centred on the stretch's loop (so loop and area see the
+    same traffic, for the q = k v check) and moved to fit on the loop's edge
+    and in the stretch.  Its default length is a whole number m of steady
+    spacings T*v_d, m = min(10, (n-1)//3) for n vehicles, so that the platoon
+    covers it for a while and its occupancy stays nearly constant in time.
+    Detectors that do not fit are left out.
+    """
+    pieces = profile_pieces(profile, geometry.length)
+    v_min = min(min(p[2], p[3]) for p in pieces)
+    spacings = max(1, min(DEFAULT_E2_SPACINGS, (vehicles - 1) // 3))
+    out: list[Detector] = []
+    used: dict[str, int] = {}
+
+    def label_of(j, a, b, va, vb):
+        if va > vb:
+            return "ramp_down"
+        if va < vb:
+            return "ramp_up"
+        if len(pieces) == 1:
+            return "road"
+        if j == 0:
+            return "upstream"
+        if j == len(pieces) - 1:
+            return "downstream"
+        return "zone" if va == v_min else "stretch"
+
+    for j, (a, b, va, vb) in enumerate(pieces):
+        label = label_of(j, a, b, va, vb)
+        used[label] = used.get(label, 0) + 1
+        name = label if used[label] == 1 else f"{label}{used[label]}"
+        lo = max(a, leader_x + 1.0)
+        x1 = 0.5 * (lo + b) if b - lo >= 10.0 else 0.5 * (a + b)
+        try:
+            loop = _make(f"e1_{name}", "E1", label, round(x1, 2), round(x1, 2), geometry, e1_period)
+        except ValueError:
+            continue
+        out.append(loop)
+        if va != vb:
+            continue
+        k = geometry.lane_ids.index(loop.lane)
+        lo_x, hi_x = max(a, geometry.start[k]), min(b, geometry.end[k])
+        length = e2_length if e2_length else spacings * time_headway * va
+        length = min(length, 0.9 * (hi_x - lo_x))
+        if length < 1.0:
+            continue
+        start = min(max(x1 - 0.5 * length, lo_x), hi_x - length)
+        try:
+            out.append(_make(f"e2_{name}", "E2", label, round(start, 2), round(start + length, 2), geometry,
+                             e2_period))
+        except ValueError:
+            continue
+    return out
+
+
+def user_detectors(entries, geometry: RouteGeometry, e1_period: float, e2_period: float,
+                   default_e2_length: float, src: str) -> list[Detector]:
+    """The detectors of ``[detectors] list`` (checked :class:`~sumo_platoon.scenario.DetectorTable` entries)
+    placed on the route; every problem raised at once as a ScenarioError."""
+    problems: list[str] = []
+    out: list[Detector] = []
+    for j, d in enumerate(entries):
+        where = f"[detectors].list[{j}]"
+        det_id = d.id or f"{d.kind.lower()}_{j + 1}"
+        length = d.length or default_e2_length
+        period = d.period or (e1_period if d.kind == "E1" else e2_period)
+        x_end = d.position + length if d.kind == "E2" else d.position
+        try:
+            lane_position(geometry, d.position)
+        except ValueError as exc:
+            problems.append(f"{src}: {where}.position: {exc}")
+            continue
+        try:
+            out.append(_make(det_id, d.kind, "user", d.position, x_end, geometry, period,
+                             list(d.window) if d.window else None))
+        except ValueError as exc:
+            problems.append(f"{src}: {where}.length: {exc}")
+    if problems:
+        raise ScenarioError(problems)
+    return out
+
+
+def place_detectors(cfg: DetectorsTable, platoon: PlatoonTable, geometry: RouteGeometry, profile: SpeedProfile,
+                    leader_x: float, source: str = "<scenario>") -> list[Detector]:
+    """The detectors of a scenario: its ``[detectors] list``, or the default set when it is empty."""
+    T = float(platoon.time_headway)
+    e1_period = cfg.e1_period or 10.0 * T
+    e2_period = cfg.e2_period or T
+    if cfg.list:
+        default_len = cfg.e2_length or DEFAULT_E2_SPACINGS * T * profile.v_min
+        return user_detectors(cfg.list, geometry, e1_period, e2_period, default_len, source)
+    return default_detectors(geometry, profile, T, int(platoon.vehicles), leader_x, e1_period, e2_period,
+                             cfg.e2_length)
+
+
+# --- the additional file -----------------------------------------------------
+def additional_xml(detectors: list[Detector]) -> str:
+    """SUMO additional file: each E1 with its instant twin, each E2 with instant loops at its ends."""
+    lines = ["<additional>"]
+    for d in detectors:
+        lane = quoteattr(d.lane)
+        if d.kind == "E1":
+            lines.append(f'    <inductionLoop id={quoteattr(d.id)} lane={lane} pos="{d.pos:.4f}" '
+                         f'period="{d.period:g}" file="{E1_OUTPUT}"/>')
+            lines.append(f'    <instantInductionLoop id={quoteattr(d.id + ".i")} lane={lane} '
+                         f'pos="{d.pos:.4f}" file="{INSTANT_OUTPUT}"/>')
+        else:
+            lines.append(f'    <laneAreaDetector id={quoteattr(d.id)} lane={lane} pos="{d.pos:.4f}" '
+                         f'endPos="{d.end_pos:.4f}" period="{d.period:g}" file="{E2_OUTPUT}"/>')
+            for hid, p in zip(d.helper_ids(), (d.pos, d.end_pos)):
+                lines.append(f'    <instantInductionLoop id={quoteattr(hid)} lane={lane} pos="{p:.4f}" '
+                             f'file="{INSTANT_OUTPUT}"/>')
+    lines.append("</additional>")
+    return "\n".join(lines) + "\n"
+
+
+def platoon_layout(pp) -> dict:
+    """What the check needs of one platoon (a ``PreparedPlatoon``): ids, start, T, L, lanes, initial v_d."""
+    return {"id": str(pp.config.id), "ids": [str(i) for i in pp.ids], "x0": [float(x) for x in pp.x0],
+            "time_headway": float(pp.config.time_headway), "vehicle_length": float(pp.config.vehicle_length),
+            "lanes": [str(lane) for lane in pp.geometry.lane_ids],
+            "knots_x": [float(x) for x in pp.profile.knots_x], "knots_v": [float(v) for v in pp.profile.knots_v]}
+
+
+def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, platoon_x0, platoons=()) -> Path:
+    """Write the additional file and the layout (``detectors.json``: detectors, the first platoon's ids
+    and initial x, and ``platoons``: every platoon's :func:`platoon_layout`)."""
+    out_dir = Path(out_dir)
+    path = out_dir / ADDITIONAL_FILE
+    write_text(path, additional_xml(detectors))
+    write_json(out_dir / LAYOUT_FILE, {"detectors": [asdict(d) for d in detectors],
+                                       "platoon_ids": [str(i) for i in platoon_ids],
+                                       "platoon_x0": [float(x) for x in platoon_x0],
+                                       "platoons": [platoon_layout(pp) for pp in platoons]})
+    return path
+
+
+# --- SUMO's outputs ----------------------------------------------------------
+def _elements(path: Path, tag: str):
+    """Attributes of every ``tag`` element; a file cut short (a run that failed) yields what is complete."""
+    if not path.exists():
+        return
+    try:
+        for _, el in ET.iterparse(path, events=("end",)):
+            if el.tag == tag:
+                yield dict(el.attrib)
+                el.clear()
+    except ET.ParseError:
+        return
+
+
+def read_passages(run_dir: Path) -> pd.DataFrame:
+    """Every vehicle passing an instant loop: ``detector, vehicle, enter, leave`` [s], ``speed`` [m/s], ``length`` [m].
+
+    ``enter`` is when the front reaches the loop, ``leave`` when the rear leaves
+    it (NaN if the run ended first); ``speed`` is the speed on entering.
+    """
+    rows: dict[tuple[str, str], dict] = {}
+    for a in _elements(Path(run_dir) / INSTANT_OUTPUT, "instantOut"):
+        key = (a["id"], a["vehID"])
+        state = a.get("state")
+        if state == "enter":
+            rows[key] = {"detector": a["id"], "vehicle": a["vehID"], "enter": float(a["time"]), "leave": np.nan,
+                         "speed": float(a["speed"]), "length": float(a.get("length", "nan"))}
+        elif state == "leave":
+            row = rows.setdefault(key, {"detector": a["id"], "vehicle": a["vehID"], "enter": np.nan,
+                                        "speed": float(a["speed"]), "length": float(a.get("length", "nan"))})
+            row["leave"] = float(a["time"])
+    cols = ["detector", "vehicle", "enter", "leave", "speed", "length"]
+    return pd.DataFrame(list(rows.values()), columns=cols)
+
+
+def read_intervals(run_dir: Path, detectors: list[Detector], vehicle_length: float) -> pd.DataFrame:
+    """SUMO's aggregated E1/E2 outputs as one table (the ``detectors.csv`` schema).
+
+    E1: ``vehicles`` = nVehContrib, ``flow`` SUMO's [veh/h], ``speed`` the
+    harmonic mean speed [m/s] (a space-mean speed), ``density`` = flow/speed
+    [veh/km], ``occupancy`` [%] the time share the loop is covered.
+    E2: ``vehicles`` = nVehSeen, ``occupancy`` [%] the mean share of the
+    detector's length covered by vehicles, ``density`` = occupancy /
+    vehicle length [veh/km] (exact for one vehicle length, unlike counting
+    vehicles that touch the detector), ``speed`` SUMO's mean speed,
+    ``flow`` = density * speed [veh/h], ``mean_vehicles`` SUMO's
+    meanVehicleNumber.  Speeds of empty intervals are NaN.
+    """
+    by_id = {d.id: d for d in detectors}
+    rows = []
+    for a in _elements(Path(run_dir) / E1_OUTPUT, "interval"):
+        d = by_id.get(a["id"])
+        if d is None:
+            continue
+        speed = float(a["harmonicMeanSpeed"])
+        speed = np.nan if speed < 0 else speed
+        flow = float(a["flow"])
+        rows.append({"detector": d.id, "kind": "E1", "x": d.x, "x_end": d.x_end, "begin": float(a["begin"]),
+                     "end": float(a["end"]), "vehicles": int(a["nVehContrib"]), "flow": flow,
+                     "density": flow / (3.6 * speed) if speed > 0 else (0.0 if flow == 0 else np.nan),
+                     "speed": speed, "occupancy": float(a["occupancy"]), "mean_vehicles": np.nan})
+    for a in _elements(Path(run_dir) / E2_OUTPUT, "interval"):
+        d = by_id.get(a["id"])
+        if d is None:
+            continue
+        speed = float(a["meanSpeed"])
+        speed = np.nan if speed < 0 else speed
+        occ = float(a["meanOccupancy"])
+        density = occ / 100.0 / vehicle_length * 1000.0
+        rows.append({"detector": d.id, "kind": "E2", "x": d.x, "x_end": d.x_end, "begin": float(a["begin"]),
+                     "end": float(a["end"]), "vehicles": int(a["nVehSeen"]),
+                     "flow": density * speed * 3.6 if speed > 0 else (0.0 if density == 0 else np.nan),
+                     "density": density, "speed": speed, "occupancy": occ,
+                     "mean_vehicles": float(a["meanVehicleNumber"])})
+    cols = ["detector", "kind", "x", "x_end", "begin", "end", "vehicles", "flow", "density", "speed",
+            "occupancy", "mean_vehicles"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def write_detector_tables(run_dir: Path, detectors: list[Detector], vehicle_length: float):
+    """Parse SUMO's outputs and write ``detectors.csv`` and ``passages.csv``; return both frames."""
+    run_dir = Path(run_dir)
+    intervals = read_intervals(run_dir, detectors, vehicle_length)
+    passages = read_passages(run_dir)
+    write_csv(run_dir / DETECTORS_CSV, intervals)
+    write_csv(run_dir / PASSAGES_CSV, passages)
+    return intervals, passages
+
+
+
+# --- the validation of a run folder -------------------------------------------
+def run_scenario_of(run_dir: Path) -> Scenario:
+    """The scenario a run folder was run with (its ``scenario.json``)."""
+    return scenario_from_dict(json.loads((Path(run_dir) / "scenario.json").read_text(encoding="utf-8")))
+
+
+def validate_run(run_dir: Path, summary: dict | None = None):
+    """Parse a run folder's detector outputs, check the steady state, write the tables.
+
+    Writes ``detectors.csv``, ``passages.csv`` and ``validation.csv``; returns
+    the validation table and the entries for ``summary.json``.  The
+    prediction follows the controller's spacing policy
+    (``[controller] spacing_policy``, ``standstill_distance``).
+    """
+    run_dir = Path(run_dir)
+    sc = run_scenario_of(run_dir)
+    if summary is None:
+        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    layout = json.loads((run_dir / LAYOUT_FILE).read_text(encoding="utf-8"))
+    detectors = [Detector(**d) for d in layout["detectors"]]
+    cfg = sc.detectors
+    platoons = layout.get("platoons") or [_first_platoon_layout(run_dir, sc, layout)]
+    intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
+    dt = float(sc.simulation.step_length)
+    rebuilt = _read_rebuilt(run_dir)
+    tables = []
+    for pl in platoons:
+        initial = SpeedProfile(np.asarray(pl["knots_x"]), np.asarray(pl["knots_v"]))
+        history = VdHistory(initial, rebuilt.get(pl["id"], []), float(sc.profile.limit_change_time))
+        lanes = set(pl["lanes"])
+        mine = [d for d in detectors if d.lane in lanes]   # a platoon on another lane never passes
+        if not mine:
+            continue
+        offset = sc.control_options().spacing_offset(float(pl["vehicle_length"]))
+        t = validate_detectors(
+            mine, passages, intervals, initial, pl["ids"], pl["x0"], float(pl["time_headway"]),
+            float(pl["vehicle_length"]), run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
+            flow_tolerance=float(cfg.flow_tolerance), density_tolerance=float(cfg.density_tolerance),
+            spacing_offset=offset, v_desired_at=history if history.changes else None)
+        tables.append(t.assign(platoon=pl["id"]))
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=[*VALIDATION_COLUMNS, "platoon"])
+    write_csv(run_dir / "validation.csv", table)
+    return table, summary_entries(table)
+
+
+def _first_platoon_layout(run_dir: Path, sc: Scenario, layout: dict) -> dict:
+    """The layout of a run folder written before ``platoons`` was stored: its first platoon only."""
+    knots = pd.read_csv(run_dir / "profile.csv")
+    pl = sc.platoon
+    lanes = sorted({d["lane"] for d in layout["detectors"]})
+    return {"id": str(pl.id), "ids": layout["platoon_ids"], "x0": layout["platoon_x0"],
+            "time_headway": float(pl.time_headway), "vehicle_length": float(pl.vehicle_length),
+            "lanes": lanes, "knots_x": knots["x"].tolist(), "knots_v": knots["v_desired"].tolist()}
+
+
+def _read_rebuilt(run_dir: Path) -> dict:
+    """``profile_changes.csv`` as {platoon id: [(time [s], SpeedProfile), ...]} (empty without one)."""
+    path = run_dir / PROFILE_CHANGES_CSV
+    if not path.is_file():
+        return {}
+    df = pd.read_csv(path)
+    out: dict = {}
+    for (pid, t), g in df.groupby(["platoon", "time"], sort=True):
+        out.setdefault(str(pid), []).append((float(t), SpeedProfile(g["x"].to_numpy(), g["v_desired"].to_numpy())))
+    return out

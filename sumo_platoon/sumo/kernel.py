@@ -1,0 +1,315 @@
+"""The one module that talks to SUMO (libsumo or traci).
+
+Everything else in the package works on numpy arrays; this thin layer turns
+them into per-vehicle SUMO calls and back.  With libsumo, plain getters are
+cheaper than subscriptions, so reads are one getter per vehicle and
+variable, driven by ``map`` so that the per-vehicle loop runs in C.
+
+Measured with libsumo 1.28 on 1000 vehicles (microseconds per vehicle):
+``getSpeed``/``getDistance`` through ``map`` 0.30/0.36, a list comprehension
+0.29-0.33, ``setSpeed`` 0.33; ``vehicle.getAllSubscriptionResults`` 0.71 for
+two subscribed variables, and the subscriptions themselves make every
+``simulationStep`` 0.8 slower.  libsumo 1.28 has no batch getter over many
+vehicles.  Its ``vehicle.getSpeed`` etc. are Python wrappers around the
+compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
+25-30 % per call, so the kernel does when the backend has them.
+``tools/bench.py`` measures the loop against this floor.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+#: Speed mode with every SUMO check off (safe speed, accel/decel bounds,
+#: right of way, red lights): setSpeed then applies the commanded speed exactly.
+SPEED_MODE_RAW = 0
+#: Lane change mode that forbids SUMO's own lane changes.
+LANE_CHANGE_MODE_NONE = 0
+
+
+class SumoError(RuntimeError):
+    """SUMO failed to start or failed during a run."""
+
+
+@dataclass
+class CollisionEvent:
+    time: float      # [s]
+    collider: str
+    victim: str
+    kind: str        # SUMO's collision type
+    lane: str
+    pos: float       # [m] lane position
+
+
+def _import_backend(name: str):
+    if name == "libsumo":
+        import libsumo as backend
+    elif name == "traci":
+        import traci as backend
+    else:
+        raise ValueError(f"unknown SUMO backend {name!r}: use 'libsumo' or 'traci'")
+    return backend
+
+
+def sumo_exceptions(backend) -> tuple[type, ...]:
+    """Exception types a SUMO call may raise with this backend."""
+    excs = [getattr(backend, "TraCIException", RuntimeError)]
+    if hasattr(backend, "FatalTraCIError"):
+        excs.append(backend.FatalTraCIError)
+    return tuple(excs)
+
+
+#: The per-vehicle calls of the hot path.
+_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex")
+
+
+def hot_vehicle_calls(backend) -> SimpleNamespace:
+    """The cheapest callables for the per-vehicle calls of each step.
+
+    libsumo's compiled entry points (``_libsumo.vehicle_getSpeed``...) where
+    they exist, else the backend's ``vehicle.getSpeed``... (traci).
+    """
+    compiled = getattr(backend, "_libsumo", None)
+    calls = {}
+    for name in _HOT_CALLS:
+        fast = getattr(compiled, f"vehicle_{name}", None) if compiled is not None else None
+        calls[name] = fast if callable(fast) else getattr(backend.vehicle, name)
+    return SimpleNamespace(**calls)
+
+
+class SumoKernel:
+    """A SUMO simulation: start, step, batched reads and writes of vehicles.
+
+    Parameters
+    ----------
+    backend : {"libsumo", "traci"} or module
+        ``libsumo`` (in-process, fastest, one simulation per process) or
+        ``traci`` (socket; needed for sumo-gui).  An already connected traci
+        module or connection may be passed too (the plugin case).
+    """
+
+    def __init__(self, backend="libsumo"):
+        self.sumo = _import_backend(backend) if isinstance(backend, str) else backend
+        self.errors = sumo_exceptions(self.sumo)
+        self.hot = hot_vehicle_calls(self.sumo)
+        compiled = getattr(self.sumo, "_libsumo", None)
+        self._lane_max_speed = getattr(compiled, "lane_getMaxSpeed", None) or self.sumo.lane.getMaxSpeed
+        # lane ids seen so far -> code; the code's edge id and lane index
+        self._lane_code: dict[str, int] = {}
+        self._lane_edge = np.empty(0, dtype=object)
+        self._lane_index = np.empty(0, dtype=np.int64)
+        self._started = False
+        # over a socket one subscription per vehicle beats two getters by far
+        self.subscribe = "libsumo" not in getattr(self.sumo, "__name__", "")
+        self._subscribed: set[str] = set()
+        self._arrived: tuple[float, tuple[str, ...]] | None = None   # (SUMO time, arrived ids) last asked
+
+    # --- life cycle -------------------------------------------------------
+    def start(self, cmd: list[str]) -> None:
+        try:
+            self.sumo.start(cmd)
+        except Exception as exc:  # SUMO reports bad options/files as exceptions
+            raise SumoError(f"SUMO did not start: {exc}") from None
+        self._started = True
+
+    def close(self) -> None:
+        if self._started:
+            try:
+                self.sumo.close()
+            except Exception:
+                pass
+            self._started = False
+
+    def step(self) -> None:
+        self.sumo.simulationStep()
+
+    def time(self) -> float:
+        return self.sumo.simulation.getTime()
+
+    def version(self) -> str:
+        try:
+            return str(self.sumo.getVersion()[1])
+        except Exception:
+            return "unknown"
+
+    # --- vehicles ---------------------------------------------------------
+    def vehicle_ids(self) -> tuple[str, ...]:
+        return tuple(self.sumo.vehicle.getIDList())
+
+    def departed_ids(self) -> tuple[str, ...]:
+        return tuple(self.sumo.simulation.getDepartedIDList())
+
+    def arrived_ids(self) -> tuple[str, ...]:
+        return tuple(self.sumo.simulation.getArrivedIDList())
+
+    def arrived_ids_at(self, time: float) -> tuple[str, ...]:
+        """:meth:`arrived_ids` of the step that ended at ``time`` [s], asked of SUMO once per step.
+
+        Every platoon asks at each step; with many platoons one call serves them all.
+        Keyed by the time (not by :meth:`step`) so that it stays right when a user's
+        script steps SUMO itself.
+        """
+        if self._arrived is None or self._arrived[0] != time:
+            self._arrived = (time, self.arrived_ids())
+        return self._arrived[1]
+
+    def read_motion(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """Odometer [m] and speed [m/s] of each vehicle in ``ids`` (a list is fastest with libsumo)."""
+        v = self.sumo.vehicle
+        if self.subscribe:
+            from traci.constants import VAR_DISTANCE, VAR_SPEED
+
+            for i in ids:
+                if i not in self._subscribed:
+                    v.subscribe(i, (VAR_DISTANCE, VAR_SPEED))
+                    self._subscribed.add(i)
+            res = v.getAllSubscriptionResults()
+            dist = np.fromiter((res[i][VAR_DISTANCE] for i in ids), float, len(ids))
+            speed = np.fromiter((res[i][VAR_SPEED] for i in ids), float, len(ids))
+            return dist, speed
+        hot, n = self.hot, len(ids)
+        return np.fromiter(map(hot.getDistance, ids), float, n), np.fromiter(map(hot.getSpeed, ids), float, n)
+
+    def read_location(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """Edge id (object array) and lane index of each vehicle.
+
+        One ``getLaneID`` call per vehicle (half the cost of ``getRoadID`` plus
+        ``getLaneIndex``); each lane id is resolved to its edge and index the
+        first time it is seen, then looked up by a dict in C (``map``).
+        """
+        lane_ids = list(map(self.hot.getLaneID, ids))
+        try:
+            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+        except KeyError:
+            for lane_id in set(lane_ids) - self._lane_code.keys():
+                self._add_lane(lane_id, ids[lane_ids.index(lane_id)])
+            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+        return self._lane_edge[codes], self._lane_index[codes]
+
+    def _add_lane(self, lane_id: str, vehicle: str) -> None:
+        """Remember the edge id and index of a lane id seen for the first time (on ``vehicle``)."""
+        if lane_id:
+            edge, index = self.sumo.lane.getEdgeID(lane_id), self.hot.getLaneIndex(vehicle)
+        else:  # SUMO's empty lane id: not on a lane
+            edge, index = self.sumo.vehicle.getRoadID(vehicle), -1
+        self._lane_code[lane_id] = len(self._lane_code)
+        self._lane_edge = np.append(self._lane_edge, np.array([edge], dtype=object))
+        self._lane_index = np.append(self._lane_index, index)
+
+    def set_speeds(self, ids, speeds) -> None:
+        """Command each vehicle's speed for the next step [m/s]."""
+        deque(map(self.hot.setSpeed, ids, speeds.tolist()), maxlen=0)
+
+    def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
+        """Turn SUMO's own speed checks and lane changes off for ``ids``."""
+        v = self.sumo.vehicle
+        for i in ids:
+            v.setSpeedMode(i, speed_mode)
+            v.setLaneChangeMode(i, lane_change_mode)
+
+    def read_accel(self, ids) -> np.ndarray:
+        """SUMO's acceleration of each vehicle over the last step [m/s^2]."""
+        v = self.sumo.vehicle
+        return np.fromiter((v.getAcceleration(i) for i in ids), float, len(ids))
+
+    def set_parameters(self, ids, parameters: dict) -> None:
+        """``vehicle.setParameter(id, key, value)`` for each vehicle and key (e.g. a car-following model's)."""
+        set_parameter = self.sumo.vehicle.setParameter
+        for i in ids:
+            for key, value in parameters.items():
+                set_parameter(i, key, str(value))
+
+    def keep_lane(self, ids, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
+        """Forbid SUMO's own lane changes for ``ids``, leaving its speed control on."""
+        v = self.sumo.vehicle
+        for i in ids:
+            v.setLaneChangeMode(i, lane_change_mode)
+
+    def release(self, ids) -> None:
+        """Give vehicles back to SUMO's car-following model."""
+        v = self.sumo.vehicle
+        for i in ids:
+            v.setSpeed(i, -1)
+            v.setSpeedMode(i, 31)
+
+    def lane_positions(self, ids) -> tuple[list[str], np.ndarray]:
+        """Lane id and lane position [m] of each vehicle."""
+        v = self.sumo.vehicle
+        return [v.getLaneID(i) for i in ids], np.fromiter((v.getLanePosition(i) for i in ids), float, len(ids))
+
+    def routes(self, ids) -> list[tuple[str, ...]]:
+        """Each vehicle's route (edge ids)."""
+        return [tuple(self.sumo.vehicle.getRoute(i)) for i in ids]
+
+    def lengths(self, ids) -> np.ndarray:
+        """Vehicle lengths [m]."""
+        return np.fromiter((self.sumo.vehicle.getLength(i) for i in ids), float, len(ids))
+
+    def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
+        """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
+
+        SUMO's ``getLeader`` measures from the ego's front plus its minGap to
+        the leader's rear; the minGap is added back.  No vehicle within
+        ``sensor_range`` [m]: id ``""`` and gap NaN.
+        """
+        v = self.sumo.vehicle
+        out_id, out_gap = [], np.full(len(ids), np.nan)
+        for j, i in enumerate(ids):
+            hit = v.getLeader(i, sensor_range)
+            if hit and hit[0] and hit[1] <= sensor_range:
+                out_id.append(hit[0])
+                out_gap[j] = hit[1] + v.getMinGap(i)
+            else:
+                out_id.append("")
+        return out_id, out_gap
+
+    def speeds(self, ids) -> np.ndarray:
+        """Speed [m/s] of arbitrary vehicles (not necessarily subscribed)."""
+        return np.fromiter((self.sumo.vehicle.getSpeed(i) for i in ids), float, len(ids))
+
+    def lane_max_speeds(self, lane_ids) -> np.ndarray:
+        """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""
+        return np.fromiter(map(self._lane_max_speed, lane_ids), float, len(lane_ids))
+
+    def lane_limits(self, lane_ids) -> list[float]:
+        """:meth:`lane_max_speeds` as a list (a per-step poll compares it without numpy)."""
+        return list(map(self._lane_max_speed, lane_ids))
+
+    def change_lanes(self, ids, lane_index: int, duration: float) -> None:
+        """Ask each vehicle to move to ``lane_index`` of its edge and stay there for ``duration`` [s]."""
+        for i in ids:
+            self.sumo.vehicle.changeLane(i, int(lane_index), float(duration))
+
+    def lane_vehicles(self, lane_id: str) -> tuple[list[str], np.ndarray]:
+        """Vehicles on a lane and their lane positions [m]."""
+        ids = list(self.sumo.lane.getLastStepVehicleIDs(lane_id))
+        return ids, np.fromiter((self.sumo.vehicle.getLanePosition(i) for i in ids), float, len(ids))
+
+    def option(self, name: str) -> str:
+        """A SUMO option's value as SUMO holds it (for example ``net-file``)."""
+        return self.sumo.simulation.getOption(name)
+
+    def step_length(self) -> float:
+        return float(self.sumo.simulation.getDeltaT())
+
+    def collisions(self) -> list[CollisionEvent]:
+        found = self.sumo.simulation.getCollisions()
+        if not found:  # the usual step: no second call for the time
+            return []
+        t = self.time()
+        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]
+
+
+def step_listener(callback):
+    """A ``traci.StepListener`` that calls ``callback()`` after every ``traci.simulationStep``."""
+    import traci
+
+    class _Listener(traci.StepListener):
+        def step(self, t=0):
+            callback()
+            return True
+
+    return _Listener()

@@ -1,0 +1,74 @@
+"""Who each platoon member follows: the member ahead (the paper), or what an on-board radar sees.
+
+A leader source gives, for the members still driving, an :class:`Ahead`: the
+position and speed the law follows, and what is really ahead (for the logs
+and the safety cap).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..control.law import predecessor_states
+
+#: ``[platoon] leader`` values.
+LEADER_MODES = ("platoon", "radar")
+
+
+class Ahead(NamedTuple):
+    """What is ahead of each member, leader first (NaN: nothing)."""
+
+    x: np.ndarray        # route position [m] of the vehicle the law follows
+    y: np.ndarray        # its speed [m/s]
+    x_seen: np.ndarray   # route position [m] of the vehicle really ahead (logs, safety cap)
+    y_seen: np.ndarray   # its speed [m/s]
+    gap_seen: np.ndarray | None   # bumper gap [m] a radar measured; None: from the platoon order
+
+
+class PlatoonOrder:
+    """The paper's choice: each member follows the member ahead of it in the platoon."""
+
+    mode = "platoon"
+
+    def ahead(self, kernel, live, x, y) -> Ahead:
+        xa, ya = predecessor_states(x, y)
+        return Ahead(xa, ya, xa, ya, None)
+
+
+class Radar:
+    """Each member follows whatever SUMO reports ahead of it on its lane within ``sensor_range`` [m].
+
+    Its position is the member's x plus the bumper gap plus the leader's
+    length, so both modes agree when the radar sees the member ahead.  A
+    vehicle that is not a member counts only while it is closer than ``T*v``
+    (spacing error e2 < 0): the law would otherwise chase anything the radar
+    sees with u = e2/T, for instance 118 m/s^2 towards a car 150 m ahead.
+    """
+
+    mode = "radar"
+
+    def __init__(self, members, time_headway: float, sensor_range: float):
+        self.members = np.asarray(members, dtype=object)   # every member id, for "is this one of us"
+        self.time_headway = float(time_headway)
+        self.sensor_range = float(sensor_range)
+        self.seen: np.ndarray | None = None   # id each member follows ("" for none), last step
+
+    def ahead(self, kernel, live, x, y) -> Ahead:
+        ids, gap = kernel.leaders(live, self.sensor_range)
+        seen = np.array(ids, dtype=object)
+        self.seen = seen
+        x_ahead = np.full(x.shape, np.nan)
+        y_ahead = np.full(y.shape, np.nan)
+        hit = np.flatnonzero(seen != "")
+        if hit.size:
+            others = list(seen[hit])
+            x_ahead[hit] = x[hit] + gap[hit] + kernel.lengths(others)
+            y_ahead[hit] = kernel.speeds(others)
+        x_seen, y_seen = x_ahead.copy(), y_ahead.copy()
+        if hit.size:
+            stranger = ~np.isin(seen[hit], self.members)
+            far = hit[stranger & (x_ahead[hit] - x[hit] - self.time_headway * y[hit] > 0)]
+            x_ahead[far] = np.nan
+            y_ahead[far] = np.nan
+        return Ahead(x_ahead, y_ahead, x_seen, y_seen, gap)

@@ -1,0 +1,110 @@
+"""Who drives the platoon: the paper's law or one of SUMO's own car-following models.
+
+``[controller] model`` names one entry of :data:`SUMO_MODELS` or ``"paper"``.
+Every model drives the same platoon (length, initial state, route); a model
+with a desired time headway gets ``tau = T`` (``[platoon] time_headway``).
+
+What differs from the paper's law, on purpose and for every SUMO model:
+
+* SUMO's models follow the lane speed limits as they are: a step from
+  20 to 10 m/s at the zone's first edge (and netconvert's own speed on the
+  junction lane in between), not the Lipschitz ramp v_d(x) of the paper.
+  Errors are still logged against the same v_d(x), so the comparison
+  measures how far each model is from the paper's target.
+* SUMO's ``tau`` is a gap from the rear bumper ahead, kept on top of
+  ``minGap`` (SUMO's default 2.5 m, the standstill buffer its models are
+  built around); the paper's T*v is front to front.  At equal tau = T a SUMO
+  model's equilibrium front-to-front headway is about T + (length + minGap)/v.
+* Randomness is off (Krauss ``sigma = 0``, EIDM's driver errors 0,
+  ``speedDev = 0``) so that runs are reproducible and the comparison is
+  between the control laws, not the noise.
+
+Plexe's cruise control ``CC`` ships inside SUMO (``carFollowModel="CC"``)
+and needs no Veins: its controller is chosen with ``vehicle.setParameter``
+(``carFollowModel.ccac``).  Here it runs as Plexe's ACC (``ccac = 1``) with
+the ACC headway ``ccaht = T``; Plexe's CACC keeps a constant *distance*
+and needs a platoon leader's data fed every step, so it has no T to compare.
+The CC ignores lane limits (its cruise speed ``ccds`` is a parameter), so the
+controller copies each vehicle's current lane limit into ``ccds``: the same
+step drop as the other SUMO models.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..scenario.schema import PlatoonTable
+
+#: HBEFA 4.2 passenger car, petrol, Euro 4 (SUMO's default class since 1.23),
+#: set explicitly on every platoon vehicle so fuel and CO2 are comparable.
+EMISSION_CLASS = "HBEFA4/PC_petrol_Euro-4"
+
+#: Shared by every SUMO model: SUMO's default standstill gap [m] and
+#: passenger-car acceleration limits [m/s^2], no speed deviation.
+_COMMON = {"minGap": 2.5, "accel": 2.6, "decel": 4.5, "emergencyDecel": 9.0,
+           "speedFactor": 1.0, "speedDev": 0.0}
+
+
+@dataclass(frozen=True)
+class SumoModel:
+    """One of SUMO's car-following models as a platoon controller."""
+
+    name: str                    # the ``[controller] model`` value
+    car_follow_model: str        # SUMO's ``carFollowModel`` attribute
+    doc: str
+    attributes: dict = field(default_factory=dict)   # further vType attributes
+    headway_attribute: str | None = "tau"            # vType attribute that gets T
+    parameters: dict = field(default_factory=dict)   # vehicle.setParameter at attach
+    headway_parameter: str | None = None             # setParameter key that gets T
+    cruise_parameter: str | None = None              # setParameter key that gets the lane limit
+
+    def vtype(self, pl: PlatoonTable) -> dict:
+        """vType attributes for this model driving platoon ``pl``."""
+        attrs = {"carFollowModel": self.car_follow_model, "length": pl.vehicle_length}
+        attrs |= _COMMON | self.attributes
+        if self.headway_attribute:
+            attrs[self.headway_attribute] = pl.time_headway
+        attrs["emissionClass"] = EMISSION_CLASS
+        return attrs
+
+    def vehicle_parameters(self, pl: PlatoonTable) -> dict:
+        """``setParameter`` keys and values set on every member of platoon ``pl`` when the run starts."""
+        params = dict(self.parameters)
+        if self.headway_parameter:
+            params[self.headway_parameter] = pl.time_headway
+        return params
+
+
+SUMO_MODELS: dict[str, SumoModel] = {m.name: m for m in [
+    SumoModel("krauss", "Krauss", "SUMO's default: the safe speed of Krauss (1998), sigma = 0",
+              {"sigma": 0.0}),
+    SumoModel("idm", "IDM", "Intelligent Driver Model (Treiber et al. 2000)"),
+    SumoModel("eidm", "EIDM", "Extended IDM (Salles et al. 2020), driver errors off",
+              {"sigmaleader": 0.0, "sigmagap": 0.0, "sigmaerror": 0.0}),
+    SumoModel("acc", "ACC", "SUMO's ACC (Milanes and Shladover 2014): speed, gap-closing, gap control"),
+    SumoModel("cacc", "CACC", "SUMO's CACC (Milanes and Shladover 2014), every member CACC-equipped"),
+    SumoModel("cc", "CC", "Plexe's cruise control run as its ACC (ccac = 1, ccaht = T), cruise speed = lane limit",
+              {"lanesCount": 1}, headway_attribute="tau",
+              parameters={"carFollowModel.ccac": 1}, headway_parameter="carFollowModel.ccaht",
+              cruise_parameter="carFollowModel.ccds"),
+]}
+
+#: Every model name, the paper's first: the order of a comparison.  The schema's ``[controller] model``
+#: accepts :data:`sumo_platoon.scenario.schema.MODELS`; a test checks that both name the same models.
+ALL_MODELS = ["paper", *SUMO_MODELS]
+
+
+def paper_vtype(pl: PlatoonTable) -> dict:
+    """vType attributes for platoon vehicles under the paper's law.
+
+    SUMO's car-following model is overridden by setSpeed every step; its
+    limits are set wide so that nothing of SUMO's clamps the command.
+    """
+    return {"length": pl.vehicle_length, "minGap": 0.0, "accel": 50.0, "decel": 50.0,
+            "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
+
+
+def vtype_attributes(model: str, pl: PlatoonTable) -> dict:
+    """vType attributes of platoon ``pl`` driven by ``model``."""
+    if model == "paper":
+        return paper_vtype(pl) | {"emissionClass": EMISSION_CLASS}
+    return SUMO_MODELS[model].vtype(pl)

@@ -1,0 +1,132 @@
+"""Everything a run needs before SUMO starts: the network, each platoon's geometry, v_d and start, the route file.
+
+Problems a user can fix (an unknown edge, a platoon that does not fit, a
+ramp too steep for the theorem...) are raised as
+:class:`~sumo_platoon.scenario.ScenarioError` naming the file and the key.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..control.profile import ProfileError, SpeedProfile
+from ..control.target import PlacementError, check_fits, initial_state
+from ..scenario import PlatoonTable, Scenario, ScenarioError
+from .closure import check_can_stop, plan_moves
+from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
+from .routes import write_routes
+from .speed_signs import check_additional
+
+
+@dataclass
+class PreparedPlatoon:
+    """One platoon of a scenario, ready to insert."""
+
+    config: PlatoonTable   # its [platoon] / [[platoons]] table
+    geometry: RouteGeometry
+    profile: SpeedProfile
+    x0: np.ndarray         # initial route positions of the fronts [m], leader first
+    y0: np.ndarray         # initial speeds [m/s]
+    ids: list[str]
+    depart_x: np.ndarray   # route position of each vehicle's depart point [m]
+    equilibrium: dict | None = None   # the measured steady state of initial_state = "equilibrium"
+
+
+@dataclass
+class Prepared:
+    """A scenario ready to run: its network, its platoons and their route file, in the run folder."""
+
+    scenario: Scenario
+    out_dir: Path
+    net_path: Path
+    platoons: list[PreparedPlatoon]
+    routes_path: Path
+
+
+def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
+    """v_d(x) from the speed limits of the platoon's lane on each route edge."""
+    return SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
+
+
+def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "") -> PreparedPlatoon:
+    """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake)."""
+    src = sc.source
+    try:
+        geometry = route_geometry(net, list(sc.route.edges), pl.lane, pl.change_lanes)
+    except NetworkError as exc:
+        raise ScenarioError([f"{src}: [network]/[route]{where}: {exc}"]) from None
+    try:
+        profile = speed_profile(geometry, sc.profile.ramp_length)
+        profile.check_theorem(pl.time_headway)
+    except ProfileError as exc:
+        raise ScenarioError([f"{src}: [profile].ramp_length{where}: {exc}"]) from None
+    offset = sc.control_options(pl).spacing_offset(pl.vehicle_length)
+    x0, y0 = initial_state(profile, pl.vehicles, pl.time_headway, pl.leader_position, pl.speed,
+                           pl.perturbations, offset)
+    equilibrium = None
+    if sc.controller.initial_state == "equilibrium" and not sc.paper_law:
+        from .equilibrium import equilibrium_start   # runs SUMO in a child process
+
+        try:
+            x0, y0, equilibrium = equilibrium_start(profile, pl, sc.controller.model, sc.simulation.step_length,
+                                                    sc.simulation.integrator)
+        except RuntimeError as exc:
+            raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
+    try:
+        check_fits(x0, y0, pl.vehicle_length, geometry.length)
+    except PlacementError as exc:
+        raise ScenarioError([f"{src}: [platoon]{where}: {exc}"]) from None
+    stop = check_can_stop(plan_moves(geometry, pl.move_before, pl.move_decel), x0, y0, sc.simulation.step_length)
+    if stop:
+        raise ScenarioError([f"{src}: [platoon]{where}.leader_position: {p}" for p in stop])
+    k, pos = geometry.locate(x0)
+    return PreparedPlatoon(pl, geometry, profile, x0, y0, pl.vehicle_ids(), geometry.start[k] + pos,
+                           equilibrium=equilibrium)
+
+
+def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
+    """Platoons that start on the same lane must not overlap."""
+    problems = []
+    for i, a in enumerate(platoons):
+        for b in platoons[i + 1:]:
+            if a.geometry.lane_ids[0] != b.geometry.lane_ids[0]:
+                continue
+            a_lo, a_hi = a.x0.min() - a.config.vehicle_length, a.x0.max()
+            b_lo, b_hi = b.x0.min() - b.config.vehicle_length, b.x0.max()
+            if a_lo < b_hi and b_lo < a_hi:
+                problems.append(f"[[platoons]]: platoons '{a.config.id}' ({a_lo:.1f}..{a_hi:.1f} m) and "
+                                f"'{b.config.id}' ({b_lo:.1f}..{b_hi:.1f} m) overlap on lane "
+                                f"{a.geometry.lane_index[0]}: move one leader_position")
+    return problems
+
+
+def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
+    """The scenario's network: its ``.net.xml``, or one netconvert builds into the run folder."""
+    try:
+        if sc.network.net:
+            net_path = Path(sc.network.net)
+        else:
+            net_path = build_network(Path(sc.network.nodes), Path(sc.network.edges), out_dir / "network.net.xml")
+        return net_path, Network.read(net_path)
+    except NetworkError as exc:
+        raise ScenarioError([f"{sc.source}: [network]/[route]: {exc}"]) from None
+
+
+def prepare(sc: Scenario, out_dir: Path) -> Prepared:
+    """Build the network, the profiles and the platoons; write the route file into ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    net_path, net = read_network(sc, out_dir)
+    several = len(sc.platoons) > 1
+    platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "") for pl in sc.platoons]
+    problems = check_additional(sc.traffic.additional, net, platoons[0].geometry.edges) + check_apart(platoons)
+    if problems:
+        raise ScenarioError([f"{sc.source}: {p}" for p in problems])
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model)
+    if any(pp.equilibrium for pp in platoons):
+        from .equilibrium import write_record
+
+        write_record(out_dir, {pp.config.id: pp.equilibrium for pp in platoons if pp.equilibrium})
+    return Prepared(sc, out_dir, net_path, platoons, routes_path)

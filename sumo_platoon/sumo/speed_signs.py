@@ -1,0 +1,68 @@
+"""Variable speed signs in a scenario's additional files, checked before SUMO starts.
+
+``[traffic] routes`` are ordinary SUMO route files (vehicles, flows, any SUMO
+car-following model): SUMO drives them; the platoon controller never touches
+them.  ``[traffic] additional`` are SUMO additional files (variable speed
+signs, detectors, rerouters...).  :func:`read_speed_signs` parses their
+``<variableSpeedSign>`` elements (no SUMO needed) so that a scenario can be
+checked against the network and the platoon's route before SUMO starts
+(:func:`check_additional`).
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .network import Network
+
+
+@dataclass
+class SpeedSign:
+    """One ``<variableSpeedSign>``: its lanes and its (time [s], speed [m/s]) steps."""
+
+    id: str
+    lanes: list[str]
+    steps: list[tuple[float, float]] = field(default_factory=list)
+    source: str = ""
+
+
+def read_speed_signs(path: Path) -> list[SpeedSign]:
+    """Every variable speed sign of an additional file."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ValueError(f"{path}: not a readable SUMO additional file ({exc})") from None
+    signs = []
+    for el in root.iter("variableSpeedSign"):
+        steps = []
+        for st in el.iter("step"):
+            speed = st.get("speed")
+            # speed -1 (or none) restores the lane's own limit
+            steps.append((float(st.get("time", 0)), float(speed) if speed not in (None, "") else -1.0))
+        signs.append(SpeedSign(el.get("id", "?"), el.get("lanes", "").split(), steps, str(path)))
+    return signs
+
+
+def check_speed_signs(signs: list[SpeedSign], route_edges: list[str], known_lanes: set[str]) -> list[str]:
+    """Problems with signs that cannot act on the route: unknown lanes, lanes off the route."""
+    problems = []
+    on_route = set(route_edges)
+    for s in signs:
+        for lane in s.lanes:
+            if lane not in known_lanes:
+                problems.append(f"{s.source}: variableSpeedSign '{s.id}': lane '{lane}' is not in the network")
+            elif lane.rsplit("_", 1)[0] not in on_route:
+                problems.append(f"{s.source}: variableSpeedSign '{s.id}': lane '{lane}' is off the platoon's "
+                                f"route (route edges: {', '.join(route_edges)})")
+    return problems
+
+
+def check_additional(additional_files, net: Network, route_edges) -> list[str]:
+    """Problems with the speed signs of the additional files: unreadable files, unknown lanes, lanes off the route."""
+    known = {ln.id for lanes in net.lanes.values() for ln in lanes}
+    try:
+        signs = [s for path in additional_files for s in read_speed_signs(Path(path))]
+    except ValueError as exc:
+        return [f"[traffic].additional: {exc}"]
+    return [f"[traffic].additional: {p}" for p in check_speed_signs(signs, list(route_edges), known)]

@@ -7,9 +7,9 @@ import pytest
 
 from conftest import SHORT
 from sumo_platoon.cli import main
-from sumo_platoon.compare import COLUMN_NAMES, compare, run_model
-from sumo_platoon.comparison_metrics import zone_from_profile
-from sumo_platoon.models import ALL_MODELS, SUMO_MODELS
+from sumo_platoon.experiments.compare import COLUMN_NAMES, compare, run_model
+from sumo_platoon.analysis.comparison import zone_from_profile
+from sumo_platoon.sumo.models import ALL_MODELS, SUMO_MODELS
 from sumo_platoon.scenario import ScenarioError, load_scenario
 
 
@@ -80,7 +80,7 @@ def test_a_failing_model_gets_a_row_with_the_reason(tmp_path):
 
 
 def test_controller_model_accepts_sumo_models_and_refuses_others(write_scenario):
-    assert load_scenario(write_scenario({"controller": {"model": "eidm"}}))["controller"]["model"] == "eidm"
+    assert load_scenario(write_scenario({"controller": {"model": "eidm"}})).controller.model == "eidm"
     with pytest.raises(ScenarioError) as err:
         load_scenario(write_scenario({"controller": {"model": "kraus"}}))
     assert "[controller].model" in str(err.value) and '"krauss"' in str(err.value)

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sumo_platoon import comparison_metrics as cm
+from sumo_platoon.analysis import comparison as cm
 
 
 def platoon_frame(time, x, v, T=1.0, length=5.0, v_desired=None):

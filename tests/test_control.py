@@ -5,8 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from sumo_platoon.control import SPACING, SPEED, switched_feedback
-from sumo_platoon.profile import SpeedProfile
+from sumo_platoon.control.law import SPACING, SPEED, switched_feedback
+from sumo_platoon.control.profile import SpeedProfile
 
 
 def test_leader_uses_speed_branch_alone():
@@ -84,7 +84,7 @@ def test_active_error_decays_at_rate_one(n, data):
 
 def test_per_vehicle_headway_and_gains():
     fb = switched_feedback([130.0, 100.0], [21.0, 20.0], [21.0, 19.5], [0.0, 0.0], np.array([1.0, 1.0]),
-                           k_spacing=2.0)
+                           spacing_gain=2.0)
     assert_allclose(fb.accel[1], (2.0 * 10.0 + 1.0) / 1.0)
 
 

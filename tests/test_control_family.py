@@ -7,11 +7,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sumo_platoon.control import (LINEAR, SATURATED, SPACING, SPEED, TANH, decay_flow, decay_rate,
+from sumo_platoon.control.law import (LINEAR, SATURATED, SPACING, SPEED, TANH, decay_flow, decay_rate,
                                   generalized_feedback, step_exact_speeds, switched_feedback)
-from sumo_platoon.profile import SpeedProfile
+from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.scenario import load_scenario
-from sumo_platoon.simulation import run_scenario
+from sumo_platoon.sumo.run import run_scenario
 
 
 def hand_solution(law, e, t, k, e0):
@@ -50,7 +50,7 @@ def test_generalized_linear_equals_paper_law():
     x = np.sort(rng.uniform(0, 500, 6))[::-1]
     y = rng.uniform(5, 25, 6)
     prof = SpeedProfile(np.array([0.0, 300.0]), np.array([20.0, 12.0]))
-    ref = switched_feedback(x, y, prof(x), prof.derivative(x), 1.2, k_speed=1.7, k_spacing=0.6)
+    ref = switched_feedback(x, y, prof(x), prof.derivative(x), 1.2, speed_gain=1.7, spacing_gain=0.6)
     xa = np.r_[np.nan, x[:-1]]
     ya = np.r_[np.nan, y[:-1]]
     got = generalized_feedback(x, y, prof(x), prof.derivative(x), 1.2, xa, ya, LINEAR, 1.7, 1.0, LINEAR, 0.6, 1.0)
@@ -133,7 +133,10 @@ def test_plain_update_follows_the_ode_to_first_order(write_scenario, tmp_path):
 
 
 def test_steady_state_flow_follows_the_policy():
-    from sumo_platoon.theorem import steady_state
+    from sumo_platoon.control.theorem import steady_density, steady_flow
+
+    def steady_state(v, T, offset=0.0):
+        return steady_flow(v, T, offset), steady_density(v, T, offset)
 
     q, k = steady_state([20.0, 10.0], 1.0)
     np.testing.assert_allclose(q * 3600, [3600, 3600])

@@ -9,9 +9,10 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
-from sumo_platoon.equilibrium import measure_gap
-from sumo_platoon.profile import SpeedProfile
-from sumo_platoon.validation import VdHistory
+from sumo_platoon.scenario import PlatoonTable
+from sumo_platoon.sumo.equilibrium import measure_gap
+from sumo_platoon.control.profile import SpeedProfile
+from sumo_platoon.analysis.validation import VdHistory
 from tests.conftest import dump_toml, scenario_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,7 +79,8 @@ def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):
 
 
 def test_equilibrium_gap_of_krauss_and_a_start_on_it(write_scenario, tmp_path):
-    m = measure_gap("krauss", {"vehicle_length": 5.0, "time_headway": 1.0}, 20.0, 0.1)
+    m = measure_gap("krauss", PlatoonTable(vehicles=2, time_headway=1.0, leader_position=0.0, vehicle_length=5.0),
+                    20.0, 0.1)
     assert m["gap_m"] == pytest.approx(2.5 + 20.0, abs=0.05) and abs(m["drift_m"]) < 1e-3
     path = write_scenario({"controller": {"model": "krauss", "initial_state": "equilibrium"},
                            "platoon": {"vehicles": 5}, "simulation": {"end": 20.0}})

@@ -8,7 +8,8 @@ import pytest
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
-from sumo_platoon.simulation import RunHook, run_scenario
+from sumo_platoon.sumo.hooks import RunHook
+from sumo_platoon.sumo.run import run_scenario
 
 ROOT = Path(__file__).parents[1]
 TIMING = ("wall_seconds", "loop_seconds", "step_seconds", "loop_cpu_seconds")
@@ -53,7 +54,7 @@ class RemoveVehicle(RunHook):
 
     def after_step(self, p, kernel, state):
         if not self.done and kernel.time() >= self.at:
-            kernel.sumo.vehicle.remove(self.vehicle)
+            kernel.remove_vehicles([self.vehicle])
             self.done = True
 
 

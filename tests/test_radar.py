@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sumo_platoon.network import build_network, sumo_binary
-from sumo_platoon.plugin import attach_platoon
+from sumo_platoon.sumo.network import build_network, sumo_binary
+from sumo_platoon.sumo.plugin import attach_platoon
 
 DATA = Path(__file__).parent / "data"
 
@@ -36,7 +36,7 @@ def cut_in(tmp_path, leader: str):
                 libsumo.vehicle.changeLane("intruder", 0, 60.0)
             state = platoon.step()
             if leader == "radar":
-                followed.add(platoon.seen_ahead[2])
+                followed.add(platoon.leader.seen[2])
             libsumo.simulationStep()
             collisions += [(c.collider, c.victim) for c in libsumo.simulation.getCollisions()]
             if libsumo.vehicle.getLaneIndex("intruder") == 0:

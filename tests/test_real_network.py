@@ -10,7 +10,7 @@ import sumo
 import sumolib
 
 from sumo_platoon.cli import main
-from sumo_platoon.network import Network, route_geometry
+from sumo_platoon.sumo.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 
 REAL = Path(__file__).resolve().parents[1] / "scenarios" / "real_links.toml"
@@ -18,10 +18,10 @@ REAL = Path(__file__).resolve().parents[1] / "scenarios" / "real_links.toml"
 
 def test_real_links_route_profile_and_run(tmp_path):
     sc = load_scenario(REAL)
-    net_path = Path(sc["network"]["net"])
+    net_path = Path(sc.network.net)
     assert net_path.is_relative_to(Path(sumo.SUMO_HOME).resolve())      # found in the wheel, not copied
-    edges = sc["route"]["edges"]
-    g = route_geometry(Network.read(net_path), edges, sc["platoon"]["lane"])
+    edges = list(sc.route.edges)
+    g = route_geometry(Network.read(net_path), edges, sc.platoon.lane)
     assert g.lane_index == [0, 1, 1, 1, 1, 0] and np.all(g.start[1:] > g.end[:-1])   # junction lanes between
     out = tmp_path / "run"
     assert main(["run", str(REAL), "--out", str(out), "--no-progress", "--end", "25"]) == 0
@@ -39,7 +39,7 @@ def test_real_links_route_profile_and_run(tmp_path):
     # v_d: never above the limit of the lane the platoon is on, and it ramps from 22.22 to 33.33 m/s
     net = sumolib.net.readNet(str(net_path))
     profile = pd.read_csv(out / "profile.csv")
-    ramp = sc["profile"]["ramp_length"]
+    ramp = sc.profile.ramp_length
     for k, lane_id in enumerate(g.lane_ids):
         limit = net.getLane(lane_id).getSpeed()
         x = np.linspace(g.start[k], g.end[k], 100)
@@ -61,7 +61,7 @@ def test_real_ramp_merges_into_main_line_traffic(tmp_path):
     """The on-ramp of the wheel's highway network: ramp meter switched green by the scenario,
     the acceleration lane ends, the platoon joins the main line's right lane among its traffic."""
     sc = load_scenario(RAMP)
-    g = route_geometry(Network.read(Path(sc["network"]["net"])), sc["route"]["edges"], 0, True)
+    g = route_geometry(Network.read(Path(sc.network.net)), list(sc.route.edges), 0, True)
     assert g.moves == [(4, 0, 1)]                                          # E0: lane 0 -> 1
     assert "189597495_0" in {lane for lane, _ in g.move_lanes[0]}         # the main line behind is searched
     out = tmp_path / "run"

@@ -9,7 +9,7 @@ import pandas as pd
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
-from sumo_platoon.simulation import run_scenario
+from sumo_platoon.sumo.run import run_scenario
 
 
 def run(write_scenario, tmp_path, changes, name):

@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
-from sumo_platoon.metrics import decay_envelope_ratio, max_error
+from sumo_platoon.analysis.metrics import decay_envelope_ratio
+from sumo_platoon.control import delta as max_error
 
 from conftest import SHORT
 

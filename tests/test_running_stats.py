@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sumo_platoon.metrics import RunningStats
+from sumo_platoon.analysis.metrics import RunningStats
 
 
 def _reference(n, steps):

@@ -13,9 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sumo_platoon import simulation
+from sumo_platoon.sumo import run as simulation
+from sumo_platoon.sumo.hooks import RunHook, default_hooks
 from sumo_platoon.cli import main
-from sumo_platoon.outputs import TrajectoryWriter
+from sumo_platoon.io.trajectories import TrajectoryWriter
 from sumo_platoon.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -71,14 +72,14 @@ def test_selected_vehicles_out_of_range_is_a_user_error(write_scenario, capsys):
     assert "[output].vehicles: must list vehicle indices 1..10" in err and "Traceback" not in err
 
 
-def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario, monkeypatch):
-    class BadHook(simulation.RunHook):
+def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
+    class BadHook(RunHook):
         def after_step(self, p, kernel, state):
             if state.time > 5.0:
-                kernel.sumo.vehicle.getSpeed("no-such-vehicle")  # SUMO raises TraCIException
+                kernel.speeds(["no-such-vehicle"])  # SUMO raises TraCIException
 
-    monkeypatch.setattr(simulation, "RUN_HOOKS", [BadHook])
-    summary = simulation.run_scenario(load_scenario(write_scenario()), tmp_path / "run", progress=False)
+    summary = simulation.run_scenario(load_scenario(write_scenario()), tmp_path / "run", progress=False,
+                                      hooks=[*default_hooks(), BadHook()])
     assert summary["status"] == "sumo_error" and "no-such-vehicle" in summary["cause"]
     assert 5.0 < summary["time_reached"] < 6.0
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
@@ -132,11 +133,12 @@ def test_parquet_only_logging(tmp_path, write_scenario, capsys):
 @pytest.mark.parametrize("parquet", [True, False])
 def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
     """The after-run max delta is computed chunk by chunk (flat memory) and equals a full read."""
-    from sumo_platoon.theorem import max_logged_delta
+    from sumo_platoon.analysis.theorem import max_delta
+    from sumo_platoon.io.trajectories import iter_trajectory_columns
 
     sc = load_scenario(write_scenario({"output": {"parquet": parquet}}))
     summary = simulation.run_scenario(sc, tmp_path / "run", progress=False)
     traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
     full = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0)).max()
-    assert max_logged_delta(tmp_path / "run") == pytest.approx(full, rel=0, abs=0)
+    assert max_delta(iter_trajectory_columns(tmp_path / "run", ["e1", "e2"])) == pytest.approx(full, rel=0, abs=0)
     assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full, rel=0, abs=0)

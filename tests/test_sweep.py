@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
-from sumo_platoon.sweep import load_sweep
+from sumo_platoon.experiments.sweep import load_sweep
 
 from conftest import SHORT
 

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sumo_platoon.detectors import Detector
-from sumo_platoon.simulation import merge_list_options
-from sumo_platoon.validation import (area_window, headway_flow, ramp_time_headway, steady_density, steady_flow,
-                                     validate_detectors)
+from sumo_platoon.sumo.detectors import Detector
+from sumo_platoon.analysis.validation import area_window, headway_flow, ramp_time_headway, validate_detectors
+from sumo_platoon.control.theorem import steady_density, steady_flow
+from sumo_platoon.sumo.command import merge_list_options
 
 
 def test_paper_policy_gives_q_1_over_T_and_k_1_over_T_vd():
@@ -23,16 +23,11 @@ def test_paper_policy_gives_q_1_over_T_and_k_1_over_T_vd():
 
 @given(v=st.floats(0.5, 40), T=st.floats(0.3, 3), s0=st.floats(0, 5), L=st.floats(1, 20))
 def test_bumper_policy_is_v_over_s0_plus_L_plus_Tv_and_obeys_wardrop(v, T, s0, L):
-    q = steady_flow(v, T, "bumper", s0, L)
-    k = steady_density(v, T, "bumper", s0, L)
+    q = steady_flow(v, T, s0 + L)   # the standstill policy: offset = length + s0
+    k = steady_density(v, T, s0 + L)
     assert q == pytest.approx(v / (s0 + L + T * v))
     assert q == pytest.approx(k * v)
     assert q < 1.0 / T
-
-
-def test_unknown_spacing_policy():
-    with pytest.raises(ValueError, match="front_to_front"):
-        steady_flow(10.0, 1.0, "rear")
 
 
 def test_headway_flow_counts_headways_not_vehicles():
@@ -76,7 +71,7 @@ def test_validate_detectors_on_a_perfect_stream():
     ids, passages, intervals = _stream()
     det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
     table = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
-                               ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0)
+                               ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02)
     r = table.iloc[0]
     assert r["flow"] == pytest.approx(3600.0)
     assert r["density"] == pytest.approx(50.0)
@@ -85,7 +80,7 @@ def test_validate_detectors_on_a_perfect_stream():
     # a user window keeps the passages inside it
     det.window = [12.0, 15.0]
     r = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
-                           ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0).iloc[0]
+                           ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02).iloc[0]
     assert r["samples"] == 4 and r["flow"] == pytest.approx(3600.0)
 
 

@@ -38,8 +38,8 @@ def test_setmaxspeed_through_the_plugin_rebuilds_v_d(tmp_path):
     """A user's own libsumo loop changes a lane limit; the attached platoon sees it."""
     import libsumo
 
-    from sumo_platoon.network import build_network, sumo_binary
-    from sumo_platoon.plugin import attach_platoon
+    from sumo_platoon.sumo.network import build_network, sumo_binary
+    from sumo_platoon.sumo.plugin import attach_platoon
 
     net = build_network(DATA / "short.nod.xml", DATA / "short.edg.xml", tmp_path / "short.net.xml")
     routes = tmp_path / "two.rou.xml"
@@ -61,7 +61,7 @@ def test_setmaxspeed_through_the_plugin_rebuilds_v_d(tmp_path):
         state = platoon.step()
     finally:
         libsumo.close()
-    assert [(c.lane, c.old, c.new) for c in platoon.watcher.changes] == [("up_0", 20.0, 16.0)]
+    assert [(c.lane, c.old, c.new) for c in platoon.outcome().limit_changes] == [("up_0", 20.0, 16.0)]
     np.testing.assert_allclose(state.v_desired, 16.0)
     assert abs(state.speed[0] - 16.0) < 1e-3
 
@@ -92,8 +92,8 @@ def test_limit_change_spread_over_time_keeps_the_leader_on_v_d(write_scenario, t
 
 
 def test_blended_profile_keeps_the_ramp_rule():
-    from sumo_platoon.profile import SpeedProfile
-    from sumo_platoon.vss import BlendedProfile
+    from sumo_platoon.control.profile import SpeedProfile
+    from sumo_platoon.control.profile import BlendedProfile
 
     old = SpeedProfile.from_limits([0, 1000], [1000, 2000], [20, 10], 200.0)
     new = SpeedProfile.from_limits([0, 1000], [1000, 2000], [30, 10], 400.0)

@@ -11,8 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sumo_platoon.scenario import load_scenario  # noqa: E402
-from sumo_platoon.simulation import run_scenario  # noqa: E402
-from sumo_platoon.string_stability import decay_rate_fit  # noqa: E402
+from sumo_platoon.sumo.run import run_scenario  # noqa: E402
+from sumo_platoon.analysis.string_stability import decay_rate_fit  # noqa: E402
 
 SCENARIO_1 = ROOT / "scenarios" / "workzone.toml"
 SCENARIO_2 = ROOT / "scenarios" / "workzone_perturbed.toml"

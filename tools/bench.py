@@ -69,9 +69,10 @@ enabled = false
 
 # --- child measurements (each in its own process) ---------------------------------
 def _started(scenario: Path, out: Path):
-    from sumo_platoon.kernel import SumoKernel
+    from sumo_platoon.sumo.kernel import SumoKernel
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.simulation import prepare, sumo_command
+    from sumo_platoon.sumo.command import sumo_command
+    from sumo_platoon.sumo.prepare import prepare
 
     sc = load_scenario(scenario)
     p = prepare(sc, out)
@@ -89,7 +90,7 @@ def child_bare(scenario: Path, out: Path, steps: int) -> dict:
         kernel.step()
     dt, dc = time.perf_counter() - t0, time.process_time() - c0
     kernel.close()
-    return {"step_seconds": dt / steps, "step_cpu_seconds": dc / steps, "vehicles": len(p.ids)}
+    return {"step_seconds": dt / steps, "step_cpu_seconds": dc / steps, "vehicles": len(p.platoons[0].ids)}
 
 
 def child_floor(scenario: Path, out: Path, steps: int) -> dict:
@@ -99,9 +100,10 @@ def child_floor(scenario: Path, out: Path, steps: int) -> dict:
     import numpy as np
 
     _, p, kernel = _started(scenario, out)
-    kernel.take_control(p.ids)  # same speed mode as the controlled loop
+    kernel.take_control(p.platoons[0].ids)  # same speed mode as the controlled loop
     v = kernel.hot  # the cheapest per-vehicle calls the backend offers (libsumo's compiled ones)
-    ids, n = list(p.ids), len(p.ids)
+    ids = list(p.platoons[0].ids)
+    n = len(ids)
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         dist = np.fromiter(map(v.getDistance, ids), float, n)  # noqa: F841 (read, not used)
@@ -116,7 +118,7 @@ def child_floor(scenario: Path, out: Path, steps: int) -> dict:
 def child_controlled(scenario: Path, out: Path, steps: int) -> dict:
     """The whole sumo-platoon loop (read, law, stats, optional logging, apply, step)."""
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.simulation import run_scenario
+    from sumo_platoon.sumo.run import run_scenario
 
     s = run_scenario(load_scenario(scenario), out, progress=False)
     assert s["status"] == "completed" and s["steps"] == steps, (s["status"], s["steps"], s.get("cause"))
@@ -134,7 +136,7 @@ NO_DETECTORS = {"detectors.enabled": False}
 def child_paper(scenario: Path, out: Path, logging: str, model: str = "paper") -> dict:
     """A whole sumo-platoon run; ``model`` other than "paper" is one of SUMO's (issue 4's models)."""
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.simulation import run_scenario
+    from sumo_platoon.sumo.run import run_scenario
 
     t0, c0 = time.perf_counter(), time.process_time()
     over = LOGGING[logging] | NO_DETECTORS | ({"controller.model": model} if model != "paper" else {})
@@ -149,21 +151,22 @@ def child_cacc(scenario: Path, out: Path, fcd: bool = False) -> dict:
     With ``fcd`` SUMO also writes every vehicle's state every step (``--fcd-output``), the
     counterpart of our trajectory log.
     """
-    from sumo_platoon.kernel import SumoKernel
+    from sumo_platoon.sumo.kernel import SumoKernel
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.simulation import prepare, sumo_command
+    from sumo_platoon.sumo.command import sumo_command
+    from sumo_platoon.sumo.prepare import prepare
 
     t0, c0 = time.perf_counter(), time.process_time()
     sc = load_scenario(scenario, NO_DETECTORS)
     p = prepare(sc, out)
     text = p.routes_path.read_text()
-    T = sc["platoon"]["time_headway"]
-    cacc = (f'<vType id="platoon_type" carFollowModel="CACC" tau="{T}" length="{sc["platoon"]["vehicle_length"]}" '
+    T = sc.platoon.time_headway
+    cacc = (f'<vType id="platoon_type" carFollowModel="CACC" tau="{T}" length="{sc.platoon.vehicle_length}" '
             f'minGap="0" accel="2.6" decel="4.5" emergencyDecel="9" speedFactor="1" speedDev="0" sigma="0"/>')
     p.routes_path.write_text(re.sub(r"<vType [^>]*/>", cacc, text, count=1))
     kernel = SumoKernel("libsumo")
     kernel.start(sumo_command(p) + (["--fcd-output", str(out / "fcd.xml")] if fcd else []))
-    end = float(sc["simulation"]["end"])
+    end = float(sc.simulation.end)
     steps = 0
     while kernel.time() < end - 0.05:
         kernel.step()

@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sumo_platoon.compare import read_trajectories  # noqa: E402
+from sumo_platoon.experiments.compare import read_trajectories  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from figures import save_figure  # noqa: E402

@@ -31,15 +31,16 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sumo_platoon.validation import steady_density, steady_flow  # noqa: E402
+from sumo_platoon.control.theorem import steady_density, steady_flow  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from sumo_platoon.sumo.detectors import run_scenario_of  # noqa: E402
 
 
 def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict, pd.DataFrame]:
     run_dir = Path(run_dir)
-    pq, csv = run_dir / "trajectories.parquet", run_dir / "trajectories.csv"
     cols = ["time", "index", "x", "speed", "headway", "v_desired"]
     try:
-        traj = pd.read_parquet(pq, columns=cols) if pq.exists() else pd.read_csv(csv, usecols=cols)
+        traj = read_trajectories(run_dir, cols)
     except FileNotFoundError:
         raise FileNotFoundError(f"{run_dir}: no trajectories.csv (not a sumo-platoon run folder)") from None
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -107,13 +108,11 @@ def profile_eval(profile: pd.DataFrame, x):
     return np.interp(np.asarray(x, dtype=float), profile["x"], profile["v_desired"])
 
 
-def predicted_curve(sc: dict, v_min: float, v_max: float, points: int = 100):
-    """(density [veh/km], flow [veh/h]) of the steady states from v_min to v_max [m/s]."""
+def predicted_curve(time_headway: float, offset: float, v_min: float, v_max: float, points: int = 100):
+    """(density [veh/km], flow [veh/h]) of the steady states from v_min to v_max [m/s] (front-to-front
+    spacing offset + T*v)."""
     v = np.linspace(v_min, v_max, points)
-    cfg = sc["detectors"]
-    args = (float(sc["platoon"]["time_headway"]), cfg["spacing_policy"], float(cfg["standstill_gap"]),
-            float(sc["platoon"]["vehicle_length"]))
-    return steady_density(v, *args) * 1000.0, steady_flow(v, *args) * 3600.0
+    return steady_density(v, time_headway, offset) * 1000.0, steady_flow(v, time_headway, offset) * 3600.0
 
 
 def draw_flow_density(run_dir: Path, out_dir: Path | None = None, bumper: float | None = None) -> Path:
@@ -126,18 +125,18 @@ def draw_flow_density(run_dir: Path, out_dir: Path | None = None, bumper: float 
     run_dir = Path(run_dir)
     out_dir = Path(out_dir or run_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    sc = json.loads((run_dir / "scenario.json").read_text(encoding="utf-8"))
+    sc = run_scenario_of(run_dir)
+    T, length = float(sc.platoon.time_headway), float(sc.platoon.vehicle_length)
     table = pd.read_csv(run_dir / "validation.csv")
     intervals = pd.read_csv(run_dir / "detectors.csv")
     v = pd.read_csv(run_dir / "profile.csv")["v_desired"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    k, q = predicted_curve(sc, v.min(), v.max())
-    ax.plot(k, q, "-", lw=2, color="tab:blue", label=f"predicted ({sc['detectors']['spacing_policy']})")
+    k, q = predicted_curve(T, sc.control_options().spacing_offset(length), v.min(), v.max())
+    ax.plot(k, q, "-", lw=2, color="tab:blue", label=f"predicted ({sc.controller.spacing_policy} policy)")
     if bumper is not None:
-        sc["detectors"] |= {"spacing_policy": "bumper", "standstill_gap": bumper}
-        k, q = predicted_curve(sc, 0.5 * v.min(), v.max())
+        k, q = predicted_curve(T, length + bumper, 0.5 * v.min(), v.max())
         ax.plot(k, q, "--", lw=1.5, color="black",
-                label=f"bumper policy, s0 = {bumper:g} m, L = {sc['platoon']['vehicle_length']:g} m")
+                label=f"bumper policy, s0 = {bumper:g} m, L = {length:g} m")
     for r in table.itertuples():
         if np.isfinite(r.window_begin) and np.isfinite(r.window_end):
             iv = intervals[(intervals["detector"] == r.detector) & (intervals["begin"] >= r.window_begin)

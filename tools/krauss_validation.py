@@ -19,6 +19,7 @@ folder is also readable by ``sumo-platoon validate``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -29,12 +30,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import pandas as pd  # noqa: E402
 
-from sumo_platoon.cli import _overrides  # noqa: E402
-from sumo_platoon.detectors import place_detectors, validate_run, write_detector_files, OUTPUT_PRECISION  # noqa: E402
-from sumo_platoon.outputs import write_csv, write_json  # noqa: E402
-from sumo_platoon.scenario import ScenarioError, load_scenario  # noqa: E402
-from sumo_platoon.simulation import prepare, sumo_command  # noqa: E402
-from sumo_platoon.validation import format_table  # noqa: E402
+from sumo_platoon.analysis.validation import format_table  # noqa: E402
+from sumo_platoon.cli import overrides_from_args  # noqa: E402
+from sumo_platoon.io.files import write_csv, write_json  # noqa: E402
+from sumo_platoon.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
+from sumo_platoon.sumo.command import sumo_command  # noqa: E402
+from sumo_platoon.sumo.detectors import OUTPUT_PRECISION, place_detectors, validate_run, write_detector_files  # noqa: E402
+from sumo_platoon.sumo.prepare import prepare  # noqa: E402
 
 
 def krauss_vtype(length: float, tau: float, min_gap: float) -> str:
@@ -43,39 +45,40 @@ def krauss_vtype(length: float, tau: float, min_gap: float) -> str:
             f'speedDev="0.0" maxSpeed="100.0"/>')
 
 
-def run(sc: dict, out: Path, tau: float | None, min_gap: float) -> int:
+def run(sc: Scenario, out: Path, tau: float | None, min_gap: float) -> int:
     p = prepare(sc, out)
-    pl = sc["platoon"]
-    tau = float(pl["time_headway"]) if tau is None else tau
+    pl, first = sc.platoon, p.platoons[0]
+    tau = float(pl.time_headway) if tau is None else tau
     routes = p.routes_path.read_text(encoding="utf-8")
-    routes = re.sub(r"<vType [^>]*/>", krauss_vtype(pl["vehicle_length"], tau, min_gap), routes, count=1)
+    routes = re.sub(r"<vType [^>]*/>", krauss_vtype(pl.vehicle_length, tau, min_gap), routes, count=1)
     p.routes_path.write_text(routes, encoding="utf-8")
-    dets = place_detectors(sc, p.geometry, p.profile, float(p.x0[0]))
-    add = write_detector_files(out, dets, p.ids, p.x0)
-    write_csv(out / "profile.csv", pd.DataFrame({"x": p.profile.knots_x, "v_desired": p.profile.knots_v}))
+    dets = place_detectors(sc.detectors, pl, first.geometry, first.profile, float(first.x0[0]), sc.source)
+    add = write_detector_files(out, dets, first.ids, first.x0)
+    write_csv(out / "profile.csv", pd.DataFrame({"x": first.profile.knots_x, "v_desired": first.profile.knots_v}))
     cmd = sumo_command(p) + ["--additional-files", str(add), "--precision", str(OUTPUT_PRECISION)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         print(f"SUMO failed: {proc.stderr.strip()[-500:]}", file=sys.stderr)
         return 1
-    end = float(sc["simulation"]["end"])
+    end = float(sc.simulation.end)
     summary = {"status": "completed", "model": "Krauss", "tau": tau, "min_gap": min_gap,
-               "time_end": end - float(sc["simulation"]["step_length"]), "sumo_command": cmd}
+               "time_end": end - float(sc.simulation.step_length), "sumo_command": cmd}
     results = {}
-    # bumper first: each validation writes validation.csv, the paper's one is kept under that name
-    for name, policy, s0 in (("validation_bumper.csv", "bumper", min_gap), ("validation.csv", "front_to_front", 0.0)):
-        sc["detectors"]["spacing_policy"], sc["detectors"]["standstill_gap"] = policy, s0
-        write_json(out / "scenario.json", sc)
+    # bumper first: each validation writes validation.csv, the paper's one is kept under that name;
+    # the prediction follows [controller] spacing_policy: "standstill" is the bumper policy s0 + L + T v
+    for name, policy, s0 in (("validation_bumper.csv", "standstill", min_gap), ("validation.csv", "paper", 0.0)):
+        controller = dataclasses.replace(sc.controller, spacing_policy=policy, standstill_distance=s0)
+        write_json(out / "scenario.json", dataclasses.replace(sc, controller=controller).to_dict())
         table, entries = validate_run(out, summary)
         if name != "validation.csv":
             shutil.move(out / "validation.csv", out / name)
         results[policy] = (table, entries)
-        label = ("the paper's q = 1/T, k = 1/(T v_d)" if policy == "front_to_front"
-                 else f"q = v/(s0 + L + T v), s0 = {s0:g} m, L = {pl['vehicle_length']:g} m")
+        label = ("the paper's q = 1/T, k = 1/(T v_d)" if policy == "paper"
+                 else f"q = v/(s0 + L + T v), s0 = {s0:g} m, L = {pl.vehicle_length:g} m")
         print(f"Krauss (tau = {tau:g} s, minGap = {min_gap:g} m) against {label} ({name}):")
         print(format_table(table))
-    summary["validation"] = results["front_to_front"][1]
-    summary["validation_bumper"] = results["bumper"][1]
+    summary["validation"] = results["paper"][1]
+    summary["validation_bumper"] = results["standstill"][1]
     write_json(out / "summary.json", summary)
     return 0
 
@@ -90,7 +93,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     args.step_length = args.end = None
     try:
-        sc = load_scenario(args.scenario, _overrides(args))
+        sc = load_scenario(args.scenario, overrides_from_args(args))
         return run(sc, Path(args.out), args.tau, args.min_gap)
     except ScenarioError as exc:
         for line in exc.problems:

@@ -22,7 +22,8 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sumo_platoon.metrics import decay_envelope_ratio, headway_band, max_error  # noqa: E402
+from sumo_platoon.analysis.metrics import decay_envelope_ratio, headway_band  # noqa: E402
+from sumo_platoon.control import delta  # noqa: E402
 
 
 def read(run: Path) -> tuple[pd.DataFrame, dict]:
@@ -50,7 +51,7 @@ def report(run: Path, vehicle: int, settle: float) -> None:
     v = traj[traj["index"] == vehicle].sort_values("time")
     if v.empty:
         return
-    delta = max_error(v["e1"].to_numpy(), v["e2"].to_numpy())
+    delta = delta(v["e1"].to_numpy(), v["e2"].to_numpy())
     t, ratio = decay_envelope_ratio(v["time"].to_numpy(), delta)
     if delta[0] < 1e-6:
         print(f"  vehicle {vehicle}: starts on the target curve (delta0 = {delta[0]:.2e})")

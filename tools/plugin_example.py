@@ -10,8 +10,8 @@ import sys
 
 import pandas as pd
 import traci
-from sumo_platoon.network import sumo_binary
-from sumo_platoon.plugin import attach_platoon
+from sumo_platoon import attach_platoon
+from sumo_platoon.sumo.network import sumo_binary
 
 run = sys.argv[1]
 sc = json.load(open(f"{run}/scenario.json"))

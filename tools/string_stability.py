@@ -17,7 +17,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sumo_platoon.string_stability import amplification, peak_errors  # noqa: E402
+from sumo_platoon.analysis.string_stability import amplification, peak_errors  # noqa: E402
 
 
 def read(run_dir: Path) -> pd.DataFrame:

@@ -228,6 +228,11 @@ class SumoKernel:
         for i in ids:
             v.setLaneChangeMode(i, lane_change_mode)
 
+    def remove_vehicles(self, ids) -> None:
+        """Take vehicles out of the simulation (SUMO then lists them among the arrived ones)."""
+        for i in ids:
+            self.sumo.vehicle.remove(i)
+
     def release(self, ids) -> None:
         """Give vehicles back to SUMO's car-following model."""
         v = self.sumo.vehicle

@@ -20,6 +20,7 @@ def comparison(tmp_path_factory):
     return out, df
 
 
+@pytest.mark.slow
 def test_every_model_runs_and_has_a_row(comparison):
     out, df = comparison
     assert df["model"].tolist() == ALL_MODELS
@@ -43,6 +44,7 @@ def test_every_model_runs_and_has_a_row(comparison):
         assert (out / m / "trajectories.csv").is_file()
 
 
+@pytest.mark.slow
 def test_paper_law_keeps_its_band_and_sumo_models_do_not_start_on_it(comparison):
     _, df = comparison
     paper = df.set_index("model").loc["paper"]
@@ -52,6 +54,7 @@ def test_paper_law_keeps_its_band_and_sumo_models_do_not_start_on_it(comparison)
         assert df.set_index("model").loc[m, "headway_max_s"] > 1.1, m
 
 
+@pytest.mark.slow
 def test_sumo_models_drive_and_their_acceleration_is_logged(comparison):
     out, _ = comparison
     traj = pd.read_csv(out / "krauss" / "trajectories.csv")

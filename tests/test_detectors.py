@@ -164,6 +164,7 @@ def test_default_e2_lies_on_one_edge_inside_its_stretch(default_run):
     np.testing.assert_array_less(0, [float(dets[i].get("pos")) for i in layout])
 
 
+@pytest.mark.slow
 def test_figures_tool_draws_the_flow_density_plot(default_run):
     pytest.importorskip("matplotlib")
     import subprocess

@@ -32,6 +32,7 @@ def test_vd_history_replays_jumps_and_blends():
     assert blend(np.array([50.0]), 99.0)[0] == pytest.approx(30.0)
 
 
+@pytest.mark.slow
 def test_density_prediction_follows_the_speed_signs(tmp_path):
     out = tmp_path / "vss"
     main(["run", str(ROOT / "scenarios" / "vss_harmonization.toml"), "--out", str(out), "--no-progress"])
@@ -49,6 +50,7 @@ def test_density_prediction_follows_the_speed_signs(tmp_path):
     assert main(["validate", str(out)]) == 2
 
 
+@pytest.mark.slow
 def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):
     sc = scenario_dict()
     del sc["platoon"]
@@ -78,6 +80,7 @@ def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):
     assert "(" in summary["max_flow_rel_error_at"]             # named with its platoon
 
 
+@pytest.mark.slow
 def test_equilibrium_gap_of_krauss_and_a_start_on_it(write_scenario, tmp_path):
     m = measure_gap("krauss", PlatoonTable(vehicles=2, time_headway=1.0, leader_position=0.0, vehicle_length=5.0),
                     20.0, 0.1)

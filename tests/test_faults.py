@@ -99,6 +99,7 @@ def _digest(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+@pytest.mark.slow
 def test_perturbed_paper_scenario_is_reproducible_bit_for_bit(tmp_path):
     outs = [tmp_path / "a", tmp_path / "b"]
     for out in outs:

@@ -12,6 +12,7 @@ from conftest import SHORT
 ROOT = Path(__file__).parents[1]
 
 
+@pytest.mark.slow
 def test_paper_figures_from_a_run(tmp_path):
     pytest.importorskip("matplotlib")
     assert main(["run", str(SHORT), "--out", str(tmp_path), "--no-progress", "--end", "30"]) == 0
@@ -24,6 +25,7 @@ def test_paper_figures_from_a_run(tmp_path):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_figures_refuse_a_folder_without_a_run(tmp_path):
     pytest.importorskip("matplotlib")
     proc = subprocess.run([sys.executable, str(ROOT / "tools/figures.py"), str(tmp_path)],

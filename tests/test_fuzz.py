@@ -1,4 +1,5 @@
 """Property-based fuzzing of scenario files: every input gives a clear error or a clean run."""
+import pytest
 import json
 import math
 
@@ -63,6 +64,7 @@ def toml_safe(v):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                    HealthCheck.too_slow])
+@pytest.mark.slow
 @given(st.lists(mutation, min_size=1, max_size=4))
 def test_fuzzed_scenarios_never_crash(tmp_path_factory, capsys, mutations):
     if not all(toml_safe(v) for _, _, v in mutations):

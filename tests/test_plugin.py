@@ -1,6 +1,7 @@
 """The controller as a plugin: traci in a user's own loop gives the run's trajectories."""
 from __future__ import annotations
 
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ from sumo_platoon.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_traci_user_script_matches_the_run(write_scenario, tmp_path):
     scenario = write_scenario({"platoon": {"vehicles": 6}, "simulation": {"end": 40.0}})
     run = tmp_path / "run"
@@ -28,6 +30,7 @@ def test_traci_user_script_matches_the_run(write_scenario, tmp_path):
     assert dx < 1e-9 and dv < 1e-9
 
 
+@pytest.mark.slow
 def test_traci_backend_run_matches_libsumo(write_scenario, tmp_path):
     scenario = write_scenario({"platoon": {"vehicles": 4}, "simulation": {"end": 20.0}})
     assert main(["run", str(scenario), "--out", str(tmp_path / "a"), "--no-progress"]) == 0

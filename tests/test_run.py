@@ -95,6 +95,7 @@ def test_collision_is_detected_and_counted(write_scenario, tmp_path):
     assert (tmp_path / "out" / "collisions.xml").read_text().count("<collision ") >= 1
 
 
+@pytest.mark.slow
 def test_paper_scenario_1(tmp_path):
     """Scenario 1 at 0.1 s: headway within 1.5% of T for every follower; vehicle 100 tracks v_d."""
     code, s, traj = run(ROOT / "scenarios/workzone.toml", tmp_path, "--set", "output.parquet=false")
@@ -106,6 +107,7 @@ def test_paper_scenario_1(tmp_path):
     assert (v100["v_desired"] == 10.0).sum() * s["step_length"] > 60.0
 
 
+@pytest.mark.slow
 def test_paper_scenario_2(tmp_path):
     """Scenario 2: vehicle 3 displaced 10 m; the perturbation decays; vehicle 100 is unaffected."""
     code, s, traj = run(ROOT / "scenarios/workzone_perturbed.toml", tmp_path, "--set", "output.parquet=false")

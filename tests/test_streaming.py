@@ -88,6 +88,7 @@ def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
     assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
     out = tmp_path / "run"

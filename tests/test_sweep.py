@@ -29,6 +29,7 @@ def metrics(folder) -> pd.DataFrame:
     return frame.drop(columns=TIMING).sort_values("case").reset_index(drop=True)
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_serial_metrics(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     sweep = write_sweep(tmp_path / "sweep.toml",
@@ -51,6 +52,7 @@ def test_dask_cluster_gives_the_serial_metrics(tmp_path):
                           .read_text())["status"] == "completed"
 
 
+@pytest.mark.slow
 def test_failing_case_is_recorded_and_rerun_skips_finished(tmp_path, capsys):
     # ramp_length = 0 turns the speed drop into a step: the case's scenario is refused in its process
     sweep = write_sweep(tmp_path / "sweep.toml", {"profile.ramp_length": [0.0, 200.0, 400.0]})

@@ -211,50 +211,14 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
         row = {"detector": d.id, "kind": d.kind, "label": d.label, "x": d.x, "x_end": d.x_end,
                "flow_pred": q_pred, "density_pred": k_pred, "v_desired": v_d}
         if d.kind == "E1":
-            p = by_det.get(f"{d.id}.i", empty)
-            t0, t1, t = loop_window(p["enter"].to_numpy(), d.window)
-            if v_desired_at is not None and t.size:
-                v_at = np.array([float(v_desired_at(np.array([d.x]), tj)[0]) for tj in t])
-                q_at, k_at = pred(v_at)
-                heads = 1.0 / q_at[1:] if t.size > 1 else 1.0 / q_at
-                row |= {"flow_pred": float(1.0 / np.mean(heads)), "density_pred": float(np.mean(k_at)),
-                        "v_desired": float(np.mean(v_at))}
-            speeds = p[p["enter"].isin(t)]["speed"].to_numpy()
-            q = headway_flow(t) * 3600.0
-            v = harmonic_mean(speeds)
-            inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.iloc[:0]
-            dur = float((inside["end"] - inside["begin"]).sum())
-            row |= {"window_begin": t0, "window_end": t1, "samples": int(t.size), "flow": q,
-                    "density": q / (3.6 * v) if v > 0 else np.nan, "speed": v,
-                    "flow_intervals": inside["vehicles"].sum() / dur * 3600.0 if dur > 0 else np.nan,
-                    "checked": "flow"}
+            row |= _loop_row(d, by_det.get(f"{d.id}.i", empty), ivals, pred, v_desired_at)
         else:
-            p_end = by_det.get(f"{d.id}.end", empty)
-            p_beg = by_det.get(f"{d.id}.begin", empty)
-            lead = p_end[p_end["vehicle"] == ids[0]]["leave"]
-            last = p_beg[p_beg["vehicle"] == ids[-1]]["enter"]
+            ends = (by_det.get(f"{d.id}.begin", empty), by_det.get(f"{d.id}.end", empty))
             if d.window is not None:
-                w0, w1 = d.window
+                window = tuple(d.window)
             else:
-                w0, w1 = area_window(float(lead.iloc[0]) if len(lead) else np.nan,
-                                     float(last.iloc[0]) if len(last) else np.nan, run_begin, run_end,
-                                     bool(x0[0] - vehicle_length > d.x_end), bool(x0[-1] > d.x))
-            inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.iloc[:0]
-            dur = (inside["end"] - inside["begin"]).to_numpy()
-            if v_desired_at is not None and dur.sum() > 0:
-                mids = 0.5 * (inside["begin"].to_numpy() + inside["end"].to_numpy())
-                span = np.linspace(d.x, d.x_end, 201)
-                v_t = [v_desired_at(span, tm) for tm in mids]
-                w = dur / dur.sum()
-                row |= {"flow_pred": float(np.sum(w * [np.mean(pred(v)[0]) for v in v_t])),
-                        "density_pred": float(np.sum(w * [np.mean(pred(v)[1]) for v in v_t])),
-                        "v_desired": float(np.sum(w * [np.mean(v) for v in v_t]))}
-            k = float(np.sum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
-            ok = inside["speed"].notna().to_numpy()
-            v = float(np.sum(inside["speed"].to_numpy()[ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 \
-                else np.nan
-            row |= {"window_begin": w0, "window_end": w1, "samples": int(len(inside)), "flow": k * v * 3.6,
-                    "density": k, "speed": v, "wardrop_flow": k * v * 3.6, "checked": "density"}
+                window = _area_window_of(d, ends, ids, x0, vehicle_length, run_begin, run_end)
+            row |= _area_row(d, window, ivals, pred, v_desired_at)
         rows.append(row)
 
     df = pd.DataFrame(rows, columns=list(VALIDATION_COLUMNS))
@@ -265,6 +229,58 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
     tol = np.where(df["checked"] == "flow", flow_tolerance, density_tolerance)
     df["passed"] = np.isfinite(err) & (err <= tol)
     return df
+
+
+def _loop_row(d, p: pd.DataFrame, ivals: pd.DataFrame, pred, v_desired_at) -> dict:
+    """An induction loop's measured figures from the platoon's passages ``p``, and the prediction if v_d moved."""
+    row = {}
+    t0, t1, t = loop_window(p["enter"].to_numpy(), d.window)
+    if v_desired_at is not None and t.size:
+        v_at = np.array([float(v_desired_at(np.array([d.x]), tj)[0]) for tj in t])
+        q_at, k_at = pred(v_at)
+        heads = 1.0 / q_at[1:] if t.size > 1 else 1.0 / q_at
+        row |= {"flow_pred": float(1.0 / np.mean(heads)), "density_pred": float(np.mean(k_at)),
+                "v_desired": float(np.mean(v_at))}
+    speeds = p[p["enter"].isin(t)]["speed"].to_numpy()
+    q = headway_flow(t) * 3600.0
+    v = harmonic_mean(speeds)
+    inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.iloc[:0]
+    dur = float((inside["end"] - inside["begin"]).sum())
+    return row | {"window_begin": t0, "window_end": t1, "samples": int(t.size), "flow": q,
+                  "density": q / (3.6 * v) if v > 0 else np.nan, "speed": v,
+                  "flow_intervals": inside["vehicles"].sum() / dur * 3600.0 if dur > 0 else np.nan,
+                  "checked": "flow"}
+
+
+def _area_window_of(d, ends, ids, x0, vehicle_length: float, run_begin: float, run_end: float):
+    """:func:`area_window` of an area detector from the instant loops at its ``ends`` (begin, end)."""
+    p_beg, p_end = ends
+    lead = p_end[p_end["vehicle"] == ids[0]]["leave"]
+    last = p_beg[p_beg["vehicle"] == ids[-1]]["enter"]
+    return area_window(float(lead.iloc[0]) if len(lead) else np.nan,
+                       float(last.iloc[0]) if len(last) else np.nan, run_begin, run_end,
+                       bool(x0[0] - vehicle_length > d.x_end), bool(x0[-1] > d.x))
+
+
+def _area_row(d, window, ivals: pd.DataFrame, pred, v_desired_at) -> dict:
+    """An area detector's density and speed over the intervals inside ``window``, and the prediction if v_d moved."""
+    row = {}
+    w0, w1 = window
+    inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.iloc[:0]
+    dur = (inside["end"] - inside["begin"]).to_numpy()
+    if v_desired_at is not None and dur.sum() > 0:
+        mids = 0.5 * (inside["begin"].to_numpy() + inside["end"].to_numpy())
+        span = np.linspace(d.x, d.x_end, 201)
+        v_t = [v_desired_at(span, tm) for tm in mids]
+        w = dur / dur.sum()
+        row |= {"flow_pred": float(np.sum(w * [np.mean(pred(v)[0]) for v in v_t])),
+                "density_pred": float(np.sum(w * [np.mean(pred(v)[1]) for v in v_t])),
+                "v_desired": float(np.sum(w * [np.mean(v) for v in v_t]))}
+    k = float(np.sum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
+    ok = inside["speed"].notna().to_numpy()
+    v = float(np.sum(inside["speed"].to_numpy()[ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 else np.nan
+    return row | {"window_begin": w0, "window_end": w1, "samples": int(len(inside)), "flow": k * v * 3.6,
+                  "density": k, "speed": v, "wardrop_flow": k * v * 3.6, "checked": "density"}
 
 
 def _wardrop(df: pd.DataFrame) -> None:

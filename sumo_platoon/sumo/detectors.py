@@ -320,33 +320,34 @@ def read_intervals(run_dir: Path, detectors: list[Detector], vehicle_length: flo
     """
     by_id = {d.id: d for d in detectors}
     rows = []
-    for a in _elements(Path(run_dir) / E1_OUTPUT, "interval"):
-        d = by_id.get(a["id"])
-        if d is None:
-            continue
-        speed = float(a["harmonicMeanSpeed"])
-        speed = np.nan if speed < 0 else speed
-        flow = float(a["flow"])
-        rows.append({"detector": d.id, "kind": "E1", "x": d.x, "x_end": d.x_end, "begin": float(a["begin"]),
-                     "end": float(a["end"]), "vehicles": int(a["nVehContrib"]), "flow": flow,
-                     "density": flow / (3.6 * speed) if speed > 0 else (0.0 if flow == 0 else np.nan),
-                     "speed": speed, "occupancy": float(a["occupancy"]), "mean_vehicles": np.nan})
-    for a in _elements(Path(run_dir) / E2_OUTPUT, "interval"):
-        d = by_id.get(a["id"])
-        if d is None:
-            continue
-        speed = float(a["meanSpeed"])
-        speed = np.nan if speed < 0 else speed
-        occ = float(a["meanOccupancy"])
-        density = occ / 100.0 / vehicle_length * 1000.0
-        rows.append({"detector": d.id, "kind": "E2", "x": d.x, "x_end": d.x_end, "begin": float(a["begin"]),
-                     "end": float(a["end"]), "vehicles": int(a["nVehSeen"]),
-                     "flow": density * speed * 3.6 if speed > 0 else (0.0 if density == 0 else np.nan),
-                     "density": density, "speed": speed, "occupancy": occ,
-                     "mean_vehicles": float(a["meanVehicleNumber"])})
+    for name, kind, figures in ((E1_OUTPUT, "E1", _loop_figures), (E2_OUTPUT, "E2", _area_figures)):
+        for a in _elements(Path(run_dir) / name, "interval"):
+            d = by_id.get(a["id"])
+            if d is None:
+                continue
+            speed = float(a["harmonicMeanSpeed" if kind == "E1" else "meanSpeed"])
+            rows.append({"detector": d.id, "kind": kind, "x": d.x, "x_end": d.x_end, "begin": float(a["begin"]),
+                         "end": float(a["end"])} | figures(a, np.nan if speed < 0 else speed, vehicle_length))
     cols = ["detector", "kind", "x", "x_end", "begin", "end", "vehicles", "flow", "density", "speed",
             "occupancy", "mean_vehicles"]
     return pd.DataFrame(rows, columns=cols)
+
+
+def _loop_figures(a: dict, speed: float, vehicle_length: float) -> dict:
+    """An E1 interval: SUMO's flow, its density over the harmonic mean speed."""
+    flow = float(a["flow"])
+    return {"vehicles": int(a["nVehContrib"]), "flow": flow,
+            "density": flow / (3.6 * speed) if speed > 0 else (0.0 if flow == 0 else np.nan),
+            "speed": speed, "occupancy": float(a["occupancy"]), "mean_vehicles": np.nan}
+
+
+def _area_figures(a: dict, speed: float, vehicle_length: float) -> dict:
+    """An E2 interval: density from the occupancy over the vehicle length, flow = density * speed."""
+    occ = float(a["meanOccupancy"])
+    density = occ / 100.0 / vehicle_length * 1000.0
+    return {"vehicles": int(a["nVehSeen"]),
+            "flow": density * speed * 3.6 if speed > 0 else (0.0 if density == 0 else np.nan),
+            "density": density, "speed": speed, "occupancy": occ, "mean_vehicles": float(a["meanVehicleNumber"])}
 
 
 def write_detector_tables(run_dir: Path, detectors: list[Detector], vehicle_length: float):

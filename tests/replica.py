@@ -1,0 +1,137 @@
+"""A numpy stand-in for SUMO's position update, to drive the real controller without SUMO.
+
+:class:`ReplicaKernel` has just the calls the platoon controller makes of its
+kernel, and integrates as SUMO does under speed mode 0 on a straight road
+with no other vehicle: Euler ``x += v_new*dt`` (SUMO's default) or ballistic
+``x += (v_old + v_new)/2*dt``.  Unit tests use it to check the controller's
+step (read, compute, apply) in milliseconds; a SUMO test checks that it
+matches SUMO.  Searching many settings fast:
+
+    python tests/replica.py scenarios/workzone.toml --set controller.speed_gain=5
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sumo_platoon.control import initial_state  # noqa: E402
+from sumo_platoon.sumo.controller import PlatoonController  # noqa: E402
+
+
+class ReplicaError(RuntimeError):
+    """What a SUMO call raises for an unknown vehicle, here."""
+
+
+class ReplicaKernel:
+    """The kernel calls of :class:`~sumo_platoon.sumo.controller.PlatoonController`, with SUMO's update."""
+
+    errors = (ReplicaError,)
+
+    def __init__(self, ids, x0, y0, dt: float, ballistic: bool = False, route_end: float = np.inf):
+        self.ids = list(ids)
+        self.index = {v: i for i, v in enumerate(self.ids)}
+        self.x0 = np.asarray(x0, dtype=float).copy()
+        self.dist = np.zeros(len(self.ids))
+        self.speed = np.asarray(y0, dtype=float).copy()
+        self.command = self.speed.copy()
+        self.dt = float(dt)
+        self.ballistic = ballistic
+        self.route_end = float(route_end)
+        self.present = np.ones(len(self.ids), dtype=bool)
+        self.arrived: tuple[str, ...] = ()    # what SUMO's getArrivedIDList says after the last step
+        self._removed: list[str] = []
+        self.t = 0.0
+
+    def take_control(self, ids) -> None:
+        pass
+
+    def time(self) -> float:
+        return self.t
+
+    def arrived_ids_at(self, time: float) -> tuple[str, ...]:
+        return self.arrived
+
+    def vehicle_ids(self) -> tuple[str, ...]:
+        return tuple(v for v, p in zip(self.ids, self.present) if p)
+
+    def read_motion(self, ids):
+        rows = [self.index[i] for i in ids]
+        if not self.present[rows].all():
+            raise ReplicaError("a vehicle is not known")
+        return self.dist[rows].copy(), self.speed[rows].copy()
+
+    def set_speeds(self, ids, speeds) -> None:
+        self.command[[self.index[i] for i in ids]] = np.asarray(speeds, dtype=float)
+
+    def remove(self, vehicle: str) -> None:
+        """Take a vehicle out as ``vehicle.remove`` does: unknown at once, listed as arrived after the next step."""
+        self.present[self.index[vehicle]] = False
+        self._removed.append(vehicle)
+
+    def step(self) -> None:
+        old = self.speed
+        self.speed = np.where(self.present, self.command, old)
+        self.dist += (0.5 * (old + self.speed) if self.ballistic else self.speed) * self.dt
+        self.t = round(self.t + self.dt, 9)
+        done = self.present & (self.x0 + self.dist >= self.route_end)
+        self.arrived = tuple(self._removed) + tuple(v for v, d in zip(self.ids, done) if d)
+        self._removed = []
+        self.present &= ~done
+
+
+def replica_platoon(profile, n: int, time_headway: float, dt: float, leader_position: float,
+                    perturbations=(), options=None, ballistic: bool = False, route_end: float = np.inf):
+    """A platoon of n on Gamma* (plus perturbations) under the real controller, on a replica kernel."""
+    x0, y0 = initial_state(profile, n, time_headway, leader_position, None, perturbations)
+    ids = [f"p.{i + 1}" for i in range(n)]
+    kernel = ReplicaKernel(ids, x0, y0, dt, ballistic, route_end)
+    ctl = PlatoonController(kernel, ids, profile, time_headway, dt, x0, 5.0, options=options,
+                            route_length=route_end)
+    return kernel, ctl
+
+
+def drive(kernel: ReplicaKernel, ctl: PlatoonController, steps: int):
+    """``steps`` steps of the controller and the replica; the states, in order."""
+    states = []
+    for _ in range(steps):
+        st = ctl.step()
+        if st is None:
+            break
+        states.append(st)
+        kernel.step()
+    return states
+
+
+def main(argv=None) -> int:
+    from sumo_platoon.scenario import load_scenario, parse_assignments
+    from sumo_platoon.sumo.prepare import prepare
+    import tempfile
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.scenario, parse_assignments(args.set))
+    with tempfile.TemporaryDirectory() as tmp:
+        pp = prepare(sc, Path(tmp)).platoons[0]
+    dt = sc.simulation.step_length
+    kernel = ReplicaKernel(pp.ids, pp.x0, pp.y0, dt, sc.simulation.integrator == "ballistic")
+    ctl = PlatoonController(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.x0,
+                            pp.config.vehicle_length, options=sc.control_options())
+    states = drive(kernel, ctl, int(round(sc.simulation.end / dt)))
+    h = np.concatenate([st.headway[1:] for st in states])
+    e1 = max(float(np.abs(st.feedback.speed_error).max()) for st in states)
+    u = max(float(np.abs(st.feedback.accel).max()) for st in states)
+    gap = min(float(np.nanmin(st.gap)) for st in states)
+    print(f"headway [{h.min():.5f}, {h.max():.5f}] s  max|e1| {e1:.4f} m/s  max|u| {u:.3f} m/s^2  "
+          f"min gap {gap:.3f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

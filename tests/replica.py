@@ -107,16 +107,12 @@ def drive(kernel: ReplicaKernel, ctl: PlatoonController, steps: int):
     return states
 
 
-def main(argv=None) -> int:
-    from sumo_platoon.scenario import load_scenario, parse_assignments
-    from sumo_platoon.sumo.prepare import prepare
+def run(sc) -> dict:
+    """A scenario's first platoon on the replica: headway band [s], max |e1| [m/s], max |u| [m/s^2], min gap [m]."""
     import tempfile
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenario")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    args = ap.parse_args(argv)
-    sc = load_scenario(args.scenario, parse_assignments(args.set))
+    from sumo_platoon.sumo.prepare import prepare
+
     with tempfile.TemporaryDirectory() as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
     dt = sc.simulation.step_length
@@ -125,11 +121,22 @@ def main(argv=None) -> int:
                             pp.config.vehicle_length, options=sc.control_options())
     states = drive(kernel, ctl, int(round(sc.simulation.end / dt)))
     h = np.concatenate([st.headway[1:] for st in states])
-    e1 = max(float(np.abs(st.feedback.speed_error).max()) for st in states)
-    u = max(float(np.abs(st.feedback.accel).max()) for st in states)
-    gap = min(float(np.nanmin(st.gap)) for st in states)
-    print(f"headway [{h.min():.5f}, {h.max():.5f}] s  max|e1| {e1:.4f} m/s  max|u| {u:.3f} m/s^2  "
-          f"min gap {gap:.3f} m")
+    return {"headway_min": float(h.min()), "headway_max": float(h.max()),
+            "max_speed_error": max(float(np.abs(st.feedback.speed_error).max()) for st in states),
+            "max_abs_accel": max(float(np.abs(st.feedback.accel).max()) for st in states),
+            "min_gap": min(float(np.nanmin(st.gap)) for st in states)}
+
+
+def main(argv=None) -> int:
+    from sumo_platoon.scenario import load_scenario, parse_assignments
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    r = run(load_scenario(args.scenario, parse_assignments(args.set)))
+    print(f"headway [{r['headway_min']:.5f}, {r['headway_max']:.5f}] s  max|e1| {r['max_speed_error']:.4f} m/s  "
+          f"max|u| {r['max_abs_accel']:.3f} m/s^2  min gap {r['min_gap']:.3f} m")
     return 0
 
 

@@ -1,6 +1,6 @@
 """Search decay laws, gains and updates for the narrowest headway band on scenario 1.
 
-Uses tools/euler_replica.py (the real controller, SUMO's position update in
+Uses tests/replica.py (the real controller, SUMO's position update in
 numpy) so that dozens of settings take a minute; confirm the best ones in
 SUMO with ``sumo-platoon run``.  Prints one line per setting, sorted by the
 band's half-width max(1 - min, max - 1)/T, with max |u| so that settings
@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 
-from euler_replica import run
-
-from _study import SCENARIO_1
+from _study import ROOT, SCENARIO_1
 from sumo_platoon.scenario import load_scenario, parse_assignments
+
+sys.path.insert(0, str(ROOT / "tests"))
+from replica import run  # noqa: E402
 
 
 def settings():

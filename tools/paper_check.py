@@ -23,7 +23,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sumo_platoon.analysis.metrics import decay_envelope_ratio, headway_band  # noqa: E402
-from sumo_platoon.control import delta  # noqa: E402
+from sumo_platoon.control import delta as error_delta  # noqa: E402
 
 
 def read(run: Path) -> tuple[pd.DataFrame, dict]:
@@ -51,7 +51,7 @@ def report(run: Path, vehicle: int, settle: float) -> None:
     v = traj[traj["index"] == vehicle].sort_values("time")
     if v.empty:
         return
-    delta = delta(v["e1"].to_numpy(), v["e2"].to_numpy())
+    delta = error_delta(v["e1"].to_numpy(), v["e2"].to_numpy())
     t, ratio = decay_envelope_ratio(v["time"].to_numpy(), delta)
     if delta[0] < 1e-6:
         print(f"  vehicle {vehicle}: starts on the target curve (delta0 = {delta[0]:.2e})")

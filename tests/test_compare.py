@@ -7,9 +7,9 @@ import pytest
 
 from conftest import SHORT
 from sumo_platoon.cli import main
-from sumo_platoon.compare import COLUMN_NAMES, compare, run_model
-from sumo_platoon.comparison_metrics import zone_from_profile
-from sumo_platoon.models import ALL_MODELS, SUMO_MODELS
+from sumo_platoon.experiments.compare import COLUMN_NAMES, compare, run_model
+from sumo_platoon.analysis.comparison import zone_from_profile
+from sumo_platoon.sumo.models import ALL_MODELS, SUMO_MODELS
 from sumo_platoon.scenario import ScenarioError, load_scenario
 
 
@@ -20,6 +20,7 @@ def comparison(tmp_path_factory):
     return out, df
 
 
+@pytest.mark.slow
 def test_every_model_runs_and_has_a_row(comparison):
     out, df = comparison
     assert df["model"].tolist() == ALL_MODELS
@@ -43,6 +44,7 @@ def test_every_model_runs_and_has_a_row(comparison):
         assert (out / m / "trajectories.csv").is_file()
 
 
+@pytest.mark.slow
 def test_paper_law_keeps_its_band_and_sumo_models_do_not_start_on_it(comparison):
     _, df = comparison
     paper = df.set_index("model").loc["paper"]
@@ -52,6 +54,7 @@ def test_paper_law_keeps_its_band_and_sumo_models_do_not_start_on_it(comparison)
         assert df.set_index("model").loc[m, "headway_max_s"] > 1.1, m
 
 
+@pytest.mark.slow
 def test_sumo_models_drive_and_their_acceleration_is_logged(comparison):
     out, _ = comparison
     traj = pd.read_csv(out / "krauss" / "trajectories.csv")
@@ -80,7 +83,7 @@ def test_a_failing_model_gets_a_row_with_the_reason(tmp_path):
 
 
 def test_controller_model_accepts_sumo_models_and_refuses_others(write_scenario):
-    assert load_scenario(write_scenario({"controller": {"model": "eidm"}}))["controller"]["model"] == "eidm"
+    assert load_scenario(write_scenario({"controller": {"model": "eidm"}})).controller.model == "eidm"
     with pytest.raises(ScenarioError) as err:
         load_scenario(write_scenario({"controller": {"model": "kraus"}}))
     assert "[controller].model" in str(err.value) and '"krauss"' in str(err.value)

@@ -9,9 +9,10 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
-from sumo_platoon.equilibrium import measure_gap
-from sumo_platoon.profile import SpeedProfile
-from sumo_platoon.validation import VdHistory
+from sumo_platoon.scenario import PlatoonTable
+from sumo_platoon.sumo.equilibrium import measure_gap
+from sumo_platoon.control.profile import SpeedProfile
+from sumo_platoon.analysis.validation import VdHistory
 from tests.conftest import dump_toml, scenario_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,6 +32,7 @@ def test_vd_history_replays_jumps_and_blends():
     assert blend(np.array([50.0]), 99.0)[0] == pytest.approx(30.0)
 
 
+@pytest.mark.slow
 def test_density_prediction_follows_the_speed_signs(tmp_path):
     out = tmp_path / "vss"
     main(["run", str(ROOT / "scenarios" / "vss_harmonization.toml"), "--out", str(out), "--no-progress"])
@@ -48,6 +50,7 @@ def test_density_prediction_follows_the_speed_signs(tmp_path):
     assert main(["validate", str(out)]) == 2
 
 
+@pytest.mark.slow
 def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):
     sc = scenario_dict()
     del sc["platoon"]
@@ -77,8 +80,10 @@ def test_each_platoon_is_checked_with_its_own_ids_and_headway(tmp_path):
     assert "(" in summary["max_flow_rel_error_at"]             # named with its platoon
 
 
+@pytest.mark.slow
 def test_equilibrium_gap_of_krauss_and_a_start_on_it(write_scenario, tmp_path):
-    m = measure_gap("krauss", {"vehicle_length": 5.0, "time_headway": 1.0}, 20.0, 0.1)
+    m = measure_gap("krauss", PlatoonTable(vehicles=2, time_headway=1.0, leader_position=0.0, vehicle_length=5.0),
+                    20.0, 0.1)
     assert m["gap_m"] == pytest.approx(2.5 + 20.0, abs=0.05) and abs(m["drift_m"]) < 1e-3
     path = write_scenario({"controller": {"model": "krauss", "initial_state": "equilibrium"},
                            "platoon": {"vehicles": 5}, "simulation": {"end": 20.0}})

@@ -1,14 +1,15 @@
 """The ``sumo-platoon`` command line.
 
-Exit status: 0 the run completed, 1 the run failed (collision with
-``on_collision = "stop"``, SUMO error, interrupted), 2 a user error in the
-scenario or the arguments (one line per problem, no traceback unless
-``--debug``).
+Exit status: 0 the run completed, 1 the run failed or was interrupted
+(a collision, a SUMO error, a full disk, Ctrl-C or SIGTERM), 2 a user error
+in the scenario or the arguments, or a run folder that cannot be written as
+asked (one line per problem, no traceback unless ``--debug``).
 """
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -35,6 +36,27 @@ def overrides_from_args(args) -> dict:
 def _usage_error(msg: str) -> int:
     print(f"sumo-platoon: error: {msg}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def out_folder(value: str, option: str = "--out") -> Path:
+    """The folder of an ``--out`` argument; a value SUMO cannot take is a :class:`RunFolderError`."""
+    from .io.run_folder import RunFolderError
+
+    if not value.strip():
+        raise RunFolderError(f"{option} '': must name a folder (for the current folder's run give its name)")
+    if "," in value:
+        raise RunFolderError(f"{option} {value}: must not contain ',' (SUMO splits its file lists there)")
+    return Path(value)
+
+
+def display_problem() -> str | None:
+    """Why sumo-gui cannot open a window here (None: it can, as far as one can tell without trying)."""
+    import os
+
+    if sys.platform.startswith(("linux", "freebsd")) and not (os.environ.get("DISPLAY")
+                                                               or os.environ.get("WAYLAND_DISPLAY")):
+        return "--gui: no display (DISPLAY is not set): run without --gui, or under xvfb-run"
+    return None
 
 
 def format_summary(summary: dict) -> str:
@@ -69,9 +91,13 @@ def cmd_run(args) -> int:
     from .scenario import load_scenario
     from .sumo.run import run_scenario, run_succeeded
 
+    out = out_folder(args.out)
+    if args.gui and display_problem():
+        print(f"error: {display_problem()}", file=sys.stderr)
+        return EXIT_USAGE
     sc = load_scenario(args.scenario, overrides_from_args(args))
-    out = Path(args.out)
-    summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=args.gui)
+    summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=args.gui,
+                           force=args.force, isolate=True)
     print(f"run folder: {out}")
     print(format_summary(summary))
     if (out / "validation.csv").exists():
@@ -82,9 +108,10 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     from .experiments.compare import compare
 
-    out = Path(args.out)
+    out = out_folder(args.out)
     df = compare(Path(args.scenario), out, args.models, overrides_from_args(args),
-                 log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)))
+                 log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)),
+                 force=args.force)
     print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'}")
     print((out / "comparison.md").read_text(encoding="utf-8").split("\n\nColumns:")[0])
     return EXIT_OK if (df["status"] == "completed").all() else EXIT_FAILED
@@ -162,10 +189,24 @@ def _print_validation(run_dir: Path):
     print(format_table(pd.read_csv(run_dir / "validation.csv")))
 
 
-def cmd_validate(args) -> int:
+def read_run_json(path: Path) -> dict:
+    """A JSON file of a run folder as a dict; an unreadable or broken one is a one-line ScenarioError."""
     import json
 
+    from .scenario import ScenarioError
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError([f"{path}: not readable as JSON ({exc}): not a run folder of this version"]) from None
+    if not isinstance(data, dict):
+        raise ScenarioError([f"{path}: not a JSON object: not a run folder of this version"])
+    return data
+
+
+def cmd_validate(args) -> int:
     from .io.files import write_json
+    from .io.run_folder import FolderLock, target_path
     from .scenario import ScenarioError
     from .sumo.detectors import LAYOUT_FILE, validate_run
 
@@ -179,22 +220,33 @@ def cmd_validate(args) -> int:
         raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
                              "profile_changes.csv (written since the check follows v_d in time): re-run "
                              "the scenario to check it"])
-    summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-    _, entries = validate_run(run_dir, summary)
-    summary["validation"] = entries
-    write_json(run_dir / "summary.json", summary)
+    lock = FolderLock(target_path(run_dir))   # no run may replace the folder while its files are rewritten
+    lock.acquire()
+    try:
+        summary = read_run_json(run_dir / "summary.json")
+        for name in ("scenario.json", LAYOUT_FILE):
+            read_run_json(run_dir / name)
+        try:
+            _, entries = validate_run(run_dir, summary)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ScenarioError([f"{run_dir}: scenario.json or {LAYOUT_FILE} does not have this version's "
+                                 f"layout ({type(exc).__name__}: {exc}): not a run folder of this version"]) from None
+        summary["validation"] = entries
+        write_json(run_dir / "summary.json", summary)
+    finally:
+        lock.release()
     _print_validation(run_dir)
     return EXIT_OK if entries["passed"] else EXIT_FAILED
 
 
 def cmd_sweep(args) -> int:
-    from .experiments.sweep import FINISHED, run_sweep
+    from .experiments.sweep import finished, run_sweep
 
     if args.workers is not None and args.workers < 1:
         return _usage_error(f"--workers {args.workers}: must be >= 1")
-    frame = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+    frame = run_sweep(args.sweep, out_folder(args.out), workers=args.workers, scheduler=args.scheduler,
                       progress=not args.no_progress)
-    failed = frame[~frame["status"].isin(FINISHED)]
+    failed = frame[[not finished(r) for r in frame.to_dict("records")]]
     print(f"sweep folder: {args.out}  ({len(frame)} cases, {len(failed)} failed; table: sweep.parquet, sweep.csv)")
     for _, row in failed.iterrows():
         print(f"  failed {row['case']}: {row['error']}")
@@ -208,7 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a scenario headless and write its run folder")
     run.add_argument("scenario", help="scenario TOML file")
-    run.add_argument("--out", required=True, help="run folder to write")
+    run.add_argument("--out", required=True, help="run folder to write (a new folder)")
+    run.add_argument("--force", action="store_true", help="replace an existing run folder --out whole")
     run.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     run.add_argument("--end", type=float, help="override [simulation] end [s]")
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -245,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_ = sub.add_parser("compare", help="run the paper's law and SUMO's car-following models on one scenario")
     cmp_.add_argument("scenario", help="scenario TOML file")
     cmp_.add_argument("--out", required=True, help="folder for the run folders, comparison.csv and comparison.md")
+    cmp_.add_argument("--force", action="store_true", help="replace an existing comparison folder --out whole")
     cmp_.add_argument("--models", nargs="+", metavar="MODEL",
                       help="models to run (default: all): " + ", ".join(ALL_MODELS))
     cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
@@ -259,11 +313,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from .scenario import ScenarioError
-    from .sumo.kernel import SumoError
+    from .io.interrupts import file_size_limit_as_error
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    file_size_limit_as_error()
+    with warnings.catch_warnings():
+        if not args.debug:   # numpy's overflow warnings on absurd inputs: the error line says it
+            warnings.simplefilter("ignore", RuntimeWarning)
+        return _run_command(args)
+
+
+def _run_command(args) -> int:
+    """The command, with every error a user can act on as lines and an exit status."""
+    from .io.files import OutputError
+    from .io.run_folder import RunFolderError
+    from .scenario import ScenarioError
+    from .sumo.detectors import DetectorOutputError
+    from .sumo.kernel import SumoError
+
     try:
         return args.func(args)
     except ScenarioError as exc:
@@ -272,7 +340,12 @@ def main(argv=None) -> int:
         for line in exc.problems:
             print(f"error: {line}", file=sys.stderr)
         return EXIT_USAGE
-    except SumoError as exc:
+    except RunFolderError as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (SumoError, OutputError, DetectorOutputError) as exc:
         if args.debug:
             raise
         print(f"error: {exc}", file=sys.stderr)

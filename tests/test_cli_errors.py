@@ -22,8 +22,10 @@ def test_bad_input(tmp_path, kind, change, expected):
     code, err = bad_inputs.run_case(change, tmp_path)
     assert code == 2, err
     assert any(expected in line for line in err), err
-    assert all(line.startswith("error: ") and ".toml" in line for line in err), err
+    assert all(line.startswith("error: ") for line in err), err
+    assert any(bad_inputs.names_of(change) in line for line in err), err
     assert not (tmp_path / "out" / "summary.json").exists()
+    assert not list(tmp_path.glob(".*.staging-*")) and not list(tmp_path.glob(".*.lock"))
 
 
 def test_at_least_25_kinds():

@@ -39,7 +39,7 @@ def test_collision_stop_ends_the_run_with_ids_and_time(write_scenario, tmp_path,
     sc = write_scenario(IMPOSSIBLE | {"simulation": {"end": 20.0, "on_collision": "stop"}})
     code = main(["run", str(sc), "--out", str(tmp_path / "out"), "--no-progress"])
     s = summary_of(tmp_path / "out")
-    assert code == 1 and s["status"] == "collision"
+    assert code == 1 and s["status"] == "failed" and s["reason"] == "collision" and s["phase"] == "loop"
     assert "platoon.2 hit platoon.1" in s["cause"] and "t = " in s["cause"]
     assert s["time_end"] < 5
     traj = pd.read_csv(tmp_path / "out" / "trajectories.csv")
@@ -61,13 +61,13 @@ class RemoveVehicle(RunHook):
 @pytest.mark.parametrize("on_lost", ["continue", "stop"])
 def test_vehicle_removed_from_outside(write_scenario, tmp_path, on_lost):
     sc = load_scenario(write_scenario({"simulation": {"on_vehicle_lost": on_lost}}))
-    s = run_scenario(sc, tmp_path, progress=False, hooks=[RemoveVehicle()])
+    s = run_scenario(sc, tmp_path / "run", progress=False, hooks=[RemoveVehicle()])
     assert s["faults"] and s["faults"][0]["vehicle"] == "platoon.5"
     assert s["faults"][0]["time"] == pytest.approx(5.0, abs=0.11)
-    traj = pd.read_csv(tmp_path / "trajectories.csv")
+    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
     assert traj[traj["index"] == 5]["time"].max() < 5.1
     if on_lost == "stop":
-        assert s["status"] == "vehicle_lost" and "platoon.5" in s["cause"]
+        assert s["status"] == "failed" and s["reason"] == "vehicle_lost" and "platoon.5" in s["cause"]
         assert traj["time"].max() < 5.1
     else:
         assert s["status"] == "completed" and s["collisions"] == 0
@@ -86,13 +86,15 @@ class Broken(RunHook):
 
 def test_exception_in_plugin_code_stops_cleanly(write_scenario, tmp_path):
     sc = load_scenario(write_scenario())
-    s = run_scenario(sc, tmp_path, progress=False, hooks=[Broken()])
-    assert s["status"] == "plugin_error" and "user plugin bug" in s["cause"] and "Broken" in s["cause"]
-    assert "ValueError: user plugin bug" in (tmp_path / "plugin_error.txt").read_text()
-    traj = pd.read_csv(tmp_path / "trajectories.csv")
+    out = tmp_path / "run"
+    s = run_scenario(sc, out, progress=False, hooks=[Broken()])
+    assert s["status"] == "failed" and s["reason"] == "plugin_error"
+    assert "user plugin bug" in s["cause"] and "Broken" in s["cause"]
+    assert "ValueError: user plugin bug" in (out / "plugin_error.txt").read_text()
+    traj = pd.read_csv(out / "trajectories.csv")
     assert 2.9 < traj["time"].max() < 3.2
-    assert summary_of(tmp_path)["status"] == "plugin_error"
-    assert not list(tmp_path.glob("*.part"))
+    assert summary_of(out)["status"] == "failed"
+    assert not list(out.glob("*.part"))
 
 
 def _digest(path):

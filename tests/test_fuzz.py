@@ -84,6 +84,6 @@ def test_fuzzed_scenarios_never_crash(tmp_path_factory, capsys, mutations):
         assert not (out / "summary.json").exists()
     else:
         summary = json.loads((out / "summary.json").read_text())
-        assert summary["status"] in ("completed", "collision", "sumo_error")
+        assert summary["status"] in ("completed", "failed", "interrupted")
         pd.read_csv(out / "trajectories.csv")
     assert not list(tmp.rglob("*.part"))

@@ -89,7 +89,7 @@ def test_collision_is_detected_and_counted(write_scenario, tmp_path):
                          "simulation": {"end": 20.0, "on_collision": "stop"}})
     code, summary, _ = run(sc, tmp_path / "out")
     assert code == 1
-    assert summary["status"] == "collision" and summary["collisions"] >= 1
+    assert summary["status"] == "failed" and summary["reason"] == "collision" and summary["collisions"] >= 1
     ev = summary["collision_events"][0]
     assert ev["collider"] == "platoon.2" and ev["victim"] == "platoon.1"
     assert (tmp_path / "out" / "collisions.xml").read_text().count("<collision ") >= 1

@@ -80,10 +80,10 @@ def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
 
     summary = simulation.run_scenario(load_scenario(write_scenario()), tmp_path / "run", progress=False,
                                       hooks=[*default_hooks(), BadHook()])
-    assert summary["status"] == "sumo_error" and "no-such-vehicle" in summary["cause"]
+    assert summary["status"] == "failed" and summary["reason"] == "sumo_error" and "no-such-vehicle" in summary["cause"]
     assert 5.0 < summary["time_reached"] < 6.0
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert saved["status"] == "sumo_error"
+    assert saved["status"] == "failed" and saved["reason"] == "sumo_error"
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
     assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
 

@@ -61,7 +61,8 @@ def test_failing_case_is_recorded_and_rerun_skips_finished(tmp_path, capsys):
     assert "ramp_length" in capsys.readouterr().out
     table = pd.read_parquet(out / "sweep.parquet")
     assert list(table["profile.ramp_length"]) == [0.0, 200.0, 400.0]
-    assert list(table["status"]) == ["error", "completed", "completed"]
+    assert list(table["status"]) == ["failed", "completed", "completed"]
+    assert table.loc[0, "reason"] == "scenario_error"
     assert "ramp_length" in table.loc[0, "error"] and table.loc[1:, "error"].eq("").all()
     assert table.loc[1:, "steps"].eq(199).all()
     for run_dir in table.loc[1:, "run_dir"]:
@@ -72,7 +73,7 @@ def test_failing_case_is_recorded_and_rerun_skips_finished(tmp_path, capsys):
     failed_stamp = failed_result.stat().st_mtime_ns
     assert main(["sweep", sweep, "--out", str(out), "--workers", "2", "--no-progress"]) == 1
     again = pd.read_parquet(out / "sweep.parquet")
-    assert list(again["status"]) == ["error", "completed", "completed"]
+    assert list(again["status"]) == ["failed", "completed", "completed"]
     assert {d: (tmp_path / d / "summary.json").stat().st_mtime_ns for d in again.loc[1:, "run_dir"]} == stamps
     assert failed_result.stat().st_mtime_ns != failed_stamp  # the failed case was tried again
     assert json.loads((out / "sweep.json").read_text())["skipped"] == 2

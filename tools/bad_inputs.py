@@ -1,20 +1,25 @@
 #!/usr/bin/env python3
-"""Try many kinds of bad scenario input and print the one-line error each gives.
+"""Try many kinds of bad input and print the one-line error each gives.
 
-Usage: python tools/bad_inputs.py [--markdown]
+Usage: python tools/bad_inputs.py
 
-Each case is a variant of ``tests/data/short.toml`` (or raw text); the tool
-runs ``sumo-platoon run`` on it in-process and prints the exit status and the
-error lines.  ``tests/test_cli_errors.py`` runs the same cases and asserts
-exit status 2, one ``error:`` line naming the file and the expected words.
+Each case is a variant of ``tests/data/short.toml`` (or raw text), or a
+command line (:class:`Cli`: bad arguments, a bad ``--out``, a bad sweep file,
+a broken run folder for ``validate``, a locked folder); the tool runs the
+command in-process and prints the exit status and the error lines.
+``tests/test_cli_errors.py`` runs the same cases and asserts exit status 2,
+only ``error:`` lines, one naming the file (or folder) and the expected words,
+and that no run folder was left where none was before.
 """
 from __future__ import annotations
 
 import contextlib
 import io
+import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -31,7 +36,7 @@ CASES = [
      "[platoon].vehicles: must be an integer, got 'ten'"),
     ("wrong type: boolean for a number", {"platoon": {"time_headway": True}}, "[platoon].time_headway: must be a number"),
     ("negative time headway", {"platoon": {"time_headway": -1.0}},
-     "[platoon].time_headway: must be a finite number > 0 [s], got -1.0"),
+     "[platoon].time_headway: must be a number >= 0.01 and <= 100 [s], got -1.0"),
     ("zero step length", {"simulation": {"step_length": 0}},
      "[simulation].step_length: must be a number > 0 and <= 60 [s], got 0.0"),
     ("step length finer than SUMO's millisecond", {"simulation": {"step_length": 0.0005}},
@@ -84,34 +89,239 @@ CASES = [
 ]
 
 
+class Cli:
+    """A bad command line: ``args`` with ``{scenario}``, ``{out}`` and ``{dir}`` filled in.
+
+    ``scenario`` changes the short scenario as the cases above do; ``setup(folder)``
+    writes what the command is to find and may return a function that undoes
+    it; ``names`` is what the error line must name (default: the scenario file).
+    """
+
+    def __init__(self, args: list[str], scenario=None, setup: Callable | None = None, names: str = ".toml"):
+        self.args, self.scenario, self.setup, self.names = args, scenario or {}, setup, names
+
+    def __repr__(self) -> str:
+        return " ".join(self.args)
+
+
+def _file(name: str, text: str | bytes):
+    """A setup writing one file into the case's folder."""
+    def setup(folder: Path):
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        (path.write_bytes if isinstance(text, bytes) else path.write_text)(text)
+    return setup
+
+
+def _run_folder(broken: str | None = None, text: str = "{ not json"):
+    """A setup making ``{dir}/old`` a finished run folder (with ``broken`` overwritten by ``text``)."""
+    def setup(folder: Path):
+        from sumo_platoon.cli import main
+
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            main(["run", str(folder / "scenario.toml"), "--out", str(folder / "old"), "--no-progress",
+                  "--end", "5"])
+        if broken:
+            (folder / "old" / broken).write_text(text)
+    return setup
+
+
+def _locked(folder: Path):
+    """A setup holding the lock of ``{out}`` as a run writing it would."""
+    from sumo_platoon.io.run_folder import FolderLock
+
+    lock = FolderLock(folder / "out")
+    lock.acquire()
+    return lock.release
+
+
+def _no_display(folder: Path):
+    saved = {k: os.environ.pop(k) for k in ("DISPLAY", "WAYLAND_DISPLAY") if k in os.environ}
+    return lambda: os.environ.update(saved)
+
+
+def _sweep(text: str) -> Callable:
+    return _file("sweep.toml", f'scenario = "scenario.toml"\n{text}\n')
+
+
+NO_LANE_NET = "no-lane-net"
+EDGES_NEGATIVE = ('<edges>\n  <edge id="up" from="a" to="b" numLanes="1" speed="20"/>\n'
+                  '  <edge id="zone" from="b" to="c" numLanes="1" speed="-10"/>\n'
+                  '  <edge id="down" from="c" to="d" numLanes="1" speed="20"/>\n</edges>\n')
+NODES_NO_POSITION = '<nodes>\n  <node id="a" y="0"/>\n  <node id="b" x="1500" y="0"/>\n' \
+                    '  <node id="c" x="3000" y="0"/>\n  <node id="d" x="3500" y="0"/>\n</nodes>\n'
+SIGN_TO_ZERO = '<additional>\n  <variableSpeedSign id="to_zero" lanes="up_0">\n' \
+               '    <step time="5" speed="0"/>\n  </variableSpeedSign>\n</additional>\n'
+SIGN_STEEP = '<additional>\n  <variableSpeedSign id="steep" lanes="up_0">\n' \
+             '    <step time="5" speed="100"/>\n  </variableSpeedSign>\n</additional>\n'
+RUN = ["run", "{scenario}", "--out", "{out}", "--no-progress"]
+
+#: Bad inputs beyond scenario keys (issue 12): arguments, folders, sweep files, run folders, SUMO's limits.
+CASES += [
+    ("sensor seed below 0", {"sensor": {"seed": -1}}, "[sensor].seed: must be >= 0, got -1"),
+    ("sensor delay of 1e300 s", {"sensor": {"delay": 1e300}}, "[sensor].delay: must be a number >= 0 and <= 60"),
+    ("gains of 1e308", {"controller": {"speed_gain": 1e308}}, "[controller].speed_gain: must be a number > 0 and <= 1000"),
+    ("SUMO seed beyond its C int", {"simulation": {"seed": 3_000_000_000}},
+     "[simulation].seed: must be between -2147483648 and 2147483647"),
+    ("detector period of 1e-9 s", {"detectors": {"list": [{"position": 800.0, "period": 1e-9}]}},
+     "[detectors].list[0].period: must be a number >= 0.001"),
+    ("detector id SUMO writes unescaped", {"detectors": {"list": [{"position": 800.0, "id": "a&b"}]}},
+     "[detectors].list[0].id: must be a non-empty ASCII name"),
+    ("initial speed beyond any road vehicle", {"platoon": {"speed": 250.0}},
+     "[platoon].speed: must be a number >= 0 and <= 200"),
+    ("time headway too small for SUMO's millisecond steps", {"platoon": {"time_headway": 1e-300}},
+     "[platoon].time_headway: must be a number >= 0.01 and <= 100"),
+    ("speed sign stepping a route lane to 0", ("file", "signs.add.xml", SIGN_TO_ZERO),
+     "variableSpeedSign 'to_zero' steps lane 'up_0' of the platoon's route to speed 0"),
+    ("speed sign step too steep for the theorem", ("file", "signs.add.xml", SIGN_STEEP, {"profile": {"ramp_length": 50.0}}),
+     "variableSpeedSign 'steep' at t = 5 s (lane 'up_0' to 100 m/s): speed profile slope M = 1.8"),
+    ("edge with a negative speed (netconvert drops it silently)", ("edges", EDGES_NEGATIVE),
+     "edge 'zone': speed must be a number > 0 [m/s], got '-10'"),
+    ("netconvert's own reason (a node without a position)", ("nodes", NODES_NO_POSITION),
+     "netconvert failed on"),
+    (".net.xml whose route edge has no lane", NO_LANE_NET, "edge 'zone' has 0 lane(s)"),
+    ("--set through a number (simulation.end.x)", Cli(RUN + ["--set", "simulation.end.x=1"]),
+     "'simulation.end' is 90.0, not a table"),
+    ("--set a table to a number, then a key in it", Cli(RUN + ["--set", "platoon=5", "--set", "platoon.vehicles=3"]),
+     "'platoon' is 5, not a table"),
+    ("--out naming an existing file", Cli(RUN, setup=_file("out", "x"), names="out"),
+     "exists and is a file, not a folder"),
+    ("--out inside a file (cannot be created)", Cli(["run", "{scenario}", "--out", "{dir}/afile/out"],
+                                                    setup=_file("afile", "x"), names="afile"),
+     "cannot create the folder it goes in"),
+    ("--out empty", Cli(["run", "{scenario}", "--out", ""], names="--out"), "--out '': must name a folder"),
+    ("--out with a comma (SUMO splits file lists there)", Cli(["run", "{scenario}", "--out", "{dir}/a,b"],
+                                                              names="a,b"), "must not contain ','"),
+    ("--out an existing run folder, without --force", Cli(["run", "{scenario}", "--out", "{dir}/old"],
+                                                          setup=_run_folder(), names="old"),
+     "holds a run folder already; --force replaces it whole"),
+    ("--out a folder that is not a run folder, even with --force",
+     Cli(["run", "{scenario}", "--out", "{dir}/mine", "--force"], setup=_file("mine/notes.txt", "keep"),
+         names="mine"), "exists and is not a run folder (no summary.json)"),
+    ("--out a folder another run is writing (locked)", Cli(RUN, setup=_locked, names="out"),
+     "another run (pid"),
+    ("--gui without a display", Cli(RUN + ["--gui"], setup=_no_display, names="--gui"), "--gui: no display"),
+    ("compare --out naming an existing file", Cli(["compare", "{scenario}", "--out", "{out}", "--no-progress"],
+                                                  setup=_file("out", "x"), names="out"),
+     "exists and is a file, not a folder"),
+    ("sweep --out naming an existing file", Cli(["sweep", "{dir}/sweep.toml", "--out", "{out}", "--no-progress"],
+                                                setup=lambda f: (_sweep("")(f), _file("out", "x")(f))[0],
+                                                names="out"), "exists and is a file, not a folder"),
+    ("sweep file that is a folder", Cli(["sweep", "{dir}/sweepdir", "--out", "{out}"],
+                                        setup=_file("sweepdir/x", ""), names="sweepdir"), "cannot read sweep file"),
+    ("sweep file that is binary", Cli(["sweep", "{dir}/sweep.bin", "--out", "{out}"],
+                                      setup=_file("sweep.bin", bytes(range(256))), names="sweep.bin"),
+     "cannot read sweep file"),
+    ("sweep: misspelt [grid] key", Cli(["sweep", "{dir}/sweep.toml", "--out", "{out}"],
+                                       setup=_sweep("[grid]\nplatoon.time_headwy = [1.0, 1.2]"), names="sweep.toml"),
+     "[grid].platoon.time_headwy: unknown key (did you mean 'time_headway'?)"),
+    ("sweep: misspelt [[cases]] key", Cli(["sweep", "{dir}/sweep.toml", "--out", "{out}"],
+                                          setup=_sweep("[[cases]]\nprofile.ramp_lenght = 300.0"), names="sweep.toml"),
+     "[[cases]][0].profile.ramp_lenght: unknown key (did you mean 'ramp_length'?)"),
+    ("sweep: [grid] value of the wrong type", Cli(["sweep", "{dir}/sweep.toml", "--out", "{out}"],
+                                                  setup=_sweep('[grid]\nplatoon.time_headway = [1.0, "fast"]'),
+                                                  names="sweep.toml"),
+     "[grid].platoon.time_headway: must be a number, got 'fast'"),
+    ("validate: summary.json that is not JSON", Cli(["validate", "{dir}/old"], setup=_run_folder("summary.json"),
+                                                    names="summary.json"), "not readable as JSON"),
+    ("validate: scenario.json that is not JSON", Cli(["validate", "{dir}/old"], setup=_run_folder("scenario.json"),
+                                                     names="scenario.json"), "not readable as JSON"),
+    ("validate: detectors.json that is not JSON", Cli(["validate", "{dir}/old"],
+                                                      setup=_run_folder("detectors.json"), names="detectors.json"),
+     "not readable as JSON"),
+    ("validate: detectors.json of another layout", Cli(["validate", "{dir}/old"],
+                                                       setup=_run_folder("detectors.json", '{"detectors": 5}'),
+                                                       names="old"), "does not have this version's layout"),
+    ("scenario file named with a comma", Cli(["run", "{dir}/a,b.toml", "--out", "{out}"],
+                                             setup=lambda f: _copy_net(f, "a,b"), names="a,b"),
+     "a path with ',' cannot be given to SUMO"),
+]
+
+
+def _copy_net(folder: Path, name: str) -> None:
+    """Network files named with a comma next to a scenario naming them."""
+    import shutil
+
+    data = scenario_dict()
+    for key in ("nodes", "edges"):
+        src = Path(data["network"][key])
+        dst = folder / f"{name}{src.suffixes[0]}{src.suffixes[-1]}"
+        shutil.copy(src, dst)
+        data["network"][key] = str(dst)
+    (folder / f"{name}.toml").write_text(dump_toml(data), encoding="utf-8")
+
+
 def write_case(change, folder: Path) -> Path:
     """Write one case's scenario file into ``folder``."""
     path = folder / "scenario.toml"
+    data = scenario_dict()
     if change is None:
         return folder / "missing.toml"
     if change == "garbage-net":
         bad = folder / "bad.net.xml"
         bad.write_text(GARBAGE_NET)
-        data = scenario_dict()
         data["network"] = {"net": str(bad)}
-        path.write_text(dump_toml(data), encoding="utf-8")
+    elif change == NO_LANE_NET:
+        data["network"] = {"net": str(_no_lane_network(folder))}
+    elif isinstance(change, tuple) and change[0] in ("nodes", "edges"):
+        (folder / f"bad.{change[0]}.xml").write_text(change[1])
+        data["network"][change[0]] = str(folder / f"bad.{change[0]}.xml")
+    elif isinstance(change, tuple) and change[0] == "file":
+        (folder / change[1]).write_text(change[2])
+        data["traffic"] = {"additional": [str(folder / change[1])]}
+        apply_changes(data, change[3] if len(change) > 3 else {})
     elif callable(change):
         # a change of the text itself, for what a dict cannot say
-        path.write_text(change(dump_toml(scenario_dict())), encoding="utf-8")
+        path.write_text(change(dump_toml(data)), encoding="utf-8")
+        return path
     else:
-        path.write_text(dump_toml(apply_changes(scenario_dict(), change)), encoding="utf-8")
+        apply_changes(data, change)
+    path.write_text(dump_toml(data), encoding="utf-8")
     return path
 
 
+def _no_lane_network(folder: Path) -> Path:
+    """The short road's network with the lanes of edge 'zone' taken out."""
+    import re
+
+    from sumo_platoon.sumo.network import build_network
+
+    data = scenario_dict()
+    net = build_network(Path(data["network"]["nodes"]), Path(data["network"]["edges"]), folder / "built.net.xml")
+    text = re.sub(r'(<edge id="zone"[^>]*>)\s*<lane [^>]*/>', r"\1", net.read_text())
+    path = folder / "nolane.net.xml"
+    path.write_text(text)
+    return path
+
+
+def command_of(change, folder: Path) -> tuple[list[str], Callable | None]:
+    """The command line of one case, with its files written; and what undoes its setup."""
+    if not isinstance(change, Cli):
+        return ["run", str(write_case(change, folder)), "--out", str(folder / "out"), "--no-progress"], None
+    scenario = write_case(change.scenario, folder)
+    undo = change.setup(folder) if change.setup else None
+    fill = {"scenario": str(scenario), "out": str(folder / "out"), "dir": str(folder)}
+    return [a.format(**fill) for a in change.args], undo
+
+
 def run_case(change, folder: Path) -> tuple[int, list[str]]:
-    """Exit status and stderr lines of ``sumo-platoon run`` on one case."""
+    """Exit status and stderr lines of the command of one case."""
     from sumo_platoon.cli import main
 
-    scenario = write_case(change, folder)
+    args, undo = command_of(change, folder)
     err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(["run", str(scenario), "--out", str(folder / "out"), "--no-progress"])
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(args)
+    finally:
+        if callable(undo):
+            undo()
     return code, [ln for ln in err.getvalue().splitlines() if ln.strip()]
+
+
+def names_of(change) -> str:
+    """What the error line of a case must name."""
+    return change.names if isinstance(change, Cli) else ".toml"
 
 
 def main(argv=None) -> int:

@@ -25,16 +25,18 @@ import pandas as pd
 
 from ..analysis import comparison as cm
 from ..io.files import write_csv, write_text
+from ..io.interrupts import SignalNote, as_interrupted, signals_raise
+from ..io.run_folder import FolderTransaction
 from ..io.trajectories import read_trajectories
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..sumo.child import run_child
+from ..sumo.child import ChildProcesses, run_child
 from ..sumo.detectors import run_scenario_of
 from ..sumo.models import ALL_MODELS, EMISSION_CLASS
 
 #: comparison.csv columns: (name, header in comparison.md, digits, meaning with unit).
 COLUMNS = [
     ("model", "model", None, "[controller] model"),
-    ("status", "status", None, "run status (completed, collision, sumo_error, failed, ...)"),
+    ("status", "status", None, "run status (completed, failed, interrupted; the cause says why)"),
     ("collisions", "collisions", 0, "distinct colliding pairs SUMO reported"),
     ("headway_min_s", "h min [s]", 3, "smallest follower time headway (x_ahead - x)/v"),
     ("headway_max_s", "h max [s]", 3, "largest follower time headway"),
@@ -66,32 +68,37 @@ COLUMN_NAMES = [c[0] for c in COLUMNS]
 COMPARE_HOOKS = ["detectors", "emissions"]
 
 
-def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None = None) -> dict:
+def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None = None,
+              children: ChildProcesses | None = None) -> dict:
     """Run one model in its own process and return its comparison row."""
     spec = {"scenario": str(scenario), "overrides": dict(overrides or {}) | {"controller.model": model},
             "out_dir": str(run_dir), "hooks": COMPARE_HOOKS}
     t0 = wallclock.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sumo_platoon_compare_") as tmp:
-        result = run_child(spec, Path(tmp) / "spec.json")
-    wall = wallclock.perf_counter() - t0
-    summary_path = run_dir / "summary.json"
-    if not summary_path.is_file():
-        return failed_row(model, result.get("error") or f"the run's process ended with exit code "
-                                                       f"{result.get('exit')} and wrote no summary.json")
-    import json
-
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    try:
-        row = model_row(model, run_dir, summary)
-    except Exception as exc:  # a run that wrote nothing usable still gets a row
-        row = failed_row(model, f"metrics failed: {type(exc).__name__}: {exc}")
-    row["wall_s"] = wall
+        result = run_child(spec, Path(tmp) / "spec.json", children)
+    row = row_of_run(model, run_dir, result.get("error") or f"the run's process ended with exit code "
+                                                            f"{result.get('exit')} and wrote no summary.json")
+    row["wall_s"] = wallclock.perf_counter() - t0
     return row
 
 
-def failed_row(model: str, reason: str) -> dict:
+def row_of_run(model: str, run_dir: Path, missing: str) -> dict:
+    """The comparison row of a model's run folder (``missing``: the cause when there is none)."""
+    import json
+
+    summary_path = run_dir / "summary.json"
+    if not summary_path.is_file():
+        return failed_row(model, missing)
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    try:
+        return model_row(model, run_dir, summary)
+    except Exception as exc:  # a run that wrote nothing usable still gets a row
+        return failed_row(model, f"metrics failed: {type(exc).__name__}: {exc}")
+
+
+def failed_row(model: str, reason: str, status: str = "failed") -> dict:
     row = {c: math.nan for c in COLUMN_NAMES}
-    row.update(model=model, status="failed", cause=reason)
+    row.update(model=model, status=status, cause=reason)
     return row
 
 
@@ -184,30 +191,61 @@ def markdown_table(df: pd.DataFrame) -> str:
 
 
 def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None = None,
-            log=print) -> pd.DataFrame:
-    """Run every model on ``scenario`` and write comparison.csv and comparison.md under ``out_dir``."""
+            log=print, force: bool = False) -> pd.DataFrame:
+    """Run every model on ``scenario`` and write comparison.csv and comparison.md under ``out_dir``.
+
+    The comparison folder is a transaction like a run folder
+    (:class:`~sumo_platoon.io.run_folder.FolderTransaction`, marker
+    ``comparison.csv``): an existing one is replaced whole only with
+    ``force``.  On SIGINT or SIGTERM the running model's process ends as
+    interrupted, the models not run get a row saying so, and the tables are
+    written.
+    """
     models = list(models or ALL_MODELS)
     unknown = [m for m in models if m not in ALL_MODELS]
     if unknown:
         raise ScenarioError([f"--models: unknown model(s) {', '.join(unknown)}; allowed: {', '.join(ALL_MODELS)}"])
     sc = load_scenario(scenario, overrides)  # a scenario mistake is reported once, before any run
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for m in models:
-        log(f"[{m}] running ...")
-        row = run_model(Path(scenario), m, out_dir / m, overrides)
-        log(f"[{m}] {row['status']}" + (f": {row['cause']}" if row.get("cause") else "")
-            + (f" ({row['wall_s']:.1f} s)" if "wall_s" in row else ""))
-        rows.append(row)
-    df = pd.DataFrame(rows)
-    for c in COLUMN_NAMES + ["wall_s"]:
-        if c not in df.columns:
-            df[c] = np.nan
-    df = df[COLUMN_NAMES + ["wall_s"]]
-    write_csv(out_dir / "comparison.csv", df)
-    write_text(out_dir / "comparison.md", comparison_markdown(df, sc))
+    folder = FolderTransaction(out_dir, force=force, marker="comparison.csv", what="comparison folder")
+    staging = folder.begin()
+    try:
+        rows = _run_models(Path(scenario), models, staging, overrides, log)
+        with SignalNote():
+            df = pd.DataFrame(rows)
+            for c in COLUMN_NAMES + ["wall_s"]:
+                if c not in df.columns:
+                    df[c] = np.nan
+            df = df[COLUMN_NAMES + ["wall_s"]]
+            write_csv(staging / "comparison.csv", df)
+            write_text(staging / "comparison.md", comparison_markdown(df, sc))
+            folder.commit()
+    finally:
+        folder.release()
     return df
+
+
+def _run_models(scenario: Path, models: list[str], out_dir: Path, overrides, log) -> list[dict]:
+    """One row per model; after a signal the models not run get a row saying so."""
+    children = ChildProcesses()
+    rows: list[dict] = []
+    try:
+        with signals_raise():
+            for m in models:
+                log(f"[{m}] running ...")
+                row = run_model(scenario, m, out_dir / m, overrides, children)
+                log(f"[{m}] {row['status']}" + (f": {row['cause']}" if row.get("cause") else "")
+                    + (f" ({row['wall_s']:.1f} s)" if "wall_s" in row else ""))
+                rows.append(row)
+    except KeyboardInterrupt as exc:
+        stop = as_interrupted(exc)
+        with SignalNote():
+            children.terminate()   # the running model writes its run folder as interrupted
+            for m in models[len(rows):]:
+                ran = (out_dir / m / "summary.json").is_file()
+                rows.append(row_of_run(m, out_dir / m, "") if ran else
+                            failed_row(m, f"not run: the comparison was {stop.describe()}", "interrupted"))
+            log(f"comparison {stop.describe()}")
+    return rows
 
 
 def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:

@@ -15,14 +15,20 @@ of its dotted keys::
     [[cases]]                            # and/or listed cases (each one combined with every grid point)
     platoon.perturbations = [{ vehicle = 3, dx = 10.0 }]
 
+Every case is checked against the scenario schema before anything runs
+(a misspelt key or a value of the wrong type anywhere is exit status 2).
 Each case runs in its own Python process (one libsumo per process,
 :mod:`sumo_platoon.sumo.child`) and writes its run folder
-``DIR/cases/<case>/``; a case's identity is a hash of
-its overrides, so re-running the same sweep skips the cases already done
-and retries those that failed.  The results gather into ``DIR/sweep.csv``
-and ``DIR/sweep.parquet``: one row per case with its parameters (the dotted
-keys as columns) and its summary metrics.  A case that fails is recorded
-with its error and does not stop the others.
+``DIR/cases/<case>/``.  A case's folder name is a hash of its overrides; its
+identity (:func:`case_identity`) also covers the contents of the base
+scenario and of the files the case's scenario names, so re-running the same
+sweep skips the cases already done with the same inputs and runs again the
+ones whose inputs changed or that failed.  The results gather into
+``DIR/sweep.csv`` and ``DIR/sweep.parquet`` as the cases finish: one row per
+case with its parameters (the dotted keys as columns) and its summary
+metrics.  A case that fails is recorded with its error and does not stop the
+others.  On SIGINT or SIGTERM the running cases end as interrupted (their
+processes are ended with the command) and the table is written.
 
 Locally the cases run ``--workers`` at a time (default: the machine's cores);
 ``--scheduler ADDRESS`` sends exactly the same case function to a
@@ -34,24 +40,39 @@ import hashlib
 import itertools
 import json
 import os
+import shutil
 import time as wallclock
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from ..io.files import parquet_available, write_csv, write_json
+from ..io.files import parquet_available, write_csv, write_json, write_parquet
+from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
+from ..io.run_folder import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
-from ..sumo.child import run_child
+from ..sumo.child import ChildProcesses, result_path_of, run_child
 
 #: Run statuses that count as a finished case (not retried on a re-run).
-FINISHED = ("completed", "collision")
+FINISHED = ("completed",)
+#: Reasons of a failed run that still count as finished: a collision that stops the run is its outcome.
+FINISHED_REASONS = ("collision",)
 #: Summary entries copied into ``sweep.parquet`` (``last_vehicle`` is flattened).
-METRICS = ("status", "cause", "vehicles", "steps", "time_end", "collisions", "headway_min", "headway_max",
-           "max_speed_error", "max_abs_accel", "min_gap", "profile_lipschitz", "wall_seconds", "step_seconds")
+METRICS = ("status", "reason", "cause", "vehicles", "steps", "time_end", "collisions", "headway_min",
+           "headway_max", "max_speed_error", "max_abs_accel", "min_gap", "profile_lipschitz", "wall_seconds",
+           "step_seconds")
 SWEEP_KEYS = ("scenario", "set", "grid", "cases")
+#: Files of a case folder the sweep writes (besides the run folder's own).
+CASE_FILES = ("case.json", "result.json", "record.json")
+
+
+def finished(record: dict) -> bool:
+    """Whether a case's record is a finished case (not retried on a re-run)."""
+    return record.get("status") in FINISHED or (record.get("status") == "failed"
+                                                 and record.get("reason") in FINISHED_REASONS)
 
 
 @dataclass(frozen=True)
@@ -63,10 +84,11 @@ class Case:
     scenario: str
     overrides: dict
     out_dir: str
+    identity: str = ""   # case_identity: the overrides and the contents of the files they lead to
 
     def spec(self) -> dict:
         return {"index": self.index, "case": self.name, "scenario": self.scenario,
-                "overrides": self.overrides, "out_dir": self.out_dir}
+                "overrides": self.overrides, "out_dir": self.out_dir, "identity": self.identity, "force": True}
 
 
 def _flatten(table: dict, prefix: str = "") -> dict:
@@ -114,72 +136,167 @@ def load_sweep(path: str | Path, out_dir: str | Path) -> list[Case]:
     if problems:
         raise ScenarioError(problems)
     base_path = (path.parent / base).resolve()
-    load_scenario(base_path, fixed)  # a broken base scenario stops the sweep before anything runs
+    origins = {k: "[set]" for k in fixed} | {k: "[grid]" for k in grid}
+    _check_case(path, base_path, fixed, {k: "[set]" for k in fixed}, None)   # a broken base: one report, not one per case
 
-    out_dir = Path(out_dir).resolve()
+    out_dir = target_path(out_dir)
     keys = list(grid)
-    cases, seen = [], set()
+    cases, seen, report, digests = [], set(), {}, {}
     for point in itertools.product(*(grid[k] for k in keys)):
-        for extra in listed or [{}]:
-            overrides = fixed | dict(zip(keys, point)) | _flatten(extra)
+        for j, extra in enumerate(listed or [{}]):
+            extra = _flatten(extra)
+            overrides = fixed | dict(zip(keys, point)) | extra
             name = case_name(overrides)
             if name in seen:
                 continue
             seen.add(name)
-            cases.append(Case(len(cases), name, str(base_path), overrides, str(out_dir / "cases" / name)))
+            where = origins | {k: f"[[cases]][{j}]" for k in extra}
+            sc = _check_case(path, base_path, overrides, where, report)
+            identity = case_identity(base_path, overrides, sc, digests) if sc is not None else ""
+            cases.append(Case(len(cases), name, str(base_path), overrides, str(out_dir / "cases" / name), identity))
+    if report:
+        raise ScenarioError([line if n == 1 else f"{line} (in {n} of {len(cases)} cases)" for line, n in report.items()])
     return cases
 
 
+def _check_case(sweep: Path, base: Path, overrides: dict, origins: dict, report: dict | None):
+    """One case's scenario against the schema (no SUMO): the Scenario, or None with its problems in ``report``.
+
+    ``report`` counts each problem line, said in the sweep file's terms
+    (``sweep.toml: [grid].platoon.time_headway: ...``) where it is about one
+    of the overrides; with ``report`` None the problems are raised at once.
+    """
+    try:
+        return load_scenario(base, overrides)
+    except ScenarioError as exc:
+        lines = [_in_sweep_terms(line, base, sweep, origins) for line in exc.problems]
+        if report is None:
+            raise ScenarioError(lines) from None
+        for line in lines:
+            report[line] = report.get(line, 0) + 1
+        return None
+
+
+def _in_sweep_terms(line: str, base: Path, sweep: Path, origins: dict) -> str:
+    """A problem of a case's scenario, said where the sweep file sets the key (else naming the base file)."""
+    text = line[len(f"{base}: "):] if line.startswith(f"{base}: ") else line
+    for dotted, origin in sorted(origins.items(), key=lambda item: -len(item[0])):
+        table, _, name = dotted.partition(".")
+        key_rest = text[len(f"[{table}].{name}"):] if name and text.startswith(f"[{table}].{name}") else None
+        if key_rest is not None and key_rest[:1] in (":", " ", "["):
+            return f"{sweep}: {origin}.{dotted}{key_rest}"
+        table_rest = text[len(f"[{table}]"):] if text.startswith(f"[{table}]") else None
+        if table_rest is not None and table_rest[:1] in (":", " "):
+            return f"{sweep}: {origin}.{dotted}{table_rest}"
+        if text.startswith(f"override {dotted}:"):
+            return f"{sweep}: {origin}.{dotted}{text[len('override ' + dotted):]}"
+    if origins and line.startswith(f"{base}: "):
+        return f"{line} (with the overrides of {sweep.name})"
+    return line
+
+
+def case_identity(base: Path, overrides: dict, sc, digests: dict) -> str:
+    """A hash of a case's overrides and of the contents of the base scenario and of every file its scenario names.
+
+    ``digests`` caches file hashes by path (one read per file and sweep).
+    """
+    files = [str(base)] + [f for f in (sc.network.net, sc.network.nodes, sc.network.edges) if f]
+    files += list(sc.traffic.routes) + list(sc.traffic.additional)
+    h = hashlib.sha256(json.dumps(overrides, sort_keys=True, default=str).encode())
+    for f in files:
+        if f not in digests:
+            digests[f] = _file_digest(Path(f))
+        h.update(f.encode() + b"\0" + digests[f].encode())
+    return h.hexdigest()[:16]
+
+
+def _file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError as exc:
+        return f"unreadable: {exc.strerror}"
+    return h.hexdigest()
+
+
 # --- one case ----------------------------------------------------------------
-def run_case(spec: dict) -> dict:
+def run_case(spec: dict, children: ChildProcesses | None = None) -> dict:
     """Run one case in a fresh Python process and return its record.
 
     This is the function a process pool or a Dask worker executes: it needs
     only the package and the scenario files at the same paths.  It never
-    raises: a failure becomes a record with ``status = "error"`` and the
-    error's text.  The record is also kept as the case's ``record.json``.
+    raises: a failure becomes a record with ``status = "failed"``, its reason
+    and the error's text.  The case's run folder replaces the folder of an
+    earlier try whole; the spec, the child's result and the record are then
+    kept in it as ``case.json``, ``result.json`` and ``record.json``.
     """
     out = Path(spec["out_dir"])
-    out.mkdir(parents=True, exist_ok=True)
-    record_path = out / "record.json"
-    if record_path.exists():
-        record_path.unlink()
+    _drop_unfinished_try(out)
+    spec_path = out.parent / f".{out.name}.json"   # beside the folder: the run's transaction replaces the folder
     t0 = wallclock.perf_counter()
-    result = run_child(spec, out / "case.json")   # the case spec holds what the child reads
+    try:
+        result = run_child(spec, spec_path, children)
+    except InterruptedError as exc:   # the sweep was stopping when this case came to start
+        result = {"status": "interrupted", "reason": "not_run", "error": f"not run: {exc}"}
     summary = {}
-    if result["status"] not in ("error", "scenario_error"):
+    if result.get("reason") not in ("scenario_error", "crashed") or (out / "summary.json").is_file():
         try:
             summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         except (OSError, ValueError):
             summary = {}
     if summary:
-        error = "" if summary["status"] in FINISHED else summary.get("cause", summary["status"])
-        record = _record(spec, summary, error)
+        record = _record(spec, summary, "" if finished(summary) else summary.get("cause", summary["status"]))
     else:
-        record = _record(spec, {"status": "error"}, result.get("error") or "the case wrote no summary.json")
+        record = _record(spec, {"status": result.get("status", "failed"), "reason": result.get("reason", "error")},
+                         result.get("error") or "the case wrote no summary.json")
     record["case_seconds"] = wallclock.perf_counter() - t0
-    write_json(record_path, record)
+    _keep_case_files(out, spec_path, record)
     return record
+
+
+def _drop_unfinished_try(out: Path) -> None:
+    """A case folder that holds only the sweep's own files (a case that never ran): removed before a new try."""
+    if out.is_dir() and not (out / "summary.json").exists() and all(p.name in CASE_FILES for p in out.iterdir()):
+        shutil.rmtree(out)
+
+
+def _keep_case_files(out: Path, spec_path: Path, record: dict) -> None:
+    """Move the spec and the result into the case folder and write the record there."""
+    out.mkdir(parents=True, exist_ok=True)
+    for src, name in ((spec_path, "case.json"), (result_path_of(spec_path), "result.json")):
+        if src.exists():
+            os.replace(src, out / name)
+    write_json(out / "record.json", record)
 
 
 def _record(spec: dict, summary: dict, error: str = "") -> dict:
     rec = {"index": spec["index"], "case": spec["case"], "run_dir": spec["out_dir"], "error": error}
     rec["params"] = spec["overrides"]
+    rec["identity"] = spec.get("identity", "")
     rec["metrics"] = {k: summary.get(k) for k in METRICS if k in summary}
     for k, v in (summary.get("last_vehicle") or {}).items():
         rec["metrics"][f"last_vehicle.{k}"] = v
-    rec["status"] = summary.get("status", "error")
+    rec["status"] = summary.get("status", "failed")
+    rec["reason"] = summary.get("reason", "")
     return rec
 
 
 def finished_record(case: Case) -> dict | None:
-    """The stored record of a case that already finished, else None."""
+    """The stored record of a case that already finished with the same inputs, else None."""
     path = Path(case.out_dir) / "record.json"
     try:
         rec = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return rec if rec.get("status") in FINISHED and rec.get("params") == case.overrides else None
+    same = rec.get("params") == case.overrides and rec.get("identity") == case.identity
+    return rec if same and finished(rec) and (Path(case.out_dir) / "summary.json").is_file() else None
+
+
+def not_run_record(case: Case, why: str) -> dict:
+    """The record of a case the sweep did not get to run (it was interrupted)."""
+    return _record(case.spec(), {"status": "interrupted", "reason": "not_run"}, why)
 
 
 # --- the sweep ---------------------------------------------------------------
@@ -193,7 +310,7 @@ class CaseProgress:
 
     def update(self, record: dict) -> None:
         self.done += 1
-        self.failed += record.get("status") not in FINISHED
+        self.failed += not finished(record)
         self.bar.show(self.done / max(self.total, 1), f"{self.done}/{self.total} cases  {self.failed} failed  "
                       f"{wallclock.perf_counter() - self.t0:6.1f} s", force=True)
 
@@ -201,16 +318,32 @@ class CaseProgress:
         self.bar.close()
 
 
-def _execute_local(specs: list[dict], workers: int):
+def _execute_local(specs: list[dict], workers: int, on_record) -> None:
+    """Run the cases ``workers`` at a time; ``on_record(record)`` in this thread as each one ends.
+
+    On SIGINT or SIGTERM the case processes still running are ended (they
+    write their runs as interrupted, and their records still come), the
+    cases not started are left, and the signal is raised again as
+    :class:`~sumo_platoon.io.interrupts.Interrupted`.
+    """
+    children = ChildProcesses()
     # threads suffice: each case is a child process, so the cases do run in parallel
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_case, s) for s in specs]
+        futures = [pool.submit(run_case, s, children) for s in specs]
+        seen = set()
         try:
-            for fut in as_completed(futures):
-                yield fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
+            with signals_raise():
+                for fut in as_completed(futures):
+                    seen.add(fut)
+                    on_record(fut.result())
+        except KeyboardInterrupt:
+            with SignalNote():
+                for fut in futures:
+                    fut.cancel()
+                children.terminate()
+                for fut in futures:
+                    if fut not in seen and not fut.cancelled():
+                        on_record(fut.result())
             raise
 
 
@@ -226,17 +359,26 @@ def dask_client(address: str):
         raise ScenarioError([f"--scheduler {address}: cannot reach the Dask scheduler ({exc})"]) from None
 
 
-def _execute_dask(specs: list[dict], client):
+def _execute_dask(specs: list[dict], client, on_record) -> None:
+    """The same cases on a Dask cluster; on a signal the futures not done are cancelled (cases already
+    running on a worker go on there: Dask cannot end their processes)."""
     from dask.distributed import as_completed as dask_completed
 
     futures = [client.submit(run_case, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False)
                for s in specs]
-    for fut in dask_completed(futures):
-        try:
-            yield fut.result()
-        except Exception as exc:  # the worker itself died or the task was lost
-            spec = specs[futures.index(fut)]
-            yield _record(spec, {"status": "error"}, f"Dask: {type(exc).__name__}: {exc}")
+    try:
+        with signals_raise():
+            for fut in dask_completed(futures):
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # the worker itself died or the task was lost
+                    spec = specs[futures.index(fut)]
+                    rec = _record(spec, {"status": "failed", "reason": "crashed"}, f"Dask: {type(exc).__name__}: {exc}")
+                on_record(rec)
+    except KeyboardInterrupt:
+        with SignalNote():
+            client.cancel(futures)
+        raise
 
 
 def records_frame(records: list[dict]) -> pd.DataFrame:
@@ -251,44 +393,118 @@ def records_frame(records: list[dict]) -> pd.DataFrame:
                 row[k] = v
         row["run_dir"] = rec["run_dir"]
         rows.append(row)
-    return pd.DataFrame(rows)
+    return _one_type_per_column(pd.DataFrame(rows))
+
+
+def _one_type_per_column(frame: pd.DataFrame) -> pd.DataFrame:
+    """A column whose values have several Python types (not just ints and floats) as JSON text: Parquet
+    needs one type per column."""
+    for c in frame.columns:
+        if frame[c].dtype != object:
+            continue
+        kinds = {type(v) for v in frame[c] if v is not None and not (isinstance(v, float) and np.isnan(v))}
+        if len(kinds) > 1 and not kinds <= {int, float}:
+            frame[c] = [v if isinstance(v, str) else json.dumps(v, default=str) for v in frame[c]]
+    return frame
+
+
+class SweepTable:
+    """``sweep.csv``, ``sweep.parquet`` and ``sweep.json``, written again as each case ends."""
+
+    def __init__(self, out_dir: Path, sweep_file: Path, cases: list[Case]):
+        self.out_dir, self.sweep_file, self.cases = out_dir, sweep_file, cases
+        self.records: dict[str, dict] = {}
+        self.skipped = 0
+        self.interrupted: str | None = None
+
+    def add(self, record: dict) -> None:
+        self.records[record["case"]] = record
+        self.write()
+
+    def write(self) -> pd.DataFrame:
+        records = list(self.records.values())
+        if self.interrupted:
+            records += [not_run_record(c, f"not run: the sweep was {self.interrupted}") for c in self.cases
+                        if c.name not in self.records]
+        frame = records_frame(records)
+        write_csv(self.out_dir / "sweep.csv", frame)
+        if parquet_available():
+            write_parquet(self.out_dir / "sweep.parquet", frame)
+        write_json(self.out_dir / "sweep.json", {
+            "sweep_file": str(Path(self.sweep_file).resolve()), "cases": len(self.cases), "done": len(self.records),
+            "skipped": self.skipped, "failed": int(sum(not finished(r) for r in self.records.values())),
+            "interrupted": self.interrupted or ""})
+        return frame
+
+
+def check_sweep_folder(out_dir: Path) -> None:
+    """A sweep writes into a new folder, an empty one or a sweep folder (it goes on where it stopped)."""
+    if not out_dir.exists():
+        return
+    if not out_dir.is_dir():
+        raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
+    entries = {p.name for p in out_dir.iterdir()}
+    if entries and not entries & {"sweep.json", "cases"}:
+        raise RunFolderError(f"{out_dir}: exists and is not a sweep folder (no sweep.json); choose another --out")
 
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True) -> pd.DataFrame:
-    """Run every case of a sweep not already finished; write and return the sweep table."""
-    out_dir = Path(out_dir)
+    """Run every case of a sweep not already finished; write and return the sweep table.
+
+    The sweep folder is locked while the sweep runs (a second sweep into it
+    is refused).  A SIGINT or SIGTERM ends the running cases as interrupted,
+    writes the table and is raised again as
+    :class:`~sumo_platoon.io.interrupts.Interrupted`.
+    """
+    out_dir = target_path(out_dir)
     cases = load_sweep(sweep_file, out_dir)
+    check_sweep_folder(out_dir)
     client = dask_client(scheduler) if scheduler else None  # before anything is written
-    out_dir.mkdir(parents=True, exist_ok=True)
-    records, todo = [], []
-    for case in cases:
-        rec = finished_record(case)
-        (records.append(rec) if rec else todo.append(case))
-    bar = CaseProgress(len(cases), progress)
-    for rec in records:
-        bar.update(rec)
-    specs = [c.spec() for c in todo]
-    if client is not None:
-        results = _execute_dask(specs, client)
-    else:
-        results = _execute_local(specs, workers or os.cpu_count() or 1)
     try:
-        for rec in results:
-            records.append(rec)
-            bar.update(rec)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunFolderError(f"{out_dir}: cannot create the sweep folder ({exc.strerror}: {exc.filename})") from None
+    lock = FolderLock(out_dir)
+    lock.acquire()
+    try:
+        return _run_cases(Path(sweep_file), out_dir, cases, workers, client, progress)
     finally:
-        bar.close()
+        lock.release()
         if client is not None:
             client.close()
-        frame = records_frame(records)
-        write_csv(out_dir / "sweep.csv", frame)
-        if parquet_available():
-            tmp = out_dir / "sweep.parquet.part"
-            frame.to_parquet(tmp, index=False)
-            os.replace(tmp, out_dir / "sweep.parquet")
-        write_json(out_dir / "sweep.json", {"sweep_file": str(Path(sweep_file).resolve()), "cases": len(cases),
-                                            "done": len(records), "skipped": len(cases) - len(todo),
-                                            "failed": int(sum(r["status"] not in FINISHED for r in records))})
-    return frame
 
+
+def _run_cases(sweep_file: Path, out_dir: Path, cases: list[Case], workers, client, progress) -> pd.DataFrame:
+    table = SweepTable(out_dir, sweep_file, cases)
+    todo = []
+    for case in cases:
+        rec = finished_record(case)
+        if rec:
+            table.records[case.name] = rec
+        else:
+            todo.append(case)
+    table.skipped = len(cases) - len(todo)
+    bar = CaseProgress(len(cases), progress)
+    for rec in table.records.values():
+        bar.update(rec)
+    table.write()
+
+    def on_record(rec: dict) -> None:
+        table.add(rec)
+        bar.update(rec)
+
+    specs = [c.spec() for c in todo]
+    try:
+        if client is not None:
+            _execute_dask(specs, client, on_record)
+        else:
+            _execute_local(specs, workers or os.cpu_count() or 1, on_record)
+    except KeyboardInterrupt as exc:
+        with SignalNote():
+            table.interrupted = as_interrupted(exc).describe()
+            table.write()
+        raise
+    finally:
+        bar.close()
+    return table.write()

@@ -1,11 +1,14 @@
 """Run-folder files: atomic writes of JSON, CSV and text, and what holds signals back meanwhile.
 
-A file is written under a temporary name and renamed when complete, so a
-file under its final name is never half written.
+A file is written under a temporary name (``NAME.<pid>.part``), flushed to
+disk and renamed when complete, so a file under its final name is never half
+written.  A write that fails removes its part file and raises
+:class:`OutputError` naming the file (a full disk, a file-size limit).
 """
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 import os
@@ -14,6 +17,67 @@ import threading
 from pathlib import Path
 
 import numpy as np
+
+#: errno values of a disk that is full: no space, a file-size limit (RLIMIT_FSIZE), a quota.
+DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
+class OutputError(OSError):
+    """A run-folder file that could not be written; ``str`` names the file and the system's reason."""
+
+    def __init__(self, name: str, exc: OSError):
+        super().__init__(exc.errno, exc.strerror or str(exc))
+        self.name = name
+
+    def __str__(self) -> str:
+        return f"cannot write {self.name}: {self.strerror}"
+
+    @property
+    def disk_full(self) -> bool:
+        return self.errno in DISK_FULL
+
+
+def part_path(path: Path) -> Path:
+    """The temporary name a file is written under before it gets its own."""
+    path = Path(path)
+    return path.with_name(f"{path.name}.{os.getpid()}.part")
+
+
+def fsync_file(path: Path) -> None:
+    """Flush one file's data to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def discard(path: Path) -> None:
+    """Remove a part file, if it is there."""
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _write_atomic(path: Path, write) -> None:
+    """``write(tmp)`` a part file, flush it, give it its name; on failure remove it (OutputError for I/O)."""
+    path = Path(path)
+    tmp = part_path(path)
+    try:
+        write(tmp)
+        fsync_file(tmp)
+        os.replace(tmp, path)
+    except OutputError:
+        discard(tmp)
+        raise
+    except OSError as exc:
+        discard(tmp)
+        raise OutputError(path.name, exc) from None
+    except BaseException:
+        discard(tmp)
+        raise
+
 
 def _clean(obj):
     """JSON-safe copy: NaN/inf become null, numpy scalars become Python."""
@@ -29,26 +93,24 @@ def _clean(obj):
 
 
 def write_json(path: Path, data: dict) -> None:
-    """Write JSON atomically (temporary file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(_clean(data), indent=2, sort_keys=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    """Write JSON atomically (temporary file, flushed, then renamed)."""
+    text = json.dumps(_clean(data), indent=2, sort_keys=False) + "\n"
+    _write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def write_csv(path: Path, df) -> None:
     """Write a DataFrame as CSV atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, path)
+    _write_atomic(path, lambda tmp: df.to_csv(tmp, index=False))
 
 
 def write_text(path: Path, text: str) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    """Write text atomically."""
+    _write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def write_parquet(path: Path, df) -> None:
+    """Write a DataFrame as Parquet atomically (needs pyarrow)."""
+    _write_atomic(path, lambda tmp: df.to_parquet(tmp, index=False))
 
 
 @contextlib.contextmanager

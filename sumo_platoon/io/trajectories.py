@@ -6,12 +6,13 @@ the package reads them back (Parquet when it is there, else CSV).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
 import numpy as np
 
-from .files import parquet_available, signals_deferred
+from .files import OutputError, discard, fsync_file, parquet_available, part_path, signals_deferred
 
 #: Columns of ``trajectories.csv`` / ``.parquet``, in order, with units.
 TRAJECTORY_COLUMNS = {
@@ -52,8 +53,8 @@ class TrajectoryWriter:
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
-        self._csv_tmp = self.csv_path.with_name(self.csv_path.name + ".part")
-        self._pq_tmp = self.parquet_path.with_name(self.parquet_path.name + ".part")
+        self._csv_tmp = part_path(self.csv_path)
+        self._pq_tmp = part_path(self.parquet_path)
         self.arrow = parquet_available()
         self.parquet = parquet and self.arrow
         self.csv = csv or not self.parquet
@@ -62,9 +63,10 @@ class TrajectoryWriter:
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
-        self._csv = open(self._csv_tmp, "wb") if self.csv else None
-        if self._csv:
-            self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
+        with _writing(self.csv_path.name):
+            self._csv = open(self._csv_tmp, "wb") if self.csv else None
+            if self._csv:
+                self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
         self._csv_writer = None
         self._pq_writer = None
         self._schema = None
@@ -116,18 +118,20 @@ class TrajectoryWriter:
         else:
             table = table.cast(self._schema)
         if self._csv is not None:
-            if self._csv_writer is None:
-                self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
-                                                   write_options=pacsv.WriteOptions(include_header=False))
-            self._csv_writer.write_table(table)
+            with _writing(self.csv_path.name):
+                if self._csv_writer is None:
+                    self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
+                                                       write_options=pacsv.WriteOptions(include_header=False))
+                self._csv_writer.write_table(table)
         if self.parquet:
-            if self._pq_writer is None:
-                # dictionary pages only where values repeat (ids, labels, edges): trying them on
-                # the float columns is most of Parquet's default cost (measured 2.4x slower)
-                self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
-                                                   use_dictionary=[c for c in ("vehicle", "mode", "edge")
-                                                                   if c in table.column_names])
-            self._pq_writer.write_table(table)
+            with _writing(self.parquet_path.name):
+                if self._pq_writer is None:
+                    # dictionary pages only where values repeat (ids, labels, edges): trying them on
+                    # the float columns is most of Parquet's default cost (measured 2.4x slower)
+                    self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
+                                                       use_dictionary=[c for c in ("vehicle", "mode", "edge")
+                                                                       if c in table.column_names])
+                self._pq_writer.write_table(table)
 
     def _write_pandas(self, cols: dict, labels: dict) -> None:
         cols = dict(cols)
@@ -136,21 +140,69 @@ class TrajectoryWriter:
                 cols[c] = np.asarray(labels[c], dtype=object)[codes]
         import pandas as pd
 
-        pd.DataFrame(cols).to_csv(self._csv, index=False, header=False)
+        with _writing(self.csv_path.name):
+            pd.DataFrame(cols).to_csv(self._csv, index=False, header=False)
+
+    def flush_buffers(self) -> None:
+        """Hand what the open CSV file holds in memory to the system (before a fork: it must not be written twice)."""
+        if self._csv is not None:
+            with _writing(self.csv_path.name):
+                self._csv.flush()
 
     def close(self) -> None:
-        """Flush what is buffered and give the files their final names."""
+        """Flush what is buffered, flush the files to disk and give them their final names.
+
+        If any of it fails, the part files are removed (:meth:`abort`) and
+        :class:`~sumo_platoon.io.files.OutputError` names the file.
+        """
         try:
             self.flush()
-        finally:
+            done = []
             if self._csv_writer is not None:
-                self._csv_writer.close()
+                with _writing(self.csv_path.name):
+                    self._csv_writer.close()
             if self._csv is not None:
-                self._csv.close()
-                os.replace(self._csv_tmp, self.csv_path)
+                with _writing(self.csv_path.name):
+                    self._csv.close()
+                done.append((self._csv_tmp, self.csv_path))
             if self._pq_writer is not None:
-                self._pq_writer.close()
-                os.replace(self._pq_tmp, self.parquet_path)
+                with _writing(self.parquet_path.name):
+                    self._pq_writer.close()
+                done.append((self._pq_tmp, self.parquet_path))
+            for tmp, path in done:   # every file on disk before any gets its name
+                with _writing(path.name):
+                    fsync_file(tmp)
+            for tmp, path in done:
+                os.replace(tmp, path)
+        except BaseException:
+            self.abort()
+            raise
+
+    def abort(self) -> None:
+        """Close the files without keeping them: a failed write leaves no part file and no trajectory file."""
+        for handle in (self._csv_writer, self._csv, self._pq_writer):
+            if handle is not None:
+                try:
+                    handle.close()
+                except Exception:
+                    pass
+        self._csv_writer = self._csv = self._pq_writer = None
+        self._buf.clear()
+        self._rows_buffered = 0
+        self.rows_written = 0
+        for tmp in (self._csv_tmp, self._pq_tmp):
+            discard(tmp)
+
+
+@contextlib.contextmanager
+def _writing(name: str):
+    """Turn an I/O error while writing ``name`` into an OutputError that names it."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(name, exc) from None
 
 
 def trajectory_files(run_dir: Path) -> list[Path]:

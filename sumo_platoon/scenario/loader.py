@@ -259,8 +259,14 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     """
     path = Path(path)
     raw = read_toml(path)
+    wrong = []
     for dotted, value in (overrides or {}).items():
-        apply_override(raw, dotted, value)
+        try:
+            apply_override(raw, dotted, value)
+        except ScenarioError as exc:
+            wrong += [f"{path}: {p}" for p in exc.problems]
+    if wrong:
+        raise ScenarioError(wrong)
     sc = validate(raw, str(path))
     problems = []
     network = {}
@@ -271,6 +277,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
         full = resolve_file(path, rel)
         if not full.is_file():
             problems.append(f"{path}: [network].{name}: file not found: {full}")
+        problems += _comma_problem(path, f"[network].{name}", full)
         network[name] = str(full)
     lists = {}
     for table, names in FILE_LIST_KEYS.items():
@@ -280,6 +287,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
                 full = resolve_file(path, rel)
                 if not full.is_file():
                     problems.append(f"{path}: [{table}].{name}: file not found: {full}")
+                problems += _comma_problem(path, f"[{table}].{name}", full)
                 files.append(str(full))
             lists.setdefault(table, {})[name] = tuple(files)
     if problems:
@@ -287,6 +295,14 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     changes = {"network": dataclasses.replace(sc.network, **network), "source": str(path.resolve())}
     changes |= {t: dataclasses.replace(getattr(sc, t), **v) for t, v in lists.items()}
     return dataclasses.replace(sc, **changes)
+
+
+def _comma_problem(scenario: Path, where: str, full: Path) -> list[str]:
+    """SUMO and netconvert split their file options at commas: such a path cannot be given to them."""
+    if "," not in str(full):
+        return []
+    return [f"{scenario}: {where}: {full}: a path with ',' cannot be given to SUMO (it splits file lists "
+            "there): rename or move the file"]
 
 
 #: Keys of older run folders' ``scenario.json`` that this version no longer has.
@@ -333,9 +349,20 @@ def parse_assignments(items) -> dict:
 
 
 def apply_override(raw: dict, dotted: str, value) -> None:
-    """Set ``raw[table][key] = value`` for a dotted key ``table.key``."""
+    """Set ``raw[table][key] = value`` for a dotted key ``table.key``.
+
+    A dotted key that runs through a value that is not a table (``simulation.end.x``
+    while ``simulation.end`` is a number) is a :class:`ScenarioError`.
+    """
     parts = dotted.split(".")
+    if not all(parts):
+        raise ScenarioError([f"override {dotted}: a dotted key needs a name between its dots, "
+                             "for example platoon.vehicles"])
     node = raw
-    for p in parts[:-1]:
+    for j, p in enumerate(parts[:-1]):
         node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            inner = ".".join(parts[:j + 1])
+            raise ScenarioError([f"override {dotted}: '{inner}' is {node!r}, not a table, so it cannot "
+                                 f"hold the key '{parts[j + 1]}'"])
     node[parts[-1]] = value

@@ -78,6 +78,41 @@ def between(lo, hi):
     return check
 
 
+def up_to(hi):
+    """A finite number > 0 and <= hi (a gain, a scale: beyond hi it makes no physical sense)."""
+    def check(v):
+        return None if 0 < v <= hi else f"must be a number > 0 and <= {hi:g}"
+    return check
+
+
+def at_most(hi):
+    """A finite number >= 0 and <= hi (a delay, a lag, a noise)."""
+    def check(v):
+        return None if 0 <= v <= hi else f"must be a number >= 0 and <= {hi:g}"
+    return check
+
+
+#: SUMO keeps its seed in a C int.
+SUMO_SEED_RANGE = (-2**31, 2**31 - 1)
+#: [s] SUMO's time resolution: a detector period below it is 0 to SUMO.
+SUMO_TIME_STEP = 0.001
+#: [m/s] the fastest a platoon may start or be told to drive: beyond any road vehicle.
+MAX_SPEED = 200.0
+#: [1/s] the fastest decay a gain may ask for (a time constant of 1 ms).
+MAX_GAIN = 1000.0
+#: [s] the longest sensor delay or actuator lag.
+MAX_DELAY = 60.0
+
+
+def headway_ok(v):
+    # below 10 ms the spacing law u = e2/T outruns any step SUMO takes; beyond 100 s it is no platoon
+    return None if 0.01 <= v <= 100 else "must be a number >= 0.01 and <= 100"
+
+
+def period_ok(v):
+    return None if SUMO_TIME_STEP <= v <= 1e7 else f"must be a number >= {SUMO_TIME_STEP} (SUMO's time step) and <= 1e7"
+
+
 def step_length_ok(v):
     # SUMO keeps time in whole milliseconds
     if not (0 < v <= 60 and math.isfinite(v)):
@@ -128,7 +163,7 @@ class SimulationTable:
     end: float = key(REQUIRED, between(0.001, 1e7), "s", "simulation end time")
     integrator: str = key("euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic")
-    seed: int = key(42, None, "", "SUMO random seed")
+    seed: int = key(42, between(*SUMO_SEED_RANGE), "", "SUMO random seed (a C int)")
     on_vehicle_lost: str = key("continue", one_of("continue", "stop"), "",
                                "what a platoon vehicle that leaves SUMO without arriving does to the run")
     on_collision: str = key("continue", one_of("continue", "stop"), "",
@@ -166,8 +201,8 @@ class PlatoonTable:
 
     id: str = key("platoon", sumo_id, "", "prefix of the SUMO vehicle ids (<id>.1 is the leader)")
     vehicles: int = key(REQUIRED, between(1, 100_000), "", "number of vehicles n")
-    time_headway: float = key(REQUIRED, positive, "s", "constant time headway T")
-    speed: float | None = key(None, non_negative, "m/s",
+    time_headway: float = key(REQUIRED, headway_ok, "s", "constant time headway T")
+    speed: float | None = key(None, at_most(MAX_SPEED), "m/s",
                               "initial speed of every vehicle; omitted: each starts on the target curve, at v_d(x)")
     leader_position: float = key(REQUIRED, finite, "m", "leader's front bumper along the route")
     lane: int = key(0, at_least(0), "", "lane index on the route's edges")
@@ -211,11 +246,11 @@ class LawOverrideTable:
 
     vehicle: int = key(REQUIRED, at_least(1), "", "1-based vehicle index (1 = leader)")
     speed_law: str | None = key(None, one_of(*DECAY_LAWS), "", _law_doc("speed"))
-    speed_gain: float | None = key(None, positive, "1/s", "decay rate k of the speed error near 0")
-    speed_scale: float | None = key(None, positive, "m/s", "e0 of the saturated/tanh speed law")
+    speed_gain: float | None = key(None, up_to(MAX_GAIN), "1/s", "decay rate k of the speed error near 0")
+    speed_scale: float | None = key(None, up_to(1000.0), "m/s", "e0 of the saturated/tanh speed law")
     spacing_law: str | None = key(None, one_of(*DECAY_LAWS), "", _law_doc("spacing"))
-    spacing_gain: float | None = key(None, positive, "1/s", "decay rate k of the spacing error near 0")
-    spacing_scale: float | None = key(None, positive, "m", "e0 of the saturated/tanh spacing law")
+    spacing_gain: float | None = key(None, up_to(MAX_GAIN), "1/s", "decay rate k of the spacing error near 0")
+    spacing_scale: float | None = key(None, up_to(1000.0), "m", "e0 of the saturated/tanh spacing law")
 
 
 @dataclass(frozen=True)
@@ -224,11 +259,13 @@ class ControllerTable:
 
     model: str = key("paper", one_of(*MODELS), "", "who drives the platoon")
     speed_law: str = key("linear", one_of(*DECAY_LAWS), "", _law_doc("speed"))
-    speed_gain: float = key(1.0, positive, "1/s", "decay rate k of the speed error near 0")
-    speed_scale: float = key(1.0, positive, "m/s", "e0 of the saturated/tanh speed law (the rate saturates at k*e0)")
+    speed_gain: float = key(1.0, up_to(MAX_GAIN), "1/s", "decay rate k of the speed error near 0")
+    speed_scale: float = key(1.0, up_to(1000.0), "m/s",
+                             "e0 of the saturated/tanh speed law (the rate saturates at k*e0)")
     spacing_law: str = key("linear", one_of(*DECAY_LAWS), "", _law_doc("spacing"))
-    spacing_gain: float = key(1.0, positive, "1/s", "decay rate k of the spacing error near 0")
-    spacing_scale: float = key(1.0, positive, "m", "e0 of the saturated/tanh spacing law (the rate saturates at k*e0)")
+    spacing_gain: float = key(1.0, up_to(MAX_GAIN), "1/s", "decay rate k of the spacing error near 0")
+    spacing_scale: float = key(1.0, up_to(1000.0), "m",
+                               "e0 of the saturated/tanh spacing law (the rate saturates at k*e0)")
     spacing_policy: str = key("paper", one_of("paper", "standstill"), "",
                               "paper: x_ahead - x = T*v front to front; standstill: gap = s0 + T*v bumper to bumper "
                               "(the detectors' prediction follows it)")
@@ -250,17 +287,17 @@ class ActuatorTable:
 
     max_accel: float | None = key(None, positive, "m/s^2", "acceleration limit (omitted: none)")
     max_decel: float | None = key(None, positive, "m/s^2", "braking limit, a positive number (omitted: none)")
-    lag: float = key(0.0, non_negative, "s", "time constant tau of a first-order actuator lag (0: none)")
+    lag: float = key(0.0, at_most(MAX_DELAY), "s", "time constant tau of a first-order actuator lag (0: none)")
 
 
 @dataclass(frozen=True)
 class SensorTable:
     """``[sensor]``: noise and delay of what the law measures."""
 
-    gap_noise: float = key(0.0, non_negative, "m", "standard deviation of the measured gap")
-    speed_noise: float = key(0.0, non_negative, "m/s", "standard deviation of the measured speeds")
-    delay: float = key(0.0, non_negative, "s", "measurement delay (rounded to whole steps)")
-    seed: int = key(0, None, "", "seed of the sensor noise")
+    gap_noise: float = key(0.0, at_most(1000.0), "m", "standard deviation of the measured gap")
+    speed_noise: float = key(0.0, at_most(1000.0), "m/s", "standard deviation of the measured speeds")
+    delay: float = key(0.0, at_most(MAX_DELAY), "s", "measurement delay (rounded to whole steps)")
+    seed: int = key(0, at_least(0), "", "seed of the sensor noise (an integer >= 0)")
 
 
 @dataclass(frozen=True)
@@ -287,11 +324,11 @@ class OutputTable:
 class DetectorTable:
     """One entry of ``[detectors] list``."""
 
-    id: str | None = key(None, None, "", "detector id (default: <kind>_<n>)")
+    id: str | None = key(None, sumo_id, "", "detector id (default: <kind>_<n>)")
     position: float = key(REQUIRED, finite, "m", "route position; E2: where the detector begins")
     kind: str = key("E1", one_of("E1", "E2"), "", "E1 induction loop or E2 lane-area detector")
     length: float | None = key(None, positive, "m", "E2 length (default [detectors] e2_length rule)")
-    period: float | None = key(None, positive, "s",
+    period: float | None = key(None, period_ok, "s",
                                "aggregation period (default [detectors] e1_period / e2_period)")
     window: tuple[float, ...] | None = key(None, time_window, "s",
                                            "[begin, end] of the validation window (default: the platoon's passage)")
@@ -305,8 +342,8 @@ class DetectorsTable:
     list: tuple[DetectorTable, ...] = key((), None, "",
                                           "detectors {position, kind, length, period, window, id}; "
                                           "empty: the default set")
-    e1_period: float | None = key(None, positive, "s", "E1 aggregation period (default 10*T)")
-    e2_period: float | None = key(None, positive, "s", "E2 aggregation period (default T)")
+    e1_period: float | None = key(None, period_ok, "s", "E1 aggregation period (default 10*T)")
+    e2_period: float | None = key(None, period_ok, "s", "E2 aggregation period (default T)")
     e2_length: float | None = key(None, positive, "m", "E2 length (default a whole number of spacings T*v_d)")
     flow_tolerance: float = key(0.01, positive, "", "relative flow error that passes")
     density_tolerance: float = key(0.02, positive, "", "relative density error that passes")

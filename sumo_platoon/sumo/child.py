@@ -14,19 +14,78 @@ A spec is a dict with:
 - ``out_dir``: the run folder;
 - ``hooks``: names of :data:`sumo_platoon.sumo.hooks.HOOKS` (omitted: the default hooks).
 
-The result is ``{"status": ..., "exit": ..., "error": ...}``: the run's status
-(``completed``, ``collision``, ...), ``scenario_error`` for a mistake in the
-scenario, ``error`` when the run raised or the process died.
+The result is ``{"status": ..., "reason": ..., "exit": ..., "error": ...}``:
+the run's status (``completed``, ``failed``, ``interrupted``) and reason;
+reason ``scenario_error`` for a mistake in the scenario (exit 2), ``error``
+when the run raised, ``crashed`` when the process died without a result.
+
+Each child runs in its own process group and is ended with the command:
+:class:`ChildProcesses` sends SIGTERM to the children still running when the
+command stops, and kills the group of any that does not end within
+:data:`GRACE_S` seconds.
 """
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 from ..io.files import write_json
+
+#: [s] how long an ended command waits for a child to write its interrupted run before killing it.
+GRACE_S = 15.0
+
+
+class ChildProcesses:
+    """The child processes a command started, so that they all end with it (thread-safe)."""
+
+    def __init__(self):
+        self._running: set[subprocess.Popen] = set()
+        self._lock = threading.Lock()
+        self.stopping = False
+
+    def start(self, cmd: list[str], **kwargs) -> subprocess.Popen:
+        with self._lock:
+            if self.stopping:
+                raise InterruptedError("the command is stopping: no new child process")
+            proc = subprocess.Popen(cmd, process_group=0, **kwargs)
+            self._running.add(proc)
+        return proc
+
+    def done(self, proc: subprocess.Popen) -> None:
+        with self._lock:
+            self._running.discard(proc)
+
+    def terminate(self, grace: float = GRACE_S) -> None:
+        """SIGTERM to every child still running; after ``grace`` seconds SIGKILL to the groups of those left."""
+        with self._lock:
+            self.stopping = True
+            procs = list(self._running)
+        for proc in procs:
+            _signal_group(proc, signal.SIGTERM, group=False)
+        deadline = time.monotonic() + grace
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+            _signal_group(proc, signal.SIGKILL, group=True)   # whatever is left of its group (a forked run, SUMO)
+            proc.wait()
+
+
+def _signal_group(proc: subprocess.Popen, sig: int, group: bool) -> None:
+    try:
+        if group:
+            os.killpg(proc.pid, sig)
+        elif proc.poll() is None:
+            os.kill(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
 
 #: The module the child process runs.
 ENTRY = "sumo_platoon.sumo.child_entry"
@@ -36,22 +95,50 @@ def _package_root() -> str:
     return str(Path(__file__).resolve().parents[2])
 
 
-def run_child(spec: dict, spec_path: Path) -> dict:
-    """Run ``spec`` in a fresh Python process and return its result (never raises for a failed run)."""
+def result_path_of(spec_path: Path) -> Path:
+    """Where the child writes the result of a spec: ``result.json`` beside ``spec.json``,
+    ``NAME.result.json`` beside any other ``NAME.json``."""
+    spec_path = Path(spec_path)
+    return spec_path.with_name("result.json" if spec_path.name == "spec.json" else f"{spec_path.stem}.result.json")
+
+
+def run_child(spec: dict, spec_path: Path, children: ChildProcesses | None = None) -> dict:
+    """Run ``spec`` in a fresh Python process and return its result (never raises for a failed run).
+
+    The result file is :func:`result_path_of` the spec.  ``children`` keeps
+    the process, so that the command can end it; without one, the process is
+    ended here if waiting for it is interrupted.
+    """
     spec_path = Path(spec_path)
     spec_path.parent.mkdir(parents=True, exist_ok=True)
-    result_path = spec_path.with_name("result.json")
+    result_path = result_path_of(spec_path)
     if result_path.exists():
         result_path.unlink()
     write_json(spec_path, spec)
     env = dict(os.environ)
     # the child finds this package even where it is not installed (a Dask worker on a shared folder)
     env["PYTHONPATH"] = os.pathsep.join([_package_root()] + [p for p in [env.get("PYTHONPATH")] if p])
-    proc = subprocess.run([sys.executable, "-m", ENTRY, str(spec_path)], env=env, capture_output=True, text=True)
+    group = children if children is not None else ChildProcesses()
+    proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], env=env, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = proc.communicate()
+    except BaseException:
+        if children is None:
+            group.terminate()
+        raise
+    finally:
+        group.done(proc)
+    return read_result(result_path, proc.returncode, stderr or stdout)
+
+
+def read_result(result_path: Path, returncode: int, output: str) -> dict:
+    """A child's result file, or a result saying how the process ended without one."""
     try:
         return json.loads(result_path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        tail = (proc.stderr or proc.stdout).strip().splitlines()
-        return {"status": "error", "exit": proc.returncode,
-                "error": f"the run's process exited with status {proc.returncode}: "
-                         f"{tail[-1] if tail else 'no output'}"}
+        tail = (output or "").strip().splitlines()
+        how = f"was killed by {signal.Signals(-returncode).name}" if returncode < 0 \
+            else f"exited with status {returncode}"
+        return {"status": "failed", "reason": "crashed", "exit": returncode,
+                "error": f"the run's process {how}: {tail[-1] if tail else 'no output'}"}

@@ -64,3 +64,19 @@ def portable_command(cmd: list[str], out_dir: Path) -> list[str]:
         return ",".join(parts)
 
     return [rel(a) for a in cmd]
+
+
+def relocated_command(cmd: list[str], old_dir: Path, new_dir: Path) -> list[str]:
+    """The SUMO command with paths inside ``old_dir`` (a staging folder) written inside ``new_dir``.
+
+    A run works in a staging folder that is moved into place when it ends;
+    ``sumo_command.txt`` names the files where they end up.
+    """
+    old, new = str(Path(old_dir)), str(Path(new_dir))
+    if old == new:
+        return list(cmd)
+
+    def move(arg: str) -> str:
+        return ",".join(new + a[len(old):] if a == old or a.startswith(old + "/") else a for a in arg.split(","))
+
+    return [move(a) for a in cmd]

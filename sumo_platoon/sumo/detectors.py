@@ -36,6 +36,7 @@ from ..analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries
 from ..control.profile import SpeedProfile
 from ..io.files import write_csv, write_json, write_text
 from ..scenario import DetectorsTable, PlatoonTable, Scenario, ScenarioError, scenario_from_dict
+from ..scenario.schema import SUMO_TIME_STEP
 from .network import RouteGeometry
 
 #: Files of a run folder written or read by this module.
@@ -219,8 +220,9 @@ def place_detectors(cfg: DetectorsTable, platoon: PlatoonTable, geometry: RouteG
                     leader_x: float, source: str = "<scenario>") -> list[Detector]:
     """The detectors of a scenario: its ``[detectors] list``, or the default set when it is empty."""
     T = float(platoon.time_headway)
-    e1_period = cfg.e1_period or 10.0 * T
-    e2_period = cfg.e2_period or T
+    # the defaults follow T, but SUMO counts periods in its millisecond steps
+    e1_period = cfg.e1_period or max(10.0 * T, SUMO_TIME_STEP)
+    e2_period = cfg.e2_period or max(T, SUMO_TIME_STEP)
     if cfg.list:
         default_len = cfg.e2_length or DEFAULT_E2_SPACINGS * T * profile.v_min
         return user_detectors(cfg.list, geometry, e1_period, e2_period, default_len, source)
@@ -271,8 +273,16 @@ def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, 
 
 
 # --- SUMO's outputs ----------------------------------------------------------
+class DetectorOutputError(ValueError):
+    """A SUMO detector output that is broken before its end (not merely cut short by a run that stopped)."""
+
+
 def _elements(path: Path, tag: str):
-    """Attributes of every ``tag`` element; a file cut short (a run that failed) yields what is complete."""
+    """Attributes of every ``tag`` element; a file cut short (a run that failed) yields what is complete.
+
+    A file broken before its last line raises :class:`DetectorOutputError`:
+    its later readings would be lost without a word.
+    """
     if not path.exists():
         return
     try:
@@ -280,8 +290,21 @@ def _elements(path: Path, tag: str):
             if el.tag == tag:
                 yield dict(el.attrib)
                 el.clear()
-    except ET.ParseError:
-        return
+    except ET.ParseError as exc:
+        line = exc.position[0]
+        if line < _line_count(path):
+            raise DetectorOutputError(f"{path.name}: SUMO's output is not well-formed XML at line {line} "
+                                      f"({exc}); the readings after it cannot be read") from None
+
+
+def _line_count(path: Path) -> int:
+    """Lines of a file (a last line without its newline counts)."""
+    n, last = 0, b"\n"
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            n += block.count(b"\n")
+            last = block[-1:]
+    return n + (last != b"\n")
 
 
 def read_passages(run_dir: Path) -> pd.DataFrame:

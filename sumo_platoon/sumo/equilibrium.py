@@ -83,8 +83,7 @@ def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, 
                 "source": f"<equilibrium {model}>", "out_dir": str(tmp / "run"), "hooks": []}
         result = run_child(spec, tmp / "spec" / "spec.json")
         if result["status"] not in ("completed",):
-            what = f"ended with status {result['status']}" if result["status"] not in ("error", "scenario_error") \
-                else f"failed: {result['error']}"
+            what = f"ended with status {result['status']}: {result.get('error') or result.get('reason')}"
             raise RuntimeError(f"the equilibrium measurement of model '{model}' {what}")
         traj = read_trajectories(tmp / "run", ["time", "index", "gap", "speed"])
     f = traj[traj["index"] == 2].sort_values("time")

@@ -93,18 +93,39 @@ SUMO_MODELS: dict[str, SumoModel] = {m.name: m for m in [
 ALL_MODELS = ["paper", *SUMO_MODELS]
 
 
-def paper_vtype(pl: PlatoonTable) -> dict:
+#: [m/s] the paper vType's maxSpeed, unless the scenario asks for more (:func:`vtype_max_speed`).
+PAPER_MAX_SPEED = 100.0
+#: [m/s] SUMO's own maxSpeed of a passenger car (200 km/h), which SUMO's models keep unless the scenario asks for more.
+SUMO_PASSENGER_MAX_SPEED = 55.55
+
+
+def vtype_max_speed(model: str, top_speed: float) -> float | None:
+    """The vType's maxSpeed [m/s] for a scenario whose highest speed is ``top_speed`` (None: SUMO's default).
+
+    SUMO refuses to insert a vehicle faster than its vType's maxSpeed and caps
+    it there.  The paper's law gets 100 m/s, or twice the scenario's top speed
+    where that is more (room for the law's transients); SUMO's models keep
+    SUMO's default unless the scenario's speeds exceed it.
+    """
+    if model == "paper":
+        return max(PAPER_MAX_SPEED, 2.0 * top_speed)
+    return float(top_speed) if top_speed > SUMO_PASSENGER_MAX_SPEED else None
+
+
+def paper_vtype(pl: PlatoonTable, max_speed: float = PAPER_MAX_SPEED) -> dict:
     """vType attributes for platoon vehicles under the paper's law.
 
     SUMO's car-following model is overridden by setSpeed every step; its
     limits are set wide so that nothing of SUMO's clamps the command.
     """
     return {"length": pl.vehicle_length, "minGap": 0.0, "accel": 50.0, "decel": 50.0,
-            "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
+            "emergencyDecel": 50.0, "maxSpeed": max_speed, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def vtype_attributes(model: str, pl: PlatoonTable) -> dict:
-    """vType attributes of platoon ``pl`` driven by ``model``."""
+def vtype_attributes(model: str, pl: PlatoonTable, top_speed: float = 0.0) -> dict:
+    """vType attributes of platoon ``pl`` driven by ``model`` in a scenario whose highest speed is ``top_speed``."""
+    max_speed = vtype_max_speed(model, top_speed)
     if model == "paper":
-        return paper_vtype(pl) | {"emissionClass": EMISSION_CLASS}
-    return SUMO_MODELS[model].vtype(pl)
+        return paper_vtype(pl, max_speed) | {"emissionClass": EMISSION_CLASS}
+    attrs = SUMO_MODELS[model].vtype(pl)
+    return attrs if max_speed is None else attrs | {"maxSpeed": max_speed}

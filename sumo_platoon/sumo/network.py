@@ -47,15 +47,58 @@ def sumo_binary(name: str) -> str:
 
 
 def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
-    """Run netconvert on plain nodes/edges XML; return the written ``.net.xml``."""
+    """Run netconvert on plain nodes/edges XML; return the written ``.net.xml``.
+
+    The plain edges are checked first (netconvert drops an edge with a speed
+    <= 0 without a word).  netconvert's own error lines are in the error.  If
+    netconvert fails or is stopped (a signal ends it with the command), no
+    half-written network is left behind.
+    """
     out = Path(out)
+    problems = check_plain_edges(Path(edges))
+    if problems:
+        raise NetworkError("; ".join(problems))
     cmd = [sumo_binary("netconvert"), "--node-files", str(nodes), "--edge-files", str(edges),
            "--output-file", str(out), "--no-warnings", "true", *extra_args]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)   # killed if waiting for it is interrupted
+    except BaseException:
+        out.unlink(missing_ok=True)
+        raise
     if proc.returncode != 0 or not out.exists():
-        msg = (proc.stderr or proc.stdout).strip().splitlines()
-        raise NetworkError(f"netconvert failed on {nodes} / {edges}: {msg[-1] if msg else 'no output'}")
+        out.unlink(missing_ok=True)
+        raise NetworkError(f"netconvert failed on {nodes} / {edges}: {tool_errors(proc.stderr or proc.stdout)}")
     return out
+
+
+def tool_errors(output: str, most: int = 3) -> str:
+    """A SUMO tool's reasons: its ``Error:`` lines (the first ``most``), else its last line."""
+    lines = [ln.strip() for ln in (output or "").splitlines() if ln.strip()]
+    errors = [ln[len("Error:"):].strip() for ln in lines if ln.startswith("Error:")]
+    if errors:
+        more = f" (and {len(errors) - most} more)" if len(errors) > most else ""
+        return "; ".join(errors[:most]) + more
+    return lines[-1] if lines else "no output"
+
+
+def check_plain_edges(path: Path) -> list[str]:
+    """Problems of a plain edges file that netconvert would not report: speeds that are not > 0."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return []   # netconvert says what is wrong with the file itself
+    problems = []
+    for el in root.iter():
+        if el.tag not in ("edge", "lane", "type") or el.get("speed") is None:
+            continue
+        what = f"edge '{el.get('id')}'" if el.tag == "edge" else f"{el.tag} {el.get('index') or el.get('id')!r}"
+        try:
+            speed = float(el.get("speed"))
+        except ValueError:
+            speed = float("nan")
+        if not (speed > 0 and np.isfinite(speed)):
+            problems.append(f"{path.name}: {what}: speed must be a number > 0 [m/s], got {el.get('speed')!r}")
+    return problems
 
 
 @dataclass
@@ -188,6 +231,9 @@ def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool
     start, end, limits, idx, ids, moves = [], [], [], [], [], []
     x, cur = 0.0, lane
     for k, e in enumerate(edges):
+        if cur >= len(net.lanes[e]):
+            raise NetworkError(f"edge '{e}' has {len(net.lanes[e])} lane(s): the platoon's lane {cur} "
+                               "is not on it")
         ln = net.lanes[e][cur]
         start.append(x)
         x += ln.length

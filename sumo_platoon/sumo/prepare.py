@@ -17,7 +17,7 @@ from ..scenario import PlatoonTable, Scenario, ScenarioError
 from .closure import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
-from .speed_signs import check_additional
+from .speed_signs import check_additional, check_sign_profiles, top_sign_speed
 
 
 @dataclass
@@ -102,6 +102,15 @@ def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
     return problems
 
 
+def top_speed(sc: Scenario, platoons: list[PreparedPlatoon]) -> float:
+    """[m/s] the highest speed the scenario asks of its platoons: initial speeds, lane limits, speed signs.
+
+    The vTypes' maxSpeed follows it (:func:`~sumo_platoon.sumo.models.vtype_max_speed`).
+    """
+    return max(max(float(np.max(pp.y0)), float(np.max(pp.geometry.speed_limit)), pp.profile.v_max,
+                   top_sign_speed(sc.traffic.additional, pp.geometry.lane_ids)) for pp in platoons)
+
+
 def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
     """The scenario's network: its ``.net.xml``, or one netconvert builds into the run folder."""
     try:
@@ -122,9 +131,11 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     several = len(sc.platoons) > 1
     platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "") for pl in sc.platoons]
     problems = check_additional(sc.traffic.additional, net, platoons[0].geometry.edges) + check_apart(platoons)
+    problems = problems or check_sign_profiles(sc.traffic.additional, platoons, sc.profile.ramp_length)
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
-    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model)
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
+                               top_speed(sc, platoons))
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

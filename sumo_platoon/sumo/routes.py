@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
+from xml.sax.saxutils import escape, quoteattr
 
 from ..io.files import write_text
 from .models import vtype_attributes
@@ -13,23 +13,25 @@ def vtype_id(pp, several: bool) -> str:
     return f"{pp.config.id}_type" if several else "platoon_type"
 
 
-def write_routes(path: Path, platoons, model: str = "paper") -> Path:
+def write_routes(path: Path, platoons, model: str = "paper", top_speed: float = 0.0) -> Path:
     """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
+    ``top_speed`` [m/s] is the highest speed the scenario asks for: the
+    vTypes' maxSpeed follows it.
     """
     several = len(platoons) > 1
     lines = ["<routes>"]
     for pp in platoons:
-        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config).items())
+        attrs = " ".join(f'{a}={quoteattr(str(v))}' for a, v in vtype_attributes(model, pp.config, top_speed).items())
         lines.append(f'    <vType id={quoteattr(vtype_id(pp, several))} {attrs}/>')
     for pp in platoons:
         vtype = quoteattr(vtype_id(pp, several))
         geometry = pp.geometry
         k, pos = geometry.locate(pp.x0)
         for vid, ki, p, y in zip(pp.ids, k, pos, pp.y0):
-            edges = " ".join(geometry.edges[ki:])
+            edges = escape(" ".join(geometry.edges[ki:]))
             lines.append(
                 f'    <vehicle id={quoteattr(vid)} type={vtype} depart="0" departPos="{p:.9f}" '
                 f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'

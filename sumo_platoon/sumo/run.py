@@ -12,12 +12,15 @@ order:
 3. SUMO steps; the hooks see the step; collisions are counted.
 
 :meth:`Run.finish` closes SUMO and the files and writes the summary
-(:func:`build_summary`).  :func:`run_scenario` drives the three and turns
-every way a run can end (completed, a collision that stops it, a SUMO error,
-Ctrl-C, SIGTERM, a hook's exception) into a status in ``summary.json``.
+(:func:`build_summary`).  :func:`run_scenario` drives the three inside a
+transaction on the run folder (:mod:`sumo_platoon.io.run_folder`: a lock, a
+staging folder, one move into place) and turns every way a run can end into
+a ``status`` of ``completed``, ``failed`` or ``interrupted`` with a
+``reason`` (:data:`REASONS`), a ``cause`` and the ``phase`` it ended in.
 """
 from __future__ import annotations
 
+import math
 import shlex
 import sys
 import time as wallclock
@@ -32,13 +35,16 @@ from ..analysis.theorem import max_delta, observed
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
 from ..control.theorem import assess
-from ..io.files import write_csv, write_json, write_text
+from ..io.files import OutputError, write_csv, write_json, write_text
+from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
+from ..io.run_folder import FolderTransaction
 from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
 from ..scenario import OutputTable, Scenario
-from .command import merge_list_options, portable_command, sumo_command
+from .command import merge_list_options, portable_command, relocated_command, sumo_command
 from .controller import PlatoonController, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
+from .isolate import run_isolated
 from .kernel import SumoError, SumoKernel
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
@@ -56,8 +62,27 @@ class PluginError(Exception):
         super().__init__(f"{type(hook).__name__}: {type(exc).__name__}: {exc}")
 
 
-class _Terminated(Exception):
-    """SIGTERM received during a run (a cluster or a sweep cancelling it)."""
+class NonFiniteState(RuntimeError):
+    """A platoon's state or command is not finite (an overflow): the run cannot go on."""
+
+
+#: What ``reason`` says for a run that did not complete (``status`` failed or interrupted).
+REASONS = {
+    "collision": "a collision with on_collision = \"stop\"",
+    "vehicle_lost": "a platoon vehicle left SUMO early with on_vehicle_lost = \"stop\"",
+    "sumo_error": "SUMO refused a call or failed",
+    "plugin_error": "a run hook (user code) raised",
+    "non_finite": "a state or command became NaN or infinite",
+    "output_error": "a file could not be written (a full disk, a file-size limit)",
+    "crashed": "the run's process died (SUMO crashed it)",
+    "error": "a bug of sumo_platoon (the traceback is printed)",
+    "sigint": "Ctrl-C (SIGINT)",
+    "sigterm": "SIGTERM",
+}
+
+#: The phases of a run, as ``phase`` names them, and how a cause says them.
+PHASES = {"prepare": "the preparation (netconvert, the route file)", "insertion": "SUMO's start and insertion",
+          "loop": "the loop", "outputs": "the writing of the outputs"}
 
 
 def _call_hooks(hooks, method: str, *args, passthrough=()) -> None:
@@ -149,9 +174,16 @@ class Run:
     """
 
     def __init__(self, sc: Scenario, out_dir: Path, *, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False, hooks=None):
+                 gui: bool = False, hooks=None, final_dir: Path | None = None):
         self.scenario = sc
         self.out_dir = Path(out_dir)
+        # where the folder goes when the run ends (out_dir is its staging folder)
+        self.final_dir = Path(final_dir) if final_dir is not None else self.out_dir
+        self.phase = "prepare"
+        self.status, self.reason, self.cause = "running", "", ""
+        self.failure: BaseException | None = None
+        self.kernel: SumoKernel | None = None
+        self.on_phase = self.on_signal = None   # callbacks of a supervising process (sumo.isolate)
         self.gui = gui
         self.backend = "traci" if gui else backend
         self.hooks = default_hooks() if hooks is None else list(hooks)
@@ -189,10 +221,7 @@ class Run:
                 print(f"warning: {where}{line}", file=sys.stderr)
         self.stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
         self.log = TrajectoryLog(p.out_dir, sc.output, [len(pp.ids) for pp in p.platoons])
-        # a run folder that a hard kill leaves behind still says what happened
-        write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
-                                                "time_reached": 0.0})
-        write_text(p.out_dir / "sumo_command.txt", shlex.join(cmd) + "\n")
+        write_text(p.out_dir / "sumo_command.txt", shlex.join(relocated_command(cmd, p.out_dir, self.final_dir)) + "\n")
 
     def insert(self) -> None:
         """Start SUMO and insert the platoons at t = dt without moving them; the controllers take over."""
@@ -230,6 +259,10 @@ class Run:
         live = [st for st in states if st is not None]
         if not live:
             return False
+        for st in live:
+            bad = non_finite(st, commanded=self.scenario.paper_law)
+            if bad:
+                raise NonFiniteState(bad)
         for st, run_stats in zip(states, self.stats):
             if st is not None:
                 run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
@@ -242,7 +275,7 @@ class Run:
         if new:
             self.collisions += new
             if self.scenario.simulation.on_collision == "stop":
-                self.status, self.cause = "collision", _describe_collision(new[0])
+                self.end_as("failed", "collision", _describe_collision(new[0]))
                 return False
         self.departed.update(kernel.departed_ids())
         self.bar.show(live[0].time / self.end if self.end > 0 else 1.0, f"t={live[0].time:7.1f} s")
@@ -255,72 +288,207 @@ class Run:
             if len(c.members):
                 c.leave(time)
 
+    # --- the phases, as run_scenario drives them ---------------------------------------------
+    def enter(self, phase: str) -> None:
+        """Start a phase: the staging folder's summary.json says it (a supervising process hears of it too).
+
+        A staging folder that a hard kill leaves behind still says how far its run got.
+        """
+        self.phase = phase
+        try:
+            write_json(self.out_dir / "summary.json", {"status": "running", "phase": phase,
+                                                       "vehicles": sum(pl.vehicles for pl in self.scenario.platoons),
+                                                       "time_reached": 0.0})
+        except OutputError:   # a full disk: the run finds out where it matters, and says so
+            pass
+        if self.on_phase is not None:
+            self.on_phase(phase)
+
+    def end_as(self, status: str, reason: str, cause: str) -> None:
+        """Record how the run ended; the first ending counts (a later one does not hide it)."""
+        if self.status in ("running", "completed"):
+            self.status, self.reason, self.cause, self.ended_in = status, reason, cause, self.phase
+
+    def phase_text(self) -> str:
+        """The current phase as a cause says it."""
+        return PHASES.get(self.phase, self.phase)
+
+    @staticmethod
+    def succeeded(summary: dict) -> bool:
+        """:func:`run_succeeded` (for the process that runs SUMO)."""
+        return run_succeeded(summary)
+
+    def end_fields(self) -> dict:
+        """``reason`` and ``phase`` of a run that did not complete (nothing for a completed one)."""
+        if self.status in ("completed", "running"):
+            return {}
+        return {"reason": self.reason, "phase": self.ended_in}
+
+    def begin(self) -> bool:
+        """:meth:`start` with SIGINT and SIGTERM raising; False if a signal or a full disk ended the run there.
+
+        A mistake in the scenario (:class:`~sumo_platoon.scenario.ScenarioError`) is raised.
+        """
+        try:
+            with signals_raise(self.on_signal):
+                self.enter("prepare")
+                self.start()
+            return True
+        except KeyboardInterrupt as exc:
+            stop = as_interrupted(exc)
+            self.end_as("interrupted", stop.reason, f"{stop.describe()} during {PHASES['prepare']}")
+        except OutputError as exc:
+            self.end_as("failed", "output_error", str(exc))
+        with SignalNote():
+            self.summary = self.ending_summary()
+            write_json(self.out_dir / "summary.json", self.summary)
+        return False
+
+    def execute(self) -> None:
+        """Insertion and the loop, SIGINT and SIGTERM raising; how it ended goes to status, reason and cause."""
+        try:
+            with signals_raise(self.on_signal):
+                self.enter("insertion")
+                self.insert()
+                self.enter("loop")
+                while self.running:
+                    if not self.step():
+                        break
+                else:
+                    self.settle()
+        except BaseException as exc:   # every way a run can end is recorded; a bug is raised after the outputs
+            self.record_exception(exc)
+        if self.status == "running":
+            self.status = "completed"
+
+    def record_exception(self, exc: BaseException) -> None:
+        """The status, reason and cause an exception of the insertion or the loop stands for."""
+        t = _time_or_nan(self.kernel)
+        sumo_errors = self.kernel.errors if self.kernel is not None else ()
+        if isinstance(exc, KeyboardInterrupt):
+            stop = as_interrupted(exc)
+            self.end_as("interrupted", stop.reason, f"{stop.describe()} at t = {t:.2f} s, during {PHASES[self.phase]}")
+        elif isinstance(exc, PluginError):
+            self.end_as("failed", "plugin_error", f"at t = {t:.2f} s in {exc}")
+            write_text(self.out_dir / "plugin_error.txt", "".join(traceback.format_exception(exc.exc)))
+        elif sumo_errors and isinstance(exc, sumo_errors):
+            self.end_as("failed", "sumo_error", f"SUMO error at t = {t:.2f} s: {exc}" + self.sumo_reasons(exc))
+        elif isinstance(exc, VehicleLost):
+            self.end_as("failed", "vehicle_lost", str(exc))
+        elif isinstance(exc, NonFiniteState):
+            self.end_as("failed", "non_finite", str(exc))
+        elif isinstance(exc, OutputError):
+            self.end_as("failed", "output_error", f"{exc} (at t = {t:.2f} s)")
+        elif isinstance(exc, SumoError):
+            self.end_as("failed", "sumo_error", str(exc) + self.sumo_reasons(exc))
+        else:   # a bug: still leave a readable run folder, then raise it
+            self.end_as("failed", "error", f"{type(exc).__name__}: {exc}")
+            self.failure = exc
+
+    def sumo_reasons(self, exc) -> str:
+        """SUMO's own error lines from sumo.log, where the message does not have them already."""
+        lines = [ln for ln in sumo_log_errors(self.out_dir) if ln not in str(exc)]
+        return (" (sumo.log: " + " / ".join(lines) + ")") if lines else ""
+
+    def conclude(self, note: SignalNote) -> dict:
+        """The outputs phase (inside ``note``: signals are noted, not raised): close, write the summary."""
+        self.enter("outputs")
+        try:
+            self.close()
+        except OutputError as exc:
+            self.end_as("failed", "output_error", str(exc))
+        return self.finish(self.status, self.cause, note)
+
+    def ending_summary(self) -> dict:
+        """The summary of a run that ended without its figures (in the preparation, or its process died)."""
+        if not (self.out_dir / "scenario.json").exists():
+            write_json(self.out_dir / "scenario.json", self.scenario.to_dict())
+        return {"status": self.status, "cause": self.cause, **self.end_fields(),
+                "vehicles": sum(pl.vehicles for pl in self.scenario.platoons), "steps": self.steps,
+                "time_reached": getattr(self, "time_reached", None), "package_version": __version__}
+
     # --- finish ------------------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the clocks, close the trajectory files and SUMO."""
+        """Stop the clocks, close the trajectory files and SUMO (SUMO is closed even if the files fail)."""
         self.t_loop = wallclock.perf_counter() - self.t_loop if self.t_loop else 0.0
         self.cpu_loop = wallclock.process_time() - self.cpu_loop if self.cpu_loop else 0.0
         self.time_reached = _time_or_nan(self.kernel)
         self.bar.close()
-        self.log.writer.close()
-        self.sumo_version = self.kernel.version()
-        self.kernel.close()
-
-    def finish(self, status: str, cause: str) -> dict:
-        """Write vehicles.csv, the limit changes and summary.json; return the summary."""
-        summary = build_summary(self, status, cause)
         try:
-            _call_hooks(self.hooks, "after_run", self.p, summary)
-        except PluginError as exc:
-            summary["status"], summary["cause"] = "plugin_error", f"after the run in {exc}"
+            self.log.writer.close()
+        finally:
+            self.sumo_version = self.kernel.version()
+            self.kernel.close()
+
+    def finish(self, status: str, cause: str, note: SignalNote | None = None) -> dict:
+        """Write vehicles.csv, the limit changes and summary.json; return the summary.
+
+        With a signal noted in ``note`` the hooks' after-run work (the
+        detectors' check) is left out and the run counts as interrupted.
+        """
+        from .detectors import DetectorOutputError
+
+        noted = note.interrupted if note is not None else None
+        try:
+            summary = build_summary(self, status, cause)
+        except OutputError as exc:
+            self.end_as("failed", "output_error", str(exc))
+            summary = self.ending_summary()
+        else:
+            try:
+                if noted is None:
+                    _call_hooks(self.hooks, "after_run", self.p, summary, passthrough=(OutputError, DetectorOutputError))
+            except PluginError as exc:
+                self.end_as("failed", "plugin_error", f"after the run in {exc}")
+            except (OutputError, DetectorOutputError) as exc:
+                self.end_as("failed", "output_error", str(exc))
+        if noted is not None:
+            self.end_as("interrupted", noted.reason, f"{noted.describe()} during {PHASES['outputs']}")
+        summary.update({"status": self.status, "cause": self.cause, **self.end_fields()})
         summary["wall_seconds"] = wallclock.perf_counter() - self.t_wall
         write_json(self.out_dir / "summary.json", summary)
         return summary
 
 
 def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False, hooks=None) -> dict:
+                 gui: bool = False, hooks=None, *, force: bool = False, isolate: bool = False) -> dict:
     """Run a checked scenario; write the run folder; return the summary dict.
 
     ``gui`` runs sumo-gui through traci.  ``hooks`` are
     :class:`~sumo_platoon.sumo.hooks.RunHook` instances (None: the default
     hooks, SUMO's detectors and the steady-state check); an exception in one
-    stops the run cleanly with status ``plugin_error``.  A mistake in the
-    scenario raises :class:`~sumo_platoon.scenario.ScenarioError` before SUMO starts.
+    stops the run cleanly with status ``failed``, reason ``plugin_error``.
+
+    The run is a transaction on ``out_dir``
+    (:class:`~sumo_platoon.io.run_folder.FolderTransaction`): it is written
+    in a staging folder beside it and moved into place when it ends, with a
+    ``summary.json`` whose ``status`` is completed, failed or interrupted.
+    An existing run folder is replaced only with ``force``; a mistake in the
+    scenario raises :class:`~sumo_platoon.scenario.ScenarioError` and leaves
+    ``out_dir`` as it was; a folder that cannot be written raises
+    :class:`~sumo_platoon.io.run_folder.RunFolderError`.  ``isolate`` runs
+    SUMO in a forked process that this one supervises
+    (:mod:`sumo_platoon.sumo.isolate`: signals act in every phase; the
+    hooks' objects then run in that process).
     """
-    run = Run(sc, out_dir, progress=progress, backend=backend, gui=gui, hooks=hooks)
-    run.start()
-    run.status, run.cause = "completed", ""
-    failure = None
-    old_term = _install_sigterm()
+    folder = FolderTransaction(out_dir, force=force)
+    staging = folder.begin()
     try:
-        run.insert()
-        while run.running:
-            if not run.step():
-                break
+        run = Run(sc, staging, progress=progress, backend=backend, gui=gui, hooks=hooks, final_dir=folder.target)
+        if not run.begin():
+            summary = run.summary
+        elif isolate:
+            summary = run_isolated(run)
         else:
-            run.settle()
-    except KeyboardInterrupt:
-        run.status, run.cause = "interrupted", "interrupted by the user (Ctrl-C)"
-    except _Terminated:
-        run.status, run.cause = "interrupted", "terminated (SIGTERM)"
-    except PluginError as exc:
-        run.status, run.cause = "plugin_error", f"at t = {_time_or_nan(run.kernel):.2f} s in {exc}"
-        (run.out_dir / "plugin_error.txt").write_text("".join(traceback.format_exception(exc.exc)))
-    except run.kernel.errors as exc:
-        run.status, run.cause = "sumo_error", f"SUMO error at t = {_time_or_nan(run.kernel):.2f} s: {exc}"
-    except VehicleLost as exc:
-        run.status, run.cause = "vehicle_lost", str(exc)
-    except SumoError as exc:
-        run.status, run.cause = "sumo_error", str(exc)
-    except Exception as exc:  # a bug: still leave a readable run folder, then re-raise
-        run.status, run.cause, failure = "error", f"{type(exc).__name__}: {exc}", exc
+            run.execute()
+            with SignalNote() as note:
+                summary = run.conclude(note)
+        with SignalNote():
+            folder.commit()
     finally:
-        run.close()
-        _restore_sigterm(old_term)
-    summary = run.finish(run.status, run.cause)
-    if failure is not None:
-        raise failure
+        folder.release()
+    if run.failure is not None:
+        raise run.failure
     return summary
 
 
@@ -348,7 +516,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     first = p.platoons[0]
     pairs = {(c.collider, c.victim) for c in run.collisions}
     summary.update({
-        "status": status, "cause": cause, "vehicles": len(per_vehicle), "steps": run.steps,
+        "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": run.steps,
         "time_end": run.steps * dt, "time_reached": run.time_reached, "step_length": dt,
         "time_headway": float(first.config.time_headway),
         "collisions": len(pairs),
@@ -405,24 +573,37 @@ def _time_or_nan(kernel: SumoKernel) -> float:
         return float("nan")
 
 
-def _raise_terminated(signum, frame):
-    raise _Terminated()
+def non_finite(state, commanded: bool) -> str | None:
+    """What is not finite in one platoon step, naming the first vehicle and the time (None: all finite).
+
+    Positions and speeds always; the law's acceleration and the commanded
+    speed when the controller commands them (``commanded``).  One sum screens
+    the whole step: only a step whose sum is not finite is searched.
+    """
+    arrays = {"x": state.x, "speed": state.speed}
+    if commanded:
+        arrays |= {"acceleration": state.feedback.accel, "commanded speed": state.command_speed}
+    with np.errstate(over="ignore", invalid="ignore"):
+        if math.isfinite(sum(float(a.sum()) for a in arrays.values())):
+            return None
+    for name, a in arrays.items():
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            j = bad[0]
+            return (f"the {name} of vehicle {state.ids[j]} is {a[j]} at t = {state.time:.2f} s "
+                    f"({bad.size} vehicle(s) in all): the law's numbers overflowed; lower the gains "
+                    "or the perturbation")
+    return None
 
 
-def _install_sigterm():
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_terminated)
-
-
-def _restore_sigterm(old) -> None:
-    import signal
-
-    if old is not None:
-        signal.signal(signal.SIGTERM, old)
+def sumo_log_errors(out_dir: Path, most: int = 5) -> list[str]:
+    """SUMO's ``Error:`` lines in a run folder's sumo.log (the first ``most``)."""
+    try:
+        with open(Path(out_dir) / "sumo.log", encoding="utf-8", errors="replace") as f:
+            lines = [ln.strip() for ln in f if ln.startswith("Error:")]
+    except OSError:
+        return []
+    return lines[:most]
 
 
 def _describe_collision(c) -> str:

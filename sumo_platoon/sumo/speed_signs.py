@@ -14,6 +14,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .network import Network
 
 
@@ -66,3 +68,53 @@ def check_additional(additional_files, net: Network, route_edges) -> list[str]:
     except ValueError as exc:
         return [f"[traffic].additional: {exc}"]
     return [f"[traffic].additional: {p}" for p in check_speed_signs(signs, list(route_edges), known)]
+
+
+def _steps_on(signs: list[SpeedSign], lane_ids: list[str]):
+    """(time [s], route edge index, speed [m/s] or -1 for "back to the network's limit") of every sign step
+    on one of ``lane_ids``, in time order."""
+    where = {lane: k for k, lane in enumerate(lane_ids)}
+    out = [(t, where[lane], v, s) for s in signs for t, v in s.steps for lane in s.lanes if lane in where]
+    return sorted(out, key=lambda step: step[0])
+
+
+def check_sign_profiles(additional_files, platoons, ramp_length: float) -> list[str]:
+    """Problems of the v_d(x) the signs' steps will make on each platoon's lanes, found before SUMO starts.
+
+    A step to speed 0 (v_d must stay > 0) or a step that makes the rebuilt
+    profile too steep (M >= 1/T) would stop the run midway; here it is a
+    mistake in the scenario.
+    """
+    from ..control.profile import ProfileError, SpeedProfile
+
+    try:
+        signs = [s for path in additional_files for s in read_speed_signs(Path(path))]
+    except ValueError:
+        return []   # check_additional reports the unreadable file
+    problems = []
+    for pp in platoons:
+        g = pp.geometry
+        limits = np.array(g.speed_limit, dtype=float)
+        for t, k, v, sign in _steps_on(signs, list(g.lane_ids)):
+            if 0 <= v < 1e-9 or not np.isfinite(v):
+                problems.append(f"[traffic].additional: {sign.source}: variableSpeedSign '{sign.id}' steps lane "
+                                f"'{g.lane_ids[k]}' of the platoon's route to speed {v:g} at t = {t:g} s: "
+                                "a speed limit on the route must stay > 0 (v_d > 0)")
+                break
+            limits[k] = v if v > 0 else g.speed_limit[k]
+            try:
+                SpeedProfile.from_limits(g.start, g.end, limits, ramp_length).check_theorem(pp.config.time_headway)
+            except ProfileError as exc:
+                problems.append(f"[traffic].additional: {sign.source}: variableSpeedSign '{sign.id}' at t = {t:g} s "
+                                f"(lane '{g.lane_ids[k]}' to {v:g} m/s): {exc}")
+                break
+    return problems
+
+
+def top_sign_speed(additional_files, lane_ids) -> float:
+    """The highest speed [m/s] a sign sets on ``lane_ids`` (0 without signs)."""
+    try:
+        signs = [s for path in additional_files for s in read_speed_signs(Path(path))]
+    except ValueError:
+        return 0.0
+    return max([v for _, _, v, _ in _steps_on(signs, list(lane_ids)) if np.isfinite(v)], default=0.0)

@@ -1,0 +1,250 @@
+"""A run folder as a transaction: a lock, a staging folder beside it, one move into place.
+
+A command never writes into the folder it was given (``--out``) while it
+works.  :class:`FolderTransaction` takes a lock beside the folder, checks
+what is there, and hands out a fresh staging folder next to it
+(``.NAME.staging-XXXX``, on the same file system).  :meth:`~FolderTransaction.commit`
+flushes every file of the staging folder to disk and moves it into place in
+one step (Linux ``renameat2(RENAME_EXCHANGE)`` when the folder already
+exists, so the name always holds either the old run or the new one, whole);
+:meth:`~FolderTransaction.abort` throws the staging folder away and leaves the
+old folder untouched (a scenario that was refused).
+
+The rules for what is there already:
+
+- nothing, or an empty folder: the run goes ahead;
+- a folder holding the marker file (``summary.json`` for a run folder): refused
+  unless ``force``, which replaces it whole;
+- a file, or a folder with other things in it: refused, ``force`` or not (it
+  is not ours to delete).
+
+The lock is ``.NAME.lock`` beside the folder, an advisory ``flock`` held for
+the whole transaction: the kernel drops it when its holder dies, so a killed
+run never leaves a folder locked.  Staging folders that a killed run left
+behind are removed by the next transaction on the same folder.
+"""
+from __future__ import annotations
+
+import ctypes
+import errno
+import fcntl
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+
+class RunFolderError(Exception):
+    """A folder a command cannot write into as asked (exists, is a file, is locked, cannot be created).
+
+    ``str(exc)`` is one line naming the folder and what to do.
+    """
+
+
+def _read_pid(fd: int) -> str:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        return os.read(fd, 32).decode(errors="replace").strip() or "?"
+    except OSError:
+        return "?"
+
+
+class FolderLock:
+    """An exclusive ``flock`` on ``.NAME.lock`` beside ``target``; the file holds the holder's pid."""
+
+    def __init__(self, target: Path):
+        self.target = Path(target)
+        self.path = self.target.parent / f".{self.target.name}.lock"
+        self.fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock or raise :class:`RunFolderError` naming the process that holds it."""
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise RunFolderError(f"{self.target}: cannot create its lock file {self.path.name} "
+                                     f"({exc.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_pid(fd)
+                os.close(fd)
+                raise RunFolderError(f"{self.target}: another run (pid {holder}) is writing this folder; "
+                                     "wait for it to end or choose another --out") from None
+            # the previous holder removes the file when it lets go: a lock on a removed file locks nothing
+            try:
+                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+
+    def release(self) -> None:
+        """Remove the lock file, then let go (in that order: see :meth:`acquire`)."""
+        if self.fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+
+def target_path(path) -> Path:
+    """The absolute folder a path names (a symbolic link is followed: the folder it points to is replaced)."""
+    p = Path(os.path.abspath(os.path.expanduser(str(path))))
+    return Path(os.path.realpath(p)) if p.is_symlink() else p
+
+
+def check_target(target: Path, *, force: bool, marker: str, what: str) -> None:
+    """Raise :class:`RunFolderError` unless ``target`` may be written (see the module's rules)."""
+    if not target.exists():
+        if target.is_symlink():
+            raise RunFolderError(f"{target}: is a broken symbolic link; choose another --out")
+        return
+    if not target.is_dir():
+        raise RunFolderError(f"{target}: exists and is a file, not a folder; choose another --out")
+    try:
+        entries = [e.name for e in os.scandir(target)]
+    except OSError as exc:
+        raise RunFolderError(f"{target}: cannot be read ({exc.strerror}); choose another --out") from None
+    if not entries:
+        return
+    if marker in entries:
+        if not force:
+            raise RunFolderError(f"{target}: holds a {what} already; --force replaces it whole, "
+                                 "or choose another --out")
+        return
+    raise RunFolderError(f"{target}: exists and is not a {what} (no {marker}); choose another --out "
+                         "(--force replaces only a " + what + ")")
+
+
+def _stale(parent: Path, name: str, kind: str) -> list[Path]:
+    try:
+        return sorted(p for p in parent.iterdir() if p.name.startswith(f".{name}.{kind}-"))
+    except OSError:
+        return []
+
+
+def _renameat2_exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2``); False where the system cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        swap = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if swap(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def fsync_tree(root: Path) -> None:
+    """Flush every file and folder below ``root`` (``root`` included) to disk."""
+    for folder, dirs, files in os.walk(root):
+        for name in files:
+            path = os.path.join(folder, name)
+            if os.path.islink(path):
+                continue
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        fsync_dir(Path(folder))
+
+
+def fsync_dir(path: Path) -> None:
+    """Flush a folder's entries (a rename inside it) to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError:   # some file systems cannot sync a folder; the rename still happened
+        pass
+    finally:
+        os.close(fd)
+
+
+class FolderTransaction:
+    """Write a folder in a staging folder beside it and move it into place at the end.
+
+    ``begin()`` returns the staging folder; then ``commit()`` or ``abort()``;
+    ``release()`` (always, in a ``finally``) lets the lock go.  ``marker`` is
+    the file that makes a folder one of ours (``summary.json``), ``what`` its
+    name in messages.
+    """
+
+    def __init__(self, target, *, force: bool = False, marker: str = "summary.json", what: str = "run folder"):
+        self.target = target_path(target)
+        self.force, self.marker, self.what = force, marker, what
+        self.lock = FolderLock(self.target)
+        self.staging: Path | None = None
+
+    def begin(self) -> Path:
+        """Check the target, take the lock, clean what a killed run left, make the staging folder."""
+        check_target(self.target, force=self.force, marker=self.marker, what=self.what)
+        parent = self.target.parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RunFolderError(f"{self.target}: cannot create the folder it goes in ({exc.strerror}: "
+                                 f"{exc.filename})") from None
+        self.lock.acquire()
+        try:
+            check_target(self.target, force=self.force, marker=self.marker, what=self.what)  # now under the lock
+            self._recover()
+            self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.staging-", dir=parent))
+        except OSError as exc:
+            self.lock.release()
+            raise RunFolderError(f"{self.target}: cannot write beside it ({exc.strerror})") from None
+        except BaseException:
+            self.lock.release()
+            raise
+        return self.staging
+
+    def _recover(self) -> None:
+        """Under the lock, leftovers of a killed transaction: put a moved-away folder back, drop staging."""
+        parent, name = self.target.parent, self.target.name
+        old = [p / "run" for p in _stale(parent, name, "old") if (p / "run").is_dir()]
+        if old and not self.target.exists():
+            os.rename(old[-1], self.target)
+        for p in _stale(parent, name, "old") + _stale(parent, name, "staging"):
+            shutil.rmtree(p, ignore_errors=True)
+
+    def commit(self) -> Path:
+        """Drop stray part files, flush the staging folder to disk and move it into place; return the folder."""
+        staging = self.staging
+        for part in staging.rglob("*.part"):
+            part.unlink()
+        fsync_tree(staging)
+        if self.target.exists():
+            if not _renameat2_exchange(staging, self.target):
+                old = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.old-", dir=self.target.parent))
+                os.rename(self.target, old / "run")
+                os.rename(staging, self.target)
+                staging = old
+            shutil.rmtree(staging, ignore_errors=True)   # the old folder, now under the staging name
+        else:
+            os.rename(staging, self.target)
+        fsync_dir(self.target.parent)
+        self.staging = None
+        return self.target
+
+    def abort(self) -> None:
+        """Throw the staging folder away; the target stays as it was."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+    def release(self) -> None:
+        """Let the lock go (after commit or abort; a staging folder still there is thrown away)."""
+        self.abort()
+        self.lock.release()

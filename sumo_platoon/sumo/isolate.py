@@ -1,0 +1,191 @@
+"""SUMO's part of a run in a forked process that the command supervises, so that signals act in every phase.
+
+libsumo runs SUMO inside the Python process, and a long call into it holds
+the interpreter: Python runs no signal handler until SUMO returns.  SUMO
+inserting a platoon of 20,000 vehicles in its first step took 14 s here, and
+the time grows with the square of the platoon (598 s were seen for 100,000).
+So once a run is prepared (network, route file: work that answers signals
+by itself), the command forks: the child starts SUMO, inserts, loops and
+writes the outputs; the parent only waits, and stays responsive.
+
+- A SIGINT or SIGTERM to the parent goes on to the child.  The child's
+  handler says on a pipe that it has the signal, and the child ends the run
+  as interrupted, writing everything it has.
+- If the child has not answered within :data:`GRACE_S` seconds (it is inside
+  SUMO), the parent kills the child's process group (SUMO-GUI or a traci
+  SUMO with it) and writes the summary itself: ``interrupted``, the phase the
+  child was in.
+- A child that dies without writing its final summary (SUMO crashed the
+  process) gives ``failed`` with reason ``crashed``.
+
+The child also reports each phase it enters on the pipe.  The child runs in
+its own process group: Ctrl-C in a terminal reaches the parent, which passes
+it on.  Where ``os.fork`` is missing the run goes on in this process.
+"""
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import sys
+import time
+import traceback
+
+from ..io.files import write_json
+from ..io.interrupts import Interrupted, SignalNote
+
+#: [s] how long the parent waits for the child to answer a signal before killing it.
+GRACE_S = 5.0
+
+
+def can_isolate() -> bool:
+    """Whether this system can fork the run (POSIX)."""
+    return hasattr(os, "fork")
+
+
+def run_isolated(run) -> dict:
+    """Insertion, loop and outputs of a prepared :class:`~sumo_platoon.sumo.run.Run` in a forked child; its summary."""
+    if not can_isolate():
+        run.execute()
+        with SignalNote() as note:
+            return run.conclude(note)
+    run.log.writer.flush_buffers()   # nothing of the parent's buffers may reach the files twice
+    sys.stdout.flush()
+    sys.stderr.flush()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:   # the child: never returns
+        os.close(read_end)
+        _child(run, write_end)
+    os.close(write_end)
+    try:
+        os.setpgid(pid, pid)
+    except OSError:   # the child did it first, or is gone already
+        pass
+    return Supervisor(run, pid, read_end).wait()
+
+
+def _child(run, pipe: int) -> None:
+    code = 1
+    try:
+        os.setpgid(0, 0)
+
+        def report(line: str) -> None:
+            try:
+                os.write(pipe, (line + "\n").encode())
+            except OSError:
+                pass
+
+        run.on_phase = lambda phase: report(f"phase {phase}")
+        run.on_signal = lambda signum: report(f"signal {int(signum)}")
+        run.execute()
+        with SignalNote(run.on_signal) as note:
+            summary = run.conclude(note)
+        code = 0 if run.succeeded(summary) else 1
+        if run.failure is not None:
+            traceback.print_exception(run.failure)
+    except BaseException:   # noqa: BLE001 - the parent sees a child without a final summary
+        traceback.print_exc()
+    finally:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+
+
+class Supervisor:
+    """The parent's side: pass signals on, follow the child's phase, kill it if it does not answer."""
+
+    def __init__(self, run, pid: int, pipe: int):
+        self.run, self.pid, self.pipe = run, pid, pipe
+        self.phase = "insertion"
+        self.answered = False
+        self.signalled_at: float | None = None
+        self.killed = False
+        self._buffer = b""
+
+    def forward(self, signum: int) -> None:
+        if self.signalled_at is None:
+            self.signalled_at = time.monotonic()
+        try:
+            os.kill(self.pid, signum)
+        except ProcessLookupError:
+            pass
+
+    def _read(self) -> bool:
+        """Read what the child said; False at the end of the pipe."""
+        chunk = os.read(self.pipe, 4096)
+        if not chunk:
+            return False
+        self._buffer += chunk
+        *lines, self._buffer = self._buffer.split(b"\n")
+        for line in lines:
+            word, _, value = line.decode(errors="replace").partition(" ")
+            if word == "phase":
+                self.phase = value
+            elif word == "signal":
+                self.answered = True
+        return True
+
+    def _overdue(self) -> bool:
+        return (self.signalled_at is not None and not self.answered
+                and time.monotonic() - self.signalled_at > GRACE_S)
+
+    def wait(self) -> dict:
+        """Wait for the child; return the run's summary (written by the child, or here if it could not)."""
+        with SignalNote(self.forward) as note:
+            status = self._wait_loop()
+            os.close(self.pipe)
+            summary = self._summary(status, note)
+        return summary
+
+    def _wait_loop(self) -> int:
+        open_pipe = True
+        while True:
+            if open_pipe:
+                ready, _, _ = select.select([self.pipe], [], [], 0.1)
+                if ready:
+                    open_pipe = self._read()
+            else:
+                time.sleep(0.05)
+            done, status = os.waitpid(self.pid, os.WNOHANG)
+            if done:
+                return status
+            if self._overdue():
+                try:
+                    os.killpg(self.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.killed = True
+                return os.waitpid(self.pid, 0)[1]
+
+    def _summary(self, status: int, note: SignalNote) -> dict:
+        path = self.run.out_dir / "summary.json"
+        try:
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            summary = {}
+        if summary.get("status") in ("completed", "failed", "interrupted"):
+            return summary
+        run = self.run
+        run.steps = None   # how far the child got is not known here
+        run.phase = self.phase if self.phase in ("insertion", "loop", "outputs") else "insertion"
+        if self.killed or note.first is not None:
+            stop = note.interrupted or Interrupted(signal.SIGTERM)
+            run.end_as("interrupted", stop.reason,
+                       f"{stop.describe()} during {run.phase_text()}; the run's process did not answer "
+                       f"within {GRACE_S:g} s (inside SUMO) and was killed")
+        else:
+            run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"
+                       + run.sumo_reasons(""))
+        summary = run.ending_summary()
+        write_json(path, summary)
+        return summary
+
+
+def _death(status: int) -> str:
+    if os.WIFSIGNALED(status):
+        return f"was killed by {signal.Signals(os.WTERMSIG(status)).name}"
+    return f"exited with status {os.waitstatus_to_exitcode(status)} without its summary"

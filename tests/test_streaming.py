@@ -2,12 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,9 +12,6 @@ from sumo_platoon.sumo.hooks import RunHook, default_hooks
 from sumo_platoon.cli import main
 from sumo_platoon.io.trajectories import TrajectoryWriter
 from sumo_platoon.scenario import load_scenario
-
-ROOT = Path(__file__).resolve().parent.parent
-WORKZONE = ROOT / "scenarios" / "workzone.toml"
 
 
 def fake_step(n: int, t: float, offset: int = 0) -> dict:
@@ -86,37 +77,6 @@ def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
     assert saved["status"] == "failed" and saved["reason"] == "sumo_error"
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
     assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
-    out = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "sumo_platoon", "run", str(WORKZONE), "--out", str(out),
-                             "--no-progress"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    deadline = time.monotonic() + 30
-    # wait until the loop runs (sumo.log exists once SUMO started) and a second of it has passed
-    while not (out / "sumo.log").exists() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    time.sleep(1.0)
-    proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=30)
-    assert proc.returncode == 1, stderr
-    assert "Traceback" not in stderr
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted"
-    assert 0 < summary["time_reached"] < 450.0
-    traj = pd.read_csv(out / "trajectories.csv")
-    # the signal may land between logging a step and SUMO taking it
-    assert len(traj) == summary["trajectory_rows"] in (100 * summary["steps"], 100 * (summary["steps"] + 1))
-    assert summary["time_reached"] - 0.1 - 1e-6 <= traj["time"].max() <= summary["time_reached"] + 1e-6
-    assert (traj.groupby("time").size() == 100).all()
-    assert len(pd.read_parquet(out / "trajectories.parquet")) == len(traj)
-    assert len(pd.read_csv(out / "vehicles.csv")) == 100
-    assert not list(out.glob("*.part"))
-    assert "interrupted" in stdout
 
 
 def test_parquet_only_logging(tmp_path, write_scenario, capsys):

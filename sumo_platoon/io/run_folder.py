@@ -29,8 +29,8 @@ import ctypes
 import errno
 import fcntl
 import os
+import secrets
 import shutil
-import tempfile
 from pathlib import Path
 
 
@@ -147,6 +147,17 @@ def _renameat2_exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+def _new_folder(parent: Path, prefix: str) -> Path:
+    """A new folder ``prefix`` + random letters, with the permissions of an ordinary ``mkdir`` (umask applied)."""
+    while True:
+        path = parent / (prefix + secrets.token_hex(4))
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+
+
 def fsync_tree(root: Path) -> None:
     """Flush every file and folder below ``root`` (``root`` included) to disk."""
     for folder, dirs, files in os.walk(root):
@@ -201,7 +212,7 @@ class FolderTransaction:
         try:
             check_target(self.target, force=self.force, marker=self.marker, what=self.what)  # now under the lock
             self._recover()
-            self.staging = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.staging-", dir=parent))
+            self.staging = _new_folder(parent, f".{self.target.name}.staging-")
         except OSError as exc:
             self.lock.release()
             raise RunFolderError(f"{self.target}: cannot write beside it ({exc.strerror})") from None
@@ -227,7 +238,7 @@ class FolderTransaction:
         fsync_tree(staging)
         if self.target.exists():
             if not _renameat2_exchange(staging, self.target):
-                old = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.old-", dir=self.target.parent))
+                old = _new_folder(self.target.parent, f".{self.target.name}.old-")
                 os.rename(self.target, old / "run")
                 os.rename(staging, self.target)
                 staging = old

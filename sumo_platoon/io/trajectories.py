@@ -84,10 +84,15 @@ class TrajectoryWriter:
         return np.concatenate([np.asarray(b[name]) for b in self._buf])
 
     def flush(self) -> None:
+        """Write the buffered rows as one chunk; a failed write drops both files (:meth:`abort`)."""
         if not self._buf:
             return
         with signals_deferred():
-            self._flush()
+            try:
+                self._flush()
+            except BaseException:
+                self.abort()   # a file that lost a chunk must never get its name
+                raise
 
     def _flush(self) -> None:
         cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}

@@ -32,7 +32,7 @@ import sys
 import time
 import traceback
 
-from ..io.files import write_json
+from ..io.files import OutputError, write_json
 from ..io.interrupts import Interrupted, SignalNote
 
 #: [s] how long the parent waits for the child to answer a signal before killing it.
@@ -85,6 +85,8 @@ def _child(run, pipe: int) -> None:
         code = 0 if run.succeeded(summary) else 1
         if run.failure is not None:
             traceback.print_exception(run.failure)
+    except OutputError:   # the summary could not be written: the parent tries, and says so
+        pass
     except BaseException:   # noqa: BLE001 - the parent sees a child without a final summary
         traceback.print_exc()
     finally:

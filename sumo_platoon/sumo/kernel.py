@@ -17,6 +17,8 @@ compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
 """
 from __future__ import annotations
 
+import contextlib
+import os
 from collections import deque
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -109,10 +111,16 @@ class SumoKernel:
 
     # --- life cycle -------------------------------------------------------
     def start(self, cmd: list[str]) -> None:
+        """Start SUMO; a failure is a SumoError with SUMO's own ``Error:`` lines (libsumo says only
+        "Process Error": its reasons go to the process's stderr, copied here as they pass)."""
+        in_process = "libsumo" in getattr(self.sumo, "__name__", "")
+        seen = _StderrCopy() if in_process else None
         try:
-            self.sumo.start(cmd)
+            with seen if seen is not None else contextlib.nullcontext():
+                self.sumo.start(cmd)
         except Exception as exc:  # SUMO reports bad options/files as exceptions
-            raise SumoError(f"SUMO did not start: {exc}") from None
+            reasons = seen.errors() if seen is not None else []
+            raise SumoError(f"SUMO did not start: {'; '.join(reasons) if reasons else exc}") from None
         self._started = True
 
     def close(self) -> None:
@@ -306,6 +314,32 @@ class SumoKernel:
             return []
         t = self.time()
         return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]
+
+
+class _StderrCopy:
+    """Within the block, what is written to file descriptor 2 (SUMO's C++ ``std::cerr``) is kept as well."""
+
+    def __enter__(self):
+        import sys
+        import tempfile
+
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile()
+        self._saved = os.dup(2)
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._file.seek(0)
+        self.text = self._file.read().decode(errors="replace")
+        self._file.close()
+        if self.text:
+            os.write(2, self.text.encode())   # the user still sees what SUMO said
+
+    def errors(self) -> list[str]:
+        return [ln[len("Error:"):].strip() for ln in getattr(self, "text", "").splitlines() if ln.startswith("Error:")]
 
 
 def step_listener(callback):

@@ -122,10 +122,19 @@ def paper_vtype(pl: PlatoonTable, max_speed: float = PAPER_MAX_SPEED) -> dict:
             "emergencyDecel": 50.0, "maxSpeed": max_speed, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def vtype_attributes(model: str, pl: PlatoonTable, top_speed: float = 0.0) -> dict:
-    """vType attributes of platoon ``pl`` driven by ``model`` in a scenario whose highest speed is ``top_speed``."""
+def vtype_attributes(model: str, pl: PlatoonTable, top_speed: float = 0.0, speed_ratio: float = 1.0) -> dict:
+    """vType attributes of platoon ``pl`` driven by ``model`` in a scenario whose highest speed is ``top_speed``.
+
+    ``speed_ratio`` is the largest initial speed over the limit of the lane it
+    starts on: SUMO inserts no vehicle faster than limit * speedFactor, so the
+    paper's vType (whose speedFactor means nothing else under speed mode 0)
+    gets a speedFactor above it.
+    """
     max_speed = vtype_max_speed(model, top_speed)
     if model == "paper":
-        return paper_vtype(pl, max_speed) | {"emissionClass": EMISSION_CLASS}
+        attrs = paper_vtype(pl, max_speed) | {"emissionClass": EMISSION_CLASS}
+        if speed_ratio > 1.0:
+            attrs["speedFactor"] = round(1.01 * speed_ratio, 6)
+        return attrs
     attrs = SUMO_MODELS[model].vtype(pl)
     return attrs if max_speed is None else attrs | {"maxSpeed": max_speed}

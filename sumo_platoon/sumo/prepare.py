@@ -82,6 +82,13 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
     if stop:
         raise ScenarioError([f"{src}: [platoon]{where}.leader_position: {p}" for p in stop])
     k, pos = geometry.locate(x0)
+    too_fast = np.flatnonzero(y0 > geometry.speed_limit[k] + 1e-9)
+    if too_fast.size and not sc.paper_law:
+        j = too_fast[0]
+        raise ScenarioError([f"{src}: [platoon]{where}.speed: vehicle {j + 1} starts at {y0[j]:g} m/s on lane "
+                             f"'{geometry.lane_ids[k[j]]}', whose limit is {geometry.speed_limit[k[j]]:g} m/s: "
+                             f"SUMO does not insert a vehicle of its model '{sc.controller.model}' faster than "
+                             "its lane allows"])
     return PreparedPlatoon(pl, geometry, profile, x0, y0, pl.vehicle_ids(), geometry.start[k] + pos,
                            equilibrium=equilibrium)
 
@@ -111,6 +118,13 @@ def top_speed(sc: Scenario, platoons: list[PreparedPlatoon]) -> float:
                    top_sign_speed(sc.traffic.additional, pp.geometry.lane_ids)) for pp in platoons)
 
 
+def depart_speed_ratio(platoons: list[PreparedPlatoon]) -> float:
+    """The largest initial speed over the limit of the lane it starts on (SUMO inserts none faster than
+    limit * speedFactor; the paper's vType gets a speedFactor to match)."""
+    ratios = [float(np.max(pp.y0 / pp.geometry.speed_limit[pp.geometry.locate(pp.x0)[0]])) for pp in platoons]
+    return max(ratios)
+
+
 def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
     """The scenario's network: its ``.net.xml``, or one netconvert builds into the run folder."""
     try:
@@ -135,7 +149,7 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
-                               top_speed(sc, platoons))
+                               top_speed(sc, platoons), depart_speed_ratio(platoons))
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

@@ -13,18 +13,20 @@ def vtype_id(pp, several: bool) -> str:
     return f"{pp.config.id}_type" if several else "platoon_type"
 
 
-def write_routes(path: Path, platoons, model: str = "paper", top_speed: float = 0.0) -> Path:
+def write_routes(path: Path, platoons, model: str = "paper", top_speed: float = 0.0,
+                 speed_ratio: float = 1.0) -> Path:
     """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
     ``top_speed`` [m/s] is the highest speed the scenario asks for: the
-    vTypes' maxSpeed follows it.
+    vTypes' maxSpeed follows it; ``speed_ratio`` is the largest initial
+    speed over its lane's limit: the paper vType's speedFactor follows it.
     """
     several = len(platoons) > 1
     lines = ["<routes>"]
     for pp in platoons:
-        attrs = " ".join(f'{a}={quoteattr(str(v))}' for a, v in vtype_attributes(model, pp.config, top_speed).items())
+        attrs = " ".join(f'{a}={quoteattr(str(v))}' for a, v in vtype_attributes(model, pp.config, top_speed, speed_ratio).items())
         lines.append(f'    <vType id={quoteattr(vtype_id(pp, several))} {attrs}/>')
     for pp in platoons:
         vtype = quoteattr(vtype_id(pp, several))

@@ -227,6 +227,7 @@ class Run:
         """Start SUMO and insert the platoons at t = dt without moving them; the controllers take over."""
         kernel = self.kernel
         kernel.start(self.cmd)
+        self.enter("insertion", "SUMO inserts the platoons")   # its first step: long for a large platoon
         kernel.step()
         self.departed.update(kernel.departed_ids())  # background traffic departing at t = 0 counts too
         present = set(kernel.vehicle_ids())
@@ -289,14 +290,15 @@ class Run:
                 c.leave(time)
 
     # --- the phases, as run_scenario drives them ---------------------------------------------
-    def enter(self, phase: str) -> None:
-        """Start a phase: the staging folder's summary.json says it (a supervising process hears of it too).
+    def enter(self, phase: str, detail: str = "") -> None:
+        """Start a phase (``detail``: a step inside it): the staging folder's summary.json says it, and a
+        supervising process hears of it.
 
         A staging folder that a hard kill leaves behind still says how far its run got.
         """
         self.phase = phase
         try:
-            write_json(self.out_dir / "summary.json", {"status": "running", "phase": phase,
+            write_json(self.out_dir / "summary.json", {"status": "running", "phase": phase, "detail": detail,
                                                        "vehicles": sum(pl.vehicles for pl in self.scenario.platoons),
                                                        "time_reached": 0.0})
         except OutputError:   # a full disk: the run finds out where it matters, and says so
@@ -397,6 +399,15 @@ class Run:
             self.close()
         except OutputError as exc:
             self.end_as("failed", "output_error", str(exc))
+        short = cut_short_outputs(self.out_dir)
+        if short:   # SUMO does not say when a write fails (a full disk): files that do not end are not kept
+            for name in short:
+                (self.out_dir / name).unlink()
+            what = (f"SUMO's output {', '.join(short)} ended before its last line (a full disk or a file-size "
+                    "limit) and is not kept")
+            if self.reason == "output_error":
+                self.cause += f"; {what}"
+            self.end_as("failed", "output_error", what)
         return self.finish(self.status, self.cause, note)
 
     def ending_summary(self) -> dict:
@@ -436,7 +447,7 @@ class Run:
             summary = self.ending_summary()
         else:
             try:
-                if noted is None:
+                if noted is None and self.reason != "output_error":   # the hooks would read broken files
                     _call_hooks(self.hooks, "after_run", self.p, summary, passthrough=(OutputError, DetectorOutputError))
             except PluginError as exc:
                 self.end_as("failed", "plugin_error", f"after the run in {exc}")
@@ -594,6 +605,25 @@ def non_finite(state, commanded: bool) -> str | None:
                     f"({bad.size} vehicle(s) in all): the law's numbers overflowed; lower the gains "
                     "or the perturbation")
     return None
+
+
+#: XML files of a run folder that sumo_platoon writes itself (atomically): the rest are SUMO's outputs.
+OWN_XML = ("network.net.xml", "platoon.rou.xml", "detectors.add.xml")
+
+
+def cut_short_outputs(out_dir: Path) -> list[str]:
+    """SUMO's XML outputs in a folder that do not end with a closing tag (SUMO stopped writing them midway)."""
+    short = []
+    for path in sorted(Path(out_dir).glob("*.xml")):
+        if path.name in OWN_XML:
+            continue
+        with open(path, "rb") as f:
+            f.seek(max(0, path.stat().st_size - 4096))
+            tail = f.read().rstrip()
+        last = tail.rsplit(b"\n", 1)[-1].strip()
+        if not (last.startswith(b"</") and last.endswith(b">")):
+            short.append(path.name)
+    return short
 
 
 def sumo_log_errors(out_dir: Path, most: int = 5) -> list[str]:

@@ -1,0 +1,101 @@
+"""Commands in their own processes, for the tests of signals, locks and full disks: start, watch, wait."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def start(args: list[str], env: dict | None = None, **kwargs) -> subprocess.Popen:
+    """``python -m sumo_platoon ARGS`` in a new process (this checkout first on the path)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT)) | (env or {})
+    return subprocess.Popen([sys.executable, "-m", "sumo_platoon", *args], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def staging_of(out: Path) -> Path | None:
+    """The staging folder a run into ``out`` works in (None: there is none)."""
+    found = sorted(Path(out).parent.glob(f".{Path(out).name}.staging-*"))
+    return found[0] if found else None
+
+
+def running_phase(out: Path, detail: bool = False) -> str | None:
+    """The phase the run into ``out`` is in, as its staging folder's summary.json says (None: not known).
+
+    ``detail``: the phase and the step inside it, ``"insertion: SUMO inserts the platoons"``.
+    """
+    staging = staging_of(out)
+    if staging is None:
+        return None
+    try:
+        summary = json.loads((staging / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if summary.get("status") != "running":
+        return None
+    return f"{summary['phase']}: {summary.get('detail', '')}" if detail else summary.get("phase")
+
+
+def wait_until(condition, proc: subprocess.Popen, timeout: float = 60.0, what: str = "") -> None:
+    """Poll ``condition()`` every 10 ms until it is true; fail if the process ends first or time runs out."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            raise AssertionError(f"the command ended (exit {proc.returncode}) before {what}: {err[-2000:]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+def descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = {int(c) for c in (task / "children").read_text().split()}
+            except OSError:
+                continue
+            todo += list(kids - out)
+            out |= kids
+    return out
+
+
+def command_name(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return ""
+
+
+def alive(pid: int) -> bool:
+    """Whether a process exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def summary_of(folder: Path) -> dict:
+    return json.loads((Path(folder) / "summary.json").read_text())
+
+
+def one_run(folder: Path) -> dict:
+    """The run folder's summary, after checking it holds one run that says how it ended (nothing half done)."""
+    folder = Path(folder)
+    s = summary_of(folder)
+    assert s["status"] in ("completed", "failed", "interrupted"), s
+    if s["status"] != "completed":
+        assert s["reason"] and s["cause"] and s["phase"], s
+    assert not list(folder.rglob("*.part")), list(folder.rglob("*.part"))
+    assert staging_of(folder) is None and not (folder.parent / f".{folder.name}.lock").exists()
+    return s

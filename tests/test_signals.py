@@ -1,0 +1,183 @@
+"""Signals in every phase of a run (netconvert, SUMO's insertion, the loop, the outputs), with real SUMO.
+
+Each test starts ``sumo-platoon run`` in its own process, waits for the phase
+(the staging folder's summary.json says it, or the netconvert process shows),
+sends the signal and checks: exit status 1, no traceback, no process of the
+run left, and a run folder holding one run whose status says interrupted and
+in which phase.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import dump_toml, scenario_dict
+from processes import ROOT, alive, command_name, descendants, one_run, running_phase, start, wait_until
+
+pytestmark = pytest.mark.slow
+WORKZONE = ROOT / "scenarios" / "workzone.toml"
+
+
+def finish(proc, timeout: float = 60.0):
+    out, err = proc.communicate(timeout=timeout)
+    assert "Traceback" not in err, err
+    return out, err
+
+
+def big_grid(folder: Path, n: int = 100) -> dict:
+    """The short road beside an n x n grid: netconvert takes a second or more."""
+    nodes = ['<node id="a" x="0" y="0"/>', '<node id="b" x="1500" y="0"/>', '<node id="c" x="3000" y="0"/>',
+             '<node id="d" x="3500" y="0"/>']
+    edges = ['<edge id="up" from="a" to="b" numLanes="1" speed="20"/>',
+             '<edge id="zone" from="b" to="c" numLanes="1" speed="10"/>',
+             '<edge id="down" from="c" to="d" numLanes="1" speed="20"/>']
+    for i in range(n):
+        for j in range(n):
+            nodes.append(f'<node id="g{i}_{j}" x="{i * 100}" y="{10000 + j * 100}"/>')
+            if i:
+                edges.append(f'<edge id="h{i}_{j}" from="g{i - 1}_{j}" to="g{i}_{j}" speed="13"/>')
+            if j:
+                edges.append(f'<edge id="v{i}_{j}" from="g{i}_{j - 1}" to="g{i}_{j}" speed="13"/>')
+    (folder / "grid.nod.xml").write_text("<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n")
+    (folder / "grid.edg.xml").write_text("<edges>\n" + "\n".join(edges) + "\n</edges>\n")
+    data = scenario_dict()
+    data["network"] = {"nodes": str(folder / "grid.nod.xml"), "edges": str(folder / "grid.edg.xml")}
+    return data
+
+
+def long_road(folder: Path, vehicles: int) -> Path:
+    """A straight 2500 km road and a platoon of ``vehicles`` on it (SUMO inserts them all in one step)."""
+    (folder / "long.nod.xml").write_text('<nodes><node id="a" x="0" y="0"/><node id="b" x="2500000" y="0"/>'
+                                         '<node id="c" x="2510000" y="0"/></nodes>')
+    (folder / "long.edg.xml").write_text('<edges><edge id="up" from="a" to="b" numLanes="1" speed="20"/>'
+                                         '<edge id="down" from="b" to="c" numLanes="1" speed="20"/></edges>')
+    data = {"simulation": {"end": 20.0}, "network": {"nodes": str(folder / "long.nod.xml"),
+                                                     "edges": str(folder / "long.edg.xml")},
+            "route": {"edges": ["up", "down"]},
+            "platoon": {"vehicles": vehicles, "time_headway": 1.0, "leader_position": 2_450_000.0},
+            "detectors": {"enabled": False}, "output": {"parquet": False}}
+    path = folder / "long.toml"
+    path.write_text(dump_toml(data))
+    return path
+
+
+def test_sigterm_during_netconvert_ends_netconvert_with_the_command(tmp_path):
+    path = tmp_path / "grid.toml"
+    path.write_text(dump_toml(big_grid(tmp_path)))
+    out = tmp_path / "run"
+    proc = start(["run", str(path), "--out", str(out), "--no-progress"])
+    netconvert = []
+
+    def netconvert_runs():
+        netconvert[:] = [p for p in descendants(proc.pid) if command_name(p) == "netconvert"]
+        return bool(netconvert)
+
+    wait_until(netconvert_runs, proc, what="netconvert")
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    assert proc.returncode == 1
+    assert not alive(netconvert[0])
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "prepare")
+    assert "netconvert" in s["cause"] and "terminated (SIGTERM)" in s["cause"]
+    assert not (out / "network.net.xml").exists()   # netconvert's half-written network is not kept
+    assert (out / "scenario.json").is_file()
+
+
+def test_ctrl_c_during_netconvert_leaves_a_summary(tmp_path):
+    path = tmp_path / "grid.toml"
+    path.write_text(dump_toml(big_grid(tmp_path)))
+    out = tmp_path / "run"
+    proc = start(["run", str(path), "--out", str(out), "--no-progress"])
+    wait_until(lambda: any(command_name(p) == "netconvert" for p in descendants(proc.pid)), proc, what="netconvert")
+    proc.send_signal(signal.SIGINT)
+    finish(proc)
+    assert proc.returncode == 1
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigint", "prepare")
+
+
+def test_sigterm_during_sumos_insertion_takes_effect_when_sumo_returns(tmp_path):
+    out = tmp_path / "run"
+    proc = start(["run", str(long_road(tmp_path, 5000)), "--out", str(out), "--no-progress"])
+    wait_until(lambda: running_phase(out) == "insertion", proc, what="the insertion")
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    assert proc.returncode == 1
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "insertion")
+    assert "was killed" not in s["cause"]
+    assert s["vehicles"] == 5000 and s["steps"] == 0
+
+
+def test_sigterm_while_sumo_holds_the_process_for_long_kills_it_after_the_grace(tmp_path):
+    from sumo_platoon.sumo.isolate import GRACE_S
+
+    out = tmp_path / "run"
+    proc = start(["run", str(long_road(tmp_path, 30000)), "--out", str(out), "--no-progress"])
+    wait_until(lambda: running_phase(out, detail=True) == "insertion: SUMO inserts the platoons", proc,
+               timeout=120, what="SUMO's first step")
+    time.sleep(0.2)   # SUMO is inside its first step now: inserting 30000 vehicles takes tens of seconds
+    kids = descendants(proc.pid)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    took = time.monotonic() - t0
+    assert proc.returncode == 1
+    assert GRACE_S <= took < GRACE_S + 10
+    assert not any(alive(k) for k in kids)
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "insertion")
+    assert f"did not answer within {GRACE_S:g} s (inside SUMO) and was killed" in s["cause"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_the_loop_leaves_a_readable_folder(tmp_path, sig):
+    out = tmp_path / "run"
+    proc = start(["run", str(WORKZONE), "--out", str(out), "--no-progress"])
+    wait_until(lambda: running_phase(out) == "loop", proc, what="the loop")
+    time.sleep(1.0)   # a second of the loop
+    proc.send_signal(sig)
+    stdout, _ = finish(proc)
+    assert proc.returncode == 1 and "interrupted" in stdout
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", signal.Signals(sig).name.lower(), "loop")
+    assert 0 < s["time_reached"] < 450.0
+    traj = pd.read_csv(out / "trajectories.csv")
+    # the signal may land between logging a step and SUMO taking it
+    assert len(traj) == s["trajectory_rows"] in (100 * s["steps"], 100 * (s["steps"] + 1))
+    assert (traj.groupby("time").size() == 100).all()
+    assert len(pd.read_parquet(out / "trajectories.parquet")) == len(traj)
+    assert len(pd.read_csv(out / "vehicles.csv")) == 100
+
+
+def test_sigterm_in_the_loop_ends_a_traci_sumo_with_the_command(tmp_path):
+    out = tmp_path / "run"
+    proc = start(["run", str(WORKZONE), "--out", str(out), "--no-progress", "--backend", "traci"])
+    wait_until(lambda: running_phase(out) == "loop", proc, what="the loop")
+    sumo = [p for p in descendants(proc.pid) if command_name(p) == "sumo"]
+    assert sumo
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    assert proc.returncode == 1
+    assert not any(alive(p) for p in sumo)
+    assert one_run(out)["status"] == "interrupted"
+
+
+def test_a_burst_of_ctrl_c_while_the_outputs_are_written(tmp_path):
+    out = tmp_path / "run"
+    proc = start(["run", str(WORKZONE), "--out", str(out), "--no-progress"])
+    wait_until(lambda: running_phase(out) == "outputs", proc, timeout=120, what="the outputs")
+    for _ in range(5):
+        proc.send_signal(signal.SIGINT)
+    finish(proc)
+    assert proc.returncode == 1
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigint", "outputs")
+    assert s["steps"] == 4499   # the loop had finished: its figures are all there
+    assert len(pd.read_parquet(out / "trajectories.parquet")) == s["trajectory_rows"] == 436895

@@ -140,5 +140,7 @@ def read_result(result_path: Path, returncode: int, output: str) -> dict:
         tail = (output or "").strip().splitlines()
         how = f"was killed by {signal.Signals(-returncode).name}" if returncode < 0 \
             else f"exited with status {returncode}"
-        return {"status": "failed", "reason": "crashed", "exit": returncode,
-                "error": f"the run's process {how}: {tail[-1] if tail else 'no output'}"}
+        stopped = -returncode in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)   # ended with the command
+        return {"status": "interrupted" if stopped else "failed",
+                "reason": signal.Signals(-returncode).name.lower() if stopped else "crashed", "exit": returncode,
+                "error": f"the run's process {how} before it wrote a result: {tail[-1] if tail else 'no output'}"}

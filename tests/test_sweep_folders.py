@@ -1,0 +1,119 @@
+"""Sweeps that never lie: checked before anything runs, re-run what changed, a table that survives SIGTERM."""
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sumo_platoon.cli import main
+
+from conftest import DATA, dump_toml, scenario_dict
+from processes import alive, descendants, one_run, start, wait_until
+
+
+def base_scenario(folder: Path, **platoon) -> Path:
+    """A copy of the short scenario and its network files in ``folder`` (so that a test may edit them)."""
+    for name in ("short.nod.xml", "short.edg.xml"):
+        shutil.copy(DATA / name, folder / name)
+    data = scenario_dict()
+    data["network"] = {"nodes": "short.nod.xml", "edges": "short.edg.xml"}
+    data["platoon"] |= platoon
+    path = folder / "base.toml"
+    path.write_text(dump_toml(data))
+    return path
+
+
+def sweep_file(folder: Path, body: str, end: float = 5.0) -> Path:
+    path = folder / "sweep.toml"
+    path.write_text(f'scenario = "base.toml"\n[set]\nsimulation.end = {end}\ndetectors.enabled = false\n{body}\n')
+    return path
+
+
+def test_a_mistake_in_any_case_stops_the_sweep_before_it_runs(tmp_path, capsys):
+    base_scenario(tmp_path)
+    sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [1.0, 1.2]\n"
+                                 "[[cases]]\nplatoon.vehicles = 4\n[[cases]]\nplatoon.vehicle = 5\n")
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: {sweep}: [[cases]][1].platoon.vehicle: unknown key (did you mean 'vehicles'?) "
+                   "(in 2 of 4 cases)"]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_an_edit_of_the_base_scenario_or_its_files_reruns_the_cases(tmp_path):
+    base = base_scenario(tmp_path)
+    sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [1.0, 1.2]\n")
+    out = tmp_path / "out"
+
+    def sweep_once():
+        assert main(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "2"]) == 0
+        return json.loads((out / "sweep.json").read_text()), pd.read_csv(out / "sweep.csv")
+
+    info, table = sweep_once()
+    assert info["skipped"] == 0 and (table["vehicles"] == 10).all()
+    info, _ = sweep_once()
+    assert info["skipped"] == 2   # nothing changed: nothing runs
+    base.write_text(base.read_text().replace("vehicles = 10", "vehicles = 8"))
+    info, table = sweep_once()
+    assert info["skipped"] == 0 and (table["vehicles"] == 8).all()
+    edges = tmp_path / "short.edg.xml"
+    edges.write_text(edges.read_text().replace('speed="10"', 'speed="12"'))
+    info, table = sweep_once()
+    assert info["skipped"] == 0
+    for run_dir in table["run_dir"]:
+        s = one_run(Path(run_dir))
+        assert s["profile_v_min"] == 12.0 and s["vehicles"] == 8
+        assert {"case.json", "result.json", "record.json"} <= {p.name for p in Path(run_dir).iterdir()}
+
+
+def test_grid_values_of_several_types_still_give_one_table(tmp_path):
+    base_scenario(tmp_path)
+    sweep = sweep_file(tmp_path, "[grid]\nplatoon.speed = [10, 12.5]\n", end=1.0)
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    table = pd.read_parquet(tmp_path / "out" / "sweep.parquet")
+    assert sorted(table["platoon.speed"]) == [10.0, 12.5]
+
+
+@pytest.mark.slow
+def test_sigterm_ends_the_running_case_and_keeps_the_table(tmp_path):
+    base_scenario(tmp_path)
+    sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [0.9, 1.0, 1.1, 1.2]\n", end=60.0)
+    out = tmp_path / "out"
+    proc = start(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "1"])
+
+    def one_case_done():
+        try:
+            return len(pd.read_csv(out / "sweep.csv")) >= 1
+        except (OSError, ValueError):
+            return False
+
+    wait_until(one_case_done, proc, timeout=120, what="the first case in the table")
+    wait_until(lambda: bool(descendants(proc.pid)), proc, what="the second case's process")
+    kids = descendants(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in err
+    assert not any(alive(k) for k in kids)
+    table = pd.read_csv(out / "sweep.csv").sort_values("index")
+    assert len(table) == 4
+    assert table["status"].iloc[0] == "completed"
+    assert set(table["status"].iloc[1:]) <= {"completed", "interrupted"} and "interrupted" in set(table["status"])
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["interrupted"] == "terminated (SIGTERM)"
+    for _, row in table[table["status"] == "interrupted"].iterrows():
+        if Path(row["run_dir"], "summary.json").exists():   # the case that was running
+            assert one_run(Path(row["run_dir"]))["status"] == "interrupted"
+        else:   # not started, or stopped while its process was still starting Python
+            assert row["error"].startswith(("not run", "the run's process was killed by SIGTERM before"))
+    # running the sweep again finishes it: the completed cases are kept, the others run
+    proc = start(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "2"])
+    proc.communicate(timeout=300)
+    assert proc.returncode == 0
+    again = pd.read_csv(out / "sweep.csv")
+    assert (again["status"] == "completed").all()
+    assert json.loads((out / "sweep.json").read_text())["skipped"] >= 1

@@ -852,7 +852,8 @@ class DelayPredictor:
         slot = sent % hm
         valid = self._rx_step[slot][:, sender] == sent[:, None]
         latest = np.maximum.accumulate(np.where(valid, sent[:, None], -1), axis=0)
-        # the present step: the latest message of all must be as fresh as a lossless channel makes it
+        # the present step: the latest message of all must be as fresh as a lossless channel makes
+        # it (for D >= 1 the window's last step, j = 1, checks the same; for D = 0 this alone decides)
         u_now = latest[-1]
         ok = (u_now >= 0) & (k - u_now <= period - 1 + L)
         a_now = self.actuator.hold(self._rx_accel[u_now % hm, sender], self._rx_command[u_now % hm, sender],

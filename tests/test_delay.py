@@ -307,6 +307,30 @@ def test_fallback_to_radar_on_loss_is_reported_and_exact():
     assert_array_equal(np.diff(sources) != 0, True)      # strictly alternating
 
 
+@pytest.mark.parametrize("delay_steps_", [2, 3])
+def test_v2v_only_when_every_message_of_the_window_arrived(delay_steps_):
+    """Bursty random loss: the follower uses V2V exactly at the steps where the messages of all
+    steps k - D .. k - 1 (those the window replays) arrived, and the radar estimate otherwise."""
+    n, idx, D = 2, np.arange(2), delay_steps_
+    model = ActuatorModel(DT, 0.5, 2.5, 6.0)
+    channel = V2VChannel(n, DT, rate=10.0, latency=0.1,
+                         loss=GilbertElliott.from_loss(n, loss_rate=0.3, burst_length=2.0, seed=4))
+    pred = DelayPredictor(n, D * DT, model, exact_kalman(n), channel)
+    plant = Platoon([40.0, 15.0], [20.0, 20.0], model, D, False)
+    ahead = np.array([-1, 0])
+    lost = []
+    for k in range(300):
+        pred.listen(channel.deliver(k))
+        p = pred.predict(idx, *plant.sense(idx, ahead))
+        window = lost[max(0, k - D):k]
+        expected = SOURCE_V2V if k > 0 and not any(window) else SOURCE_RADAR
+        assert p.source[1] == expected, k
+        c = commands(k, n)
+        lost.append(bool(channel.send(k, idx, c, pred.record(idx, c))[0]))
+        plant.move(idx, c)
+    assert 0.2 < np.mean(lost) < 0.4
+
+
 # --- the radar filter -------------------------------------------------------------
 
 def simulate_model(kf_args, vehicles, steps, seed, range_rate):

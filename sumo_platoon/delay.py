@@ -740,7 +740,13 @@ class DelayPredictor:
             self._rx_accel = np.zeros((self._hm, self.n))
 
     def listen(self, delivery: Delivery) -> None:
-        """Remember the messages that arrived (by sender and send step)."""
+        """Remember the messages that arrived, by sender and send step.
+
+        Parameters
+        ----------
+        delivery : Delivery
+            What :meth:`V2VChannel.deliver` returned for this step (before :meth:`predict`).
+        """
         if self.v2v is None or delivery.sender.size == 0:
             return
         slot = delivery.send_step % self._hm

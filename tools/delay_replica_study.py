@@ -16,8 +16,13 @@ present: radar filter only (``radar``), with the predecessor's commands over a
 lossless V2V channel (``v2v``), and over a channel with bursty loss
 (``v2v-loss``).  Printed per run: pairs that touched (bumper gap < 0) and
 when first, the smallest bumper gap, the followers' headway band over the
-whole run (flat: vehicles 5..n, those not displaced at t = 0), and the share of vehicle-steps whose predecessor estimate came
-from V2V.
+whole run (flat: vehicles 5..n, those not displaced at t = 0), and the share
+of vehicle-steps whose predecessor estimate came from V2V.
+
+The filter's own-model noise defaults to 1e-4 m^2/s^3: here, as in SUMO, the
+plant is exactly the actuator model; ``--model-lag`` makes it wrong, and
+``--model-accel-psd 0.1`` is the setting that tolerates that (see
+docs/theory/delay-compensation.md).
 
     python tools/delay_replica_study.py --vehicles 10
     python tools/delay_replica_study.py --vehicles 100 --cases ramp --delays 0.1

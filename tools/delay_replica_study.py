@@ -142,6 +142,8 @@ def main(argv=None):
     ap.add_argument("--loss", type=float, default=0.2, help="v2v-loss: mean loss rate")
     ap.add_argument("--burst", type=float, default=3.0, help="v2v-loss: mean burst length [messages]")
     args = ap.parse_args(argv)
+    if "flat" in args.cases and args.vehicles < 5:
+        ap.error("the flat case displaces vehicle 3 and measures vehicles 5..n: --vehicles must be >= 5")
     print(f"n={args.vehicles} T={T} s dt={DT} s lag={args.lag} s limits +2.5/-6 m/s^2 noise gap "
           f"{args.gap_noise} m speed {args.speed_noise} m/s seed {args.seed}; filter jerk_psd={args.jerk_psd} "
           f"model_accel_psd={args.model_accel_psd}; V2V {args.rate} Hz latency {args.latency} s, "

@@ -15,9 +15,10 @@ For each sensor delay it compares the law on the stale measurements
 present: radar filter only (``radar``), with the predecessor's commands over a
 lossless V2V channel (``v2v``), and over a channel with bursty loss
 (``v2v-loss``).  Printed per run: pairs that touched (bumper gap < 0) and
-when first, the smallest bumper gap, the followers' headway band over the
-whole run (flat: vehicles 5..n, those not displaced at t = 0), and the share
-of vehicle-steps whose predecessor estimate came from V2V.
+when first, the smallest bumper gap and the followers' headway band up to the
+first contact (all of the run if none; flat: vehicles 5..n, those not
+displaced at t = 0), and the share of vehicle-steps whose predecessor
+estimate came from V2V.
 
 The filter's own-model noise defaults to 1e-4 m^2/s^3: here, as in SUMO, the
 plant is exactly the actuator model; ``--model-lag`` makes it wrong, and
@@ -92,10 +93,12 @@ def run(case, n, delay, comp, args, end):
         xa = np.concatenate(([np.nan], x[:-1]))
         ya = np.concatenate(([np.nan], y[:-1]))
         gap = xa[1:] - x[1:] - LENGTH
-        gap_min = min(gap_min, gap.min())
-        h = np.divide(xa[first:] - x[first:], y[first:], out=np.full(n - first, np.inf), where=y[first:] > 0)
-        if h.size:
-            h_lo, h_hi = min(h_lo, h.min()), max(h_hi, h.max())
+        if first_contact is None:       # after a contact, vehicles pass through each other: figures stop
+            gap_min = min(gap_min, gap.min())
+            h = np.divide(xa[first:] - x[first:], y[first:], out=np.full(n - first, np.inf),
+                          where=y[first:] > 0)
+            if h.size:
+                h_lo, h_hi = min(h_lo, h.min()), max(h_hi, h.max())
         if (gap < 0).any():
             if first_contact is None:
                 first_contact = k * DT

@@ -52,12 +52,16 @@ def format_summary(summary: dict) -> str:
         ("last vehicle final headway [s]", _f(summary.get("last_vehicle", {}).get("headway_final"), 4)),
         ("max |u| [m/s^2]", _f(summary.get("max_abs_accel"), 3)),
         ("min gap [m]", _f(summary.get("min_gap"), 3)),
+        ("SUMO warnings (sumo.log)", summary.get("sumo_warnings")),
         ("wall time [s]", _f(summary.get("wall_seconds"), 1)),
     ]
     width = max(len(r[0]) for r in rows)
     lines = [f"  {name:<{width}}  {value}" for name, value in rows]
     if summary.get("cause"):
         lines.append(f"  cause: {summary['cause']}")
+    until = summary.get("metrics_until")
+    if until:
+        lines.append(f"  figures above: up to t = {until['time']:.2f} s ({until['reason']})")
     return "\n".join(lines)
 
 

@@ -1,11 +1,11 @@
-"""Delay compensation, the radar filter and the V2V channel (sumo_platoon.delay), without SUMO."""
+"""Delay compensation, the radar filter and the V2V channel (sumo_platoon.control.delay), without SUMO."""
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from sumo_platoon.delay import (SOURCE_NONE, SOURCE_RADAR, SOURCE_V2V, ActuatorModel, DelayPredictor,
+from sumo_platoon.control.delay import (SOURCE_NONE, SOURCE_RADAR, SOURCE_V2V, ActuatorModel, DelayPredictor,
                                 GilbertElliott, RadarKalman, V2VChannel, delay_steps, replay)
 
 DT = 0.1

@@ -79,6 +79,12 @@ CASES = [
     ("unknown controller model", {"controller": {"model": "pid"}}, "[controller].model: must be one of"),
     ("detector beyond the route's end", {"detectors": {"list": [{"position": 99999.0, "kind": "E1"}]}},
      "beyond"),
+    ("delay compensation with the radar leader",
+     {"sensor": {"compensation": "predictor", "delay": 0.2}, "platoon": {"leader": "radar"}},
+     '[sensor].compensation: "predictor" needs [platoon] leader = "platoon"'),
+    ("V2V without the predictor", {"v2v": {"enabled": True}}, "[v2v].enabled: the received commands feed the predictor"),
+    ("V2V loss too high for its bursts", {"v2v": {"loss_rate": 0.9, "burst_length": 2.0}},
+     "[v2v].loss_rate: 0.9 with bursts of 2.0 messages"),
     ("not TOML at all", lambda t: t.replace("[platoon]", "[platoon"), "not valid TOML"),
     ("scenario file missing", None, "scenario file not found"),
 ]

@@ -1,7 +1,7 @@
 """Can delay compensation make the paper's law safe with real delays?  A numpy replica.
 
 A platoon under the paper's switched law (T = 1 s) with the realism models of
-the controller (``sumo_platoon.actuation``: saturation +2.5 / -6 m/s^2, a
+the controller (``sumo_platoon.control.options``: saturation +2.5 / -6 m/s^2, a
 first-order lag, Gaussian sensor noise then a delay of whole steps) is moved
 the way SUMO moves it (Euler ``x += v_new*dt``), without SUMO, in two cases:
 
@@ -11,7 +11,7 @@ the way SUMO moves it (Euler ``x += v_new*dt``), without SUMO, in two cases:
   a 20 -> 10 m/s ramp of 500 m (zone 3000-5500 m, back up to 20 m/s after it).
 
 For each sensor delay it compares the law on the stale measurements
-(``none``) with the law on the :class:`~sumo_platoon.delay.DelayPredictor`'s
+(``none``) with the law on the :class:`~sumo_platoon.control.delay.DelayPredictor`'s
 present: radar filter only (``radar``), with the predecessor's commands over a
 lossless V2V channel (``v2v``), and over a channel with bursty loss
 (``v2v-loss``).  Printed per run: pairs that touched (bumper gap < 0) and
@@ -40,9 +40,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sumo_platoon.actuation import Actuator, ControlOptions, Sensor  # noqa: E402
+from sumo_platoon.control.options import Actuator, ControlOptions, Sensor  # noqa: E402
 from sumo_platoon.control import switched_feedback  # noqa: E402
-from sumo_platoon.delay import (SOURCE_V2V, ActuatorModel, DelayPredictor, GilbertElliott,  # noqa: E402
+from sumo_platoon.control.delay import (SOURCE_V2V, ActuatorModel, DelayPredictor, GilbertElliott,  # noqa: E402
                                 RadarKalman, V2VChannel)
 
 DT = 0.1            # [s] SUMO step

@@ -89,7 +89,10 @@ def compare_runs(a: Path, b: Path, atol: float) -> list[str]:
             bad.append(f"{name}: max |diff| {worst:.3g}" + (f" ({note})" if note else ""))
     sa = dict(_figures(json.loads((a / "summary.json").read_text())))
     sb = dict(_figures(json.loads((b / "summary.json").read_text())))
-    for k in sorted(set(sa) | set(sb)):
+    added = sorted(set(sb) - set(sa))
+    if added:   # entries a newer version adds are not a change of what the run computed
+        print(f"  summary gains {', '.join(added)}")
+    for k in sorted(set(sa)):
         va, vb = sa.get(k, "<missing>"), sb.get(k, "<missing>")
         if isinstance(va, (int, float)) and isinstance(vb, (int, float)) and not isinstance(va, bool):
             if abs(va - vb) > atol * max(1.0, abs(va)):

@@ -22,6 +22,17 @@ from .law import LINEAR
 LAW_KEYS = ("speed_law", "speed_gain", "speed_scale", "spacing_law", "spacing_gain", "spacing_scale")
 
 
+@dataclass(frozen=True)
+class V2VOptions:
+    """A V2V channel that carries each vehicle's command to its follower (see :mod:`.delay`)."""
+
+    rate: float           # messages per second [Hz]
+    latency: float        # [s]
+    loss_rate: float      # long-run share of messages lost
+    burst_length: float   # mean number of messages lost in a row
+    seed: int             # seed of the Gilbert-Elliott loss
+
+
 @dataclass
 class ControlOptions:
     """Everything beyond the paper's law, per vehicle where it can differ.
@@ -47,6 +58,10 @@ class ControlOptions:
     speed_noise: float = 0.0    # std of the measured speeds [m/s]
     delay: float = 0.0          # sensor delay [s]
     seed: int = 0
+    compensation: bool = False  # the law acts on the predicted present (control.delay.DelayPredictor)
+    jerk_psd: float = 0.0       # the filter's model: spectral density of the predecessor's jerk [m^2/s^5]
+    model_accel_psd: float = 0.0   # ... and of the own acceleration the actuator model misses [m^2/s^3]
+    v2v: V2VOptions | None = None  # commands received from the vehicle ahead (with compensation)
 
     @classmethod
     def paper(cls, n: int) -> "ControlOptions":

@@ -15,8 +15,8 @@ class Progress:
 
     def __init__(self, label: str, enabled: bool = True, stream=None):
         self.label = label
-        self.stream = stream or sys.stderr
-        self.enabled = enabled and self.stream.isatty()
+        self._stream = stream   # None: sys.stderr at the time of writing (it may be swapped during a run)
+        self.enabled = enabled and (stream or sys.stderr).isatty()
         self._last = -1
 
     def show(self, fraction: float, text: str = "", force: bool = False) -> None:
@@ -27,10 +27,12 @@ class Progress:
             return
         self._last = pct
         n = self.WIDTH * pct // 100
-        self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.WIDTH - n)}] {pct:3d}%  {text}")
-        self.stream.flush()
+        stream = self._stream or sys.stderr
+        stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.WIDTH - n)}] {pct:3d}%  {text}")
+        stream.flush()
 
     def close(self) -> None:
         if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+            stream = self._stream or sys.stderr
+            stream.write("\n")
+            stream.flush()

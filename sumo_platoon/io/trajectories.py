@@ -31,6 +31,12 @@ TRAJECTORY_COLUMNS = {
     "lane": "SUMO lane index",
 }
 
+#: Columns written only when a scenario asks for them: name -> (unit / meaning, when).
+OPTIONAL_COLUMNS = {
+    "estimate": ('what the law\'s view of the vehicle ahead rests on: "radar" (the filter) or "v2v" (received '
+                 'commands), "none" for the leader', "[sensor] compensation = \"predictor\""),
+}
+
 
 class TrajectoryWriter:
     """Stream trajectory rows to CSV (and Parquet) in chunks.
@@ -48,7 +54,7 @@ class TrajectoryWriter:
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
-                 name: str = "trajectories", categories: dict | None = None, csv: bool = True):
+                 name: str = "trajectories", categories: dict | None = None, csv: bool = True, extra=()):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
@@ -59,12 +65,13 @@ class TrajectoryWriter:
         self.csv = csv or not self.parquet
         self.chunk_rows = chunk_rows
         self.categories = {c: [str(x) for x in labels] for c, labels in (categories or {}).items()}
+        self.columns = [*TRAJECTORY_COLUMNS, *extra]   # the schema's, then the optional ones asked for
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
         self._csv = open(self._csv_tmp, "wb") if self.csv else None
         if self._csv:
-            self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
+            self._csv.write((",".join(self.columns) + "\n").encode())
         self._csv_writer = None
         self._pq_writer = None
         self._schema = None
@@ -88,7 +95,7 @@ class TrajectoryWriter:
             self._flush()
 
     def _flush(self) -> None:
-        cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
+        cols = {c: self._column(c) for c in self.columns}
         labels = self.categories
         self._buf.clear()
         self._rows_buffered = 0

@@ -9,12 +9,12 @@ from .loader import (SUMO_PREFIX, ScenarioError, apply_override, check_table, lo
 from .model import Scenario
 from .schema import (MODELS, REQUIRED, TABLES, ActuatorTable, ControllerTable, DetectorsTable, DetectorTable, Key,
                      LawOverrideTable, NetworkTable, OutputTable, PerturbationTable, PlatoonTable, ProfileTable,
-                     RouteTable, SensorTable, SimulationTable, TrafficTable, default, keys_of)
+                     RouteTable, SensorTable, SimulationTable, TrafficTable, V2VTable, default, keys_of)
 
 __all__ = [
     "SUMO_PREFIX", "ScenarioError", "apply_override", "check_table", "load_scenario", "parse_assignments",
     "parse_value", "read_toml", "resolve_file", "scenario_from_dict", "validate", "Scenario", "MODELS",
     "REQUIRED", "TABLES", "ActuatorTable", "ControllerTable", "DetectorsTable", "DetectorTable", "Key",
     "LawOverrideTable", "NetworkTable", "OutputTable", "PerturbationTable", "PlatoonTable", "ProfileTable",
-    "RouteTable", "SensorTable", "SimulationTable", "TrafficTable", "default", "keys_of",
+    "RouteTable", "SensorTable", "SimulationTable", "TrafficTable", "V2VTable", "default", "keys_of",
 ]

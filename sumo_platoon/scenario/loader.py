@@ -139,8 +139,15 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
     _check_indices(out, n, source, problems)
     _check_detectors(out["detectors"], source, problems)
+    _check_compensation(out, platoons, source, problems)
 
     sim = out["simulation"]
+    asl = out["controller"].get("action_step_length")
+    if asl is not None and "step_length" in sim:
+        k = asl / sim["step_length"]
+        if abs(k - round(k)) > 1e-6 * max(k, 1):
+            problems.append(f"{source}: [controller].action_step_length: must be a whole number of steps of "
+                            f"{sim['step_length']} s, got {asl}")
     if "step_length" in sim and "end" in sim:
         steps = sim["end"] / sim["step_length"]
         if steps < 1:
@@ -167,6 +174,23 @@ def _check_indices(out: dict, n: int | None, source: str, problems: list[str]) -
         if "vehicle" in ov and ov["vehicle"] is not None and isinstance(n, int) and ov["vehicle"] > n:
             problems.append(f"{source}: [controller].overrides[{j}].vehicle: must name a vehicle 1..{n}, "
                             f"got {ov['vehicle']}")
+
+
+def _check_compensation(out: dict, platoons: list[dict], source: str, problems: list[str]) -> None:
+    """The predictor follows the platoon order; V2V feeds the predictor; Gilbert's model must exist."""
+    predictor = out["sensor"].get("compensation") == "predictor"
+    if predictor and any(p.get("leader") == "radar" for p in platoons):
+        problems.append(f"{source}: [sensor].compensation: \"predictor\" needs [platoon] leader = \"platoon\" "
+                        f"(it predicts the member ahead), got a platoon with leader = \"radar\"")
+    v2v = out["v2v"]
+    if v2v.get("enabled") and not predictor:
+        problems.append(f"{source}: [v2v].enabled: the received commands feed the predictor: "
+                        f"set [sensor] compensation = \"predictor\"")
+    loss, burst = v2v.get("loss_rate"), v2v.get("burst_length")
+    if isinstance(loss, float) and isinstance(burst, float) and loss / (1.0 - loss) > burst:
+        problems.append(f"{source}: [v2v].loss_rate: {loss} with bursts of {burst} messages needs more than "
+                        f"every good message to start a burst: at most {burst / (1 + burst):.3g} for this "
+                        f"burst_length, or lengthen burst_length")
 
 
 def _check_detectors(cfg: dict, source: str, problems: list[str]) -> None:

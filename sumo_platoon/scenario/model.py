@@ -6,9 +6,9 @@ from dataclasses import dataclass, fields, is_dataclass
 import numpy as np
 
 from ..control.law import DECAY_LAWS
-from ..control.options import LAW_KEYS, ControlOptions
+from ..control.options import LAW_KEYS, ControlOptions, V2VOptions
 from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
-                     ProfileTable, RouteTable, SensorTable, SimulationTable, TrafficTable)
+                     ProfileTable, RouteTable, SensorTable, SimulationTable, TrafficTable, V2VTable)
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,7 @@ class Scenario:
     controller: ControllerTable
     actuator: ActuatorTable
     sensor: SensorTable
+    v2v: V2VTable
     traffic: TrafficTable
     output: OutputTable
     detectors: DetectorsTable
@@ -66,7 +67,14 @@ class Scenario:
             step_exact=c.discretization == "step_exact", ballistic=self.simulation.integrator == "ballistic",
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
-            seed=int(s.seed))
+            seed=int(s.seed), compensation=s.compensation == "predictor", jerk_psd=float(s.jerk_psd),
+            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v())
+
+    def _v2v(self) -> V2VOptions | None:
+        v = self.v2v
+        if not v.enabled:
+            return None
+        return V2VOptions(float(v.rate), float(v.latency), float(v.loss_rate), float(v.burst_length), int(v.seed))
 
     def to_dict(self) -> dict:
         """The resolved scenario as plain data (``scenario.json`` in a run folder)."""

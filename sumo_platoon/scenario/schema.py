@@ -238,6 +238,10 @@ class ControllerTable:
                               "exact value after one step of SUMO's position update")
     overrides: tuple[LawOverrideTable, ...] = key((), None, "",
                                                   "list of {vehicle, <law key> = value} tables for single vehicles")
+    action_step_length: float | None = key(None, positive, "s",
+                                           "SUMO's models only: how often the driver decides, their reaction "
+                                           "time (vType actionStepLength, a whole number of steps); omitted: "
+                                           "every step. The paper's law ignores it ([sensor] delay is its own)")
     initial_state: str = key("shared", one_of("shared", "equilibrium"), "",
                              "shared: every model starts from the paper's initial state; equilibrium: a SUMO "
                              "model starts on its own steady-state gap at the same speed (measured by a "
@@ -261,6 +265,27 @@ class SensorTable:
     speed_noise: float = key(0.0, non_negative, "m/s", "standard deviation of the measured speeds")
     delay: float = key(0.0, non_negative, "s", "measurement delay (rounded to whole steps)")
     seed: int = key(0, None, "", "seed of the sensor noise")
+    compensation: str = key("none", one_of("none", "predictor"), "",
+                            "none: the law acts on the measurements; predictor: on the present predicted from "
+                            "them (own past commands through the actuator model, the predecessor by a Kalman "
+                            "filter or the commands it sent over V2V)")
+    jerk_psd: float = key(1.0, non_negative, "m^2/s^5",
+                          "the filter's model of the predecessor: spectral density of its jerk")
+    model_accel_psd: float = key(1e-4, non_negative, "m^2/s^3",
+                                 "the filter's model of the own vehicle: spectral density of the acceleration "
+                                 "the actuator model misses (larger: more robust to a wrong lag, less exact)")
+
+
+@dataclass(frozen=True)
+class V2VTable:
+    """``[v2v]``: each vehicle's command sent to its follower, for the predictor (needs compensation)."""
+
+    enabled: bool = key(False, None, "", "send every vehicle's command to its follower")
+    rate: float = key(10.0, positive, "Hz", "messages per second")
+    latency: float = key(0.1, non_negative, "s", "transmission latency (at least one step)")
+    loss_rate: float = key(0.0, between(0.0, 0.999), "", "long-run share of messages lost (Gilbert-Elliott)")
+    burst_length: float = key(1.0, at_least(1.0), "messages", "mean number of messages lost in a row")
+    seed: int = key(0, None, "", "seed of the losses")
 
 
 @dataclass(frozen=True)
@@ -316,7 +341,7 @@ class DetectorsTable:
 TABLES: dict[str, type] = {
     "simulation": SimulationTable, "network": NetworkTable, "route": RouteTable, "platoon": PlatoonTable,
     "profile": ProfileTable, "controller": ControllerTable, "actuator": ActuatorTable, "sensor": SensorTable,
-    "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable,
+    "v2v": V2VTable, "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable,
 }
 
 #: Tables whose list-of-files keys are resolved relative to the scenario file.

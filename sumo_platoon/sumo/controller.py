@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..control.delay import predictor_for
 from ..control.law import SPEED, SUMO_DRIVEN, Feedback, decay_flow, generalized_feedback, spacing_error, \
     step_exact_speeds, switched_feedback
 from ..control.options import Actuator, ControlOptions, Sensor
@@ -67,6 +68,8 @@ class PlatoonState:
     command_speed: np.ndarray  # speed sent to SUMO for the next step [m/s]
     headway: np.ndarray     # (x_ahead - x) / v [s], NaN for the leader
     gap: np.ndarray         # bumper-to-bumper gap [m], NaN for the leader
+    estimate: np.ndarray | None = None   # with delay compensation: what the predecessor's prediction rests on
+                                         # (control.delay.SOURCE_NAMES: none, radar, v2v)
 
 
 @dataclass
@@ -262,6 +265,10 @@ class PlatoonController(_Platoon):
         self.offset = opt.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
         self.actuator = Actuator(n, opt, self.step_length)
         self.sensor = Sensor(n, opt, self.step_length)
+        # the law on the predicted present, not on the stale measurement (only where there is one)
+        self.predictor, self.channel = predictor_for(n, opt, self.step_length) \
+            if opt.compensation and not opt.senses_exactly else (None, None)
+        self._estimate = None
         # decided once, not every step: the paper's law on exact measurements, with unit gains,
         # and an ideal actuator are the defaults, and skip all the realism models
         self._paper_law = opt.paper_feedback and opt.senses_exactly
@@ -318,7 +325,7 @@ class PlatoonController(_Platoon):
             gap = ahead.gap_seen.copy()
             headway[:1] = np.nan
             gap[:1] = np.nan
-        state = PlatoonState(time, live, self._member_number, x, y, v_d, fb, command, headway, gap)
+        state = PlatoonState(time, live, self._member_number, x, y, v_d, fb, command, headway, gap, self._estimate)
         if self.safety_decel > 0:
             self.cap(state, ahead)
         for move in self.lane_moves:   # before a closed lane's end: slow down to wait for a gap
@@ -348,6 +355,8 @@ class PlatoonController(_Platoon):
         e2_true = spacing_error(x, y, x_ahead, self.time_headway, self.offset)
         if not opt.senses_exactly:
             x, y, x_ahead, y_ahead = self.sensor.measure(idx, x, y, x_ahead, y_ahead)
+            if self.predictor is not None:
+                x, y, x_ahead, y_ahead = self.predict(idx, x, y, x_ahead, y_ahead)
             v_d, dv_d = self.profile(x), self.profile.derivative(x)
         fb = generalized_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
                                   opt.speed_law[idx], opt.speed_gain[idx], opt.speed_scale[idx],
@@ -363,6 +372,15 @@ class PlatoonController(_Platoon):
                                       guess=y + accel * dt)
             accel = (v_new - y) / dt
         return Feedback(accel, fb.mode, e1_true, e2_true)
+
+    def predict(self, idx, x, y, x_ahead, y_ahead):
+        """The present predicted from the delayed measurements: the own state from the own past
+        accelerations, the predecessor's from the filter or the commands it sent (V2V)."""
+        if self.channel is not None:
+            self.predictor.listen(self.channel.deliver(self.predictor.k))
+        p = self.predictor.predict(idx, x, y, x_ahead, y_ahead)
+        self._estimate = p.source
+        return p.x, p.y, p.x_ahead, p.y_ahead
 
     def command(self, y, accel):
         """Speed [m/s] to send to SUMO for the next step: ``v + a*dt``, not below 0.
@@ -393,9 +411,16 @@ class PlatoonController(_Platoon):
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),
                                state.command_speed)
+        applied = (state.command_speed - state.speed) / self.step_length
         if not self._ideal_actuator:
             # the lag's state is what is really applied (after any later cap on the command)
-            self.actuator.commit(self._member_index, (state.command_speed - state.speed) / self.step_length)
+            self.actuator.commit(self._member_index, applied)
+        if self.predictor is not None:
+            # a vehicle knows what it applied; the follower gets the command and that, over V2V
+            k = self.predictor.k
+            a = self.predictor.record(self._member_index, state.feedback.accel, applied=applied)
+            if self.channel is not None:
+                self.channel.send(k, self._member_index, state.feedback.accel, a)
 
     def outcome(self) -> PlatoonOutcome:
         """Limit changes, rebuilt profiles, lane moves, capped steps and lost members of the run so far."""

@@ -385,6 +385,12 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     platoons = layout.get("platoons") or [_first_platoon_layout(run_dir, sc, layout)]
     intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
     dt = float(sc.simulation.step_length)
+    run_end = float(summary.get("time_end", 0.0)) + dt
+    until = (summary.get("metrics_until") or {}).get("time")
+    if until is not None:   # after the first collision the readings mean nothing: the check stops there
+        passages = passages[passages["enter"] <= until]
+        intervals = intervals[intervals["end"] <= until + 1e-9]
+        run_end = min(run_end, float(until))
     rebuilt = _read_rebuilt(run_dir)
     tables = []
     for pl in platoons:
@@ -397,7 +403,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
         offset = sc.control_options().spacing_offset(float(pl["vehicle_length"]))
         t = validate_detectors(
             mine, passages, intervals, initial, pl["ids"], pl["x0"], float(pl["time_headway"]),
-            float(pl["vehicle_length"]), run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
+            float(pl["vehicle_length"]), run_begin=dt, run_end=run_end,
             flow_tolerance=float(cfg.flow_tolerance), density_tolerance=float(cfg.density_tolerance),
             spacing_offset=offset, v_desired_at=history if history.changes else None)
         tables.append(t.assign(platoon=pl["id"]))

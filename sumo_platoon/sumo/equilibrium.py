@@ -47,7 +47,8 @@ START_MARGIN = 1.0
 _LEADER_START = 100.0
 
 
-def _scenario(model: str, pl: PlatoonTable, speed: float, step_length: float, integrator: str, tmp: Path) -> dict:
+def _scenario(model: str, pl: PlatoonTable, speed: float, step_length: float, integrator: str, tmp: Path,
+              action_step_length: float | None = None) -> dict:
     """The two-vehicle measurement scenario on a straight road whose limit is ``speed``, files in ``tmp``."""
     length = float(pl.vehicle_length)
     T = float(pl.time_headway)
@@ -65,13 +66,15 @@ def _scenario(model: str, pl: PlatoonTable, speed: float, step_length: float, in
         "platoon": {"id": "eq", "vehicles": 2, "time_headway": T, "speed": speed,
                     "leader_position": _LEADER_START + length + guess, "vehicle_length": length,
                     "perturbations": [{"vehicle": 2, "dx": -(guess + length - T * speed)}]},
-        "controller": {"model": model},
+        "controller": {"model": model} | ({} if action_step_length is None
+                                          else {"action_step_length": action_step_length}),
         "detectors": {"enabled": False},
         "output": {"parquet": False},
     }
 
 
-def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, integrator: str = "euler") -> dict:
+def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, integrator: str = "euler",
+                action_step_length: float | None = None) -> dict:
     """The bumper gap [m] ``model`` holds behind a leader at ``speed`` [m/s] (see the module doc).
 
     Returns a dict with ``gap_m``, ``follower_speed_mps``, ``drift_m`` and
@@ -79,7 +82,8 @@ def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, 
     """
     with tempfile.TemporaryDirectory(prefix="sumo_platoon_eq_") as tmp:
         tmp = Path(tmp)
-        spec = {"scenario_data": _scenario(model, pl, float(speed), float(step_length), integrator, tmp),
+        spec = {"scenario_data": _scenario(model, pl, float(speed), float(step_length), integrator, tmp,
+                                           action_step_length),
                 "source": f"<equilibrium {model}>", "out_dir": str(tmp / "run"), "hooks": []}
         result = run_child(spec, tmp / "spec" / "spec.json")
         if result["status"] not in ("completed",):
@@ -95,7 +99,8 @@ def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, 
             "initial_gap_m": float(f.iloc[0]["gap"]), "settle_time_s": SETTLE_TIME, "status": result["status"]}
 
 
-def equilibrium_start(profile, pl: dict, model: str, step_length: float, integrator: str):
+def equilibrium_start(profile, pl: PlatoonTable, model: str, step_length: float, integrator: str,
+                      action_step_length: float | None = None):
     """Initial positions and speeds on ``model``'s own steady state, and the measurement.
 
     Every vehicle at the leader's initial speed of the shared start
@@ -108,7 +113,7 @@ def equilibrium_start(profile, pl: dict, model: str, step_length: float, integra
     :data:`START_MARGIN` from the route's start (``leader_moved_m``).
     """
     speed = float(profile(pl.leader_position) if pl.speed is None else pl.speed)
-    m = measure_gap(model, pl, speed, step_length, integrator)
+    m = measure_gap(model, pl, speed, step_length, integrator, action_step_length)
     m["settled"] = abs(m["drift_m"]) <= SETTLED_DRIFT * max(m["gap_m"], 1.0)
     if not m["settled"]:
         m["gap_m"] = m["initial_gap_m"]   # no steady state at this speed: the model's desired gap

@@ -17,6 +17,9 @@ compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from collections import deque
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -306,6 +309,54 @@ class SumoKernel:
             return []
         t = self.time()
         return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]
+
+
+@contextlib.contextmanager
+def messages_to_log_only():
+    """While SUMO runs, its messages reach its ``--log`` file but not the terminal.
+
+    SUMO writes each warning (one per collision, for instance) both to stderr
+    and to the log; a run with many collisions would flood the terminal.  The
+    process's file descriptor 2 goes to the null device meanwhile (SUMO's
+    writes, in process with libsumo or from a traci child, which inherits it),
+    and ``sys.stderr`` is a stream on the terminal's stderr, so the package's
+    own messages and the progress bar still show.
+    """
+    fd = 2   # the process's stderr, whatever sys.stderr is (a test's capture object, say)
+    try:
+        sys.stderr.flush()
+        swap = sys.stderr.fileno() == fd
+    except (AttributeError, OSError, ValueError):
+        swap = False
+    try:
+        saved = os.dup(fd)
+    except OSError:   # no stderr at all
+        yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, fd)
+    os.close(null)
+    old = sys.stderr
+    if swap:   # the package's own messages keep going where stderr went
+        sys.stderr = os.fdopen(os.dup(saved), "w", buffering=1)
+    try:
+        yield
+    finally:
+        if swap:
+            sys.stderr.flush()
+            sys.stderr.close()
+            sys.stderr = old
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def count_warnings(log_path) -> int:
+    """SUMO's warnings in its log file (0 when there is none)."""
+    try:
+        with open(log_path, encoding="utf-8", errors="replace") as f:
+            return sum(line.startswith("Warning:") for line in f)
+    except OSError:
+        return 0
 
 
 def step_listener(callback):

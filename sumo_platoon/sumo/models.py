@@ -57,12 +57,14 @@ class SumoModel:
     headway_parameter: str | None = None             # setParameter key that gets T
     cruise_parameter: str | None = None              # setParameter key that gets the lane limit
 
-    def vtype(self, pl: PlatoonTable) -> dict:
-        """vType attributes for this model driving platoon ``pl``."""
+    def vtype(self, pl: PlatoonTable, action_step_length: float | None = None) -> dict:
+        """vType attributes for this model driving platoon ``pl`` (deciding every ``action_step_length`` [s])."""
         attrs = {"carFollowModel": self.car_follow_model, "length": pl.vehicle_length}
         attrs |= _COMMON | self.attributes
         if self.headway_attribute:
             attrs[self.headway_attribute] = pl.time_headway
+        if action_step_length is not None:
+            attrs["actionStepLength"] = action_step_length
         attrs["emissionClass"] = EMISSION_CLASS
         return attrs
 
@@ -103,8 +105,8 @@ def paper_vtype(pl: PlatoonTable) -> dict:
             "emergencyDecel": 50.0, "maxSpeed": 100.0, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def vtype_attributes(model: str, pl: PlatoonTable) -> dict:
-    """vType attributes of platoon ``pl`` driven by ``model``."""
+def vtype_attributes(model: str, pl: PlatoonTable, action_step_length: float | None = None) -> dict:
+    """vType attributes of platoon ``pl`` driven by ``model`` (a SUMO model deciding every ``action_step_length``)."""
     if model == "paper":
         return paper_vtype(pl) | {"emissionClass": EMISSION_CLASS}
-    return SUMO_MODELS[model].vtype(pl)
+    return SUMO_MODELS[model].vtype(pl, action_step_length)

@@ -71,7 +71,7 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
 
         try:
             x0, y0, equilibrium = equilibrium_start(profile, pl, sc.controller.model, sc.simulation.step_length,
-                                                    sc.simulation.integrator)
+                                                    sc.simulation.integrator, sc.controller.action_step_length)
         except RuntimeError as exc:
             raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
     try:
@@ -124,7 +124,8 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     problems = check_additional(sc.traffic.additional, net, platoons[0].geometry.edges) + check_apart(platoons)
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
-    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model)
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
+                               sc.controller.action_step_length)
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

@@ -13,7 +13,7 @@ def vtype_id(pp, several: bool) -> str:
     return f"{pp.config.id}_type" if several else "platoon_type"
 
 
-def write_routes(path: Path, platoons, model: str = "paper") -> Path:
+def write_routes(path: Path, platoons, model: str = "paper", action_step_length: float | None = None) -> Path:
     """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time 0.
 
     Each vehicle's route starts on the edge its front is on, with
@@ -22,7 +22,7 @@ def write_routes(path: Path, platoons, model: str = "paper") -> Path:
     several = len(platoons) > 1
     lines = ["<routes>"]
     for pp in platoons:
-        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config).items())
+        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config, action_step_length).items())
         lines.append(f'    <vType id={quoteattr(vtype_id(pp, several))} {attrs}/>')
     for pp in platoons:
         vtype = quoteattr(vtype_id(pp, several))

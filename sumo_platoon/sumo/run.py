@@ -29,6 +29,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.metrics import RunningStats
 from ..analysis.theorem import max_delta, observed
+from ..control.delay import SOURCE_NAMES
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
 from ..control.theorem import assess
@@ -39,7 +40,7 @@ from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, sumo_command
 from .controller import PlatoonController, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
-from .kernel import SumoError, SumoKernel
+from .kernel import SumoError, SumoKernel, count_warnings, messages_to_log_only
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
 
@@ -91,12 +92,13 @@ def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
 class TrajectoryLog:
     """Every ``log_every``-th step of the chosen vehicles into the trajectory files."""
 
-    def __init__(self, out_dir: Path, output: OutputTable, sizes: list[int]):
+    def __init__(self, out_dir: Path, output: OutputTable, sizes: list[int], estimate: bool = False):
         self.every = int(output.log_every)
         self.masks = [_log_selection(output, n) for n in sizes]
         self.enabled = any(m is None or m.any() for m in self.masks)
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
-                                       categories={"mode": MODE_NAMES})
+                                       categories={"mode": MODE_NAMES, "estimate": SOURCE_NAMES},
+                                       extra=["estimate"] if estimate else [])
 
     def log(self, kernel: SumoKernel, states, step: int) -> None:
         if not (self.enabled and step % self.every == 0):
@@ -125,6 +127,8 @@ def log_columns(state, rows=None) -> dict:
     cols = {"vehicle": state.ids, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
             "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
+    if state.estimate is not None:
+        cols["estimate"] = state.estimate
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
     return {"time": np.full(cols["index"].size, state.time)} | cols
@@ -166,6 +170,7 @@ class Run:
         self.departed: set[str] = set()
         self.t_wall = wallclock.perf_counter()
         self.t_loop = self.cpu_loop = 0.0
+        self.until = None   # the first platoon collision: {time, reason, vehicles (frames frozen then)}
 
     # --- start -------------------------------------------------------------------------------
     def start(self) -> None:
@@ -188,7 +193,8 @@ class Run:
             for line in g.warnings:
                 print(f"warning: {where}{line}", file=sys.stderr)
         self.stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
-        self.log = TrajectoryLog(p.out_dir, sc.output, [len(pp.ids) for pp in p.platoons])
+        estimate = any(getattr(c, "predictor", None) is not None for c in self.controllers)
+        self.log = TrajectoryLog(p.out_dir, sc.output, [len(pp.ids) for pp in p.platoons], estimate)
         # a run folder that a hard kill leaves behind still says what happened
         write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
                                                 "time_reached": 0.0})
@@ -241,12 +247,24 @@ class Run:
         new = kernel.collisions()
         if new:
             self.collisions += new
+            self._first_contact(new)
             if self.scenario.simulation.on_collision == "stop":
                 self.status, self.cause = "collision", _describe_collision(new[0])
                 return False
         self.departed.update(kernel.departed_ids())
         self.bar.show(live[0].time / self.end if self.end > 0 else 1.0, f"t={live[0].time:7.1f} s")
         return True
+
+    def _first_contact(self, new) -> None:
+        """At the first contact of a platoon vehicle the per-vehicle figures are frozen: after it they mean nothing."""
+        if self.until is not None:
+            return
+        members = {i for pp in self.p.platoons for i in pp.ids}
+        mine = [c for c in new if c.collider in members or c.victim in members]
+        if mine:
+            c = mine[0]
+            self.until = {"time": c.time, "reason": f"first collision: {c.collider} hit {c.victim}",
+                          "vehicles": [st.frame(pp.ids) for st, pp in zip(self.stats, self.p.platoons)]}
 
     def settle(self) -> None:
         """After the last step: members that arrived in it leave (and vanished ones are lost)."""
@@ -294,12 +312,13 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     failure = None
     old_term = _install_sigterm()
     try:
-        run.insert()
-        while run.running:
-            if not run.step():
-                break
-        else:
-            run.settle()
+        with messages_to_log_only():   # SUMO's warnings (one per collision...) go to sumo.log, counted
+            run.insert()
+            while run.running:
+                if not run.step():
+                    break
+            else:
+                run.settle()
     except KeyboardInterrupt:
         run.status, run.cause = "interrupted", "interrupted by the user (Ctrl-C)"
     except _Terminated:
@@ -337,7 +356,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
 
     p, dt = run.p, run.dt
     several = len(p.platoons) > 1
-    frames = [st.frame(pp.ids) for st, pp in zip(run.stats, p.platoons)]
+    frames = run.until["vehicles"] if run.until else [st.frame(pp.ids) for st, pp in zip(run.stats, p.platoons)]
     if several:
         for f, pp in zip(frames, p.platoons):
             f.insert(0, "platoon", pp.config.id)
@@ -358,6 +377,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
         "background_vehicles": len(run.departed - members),
         "profile_lipschitz": first.profile.lipschitz, "profile_v_min": first.profile.v_min,
         "sumo_version": run.sumo_version, "package_version": __version__,
+        "sumo_warnings": count_warnings(p.out_dir / "sumo.log"),
         "sumo_command": portable_command(run.cmd, p.out_dir), "trajectory_rows": run.log.writer.rows_written,
         "loop_seconds": run.t_loop, "step_seconds": run.t_loop / run.steps if run.steps else None,
         "loop_cpu_seconds": run.cpu_loop,
@@ -365,9 +385,14 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     if several:
         summary["platoons"] = {pp.config.id: RunningStats.summary(f) | {
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
+    if run.until:
+        summary["metrics_until"] = {"time": run.until["time"], "reason": run.until["reason"],
+                                    "note": "per-vehicle figures, the theorem's observed figures and the detector "
+                                            "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    logged = max_delta(iter_trajectory_columns(p.out_dir, ["e1", "e2"]))
+    logged = max_delta(_until(iter_trajectory_columns(p.out_dir, ["time", "e1", "e2"]),
+                              run.until["time"] if run.until else None))
     summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, logged)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
@@ -396,6 +421,15 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     capped = sum(o.capped_steps for o in outcomes)
     if capped:
         summary["safety_capped_steps"] = capped
+
+
+def _until(chunks, time: float | None):
+    """Chunks of logged columns with only the rows up to ``time`` [s] (all of them for None)."""
+    for chunk in chunks:
+        if time is not None:
+            keep = chunk["time"] <= time + 1e-9
+            chunk = {k: v[keep] for k, v in chunk.items()}
+        yield chunk
 
 
 def _time_or_nan(kernel: SumoKernel) -> float:

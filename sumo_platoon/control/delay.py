@@ -16,7 +16,7 @@ estimate of the present, so that the switched feedback acts on the present:
   acceleration estimate.  :attr:`Prediction.source` says which, per vehicle.
 
 Per-vehicle state lives in arrays over the whole platoon, indexed by 0-based
-platoon indices (the ``idx`` of :meth:`sumo_platoon.actuation.Sensor.measure`):
+platoon indices (the ``idx`` of :meth:`sumo_platoon.control.options.Sensor.measure`):
 a member that leaves only stops being indexed, the others are not disturbed.
 
 The derivation, the assumptions and the noise model are in
@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from .options import ControlOptions
 
 #: Source of the predecessor's acceleration over the delay (:attr:`Prediction.source`):
 #: nothing ahead (or nothing predicted), the radar filter's estimate, received V2V commands.
@@ -52,7 +54,7 @@ _NEVER = np.iinfo(np.int64).min // 2   # a step stamp that no real step equals
 
 
 def delay_steps(delay: float, dt: float) -> int:
-    """Whole steps of a delay, rounded as :class:`~sumo_platoon.actuation.Sensor` rounds it.
+    """Whole steps of a delay, rounded as :class:`~sumo_platoon.control.options.Sensor` rounds it.
 
     Parameters
     ----------
@@ -77,7 +79,7 @@ def delay_steps(delay: float, dt: float) -> int:
 class ActuatorModel:
     """Saturation, then a first-order lag: what a vehicle knows of its own powertrain.
 
-    The same model as :class:`sumo_platoon.actuation.Actuator`.  The
+    The same model as :class:`sumo_platoon.control.options.Actuator`.  The
     commanded acceleration c is clipped to ``[-max_decel, max_accel]``, and the
     applied acceleration a follows it by ``tau*a' = sat(c) - a``, integrated
     exactly over a step with c held::
@@ -455,7 +457,7 @@ class RadarKalman:
     Measurements ``z = H s + r``, ``R = diag(gap_noise**2, speed_noise**2, speed_noise**2)``:
 
     * ``range_rate=True`` (a radar): gap d, range rate v_p - v, own speed v;
-    * ``range_rate=False`` (today's :class:`~sumo_platoon.actuation.Sensor`,
+    * ``range_rate=False`` (today's :class:`~sumo_platoon.control.options.Sensor`,
       two independently noisy speeds): gap d, v_p, v.
 
     Gap and range rate are used only for vehicles with a predecessor.  The
@@ -667,7 +669,7 @@ class DelayPredictor:
 
     At step k the measurement (x, y, x_ahead, y_ahead) is that of step
     s = k - J, where J = min(D, steps recorded so far) (the way
-    :class:`~sumo_platoon.actuation.Sensor` fills its delay line at the start).
+    :class:`~sumo_platoon.control.options.Sensor` fills its delay line at the start).
     The predictor
 
     1. feeds a new measurement to :class:`RadarKalman` (time update with the own
@@ -876,3 +878,24 @@ class DelayPredictor:
         acc = self.actuator.hold(self._rx_accel[slot_u, sender], self._rx_command[slot_u, sender],
                                  np.maximum(stale, 0))
         return acc, a_now, ok
+
+
+def predictor_for(vehicles: int, options: ControlOptions, dt: float) -> tuple[DelayPredictor, V2VChannel | None]:
+    """The predictor (and the V2V channel, if any) of a platoon of ``vehicles`` under ``options``.
+
+    The actuator model is the platoon's own (saturation and lag of the
+    options); the filter takes the sensor's noise as its measurement noise and
+    the options' ``jerk_psd``, ``model_accel_psd`` as its process noise, and
+    reads the predecessor's speed as the sensor measures it (not a range rate).
+    """
+    actuator = ActuatorModel(dt, options.lag, options.max_accel, options.max_decel)
+    kalman = RadarKalman(vehicles, dt, gap_noise=options.gap_noise, speed_noise=options.speed_noise,
+                         jerk_psd=options.jerk_psd, model_accel_psd=options.model_accel_psd,
+                         ballistic=options.ballistic, range_rate=False)
+    channel = None
+    if options.v2v is not None:
+        v = options.v2v
+        loss = GilbertElliott.from_loss(vehicles, loss_rate=v.loss_rate, burst_length=v.burst_length, seed=v.seed) \
+            if v.loss_rate > 0 else None
+        channel = V2VChannel(vehicles, dt, rate=v.rate, latency=v.latency, loss=loss)
+    return DelayPredictor(vehicles, options.delay, actuator, kalman, channel), channel

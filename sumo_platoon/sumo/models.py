@@ -57,12 +57,14 @@ class SumoModel:
     headway_parameter: str | None = None             # setParameter key that gets T
     cruise_parameter: str | None = None              # setParameter key that gets the lane limit
 
-    def vtype(self, pl: PlatoonTable) -> dict:
-        """vType attributes for this model driving platoon ``pl``."""
+    def vtype(self, pl: PlatoonTable, action_step_length: float | None = None) -> dict:
+        """vType attributes for this model driving platoon ``pl`` (deciding every ``action_step_length`` [s])."""
         attrs = {"carFollowModel": self.car_follow_model, "length": pl.vehicle_length}
         attrs |= _COMMON | self.attributes
         if self.headway_attribute:
             attrs[self.headway_attribute] = pl.time_headway
+        if action_step_length is not None:
+            attrs["actionStepLength"] = action_step_length
         attrs["emissionClass"] = EMISSION_CLASS
         return attrs
 
@@ -122,8 +124,10 @@ def paper_vtype(pl: PlatoonTable, max_speed: float = PAPER_MAX_SPEED) -> dict:
             "emergencyDecel": 50.0, "maxSpeed": max_speed, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
-def vtype_attributes(model: str, pl: PlatoonTable, top_speed: float = 0.0, speed_ratio: float = 1.0) -> dict:
-    """vType attributes of platoon ``pl`` driven by ``model`` in a scenario whose highest speed is ``top_speed``.
+def vtype_attributes(model: str, pl: PlatoonTable, action_step_length: float | None = None,
+                     top_speed: float = 0.0, speed_ratio: float = 1.0) -> dict:
+    """vType attributes of platoon ``pl`` driven by ``model`` (a SUMO model deciding every ``action_step_length``)
+    in a scenario whose highest speed is ``top_speed``.
 
     ``speed_ratio`` is the largest initial speed over the limit of the lane it
     starts on: SUMO inserts no vehicle faster than limit * speedFactor, so the
@@ -136,5 +140,5 @@ def vtype_attributes(model: str, pl: PlatoonTable, top_speed: float = 0.0, speed
         if speed_ratio > 1.0:
             attrs["speedFactor"] = round(1.01 * speed_ratio, 6)
         return attrs
-    attrs = SUMO_MODELS[model].vtype(pl)
+    attrs = SUMO_MODELS[model].vtype(pl, action_step_length)
     return attrs if max_speed is None else attrs | {"maxSpeed": max_speed}

@@ -71,7 +71,7 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
 
         try:
             x0, y0, equilibrium = equilibrium_start(profile, pl, sc.controller.model, sc.simulation.step_length,
-                                                    sc.simulation.integrator)
+                                                    sc.simulation.integrator, sc.controller.action_step_length)
         except RuntimeError as exc:
             raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
     try:
@@ -149,7 +149,8 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
-                               top_speed(sc, platoons), depart_speed_ratio(platoons))
+                               sc.controller.action_step_length, top_speed=top_speed(sc, platoons),
+                               speed_ratio=depart_speed_ratio(platoons))
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

@@ -13,10 +13,11 @@ import json
 import math
 import os
 import signal
-import threading
 from pathlib import Path
 
 import numpy as np
+
+from .interrupts import handled_by
 
 #: errno values of a disk that is full: no space, a file-size limit (RLIMIT_FSIZE), a quota.
 DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
@@ -121,16 +122,11 @@ def signals_deferred():
     (Arrow's writer calls back into Python), so they are swapped for one that
     only notes the signal; it is raised again, to the old handler, when the block ends.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
     caught: list[int] = []
-    old = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        with handled_by(lambda signum, frame: caught.append(signum)):
+            yield
     finally:
-        for s, handler in old.items():
-            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
         if caught:
             signal.raise_signal(caught[0])
 

@@ -49,23 +49,30 @@ def _main_thread() -> bool:
 
 
 @contextlib.contextmanager
-def signals_raise(on_signal=None):
-    """Within the block SIGINT and SIGTERM raise :class:`Interrupted` (``on_signal(signum)`` is called first)."""
+def handled_by(handler):
+    """Within the block SIGINT and SIGTERM go to ``handler(signum, frame)`` (in the main thread; elsewhere
+    nothing changes); the handlers before are back afterwards."""
     if not _main_thread():
         yield
         return
-
-    def handler(signum, frame):
-        if on_signal is not None:
-            on_signal(signum)
-        raise Interrupted(signum)
-
     old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+
+@contextlib.contextmanager
+def signals_raise(on_signal=None):
+    """Within the block SIGINT and SIGTERM raise :class:`Interrupted` (``on_signal(signum)`` is called first)."""
+    def handler(signum, frame):
+        if on_signal is not None:
+            on_signal(signum)
+        raise Interrupted(signum)
+
+    with handled_by(handler):
+        yield
 
 
 class SignalNote:
@@ -79,7 +86,6 @@ class SignalNote:
         self.first: int | None = None
         self.count = 0
         self.on_signal = on_signal
-        self._old: dict = {}
 
     def _handler(self, signum, frame) -> None:
         if self.first is None:
@@ -89,14 +95,12 @@ class SignalNote:
             self.on_signal(signum)
 
     def __enter__(self) -> "SignalNote":
-        if _main_thread():
-            self._old = {s: signal.signal(s, self._handler) for s in STOP_SIGNALS}
+        self._handling = handled_by(self._handler)
+        self._handling.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h if h is not None else signal.SIG_DFL)
-        self._old = {}
+        self._handling.__exit__(*exc)
 
     @property
     def interrupted(self) -> Interrupted | None:

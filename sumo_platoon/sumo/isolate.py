@@ -54,16 +54,21 @@ def run_isolated(run) -> dict:
     sys.stdout.flush()
     sys.stderr.flush()
     read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:   # the child: never returns
-        os.close(read_end)
-        _child(run, write_end)
-    os.close(write_end)
-    try:
-        os.setpgid(pid, pid)
-    except OSError:   # the child did it first, or is gone already
-        pass
-    return Supervisor(run, pid, read_end).wait()
+    supervisor = Supervisor(run, read_end)
+    with SignalNote(supervisor.forward) as note:   # from before the fork: no signal falls between two handlers
+        pid = os.fork()
+        if pid == 0:   # the child: never returns
+            os.close(read_end)
+            _child(run, write_end)
+        os.close(write_end)
+        try:
+            os.setpgid(pid, pid)
+        except OSError:   # the child did it first, or is gone already
+            pass
+        supervisor.pid = pid
+        if note.first is not None:   # a signal came while the child was being made
+            supervisor.forward(note.first)
+        return supervisor.wait(note)
 
 
 def _child(run, pipe: int) -> None:
@@ -100,8 +105,9 @@ def _child(run, pipe: int) -> None:
 class Supervisor:
     """The parent's side: pass signals on, follow the child's phase, kill it if it does not answer."""
 
-    def __init__(self, run, pid: int, pipe: int):
-        self.run, self.pid, self.pipe = run, pid, pipe
+    def __init__(self, run, pipe: int):
+        self.run, self.pipe = run, pipe
+        self.pid: int | None = None   # the child, once forked
         self.phase = "insertion"
         self.answered = False
         self.signalled_at: float | None = None
@@ -109,6 +115,9 @@ class Supervisor:
         self._buffer = b""
 
     def forward(self, signum: int) -> None:
+        """Pass a signal on to the child (before the fork, and in the child itself, there is none yet)."""
+        if self.pid is None:
+            return
         if self.signalled_at is None:
             self.signalled_at = time.monotonic()
         try:
@@ -135,13 +144,11 @@ class Supervisor:
         return (self.signalled_at is not None and not self.answered
                 and time.monotonic() - self.signalled_at > GRACE_S)
 
-    def wait(self) -> dict:
+    def wait(self, note: SignalNote) -> dict:
         """Wait for the child; return the run's summary (written by the child, or here if it could not)."""
-        with SignalNote(self.forward) as note:
-            status = self._wait_loop()
-            os.close(self.pipe)
-            summary = self._summary(status, note)
-        return summary
+        status = self._wait_loop()
+        os.close(self.pipe)
+        return self._summary(status, note)
 
     def _wait_loop(self) -> int:
         open_pipe = True

@@ -127,25 +127,23 @@ def test_a_rerun_with_force_replaces_every_file_of_the_old_run(write_scenario, t
     assert not files & {"trajectories.parquet", "detectors.csv", "validation.csv", "e1.xml", "detectors.json"}
     assert pd.read_csv(out / "trajectories.csv")["vehicle"].nunique() == 4
     assert one_run(out)["vehicles"] == 4
+    # the recorded command names the folder the run ends in, not its staging folder
+    cmd = (out / "sumo_command.txt").read_text()
+    assert f"--net-file {out}/network.net.xml" in cmd and "staging" not in cmd
+    assert "staging" not in (out / "summary.json").read_text()
 
 
 def test_a_refused_scenario_leaves_the_old_folder_untouched(write_scenario, tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", str(write_scenario({"simulation": {"end": 5.0}})), "--out", str(out), "--no-progress"]) == 0
+    out.mkdir()
+    (out / "summary.json").write_text('{"status": "completed"}')
+    (out / "network.net.xml").write_text("<net/>")
     before = tree(out)
     refused = write_scenario({"profile": {"ramp_length": 5.0}}, name="steep.toml")   # found only by prepare
     assert main(["run", str(refused), "--out", str(out), "--no-progress", "--force"]) == 2
     assert "ramp_length" in capsys.readouterr().err
-    assert tree(out) == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "scenario.toml", "steep.toml"]
-
-
-def test_the_recorded_command_names_the_folder_the_run_ends_in(write_scenario, tmp_path):
-    out = tmp_path / "run"
-    assert main(["run", str(write_scenario({"simulation": {"end": 5.0}})), "--out", str(out), "--no-progress"]) == 0
-    cmd = (out / "sumo_command.txt").read_text()
-    assert f"--net-file {out}/network.net.xml" in cmd and "staging" not in cmd
-    assert "staging" not in (out / "summary.json").read_text()
+    assert tree(out) == before   # netconvert ran for the new run, in its staging folder: that is gone
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "steep.toml"]
 
 
 # --- two runs at once ----------------------------------------------------------------------------

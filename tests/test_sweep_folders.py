@@ -71,6 +71,7 @@ def test_an_edit_of_the_base_scenario_or_its_files_reruns_the_cases(tmp_path):
         assert {"case.json", "result.json", "record.json"} <= {p.name for p in Path(run_dir).iterdir()}
 
 
+@pytest.mark.slow
 def test_grid_values_of_several_types_still_give_one_table(tmp_path):
     base_scenario(tmp_path)
     sweep = sweep_file(tmp_path, "[grid]\nplatoon.speed = [10, 12.5]\n", end=1.0)

@@ -120,15 +120,20 @@ def _file(name: str, text: str | bytes):
 
 
 def _run_folder(broken: str | None = None, text: str = "{ not json"):
-    """A setup making ``{dir}/old`` a finished run folder (with ``broken`` overwritten by ``text``)."""
+    """A setup making ``{dir}/old`` look like a finished run folder of the short scenario (no SUMO needed:
+    what the commands read first), with ``broken`` overwritten by ``text``."""
     def setup(folder: Path):
-        from sumo_platoon.cli import main
+        from sumo_platoon.io.files import write_json
+        from sumo_platoon.scenario import load_scenario
 
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            main(["run", str(folder / "scenario.toml"), "--out", str(folder / "old"), "--no-progress",
-                  "--end", "5"])
+        old = folder / "old"
+        old.mkdir()
+        write_json(old / "scenario.json", load_scenario(folder / "scenario.toml").to_dict())
+        write_json(old / "summary.json", {"status": "completed", "cause": "", "steps": 49, "time_end": 4.9})
+        write_json(old / "detectors.json", {"detectors": [], "platoon_ids": [], "platoon_x0": [], "platoons": []})
+        (old / "profile.csv").write_text("x,v_desired\n0.0,20.0\n")
         if broken:
-            (folder / "old" / broken).write_text(text)
+            (old / broken).write_text(text)
     return setup
 
 

@@ -181,3 +181,43 @@ def test_a_burst_of_ctrl_c_while_the_outputs_are_written(tmp_path):
     assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigint", "outputs")
     assert s["steps"] == 4499   # the loop had finished: its figures are all there
     assert len(pd.read_parquet(out / "trajectories.parquet")) == s["trajectory_rows"] == 436895
+
+
+SLOW_OUTPUTS = """
+import sys, time
+from pathlib import Path
+from sumo_platoon.scenario import load_scenario
+from sumo_platoon.sumo.hooks import RunHook
+from sumo_platoon.sumo.run import run_scenario, run_succeeded
+
+class Slow(RunHook):
+    def after_run(self, p, summary):
+        (Path(sys.argv[2]).parent / "hook_sleeps").touch()
+        time.sleep(600)   # a hook that never ends its after-run work
+
+s = run_scenario(load_scenario(sys.argv[1]), Path(sys.argv[2]), progress=False, hooks=[Slow()], isolate=True)
+sys.exit(0 if run_succeeded(s) else 1)
+"""
+
+
+def test_a_second_signal_ends_a_run_that_hangs_after_answering_the_first(tmp_path):
+    import subprocess
+    import sys
+
+    from sumo_platoon.sumo.isolate import GRACE_S
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_OUTPUTS, str(ROOT / "tests" / "data" / "short.toml"),
+                             str(out)], cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_until(lambda: (tmp_path / "hook_sleeps").exists(), proc, what="the hook's after-run work")
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(1.5)   # answered, and still busy: the second signal is "stop now"
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    assert GRACE_S <= time.monotonic() - t0 < GRACE_S + 10
+    assert proc.returncode == 1
+    s = one_run(out)
+    assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "outputs")
+    assert f"went on {GRACE_S:g} s after a second signal and was killed" in s["cause"]

@@ -110,16 +110,26 @@ class Supervisor:
         self.pid: int | None = None   # the child, once forked
         self.phase = "insertion"
         self.answered = False
+        self.answered_at = 0.0
         self.signalled_at: float | None = None
+        self.forced_at: float | None = None
         self.killed = False
         self._buffer = b""
 
     def forward(self, signum: int) -> None:
-        """Pass a signal on to the child (before the fork, and in the child itself, there is none yet)."""
+        """Pass a signal on to the child (before the fork, and in the child itself, there is none yet).
+
+        A signal that comes a second or more after the child answered an
+        earlier one means "stop now": the child gets :data:`GRACE_S` seconds
+        more, then it is killed.
+        """
         if self.pid is None:
             return
+        now = time.monotonic()
         if self.signalled_at is None:
-            self.signalled_at = time.monotonic()
+            self.signalled_at = now
+        elif self.answered and now - self.answered_at >= 1.0 and self.forced_at is None:
+            self.forced_at = now   # within a second it was the same burst of Ctrl-C
         try:
             os.kill(self.pid, signum)
         except ProcessLookupError:
@@ -136,13 +146,14 @@ class Supervisor:
             word, _, value = line.decode(errors="replace").partition(" ")
             if word == "phase":
                 self.phase = value
-            elif word == "signal":
-                self.answered = True
+            elif word == "signal" and not self.answered:
+                self.answered, self.answered_at = True, time.monotonic()
         return True
 
     def _overdue(self) -> bool:
-        return (self.signalled_at is not None and not self.answered
-                and time.monotonic() - self.signalled_at > GRACE_S)
+        now = time.monotonic()
+        unanswered = self.signalled_at is not None and not self.answered and now - self.signalled_at > GRACE_S
+        return unanswered or (self.forced_at is not None and now - self.forced_at > GRACE_S)
 
     def wait(self, note: SignalNote) -> dict:
         """Wait for the child; return the run's summary (written by the child, or here if it could not)."""
@@ -183,9 +194,9 @@ class Supervisor:
         run.phase = self.phase if self.phase in ("insertion", "loop", "outputs") else "insertion"
         if self.killed or note.first is not None:
             stop = note.interrupted or Interrupted(signal.SIGTERM)
-            run.end_as("interrupted", stop.reason,
-                       f"{stop.describe()} during {run.phase_text()}; the run's process did not answer "
-                       f"within {GRACE_S:g} s (inside SUMO) and was killed")
+            how = (f"it went on {GRACE_S:g} s after a second signal and was killed" if self.forced_at is not None
+                   else f"the run's process did not answer within {GRACE_S:g} s (inside SUMO) and was killed")
+            run.end_as("interrupted", stop.reason, f"{stop.describe()} during {run.phase_text()}; {how}")
         else:
             run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"
                        + run.sumo_reasons(""))

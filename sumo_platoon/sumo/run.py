@@ -365,17 +365,26 @@ class Run:
         return False
 
     def execute(self) -> None:
-        """Insertion and the loop, SIGINT and SIGTERM raising; how it ended goes to status, reason and cause."""
+        """Insertion and the loop; how the run ended goes to status, reason and cause.
+
+        A SIGINT or SIGTERM is noted at once (a supervising process hears of
+        it) and acted on between two steps, so that no exchange with SUMO is
+        cut in half (over traci that would leave the socket out of step).
+        """
+        note = SignalNote(self.on_signal)
         try:
-            with signals_raise(self.on_signal), messages_to_log_only():   # SUMO's warnings go to sumo.log, counted
+            with note, messages_to_log_only():   # SUMO's warnings go to sumo.log, counted
                 self.enter("insertion")
                 self.insert()
+                _raise_noted(note)
                 self.enter("loop")
                 while self.running:
+                    _raise_noted(note)
                     if not self.step():
                         break
                 else:
                     self.settle()
+                _raise_noted(note)
         except BaseException as exc:   # every way a run can end is recorded; a bug is raised after the outputs
             self.record_exception(exc)
         if self.status == "running":
@@ -615,6 +624,12 @@ def _time_or_nan(kernel: SumoKernel) -> float:
         return kernel.time()
     except Exception:
         return float("nan")
+
+
+def _raise_noted(note: SignalNote) -> None:
+    """Raise the signal a note holds, as :class:`~sumo_platoon.io.interrupts.Interrupted`."""
+    if note.first is not None:
+        raise note.interrupted
 
 
 def non_finite(state, commanded: bool) -> str | None:

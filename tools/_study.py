@@ -19,9 +19,9 @@ SCENARIO_2 = ROOT / "scenarios" / "workzone_perturbed.toml"
 
 
 def run(scenario: Path, overrides: dict, out: Path):
-    """Run one variant; return (summary, trajectories frame)."""
+    """Run one variant (replacing an earlier run of it in ``out``); return (summary, trajectories frame)."""
     sc = load_scenario(scenario, overrides | {"output.parquet": True})
-    summary = run_scenario(sc, out, progress=False)
+    summary = run_scenario(sc, out, progress=False, force=True)
     traj = pd.read_parquet(out / "trajectories.parquet")
     return summary, traj
 

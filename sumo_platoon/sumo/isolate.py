@@ -20,7 +20,7 @@ writes the outputs; the parent only waits, and stays responsive.
 
 The child also reports each phase it enters on the pipe.  The child runs in
 its own process group: Ctrl-C in a terminal reaches the parent, which passes
-it on.  Where ``os.fork`` is missing the run goes on in this process.
+it on.  Off Linux the run goes on in this process.
 """
 from __future__ import annotations
 
@@ -40,8 +40,8 @@ GRACE_S = 5.0
 
 
 def can_isolate() -> bool:
-    """Whether this system can fork the run (POSIX)."""
-    return hasattr(os, "fork")
+    """Whether the run may be forked here: Linux (macOS's system libraries do not survive a fork well)."""
+    return hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
 def run_isolated(run) -> dict:

@@ -44,6 +44,7 @@ from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, relocated_command, sumo_command
 from .controller import PlatoonController, SumoDrivenController, paper_controller
+from .detectors import DetectorOutputError
 from .hooks import RunHook, default_hooks
 from .isolate import run_isolated
 from .kernel import SumoError, SumoKernel, count_warnings, messages_to_log_only
@@ -183,7 +184,7 @@ class Run:
         self.out_dir = Path(out_dir)
         # where the folder goes when the run ends (out_dir is its staging folder)
         self.final_dir = Path(final_dir) if final_dir is not None else self.out_dir
-        self.phase = "prepare"
+        self.phase = self.ended_in = "prepare"
         self.status, self.reason, self.cause = "running", "", ""
         self.failure: BaseException | None = None
         self.kernel: SumoKernel | None = None
@@ -464,8 +465,6 @@ class Run:
         With a signal noted in ``note`` the hooks' after-run work (the
         detectors' check) is left out and the run counts as interrupted.
         """
-        from .detectors import DetectorOutputError
-
         noted = note.interrupted if note is not None else None
         try:
             summary = build_summary(self, status, cause)

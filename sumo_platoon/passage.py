@@ -183,12 +183,17 @@ def linear_ramp_headway(slope: float, time_headway: float) -> float:
     return float(-np.log1p(-m * t) / m)
 
 
+def _same_speed(a: float, b: float) -> bool:
+    """Equal up to the rounding of a written profile (profile.csv holds 10.000000000000005 for 10)."""
+    return abs(a - b) <= 1e-9 * max(abs(a), abs(b), 1.0)
+
+
 def ramps(knots_x, knots_v) -> list[tuple[float, float, float, float]]:
     """The sloped pieces of v_d, merged where they touch: ``(x_start, x_end, v_start, v_end)``."""
     kx, kv = _knots(knots_x, knots_v)
     out: list[list[float]] = []
     for i in range(kx.size - 1):
-        if kv[i + 1] != kv[i] and kx[i + 1] > kx[i]:
+        if not _same_speed(kv[i + 1], kv[i]) and kx[i + 1] > kx[i]:
             if out and out[-1][1] == kx[i]:
                 out[-1][1], out[-1][3] = kx[i + 1], kv[i + 1]
             else:
@@ -202,8 +207,10 @@ def kinks(knots_x, knots_v) -> np.ndarray:
     if kx.size < 3:
         return np.empty(0)
     dx = np.diff(kx)
-    slope = np.where(dx > 0, np.diff(kv) / np.where(dx > 0, dx, 1.0), np.inf)
-    jump = ~np.isclose(slope[1:], slope[:-1], rtol=1e-9, atol=1e-12)
+    dv = np.diff(kv)
+    dv = np.where(np.abs(dv) <= 1e-9 * np.maximum(np.abs(kv[1:]), 1.0), 0.0, dv)
+    slope = np.where(dx > 0, dv / np.where(dx > 0, dx, 1.0), np.inf)
+    jump = ~np.isclose(slope[1:], slope[:-1], rtol=1e-6, atol=1e-12)
     return kx[1:-1][jump]
 
 
@@ -324,26 +331,25 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
     err = measured / pred - 1.0
     if is_loop and expected is not None and samples < expected:
         return Verdict(NOT_REACHED, f"{samples} of {expected} platoon vehicles passed before the run ended at "
-                                    f"{time_end_s:g} s ({what} so far {_pct(err)} from Gamma*)", "not-reached")
+                                    f"{time_end_s:g} s", "not-reached")
     if not is_loop and not window_closed:
-        return Verdict(NOT_REACHED, f"the last vehicle had not reached it when the run ended at {time_end_s:g} s "
-                                    f"({what} so far {_pct(err)} from Gamma*)", "not-reached")
+        return Verdict(NOT_REACHED, f"the last vehicle had not reached it when the run ended at {time_end_s:g} s",
+                       "not-reached")
     differs = abs(pred / paper - 1.0) > 1e-9
-    paper_note = f"; against the paper's {paper:.4g} {unit}: {_pct(measured / paper - 1.0)}" if differs else ""
+    paper_note = f" (1/T: {_pct(measured / paper - 1.0)})" if differs and is_loop else \
+        f" (1/(T v_d): {_pct(measured / paper - 1.0)})" if differs else ""
     if abs(err) <= tolerance:
-        return Verdict(HOLDS, f"{what} {_pct(err)} from Gamma*'s {pred:.5g} {unit}, within {100 * tolerance:g} %"
-                              + paper_note, "holds")
+        return Verdict(HOLDS, f"{what} within {100 * tolerance:g} % of Gamma* ({_pct(err)}){paper_note}", "holds")
     lo = min(pred, paper) * (1.0 - tolerance)
     hi = max(pred, paper) * (1.0 + tolerance)
     if prediction.sloped and differs and lo <= measured <= hi:
         if np.isfinite(prediction.kink):
-            return Verdict(PREDICTED, f"{what} {_pct(err)} from Gamma*: a kink of v_d at {prediction.kink:.0f} m lies "
-                                      f"within a spacing ahead, where Gamma* cannot be followed exactly (Lemma 1); "
-                                      f"the value lies between Gamma*'s {pred:.5g} and 1/T's {paper:.5g} {unit}",
+            return Verdict(PREDICTED, f"{what} {_pct(err)} from Gamma*, between it and the paper's {paper:.5g} {unit}: "
+                                      f"a kink of v_d at {prediction.kink:.0f} m lies within a spacing (Lemma 1)",
                            "kink")
-        return Verdict(PREDICTED, f"{what} {_pct(err)} from Gamma*'s {pred:.5g} {unit}, between it and the paper's "
-                                  f"{paper:.5g}: on a ramp the first followers pass at Gamma*'s headway, the later "
-                                  f"ones at T", "ramp-flow")
+        return Verdict(PREDICTED, f"{what} {_pct(err)} from Gamma*, between it and the paper's {paper:.5g} {unit}: "
+                                  "on a ramp the first followers pass at Gamma*'s headway, later ones at T",
+                       "ramp-flow")
     return Verdict(FAILS, f"{what} {_pct(err)} from Gamma*'s {pred:.5g} {unit}, beyond {100 * tolerance:g} %"
                           + paper_note, "fails")
 

@@ -45,16 +45,14 @@ def _figure(width_in: float, height_in: float):
     return fig
 
 
-def shown_vehicles(indices) -> list[int]:
-    """Vehicles 10, 20, ... as in the paper's figures, and always the last; every vehicle of a short platoon."""
+def shown_vehicles(indices, curves: int = 10) -> list[int]:
+    """About ``curves`` evenly spaced vehicles ending with the last: 10, 20, ..., 100 of 100 as in the paper."""
     idx = sorted({int(i) for i in indices})
-    if not idx:
-        return []
-    last = idx[-1]
-    if len(idx) <= 10:
+    if len(idx) <= curves:
         return idx
-    show = [i for i in idx if i % 10 == 0]
-    return show + ([last] if show[-1:] != [last] else [])
+    step = max(1, round(len(idx) / curves))
+    show = idx[step - 1::step]
+    return show + ([idx[-1]] if show[-1] != idx[-1] else [])
 
 
 def _vehicle_colours(vehicles: list[int]):
@@ -72,11 +70,18 @@ def _vehicle_colours(vehicles: list[int]):
 
 
 def _vehicle_colourbar(fig, ax, mappable, others):
-    if not others:
+    """A colour bar of the vehicle index for four followers or more; fewer get legend entries instead."""
+    if len(others) < 4:
         return
     bar = fig.colorbar(mappable, ax=ax, pad=0.01, aspect=30)
     bar.set_ticks(range(len(others)), labels=[str(v) for v in others])
     bar.set_label("vehicle index (1 = leader)")
+
+
+def _vehicle_label(v: int, vehicles: list[int]) -> str | None:
+    if v == vehicles[-1]:
+        return f"vehicle {v} (last)"
+    return f"vehicle {v}" if len(vehicles) - 1 < 4 else None
 
 
 def _shade_profile(ax, profile: pd.DataFrame | None, vertical: bool = True, zone: bool = False):
@@ -136,7 +141,9 @@ def headway_figure(traj: pd.DataFrame, time_headway: float, profile: pd.DataFram
     fig = _figure(9.0, 4.6)
     ax = fig.add_subplot()
     followers = traj[traj["index"] > 1]
-    vehicles = list(vehicles) if vehicles is not None else shown_vehicles(followers["index"].unique())
+    if vehicles is None:
+        vehicles = [v for v in shown_vehicles(traj["index"].unique()) if v > 1]
+    vehicles = list(vehicles)
     ax.set_xlabel("route position x of the front bumper [m]")
     ax.set_ylabel("time headway (x_ahead - x)/v [s]")
     ax.set_title(title or "Time headway against position")
@@ -162,7 +169,7 @@ def headway_figure(traj: pd.DataFrame, time_headway: float, profile: pd.DataFram
             continue
         last = v == vehicles[-1]
         ax.plot(d["x"], d["headway"], color=colours[v], lw=1.8 if last else 0.9, zorder=3 if last else 2,
-                label=f"vehicle {v} (last)" if last else None)
+                label=_vehicle_label(v, vehicles))
         shown.append(d["headway"].to_numpy(float))
     data = np.concatenate(shown) if shown else np.array([])
     lo, hi = _robust_limits(data, [lo_p * T, hi_p * T])
@@ -222,7 +229,7 @@ def speed_figure(traj: pd.DataFrame, profile: pd.DataFrame, vehicles=None, max_r
         per_vehicle[v] = d
         last = v == vehicles[-1]
         ax.plot(d["x"], d["speed"], color=colours[v], lw=1.6 if last else 0.9, zorder=3 if last else 2,
-                label=f"vehicle {v} (last)" if last else None)
+                label=_vehicle_label(v, vehicles))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best", framealpha=0.9)
     _vehicle_colourbar(fig, ax, mappable, others)
@@ -351,8 +358,7 @@ def branch_figure(traj: pd.DataFrame, max_columns: int = 900, title: str | None 
     high = np.maximum.reduceat(full, starts, axis=1)
     mixed = len(order)
     grid = np.where(high < 0, np.nan, np.where(low == high, low, mixed)).astype(float)
-    cmap = mpl.colors.ListedColormap([colours[b][0] for b in order] + [PALETTE["purple"]])
-    cmap.set_bad("white")
+    cmap = mpl.colors.ListedColormap([colours[b][0] for b in order] + [PALETTE["purple"]]).with_extremes(bad="white")
     t_edges = np.append(times[starts], times[-1])
     width = float(np.median(np.diff(times[starts]))) if starts.size > 1 else 0.0
     ax.imshow(np.ma.masked_invalid(grid), aspect="auto", interpolation="nearest", cmap=cmap,
@@ -475,10 +481,10 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
         ax.plot(iv_x, iv_y, ".", ms=3, color="0.55", alpha=0.5, zorder=2,
                 label=f"SUMO's own {per} readings while the platoon passed each detector")
     ok = verdicts["density"].notna() & verdicts["flow"].notna()
-    ax.plot(verdicts["gamma_density"], verdicts["gamma_flow"], "+", ms=11, mew=1.6, color=PALETTE["black"], zorder=4,
-            label="Gamma* at the detector (exact passage headway), dotted to its reading")
-    xs += list(verdicts["gamma_density"]) + list(verdicts.loc[ok, "density"])
-    ys += list(verdicts["gamma_flow"]) + list(verdicts.loc[ok, "flow"])
+    ax.plot(verdicts.loc[ok, "gamma_density"], verdicts.loc[ok, "gamma_flow"], "+", ms=11, mew=1.6,
+            color=PALETTE["black"], zorder=4, label="Gamma* at the detector (exact passage headway), dotted to its reading")
+    xs += list(verdicts.loc[ok, "gamma_density"]) + list(verdicts.loc[ok, "density"])
+    ys += list(verdicts.loc[ok, "gamma_flow"]) + list(verdicts.loc[ok, "flow"])
     for r in verdicts[ok].itertuples():
         ax.plot([r.density, r.gamma_density], [r.flow, r.gamma_flow], ":", lw=0.9, color="0.35", zorder=3)
     for r in verdicts[ok].itertuples():
@@ -506,7 +512,7 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
     fig.legend(handles=handles + kinds + states, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     sub = verdicts[ok]
     place_labels(ax, sub[["density", "flow"]].to_numpy(float), list(sub["detector"].astype(str)),
-                 avoid=verdicts[["gamma_density", "gamma_flow"]].to_numpy(float))
+                 avoid=sub[["gamma_density", "gamma_flow"]].to_numpy(float))
     return fig
 
 
@@ -524,8 +530,8 @@ def models_speed_figure(last_by_model: dict, profile: pd.DataFrame, title: str |
     ax.set_ylabel("speed [m/s]")
     _shade_profile(ax, profile)
     frames = [d for d in last_by_model.values() if len(d)]
-    lo = min([float(d["x"].min()) for d in frames] + [float(kx.min())])
-    hi = max([float(d["x"].max()) for d in frames] + [float(kx.min())])
+    lo = min(float(d["x"].min()) for d in frames) if frames else float(kx.min())
+    hi = max(float(d["x"].max()) for d in frames) if frames else float(kx.max())
     gx = np.union1d(np.linspace(lo, hi, 400), kx[(kx > lo) & (kx < hi)])
     ax.plot(gx, passage.desired_speed(gx, kx, kv), color="0.6", lw=5, alpha=0.6, zorder=1, label="v_d(x), desired")
     colours = [PALETTE[c] for c in ("blue", "orange", "green", "vermillion", "purple", "sky", "black", "yellow")]

@@ -55,6 +55,14 @@ EXPLANATIONS = {
     "hypothesis": "A hypothesis of the theorem does not hold for this scenario, so the guarantee that needs it is "
                   "not given (the run may still be fine).",
 }
+#: What each figure shows, under it on a run's page.
+FIGURE_CAPTIONS = {
+    "headway": "Vehicles {vehicles} as in the paper's Fig. 2b/3b, the last one in black.",
+    "speed": "Speed over v_d(x) (the paper's Fig. 2a/3a); below, v - v_d(x) around each ramp of v_d.",
+    "time_space": "Every vehicle's front bumper, coloured by its speed.",
+    "branch": "Which branch of the switched law each vehicle used (the trajectories' mode column).",
+    "flow_density": "Each detector's validated reading, coloured by its verdict, beside Gamma*'s prediction there.",
+}
 _STATE_CLASS = {passage.HOLDS: "holds", passage.PREDICTED: "predicted", passage.FAILS: "fails",
                 passage.NOT_REACHED: "unreached", passage.NOT_MET: "notmet", passage.NO_DATA: "nodata"}
 
@@ -76,14 +84,16 @@ td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .v-unreached,.v-nodata{background:#eee;color:#444;border-color:#999}
 .v-notmet{background:#efd9e8;color:#5e2a4c;border-color:#CC79A7}
 .reason{color:#333}
-th.verdict,td.verdict{min-width:330px}
+th.verdict,td.verdict{min-width:250px}
 td small{color:#666}
 .note{background:#fff8e1;border-left:4px solid #E69F00;padding:6px 10px;margin:.6em 0}
 .bad{background:#fdece6;border-left-color:#D55E00}
 .ok{background:#e8f1f8;border-left-color:#0072B2}
 figure{margin:.8em 0 1.4em}figure img{max-width:100%;height:auto;display:block;border:1px solid #eee}
 figcaption{font-size:.86em;color:#444;margin-top:.3em}
-.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(340px,1fr));gap:10px}
+.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(520px,1fr));gap:12px}
+.nowrap{white-space:nowrap}
+table.wide{font-size:.78em}
 .grid figure{margin:0}
 details{margin:.4em 0}summary{cursor:pointer;font-weight:600}
 .scroll{overflow-x:auto}
@@ -200,8 +210,8 @@ def _figure_html(fig, alt: str, caption: str, dpi: int) -> str:
     fig.savefig(buf, format="png", dpi=dpi)
     w, h = (fig.get_size_inches() * dpi).round().astype(int)
     data = base64.b64encode(buf.getvalue()).decode("ascii")
-    return (f'<figure><img src="data:image/png;base64,{data}" alt="{_e(alt)}" width="{w}" height="{h}">'
-            f"<figcaption>{caption}</figcaption></figure>")
+    cap = f"<figcaption>{_e(caption)}</figcaption>" if caption else ""
+    return f'<figure><img src="data:image/png;base64,{data}" alt="{_e(alt)}" width="{w}" height="{h}">{cap}</figure>'
 
 
 def _draw(make, alt: str, caption: str, dpi: int) -> str:
@@ -248,6 +258,8 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
 
 def _validation_html(v: pd.DataFrame) -> str:
     counts = v["state"].value_counts()
+    tol = {k: 100 * float(v.loc[v["kind"] == k, "tolerance"].max()) for k in ("E1", "E2") if (v["kind"] == k).any()}
+    tolerances = ", ".join(f"{'flow' if k == 'E1' else 'density'} {t:g} %" for k, t in tol.items())
     said = ", ".join(f"{counts[s]} {s}" for s in (passage.HOLDS, passage.PREDICTED, passage.FAILS, passage.NOT_REACHED)
                      if s in counts)
     head = ("<tr><th>detector</th><th>x [m]</th><th>window [s]</th><th>n</th><th>measured</th>"
@@ -270,8 +282,7 @@ def _validation_html(v: pd.DataFrame) -> str:
             f"<td class=num>{_num(100 * r.paper_err, '+.2f', '%')}</td><td>{own}</td>"
             f"<td class=verdict>{_badge(r.state)} <span class=reason>{_e(r.reason)}</span>{_why(r.anchor)}</td></tr>")
     return (f"<p>{len(v)} detectors: {_e(said)}. \"Run's own check\" is validation.csv's pass/fail against the "
-            "paper's 1/T and 1/(T v_d). Tolerances: flow {100 * v['tolerance'][v['kind'] == 'E1'].max():g} %, "
-            f"density {100 * v['tolerance'][v['kind'] == 'E2'].max():g} % (from [detectors]).</p>"
+            f"paper's 1/T and 1/(T v_d). Tolerances (from [detectors]): {_e(tolerances)}.</p>"
             f'<div class=scroll><table><thead>{head}</thead><tbody>{"".join(body)}</tbody></table></div>')
 
 
@@ -369,36 +380,44 @@ class _Run:
         return float(v.min()), float(v.max())
 
     def figures(self, dpi: int, short: bool = False) -> dict[str, str]:
-        """The figures as HTML, by kind; a note where one cannot be drawn."""
+        """The figures as HTML, by kind (see :data:`FIGURE_CAPTIONS`); a note where one cannot be drawn.
+
+        ``short``: for a grid of models, the folder's name in each title and no captions.
+        """
         from . import plots
 
         out = {}
         tag = f"{self.dir.name}: " if short else ""
+
+        def cap(kind):
+            return "" if short else FIGURE_CAPTIONS[kind].format(vehicles=self.shown())
+
         if self.traj is not None:
             out["headway"] = _draw(lambda: plots.headway_figure(self.traj, self.time_headway, self.profile,
                                                                 title=f"{tag}time headway against position"),
-                                   "time headway against route position",
-                                   "Vehicles 10, 20, ... as in the paper's Fig. 2b/3b, the last one in black.", dpi)
+                                   "time headway against route position", cap("headway"), dpi)
             if self.profile is not None:
                 out["speed"] = _draw(lambda: plots.speed_figure(self.traj, self.profile,
                                                                 title=f"{tag}speed against position"),
-                                     "speed against route position",
-                                     "Speed over v_d(x) (the paper's Fig. 2a/3a); below, v - v_d(x) around each "
-                                     "ramp of v_d.", dpi)
+                                     "speed against route position", cap("speed"), dpi)
             out["time_space"] = _draw(lambda: plots.time_space_figure(self.traj, self.profile,
                                                                       title=f"{tag}time-space diagram"),
-                                      "time-space diagram", "Every vehicle's front, coloured by its speed.", dpi)
-            out["branch"] = _draw(lambda: plots.branch_figure(self.traj, title=f"{tag}active branch of the law"),
-                                  "active branch of the law",
-                                  "Which branch of the switched law each vehicle used (the trajectories' mode).",
-                                  dpi)
+                                      "time-space diagram", cap("time_space"), dpi)
+            if set(self.traj["mode"].dropna().unique()) - {"sumo"}:
+                out["branch"] = _draw(lambda: plots.branch_figure(self.traj, title=f"{tag}active branch of the law"),
+                                      "active branch of the law", cap("branch"), dpi)
         if self.verdicts is not None and self.profile is not None:
             out["flow_density"] = _draw(
                 lambda: plots.flow_density_figure(self.verdicts, self.intervals, self.time_headway, self.v_range(),
                                                   title=f"{tag}flow against density at the detectors"),
-                "flow-density diagram",
-                "Each detector's validated reading, coloured by its verdict, beside Gamma*'s prediction there.", dpi)
+                "flow-density diagram", cap("flow_density"), dpi)
         return out
+
+    def shown(self) -> str:
+        from . import plots
+
+        v = [i for i in plots.shown_vehicles(self.traj["index"].unique()) if i > 1]
+        return ", ".join(map(str, v)) if len(v) <= 4 else f"{v[0]}, {v[1]}, ..., {v[-1]}"
 
     def tables_html(self, level: int = 2) -> str:
         h = f"h{level}"
@@ -457,7 +476,8 @@ def _comparison_html(table: pd.DataFrame) -> str:
             else:
                 cells.append(f"<td>{_e('' if pd.isna(v) else v)}</td>")
         rows.append("<tr>" + "".join(cells) + "</tr>")
-    return f'<div class=scroll><table><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
+    return (f'<div class=scroll><table class=wide><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody>'
+            "</table></div>")
 
 
 def _compare_page(cmp_dir: Path) -> str:
@@ -467,15 +487,15 @@ def _compare_page(cmp_dir: Path) -> str:
     runs, missing = {}, []
     for model in table["model"].astype(str):
         d = cmp_dir / model
-        if run_files.has(d, run_files.SUMMARY):
+        try:
             runs[model] = _Run(d)
-        else:
-            missing.append(model)
+        except MissingRunFile as exc:
+            missing.append(f"{model}: {exc}")
     parts = [f"<h1>Comparison report: {_e(cmp_dir.name)}</h1>"
              f"<p class=sub>{len(table)} models on the same scenario and initial state. "
              '<a href="#figures">figures</a> · <a href="#models">each model</a> · '
              '<a href="#why">what the verdicts mean</a></p>']
-    parts += [f'<p class="note bad">{_e(m)}: no run folder with a summary.json.</p>' for m in missing]
+    parts += [f'<p class="note bad">{_e(m)}</p>' for m in missing]
     parts.append("<h2>Comparison table (comparison.csv)</h2>" + _comparison_html(table))
 
     with_v = {m: r.verdicts for m, r in runs.items() if r.verdicts is not None}
@@ -486,7 +506,8 @@ def _compare_page(cmp_dir: Path) -> str:
         for m, v in with_v.items():
             by = {r.detector: r for r in v.itertuples()}
             cells = "".join(
-                f'<td title="{_e(by[d].reason)}">{_badge(by[d].state)} {_num(100 * by[d].gamma_err, "+.1f", "%")}</td>'
+                f'<td class=nowrap title="{_e(by[d].reason)}">{_badge(by[d].state)} '
+                f'{_num(100 * by[d].gamma_err, "+.1f", "%")}</td>'
                 if d in by else "<td>-</td>" for d in dets)
             rows.append(f"<tr><td>{_e(m)}</td>{cells}</tr>")
         parts.append("<h2>Detector verdicts by model</h2><p>The checked quantity's error against the target curve "
@@ -509,14 +530,20 @@ def _compare_page(cmp_dir: Path) -> str:
         parts.append(_draw(lambda: plots.models_flow_density_figure(with_v, first.time_headway, first.v_range()),
                            "flow-density, every model",
                            "Each model's validated detector readings against the paper's q = 1/T.", 100))
-    per_model = {m: r.figures(dpi=70, short=True) for m, r in runs.items()}
+    per_model = {m: r.figures(dpi=80, short=True) for m, r in runs.items()}
     titles = {"headway": "Time headway against position", "speed": "Speed against position",
               "time_space": "Time-space diagrams", "branch": "Active branch of the law",
               "flow_density": "Flow against density"}
     for kind, title in titles.items():
         cells = [f[kind] for f in per_model.values() if kind in f]
-        if cells:
-            parts.append(f"<h3>{_e(title)}, side by side</h3><div class=grid>{''.join(cells)}</div>")
+        if not cells:
+            continue
+        note = FIGURE_CAPTIONS[kind].format(vehicles="10, 20, ...")
+        without = [m for m, f in per_model.items() if kind not in f and runs[m].traj is not None]
+        if kind == "branch" and without:
+            note += f" Not drawn for {', '.join(without)}: SUMO's own model drives there (mode sumo), not the law."
+        parts.append(f"<h3>{_e(title)}, side by side</h3><p class=sub>{_e(note)}</p>"
+                     f"<div class=grid>{''.join(cells)}</div>")
 
     parts.append('<h2 id="models">Each model</h2>')
     for m, r in runs.items():

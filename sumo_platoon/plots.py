@@ -115,7 +115,7 @@ def _outside_note(ax, values, lo, hi, what: str):
     v = np.asarray(values, dtype=float)
     n = int(np.count_nonzero(np.isfinite(v) & ((v < lo) | (v > hi))))
     if n:
-        ax.text(0.99, 0.02, f"{n} {what} outside the axes", transform=ax.transAxes, ha="right", va="bottom",
+        ax.text(0.99, 0.02, f"{n} {what if n > 1 else what.rstrip('s')} outside the axes", transform=ax.transAxes, ha="right", va="bottom",
                 fontsize=8, color="0.3")
 
 
@@ -295,7 +295,7 @@ def time_space_figure(traj: pd.DataFrame, profile: pd.DataFrame | None = None, m
         seg = np.concatenate(segs)
         spd = np.concatenate(speeds)
         norm = mpl.colors.Normalize(float(np.nanmin(spd)), float(np.nanmax(spd)) + 1e-9)
-        lines = LineCollection(seg, array=spd, cmap="viridis", norm=norm, linewidths=0.8, zorder=2)
+        lines = LineCollection(seg, array=spd, cmap="cividis", norm=norm, linewidths=0.8, zorder=2)   # viridis is the vehicle index elsewhere
         ax.add_collection(lines)
         bar = fig.colorbar(lines, ax=ax, pad=0.01, aspect=30)
         bar.set_label("speed [m/s]")
@@ -476,10 +476,13 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
                 iv_x += list(iv["density"].to_numpy(float))
                 iv_y += list(iv["flow"].to_numpy(float))
     if iv_x:
-        periods = sorted(set(np.round((intervals["end"] - intervals["begin"]).to_numpy(float), 3)))
-        per = " and ".join(f"{p:g} s" for p in periods[:2])
+        dur = (intervals["end"] - intervals["begin"]).round(3)
+        period = {k: dur[intervals["kind"] == k].mode() for k in ("E1", "E2")} if "kind" in intervals else {}
+        said = [f"{float(p.iloc[0]):g} s at {'loops' if k == 'E1' else 'area detectors'}"
+                for k, p in period.items() if len(p)]
         ax.plot(iv_x, iv_y, ".", ms=3, color="0.55", alpha=0.5, zorder=2,
-                label=f"SUMO's own {per} readings while the platoon passed each detector")
+                label="SUMO's own readings" + (f" ({', '.join(said)})" if said else "")
+                      + " while the platoon passed each detector")
     ok = verdicts["density"].notna() & verdicts["flow"].notna()
     ax.plot(verdicts.loc[ok, "gamma_density"], verdicts.loc[ok, "gamma_flow"], "+", ms=11, mew=1.6,
             color=PALETTE["black"], zorder=4, label="Gamma* at the detector (exact passage headway), dotted to its reading")
@@ -570,7 +573,9 @@ def models_flow_density_figure(verdicts_by_model: dict, time_headway: float, v_r
         ok = v["density"].notna() & v["flow"].notna()
         c = colours[j % len(colours)]
         for r in v[ok].itertuples():
-            ax.plot(r.density, r.flow, "o" if r.kind == "E1" else "s", ms=7, color=c, mfc=c, alpha=0.85, zorder=4)
+            hollow = getattr(r, "state", None) == passage.NOT_REACHED
+            ax.plot(r.density, r.flow, "o" if r.kind == "E1" else "s", ms=7, color=c, mfc="white" if hollow else c,
+                    alpha=0.85, zorder=4)
         ax.plot([], [], "o", color=c, label=model)
         xs += list(v.loc[ok, "density"])
         ys += list(v.loc[ok, "flow"])
@@ -578,7 +583,8 @@ def models_flow_density_figure(verdicts_by_model: dict, time_headway: float, v_r
     ax.set_xlim(*_robust_limits([], xs, pad=0.08))
     ax.grid(alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
-    handles += [Line2D([], [], ls="", marker="o", color="0.3", mfc="white", label="loop (E1)"),
-                Line2D([], [], ls="", marker="s", color="0.3", mfc="white", label="area detector (E2)")]
+    handles += [Line2D([], [], ls="", marker="o", color="0.3", label="loop (E1)"),
+                Line2D([], [], ls="", marker="s", color="0.3", label="area detector (E2)"),
+                Line2D([], [], ls="", marker="o", color="0.3", mfc="white", label="hollow: not passed completely")]
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
     return fig

@@ -323,8 +323,8 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
     if samples == 0 or (is_loop and samples < 2):
         who = "no platoon vehicle" if samples == 0 else "one platoon vehicle only"
         if not is_loop and samples == 0:
-            return Verdict(NOT_REACHED, f"the platoon never lay wholly over it before the run ended at {time_end_s:g} s",
-                           "not-reached")
+            return Verdict(NOT_REACHED, "the platoon never lay wholly over it before the run ended at "
+                                        f"{time_end_s:g} s", "not-reached")
         return Verdict(NOT_REACHED, f"{who} passed it before the run ended at {time_end_s:g} s", "not-reached")
     if not np.isfinite(measured):
         return Verdict(NOT_REACHED, f"no {what} measured in the window ({samples} samples)", "not-reached")
@@ -336,10 +336,10 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
         return Verdict(NOT_REACHED, f"the last vehicle had not reached it when the run ended at {time_end_s:g} s",
                        "not-reached")
     differs = abs(pred / paper - 1.0) > 1e-9
-    paper_note = f" (1/T: {_pct(measured / paper - 1.0)})" if differs and is_loop else \
-        f" (1/(T v_d): {_pct(measured / paper - 1.0)})" if differs else ""
+    paper_name = "1/T" if is_loop else "1/(T v_d)"
+    paper_note = f"; {paper_name}: {_pct(measured / paper - 1.0)}" if differs else ""
     if abs(err) <= tolerance:
-        return Verdict(HOLDS, f"{what} within {100 * tolerance:g} % of Gamma* ({_pct(err)}){paper_note}", "holds")
+        return Verdict(HOLDS, f"{what} within {100 * tolerance:g} % of Gamma* ({_pct(err)}{paper_note})", "holds")
     lo = min(pred, paper) * (1.0 - tolerance)
     hi = max(pred, paper) * (1.0 + tolerance)
     if prediction.sloped and differs and lo <= measured <= hi:
@@ -351,7 +351,7 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
                                   "on a ramp the first followers pass at Gamma*'s headway, later ones at T",
                        "ramp-flow")
     return Verdict(FAILS, f"{what} {_pct(err)} from Gamma*'s {pred:.5g} {unit}, beyond {100 * tolerance:g} %"
-                          + paper_note, "fails")
+                          + (f" ({paper_note[2:]})" if paper_note else ""), "fails")
 
 
 def theorem_verdicts(theorem: Mapping, has_kinks: bool) -> list[tuple[str, str, str, Verdict]]:

@@ -115,7 +115,8 @@ def _outside_note(ax, values, lo, hi, what: str):
     v = np.asarray(values, dtype=float)
     n = int(np.count_nonzero(np.isfinite(v) & ((v < lo) | (v > hi))))
     if n:
-        ax.text(0.99, 0.02, f"{n} {what if n > 1 else what.rstrip('s')} outside the axes", transform=ax.transAxes, ha="right", va="bottom",
+        said = what if n > 1 else what.rstrip("s")
+        ax.text(0.99, 0.02, f"{n} {said} outside the axes", transform=ax.transAxes, ha="right", va="bottom",
                 fontsize=8, color="0.3")
 
 
@@ -295,7 +296,8 @@ def time_space_figure(traj: pd.DataFrame, profile: pd.DataFrame | None = None, m
         seg = np.concatenate(segs)
         spd = np.concatenate(speeds)
         norm = mpl.colors.Normalize(float(np.nanmin(spd)), float(np.nanmax(spd)) + 1e-9)
-        lines = LineCollection(seg, array=spd, cmap="cividis", norm=norm, linewidths=0.8, zorder=2)   # viridis is the vehicle index elsewhere
+        # cividis, because viridis stands for the vehicle index in the other figures
+        lines = LineCollection(seg, array=spd, cmap="cividis", norm=norm, linewidths=0.8, zorder=2)
         ax.add_collection(lines)
         bar = fig.colorbar(lines, ax=ax, pad=0.01, aspect=30)
         bar.set_label("speed [m/s]")
@@ -368,7 +370,8 @@ def branch_figure(traj: pd.DataFrame, max_columns: int = 900, title: str | None 
                for b in order]
     if np.any(grid == mixed):
         handles.append(Patch(color=PALETTE["purple"],
-                             label=f"both within {width:.2g} s: the law switches every few steps (sliding on |e1| = |e2|)"))
+                             label=f"both within {width:.2g} s: the law switches every few steps "
+                                   "(sliding on |e1| = |e2|)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2), fontsize=8, frameon=False)
     return fig
 
@@ -485,7 +488,8 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
                       + " while the platoon passed each detector")
     ok = verdicts["density"].notna() & verdicts["flow"].notna()
     ax.plot(verdicts.loc[ok, "gamma_density"], verdicts.loc[ok, "gamma_flow"], "+", ms=11, mew=1.6,
-            color=PALETTE["black"], zorder=4, label="Gamma* at the detector (exact passage headway), dotted to its reading")
+            color=PALETTE["black"], zorder=4,
+            label="Gamma* at the detector (exact passage headway), dotted to its reading")
     xs += list(verdicts.loc[ok, "gamma_density"]) + list(verdicts.loc[ok, "density"])
     ys += list(verdicts.loc[ok, "gamma_flow"]) + list(verdicts.loc[ok, "flow"])
     for r in verdicts[ok].itertuples():
@@ -506,7 +510,8 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
     _outside_note(ax, np.asarray(y_all, dtype=float), *ax.get_ylim(), "readings")
     ax.grid(alpha=0.3)
     kinds = [Line2D([], [], ls="", marker="o", ms=8, mfc="white", color="0.2", label="loop (E1): flow checked"),
-             Line2D([], [], ls="", marker="s", ms=8, mfc="white", color="0.2", label="area detector (E2): density checked")]
+             Line2D([], [], ls="", marker="s", ms=8, mfc="white", color="0.2",
+                    label="area detector (E2): density checked")]
     states = [Line2D([], [], ls="", marker="o", ms=8, color=c, mfc=c if s != passage.NOT_REACHED else "white",
                      label={passage.HOLDS: "holds", passage.PREDICTED: "misses, as the theory predicts here",
                             passage.FAILS: "fails (also crossed out)", passage.NOT_REACHED: "not passed completely"}[s])

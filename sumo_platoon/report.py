@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import base64
 import html
+import importlib.util
 import io
 import math
 import sys
@@ -67,9 +68,11 @@ _STATE_CLASS = {passage.HOLDS: "holds", passage.PREDICTED: "predicted", passage.
                 passage.NOT_REACHED: "unreached", passage.NOT_MET: "notmet", passage.NO_DATA: "nodata"}
 
 CSS = """
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;background:#fafafa;color:#1a1a1a;line-height:1.45}
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;background:#fafafa;
+color:#1a1a1a;line-height:1.45}
 main{max-width:1180px;margin:0 auto;padding:18px 28px 48px;background:#fff}
-h1{font-size:1.55em;margin:.2em 0 .1em}h2{font-size:1.22em;margin:1.6em 0 .5em;border-bottom:1px solid #ddd;padding-bottom:.2em}
+h1{font-size:1.55em;margin:.2em 0 .1em}
+h2{font-size:1.22em;margin:1.6em 0 .5em;border-bottom:1px solid #ddd;padding-bottom:.2em}
 h3{font-size:1.05em;margin:1.2em 0 .4em}
 .sub{color:#555;margin:0 0 1em}
 table{border-collapse:collapse;font-size:.86em;margin:.4em 0 .8em}
@@ -77,7 +80,8 @@ th,td{border:1px solid #d9d9d9;padding:3px 7px;text-align:left;vertical-align:to
 th{background:#f0f0f0;font-weight:600}
 td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .kv td:first-child{color:#444}
-.v{display:inline-block;padding:0 6px;border-radius:3px;font-weight:600;font-size:.92em;white-space:nowrap;border:1px solid transparent}
+.v{display:inline-block;padding:0 6px;border-radius:3px;font-weight:600;font-size:.92em;white-space:nowrap;
+border:1px solid transparent}
 .v-holds{background:#d6e7f5;color:#003f66;border-color:#0072B2}
 .v-predicted{background:#fbe9c4;color:#6b4500;border-color:#E69F00}
 .v-fails{background:#f9d5c4;color:#7a2600;border-color:#D55E00}
@@ -216,9 +220,7 @@ def _figure_html(fig, alt: str, caption: str, dpi: int) -> str:
 
 def _draw(make, alt: str, caption: str, dpi: int) -> str:
     """A figure as HTML, or a note saying why it could not be drawn."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("matplotlib") is None:
         return '<p class="note">matplotlib is not installed: no figures (pip install -e ".[figures]").</p>'
     try:
         fig = make()
@@ -244,7 +246,8 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
         ("collisions (platoon)", f"{_e(s.get('collisions', '-'))} ({_e(s.get('platoon_collisions', '-'))})"),
         ("follower headway min / max", f"{_num(s.get('headway_min'), '.4f')} / {_num(s.get('headway_max'), '.4f')} s"),
         ("max |v - v_d(x)|", _num(s.get("max_speed_error"), ".4f", "m/s")),
-        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|", _num(last.get("max_speed_error"), ".4f", "m/s")),
+        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|",
+         _num(last.get("max_speed_error"), ".4f", "m/s")),
         ("last vehicle: final headway", _num(last.get("headway_final"), ".4f", "s")),
         ("max |u|", _num(s.get("max_abs_accel"), ".3f", "m/s^2")),
         ("min gap (bumper to bumper)", _num(s.get("min_gap"), ".3f", "m")),
@@ -390,7 +393,9 @@ class _Run:
         tag = f"{self.dir.name}: " if short else ""
 
         def cap(kind):
-            return "" if short else FIGURE_CAPTIONS[kind].format(vehicles=self.shown())
+            if short:
+                return ""
+            return FIGURE_CAPTIONS[kind].format(vehicles=self.shown() if self.traj is not None else "")
 
         if self.traj is not None:
             out["headway"] = _draw(lambda: plots.headway_figure(self.traj, self.time_headway, self.profile,

@@ -161,7 +161,7 @@ ZONE = predict_detector("E1", 4250.1, 4250.1, KX, KV, 1.0)
 def test_scenario_1_ramp_loop_holds_against_gamma():
     # measured 3593.90 veh/h: +0.84 % from 3563.88, -0.17 % from 3600
     v = detector_verdict("E1", 3593.9045, RAMP, 0.01, 100, 100, True, 450.0)
-    assert v.state == HOLDS and "+0.84 %" in v.reason and "1/T: -0.17 %" in v.reason
+    assert v.state == HOLDS and v.reason == "q within 1 % of Gamma* (+0.84 %; 1/T: -0.17 %)"
 
 
 def test_ten_vehicles_on_the_ramp_hold_where_one_over_t_failed():

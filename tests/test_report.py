@@ -95,13 +95,14 @@ def test_a_folder_without_detectors_nor_trajectories_says_so(bare_run):
 
 def test_a_run_that_stopped_early_says_so(short_run, tmp_path):
     stopped = tmp_path / "stopped"
-    shutil.copytree(short_run, stopped)
+    shutil.copytree(short_run, stopped, ignore=shutil.ignore_patterns("trajectories.*", "report.html"))
     summary = json.loads((stopped / "summary.json").read_text())
     summary |= {"status": "interrupted", "cause": "interrupted by the user (Ctrl-C)"}
     (stopped / "summary.json").write_text(json.dumps(summary))
     page = report.write_report(stopped).read_text(encoding="utf-8")
     assert "The run stopped early: status interrupted (interrupted by the user (Ctrl-C))" in page
-    assert len(images(page)) == 5
+    assert "No trajectories to draw" in page and "no trajectories.csv" in page
+    assert len(images(page)) == 1    # the flow-density diagram needs none
 
 
 def test_main_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
@@ -112,9 +113,9 @@ def test_main_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
     assert "no such folder" in capsys.readouterr().err
 
 
-def test_main_writes_the_page(short_run, capsys):
-    assert report.main([str(short_run)]) == 0
-    assert capsys.readouterr().out.strip() == str(short_run / "report.html")
+def test_main_writes_the_page(bare_run, capsys):
+    assert report.main([str(bare_run)]) == 0
+    assert capsys.readouterr().out.strip() == str(bare_run / "report.html")
 
 
 def test_flow_density_labels_do_not_overlap(short_run):

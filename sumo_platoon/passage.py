@@ -178,9 +178,10 @@ def linear_ramp_headway(slope: float, time_headway: float) -> float:
     m, t = float(slope), float(time_headway)
     if m * t >= 1.0:
         raise ValueError(f"M*T = {m * t:g} is not below 1: no vehicle on Gamma* reaches the one ahead")
-    if m == 0.0:
-        return t
-    return float(-np.log1p(-m * t) / m)
+    z = m * t
+    if abs(z) < 1e-6:   # -ln(1 - z)/z = 1 + z/2 + z^2/3 + ...; the log would lose everything for tiny slopes
+        return t * (1.0 + z / 2.0 + z * z / 3.0)
+    return float(-np.log1p(-z) / m)
 
 
 def _same_speed(a: float, b: float) -> bool:
@@ -301,7 +302,9 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
     expected : int or None
         E1: platoon vehicles that started behind the loop (:func:`vehicles_expected`).
     window_closed : bool
-        E2: the last vehicle's front reached the detector's start before the run ended.
+        The check window closed before the run ended: E2, the last vehicle's
+        front reached the detector's start; a ``window`` given in the
+        scenario, its end came before the run's (for a loop as well).
     time_end_s : float
         When the run ended [s], for the reason of a detector not reached.
 
@@ -332,9 +335,9 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
     if is_loop and expected is not None and samples < expected:
         return Verdict(NOT_REACHED, f"{samples} of {expected} platoon vehicles passed before the run ended at "
                                     f"{time_end_s:g} s", "not-reached")
-    if not is_loop and not window_closed:
-        return Verdict(NOT_REACHED, f"the last vehicle had not reached it when the run ended at {time_end_s:g} s",
-                       "not-reached")
+    if not window_closed:
+        who = "its check window had not closed" if is_loop else "the last vehicle had not reached it"
+        return Verdict(NOT_REACHED, f"{who} when the run ended at {time_end_s:g} s", "not-reached")
     differs = abs(pred / paper - 1.0) > 1e-9
     paper_name = "1/T" if is_loop else "1/(T v_d)"
     paper_note = f"; {paper_name}: {_pct(measured / paper - 1.0)}" if differs else ""

@@ -137,16 +137,16 @@ def verdict_table(run_dir) -> pd.DataFrame:
     """
     table = run_files.read_validation(run_dir)
     summary = run_files.read_summary(run_dir)
-    scenario = run_files.read_scenario(run_dir) if run_files.has(run_dir, run_files.SCENARIO) else {}
+    scenario = run_files.read_scenario(run_dir)     # fully resolved: every [detectors] key is there
     layout = run_files.read_layout(run_dir) if run_files.has(run_dir, run_files.LAYOUT) else None
     passages = run_files.read_passages(run_dir) if run_files.has(run_dir, run_files.PASSAGES) else None
     profile = run_files.read_profile(run_dir)
-    det_cfg = scenario.get("detectors", {})
-    flow_tol = float(det_cfg.get("flow_tolerance", 0.01))
-    dens_tol = float(det_cfg.get("density_tolerance", 0.02))
+    det_cfg = scenario["detectors"]
+    flow_tol = float(det_cfg["flow_tolerance"])
+    dens_tol = float(det_cfg["density_tolerance"])
     own_prediction = (run_files.has(run_dir, run_files.PROFILE_CHANGES)
-                      or det_cfg.get("spacing_policy", "front_to_front") != "front_to_front"
-                      or float(det_cfg.get("standstill_gap") or 0.0) != 0.0)
+                      or det_cfg["spacing_policy"] != "front_to_front"
+                      or float(det_cfg["standstill_gap"] or 0.0) != 0.0)
     t_end = float(summary.get("time_reached", summary.get("time_end", float("nan"))))
     user_windows = {d["id"]: d.get("window") for d in (layout or {}).get("detectors", [])}
     out = []
@@ -163,13 +163,15 @@ def verdict_table(run_dir) -> pd.DataFrame:
             pred = passage.Prediction(q, k, 3600.0 / q, q, k, False, float("nan"))
         else:
             pred = passage.predict_detector(kind, float(row["x"]), float(row["x_end"]), kx, kv, T)
-        expected = passage.vehicles_expected(float(row["x"]), x0) if (kind == "E1" and x0 is not None) else None
+        window = user_windows.get(row["detector"])
+        # a window given in the scenario replaces "the whole platoon": it is complete once it closed before the end
+        expected = (passage.vehicles_expected(float(row["x"]), x0)
+                    if kind == "E1" and x0 is not None and window is None else None)
         closed = True
-        if kind == "E2":
-            window = user_windows.get(row["detector"])
-            if window is not None:
-                closed = float(window[1]) < t_end
-            elif passages is not None and ids:
+        if window is not None:
+            closed = float(window[1]) < t_end
+        elif kind == "E2":
+            if passages is not None and ids:
                 last = passages[(passages["detector"] == f"{row['detector']}.begin") & (passages["vehicle"] == ids[-1])]
                 closed = bool(len(last)) and float(last["enter"].iloc[0]) <= float(row["window_end"]) + 1e-6
             else:

@@ -44,6 +44,7 @@ def test_linear_ramp_closed_form():
     # rise: ln(1.02)/0.02 = 0.0198026272961797/0.02
     assert linear_ramp_headway(-0.02, 1.0) == pytest.approx(0.990131364808985, rel=1e-13)
     assert linear_ramp_headway(0.0, 1.5) == 1.5
+    assert linear_ramp_headway(1e-300, 1.0) == 1.0            # a slope too small for the log: the series
     # T = 1.5 s, 30 -> 15 m/s over 500 m: M = 0.03, -ln(0.955)/0.03 = 0.0460439385/0.03
     assert linear_ramp_headway(0.03, 1.5) == pytest.approx(1.5347979, rel=1e-7)
 

@@ -15,6 +15,7 @@ import base64
 import html
 import importlib.util
 import io
+import json
 import math
 import sys
 from pathlib import Path
@@ -595,6 +596,9 @@ def main(argv=None) -> int:
         path = write_report(args.run)
     except MissingRunFile as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except json.JSONDecodeError as exc:
+        print(f"error: {args.run}: a JSON file is not readable ({exc})", file=sys.stderr)
         return 2
     print(path)
     return 0

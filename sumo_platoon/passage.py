@@ -386,39 +386,8 @@ def theorem_verdicts(theorem: Mapping, has_kinks: bool) -> list[tuple[str, str, 
     rows.append(("max delta_i(t0) < (s0 + T inf v_d)/(1 + T)", f"{th['delta_bound']:.4g}", f"{th['max_delta0']:.4g}",
                  hyp(th["max_delta0"] < th["delta_bound"], "the spacing floor")))
 
-    d0 = float(th["max_delta0"])
-    if obs.get("max_delta") is None:
-        v = Verdict(NO_DATA, "no trajectories logged: delta(t) unknown", "not-reached")
-        rows.append(("max delta_i(t) <= max delta_i(t0) (Lemma 1)", f"{d0:.4g}", "-", v))
-    else:
-        d = float(obs["max_delta"])
-        if d <= d0 * (1 + 1e-9) + 1e-9:
-            v = Verdict(HOLDS, "delta never exceeded its initial value", "holds")
-        elif has_kinks:
-            v = Verdict(PREDICTED, f"delta grew from {d0:.3g} to {d:.3g} at the kinks of v_d, where Gamma* is not "
-                                   "invariant and the state slides along |e1| = |e2|", "kink")
-        else:
-            v = Verdict(FAILS, f"delta grew from {d0:.3g} to {d:.3g} on a v_d without kinks", "fails")
-        rows.append(("max delta_i(t) <= max delta_i(t0) (Lemma 1)", f"{d0:.4g}", f"{d:.4g}", v))
-
-    floor = float(th["spacing_floor"])
-    if obs.get("min_spacing") is None:
-        rows.append(("min spacing - offset [m] >= floor (item 2)", f"{floor:.4g}", "-",
-                     Verdict(NO_DATA, "no spacing recorded", "not-reached")))
-    else:
-        s = float(obs["min_spacing"])
-        if s >= floor - 1e-9:
-            v = Verdict(HOLDS, "the fronts stayed at least the floor apart", "holds")
-        else:
-            grown = obs.get("max_delta")
-            # the floor T inf v_d - (1+T) E assumes E = max delta never grows: redo it with the largest delta seen
-            floor_seen = floor - (1 + T) * (float(grown) - d0) if grown is not None else float("nan")
-            if np.isfinite(floor_seen) and s >= floor_seen - 1e-9:
-                v = Verdict(PREDICTED, f"below the floor by {floor - s:.3g} m, above {floor_seen:.4g} m, the floor "
-                                       f"with the largest delta seen ({float(grown):.3g})", "spacing-floor")
-            else:
-                v = Verdict(FAILS, f"{floor - s:.3g} m below the floor", "fails")
-        rows.append(("min spacing - offset [m] >= floor (item 2)", f"{floor:.4g}", f"{s:.4g}", v))
+    rows.append(_lemma_1_row(th, obs, has_kinks))
+    rows.append(_floor_row(th, obs, T))
 
     if obs.get("max_abs_accel") is None:
         rows.append(("max |u| [m/s^2] <= eq. (18)/(20) (item 3)", f"{th['control_bound']:.4g}", "-",
@@ -442,3 +411,40 @@ def theorem_verdicts(theorem: Mapping, has_kinks: bool) -> list[tuple[str, str, 
                                                       else "; item 2's hypothesis is not met"), "fails")
         rows.append(("collisions (SUMO contacts)", "0", f"{int(n)}", v))
     return rows
+
+
+def _lemma_1_row(th: dict, obs: dict, has_kinks: bool) -> tuple[str, str, str, Verdict]:
+    """Lemma 1: delta never exceeds its initial value; at the kinks of v_d it does, as predicted."""
+    what = "max delta_i(t) <= max delta_i(t0) (Lemma 1)"
+    d0 = float(th["max_delta0"])
+    if obs.get("max_delta") is None:
+        return what, f"{d0:.4g}", "-", Verdict(NO_DATA, "no trajectories logged: delta(t) unknown", "not-reached")
+    d = float(obs["max_delta"])
+    if d <= d0 * (1 + 1e-9) + 1e-9:
+        v = Verdict(HOLDS, "delta never exceeded its initial value", "holds")
+    elif has_kinks:
+        v = Verdict(PREDICTED, f"delta grew from {d0:.3g} to {d:.3g} at the kinks of v_d, where Gamma* is not "
+                               "invariant and the state slides along |e1| = |e2|", "kink")
+    else:
+        v = Verdict(FAILS, f"delta grew from {d0:.3g} to {d:.3g} on a v_d without kinks", "fails")
+    return what, f"{d0:.4g}", f"{d:.4g}", v
+
+
+def _floor_row(th: dict, obs: dict, T: float) -> tuple[str, str, str, Verdict]:
+    """Item 2's spacing floor, and the same floor with the largest delta the run reached."""
+    what = "min spacing - offset [m] >= floor (item 2)"
+    floor = float(th["spacing_floor"])
+    if obs.get("min_spacing") is None:
+        return what, f"{floor:.4g}", "-", Verdict(NO_DATA, "no spacing recorded", "not-reached")
+    s = float(obs["min_spacing"])
+    if s >= floor - 1e-9:
+        return what, f"{floor:.4g}", f"{s:.4g}", Verdict(HOLDS, "the fronts stayed at least the floor apart", "holds")
+    grown = obs.get("max_delta")
+    # the floor T inf v_d - (1+T) E assumes E = max delta never grows: redo it with the largest delta seen
+    floor_seen = floor - (1 + T) * (float(grown) - float(th["max_delta0"])) if grown is not None else float("nan")
+    if np.isfinite(floor_seen) and s >= floor_seen - 1e-9:
+        v = Verdict(PREDICTED, f"below the floor by {floor - s:.3g} m, above {floor_seen:.4g} m, the floor "
+                               f"with the largest delta seen ({float(grown):.3g})", "spacing-floor")
+    else:
+        v = Verdict(FAILS, f"{floor - s:.3g} m below the floor", "fails")
+    return what, f"{floor:.4g}", f"{s:.4g}", v

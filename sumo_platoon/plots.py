@@ -440,6 +440,37 @@ def place_labels(ax, xy, texts, avoid=None, fontsize: float = 8.0):
     return notes
 
 
+def _intervals_in_windows(verdicts: pd.DataFrame, intervals: pd.DataFrame | None):
+    """SUMO's intervals lying wholly in each detector's window: densities, flows, and their periods in words."""
+    iv_x, iv_y = [], []
+    if intervals is None or intervals.empty:
+        return iv_x, iv_y, ""
+    for r in verdicts.itertuples():
+        if np.isfinite(r.window_begin) and np.isfinite(r.window_end):
+            iv = intervals[(intervals["detector"] == r.detector) & (intervals["begin"] >= r.window_begin - 1e-6)
+                           & (intervals["end"] <= r.window_end + 1e-6)]
+            iv_x += list(iv["density"].to_numpy(float))
+            iv_y += list(iv["flow"].to_numpy(float))
+    dur = (intervals["end"] - intervals["begin"]).round(3)
+    period = {k: dur[intervals["kind"] == k].mode() for k in ("E1", "E2")} if "kind" in intervals else {}
+    said = [f"{float(p.iloc[0]):g} s at {'loops' if k == 'E1' else 'area detectors'}"
+            for k, p in period.items() if len(p)]
+    return iv_x, iv_y, f" ({', '.join(said)})" if said else ""
+
+
+def _marker_legend(states: set):
+    """Legend entries for the marker shapes (the kind of detector) and colours (the verdicts present)."""
+    from matplotlib.lines import Line2D
+
+    words = {passage.HOLDS: "holds", passage.PREDICTED: "misses, as the theory predicts here",
+             passage.FAILS: "fails (also crossed out)", passage.NOT_REACHED: "not passed completely"}
+    kinds = [Line2D([], [], ls="", marker="o", ms=8, mfc="white", color="0.2", label="loop (E1): flow checked"),
+             Line2D([], [], ls="", marker="s", ms=8, mfc="white", color="0.2",
+                    label="area detector (E2): density checked")]
+    return kinds + [Line2D([], [], ls="", marker="o", ms=8, color=c, mfc=c if s != passage.NOT_REACHED else "white",
+                           label=words[s]) for s, c in VERDICT_COLOURS.items() if s in states]
+
+
 def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, time_headway: float,
                         v_range: tuple[float, float], title: str | None = None):
     """Flow against density at the detectors: measured, SUMO's intervals, Gamma*'s and the paper's prediction.
@@ -457,8 +488,6 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
     v_range : (float, float)
         Lowest and highest v_d [m/s]: the paper's line q = 1/T runs over their densities 1/(T v_d).
     """
-    from matplotlib.lines import Line2D
-
     T = float(time_headway)
     fig = _figure(9.0, 5.0)
     ax = fig.add_subplot()
@@ -470,22 +499,10 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
     ax.plot(k_line, [q_paper, q_paper], color="0.3", lw=1.5, ls="--", zorder=1,
             label=f"paper: q = 1/T = {q_paper:.0f} veh/h for v_d from {min(v_range):g} to {max(v_range):g} m/s")
     xs, ys = [k_line[0], k_line[1]], [q_paper]
-    iv_x, iv_y = [], []
-    if intervals is not None and not intervals.empty:
-        for r in verdicts.itertuples():
-            if np.isfinite(r.window_begin) and np.isfinite(r.window_end):
-                iv = intervals[(intervals["detector"] == r.detector) & (intervals["begin"] >= r.window_begin - 1e-6)
-                               & (intervals["end"] <= r.window_end + 1e-6)]
-                iv_x += list(iv["density"].to_numpy(float))
-                iv_y += list(iv["flow"].to_numpy(float))
+    iv_x, iv_y, said = _intervals_in_windows(verdicts, intervals)
     if iv_x:
-        dur = (intervals["end"] - intervals["begin"]).round(3)
-        period = {k: dur[intervals["kind"] == k].mode() for k in ("E1", "E2")} if "kind" in intervals else {}
-        said = [f"{float(p.iloc[0]):g} s at {'loops' if k == 'E1' else 'area detectors'}"
-                for k, p in period.items() if len(p)]
         ax.plot(iv_x, iv_y, ".", ms=3, color="0.55", alpha=0.5, zorder=2,
-                label="SUMO's own readings" + (f" ({', '.join(said)})" if said else "")
-                      + " while the platoon passed each detector")
+                label=f"SUMO's own readings{said} while the platoon passed each detector")
     ok = verdicts["density"].notna() & verdicts["flow"].notna()
     ax.plot(verdicts.loc[ok, "gamma_density"], verdicts.loc[ok, "gamma_flow"], "+", ms=11, mew=1.6,
             color=PALETTE["black"], zorder=4,
@@ -509,15 +526,9 @@ def flow_density_figure(verdicts: pd.DataFrame, intervals: pd.DataFrame | None, 
     ax.set_xlim(xlo, xhi)
     _outside_note(ax, np.asarray(y_all, dtype=float), *ax.get_ylim(), "readings")
     ax.grid(alpha=0.3)
-    kinds = [Line2D([], [], ls="", marker="o", ms=8, mfc="white", color="0.2", label="loop (E1): flow checked"),
-             Line2D([], [], ls="", marker="s", ms=8, mfc="white", color="0.2",
-                    label="area detector (E2): density checked")]
-    states = [Line2D([], [], ls="", marker="o", ms=8, color=c, mfc=c if s != passage.NOT_REACHED else "white",
-                     label={passage.HOLDS: "holds", passage.PREDICTED: "misses, as the theory predicts here",
-                            passage.FAILS: "fails (also crossed out)", passage.NOT_REACHED: "not passed completely"}[s])
-              for s, c in VERDICT_COLOURS.items() if s in set(verdicts["state"])]
     handles, _ = ax.get_legend_handles_labels()
-    fig.legend(handles=handles + kinds + states, loc="outside lower center", ncol=2, fontsize=8, frameon=False)
+    fig.legend(handles=handles + _marker_legend(set(verdicts["state"])), loc="outside lower center", ncol=2,
+               fontsize=8, frameon=False)
     sub = verdicts[ok]
     place_labels(ax, sub[["density", "flow"]].to_numpy(float), list(sub["detector"].astype(str)),
                  avoid=sub[["gamma_density", "gamma_flow"]].to_numpy(float))

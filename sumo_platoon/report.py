@@ -145,9 +145,12 @@ def verdict_table(run_dir) -> pd.DataFrame:
     det_cfg = scenario["detectors"]
     flow_tol = float(det_cfg["flow_tolerance"])
     dens_tol = float(det_cfg["density_tolerance"])
+    # passage.py predicts for the paper's front-to-front spacing and a v_d fixed in time; otherwise validation.csv
+    # has the right prediction.  (The spacing keys of [detectors] exist only in folders written before issue 11.)
     own_prediction = (run_files.has(run_dir, run_files.PROFILE_CHANGES)
-                      or det_cfg["spacing_policy"] != "front_to_front"
-                      or float(det_cfg["standstill_gap"] or 0.0) != 0.0)
+                      or scenario["controller"]["spacing_policy"] != "paper"
+                      or det_cfg.get("spacing_policy", "front_to_front") != "front_to_front"
+                      or float(det_cfg.get("standstill_gap") or 0.0) != 0.0)
     t_end = float(summary.get("time_reached", summary.get("time_end", float("nan"))))
     user_windows = {d["id"]: d.get("window") for d in (layout or {}).get("detectors", [])}
     out = []

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.metrics import RunningStats
-from ..analysis.theorem import max_delta, observed
+from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, observed
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
 from ..control.theorem import assess
@@ -367,8 +367,8 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    logged = max_delta(iter_trajectory_columns(p.out_dir, ["e1", "e2"]))
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, logged)}
+    per_vehicle = delta_by_vehicle(iter_trajectory_columns(p.out_dir, DELTA_COLUMNS))
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, per_vehicle, dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary

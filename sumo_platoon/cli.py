@@ -3,7 +3,9 @@
 Exit status: 0 the run completed, 1 the run failed (collision with
 ``on_collision = "stop"``, SUMO error, interrupted), 2 a user error in the
 scenario or the arguments (one line per problem, no traceback unless
-``--debug``).
+``--debug``).  Verdicts (docs/verdicts.md) do not change the exit status,
+except with ``--strict`` (``run``, ``validate``, ``check``): then a verdict
+"fails" exits 1; "predicted", "not reached" and "not met" do not.
 """
 from __future__ import annotations
 
@@ -76,7 +78,20 @@ def cmd_run(args) -> int:
     print(format_summary(summary))
     if (out / "validation.csv").exists():
         _print_validation(out)
-    return EXIT_OK if run_succeeded(summary) else EXIT_FAILED
+    if not run_succeeded(summary):
+        return EXIT_FAILED
+    return _verdict_status(summary.get("validation"), args.strict)
+
+
+def _verdict_status(entries: dict | None, strict: bool) -> int:
+    """The exit status of the steady-state check: 1 only with ``--strict`` and a detector that fails."""
+    from .analysis.verdicts import FAILS
+
+    if entries:
+        print(f"detectors: {entries['verdict']}" + (f" (fails: {', '.join(entries['failed'])})"
+                                                     if entries["failed"] else ""))
+    failed = bool(entries) and entries.get("verdict") == FAILS
+    return EXIT_FAILED if strict and failed else EXIT_OK
 
 
 def cmd_compare(args) -> int:
@@ -91,37 +106,10 @@ def cmd_compare(args) -> int:
 
 
 def format_guarantees(g: dict, observed: dict | None = None) -> str:
-    """The theorem's hypotheses and bounds, with a run's figures beside them when given."""
-    ob = observed or {}
-    T = g["time_headway"]
+    """The theorem's hypotheses and bounds with a verdict each, and a run's figures beside them when given."""
+    from .analysis.verdicts import format_theorem, theorem_verdicts
 
-    def row(name, bound, seen="", ok=""):
-        return f"  {name:<44} {bound:>14} {seen:>14} {ok}"
-
-    def verdict(flag):
-        return "ok" if flag else "VIOLATED"
-
-    lines = [row("quantity", "theorem", "observed" if observed else "")]
-    lines.append(row("Lipschitz M [1/s] < 1/T", f"{g['lipschitz']:.4g} < {1 / T:.4g}", "",
-                     verdict(g["lipschitz"] < 1 / T)))
-    lines.append(row("inf v_d [m/s] > 0", f"{g['v_inf']:.4g}", "", verdict(g["v_inf"] > 0)))
-    lines.append(row("dist(initial state, Gamma*) <= bound", f"{g['distance']:.4g} <= {g['noncollision_bound']:.4g}",
-                     "", verdict(g["distance"] <= g["noncollision_bound"])))
-    lines.append(row("max delta_i(t0) < (s0 + T inf v_d)/(1+T)", f"{g['max_delta0']:.4g} < {g['delta_bound']:.4g}",
-                     "", verdict(g["max_delta0"] < g["delta_bound"])))
-    seen = ob.get("max_delta")
-    lines.append(row("max delta_i(t) <= max delta_i(t0) (Lemma 1)", f"{g['max_delta0']:.4g}",
-                     "" if seen is None else f"{seen:.4g}", "" if seen is None else verdict(not ob["delta_grew"])))
-    seen = ob.get("min_spacing")
-    lines.append(row("min spacing - offset [m] >= floor", f"{g['spacing_floor']:.4g}",
-                     "" if seen is None else f"{seen:.4g}",
-                     "" if seen is None else verdict(seen >= g["spacing_floor"] - 1e-9)))
-    seen = ob.get("max_abs_accel")
-    lines.append(row("max |u| [m/s^2] <= eq. (18)/(20)", f"{g['control_bound']:.4g}",
-                     "" if seen is None else f"{seen:.4g}",
-                     "" if seen is None else verdict(seen <= g["control_bound"] + 1e-9)))
-    if ob.get("collisions") is not None:
-        lines.append(row("collisions (SUMO contacts)", "", str(ob["collisions"])))
+    lines = [format_theorem(theorem_verdicts(g, observed))]
     lines += [f"  warning: {w}" for w in g.get("warnings", [])]
     lines += [f"  note: {w}" for w in g.get("notes", [])]
     return "\n".join(lines)
@@ -131,6 +119,7 @@ def cmd_check(args) -> int:
     import json
     import tempfile
 
+    from .analysis.verdicts import FAILS, theorem_verdicts
     from .control.theorem import assess
     from .scenario import ScenarioError, load_scenario
     from .sumo.prepare import prepare
@@ -140,17 +129,22 @@ def cmd_check(args) -> int:
         pp = prepare(sc, Path(tmp)).platoons[0]
         g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
                    sc.control_options(pp.config), sc.simulation.step_length).as_dict()
-    observed = None
+    observed, entries = None, None
     if args.run:
         path = Path(args.run) / "summary.json"
         try:
-            observed = json.loads(path.read_text(encoding="utf-8"))["theorem"]["observed"]
+            summary = json.loads(path.read_text(encoding="utf-8"))
+            observed = summary["theorem"]["observed"]
         except (OSError, ValueError, KeyError):
             raise ScenarioError([f"{path}: not a run folder of this version (no summary.json with 'theorem')"]) \
                 from None
+        entries = summary.get("validation")
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
-    return EXIT_OK
+    if args.run and (Path(args.run) / "validation.csv").is_file():
+        _print_validation(Path(args.run))
+    failed = any(v is not None and v.state == FAILS for *_, v in theorem_verdicts(g, observed))
+    return EXIT_FAILED if args.strict and failed else _verdict_status(entries, args.strict)
 
 
 def _print_validation(run_dir: Path):
@@ -158,8 +152,12 @@ def _print_validation(run_dir: Path):
 
     from .analysis.validation import format_table
 
-    print("steady state against q = 1/T, k = 1/(T v_d) (validation.csv):")
-    print(format_table(pd.read_csv(run_dir / "validation.csv")))
+    table = pd.read_csv(run_dir / "validation.csv")
+    if "verdict" not in table.columns:
+        print(f"validation.csv predates the verdicts: sumo-platoon validate {run_dir}")
+        return
+    print("detectors against the target curve Gamma* at their place, beside the paper's 1/T (validation.csv):")
+    print(format_table(table))
 
 
 def cmd_validate(args) -> int:
@@ -184,7 +182,49 @@ def cmd_validate(args) -> int:
     summary["validation"] = entries
     write_json(run_dir / "summary.json", summary)
     _print_validation(run_dir)
-    return EXIT_OK if entries["passed"] else EXIT_FAILED
+    return _verdict_status(entries, args.strict)
+
+
+def _folder_error(exc) -> int:
+    print(f"error: {exc}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def cmd_report(args) -> int:
+    import json
+
+    from .io.run_folder import MissingRunFile
+    from .report.page import write_report
+
+    if not Path(args.folder).is_dir():
+        return _folder_error(f"{args.folder}: no such folder")
+    try:
+        print(write_report(args.folder))
+    except MissingRunFile as exc:
+        return _folder_error(exc)
+    except json.JSONDecodeError as exc:
+        return _folder_error(f"{args.folder}: a JSON file of the folder is not readable ({exc})")
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    import json
+
+    from .io.run_folder import MissingRunFile
+    from .report.plot import figures_available, write_figures
+
+    if not Path(args.folder).is_dir():
+        return _folder_error(f"{args.folder}: no such folder")
+    if not figures_available():
+        return _folder_error("the figures need matplotlib: pip install -e '.[figures]'")
+    try:
+        for path in write_figures(args.folder, args.out, args.vehicles, args.bumper):
+            print(path)
+    except MissingRunFile as exc:
+        return _folder_error(exc)
+    except json.JSONDecodeError as exc:
+        return _folder_error(f"{args.folder}: a JSON file of the folder is not readable ({exc})")
+    return EXIT_OK
 
 
 def cmd_sweep(args) -> int:
@@ -199,6 +239,16 @@ def cmd_sweep(args) -> int:
     for _, row in failed.iterrows():
         print(f"  failed {row['case']}: {row['error']}")
     return EXIT_OK if failed.empty else EXIT_FAILED
+
+
+STRICT_HELP = "exit 1 when a detector's verdict is 'fails' (not for 'predicted' or 'not reached')"
+
+
+def _indices(text: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: comma-separated vehicle indices, e.g. 10,20,30") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -217,6 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
                      help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
     run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (through traci)")
+    run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 
     sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
@@ -231,14 +282,30 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
     check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     check.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    check.add_argument("--strict", action="store_true",
+                       help="exit 1 when a row of the theorem table or (with --run) a detector fails")
     check.set_defaults(func=cmd_check)
 
-    val = sub.add_parser("validate", help="check a run folder's detector readings against q = 1/T, k = 1/(T v_d)",
+    val = sub.add_parser("validate", help="judge a run folder's detector readings against the target curve",
                          description="Re-parse the detector outputs of a run folder, write detectors.csv, "
-                                     "passages.csv and validation.csv, update summary.json and print the "
-                                     "table. Exit status 0 if every detector passes, 1 if one fails.")
+                                     "passages.csv and validation.csv (with a verdict per detector), update "
+                                     "summary.json and print the table. Exit status 0, as for 'run'; with "
+                                     "--strict 1 when a detector fails.")
     val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    val.add_argument("--strict", action="store_true", help=STRICT_HELP)
     val.set_defaults(func=cmd_validate)
+
+    rep = sub.add_parser("report", help="write report.html: one self-contained page of a run or compare folder")
+    rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
+    rep.set_defaults(func=cmd_report)
+
+    plot = sub.add_parser("plot", help="write a run folder's figures as PNG (a compare folder: every model's)")
+    plot.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
+    plot.add_argument("--out", help="write the figures here instead of into the run folder")
+    plot.add_argument("--vehicles", type=_indices, help="comma-separated vehicle indices (default 10, 20, ...)")
+    plot.add_argument("--bumper", type=float, metavar="S0",
+                      help="flow-density: also draw the standstill policy's q = (1 - k (s0 + L))/T for this s0 [m]")
+    plot.set_defaults(func=cmd_plot)
 
     from .sumo.models import ALL_MODELS
 

@@ -17,9 +17,10 @@ ALLOWED = {
     "scenario": {"control"},
     "analysis": {"control"},
     "io": set(),
+    "report": {"control", "analysis", "io"},
     "sumo": {"control", "scenario", "analysis", "io"},
     "experiments": {"control", "scenario", "analysis", "io", "sumo"},
-    "cli": {"control", "scenario", "analysis", "io", "sumo", "experiments"},
+    "cli": {"control", "scenario", "analysis", "io", "report", "sumo", "experiments"},
 }
 
 
@@ -112,8 +113,10 @@ def test_only_the_kernel_imports_libsumo_or_traci():
 
 @pytest.mark.parametrize("modules", [["sumo_platoon.control"], ["sumo_platoon.analysis.metrics",
                                      "sumo_platoon.analysis.comparison", "sumo_platoon.analysis.string_stability",
-                                     "sumo_platoon.analysis.validation", "sumo_platoon.analysis.theorem"],
-                                     ["sumo_platoon.scenario"], ["sumo_platoon"]])
+                                     "sumo_platoon.analysis.validation", "sumo_platoon.analysis.theorem",
+                                      "sumo_platoon.analysis.passage", "sumo_platoon.analysis.verdicts"],
+                                     ["sumo_platoon.scenario"], ["sumo_platoon"],
+                                     ["sumo_platoon.report.page", "sumo_platoon.report.plot"]])
 def test_pure_layers_load_no_sumo_module(modules):
     code = ("import importlib, sys\n"
             f"for m in {modules!r}: importlib.import_module(m)\n"

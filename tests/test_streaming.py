@@ -133,13 +133,16 @@ def test_parquet_only_logging(tmp_path, write_scenario, capsys):
 
 @pytest.mark.parametrize("parquet", [True, False])
 def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
-    """The after-run max delta is computed chunk by chunk (flat memory) and equals a full read."""
-    from sumo_platoon.analysis.theorem import max_delta
+    """The after-run deltas are computed chunk by chunk (flat memory) and equal a full read."""
+    from sumo_platoon.analysis.theorem import DELTA_COLUMNS, delta_by_vehicle
     from sumo_platoon.io.trajectories import iter_trajectory_columns
 
     sc = load_scenario(write_scenario({"output": {"parquet": parquet}}))
     summary = simulation.run_scenario(sc, tmp_path / "run", progress=False)
     traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
-    full = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0)).max()
-    assert max_delta(iter_trajectory_columns(tmp_path / "run", ["e1", "e2"])) == pytest.approx(full, rel=0, abs=0)
-    assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full, rel=0, abs=0)
+    traj["delta"] = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0))
+    full = traj.groupby("vehicle").agg(delta0=("delta", "first"), delta_max=("delta", "max"))
+    chunked = delta_by_vehicle(iter_trajectory_columns(tmp_path / "run", DELTA_COLUMNS, chunk_rows=7))
+    pd.testing.assert_frame_equal(chunked[["delta0", "delta_max"]].sort_index(), full.sort_index(),
+                                  check_names=False, rtol=0, atol=0)
+    assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full["delta_max"].max(), rel=0, abs=0)

@@ -11,17 +11,6 @@ from ..control.theorem import Guarantees
 DELTA_COLUMNS = ["vehicle", "index", "e1", "e2", "mode"]
 
 
-def max_delta(chunks) -> float | None:
-    """Largest delta = max(|e1|, |e2|) over chunks of logged errors (dicts with ``e1``, ``e2``); None if empty."""
-    best = None
-    for chunk in chunks:
-        e1, e2 = chunk["e1"], chunk["e2"]
-        if len(e1):
-            m = float(np.max(delta(e1, np.asarray(e2, dtype=float))))
-            best = m if best is None else max(best, m)
-    return best
-
-
 def delta_by_vehicle(chunks) -> pd.DataFrame:
     """Lemma 1 vehicle by vehicle: delta_i at its first logged sample and at its largest, and its branches.
 

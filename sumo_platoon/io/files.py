@@ -51,6 +51,14 @@ def write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write bytes (a PNG) atomically."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
 @contextlib.contextmanager
 def signals_deferred():
     """Hold SIGINT/SIGTERM back while a chunk is written, so a file never ends mid-chunk.

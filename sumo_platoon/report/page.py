@@ -1,72 +1,61 @@
 """One self-contained HTML page per run folder (or compare folder): ``report.html``.
 
-The page holds the run's summary, the detectors' verdicts, the theorem's
-table and the figures of :mod:`sumo_platoon.plots`, embedded as PNG data
+The page holds the run's summary, the detectors' verdicts (``validation.csv``),
+the theorem's table and the figures of :mod:`.figures`, embedded as PNG data
 URIs with inline CSS: it opens offline, without JavaScript, and can be mailed
-as one file.  What a folder lacks (detectors off, no trajectories logged, a run
-that stopped early) is said on the page instead of failing.
-
-Usage: ``python -m sumo_platoon.report RUN_DIR`` (later ``sumo-platoon report RUN_DIR``).
+as one file.  What a folder lacks is said on the page instead of failing.
 """
 from __future__ import annotations
 
-import argparse
 import base64
 import html
-import importlib.util
-import io
-import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from . import passage, run_files
-from .run_files import MissingRunFile
+from ..analysis import verdicts
+from ..io import run_folder as rf
+from ..io.files import write_text
+from .folder import RunFolder
+from .plot import compare_drawings, compare_models, figures_available, png_bytes, run_drawings
 
 REPORT_FILE = "report.html"
-#: Trajectory columns the figures use.
-FIGURE_COLUMNS = ["time", "index", "x", "speed", "headway", "mode", "v_desired"]
 
-#: What each verdict reason means, under the headings of docs/verdicts.md (passage.ANCHORS).
+#: What each verdict means, one paragraph per section of docs/verdicts.md (verdicts.SECTIONS).
 EXPLANATIONS = {
     "holds": "The measured value is within the tolerance of [detectors] (flow 1 %, density 2 % by default) of what "
-             "the target curve Gamma* gives at that place: 3600/h(l) veh/h at a loop, with h(l) the exact passage "
-             "headway of vehicles on Gamma*, and the mean of 1000/(h v_d) veh/km over an area detector. On flat "
-             "stretches these are the paper's q = 1/T and k = 1/(T v_d).",
-    "ramp-flow": "On a ramp of slope M, vehicles exactly on Gamma* pass a fixed place h = -ln(1 - M T)/M apart, "
-                 "about T (1 + M T/2), not T. A platoon that enters the ramp from a flat stretch is not on Gamma* "
-                 "all along it: the first followers pass at Gamma*'s headway, and vehicles further back, which "
-                 "repeat the one ahead a headway later, pass at T. The measured flow of the whole platoon lies "
-                 "between the two; the shorter the platoon and the steeper the ramp, the closer to Gamma*.",
-    "kink": "Where the slope of v_d jumps (the ends of a ramp), Gamma* is not invariant: when a follower is still "
-            "before the kink and the vehicle ahead already past it, keeping e1 = 0 changes e2, so the errors leave "
-            "zero and the state slides along |e1| = |e2|. There Lemma 1's delta(t) = delta(t0) exp(-(t - t0)) does "
-            "not hold (delta grows from 0 to a few tenths), and a detector within a spacing of a kink measures "
-            "between Gamma*'s value and the paper's.",
-    "spacing-floor": "Item 2's floor T inf v_d - (1 + T) max delta(t0) assumes that delta never grows (Lemma 1). "
-                     "At the kinks of v_d it does grow; with the largest delta the run reached in place of "
-                     "delta(t0), the floor is lower, and the spacing stayed above that.",
-    "not-reached": "The platoon had not passed the detector completely when the run ended: no vehicle, or not "
-                   "every vehicle that started behind it, crossed a loop; the last vehicle had not reached an area "
-                   "detector's start. The numbers so far are shown but not judged.",
+             "the target curve Gamma* gives at that place: 3600/h(l) veh/h at a loop, with h(l) the passage "
+             "headway of vehicles on Gamma*, the mean of 1000/(h v_d) veh/km over an area detector. On flat "
+             "stretches these are the paper's q = 1/T and k = 1/(T v_d). A guarantee of the theorem is met.",
+    "predicted-on-a-ramp": "On a ramp of slope M vehicles on Gamma* pass a fixed place -ln(1 - M T)/M apart, about "
+                           "T (1 + M T/2). A platoon that enters the ramp from a flat stretch is on Gamma* only at "
+                           "its head: each later vehicle repeats the one ahead a headway later, so the tail keeps "
+                           "the headway T it had upstream. The platoon's flow lies between Gamma*'s and 1/T, every "
+                           "single headway too.",
+    "predicted-near-a-kink": "Where the slope of v_d jumps Gamma* is not invariant: a follower before the kink and "
+                             "the vehicle ahead past it cannot both keep their errors at zero. A detector within a "
+                             "spacing of a kink measures between Gamma*'s value and the paper's.",
+    "predicted-on-the-switching-surface": "Lemma 1 says delta_i = max(|e1_i|, |e2_i|) never grows. Its proof "
+                                          "treats each branch of the law alone; when a kink of v_d or the vehicle "
+                                          "ahead pushes both errors at once, the state slides along |e1| = |e2| "
+                                          "with the branch alternating step by step, and there delta can grow. "
+                                          "Every vehicle whose delta grew did so while switching branch.",
+    "predicted-below-the-spacing-floor": "Item 2's floor T inf v_d - (1 + T) max delta(t0) assumes that delta never "
+                                         "grows. With the largest delta the run reached in place of delta(t0) the "
+                                         "floor is lower, and the spacing stayed above that one.",
     "fails": "The measured value is outside the tolerance and the theory gives no reason for it here. For SUMO's "
              "own car-following models this is expected: they are not on the paper's target curve.",
-    "hypothesis": "A hypothesis of the theorem does not hold for this scenario, so the guarantee that needs it is "
-                  "not given (the run may still be fine).",
+    "not-reached": "The platoon had not passed the detector completely when the run ended: not every vehicle that "
+                   "started behind a loop had crossed it, the last vehicle had not reached an area detector's start, "
+                   "or a given window had not closed. The numbers so far are shown, not judged.",
+    "not-met": "A hypothesis of the theorem does not hold for this scenario (or the paper's law did not drive the "
+               "platoon), so the guarantee that needs it is not given; the run may still be fine.",
+    "no-data": "The run did not record the figure (no trajectories logged, or a summary.json from an older version).",
 }
-#: What each figure shows, under it on a run's page.
-FIGURE_CAPTIONS = {
-    "headway": "Vehicles {vehicles} as in the paper's Fig. 2b/3b, the last one in black.",
-    "speed": "Speed over v_d(x) (the paper's Fig. 2a/3a); below, v - v_d(x) around each ramp of v_d.",
-    "time_space": "Every vehicle's front bumper, coloured by its speed.",
-    "branch": "Which branch of the switched law each vehicle used (the trajectories' mode column).",
-    "flow_density": "Each detector's validated reading, coloured by its verdict, beside Gamma*'s prediction there.",
-}
-_STATE_CLASS = {passage.HOLDS: "holds", passage.PREDICTED: "predicted", passage.FAILS: "fails",
-                passage.NOT_REACHED: "unreached", passage.NOT_MET: "notmet", passage.NO_DATA: "nodata"}
+_STATE_CLASS = {verdicts.HOLDS: "holds", verdicts.PREDICTED: "predicted", verdicts.FAILS: "fails",
+                verdicts.NOT_REACHED: "unreached", verdicts.NOT_MET: "notmet", verdicts.NO_DATA: "nodata"}
 
 CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0;background:#fafafa;
@@ -107,98 +96,16 @@ dl.why dt{font-weight:600;margin-top:.6em}dl.why dd{margin:.1em 0 0 1.2em}
 """
 
 
-# --- the verdicts of a run ----------------------------------------------------------------------
+# --- HTML pieces -------------------------------------------------------------------------------------
+def _e(s) -> str:
+    return html.escape(str(s), quote=True)
+
+
 def _finite(v) -> bool:
     try:
         return v is not None and math.isfinite(float(v))
     except (TypeError, ValueError):
         return False
-
-
-def _platoon_of(layout: dict | None, name) -> dict | None:
-    if not layout:
-        return None
-    for p in layout.get("platoons") or []:
-        if str(p.get("id")) == str(name):
-            return p
-    return (layout.get("platoons") or [None])[0]
-
-
-def verdict_table(run_dir) -> pd.DataFrame:
-    """``validation.csv`` with Gamma*'s predictions and a verdict per detector.
-
-    Columns added: ``expected`` (E1: platoon vehicles that started behind the
-    loop), ``window_closed`` (E2), ``measured`` and ``unit`` of the checked
-    quantity, ``gamma_pred``/``paper_pred`` and their errors ``gamma_err``/``paper_err``,
-    ``gamma_flow``/``gamma_density`` (for the figures), ``state``, ``reason``, ``anchor``.
-
-    The prediction is :func:`sumo_platoon.passage.predict_detector` on the
-    platoon's initial v_d; for a run whose limits changed, or with a spacing
-    policy other than the paper's, it is ``validation.csv``'s own.
-    """
-    table = run_files.read_validation(run_dir)
-    summary = run_files.read_summary(run_dir)
-    scenario = run_files.read_scenario(run_dir)     # fully resolved: every [detectors] key is there
-    layout = run_files.read_layout(run_dir) if run_files.has(run_dir, run_files.LAYOUT) else None
-    passages = run_files.read_passages(run_dir) if run_files.has(run_dir, run_files.PASSAGES) else None
-    profile = run_files.read_profile(run_dir)
-    det_cfg = scenario["detectors"]
-    flow_tol = float(det_cfg["flow_tolerance"])
-    dens_tol = float(det_cfg["density_tolerance"])
-    # passage.py predicts for the paper's front-to-front spacing and a v_d fixed in time; otherwise validation.csv
-    # has the right prediction.  (The spacing keys of [detectors] exist only in folders written before issue 11.)
-    own_prediction = (run_files.has(run_dir, run_files.PROFILE_CHANGES)
-                      or scenario["controller"]["spacing_policy"] != "paper"
-                      or det_cfg.get("spacing_policy", "front_to_front") != "front_to_front"
-                      or float(det_cfg.get("standstill_gap") or 0.0) != 0.0)
-    t_end = float(summary.get("time_reached", summary.get("time_end", float("nan"))))
-    user_windows = {d["id"]: d.get("window") for d in (layout or {}).get("detectors", [])}
-    out = []
-    for _, row in table.iterrows():
-        pl = _platoon_of(layout, row.get("platoon"))
-        T = float(pl["time_headway"]) if pl else float(summary.get("time_headway"))
-        kx = pl["knots_x"] if pl else profile["x"].to_numpy(float)
-        kv = pl["knots_v"] if pl else profile["v_desired"].to_numpy(float)
-        x0 = pl["x0"] if pl else None
-        ids = pl["ids"] if pl else None
-        kind = str(row["kind"])
-        if own_prediction:
-            q, k = float(row["flow_pred"]), float(row["density_pred"])
-            pred = passage.Prediction(q, k, 3600.0 / q, q, k, False, float("nan"))
-        else:
-            pred = passage.predict_detector(kind, float(row["x"]), float(row["x_end"]), kx, kv, T)
-        window = user_windows.get(row["detector"])
-        # a window given in the scenario replaces "the whole platoon": it is complete once it closed before the end
-        expected = (passage.vehicles_expected(float(row["x"]), x0)
-                    if kind == "E1" and x0 is not None and window is None else None)
-        closed = True
-        if window is not None:
-            closed = float(window[1]) < t_end
-        elif kind == "E2":
-            if passages is not None and ids:
-                last = passages[(passages["detector"] == f"{row['detector']}.begin") & (passages["vehicle"] == ids[-1])]
-                closed = bool(len(last)) and float(last["enter"].iloc[0]) <= float(row["window_end"]) + 1e-6
-            else:
-                closed = _finite(row["window_end"]) and float(row["window_end"]) < t_end - 1e-6
-        measured = float(row["flow"] if kind == "E1" else row["density"])
-        gamma = pred.flow if kind == "E1" else pred.density
-        paper = pred.paper_flow if kind == "E1" else pred.paper_density
-        v = passage.detector_verdict(kind, measured, pred, flow_tol if kind == "E1" else dens_tol,
-                                     int(row["samples"]) if _finite(row["samples"]) else 0, expected, closed, t_end)
-        out.append(dict(row) | {
-            "expected": expected, "window_closed": closed, "measured": measured,
-            "unit": "veh/h" if kind == "E1" else "veh/km", "gamma_pred": gamma, "paper_pred": paper,
-            "gamma_err": measured / gamma - 1.0 if _finite(measured) else float("nan"),
-            "paper_err": measured / paper - 1.0 if _finite(measured) else float("nan"),
-            "gamma_flow": pred.flow, "gamma_density": pred.density,
-            "tolerance": flow_tol if kind == "E1" else dens_tol,
-            "state": v.state, "reason": v.reason, "anchor": v.anchor})
-    return pd.DataFrame(out)
-
-
-# --- HTML pieces -------------------------------------------------------------------------------------
-def _e(s) -> str:
-    return html.escape(str(s), quote=True)
 
 
 def _num(v, fmt: str = ".4g", unit: str = "") -> str:
@@ -215,24 +122,30 @@ def _why(anchor: str) -> str:
     return f' <a href="#why-{_e(anchor)}">why</a>' if anchor else ""
 
 
-def _figure_html(fig, alt: str, caption: str, dpi: int) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    w, h = (fig.get_size_inches() * dpi).round().astype(int)
-    data = base64.b64encode(buf.getvalue()).decode("ascii")
+def _anchor(link: str) -> str:
+    """The section of a ``docs/verdicts.md#section`` link."""
+    return str(link).rpartition("#")[2]
+
+
+def _figure_html(png: bytes, alt: str, caption: str, width: int, height: int) -> str:
+    data = base64.b64encode(png).decode("ascii")
     cap = f"<figcaption>{_e(caption)}</figcaption>" if caption else ""
-    return f'<figure><img src="data:image/png;base64,{data}" alt="{_e(alt)}" width="{w}" height="{h}">{cap}</figure>'
+    return (f'<figure><img src="data:image/png;base64,{data}" alt="{_e(alt)}" width="{width}" height="{height}">'
+            f"{cap}</figure>")
 
 
-def _draw(make, alt: str, caption: str, dpi: int) -> str:
+def _draw(drawing, dpi: int, caption: bool = True) -> str:
     """A figure as HTML, or a note saying why it could not be drawn."""
-    if importlib.util.find_spec("matplotlib") is None:
-        return '<p class="note">matplotlib is not installed: no figures (pip install -e ".[figures]").</p>'
     try:
-        fig = make()
+        fig = drawing.make()
     except Exception as exc:   # a figure that cannot be drawn must not cost the rest of the page
-        return f'<p class="note bad">{_e(alt)}: could not be drawn ({_e(type(exc).__name__)}: {_e(exc)}).</p>'
-    return _figure_html(fig, alt, caption, dpi)
+        return f'<p class="note bad">{_e(drawing.alt)}: could not be drawn ({_e(type(exc).__name__)}: {_e(exc)}).</p>'
+    w, h = (fig.get_size_inches() * dpi).round().astype(int)
+    return _figure_html(png_bytes(fig, dpi), drawing.alt, drawing.caption if caption else "", int(w), int(h))
+
+
+def _no_figures() -> str:
+    return '<p class="note">matplotlib is not installed: no figures (pip install -e ".[figures]").</p>'
 
 
 def _kv_table(rows) -> str:
@@ -242,18 +155,17 @@ def _kv_table(rows) -> str:
 
 def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
     last = s.get("last_vehicle") or {}
-    sim = scenario.get("simulation", {})
+    end = scenario.get("simulation", {}).get("end")
     return [
         ("status", _e(s.get("status", "?")) + (f" ({_e(s['cause'])})" if s.get("cause") else "")),
         ("vehicles", _e(s.get("vehicles", "-"))),
         ("time headway T", _num(s.get("time_headway"), "g", "s")),
         ("step length", _num(s.get("step_length"), "g", "s")),
-        ("simulated time", f"{_num(s.get('time_reached'), '.1f', 's')} of {_num(sim.get('end'), '.1f', 's')}"),
+        ("simulated time", f"{_num(s.get('time_reached'), '.1f', 's')} of {_num(end, '.1f', 's')}"),
         ("collisions (platoon)", f"{_e(s.get('collisions', '-'))} ({_e(s.get('platoon_collisions', '-'))})"),
         ("follower headway min / max", f"{_num(s.get('headway_min'), '.4f')} / {_num(s.get('headway_max'), '.4f')} s"),
         ("max |v - v_d(x)|", _num(s.get("max_speed_error"), ".4f", "m/s")),
-        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|",
-         _num(last.get("max_speed_error"), ".4f", "m/s")),
+        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|", _num(last.get("max_speed_error"), ".4f", "m/s")),
         ("last vehicle: final headway", _num(last.get("headway_final"), ".4f", "s")),
         ("max |u|", _num(s.get("max_abs_accel"), ".3f", "m/s^2")),
         ("min gap (bumper to bumper)", _num(s.get("min_gap"), ".3f", "m")),
@@ -265,38 +177,44 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
     ]
 
 
-def _validation_html(v: pd.DataFrame) -> str:
-    counts = v["state"].value_counts()
-    tol = {k: 100 * float(v.loc[v["kind"] == k, "tolerance"].max()) for k in ("E1", "E2") if (v["kind"] == k).any()}
-    tolerances = ", ".join(f"{'flow' if k == 'E1' else 'density'} {t:g} %" for k, t in tol.items())
-    said = ", ".join(f"{counts[s]} {s}" for s in (passage.HOLDS, passage.PREDICTED, passage.FAILS, passage.NOT_REACHED)
-                     if s in counts)
+def _validation_row(r, name: str) -> str:
+    loop = r.kind == "E1"
+    unit = "veh/h" if loop else "veh/km"
+    measured, target, paper = (r.flow, r.flow_target, r.flow_pred) if loop else (r.density, r.density_target,
+                                                                                  r.density_pred)
+    err_t, err_p = (r.flow_target_err, r.flow_err) if loop else (r.density_target_err, r.density_err)
+    span = f"{r.x:.0f}" if loop else f"{r.x:.0f}-{r.x_end:.0f}"
+    win = f"{_num(r.window_begin, '.1f')}-{_num(r.window_end, '.1f')}" if _finite(r.window_begin) else "-"
+    n = f"{int(r.samples)}" + (f" of {int(r.expected)}" if _finite(r.expected) else "")
+    where = f"{r.label}, {'loop: flow q' if loop else 'area: density k'}"
+    return (f"<tr><td>{_e(name)}<br><small>{_e(where)}</small></td><td class=num>{span}</td>"
+            f"<td class=num>{win}</td><td class=num>{_e(n)}</td><td class=num>{_num(measured, '.5g', unit)}</td>"
+            f"<td class=num>{_num(target, '.5g')}</td><td class=num>{_num(100 * err_t, '+.2f', '%')}</td>"
+            f"<td class=num>{_num(paper, '.5g')}</td><td class=num>{_num(100 * err_p, '+.2f', '%')}</td>"
+            f"<td class=verdict>{_badge(r.verdict)} <span class=reason>{_e(r.reason)}</span>"
+            f"{_why(_anchor(r.docs))}</td></tr>")
+
+
+def _validation_html(v: pd.DataFrame, scenario: dict) -> str:
+    counts = v["verdict"].value_counts()
+    said = ", ".join(f"{counts[s]} {s}" for s in verdicts.STATES if s in counts)
+    det = scenario.get("detectors", {})
+    tolerances = (f"flow {100 * float(det.get('flow_tolerance', 0.01)):g} %, "
+                  f"density {100 * float(det.get('density_tolerance', 0.02)):g} %")
     head = ("<tr><th>detector</th><th>x [m]</th><th>window [s]</th><th>n</th><th>measured</th>"
             "<th>Gamma* predicts</th><th>error</th><th>paper (1/T)</th><th>error</th>"
-            "<th>run's own check</th><th class=verdict>verdict</th></tr>")
-    body = []
-    several = "platoon" in v.columns and v["platoon"].nunique() > 1
-    for r in v.itertuples():
-        span = f"{r.x:.0f}" if r.kind == "E1" else f"{r.x:.0f}-{r.x_end:.0f}"
-        win = f"{_num(r.window_begin, '.1f')}-{_num(r.window_end, '.1f')}" if _finite(r.window_begin) else "-"
-        n = f"{int(r.samples)}" + (f" of {int(r.expected)}" if _finite(r.expected) else "")
-        where = f"{r.label}, {'loop: flow q' if r.kind == 'E1' else 'area: density k'}"
-        name = f"{r.detector} ({r.platoon})" if several else r.detector
-        own = "ok" if bool(r.passed) else "FAILED"
-        body.append(
-            f"<tr><td>{_e(name)}<br><small>{_e(where)}</small></td>"
-            f"<td class=num>{span}</td><td class=num>{win}</td><td class=num>{_e(n)}</td>"
-            f"<td class=num>{_num(r.measured, '.5g', r.unit)}</td><td class=num>{_num(r.gamma_pred, '.5g')}</td>"
-            f"<td class=num>{_num(100 * r.gamma_err, '+.2f', '%')}</td><td class=num>{_num(r.paper_pred, '.5g')}</td>"
-            f"<td class=num>{_num(100 * r.paper_err, '+.2f', '%')}</td><td>{own}</td>"
-            f"<td class=verdict>{_badge(r.state)} <span class=reason>{_e(r.reason)}</span>{_why(r.anchor)}</td></tr>")
-    return (f"<p>{len(v)} detectors: {_e(said)}. \"Run's own check\" is validation.csv's pass/fail against the "
-            f"paper's 1/T and 1/(T v_d). Tolerances (from [detectors]): {_e(tolerances)}.</p>"
+            "<th class=verdict>verdict</th></tr>")
+    names = v["detector"].astype(str)
+    if "platoon" in v.columns and v["platoon"].nunique() > 1:
+        names = names + " (" + v["platoon"].astype(str) + ")"
+    body = "".join(_validation_row(r, n) for r, n in zip(v.itertuples(), names))
+    return (f"<p>{len(v)} detectors: {_e(said)}. Each is judged against the target curve Gamma* at its place; "
+            f"the paper's 1/T and 1/(T v_d) stand beside it. Tolerances ([detectors]): {_e(tolerances)}.</p>"
             f'<div class=scroll><table><thead>{head}</thead><tbody>{"".join(body)}</tbody></table></div>')
 
 
-def _theorem_html(theorem: dict, has_kinks: bool) -> str:
-    rows = passage.theorem_verdicts(theorem, has_kinks)
+def _theorem_html(theorem: dict) -> str:
+    rows = verdicts.theorem_verdicts(theorem, theorem.get("observed") or {})
     body = "".join(f"<tr><td>{_e(q)}</td><td class=num>{_e(b)}</td><td class=num>{_e(o)}</td>"
                    f"<td>{_badge(v.state)} <span class=reason>{_e(v.reason)}</span>{_why(v.anchor)}</td></tr>"
                    for q, b, o, v in rows)
@@ -307,163 +225,55 @@ def _theorem_html(theorem: dict, has_kinks: bool) -> str:
 
 
 def _explanations_html() -> str:
-    items = "".join(f'<dt id="why-{_e(a)}">{_e(passage.ANCHORS[a])}</dt><dd>{_e(EXPLANATIONS[a])}</dd>'
-                    for a in passage.ANCHORS)
+    items = "".join(f'<dt id="why-{_e(a)}">{_e(h)}</dt><dd>{_e(EXPLANATIONS[a])}</dd>'
+                    for a, h in verdicts.SECTIONS.items())
     return (f'<h2 id="why">What the verdicts mean</h2><dl class="why">{items}</dl>'
-            "<p class=sub>The same text, with the derivations, is in docs/verdicts.md of the sumo_platoon "
+            f"<p class=sub>The same sections, with the derivations, are in {verdicts.DOCS} of the sumo_platoon "
             "repository.</p>")
 
 
 def _page(title: str, body: str) -> str:
-    from . import __version__ as version
+    from .. import __version__ as version
 
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             f'<meta name="viewport" content="width=device-width, initial-scale=1"><title>{_e(title)}</title>'
             f"<style>{CSS}</style></head><body><main>{body}"
-            f"<footer>written by sumo_platoon {_e(version)} (sumo_platoon.report) from the files of the folder"
+            f"<footer>written by sumo_platoon {_e(version)} (sumo-platoon report) from the files of the folder"
             f"</footer></main></body></html>\n")
 
 
 # --- one run ---------------------------------------------------------------------------------------
-class _Run:
-    """What a page needs from one run folder, read once; what is missing is recorded, not raised."""
+def _notes_html(run: RunFolder) -> str:
+    return "".join(f'<p class="note {c}">{_e(t)}</p>' for c, t in run.notes)
 
-    def __init__(self, run_dir: Path):
-        self.dir = Path(run_dir)
-        self.summary = run_files.read_summary(self.dir)
-        self.scenario = run_files.read_scenario(self.dir) if run_files.has(self.dir, run_files.SCENARIO) else {}
-        self.profile = run_files.read_profile(self.dir) if run_files.has(self.dir, run_files.PROFILE) else None
-        self.notes: list[tuple[str, str]] = []   # (css class, text)
-        s = self.summary
-        if s.get("status") == "running":
-            self.notes.append(("bad", "summary.json still says \"running\": the run was killed before it could "
-                                      "finish (SIGKILL or power loss); what it wrote is shown as it is."))
-        elif s.get("status") not in (None, "completed"):
-            self.notes.append(("bad", f"The run stopped early: status {s.get('status')}"
-                                      + (f" ({s.get('cause')})" if s.get("cause") else "")
-                                      + f", at t = {_num(s.get('time_reached'), '.1f', 's')} of "
-                                        f"{_num(self.scenario.get('simulation', {}).get('end'), '.1f', 's')}."))
-        self.traj = None
-        try:
-            traj = run_files.read_trajectories(self.dir, FIGURE_COLUMNS)
-            if traj.empty:
-                self.notes.append(("", "No trajectories were logged ([output] vehicles = [] or no steps): the "
-                                       "headway, speed, time-space and branch figures need them."))
-            else:
-                self.traj = traj
-        except (MissingRunFile, ValueError, KeyError) as exc:
-            self.notes.append(("", f"No trajectories to draw ({exc}): the headway, speed, time-space and branch "
-                                   "figures need them."))
-        self.verdicts = None
-        enabled = self.scenario.get("detectors", {}).get("enabled", True)
-        if run_files.has(self.dir, run_files.VALIDATION):
-            self.verdicts = verdict_table(self.dir)
-            if run_files.has(self.dir, run_files.PROFILE_CHANGES):
-                self.notes.append(("", "Speed limits changed during the run: the predictions are validation.csv's "
-                                       "(v_d as it was when the platoon passed), not Gamma* of the initial v_d."))
-            unreached = int((self.verdicts["state"] == passage.NOT_REACHED).sum())
-            if unreached:
-                self.notes.append(("", f"{unreached} of {len(self.verdicts)} detectors were not passed completely "
-                                       f"before the run ended at {_num(s.get('time_reached'), '.1f', 's')}: "
-                                       "they are reported as not reached, not as failed."))
-        elif not enabled:
-            self.notes.append(("", "Detectors were disabled in this run ([detectors] enabled = false): no "
-                                   "validation table and no flow-density diagram."))
-        else:
-            self.notes.append(("", "This folder has no validation.csv: no validation table and no flow-density "
-                                   "diagram."))
-        self.intervals = run_files.read_intervals(self.dir) if run_files.has(self.dir, run_files.INTERVALS) else None
 
-    @property
-    def time_headway(self) -> float:
-        return float(self.summary.get("time_headway") or self.scenario.get("platoon", {}).get("time_headway"))
-
-    @property
-    def has_kinks(self) -> bool:
-        if self.profile is None:
-            return False
-        return bool(passage.kinks(self.profile["x"], self.profile["v_desired"]).size)
-
-    def v_range(self) -> tuple[float, float]:
-        v = self.profile["v_desired"] if self.profile is not None else pd.Series([float("nan")])
-        return float(v.min()), float(v.max())
-
-    def figures(self, dpi: int, short: bool = False) -> dict[str, str]:
-        """The figures as HTML, by kind (see :data:`FIGURE_CAPTIONS`); a note where one cannot be drawn.
-
-        ``short``: for a grid of models, the folder's name in each title and no captions.
-        """
-        from . import plots
-
-        out = {}
-        tag = f"{self.dir.name}: " if short else ""
-
-        def cap(kind):
-            if short:
-                return ""
-            return FIGURE_CAPTIONS[kind].format(vehicles=self.shown() if self.traj is not None else "")
-
-        if self.traj is not None:
-            out["headway"] = _draw(lambda: plots.headway_figure(self.traj, self.time_headway, self.profile,
-                                                                title=f"{tag}time headway against position"),
-                                   "time headway against route position", cap("headway"), dpi)
-            if self.profile is not None:
-                out["speed"] = _draw(lambda: plots.speed_figure(self.traj, self.profile,
-                                                                title=f"{tag}speed against position"),
-                                     "speed against route position", cap("speed"), dpi)
-            out["time_space"] = _draw(lambda: plots.time_space_figure(self.traj, self.profile,
-                                                                      title=f"{tag}time-space diagram"),
-                                      "time-space diagram", cap("time_space"), dpi)
-            if set(self.traj["mode"].dropna().unique()) - {"sumo"}:
-                out["branch"] = _draw(lambda: plots.branch_figure(self.traj, title=f"{tag}active branch of the law"),
-                                      "active branch of the law", cap("branch"), dpi)
-        if self.verdicts is not None and self.profile is not None:
-            out["flow_density"] = _draw(
-                lambda: plots.flow_density_figure(self.verdicts, self.intervals, self.time_headway, self.v_range(),
-                                                  title=f"{tag}flow against density at the detectors"),
-                "flow-density diagram", cap("flow_density"), dpi)
-        return out
-
-    def shown(self) -> str:
-        from . import plots
-
-        v = [i for i in plots.shown_vehicles(self.traj["index"].unique()) if i > 1]
-        return ", ".join(map(str, v)) if len(v) <= 4 else f"{v[0]}, {v[1]}, ..., {v[-1]}"
-
-    def tables_html(self, level: int = 2) -> str:
-        h = f"h{level}"
-        parts = [f"<{h}>Summary</{h}>", _kv_table(_summary_rows(self.summary, self.scenario))]
-        parts.append(f"<{h}>Detectors: measured against the target curve</{h}>")
-        if self.verdicts is not None:
-            parts.append(_validation_html(self.verdicts))
-        else:
-            parts.append("<p>No validation table in this folder (see above).</p>")
-        parts.append(f"<{h}>The theorem's hypotheses and guarantees</{h}>")
-        if self.summary.get("theorem"):
-            parts.append(_theorem_html(self.summary["theorem"], self.has_kinks))
-        else:
-            parts.append("<p>summary.json has no theorem table.</p>")
-        return "".join(parts)
-
-    def notes_html(self) -> str:
-        return "".join(f'<p class="note {c}">{_e(t)}</p>' for c, t in self.notes)
+def _tables_html(run: RunFolder, level: int = 2) -> str:
+    h = f"h{level}"
+    parts = [f"<{h}>Summary</{h}>", _kv_table(_summary_rows(run.summary, run.scenario)),
+             f"<{h}>Detectors: measured against the target curve</{h}>"]
+    parts.append(_validation_html(run.validation, run.scenario) if run.validation is not None
+                 else "<p>No verdicts for this folder's detectors (see the notes above).</p>")
+    parts.append(f"<{h}>The theorem's hypotheses and guarantees</{h}>")
+    theorem = run.summary.get("theorem")
+    parts.append(_theorem_html(theorem) if theorem else "<p>summary.json has no theorem table.</p>")
+    return "".join(parts)
 
 
 def _run_page(run_dir: Path) -> str:
-    run = _Run(run_dir)
-    sc_name = Path(str(run.scenario.get("_source", ""))).name if run.scenario.get("_source") else ""
+    run = RunFolder(run_dir)
+    source = run.scenario.get("_source")
     model = run.scenario.get("controller", {}).get("model", "paper")
-    head = (f"<h1>Run report: {_e(run.dir.name)}</h1><p class=sub>{_e(sc_name) + ', ' if sc_name else ''}"
-            f"controller {_e(model)}, {_e(run.summary.get('vehicles', '?'))} vehicles, "
-            f"T = {_num(run.summary.get('time_headway'), 'g', 's')}. "
-            f'<a href="#figures">figures</a> · <a href="#why">what the verdicts mean</a></p>')
-    figs = run.figures(dpi=100)
-    fig_html = "".join(figs.values()) if figs else "<p>No figures (see the notes at the top).</p>"
-    body = head + run.notes_html() + run.tables_html() + f'<h2 id="figures">Figures</h2>{fig_html}' \
-        + _explanations_html()
+    head = (f"<h1>Run report: {_e(run.dir.name)}</h1><p class=sub>"
+            f"{_e(Path(str(source)).name) + ', ' if source else ''}controller {_e(model)}, "
+            f"{_e(run.summary.get('vehicles', '?'))} vehicles, T = {_num(run.summary.get('time_headway'), 'g', 's')}. "
+            '<a href="#figures">figures</a> · <a href="#why">what the verdicts mean</a></p>')
+    if figures_available():
+        figs = "".join(_draw(d, dpi=100) for d in run_drawings(run).values()) or \
+            "<p>No figures (see the notes at the top).</p>"
+    else:
+        figs = _no_figures()
+    body = head + _notes_html(run) + _tables_html(run) + f'<h2 id="figures">Figures</h2>{figs}' + _explanations_html()
     return _page(f"sumo_platoon report: {run.dir.name}", body)
-
-
 # --- a compare folder --------------------------------------------------------------------------------
 def _column_title(name: str) -> str:
     units = [("_g_per_km", " [g/km]"), ("_veh_h", " [veh/h]"), ("_mps3", " [m/s^3]"), ("_mps2", " [m/s^2]"),
@@ -491,16 +301,45 @@ def _comparison_html(table: pd.DataFrame) -> str:
             "</table></div>")
 
 
-def _compare_page(cmp_dir: Path) -> str:
-    from . import plots
+def _verdicts_by_model_html(runs: dict[str, RunFolder]) -> str:
+    checked = {m: r.validation for m, r in runs.items() if r.validation is not None}
+    if not checked:
+        return ""
+    dets = list(dict.fromkeys(d for v in checked.values() for d in v["detector"]))
+    rows = []
+    for m, v in checked.items():
+        by = {r.detector: r for r in v.itertuples()}
+        cells = "".join(f'<td class=nowrap title="{_e(by[d].reason)}">{_badge(by[d].verdict)} '
+                        f'{_num(100 * (by[d].flow_target_err if by[d].kind == "E1" else by[d].density_target_err), "+.1f", "%")}'
+                        "</td>" if d in by else "<td>-</td>" for d in dets)
+        rows.append(f"<tr><td>{_e(m)}</td>{cells}</tr>")
+    head = "".join(f"<th>{_e(d)}</th>" for d in dets)
+    return ("<h2>Detector verdicts by model</h2><p>The checked quantity's error against the target curve Gamma* "
+            "(flow at loops, density at area detectors); each model's reasons are in its section below.</p>"
+            f'<div class=scroll><table><thead><tr><th>model</th>{head}</tr></thead>'
+            f'<tbody>{"".join(rows)}</tbody></table></div>')
 
-    table = run_files.read_comparison(cmp_dir)
+
+def _model_section(model: str, run: RunFolder) -> str:
+    """One model's tables and its own figures that are not on the page already (time-space; the law's branches)."""
+    figs = ""
+    if figures_available():
+        mine = run_drawings(run, tag=f"{model}: ")
+        figs = "".join(_draw(mine[k], dpi=70, caption=False) for k in ("time_space", "branch", "lemma_1") if k in mine)
+    return (f"<details><summary>{_e(model)}: {_e(run.summary.get('status', '?'))}</summary>{_notes_html(run)}"
+            f'{_tables_html(run, level=3)}<div class=grid>{figs}</div>'
+            f"<p class=sub>All of this model's figures: sumo-platoon report {_e(run.dir)}</p></details>")
+
+
+def _compare_page(cmp_dir: Path) -> str:
+    """One page for a compare folder: the table, the verdicts by model, every model in one figure, each model's
+    section (its tables, its time-space diagram, the law's branches and Lemma 1 where the law drives)."""
+    table = rf.read_table(cmp_dir, rf.COMPARISON)
     runs, missing = {}, []
-    for model in table["model"].astype(str):
-        d = cmp_dir / model
+    for model in compare_models(cmp_dir):
         try:
-            runs[model] = _Run(d)
-        except MissingRunFile as exc:
+            runs[model] = RunFolder(cmp_dir / model)
+        except rf.MissingRunFile as exc:
             missing.append(f"{model}: {exc}")
     parts = [f"<h1>Comparison report: {_e(cmp_dir.name)}</h1>"
              f"<p class=sub>{len(table)} models on the same scenario and initial state. "
@@ -508,64 +347,20 @@ def _compare_page(cmp_dir: Path) -> str:
              '<a href="#why">what the verdicts mean</a></p>']
     parts += [f'<p class="note bad">{_e(m)}</p>' for m in missing]
     parts.append("<h2>Comparison table (comparison.csv)</h2>" + _comparison_html(table))
-
-    with_v = {m: r.verdicts for m, r in runs.items() if r.verdicts is not None}
-    if with_v:
-        dets = list(dict.fromkeys(d for v in with_v.values() for d in v["detector"]))
-        head = "".join(f"<th>{_e(d)}</th>" for d in dets)
-        rows = []
-        for m, v in with_v.items():
-            by = {r.detector: r for r in v.itertuples()}
-            cells = "".join(
-                f'<td class=nowrap title="{_e(by[d].reason)}">{_badge(by[d].state)} '
-                f'{_num(100 * by[d].gamma_err, "+.1f", "%")}</td>'
-                if d in by else "<td>-</td>" for d in dets)
-            rows.append(f"<tr><td>{_e(m)}</td>{cells}</tr>")
-        parts.append("<h2>Detector verdicts by model</h2><p>The checked quantity's error against the target curve "
-                     "Gamma* (flow at loops, density at area detectors); the reasons are in each model's section."
-                     f'</p><div class=scroll><table><thead><tr><th>model</th>{head}</tr></thead>'
-                     f'<tbody>{"".join(rows)}</tbody></table></div>')
-
-    parts.append('<h2 id="figures">Figures</h2>')
-    first = next(iter(runs.values()), None)
-    lasts = {}
-    for m, r in runs.items():
-        if r.traj is not None:
-            n = int(r.traj["index"].max())
-            lasts[m] = r.traj[r.traj["index"] == n]
-    if lasts and first is not None and first.profile is not None:
-        parts.append(_draw(lambda: plots.models_speed_figure(lasts, first.profile), "last vehicle's speed, every model",
-                           "Only the paper's law follows the ramp of v_d; SUMO's models follow the lane limit, a step.",
-                           100))
-    if with_v and first is not None and first.profile is not None:
-        parts.append(_draw(lambda: plots.models_flow_density_figure(with_v, first.time_headway, first.v_range()),
-                           "flow-density, every model",
-                           "Each model's validated detector readings against the paper's q = 1/T.", 100))
-    per_model = {m: r.figures(dpi=80, short=True) for m, r in runs.items()}
-    titles = {"headway": "Time headway against position", "speed": "Speed against position",
-              "time_space": "Time-space diagrams", "branch": "Active branch of the law",
-              "flow_density": "Flow against density"}
-    for kind, title in titles.items():
-        cells = [f[kind] for f in per_model.values() if kind in f]
-        if not cells:
-            continue
-        note = FIGURE_CAPTIONS[kind].format(vehicles="10, 20, ...")
-        without = [m for m, f in per_model.items() if kind not in f and runs[m].traj is not None]
-        if kind == "branch" and without:
-            note += f" Not drawn for {', '.join(without)}: SUMO's own model drives there (mode sumo), not the law."
-        parts.append(f"<h3>{_e(title)}, side by side</h3><p class=sub>{_e(note)}</p>"
-                     f"<div class=grid>{''.join(cells)}</div>")
-
+    parts.append(_verdicts_by_model_html(runs))
+    parts.append('<h2 id="figures">Every model at once</h2>')
+    if figures_available():
+        parts += [_draw(d, dpi=100) for d in compare_drawings(runs).values()]
+    else:
+        parts.append(_no_figures())
     parts.append('<h2 id="models">Each model</h2>')
-    for m, r in runs.items():
-        parts.append(f"<details><summary>{_e(m)}: {_e(r.summary.get('status', '?'))}</summary>"
-                     f"{r.notes_html()}{r.tables_html(level=3)}</details>")
+    parts += [_model_section(m, r) for m, r in runs.items()]
     parts.append(_explanations_html())
     return _page(f"sumo_platoon comparison: {cmp_dir.name}", "".join(parts))
 
 
-# --- entry points ---------------------------------------------------------------------------------------
-def write_report(run_dir) -> Path:
+# --- entry point ------------------------------------------------------------------------------------------
+def write_report(folder) -> Path:
     """Write ``report.html`` into a run folder or a compare folder and return its path.
 
     Raises
@@ -573,39 +368,13 @@ def write_report(run_dir) -> Path:
     MissingRunFile
         When the folder holds neither ``summary.json`` (a run) nor ``comparison.csv`` (a compare).
     """
-    d = Path(run_dir)
-    if run_files.has(d, run_files.COMPARISON):
+    d = Path(folder)
+    if rf.has(d, rf.COMPARISON):
         text = _compare_page(d)
-    elif run_files.has(d, run_files.SUMMARY):
+    elif rf.has(d, rf.SUMMARY):
         text = _run_page(d)
     else:
-        raise MissingRunFile(d, f"{run_files.SUMMARY} (nor {run_files.COMPARISON}): not a run or compare folder")
+        raise rf.MissingRunFile(d, f"{rf.SUMMARY} (nor {rf.COMPARISON}): not a run or compare folder")
     out = d / REPORT_FILE
-    tmp = out.with_name(out.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    write_text(out, text)
     return out
-
-
-def main(argv=None) -> int:
-    """``report RUN_DIR``: write the folder's report.html; exit 2, one line, for a folder that is not a run."""
-    ap = argparse.ArgumentParser(prog="sumo-platoon report", description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path, help="a run folder (sumo-platoon run) or a compare folder (sumo-platoon compare)")
-    args = ap.parse_args(argv)
-    if not args.run.is_dir():
-        print(f"error: {args.run}: no such folder", file=sys.stderr)
-        return 2
-    try:
-        path = write_report(args.run)
-    except MissingRunFile as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except json.JSONDecodeError as exc:
-        print(f"error: {args.run}: a JSON file is not readable ({exc})", file=sys.stderr)
-        return 2
-    print(path)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

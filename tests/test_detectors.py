@@ -13,7 +13,7 @@ from sumo_platoon.cli import main
 from sumo_platoon.sumo.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
-from sumo_platoon.analysis.validation import ramp_time_headway
+from sumo_platoon.analysis.passage import linear_ramp_headway
 
 #: Long enough for all 10 vehicles to pass the loops upstream, on the ramp and in the zone.
 END_S = 150.0
@@ -112,9 +112,11 @@ def test_validation_reproduces_the_flow_1_over_T(default_run):
     assert table.at["e2_zone", "density"] == pytest.approx(100.0, rel=0.02)
     # Wardrop: the area detector's k*v is the loop's flow
     assert abs(table.at["e2_zone", "wardrop_err"]) <= 0.01
-    # on the ramp (M T = 0.02 here) the flow lies between 1/T and the ramp law of the target curve
-    q_ramp = 3600.0 / ramp_time_headway(10.0 / 500.0, T)
-    assert q_ramp * 0.995 <= table.at["e1_ramp_down", "flow"] <= 3600.0 * 1.01
+    # on the ramp (M T = 0.02 here) 10 vehicles pass at about the target curve's headway, 1 % off 1/T
+    q_ramp = 3600.0 / linear_ramp_headway(10.0 / 500.0, T)
+    assert table.at["e1_ramp_down", "flow_target"] == pytest.approx(q_ramp, rel=1e-9)
+    assert abs(table.at["e1_ramp_down", "flow_target_err"]) <= 0.002
+    assert table.at["e1_ramp_down", "verdict"] == "holds"
     v = summary["validation"]
     assert v["max_flow_rel_error"] == pytest.approx(table.loc[table["kind"] == "E1", "flow_err"].abs().max())
     assert v["max_density_rel_error"] <= 0.02
@@ -130,7 +132,8 @@ def test_validate_command_redoes_the_check(default_run, capsys):
     text = capsys.readouterr().out
     assert (out / "validation.csv").exists()
     table = pd.read_csv(out / "validation.csv")
-    assert rc == (0 if table["passed"].all() else 1)
+    assert rc == 0 and "fails" not in set(table["verdict"])
+    assert main(["validate", str(out), "--strict"]) == 0
     for det in table["detector"]:
         assert det in text
     assert "e1_zone" in text and "3600" in text
@@ -162,21 +165,6 @@ def test_default_e2_lies_on_one_edge_inside_its_stretch(default_run):
             spacing = 20.0 if d["label"] != "zone" else 10.0
             assert (d["x_end"] - d["x"]) / spacing == pytest.approx(3.0)
     np.testing.assert_array_less(0, [float(dets[i].get("pos")) for i in layout])
-
-
-@pytest.mark.slow
-def test_figures_tool_draws_the_flow_density_plot(default_run):
-    pytest.importorskip("matplotlib")
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    out, _ = default_run
-    tool = Path(__file__).parents[1] / "tools" / "figures.py"
-    proc = subprocess.run([sys.executable, str(tool), str(out), "--bumper", "0"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    png = out / "flow_density.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
 def test_outputs_cut_short_still_validate(default_run, tmp_path):

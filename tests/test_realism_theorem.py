@@ -77,10 +77,10 @@ def test_check_bounds_equal_the_papers_formulas(write_scenario, capsys, tmp_path
     assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out
     lines = {ln.split("  ")[1].strip(): ln for ln in out.splitlines() if ln.startswith("  ") and "  " in ln[2:]}
-    assert "0.05 < 1" in out
-    assert "1 <= 1.667" in out
-    assert " 42 " in lines["max |u| [m/s^2] <= eq. (18)/(20)"] + " "
-    assert " 8 " in lines["min spacing - offset [m] >= floor"] + " "
+    assert lines["Lipschitz M [1/s] < 1/T"].split()[-3:] == ["1", "0.05", "holds"]
+    assert lines["dist(initial state, Gamma*) <= bound (item 2)"].split()[-3:] == ["1.667", "1", "holds"]
+    assert lines["max |u| [m/s^2] <= eq. (18)/(20) (item 3)"].split()[-1] == "42"
+    assert lines["min spacing - offset [m] >= floor (item 2)"].split()[-1] == "8"
     assert "warning" not in out
     # after a run: the observed figures beside the bounds, inside them
     run_dir = tmp_path / "checked"
@@ -88,7 +88,7 @@ def test_check_bounds_equal_the_papers_formulas(write_scenario, capsys, tmp_path
     capsys.readouterr()
     assert main(["check", str(path), "--run", str(run_dir)]) == 0
     out = capsys.readouterr().out
-    assert "VIOLATED" not in out and "observed" in out
+    assert "VIOLATED" not in out and "not met" not in out and "fails" not in out and "observed" in out
     obs = json.loads((run_dir / "summary.json").read_text())["theorem"]["observed"]
     assert obs["max_abs_accel"] <= 42 and obs["min_spacing"] >= 8
 
@@ -96,9 +96,9 @@ def test_check_bounds_equal_the_papers_formulas(write_scenario, capsys, tmp_path
 def test_outside_the_bound_runs_with_a_warning(write_scenario, capsys):
     path = write_scenario({"platoon": {"vehicles": 3, "perturbations": [{"vehicle": 2, "dx": 5.0}]},
                            "actuator": {"max_accel": 2.5, "max_decel": 6.0}})
-    assert main(["check", str(path)]) == 0
+    assert main(["check", str(path), "--strict"]) == 0    # a hypothesis not met is no failure
     out = capsys.readouterr().out
-    assert "VIOLATED" in out
+    assert "not met" in out and "VIOLATED" not in out
     assert "beyond the non-collision bound" in out and "(item 2)" in out
     assert "exceeds the actuator limits" in out
 

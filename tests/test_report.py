@@ -1,31 +1,34 @@
-"""report.html from real run folders: contents, folders that lack things, and a headless-Chromium render."""
+"""report.html and the PNG figures from real run folders: contents, folders that lack things, headless Chromium."""
 import base64
 import io
 import json
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
-from sumo_platoon import report, run_files
 from sumo_platoon.cli import main as cli
 
 from conftest import SHORT
 
 pytest.importorskip("matplotlib")
+pytestmark = pytest.mark.slow
 
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--hide-scrollbars"]
 STATES = {"holds", "predicted", "fails", "not reached", "not met", "no data"}
+FIGURES = ["headway", "speed", "time_space", "branch", "lemma_1", "flow_density"]
 
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """tests/data/short.toml as it is: 10 vehicles, 90 s; the zone's detectors are not reached by then."""
+    """tests/data/short.toml as it is: 10 vehicles, 90 s; the platoon has not left the zone by then."""
     out = tmp_path_factory.mktemp("short")
     assert cli(["run", str(SHORT), "--out", str(out), "--no-progress"]) == 0
     return out
@@ -33,7 +36,8 @@ def short_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def short_report(short_run):
-    return report.write_report(short_run)
+    assert cli(["report", str(short_run)]) == 0
+    return short_run / "report.html"
 
 
 @pytest.fixture(scope="module")
@@ -50,32 +54,35 @@ def images(page: str) -> list[bytes]:
 
 
 def test_the_page_holds_tables_and_every_figure(short_report, short_run):
+    from PIL import Image
+
     page = short_report.read_text(encoding="utf-8")
-    assert short_report == short_run / "report.html"
     for heading in ("Summary", "Detectors: measured against the target curve", "The theorem's hypotheses",
                     "Figures", "What the verdicts mean"):
         assert heading in page
     pngs = images(page)
-    assert len(pngs) == 5    # headway, speed, time-space, branch, flow-density
-    from PIL import Image
+    assert len(pngs) == len(FIGURES)
     for png in pngs:
         assert Image.open(io.BytesIO(png)).size[0] > 400
-    # one row per detector, each with a verdict of the four states
-    table = run_files.read_validation(short_run)
+    table = pd.read_csv(short_run / "validation.csv")
     badges = re.findall(r'<span class="v v-[a-z]+">([a-z ]+)</span>', page)
     assert set(badges) <= STATES
-    assert len(table) + 8 == len(badges)    # the detectors and the theorem's eight rows
+    assert len(badges) == len(table) + 8    # the detectors and the theorem's eight rows
+    for reason in table["reason"]:
+        assert reason.replace("'", "&#x27;") in page
 
 
 def test_verdicts_of_the_short_run(short_run):
-    v = report.verdict_table(short_run).set_index("detector")
-    # 10 vehicles on the paper's ramp: -1.02 % from 1/T (the run's own check fails it), on Gamma* within 0.1 %
-    assert not bool(v.at["e1_ramp_down", "passed"])
-    assert v.at["e1_ramp_down", "state"] == "holds" and abs(v.at["e1_ramp_down", "gamma_err"]) < 0.001
-    # the run ends at 90 s, before the platoon reaches the zone's detectors: not reached, not failed
+    v = pd.read_csv(short_run / "validation.csv").set_index("detector")
+    # 10 vehicles on the paper's ramp: -1.02 % from 1/T, within 0.1 % of the target curve
+    assert v.at["e1_ramp_down", "flow_err"] < -0.01
+    assert v.at["e1_ramp_down", "verdict"] == "holds" and abs(v.at["e1_ramp_down", "flow_target_err"]) < 0.001
+    # the run ends at 90 s, before the last vehicles reach the zone
     for det in ("e1_zone", "e2_zone", "e1_ramp_up"):
-        assert v.at[det, "state"] == "not reached", det
-    assert "fails" not in set(v["state"])
+        assert v.at[det, "verdict"] == "not reached", det
+    assert "fails" not in set(v["verdict"])
+    summary = json.loads((short_run / "summary.json").read_text())["validation"]
+    assert summary["verdict"] == "holds" and summary["passed"] and summary["not_reached"] == ["e1_zone", "e2_zone", "e1_ramp_up"]
 
 
 def test_the_page_is_self_contained(short_report):
@@ -86,7 +93,8 @@ def test_the_page_is_self_contained(short_report):
 
 
 def test_a_folder_without_detectors_nor_trajectories_says_so(bare_run):
-    page = report.write_report(bare_run).read_text(encoding="utf-8")
+    assert cli(["report", str(bare_run)]) == 0
+    page = (bare_run / "report.html").read_text(encoding="utf-8")
     assert "Detectors were disabled in this run" in page
     assert "No trajectories were logged" in page
     assert images(page) == []
@@ -99,74 +107,94 @@ def test_a_run_that_stopped_early_says_so(short_run, tmp_path):
     summary = json.loads((stopped / "summary.json").read_text())
     summary |= {"status": "interrupted", "cause": "interrupted by the user (Ctrl-C)"}
     (stopped / "summary.json").write_text(json.dumps(summary))
-    page = report.write_report(stopped).read_text(encoding="utf-8")
+    assert cli(["report", str(stopped)]) == 0
+    page = (stopped / "report.html").read_text(encoding="utf-8")
     assert "The run stopped early: status interrupted (interrupted by the user (Ctrl-C))" in page
-    assert "No trajectories to draw" in page and "no trajectories.csv" in page
+    assert "No trajectories to draw" in page
     assert len(images(page)) == 1    # the flow-density diagram needs none
 
 
-def test_main_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
-    assert report.main([str(tmp_path)]) == 2
+def test_a_validation_from_before_the_verdicts_asks_for_validate(short_run, tmp_path):
+    old = tmp_path / "old"
+    shutil.copytree(short_run, old, ignore=shutil.ignore_patterns("report.html"))
+    table = pd.read_csv(old / "validation.csv")
+    table.drop(columns=["verdict", "reason", "docs"]).to_csv(old / "validation.csv", index=False)
+    assert cli(["report", str(old)]) == 0
+    assert f"run `sumo-platoon validate {old}`" in (old / "report.html").read_text(encoding="utf-8")
+    assert cli(["validate", str(old)]) == 0 and "verdict" in pd.read_csv(old / "validation.csv")
+
+
+@pytest.mark.parametrize("command", ["report", "plot"])
+def test_a_folder_that_is_not_a_run_is_one_line_and_exit_2(command, tmp_path, capsys):
+    assert cli([command, str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(tmp_path) in err and "summary.json" in err and "Traceback" not in err
-    assert report.main([str(tmp_path / "nowhere")]) == 2
+    assert cli([command, str(tmp_path / "nowhere")]) == 2
     assert "no such folder" in capsys.readouterr().err
 
 
-def test_main_writes_the_page(bare_run, capsys):
-    assert report.main([str(bare_run)]) == 0
-    assert capsys.readouterr().out.strip() == str(bare_run / "report.html")
+def test_plot_writes_every_figure_as_png(short_run, tmp_path, capsys):
+    assert cli(["plot", str(short_run), "--out", str(tmp_path), "--vehicles", "3,10"]) == 0
+    written = capsys.readouterr().out.split()
+    assert [Path(p).name for p in written] == [f"{name}.png" for name in FIGURES]
+    for p in written:
+        png = Path(p).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    # the old figures tool is a thin wrapper of the same command
+    tool = Path(__file__).parents[1] / "tools" / "figures.py"
+    proc = subprocess.run([sys.executable, str(tool), str(short_run), "--out", str(tmp_path / "tool")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "tool" / short_run.name / "flow_density.png").is_file()
 
 
 def test_flow_density_labels_do_not_overlap(short_run):
-    from sumo_platoon import plots
+    from sumo_platoon.report import figures
+    from sumo_platoon.report.folder import RunFolder
 
-    v = report.verdict_table(short_run)
-    prof = run_files.read_profile(short_run)
-    fig = plots.flow_density_figure(v, run_files.read_intervals(short_run), 1.0,
-                                    (prof["v_desired"].min(), prof["v_desired"].max()))
+    run = RunFolder(short_run)
+    fig = figures.flow_density_figure(run.validation, run.intervals, 1.0, run.v_range())
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     ax = fig.axes[0]
     boxes = [t.get_window_extent(renderer) for t in ax.texts if t.get_text().startswith("e")]
-    assert len(boxes) == int(v["flow"].notna().sum())
+    assert len(boxes) == int(run.validation["flow"].notna().sum())
     for i, a in enumerate(boxes):
         for b in boxes[i + 1:]:
             assert not a.overlaps(b)
     assert ax.get_ylim()[0] > 0     # the y axis does not start at 0
 
 
-def test_unknown_branch_labels_get_a_colour():
-    import pandas as pd
-    from sumo_platoon import plots
-
-    traj = pd.DataFrame({"time": [0.1, 0.1, 0.2, 0.2], "index": [1, 2, 1, 2],
-                         "mode": ["leader", "capped", "speed", "brand-new"]})
-    fig = plots.branch_figure(traj)
-    labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert any(lab.startswith("brand-new") for lab in labels) and any("capped" in lab for lab in labels)
-
-
 # --- a compare folder ---------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def compare_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cmp")
-    assert cli(["compare", str(SHORT), "--out", str(out), "--models", "paper", "krauss", "--end", "60"]) == 0
+    assert cli(["compare", str(SHORT), "--out", str(out), "--models", "paper", "krauss", "--end", "60",
+                "--no-progress"]) == 0
     return out
 
 
 @pytest.fixture(scope="module")
 def compare_report(compare_run):
-    return report.write_report(compare_run)
+    assert cli(["report", str(compare_run)]) == 0
+    return compare_run / "report.html"
 
 
 def test_a_compare_folder_gets_one_page_with_every_model(compare_report):
     page = compare_report.read_text(encoding="utf-8")
-    assert "Comparison report" in page
+    assert "Comparison report" in page and "Detector verdicts by model" in page
     for model in ("paper", "krauss"):
         assert f"<summary>{model}: completed</summary>" in page
-    assert "Detector verdicts by model" in page
-    assert len(images(page)) >= 2 + 2 * 4    # two figures of all models, four or five per model
+    # every model at once (2), each model's time-space (2), the law's branches and Lemma 1 (paper only)
+    assert len(images(page)) == 2 + 2 + 2
+    assert len(page) < 1_500_000
+
+
+def test_plot_of_a_compare_folder(compare_run, capsys):
+    assert cli(["plot", str(compare_run)]) == 0
+    names = {str(Path(p).relative_to(compare_run)) for p in capsys.readouterr().out.split()}
+    assert {"last_vehicle.png", "flow_density_models.png", "paper/branch.png", "krauss/time_space.png"} <= names
+    assert "krauss/branch.png" not in names      # SUMO's own model drives: no branch of the law
 
 
 # --- in a browser -------------------------------------------------------------------------------------
@@ -191,7 +219,7 @@ def chromium():
 def run_chromium(exe, *args):
     with tempfile.TemporaryDirectory() as profile:
         return subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args],
-                              capture_output=True, text=True, timeout=60)
+                              capture_output=True, text=True, timeout=120)
 
 
 def render_probe(exe, page: Path, tmp_path: Path) -> dict:

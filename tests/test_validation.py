@@ -8,7 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sumo_platoon.sumo.detectors import Detector
-from sumo_platoon.analysis.validation import area_window, headway_flow, ramp_time_headway, validate_detectors
+from sumo_platoon.analysis.passage import linear_ramp_headway
+from sumo_platoon.analysis.validation import VdHistory, area_window, headway_flow, validate_detectors
+from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.control.theorem import steady_density, steady_flow
 from sumo_platoon.sumo.command import merge_list_options
 
@@ -39,12 +41,12 @@ def test_headway_flow_counts_headways_not_vehicles():
 def test_ramp_headway_matches_the_target_curve_integrated():
     # x' = v_d(x) on v_d = 20 - M x; the follower is T*v_d(x) behind: time to cover that gap
     M, T = 0.02, 1.0
-    h = ramp_time_headway(M, T)
+    h = linear_ramp_headway(M, T)
     xs = np.linspace(0.0, T * 20.0, 200001)
     travel = np.trapezoid(1.0 / (20.0 - M * xs), xs)
     assert h == pytest.approx(travel, rel=1e-6)
     assert h == pytest.approx(T * (1 + M * T / 2), rel=1e-3)
-    assert ramp_time_headway(0.0, T) == T
+    assert linear_ramp_headway(0.0, T) == T
 
 
 def test_area_window_rules():
@@ -70,18 +72,44 @@ def _stream(n=20, T=1.0, v=20.0, x_loop=500.0, t0=10.0):
 def test_validate_detectors_on_a_perfect_stream():
     ids, passages, intervals = _stream()
     det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
-    table = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
-                               ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02)
+    flat = SpeedProfile.constant(20.0)
+    table = validate_detectors([det], passages, intervals, flat, ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1,
+                               100.0, 0.01, 0.02)
     r = table.iloc[0]
-    assert r["flow"] == pytest.approx(3600.0)
-    assert r["density"] == pytest.approx(50.0)
+    assert r["flow"] == pytest.approx(3600.0) and r["flow_target"] == pytest.approx(3600.0)
+    assert r["density"] == pytest.approx(50.0) and r["density_target"] == pytest.approx(50.0)
     assert r["flow_intervals"] == pytest.approx(3600.0)
-    assert r["samples"] == 20 and bool(r["passed"])
+    assert r["samples"] == 20 and r["expected"] == 20 and bool(r["complete"])
+    assert r["verdict"] == "holds" and bool(r["passed"]) and r["docs"] == "docs/verdicts.md#holds"
     # a user window keeps the passages inside it
     det.window = [12.0, 15.0]
-    r = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
-                           ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02).iloc[0]
-    assert r["samples"] == 4 and r["flow"] == pytest.approx(3600.0)
+    r = validate_detectors([det], passages, intervals, flat, ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1,
+                           100.0, 0.01, 0.02).iloc[0]
+    assert r["samples"] == 4 and r["flow"] == pytest.approx(3600.0) and r["verdict"] == "holds"
+
+
+def test_a_platoon_cut_short_by_the_run_end_is_not_reached():
+    ids, passages, intervals = _stream()
+    det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
+    # 25 vehicles started behind the loop, 20 passed before the run ended
+    r = validate_detectors([det], passages, intervals, SpeedProfile.constant(20.0), ids + ["p.21", "p.22"],
+                           480.0 - 20.0 * np.arange(22), 1.0, 5.0, 0.1, 60.0, 0.01, 0.02).iloc[0]
+    assert r["expected"] == 22 and not r["complete"] and r["verdict"] == "not reached" and not r["passed"]
+    assert r["reason"] == "20 of 22 platoon vehicles passed it before the run ended at 60 s"
+
+
+def test_a_moving_v_d_is_predicted_at_each_passage():
+    # v_d is 20 m/s, and 10 m/s everywhere from t = 20 s on: the passages at 10..19 s see 20 m/s,
+    # those at 20..29 s 10 m/s; a flat profile at each time, so Gamma* and the paper agree
+    ids, passages, intervals = _stream()
+    det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
+    history = VdHistory(SpeedProfile.constant(20.0), [(20.0, SpeedProfile.constant(10.0))])
+    assert history.profile_at(25.0)(np.array([0.0, 1e4])).tolist() == [10.0, 10.0]
+    r = validate_detectors([det], passages, intervals, SpeedProfile.constant(20.0), ids, 480.0 - 20.0 * np.arange(20),
+                           1.0, 5.0, 0.1, 100.0, 0.01, 0.02, v_desired_at=history).iloc[0]
+    assert r["flow_target"] == pytest.approx(3600.0) and r["flow_pred"] == pytest.approx(3600.0)
+    # densities 50 and 100 veh/km over the 19 passages that close a headway: 9 at 20 m/s, 10 at 10 m/s
+    assert r["density_target"] == pytest.approx((9 * 50.0 + 10 * 100.0) / 19)
 
 
 def test_repeated_additional_files_are_merged():

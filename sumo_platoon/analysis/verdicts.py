@@ -201,30 +201,29 @@ def _law_absent(obs: dict) -> Verdict | None:
 def _lemma_1_row(g: Mapping, obs: dict | None) -> TheoremRow:
     """Lemma 1, vehicle by vehicle: delta_i never exceeds delta_i(t0) (up to one step at a kink)."""
     what = "delta_i(t) <= delta_i(t0) for every i (Lemma 1)"
-    d0 = f"{float(g['max_delta0']):.4g}"
     if obs is None:
-        return what, d0, "", None
+        return what, "none grows", "", None
     lemma = obs.get("lemma_1")
     if lemma is None:
         reason = "no trajectories logged: delta(t) unknown" if obs.get("max_delta") is None else \
             "summary.json predates the check vehicle by vehicle: run the scenario again"
-        return what, d0, "-", Verdict(NO_DATA, reason, "no-data")
-    seen = f"{float(obs['max_delta']):.4g}"
+        return what, "none grows", "-", Verdict(NO_DATA, reason, "no-data")
+    seen = f"{lemma['grew']} of {lemma['vehicles']} grew"
     absent = _law_absent(obs)
     if absent:
-        return what, d0, seen, absent
+        return what, "none grows", seen, absent
     if not lemma["grew"]:
-        return what, d0, seen, Verdict(HOLDS, f"no vehicle's delta grew by more than {lemma['tolerance']:.3g} "
-                                              "(one step at a kink of v_d)", "holds")
+        return what, "none grows", seen, Verdict(HOLDS, f"no vehicle's delta grew by more than "
+                                                        f"{lemma['tolerance']:.3g} (one step at a kink of v_d)",
+                                                 "holds")
     big = lemma["largest"]
-    who = (f"{lemma['grew']} of {lemma['vehicles']} vehicles (most: vehicle {big['index']}, "
-           f"{big['delta0']:.3g} -> {big['delta_max']:.3g})")
+    most = f"most: vehicle {big['index']}, {big['delta0']:.3g} -> {big['delta_max']:.3g}"
     if lemma["grew_on_one_branch"]:
-        return what, d0, seen, Verdict(FAILS, f"delta grew for {who}; {lemma['grew_on_one_branch'][0]} on one "
-                                              "branch of the law alone", "fails")
-    return what, d0, seen, Verdict(PREDICTED, f"delta grew for {who}, each while switching branch: sliding on "
-                                              "|e1| = |e2|, outside the lemma's proof",
-                                   "predicted-on-the-switching-surface")
+        return what, "none grows", seen, Verdict(FAILS, f"{lemma['grew_on_one_branch'][0]} grew on one branch of "
+                                                        f"the law alone ({most})", "fails")
+    return what, "none grows", seen, Verdict(PREDICTED, f"each grew while switching branch: sliding on "
+                                                        f"|e1| = |e2|, outside the lemma's proof ({most})",
+                                             "predicted-on-the-switching-surface")
 
 
 def _floor_row(g: Mapping, obs: dict | None) -> TheoremRow:
@@ -284,7 +283,7 @@ def _collision_row(g: Mapping, obs: dict | None) -> TheoremRow:
 def format_theorem(rows: list[TheoremRow]) -> str:
     """The theorem table as text: one line per row, the reason of a verdict other than holds below it."""
     def line(a, b, c, d):
-        return f"  {a:<50} {b:>10} {c:>10}  {d}"
+        return f"  {a:<50} {b:>10} {c:>13}  {d}"
 
     out = [line("quantity", "theorem", "observed", "verdict")]
     for what, bound, seen, v in rows:

@@ -268,8 +268,8 @@ def speed_figure(traj: pd.DataFrame, profile: SpeedProfile, vehicles=None, max_r
 
 
 # --- time-space -------------------------------------------------------------------------------
-def time_space_figure(traj: pd.DataFrame, profile: SpeedProfile | None = None, max_vehicles: int = 150,
-                      points_per_vehicle: int = 600, size=(9.0, 5.0), title: str | None = None):
+def time_space_figure(traj: pd.DataFrame, profile: SpeedProfile | None = None, max_vehicles: int = 100,
+                      points_per_vehicle: int = 400, size=(9.0, 5.0), title: str | None = None):
     """Every vehicle's route position against time, coloured by its speed, over v_d's work zone and ramps.
 
     ``traj`` needs ``time``, ``index``, ``x``, ``speed``.  Platoons longer than
@@ -328,7 +328,7 @@ def branch_colours(labels) -> dict[str, tuple[str, str]]:
 
 def _branch_grid(traj: pd.DataFrame, order: list[str], max_columns: int):
     """Vehicles x time bins of branch codes: a code where one branch was used, ``len(order)`` where several."""
-    mode = traj["mode"].astype(object).where(traj["mode"].notna(), "(none)").astype(str)
+    mode = traj["mode"].astype(object).fillna("(none)").astype(str)
     code = pd.Series(range(len(order)), index=order)
     times = np.sort(traj["time"].unique())
     idx = np.sort(traj["index"].unique())
@@ -363,13 +363,14 @@ def branch_figure(traj: pd.DataFrame, max_columns: int = 900, title: str | None 
     if traj.empty:
         ax.text(0.5, 0.5, "no trajectories logged", transform=ax.transAxes, ha="center")
         return fig
-    present = list(pd.unique(traj["mode"].astype(object).where(traj["mode"].notna(), "(none)").astype(str)))
+    present = [str(m) for m in pd.unique(traj["mode"].astype(object).fillna("(none)"))]
     order = [b for b in BRANCHES if b in present] + sorted(b for b in present if b not in BRANCHES)
     colours = branch_colours(order)
     grid, extent, width, mode = _branch_grid(traj, order, max_columns)
     cmap = mpl.colors.ListedColormap([colours[b][0] for b in order] + [PALETTE["purple"]]).with_extremes(bad="white")
     ax.imshow(np.ma.masked_invalid(grid), aspect="auto", interpolation="nearest", cmap=cmap,
               vmin=-0.5, vmax=len(order) + 0.5, extent=extent)
+    ax.yaxis.get_major_locator().set_params(integer=True)
     share = mode.value_counts(normalize=True)
     handles = [Patch(color=colours[b][0], label=f"{colours[b][1]} ({100 * share[b]:.0f} % of samples)")
                for b in order]
@@ -387,9 +388,10 @@ def delta_figure(per_vehicle: pd.DataFrame, tolerance: float, title: str | None 
     ``per_vehicle`` is :func:`sumo_platoon.analysis.theorem.delta_by_vehicle`;
     ``tolerance`` the step's error at a kink (:func:`~sumo_platoon.analysis.theorem.step_tolerance`).
     """
-    fig = _figure(9.0, 4.2)
+    fig = _figure(9.0, 3.8)
     ax = fig.add_subplot()
     ax.set_title(title or "Lemma 1 vehicle by vehicle: delta_i = max(|e1_i|, |e2_i|)")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_xlabel("vehicle index (1 = leader)")
     ax.set_ylabel("delta [m/s or m]")
     if per_vehicle.empty:

@@ -65,7 +65,7 @@ class RunFolder:
             self.notes.append(("", "No trajectories were logged ([output] vehicles = [] or no steps): the "
                                    "headway, speed, time-space, branch and Lemma 1 figures need them."))
             return None
-        traj["mode"] = traj["mode"].astype(object)
+        traj["mode"] = traj["mode"].astype("category")   # a few labels in many rows
         return traj
 
     def _validation(self):
@@ -96,7 +96,7 @@ class RunFolder:
     @property
     def law_drives(self) -> bool:
         """Whether the paper's law drove the platoon (a branch other than SUMO's model was logged)."""
-        return self.traj is not None and bool(set(self.traj["mode"].dropna().astype(str)) - {"sumo"})
+        return self.traj is not None and bool({str(m) for m in self.traj["mode"].dropna().unique()} - {"sumo"})
 
     @property
     def has_kinks(self) -> bool:

@@ -320,20 +320,25 @@ def _verdicts_by_model_html(runs: dict[str, RunFolder]) -> str:
             f'<tbody>{"".join(rows)}</tbody></table></div>')
 
 
-def _model_section(model: str, run: RunFolder) -> str:
-    """One model's tables and its own figures that are not on the page already (time-space; the law's branches)."""
-    figs = ""
-    if figures_available():
-        mine = run_drawings(run, tag=f"{model}: ")
-        figs = "".join(_draw(mine[k], dpi=70, caption=False) for k in ("time_space", "branch", "lemma_1") if k in mine)
-    return (f"<details><summary>{_e(model)}: {_e(run.summary.get('status', '?'))}</summary>{_notes_html(run)}"
-            f'{_tables_html(run, level=3)}<div class=grid>{figs}</div>'
-            f"<p class=sub>All of this model's figures: sumo-platoon report {_e(run.dir)}</p></details>")
+def _side_by_side_html(runs: dict[str, RunFolder]) -> str:
+    """Each model's time-space diagram in a grid; the law's branches and Lemma 1 where the law drives."""
+    if not figures_available():
+        return ""
+    mine = {m: run_drawings(r, tag=f"{m}: ", small=True) for m, r in runs.items()}
+    parts = []
+    for kinds, title, note in ((("time_space",), "Time-space diagrams, side by side",
+                                "Every model's vehicles (40 of them at most), coloured by speed."),
+                               (("branch", "lemma_1"), "The paper's law: its branches and Lemma 1",
+                                "Only where the law drives; SUMO's own models have no branches.")):
+        cells = [_draw(d[k], dpi=70, caption=False) for d in mine.values() for k in kinds if k in d]
+        if cells:
+            parts.append(f"<h3>{_e(title)}</h3><p class=sub>{_e(note)}</p><div class=grid>{''.join(cells)}</div>")
+    return "".join(parts)
 
 
 def _compare_page(cmp_dir: Path) -> str:
-    """One page for a compare folder: the table, the verdicts by model, every model in one figure, each model's
-    section (its tables, its time-space diagram, the law's branches and Lemma 1 where the law drives)."""
+    """One page for a compare folder: the table, the verdicts by model, every model in one figure, the models'
+    time-space diagrams side by side, and each model's tables in a section that opens on a click."""
     table = rf.read_table(cmp_dir, rf.COMPARISON)
     runs, missing = {}, []
     for model in compare_models(cmp_dir):
@@ -348,13 +353,16 @@ def _compare_page(cmp_dir: Path) -> str:
     parts += [f'<p class="note bad">{_e(m)}</p>' for m in missing]
     parts.append("<h2>Comparison table (comparison.csv)</h2>" + _comparison_html(table))
     parts.append(_verdicts_by_model_html(runs))
-    parts.append('<h2 id="figures">Every model at once</h2>')
+    parts.append('<h2 id="figures">Figures</h2>')
     if figures_available():
         parts += [_draw(d, dpi=100) for d in compare_drawings(runs).values()]
     else:
         parts.append(_no_figures())
+    parts.append(_side_by_side_html(runs))
     parts.append('<h2 id="models">Each model</h2>')
-    parts += [_model_section(m, r) for m, r in runs.items()]
+    parts += [f"<details><summary>{_e(m)}: {_e(r.summary.get('status', '?'))}</summary>{_notes_html(r)}"
+              f"{_tables_html(r, level=3)}<p class=sub>This model's own page: sumo-platoon report {_e(r.dir)}</p>"
+              "</details>" for m, r in runs.items()]
     parts.append(_explanations_html())
     return _page(f"sumo_platoon comparison: {cmp_dir.name}", "".join(parts))
 

@@ -28,12 +28,15 @@ def figures_available() -> bool:
     return importlib.util.find_spec("matplotlib") is not None
 
 
-def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float | None = None) -> dict[str, Drawing]:
+def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float | None = None,
+                 small: bool = False) -> dict[str, Drawing]:
     """The figures a run folder can show, by file stem: headway, speed, time_space, branch, lemma_1, flow_density.
 
     ``tag`` starts every title (a model's name on a compare page); ``vehicles`` replaces the paper's
-    10, 20, ..., 100; ``standstill`` (s0 [m]) adds the standstill policy's line to the flow-density diagram.
+    10, 20, ..., 100; ``standstill`` (s0 [m]) adds the standstill policy's line to the flow-density diagram;
+    ``small`` draws the time-space diagram with fewer vehicles and samples (a compare page's grid).
     """
+    lines = {"max_vehicles": 40, "points_per_vehicle": 200} if small else {}
     out: dict[str, Drawing] = {}
     traj, prof, T = run.traj, run.profile, run.time_headway
     length = float(run.scenario.get("platoon", {}).get("vehicle_length") or 0.0)
@@ -50,7 +53,8 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
                                                                 "position"),
                                    "speed against route position",
                                    "Speed over v_d(x) (the paper's Fig. 2a/3a); below, v - v_d(x) around each ramp.")
-        out["time_space"] = Drawing(lambda: figures.time_space_figure(traj, prof, title=f"{tag}time-space diagram"),
+        out["time_space"] = Drawing(lambda: figures.time_space_figure(traj, prof, title=f"{tag}time-space diagram",
+                                                                      **lines),
                                     "time-space diagram", "Every vehicle's front bumper, coloured by its speed.")
         if run.law_drives:
             out["branch"] = Drawing(lambda: figures.branch_figure(traj, title=f"{tag}active branch of the law"),
@@ -73,12 +77,17 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
 
 
 def png_bytes(fig, dpi: int) -> bytes:
-    """A figure as PNG."""
+    """A figure as a 256-colour PNG: a sixth of the bytes of matplotlib's RGBA file, no difference to see
+    (measured on a time-space diagram: 144 KB to 24 KB)."""
     import io
 
+    from PIL import Image
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return buf.getvalue()
+    fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
+    small = io.BytesIO()
+    Image.open(buf).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(small, format="PNG")
+    return small.getvalue()
 
 
 def write_run_figures(run_dir, out_dir=None, vehicles=None, standstill: float | None = None,

@@ -12,17 +12,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: (name, what it holds, column, row): the layers, drawn top (uses) to bottom (used).
 LAYERS = [
-    ("cli", "sumo-platoon run / check / validate / compare / sweep", 0, 0),
-    ("experiments", "compare, sweep: many runs, one child process each", 0, 1),
-    ("sumo", "kernel (the only libsumo/traci import), controller, run loop, detectors, plugin", 0, 2),
+    ("cli", "sumo-platoon run / check / validate / report / plot / compare / sweep", 0, 0),
+    ("experiments", "compare, sweep: many runs, one child process each", -0.5, 1),
+    ("report", "figures, report.html,\nfrom a run folder's files", 1, 1.5),
+    ("sumo", "kernel (the only libsumo/traci import), controller,\nrun loop, detectors, plugin", -0.5, 2),
     ("scenario", "schema, typed frozen tables", -1, 3),
-    ("analysis", "metrics, validation, string stability", 0, 3),
+    ("analysis", "metrics, target-curve prediction,\nvalidation, verdicts", 0, 3),
     ("io", "atomic files, trajectories, progress", 1, 3),
     ("control", "law, options, v_d(x), target curve, theorem (pure numpy)", 0, 4),
 ]
 #: (from, to): "from" imports "to".
-USES = [("cli", "experiments"), ("experiments", "sumo"), ("sumo", "scenario"), ("sumo", "analysis"), ("sumo", "io"),
-        ("scenario", "control"), ("analysis", "control")]
+USES = [("cli", "experiments"), ("cli", "report"), ("experiments", "sumo"), ("sumo", "scenario"), ("sumo", "analysis"),
+        ("sumo", "io"), ("report", "analysis"), ("report", "io"), ("scenario", "control"), ("analysis", "control")]
 #: One controller step, in order.
 STEP = [("members", "arrived leave,\nvanished are lost"), ("read", "odometer, speed\nx = depart + odometer"),
         ("compute", "v_d(x), who is ahead,\nswitched feedback, caps"), ("apply", "setSpeed(v + u dt)"),
@@ -40,9 +41,7 @@ def draw(out: Path) -> Path:
     pos = {}
     for name, doc, col, row in LAYERS:
         x, y = 0.5 + 0.33 * col, 0.9 - 0.19 * row
-        w = 0.3 if col or name in ("analysis",) else 0.86
-        if name == "analysis":
-            w = 0.3
+        w = 0.55 if col == -0.5 else 0.3 if col or name == "analysis" else 0.86
         pos[name] = (x, y, w)
         color = "#dbe9f6" if name in ("control", "analysis") else "#fde2c4" if name == "sumo" else "#e8e8e8"
         ax.add_patch(FancyBboxPatch((x - w / 2, y - 0.06), w, 0.12, boxstyle="round,pad=0.005,rounding_size=0.02",

@@ -166,7 +166,9 @@ def headway_figure(traj: pd.DataFrame, time_headway: float, profile: SpeedProfil
     ax.set_ylabel("time headway (x_ahead - x)/v [s]")
     ax.set_title(title or "Time headway against position")
     curves = by_vehicle(traj[traj["index"] > 1])
-    vehicles = list(vehicles) if vehicles is not None else shown_vehicles(curves)
+    if vehicles is None:   # 10, 20, ..., 100 of the whole platoon, as the paper: the leader has no headway
+        vehicles = [v for v in shown_vehicles(traj["index"].unique()) if v > 1]
+    vehicles = list(vehicles)
     if not vehicles:
         ax.text(0.5, 0.5, "no follower logged", transform=ax.transAxes, ha="center")
         return fig

@@ -185,46 +185,38 @@ def cmd_validate(args) -> int:
     return _verdict_status(entries, args.strict)
 
 
-def _folder_error(exc) -> int:
-    print(f"error: {exc}", file=sys.stderr)
-    return EXIT_USAGE
+def _on_folder(folder, action) -> int:
+    """``action(folder)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
+    import json
+
+    from .io.run_folder import MissingRunFile
+
+    try:
+        if not Path(folder).is_dir():
+            raise MissingRunFile(folder, "such folder")
+        for path in action(folder):
+            print(path)
+    except MissingRunFile as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except json.JSONDecodeError as exc:
+        print(f"error: {folder}: a JSON file of the folder is not readable ({exc})", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_OK
 
 
 def cmd_report(args) -> int:
-    import json
-
-    from .io.run_folder import MissingRunFile
     from .report.page import write_report
 
-    if not Path(args.folder).is_dir():
-        return _folder_error(f"{args.folder}: no such folder")
-    try:
-        print(write_report(args.folder))
-    except MissingRunFile as exc:
-        return _folder_error(exc)
-    except json.JSONDecodeError as exc:
-        return _folder_error(f"{args.folder}: a JSON file of the folder is not readable ({exc})")
-    return EXIT_OK
+    return _on_folder(args.folder, lambda d: [write_report(d)])
 
 
 def cmd_plot(args) -> int:
-    import json
-
-    from .io.run_folder import MissingRunFile
     from .report.plot import figures_available, write_figures
 
-    if not Path(args.folder).is_dir():
-        return _folder_error(f"{args.folder}: no such folder")
     if not figures_available():
-        return _folder_error("the figures need matplotlib: pip install -e '.[figures]'")
-    try:
-        for path in write_figures(args.folder, args.out, args.vehicles, args.bumper):
-            print(path)
-    except MissingRunFile as exc:
-        return _folder_error(exc)
-    except json.JSONDecodeError as exc:
-        return _folder_error(f"{args.folder}: a JSON file of the folder is not readable ({exc})")
-    return EXIT_OK
+        return _usage_error("the figures need matplotlib: pip install -e '.[figures]'")
+    return _on_folder(args.folder, lambda d: write_figures(d, args.out, args.vehicles, args.bumper))
 
 
 def cmd_sweep(args) -> int:

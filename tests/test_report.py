@@ -82,7 +82,8 @@ def test_verdicts_of_the_short_run(short_run):
         assert v.at[det, "verdict"] == "not reached", det
     assert "fails" not in set(v["verdict"])
     summary = json.loads((short_run / "summary.json").read_text())["validation"]
-    assert summary["verdict"] == "holds" and summary["passed"] and summary["not_reached"] == ["e1_zone", "e2_zone", "e1_ramp_up"]
+    assert summary["verdict"] == "holds" and summary["passed"]
+    assert summary["not_reached"] == ["e1_zone", "e2_zone", "e1_ramp_up"]
 
 
 def test_the_page_is_self_contained(short_report):

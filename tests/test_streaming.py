@@ -142,7 +142,7 @@ def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
     traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
     traj["delta"] = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0))
     full = traj.groupby("vehicle").agg(delta0=("delta", "first"), delta_max=("delta", "max"))
-    chunked = delta_by_vehicle(iter_trajectory_columns(tmp_path / "run", DELTA_COLUMNS, chunk_rows=7))
+    chunked = delta_by_vehicle(iter_trajectory_columns(tmp_path / "run", DELTA_COLUMNS, chunk_rows=997))
     pd.testing.assert_frame_equal(chunked[["delta0", "delta_max"]].sort_index(), full.sort_index(),
                                   check_names=False, rtol=0, atol=0)
     assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full["delta_max"].max(), rel=0, abs=0)

@@ -25,7 +25,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     for run in args.runs:
         extra = (["--vehicles", args.vehicles] if args.vehicles else []) \
-            + (["--out", str(args.out / run.name)] if args.out else []) + (["--bumper", args.bumper] if args.bumper else [])
+            + (["--out", str(args.out / run.name)] if args.out else []) \
+            + (["--bumper", args.bumper] if args.bumper else [])
         status = cli(["plot", str(run), *extra])
         if status:
             return status

@@ -226,14 +226,22 @@ def _lemma_1_row(g: Mapping, obs: dict | None) -> TheoremRow:
                                              "predicted-on-the-switching-surface")
 
 
+def _unobserved(what: str, bound: str, obs: dict | None, key: str, missing: str) -> TheoremRow | None:
+    """The row of a guarantee when there is no run (no verdict) or the run did not record ``key``; else None."""
+    if obs is None:
+        return what, bound, "", None
+    if obs.get(key) is None:
+        return what, bound, "-", Verdict(NO_DATA, missing, "no-data")
+    return None
+
+
 def _floor_row(g: Mapping, obs: dict | None) -> TheoremRow:
     """Item 2's spacing floor, and the same floor with the largest delta the run reached."""
     what = "min spacing - offset [m] >= floor (item 2)"
     floor = float(g["spacing_floor"])
-    if obs is None:
-        return what, f"{floor:.4g}", "", None
-    if obs.get("min_spacing") is None:
-        return what, f"{floor:.4g}", "-", Verdict(NO_DATA, "no spacing recorded", "no-data")
+    early = _unobserved(what, f"{floor:.4g}", obs, "min_spacing", "no spacing recorded")
+    if early:
+        return early
     s = float(obs["min_spacing"])
     if s >= floor - 1e-9:
         return what, f"{floor:.4g}", f"{s:.4g}", Verdict(HOLDS, "the fronts stayed at least the floor apart",
@@ -253,10 +261,9 @@ def _floor_row(g: Mapping, obs: dict | None) -> TheoremRow:
 def _control_row(g: Mapping, obs: dict | None) -> TheoremRow:
     what = "max |u| [m/s^2] <= eq. (18)/(20) (item 3)"
     bound = float(g["control_bound"])
-    if obs is None:
-        return what, f"{bound:.4g}", "", None
-    if obs.get("max_abs_accel") is None:
-        return what, f"{bound:.4g}", "-", Verdict(NO_DATA, "no acceleration recorded", "no-data")
+    early = _unobserved(what, f"{bound:.4g}", obs, "max_abs_accel", "no acceleration recorded")
+    if early:
+        return early
     u = float(obs["max_abs_accel"])
     ok = u <= bound * (1 + 1e-9)
     return what, f"{bound:.4g}", f"{u:.4g}", (Verdict(HOLDS, "within the bound", "holds") if ok else
@@ -265,11 +272,10 @@ def _control_row(g: Mapping, obs: dict | None) -> TheoremRow:
 
 def _collision_row(g: Mapping, obs: dict | None) -> TheoremRow:
     what = "collisions (SUMO contacts) = 0 (item 2)"
-    if obs is None:
-        return what, "0", "", None
-    n = obs.get("collisions")
-    if n is None:
-        return what, "0", "-", Verdict(NO_DATA, "not recorded", "no-data")
+    early = _unobserved(what, "0", obs, "collisions", "not recorded")
+    if early:
+        return early
+    n = obs["collisions"]
     guaranteed = (g["distance"] <= g["noncollision_bound"] and g["v_inf"] > 0
                   and float(g["lipschitz"]) < 1 / float(g["time_headway"]))
     if int(n) == 0:

@@ -48,6 +48,18 @@ def _figure(width_in: float, height_in: float):
     return fig
 
 
+def _axes(width_in: float, height_in: float, title: str, xlabel: str, ylabel: str, empty: str | None = None):
+    """A figure with one labelled axes; ``empty`` written across it (nothing to draw)."""
+    fig = _figure(width_in, height_in)
+    ax = fig.add_subplot()
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if empty:
+        ax.text(0.5, 0.5, empty, transform=ax.transAxes, ha="center")
+    return fig, ax
+
+
 def shown_vehicles(indices, curves: int = 10) -> list[int]:
     """About ``curves`` evenly spaced vehicles ending with the last: 10, 20, ..., 100 of 100 as in the paper."""
     idx = sorted({int(i) for i in indices})
@@ -160,17 +172,13 @@ def headway_figure(traj: pd.DataFrame, time_headway: float, profile: SpeedProfil
         Half-width of the band drawn around T, relative (0.015: T +/- 1.5 %).
     """
     T = float(time_headway)
-    fig = _figure(9.0, 4.6)
-    ax = fig.add_subplot()
-    ax.set_xlabel("route position x of the front bumper [m]")
-    ax.set_ylabel("time headway (x_ahead - x)/v [s]")
-    ax.set_title(title or "Time headway against position")
     curves = by_vehicle(traj[traj["index"] > 1])
     if vehicles is None:   # 10, 20, ..., 100 of the whole platoon, as the paper: the leader has no headway
         vehicles = [v for v in shown_vehicles(traj["index"].unique()) if v > 1]
     vehicles = list(vehicles)
+    fig, ax = _axes(9.0, 4.6, title or "Time headway against position", "route position x of the front bumper [m]",
+                    "time headway (x_ahead - x)/v [s]", None if vehicles else "no follower logged")
     if not vehicles:
-        ax.text(0.5, 0.5, "no follower logged", transform=ax.transAxes, ha="center")
         return fig
     _shade_profile(ax, profile)
     lo_p, hi_p = PAPER_HEADWAY_RANGE
@@ -280,13 +288,9 @@ def time_space_figure(traj: pd.DataFrame, profile: SpeedProfile | None = None, m
     import matplotlib as mpl
     from matplotlib.collections import LineCollection
 
-    fig = _figure(*size)
-    ax = fig.add_subplot()
-    ax.set_title(title or "Time-space diagram, coloured by speed")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("route position x [m]")
+    fig, ax = _axes(*size, title or "Time-space diagram, coloured by speed", "time [s]", "route position x [m]",
+                    "no trajectories logged" if traj.empty else None)
     if traj.empty:
-        ax.text(0.5, 0.5, "no trajectories logged", transform=ax.transAxes, ha="center")
         return fig
     _shade_profile(ax, profile, vertical=False, zone=True)
     curves = by_vehicle(traj)
@@ -357,13 +361,9 @@ def branch_figure(traj: pd.DataFrame, max_columns: int = 900, title: str | None 
     import matplotlib as mpl
     from matplotlib.patches import Patch
 
-    fig = _figure(9.0, 4.6)
-    ax = fig.add_subplot()
-    ax.set_title(title or "Active branch of the law, per vehicle and time")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("vehicle index (1 = leader)")
+    fig, ax = _axes(9.0, 4.6, title or "Active branch of the law, per vehicle and time", "time [s]",
+                    "vehicle index (1 = leader)", "no trajectories logged" if traj.empty else None)
     if traj.empty:
-        ax.text(0.5, 0.5, "no trajectories logged", transform=ax.transAxes, ha="center")
         return fig
     present = [str(m) for m in pd.unique(traj["mode"].astype(object).fillna("(none)"))]
     order = [b for b in BRANCHES if b in present] + sorted(b for b in present if b not in BRANCHES)
@@ -390,15 +390,12 @@ def delta_figure(per_vehicle: pd.DataFrame, tolerance: float, title: str | None 
     ``per_vehicle`` is :func:`sumo_platoon.analysis.theorem.delta_by_vehicle`;
     ``tolerance`` the step's error at a kink (:func:`~sumo_platoon.analysis.theorem.step_tolerance`).
     """
-    fig = _figure(9.0, 3.8)
-    ax = fig.add_subplot()
-    ax.set_title(title or "Lemma 1 vehicle by vehicle: delta_i = max(|e1_i|, |e2_i|)")
-    ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.set_xlabel("vehicle index (1 = leader)")
-    ax.set_ylabel("delta [m/s or m]")
+    fig, ax = _axes(9.0, 3.8, title or "Lemma 1 vehicle by vehicle: delta_i = max(|e1_i|, |e2_i|)",
+                    "vehicle index (1 = leader)", "delta [m/s or m]",
+                    "no trajectories logged" if per_vehicle.empty else None)
     if per_vehicle.empty:
-        ax.text(0.5, 0.5, "no trajectories logged", transform=ax.transAxes, ha="center")
         return fig
+    ax.xaxis.get_major_locator().set_params(integer=True)
     i = per_vehicle["index"].to_numpy(float)
     d0 = per_vehicle["delta0"].to_numpy(float)
     dm = per_vehicle["delta_max"].to_numpy(float)
@@ -542,11 +539,8 @@ def flow_density_figure(validation: pd.DataFrame, intervals: pd.DataFrame | None
     bumper : float, optional
         Also draw the standstill policy's steady states for a front-to-front offset c = s0 + L [m].
     """
-    fig = _figure(9.0, 5.0)
-    ax = fig.add_subplot()
-    ax.set_title(title or "Flow against density at SUMO's detectors")
-    ax.set_xlabel("density k [veh/km]")
-    ax.set_ylabel("flow q [veh/h]")
+    fig, ax = _axes(9.0, 5.0, title or "Flow against density at SUMO's detectors", "density k [veh/km]",
+                    "flow q [veh/h]")
     xs, ys = _paper_line(ax, time_headway, v_range, bumper)
     iv_x, iv_y, said = _intervals_in_windows(validation, intervals)
     if iv_x:
@@ -628,11 +622,8 @@ def models_flow_density_figure(validation_by_model: dict, time_headway: float, v
     """
     from matplotlib.lines import Line2D
 
-    fig = _figure(9.0, 4.8)
-    ax = fig.add_subplot()
-    ax.set_title(title or "Flow against density at the detectors, every model")
-    ax.set_xlabel("density k [veh/km]")
-    ax.set_ylabel("flow q [veh/h]")
+    fig, ax = _axes(9.0, 4.8, title or "Flow against density at the detectors, every model", "density k [veh/km]",
+                    "flow q [veh/h]")
     xs, ys = _paper_line(ax, time_headway, v_range, None)
     for j, (model, v) in enumerate(validation_by_model.items()):
         v = v[v["density"].notna() & v["flow"].notna()]

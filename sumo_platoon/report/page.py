@@ -165,7 +165,8 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
         ("collisions (platoon)", f"{_e(s.get('collisions', '-'))} ({_e(s.get('platoon_collisions', '-'))})"),
         ("follower headway min / max", f"{_num(s.get('headway_min'), '.4f')} / {_num(s.get('headway_max'), '.4f')} s"),
         ("max |v - v_d(x)|", _num(s.get("max_speed_error"), ".4f", "m/s")),
-        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|", _num(last.get("max_speed_error"), ".4f", "m/s")),
+        (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|",
+         _num(last.get("max_speed_error"), ".4f", "m/s")),
         ("last vehicle: final headway", _num(last.get("headway_final"), ".4f", "s")),
         ("max |u|", _num(s.get("max_abs_accel"), ".3f", "m/s^2")),
         ("min gap (bumper to bumper)", _num(s.get("min_gap"), ".3f", "m")),
@@ -309,9 +310,12 @@ def _verdicts_by_model_html(runs: dict[str, RunFolder]) -> str:
     rows = []
     for m, v in checked.items():
         by = {r.detector: r for r in v.itertuples()}
-        cells = "".join(f'<td class=nowrap title="{_e(by[d].reason)}">{_badge(by[d].verdict)} '
-                        f'{_num(100 * (by[d].flow_target_err if by[d].kind == "E1" else by[d].density_target_err), "+.1f", "%")}'
-                        "</td>" if d in by else "<td>-</td>" for d in dets)
+
+        def cell(r):
+            err = r.flow_target_err if r.kind == "E1" else r.density_target_err
+            return f'<td class=nowrap title="{_e(r.reason)}">{_badge(r.verdict)} {_num(100 * err, "+.1f", "%")}</td>'
+
+        cells = "".join(cell(by[d]) if d in by else "<td>-</td>" for d in dets)
         rows.append(f"<tr><td>{_e(m)}</td>{cells}</tr>")
     head = "".join(f"<th>{_e(d)}</th>" for d in dets)
     return ("<h2>Detector verdicts by model</h2><p>The checked quantity's error against the target curve Gamma* "

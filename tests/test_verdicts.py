@@ -116,6 +116,8 @@ def test_lemma_1_on_one_branch_fails_and_no_growth_holds():
     assert theorem_verdicts(SCENARIO_1, none)[4][3].state == HOLDS
     sumo = dict(OBSERVED_1, lemma_1=dict(OBSERVED_1["lemma_1"], law_drives=False))
     assert theorem_verdicts(SCENARIO_1, sumo)[4][3].state == NOT_MET
+    signs = dict(OBSERVED_1, lemma_1=dict(OBSERVED_1["lemma_1"], v_d_moved=True))
+    assert "fixed in time" in theorem_verdicts(SCENARIO_1, signs)[4][3].reason
 
 
 def test_theorem_table_without_trajectories_and_beyond_the_bound():

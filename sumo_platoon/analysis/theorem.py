@@ -39,15 +39,19 @@ def delta_by_vehicle(chunks) -> pd.DataFrame:
     return both.sort_values("index", kind="stable")
 
 
+#: What rounding alone adds to a delta of positions along kilometres of road [m or m/s].
+ROUNDING = 1e-6
+
+
 def step_tolerance(step_length: float, v_sup: float, lipschitz: float) -> float:
-    """How much one step can add to delta at a kink of v_d: 2 M dt sup v_d [m/s].
+    """How much one step can add to delta at a kink of v_d: 2 M dt sup v_d [m/s], plus :data:`ROUNDING`.
 
     The feedforward y v_d'(x) is the slope at the start of the step; when the
     step crosses a kink the slope changes by at most 2M over at most dt sup v_d
     metres, so e1 picks up at most that much (the leader of scenario 1: 0.038
     against 2 * 0.02 * 0.1 * 20 = 0.08).
     """
-    return 2.0 * float(lipschitz) * float(step_length) * float(v_sup)
+    return 2.0 * float(lipschitz) * float(step_length) * float(v_sup) + ROUNDING
 
 
 def lemma_1(per_vehicle: pd.DataFrame, tolerance: float) -> dict:
@@ -89,4 +93,6 @@ def observed(summary: dict, g: Guarantees, per_vehicle: pd.DataFrame | None = No
         out["max_delta0"] = g.max_delta0
         out["delta_grew"] = bool(logged_max_delta > g.max_delta0 * (1 + 1e-9) + 1e-9)
         out["lemma_1"] = lemma_1(per_vehicle, step_tolerance(step_length or 0.0, g.v_sup, g.lipschitz))
+        # speed signs moved v_d during the run: the lemma is about a v_d fixed in time
+        out["lemma_1"]["v_d_moved"] = bool(summary.get("limit_changes"))
     return out

@@ -193,9 +193,14 @@ def theorem_verdicts(g: Mapping, observed: Mapping | None = None) -> list[Theore
 
 
 def _law_absent(obs: dict) -> Verdict | None:
-    if (obs.get("lemma_1") or {}).get("law_drives", True):
-        return None
-    return Verdict(NOT_MET, "the paper's law did not drive this platoon (SUMO's own model did)", "not-met")
+    """Not met when the lemma's setting is not the run's: SUMO's own model drove, or v_d moved in time."""
+    lemma = obs.get("lemma_1") or {}
+    if not lemma.get("law_drives", True):
+        return Verdict(NOT_MET, "the paper's law did not drive this platoon (SUMO's own model did)", "not-met")
+    if lemma.get("v_d_moved"):
+        return Verdict(NOT_MET, "the speed limits changed during the run: the lemma is for a v_d fixed in time",
+                       "not-met")
+    return None
 
 
 def _lemma_1_row(g: Mapping, obs: dict | None) -> TheoremRow:

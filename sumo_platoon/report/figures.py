@@ -406,9 +406,9 @@ def delta_figure(per_vehicle: pd.DataFrame, tolerance: float, title: str | None 
     ax.plot(i, d0, "_", ms=9, mew=1.5, color=PALETTE["black"], label="delta_i(t0), first logged sample")
     for mask, colour, label in ((~grew, PALETTE["blue"], "largest delta_i(t): within Lemma 1"),
                                 (grew & sliding, PALETTE["orange"], "largest delta_i(t): grew while switching branch "
-                                                                    "(sliding, predicted)"),
+                                                                    "(sliding)"),
                                 (grew & ~sliding, PALETTE["vermillion"], "largest delta_i(t): grew on one branch "
-                                                                         "(fails)")):
+                                                                         "alone")):
         if mask.any():
             ax.plot(i[mask], dm[mask], "o", ms=4, color=colour, label=label)
     ax.set_yscale("symlog", linthresh=max(1e-3, tolerance / 4))

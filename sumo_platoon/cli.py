@@ -91,11 +91,11 @@ def _verdict_status(entries: dict | None, strict: bool) -> int:
     """The exit status of the steady-state check: 1 only with ``--strict`` and a detector that fails."""
     from .analysis.verdicts import FAILS
 
-    if entries:
-        print(f"detectors: {entries['verdict']}" + (f" (fails: {', '.join(entries['failed'])})"
-                                                     if entries["failed"] else ""))
-    failed = bool(entries) and entries.get("verdict") == FAILS
-    return EXIT_FAILED if strict and failed else EXIT_OK
+    if not entries or "verdict" not in entries:   # no detectors, or a summary from before the verdicts
+        return EXIT_OK
+    print(f"detectors: {entries['verdict']}" + (f" (fails: {', '.join(entries['failed'])})"
+                                                 if entries["failed"] else ""))
+    return EXIT_FAILED if strict and entries["verdict"] == FAILS else EXIT_OK
 
 
 def cmd_compare(args) -> int:

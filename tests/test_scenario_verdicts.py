@@ -58,3 +58,21 @@ def test_a_run_that_ends_before_the_platoon_passes_says_not_reached(tmp_path, ca
     assert "platoon vehicles passed it before the run ended at 60 s" in printed
     summary = json.loads((out / "summary.json").read_text())["validation"]
     assert summary["verdict"] == "not reached" and not summary["passed"] and summary["failed"] == []
+
+
+@pytest.mark.slow
+def test_strict_exits_1_on_a_real_failure_and_run_validate_check_agree(tmp_path, capsys):
+    """SUMO's Krauss drives the short work zone: nowhere on the target curve, so its detectors fail."""
+    from conftest import SHORT
+
+    out = tmp_path / "krauss"
+    args = ["run", str(SHORT), "--out", str(out), "--no-progress", "--set", "controller.model=krauss"]
+    assert main(args) == 0                      # the run itself went well
+    summary = json.loads((out / "summary.json").read_text())["validation"]
+    assert summary["verdict"] == "fails" and summary["failed"]
+    assert main([*args, "--strict"]) == 1
+    assert main(["validate", str(out)]) == 0 and main(["validate", str(out), "--strict"]) == 1
+    capsys.readouterr()
+    assert main(["check", str(SHORT), "--run", str(out), "--strict", "--set", "controller.model=krauss"]) == 1
+    printed = capsys.readouterr().out
+    assert "the paper's law did not drive this platoon" in printed and "fails" in printed

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
-from sumo_platoon.io.run_folder import FolderLock, FolderTransaction, RunFolderError
+from sumo_platoon.io.transaction import FolderLock, FolderTransaction, RunFolderError
 
 from processes import ROOT, one_run, running_phase, staging_of, start, summary_of, wait_until
 
@@ -99,7 +99,7 @@ def test_the_lock_keeps_a_second_holder_off_and_goes_with_its_holder(tmp_path):
     first.release()
     assert not (tmp_path / ".run.lock").exists()
     # a holder that dies lets go (the kernel drops a flock with its process)
-    code = "from sumo_platoon.io.run_folder import FolderLock as L; import os; L(__import__('pathlib').Path(%r)).acquire(); os._exit(0)"
+    code = "from sumo_platoon.io.transaction import FolderLock as L; import os; L(__import__('pathlib').Path(%r)).acquire(); os._exit(0)"
     subprocess.run([sys.executable, "-c", code % str(tmp_path / "run")], check=True,
                    env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert (tmp_path / ".run.lock").exists()   # left behind by the dead holder ...

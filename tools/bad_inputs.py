@@ -139,7 +139,7 @@ def _run_folder(broken: str | None = None, text: str = "{ not json"):
 
 def _locked(folder: Path):
     """A setup holding the lock of ``{out}`` as a run writing it would."""
-    from sumo_platoon.io.run_folder import FolderLock
+    from sumo_platoon.io.transaction import FolderLock
 
     lock = FolderLock(folder / "out")
     lock.acquire()

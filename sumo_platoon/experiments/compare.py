@@ -26,7 +26,7 @@ import pandas as pd
 from ..analysis import comparison as cm
 from ..io.files import write_csv, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
-from ..io.run_folder import FolderTransaction
+from ..io.transaction import FolderTransaction
 from ..io.trajectories import read_trajectories
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..sumo.child import ChildProcesses, run_child
@@ -195,7 +195,7 @@ def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None =
     """Run every model on ``scenario`` and write comparison.csv and comparison.md under ``out_dir``.
 
     The comparison folder is a transaction like a run folder
-    (:class:`~sumo_platoon.io.run_folder.FolderTransaction`, marker
+    (:class:`~sumo_platoon.io.transaction.FolderTransaction`, marker
     ``comparison.csv``): an existing one is replaced whole only with
     ``force``.  On SIGINT or SIGTERM the running model's process ends as
     interrupted, the models not run get a row saying so, and the tables are

@@ -52,7 +52,7 @@ import pandas as pd
 from ..io.files import parquet_available, write_csv, write_json, write_parquet
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
-from ..io.run_folder import FolderLock, RunFolderError, target_path
+from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
 from ..sumo.child import ChildProcesses, result_path_of, run_child
 

@@ -114,6 +114,11 @@ def write_parquet(path: Path, df) -> None:
     _write_atomic(path, lambda tmp: df.to_parquet(tmp, index=False))
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write bytes (a PNG) atomically."""
+    _write_atomic(path, lambda tmp: tmp.write_bytes(data))
+
+
 @contextlib.contextmanager
 def signals_deferred():
     """Hold SIGINT/SIGTERM back while a chunk is written, so a file never ends mid-chunk.

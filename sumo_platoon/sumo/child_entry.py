@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..io.files import write_json
 from ..io.interrupts import as_interrupted, file_size_limit_as_error, signals_raise
-from ..io.run_folder import RunFolderError
+from ..io.transaction import RunFolderError
 from ..scenario import ScenarioError, load_scenario, validate
 from .child import result_path_of
 from .hooks import default_hooks, hooks_by_name

@@ -13,7 +13,7 @@ order:
 
 :meth:`Run.finish` closes SUMO and the files and writes the summary
 (:func:`build_summary`).  :func:`run_scenario` drives the three inside a
-transaction on the run folder (:mod:`sumo_platoon.io.run_folder`: a lock, a
+transaction on the run folder (:mod:`sumo_platoon.io.transaction`: a lock, a
 staging folder, one move into place) and turns every way a run can end into
 a ``status`` of ``completed``, ``failed`` or ``interrupted`` with a
 ``reason`` (:data:`REASONS`), a ``cause`` and the ``phase`` it ended in.
@@ -31,7 +31,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.metrics import RunningStats
-from ..analysis.theorem import max_delta, observed
+from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, observed
 from ..control.delay import SOURCE_NAMES
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
@@ -39,7 +39,7 @@ from ..control.theorem import assess
 from ..io.files import OutputError, write_csv, write_json, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
-from ..io.run_folder import FolderTransaction
+from ..io.transaction import FolderTransaction
 from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, relocated_command, sumo_command
@@ -497,13 +497,13 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     stops the run cleanly with status ``failed``, reason ``plugin_error``.
 
     The run is a transaction on ``out_dir``
-    (:class:`~sumo_platoon.io.run_folder.FolderTransaction`): it is written
+    (:class:`~sumo_platoon.io.transaction.FolderTransaction`): it is written
     in a staging folder beside it and moved into place when it ends, with a
     ``summary.json`` whose ``status`` is completed, failed or interrupted.
     An existing run folder is replaced only with ``force``; a mistake in the
     scenario raises :class:`~sumo_platoon.scenario.ScenarioError` and leaves
     ``out_dir`` as it was; a folder that cannot be written raises
-    :class:`~sumo_platoon.io.run_folder.RunFolderError`.  ``isolate`` runs
+    :class:`~sumo_platoon.io.transaction.RunFolderError`.  ``isolate`` runs
     SUMO in a forked process that this one supervises
     (:mod:`sumo_platoon.sumo.isolate`: signals act in every phase; the
     hooks' objects then run in that process).
@@ -577,9 +577,9 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
                                             "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    logged = max_delta(_until(iter_trajectory_columns(p.out_dir, ["time", "e1", "e2"]),
-                              run.until["time"] if run.until else None))
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, logged)}
+    per_vehicle = delta_by_vehicle(_until(iter_trajectory_columns(p.out_dir, ["time", *DELTA_COLUMNS]),
+                                          run.until["time"] if run.until else None))
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, per_vehicle, dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary

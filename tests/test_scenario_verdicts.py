@@ -70,7 +70,7 @@ def test_strict_exits_1_on_a_real_failure_and_run_validate_check_agree(tmp_path,
     assert main(args) == 0                      # the run itself went well
     summary = json.loads((out / "summary.json").read_text())["validation"]
     assert summary["verdict"] == "fails" and summary["failed"]
-    assert main([*args, "--strict"]) == 1
+    assert main([*args, "--strict", "--force"]) == 1   # the same run again, replacing the first
     assert main(["validate", str(out)]) == 0 and main(["validate", str(out), "--strict"]) == 1
     capsys.readouterr()
     assert main(["check", str(SHORT), "--run", str(out), "--strict", "--set", "controller.model=krauss"]) == 1

@@ -35,7 +35,7 @@ import threading
 import time
 from pathlib import Path
 
-from ..io.files import write_json
+from ..io.files import signals_deferred, write_json
 
 #: [s] how long an ended command waits for a child to write its interrupted run before killing it.
 GRACE_S = 15.0
@@ -50,7 +50,8 @@ class ChildProcesses:
         self.stopping = False
 
     def start(self, cmd: list[str], **kwargs) -> subprocess.Popen:
-        with self._lock:
+        # a signal inside Popen itself would leave the child unknown here, running on its own
+        with self._lock, signals_deferred():
             if self.stopping:
                 raise InterruptedError("the command is stopping: no new child process")
             proc = subprocess.Popen(cmd, process_group=0, **kwargs)
@@ -119,16 +120,18 @@ def run_child(spec: dict, spec_path: Path, children: ChildProcesses | None = Non
     # the child finds this package even where it is not installed (a Dask worker on a shared folder)
     env["PYTHONPATH"] = os.pathsep.join([_package_root()] + [p for p in [env.get("PYTHONPATH")] if p])
     group = children if children is not None else ChildProcesses()
-    proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], env=env, stdout=subprocess.PIPE,
-                       stderr=subprocess.PIPE, text=True)
+    proc = None
     try:
+        proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
         stdout, stderr = proc.communicate()
     except BaseException:
         if children is None:
-            group.terminate()
+            group.terminate()   # every child of the group, this one too (also when Popen was cut short)
         raise
     finally:
-        group.done(proc)
+        if proc is not None:
+            group.done(proc)
     return read_result(result_path, proc.returncode, stderr or stdout)
 
 

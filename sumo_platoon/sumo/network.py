@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.files import signals_deferred
+
 
 class NetworkError(ValueError):
     """A network file or a route that cannot be used."""
@@ -60,14 +62,20 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
         raise NetworkError("; ".join(problems))
     cmd = [sumo_binary("netconvert"), "--node-files", str(nodes), "--edge-files", str(edges),
            "--output-file", str(out), "--no-warnings", "true", *extra_args]
+    proc = None
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)   # killed if waiting for it is interrupted
-    except BaseException:
+        with signals_deferred():   # a signal inside Popen itself would leave netconvert running on its own
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout, stderr = proc.communicate()
+    except BaseException:   # a signal (the command stops): netconvert stops with it
+        if proc is not None:
+            proc.kill()
+            proc.wait()
         out.unlink(missing_ok=True)
         raise
     if proc.returncode != 0 or not out.exists():
         out.unlink(missing_ok=True)
-        raise NetworkError(f"netconvert failed on {nodes} / {edges}: {tool_errors(proc.stderr or proc.stdout)}")
+        raise NetworkError(f"netconvert failed on {nodes} / {edges}: {tool_errors(stderr or stdout)}")
     return out
 
 

@@ -107,6 +107,8 @@ def check_outcome(code: int, err: str, out: Path) -> None:
         assert not out.exists()
     else:
         summary = one_run(out)
+        # a bug in the run's (forked) process shows here, not on this process's stderr
+        assert summary.get("reason") not in ("error", "crashed"), summary["cause"]
         if summary["status"] == "completed":
             pd.read_csv(out / "trajectories.csv")
 

@@ -102,6 +102,8 @@ MAX_SPEED = 200.0
 MAX_GAIN = 1000.0
 #: [s] the longest sensor delay or actuator lag.
 MAX_DELAY = 60.0
+#: [m/s^2] the hardest braking a scenario may assume (beyond a crash test's).
+MAX_DECEL = 1000.0
 
 
 def headway_ok(v):
@@ -215,10 +217,10 @@ class PlatoonTable:
                              "let the platoon move, as a whole, off a lane that ends or is closed on the route")
     move_before: float = key(400.0, positive, "m",
                              "how far before the end of a closed lane the platoon may start its move")
-    move_decel: float = key(4.5, positive, "m/s^2",
+    move_decel: float = key(4.5, up_to(MAX_DECEL), "m/s^2",
                             "braking the platoon may use to wait for a gap before a closed lane's end, "
                             "and that the gap check assumes for everybody")
-    safety_decel: float | None = key(None, non_negative, "m/s^2",
+    safety_decel: float | None = key(None, at_most(MAX_DECEL), "m/s^2",
                                      "collision-avoidance speed cap (0: off); omitted: 9 with the radar, off otherwise")
 
     def vehicle_ids(self) -> list[str]:

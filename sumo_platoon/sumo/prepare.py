@@ -14,6 +14,7 @@ import numpy as np
 from ..control.profile import ProfileError, SpeedProfile
 from ..control.target import PlacementError, check_fits, initial_state
 from ..scenario import PlatoonTable, Scenario, ScenarioError
+from ..scenario.schema import MAX_SPEED
 from .closure import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
@@ -74,6 +75,10 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
                                                     sc.simulation.integrator, sc.controller.action_step_length)
         except RuntimeError as exc:
             raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
+    if np.max(y0) > MAX_SPEED:   # a perturbation dv on top of the speed
+        j = int(np.argmax(y0))
+        raise ScenarioError([f"{src}: [platoon]{where}.perturbations: vehicle {j + 1} starts at {y0[j]:g} m/s: "
+                             f"an initial speed must be <= {MAX_SPEED:g} m/s"])
     try:
         check_fits(x0, y0, pl.vehicle_length, geometry.length)
     except PlacementError as exc:

@@ -82,7 +82,7 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
 def tool_errors(output: str, most: int = 3) -> str:
     """A SUMO tool's reasons: its ``Error:`` lines (the first ``most``), else its last line."""
     lines = [ln.strip() for ln in (output or "").splitlines() if ln.strip()]
-    errors = [ln[len("Error:"):].strip() for ln in lines if ln.startswith("Error:")]
+    errors = [ln[len("Error:"):].strip().rstrip(".") for ln in lines if ln.startswith("Error:")]
     if errors:
         more = f" (and {len(errors) - most} more)" if len(errors) > most else ""
         return "; ".join(errors[:most]) + more

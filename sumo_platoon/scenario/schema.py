@@ -277,7 +277,7 @@ class ControllerTable:
                               "exact value after one step of SUMO's position update")
     overrides: tuple[LawOverrideTable, ...] = key((), None, "",
                                                   "list of {vehicle, <law key> = value} tables for single vehicles")
-    action_step_length: float | None = key(None, positive, "s",
+    action_step_length: float | None = key(None, up_to(MAX_DELAY), "s",
                                            "SUMO's models only: how often the driver decides, their reaction "
                                            "time (vType actionStepLength, a whole number of steps); omitted: "
                                            "every step. The paper's law ignores it ([sensor] delay is its own)")

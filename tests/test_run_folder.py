@@ -167,3 +167,30 @@ def test_a_second_run_into_a_folder_being_written_gets_one_line_and_exit_2(tmp_p
     traj = pd.read_parquet(out / "trajectories.parquet")
     assert traj["vehicle"].nunique() == 100 and len(traj) == s["trajectory_rows"]
     assert summary_of(out)["steps"] == 4499
+
+
+@pytest.mark.slow
+def test_sigterm_during_a_comparison_keeps_its_table_and_ends_the_model_process(tmp_path):
+    import signal
+
+    from processes import alive, descendants
+
+    out = tmp_path / "cmp"
+    proc = start(["compare", str(ROOT / "tests" / "data" / "short.toml"), "--out", str(out), "--no-progress",
+                  "--models", "paper", "krauss", "idm", "--end", "60"])
+
+    def second_model_runs():
+        staging = staging_of(out)
+        return staging is not None and (staging / "paper" / "summary.json").exists() and bool(descendants(proc.pid))
+
+    wait_until(second_model_runs, proc, timeout=120, what="the second model's run")
+    kids = descendants(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in err
+    assert not any(alive(k) for k in kids)
+    table = pd.read_csv(out / "comparison.csv")
+    assert list(table["model"]) == ["paper", "krauss", "idm"]
+    assert table["status"].iloc[0] == "completed" and set(table["status"].iloc[1:]) == {"interrupted"}
+    assert one_run(out / "paper")["status"] == "completed"
+    assert staging_of(out) is None and not (tmp_path / ".cmp.lock").exists()

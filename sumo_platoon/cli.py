@@ -23,6 +23,8 @@ def overrides_from_args(args) -> dict:
         out["simulation.end"] = args.end
     if getattr(args, "start", None) is not None:
         out["controller.initial_state"] = args.start
+    if getattr(args, "sumocfg", None) is not None:   # relative to where the command runs
+        out["network.sumocfg"] = str(Path(args.sumocfg).resolve())
     from .scenario import parse_assignments
 
     try:
@@ -65,13 +67,30 @@ def _f(v, digits):
     return "-" if v is None else f"{v:.{digits}f}"
 
 
+def gui_options(args):
+    """The sumo-gui options of ``run`` (None: headless); ``--delay``, ``--gui-settings``, ``--gui-keep`` imply ``--gui``."""
+    from .sumo.gui import GuiOptions
+
+    if not (args.gui or args.delay is not None or args.gui_settings or args.gui_keep):
+        return None
+    if args.delay is not None and args.delay < 0:
+        raise SystemExit(_usage_error(f"--delay {args.delay}: must be >= 0 ms"))
+    if args.gui_settings and not Path(args.gui_settings).is_file():
+        raise SystemExit(_usage_error(f"--gui-settings {args.gui_settings}: file not found"))
+    return GuiOptions(delay_ms=args.delay or 0.0, settings=args.gui_settings, keep=args.gui_keep)
+
+
 def cmd_run(args) -> int:
     from .scenario import load_scenario
+    from .sumo.gui import display_problem
     from .sumo.run import run_scenario, run_succeeded
 
+    gui = gui_options(args)
+    if gui is not None and display_problem():
+        return _usage_error(display_problem())
     sc = load_scenario(args.scenario, overrides_from_args(args))
     out = Path(args.out)
-    summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=args.gui)
+    summary = run_scenario(sc, out, progress=not args.no_progress, backend=args.backend, gui=gui or False)
     print(f"run folder: {out}")
     print(format_summary(summary))
     if (out / "validation.csv").exists():
@@ -216,7 +235,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
                      help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
-    run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (through traci)")
+    run.add_argument("--gui", action="store_true",
+                     help="show the run in sumo-gui (through traci), members coloured by the law's branch")
+    run.add_argument("--delay", type=float, metavar="MS", help="sumo-gui's delay between steps [ms] (implies --gui)")
+    run.add_argument("--gui-settings", metavar="FILE", help="a sumo-gui settings file (implies --gui)")
+    run.add_argument("--gui-keep", action="store_true",
+                     help="leave the sumo-gui window open at the end; the command returns when it is closed "
+                          "(implies --gui)")
+    run.add_argument("--sumocfg", metavar="FILE",
+                     help="a SUMO configuration: override [network] sumocfg (its net, traffic, times, options)")
     run.set_defaults(func=cmd_run)
 
     sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
@@ -253,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--start", choices=["shared", "equilibrium"],
                       help="override [controller] initial_state: SUMO models start from the paper's initial "
                            "state (shared) or on their own steady-state gap (equilibrium)")
+    cmp_.add_argument("--sumocfg", metavar="FILE", help="a SUMO configuration: override [network] sumocfg")
     cmp_.add_argument("--no-progress", action="store_true", help="no per-model progress lines")
     cmp_.set_defaults(func=cmd_compare)
     return parser

@@ -6,8 +6,11 @@
 - :mod:`.target`   the target curve Gamma* and the platoon's initial state
 - :mod:`.theorem`  the theorem's hypotheses and bounds, and the steady state q = 1/T, k = 1/(T v_d)
 - :mod:`.safety`   speed caps that keep a vehicle able to stop in time
+- :mod:`.user_law` your own law in place of the paper's, imported by name and checked
+- :mod:`.laws`     example laws for ``[controller] law`` (a linear constant-time-headway ACC)
 """
-from .law import (DECAY_LAWS, LINEAR, MODE_NAMES, SATURATED, SPACING, SPEED, SUMO_DRIVEN, TANH, Feedback,
+from .law import (CAPPED, DECAY_LAWS, LEADER, LINEAR, MODE_NAMES, SATURATED, SPACING, SPEED, SUMO_DRIVEN, TANH,
+                  Feedback,
                   decay_flow, decay_rate, delta, generalized_feedback, predecessor_states, spacing_error,
                   step_exact_speeds, switched_feedback)
 from .options import LAW_KEYS, Actuator, ControlOptions, Sensor
@@ -18,7 +21,7 @@ from .theorem import (Guarantees, assess, control_bound, deltas, distance_to_tar
                       steady_spacing)
 
 __all__ = [
-    "DECAY_LAWS", "LINEAR", "MODE_NAMES", "SATURATED", "SPACING", "SPEED", "SUMO_DRIVEN", "TANH", "Feedback",
+    "CAPPED", "DECAY_LAWS", "LEADER", "LINEAR", "MODE_NAMES", "SATURATED", "SPACING", "SPEED", "SUMO_DRIVEN", "TANH", "Feedback",
     "decay_flow", "decay_rate", "delta", "generalized_feedback", "predecessor_states", "spacing_error",
     "step_exact_speeds", "switched_feedback", "LAW_KEYS", "Actuator", "ControlOptions", "Sensor",
     "BlendedProfile", "ProfileError", "SpeedProfile", "cap_speeds", "stopping_speed", "PlacementError",

@@ -18,7 +18,12 @@ SPEED = 0
 SPACING = 1
 #: Code of a vehicle driven by SUMO's own car-following model (nothing commanded).
 SUMO_DRIVEN = 2
-MODE_NAMES = np.array(["speed", "spacing", "sumo"])
+#: Display codes of sumo-gui's colours, never returned by a law: a member with nothing ahead to
+#: follow (the leader), and one whose command a speed cap (safety, lane move) lowered.
+LEADER = 3
+CAPPED = 4
+#: Name of each code (the ``mode`` column of the trajectories holds the first three).
+MODE_NAMES = np.array(["speed", "spacing", "sumo", "leader", "capped"])
 
 
 class Feedback(NamedTuple):

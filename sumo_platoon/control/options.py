@@ -47,6 +47,7 @@ class ControlOptions:
     speed_noise: float = 0.0    # std of the measured speeds [m/s]
     delay: float = 0.0          # sensor delay [s]
     seed: int = 0
+    law: object = None          # a user's law (user_law.UserLaw) in place of the paper's; None: the paper's
 
     @classmethod
     def paper(cls, n: int) -> "ControlOptions":
@@ -62,7 +63,7 @@ class ControlOptions:
     @property
     def paper_feedback(self) -> bool:
         """True when the law itself is the paper's switched feedback, possibly with gains."""
-        return self.linear and not self.standstill and not self.step_exact
+        return self.linear and not self.standstill and not self.step_exact and self.law is None
 
     @property
     def senses_exactly(self) -> bool:

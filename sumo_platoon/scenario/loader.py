@@ -13,8 +13,10 @@ import difflib
 import tomllib
 from pathlib import Path
 
+from ..control.user_law import LawError, import_law
 from .model import Scenario
-from .schema import FILE_LIST_KEYS, REQUIRED, TABLES, keys_of
+from .schema import FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, default, keys_of
+from .sumocfg import SumoConfigError, read_sumocfg
 
 
 class ScenarioError(ValueError):
@@ -130,7 +132,8 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
 
     net = out["network"]
     if net.get("net") is None and (net.get("nodes") is None or net.get("edges") is None):
-        problems.append(f"{source}: [network]: give either 'net' (a .net.xml) or both 'nodes' and 'edges'")
+        problems.append(f"{source}: [network]: give either 'net' (a .net.xml), both 'nodes' and 'edges', "
+                        "or a 'sumocfg' with a net-file")
     if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
         problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
 
@@ -139,6 +142,7 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
     _check_indices(out, n, source, problems)
     _check_detectors(out["detectors"], source, problems)
+    _check_law(out["controller"], source, problems)
 
     sim = out["simulation"]
     if "step_length" in sim and "end" in sim:
@@ -180,6 +184,24 @@ def _check_detectors(cfg: dict, source: str, problems: list[str]) -> None:
         seen.add(det_id)
         if d.get("kind") == "E1" and d.get("length") is not None:
             problems.append(f"{source}: {where}.length: only an E2 has a length (this is an E1)")
+
+
+#: ``[controller]`` keys of the paper's law alone: a user's law leaves them at their defaults.
+_PAPER_LAW_KEYS = ("speed_law", "spacing_law", "speed_scale", "spacing_scale", "spacing_policy", "discretization",
+                   "overrides")
+
+
+def _check_law(cfg: dict, source: str, problems: list[str]) -> None:
+    """A user's law (``[controller] law``) is its own law: the paper's law's settings cannot apply to it."""
+    if not cfg.get("law"):
+        return
+    if cfg.get("model", "paper") != "paper":
+        problems.append(f"{source}: [controller].law: runs in place of the paper's law; it cannot drive "
+                        f"with model = {cfg['model']!r}")
+    for name in _PAPER_LAW_KEYS:
+        if name in cfg and cfg[name] != default(ControllerTable, name):
+            problems.append(f"{source}: [controller].{name}: is a setting of the paper's law; with law = "
+                            f"{cfg['law']!r} only speed_gain and spacing_gain are passed to the law")
 
 
 def _check_platoon(where: str, given: dict, source: str, problems: list[str]) -> dict:
@@ -261,10 +283,16 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     raw = read_toml(path)
     for dotted, value in (overrides or {}).items():
         apply_override(raw, dotted, value)
+    layer_sumocfg(raw, path)
     sc = validate(raw, str(path))
     problems = []
+    if sc.controller.law:
+        try:
+            import_law(sc.controller.law)
+        except LawError as exc:
+            problems.append(f"{path}: [controller].law: {exc}")
     network = {}
-    for name in ("net", "nodes", "edges"):
+    for name in ("sumocfg", "net", "nodes", "edges"):
         rel = getattr(sc.network, name)
         if rel is None:
             continue
@@ -291,6 +319,31 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
 
 #: Keys of older run folders' ``scenario.json`` that this version no longer has.
 _RETIRED = {"detectors": ("spacing_policy", "standstill_gap")}
+
+
+def layer_sumocfg(raw: dict, scenario: Path) -> None:
+    """Fill the scenario keys a ``[network] sumocfg`` gives values for and the scenario does not set.
+
+    The config's files (resolved as SUMO resolves them, against the config's folder) become
+    ``[network] net`` (unless the scenario names a network), ``[traffic] routes`` and ``additional``;
+    its begin, end, step length, seed and ``step-method.ballistic`` the ``[simulation]`` keys.
+    """
+    network = raw.get("network")
+    if not isinstance(network, dict) or not isinstance(network.get("sumocfg"), str):
+        return
+    try:
+        config = read_sumocfg(resolve_file(scenario, network["sumocfg"]))
+        values = config.scenario_values()
+    except SumoConfigError as exc:
+        raise ScenarioError([f"{scenario}: [network].sumocfg: {exc}"]) from None
+    own_network = any(network.get(k) is not None for k in ("net", "nodes", "edges"))
+    for dotted, value in values.items():
+        table, name = dotted.split(".")
+        if dotted == "network.net" and own_network:
+            continue
+        given = raw.setdefault(table, {})
+        if isinstance(given, dict) and name not in given:
+            given[name] = value
 
 
 def scenario_from_dict(data: dict) -> Scenario:
@@ -333,9 +386,12 @@ def parse_assignments(items) -> dict:
 
 
 def apply_override(raw: dict, dotted: str, value) -> None:
-    """Set ``raw[table][key] = value`` for a dotted key ``table.key``."""
+    """Set ``raw[table][key] = value`` for a dotted key ``table.key``; ``None`` removes the key (its default)."""
     parts = dotted.split(".")
     node = raw
     for p in parts[:-1]:
         node = node.setdefault(p, {})
-    node[parts[-1]] = value
+    if value is None:
+        node.pop(parts[-1], None)
+    else:
+        node[parts[-1]] = value

@@ -7,8 +7,9 @@ import numpy as np
 
 from ..control.law import DECAY_LAWS
 from ..control.options import LAW_KEYS, ControlOptions
+from ..control.user_law import import_law
 from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
-                     ProfileTable, RouteTable, SensorTable, SimulationTable, TrafficTable)
+                     ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable)
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class Scenario:
     traffic: TrafficTable
     output: OutputTable
     detectors: DetectorsTable
+    sumo: SumoTable = SumoTable()
     source: str = "<scenario>"
 
     @property
@@ -66,7 +68,7 @@ class Scenario:
             step_exact=c.discretization == "step_exact", ballistic=self.simulation.integrator == "ballistic",
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
-            seed=int(s.seed))
+            seed=int(s.seed), law=import_law(c.law) if c.law else None)
 
     def to_dict(self) -> dict:
         """The resolved scenario as plain data (``scenario.json`` in a run folder)."""

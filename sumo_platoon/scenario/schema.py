@@ -17,6 +17,7 @@ from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, Callable
 
 from ..control.law import DECAY_LAWS
+from .sumocfg import check_sumo_options
 
 
 class _Required:
@@ -107,6 +108,15 @@ def file_list(v):
     return None
 
 
+def law_name(v):
+    # importing it is the loader's part (it reports a module that cannot be imported)
+    module, sep, function = v.partition(":")
+    if not (sep and module and function and all(p.isidentifier() for p in module.split("."))
+            and function.isidentifier()):
+        return 'must name a function as "package.module:function"'
+    return None
+
+
 def time_window(v):
     if not (len(v) == 2 and all(isinstance(w, (int, float)) and not isinstance(w, bool) for w in v)
             and v[0] < v[1]):
@@ -125,6 +135,8 @@ class SimulationTable:
     """``[simulation]``: time and how SUMO runs."""
 
     step_length: float = key(0.1, step_length_ok, "s", "SUMO step length")
+    begin: float = key(0.0, between(0.0, 1e7), "s",
+                       "SUMO's begin time: the platoon departs then (a .sumocfg's begin unless the scenario sets it)")
     end: float = key(REQUIRED, between(0.001, 1e7), "s", "simulation end time")
     integrator: str = key("euler", one_of("euler", "ballistic"), "",
                           "SUMO position update: euler (x += v_new*dt) or ballistic")
@@ -137,8 +149,11 @@ class SimulationTable:
 
 @dataclass(frozen=True)
 class NetworkTable:
-    """``[network]``: an existing ``.net.xml``, or plain nodes and edges for netconvert."""
+    """``[network]``: an existing ``.net.xml``, plain nodes and edges for netconvert, or a SUMO configuration."""
 
+    sumocfg: str | None = key(None, None, "",
+                              "a SUMO configuration (.sumocfg): its net, route and additional files, begin, end, "
+                              "step length, seed and processing options, wherever the scenario does not set them")
     net: str | None = key(None, None, "", "existing .net.xml (relative to the scenario file)")
     nodes: str | None = key(None, None, "", "plain SUMO nodes XML for netconvert")
     edges: str | None = key(None, None, "", "plain SUMO edges XML for netconvert")
@@ -223,6 +238,9 @@ class ControllerTable:
     """``[controller]``: who drives the platoon and, for the paper's law, its settings."""
 
     model: str = key("paper", one_of(*MODELS), "", "who drives the platoon")
+    law: str | None = key(None, law_name, "",
+                          'your own law instead of the paper\'s: "package.module:function" with the signature of '
+                          "switched_feedback (arrays in, accelerations and branch codes out)")
     speed_law: str = key("linear", one_of(*DECAY_LAWS), "", _law_doc("speed"))
     speed_gain: float = key(1.0, positive, "1/s", "decay rate k of the speed error near 0")
     speed_scale: float = key(1.0, positive, "m/s", "e0 of the saturated/tanh speed law (the rate saturates at k*e0)")
@@ -281,6 +299,8 @@ class OutputTable:
     log_every: int = key(1, at_least(1), "", "log every k-th step")
     vehicles: tuple[int, ...] | None = key(None, None, "", "1-based indices of the vehicles to log (omitted: all)")
     csv: bool = key(True, None, "", "write trajectories.csv (false: Parquet only, much cheaper)")
+    fcd: str = key("none", one_of("none", "platoon", "all"), "",
+                   "SUMO's own fcd-output into fcd.xml: of the platoon vehicles, of every vehicle, or none")
 
 
 @dataclass(frozen=True)
@@ -312,11 +332,20 @@ class DetectorsTable:
     density_tolerance: float = key(0.02, positive, "", "relative density error that passes")
 
 
+@dataclass(frozen=True)
+class SumoTable:
+    """``[sumo]``: more of SUMO's own command-line options."""
+
+    options: tuple[str, ...] = key((), check_sumo_options, "",
+                                   'more SUMO options, e.g. ["--threads", "2", "--emission-output", "em.xml"] '
+                                   "(those the run sets itself are refused)")
+
+
 #: The scenario's tables, in the order of a scenario file; ``platoon`` also stands for ``[[platoons]]``.
 TABLES: dict[str, type] = {
     "simulation": SimulationTable, "network": NetworkTable, "route": RouteTable, "platoon": PlatoonTable,
     "profile": ProfileTable, "controller": ControllerTable, "actuator": ActuatorTable, "sensor": SensorTable,
-    "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable,
+    "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable, "sumo": SumoTable,
 }
 
 #: Tables whose list-of-files keys are resolved relative to the scenario file.

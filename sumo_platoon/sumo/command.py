@@ -15,7 +15,7 @@ def sumo_command(p, gui: bool = False) -> list[str]:
     sim = sc.simulation
     routes = ",".join([str(p.routes_path), *sc.traffic.routes])
     cmd = [sumo_binary("sumo-gui" if gui else "sumo"), "--net-file", str(p.net_path), "--route-files", routes,
-           "--begin", "0", "--end", repr(float(sim.end)), "--step-length", repr(float(sim.step_length)),
+           "--begin", _time(sim.begin), "--end", repr(float(sim.end)), "--step-length", repr(float(sim.step_length)),
            "--seed", str(sim.seed),
            "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
            "--collision-output", str(p.out_dir / "collisions.xml"),
@@ -26,6 +26,10 @@ def sumo_command(p, gui: bool = False) -> list[str]:
     if sc.traffic.additional:
         cmd += ["--additional-files", ",".join(sc.traffic.additional)]
     return cmd
+
+
+def _time(t: float) -> str:
+    return "0" if t == 0 else repr(float(t))
 
 
 def merge_list_options(cmd: list[str]) -> list[str]:

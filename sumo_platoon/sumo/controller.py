@@ -67,6 +67,12 @@ class PlatoonState:
     command_speed: np.ndarray  # speed sent to SUMO for the next step [m/s]
     headway: np.ndarray     # (x_ahead - x) / v [s], NaN for the leader
     gap: np.ndarray         # bumper-to-bumper gap [m], NaN for the leader
+    capped: np.ndarray | None = None   # True where a speed cap (safety, lane move) lowered the command
+
+    def mark_capped(self, before: np.ndarray) -> None:
+        """Record the members whose command is now below ``before`` (the command before a cap)."""
+        lowered = self.command_speed < before
+        self.capped = lowered if self.capped is None else self.capped | lowered
 
 
 @dataclass
@@ -95,6 +101,12 @@ class _Platoon:
         self.route_length = float(route_length)
         self.on_lost = on_lost
         self.active = np.ones(self.ids.size, dtype=bool)
+        # collaborators (see PlatoonController); a subclass sets the ones it has
+        self.leader = PlatoonOrder()
+        self.geometry = None
+        self.limits = None
+        self.limit_change_time = 0.0
+        self.lane_moves: list = []
         self.last_state: PlatoonState | None = None
         self.lost: list[tuple[float, str]] = []
         self._listener = None
@@ -175,6 +187,20 @@ class _Platoon:
             headway[np.isnan(spacing)] = np.nan
         return headway, spacing - self._length_ahead
 
+    def headway_gap(self, x, y, ahead):
+        """Headway [s] and bumper gap [m] of each member to what is ahead of it (NaN for the first)."""
+        if ahead.gap_seen is None:
+            return self._headway_gap(x, y, ahead.x)
+        # followers' headway and gap to whatever the radar sees; the platoon's leader has none
+        # in the logs and metrics (they are about the platoon), as with the platoon order
+        with np.errstate(divide="ignore", invalid="ignore"):
+            headway = np.where(y > 0, (ahead.x_seen - x) / y, np.inf)
+        headway[np.isnan(ahead.x_seen)] = np.nan
+        gap = ahead.gap_seen.copy()
+        headway[:1] = np.nan
+        gap[:1] = np.nan
+        return headway, gap
+
     def step(self) -> PlatoonState | None:
         """Members, read, compute, apply for the current SUMO time; None once the platoon is empty."""
         if self._member_list:
@@ -190,6 +216,23 @@ class _Platoon:
 
     def advance(self, time: float, live, x, y) -> PlatoonState:   # pragma: no cover - every subclass has one
         raise NotImplementedError
+
+    def watch_limits(self, time: float) -> None:
+        """Rebuild v_d if a limit of the platoon's lanes changed since the last step."""
+        if self.limits is None:
+            return
+        try:
+            new = self.limits.update(time, self.kernel.lane_limits(self.geometry.lane_ids))
+        except ProfileError as exc:
+            raise SumoError(str(exc)) from None
+        if new is not None:
+            if self.limit_change_time > 0:
+                old = self.profile.frozen() if isinstance(self.profile, BlendedProfile) else self.profile
+                self.profile = BlendedProfile(old, new, time, self.limit_change_time)
+            else:
+                self.profile = new
+        if isinstance(self.profile, BlendedProfile) and self.profile.at(time):
+            self.profile = self.profile.new
 
     def listener(self):
         """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the platoon
@@ -282,23 +325,6 @@ class PlatoonController(_Platoon):
         self.apply(state)
         return state
 
-    def watch_limits(self, time: float) -> None:
-        """Rebuild v_d if a limit of the platoon's lanes changed since the last step."""
-        if self.limits is None:
-            return
-        try:
-            new = self.limits.update(time, self.kernel.lane_limits(self.geometry.lane_ids))
-        except ProfileError as exc:
-            raise SumoError(str(exc)) from None
-        if new is not None:
-            if self.limit_change_time > 0:
-                old = self.profile.frozen() if isinstance(self.profile, BlendedProfile) else self.profile
-                self.profile = BlendedProfile(old, new, time, self.limit_change_time)
-            else:
-                self.profile = new
-        if isinstance(self.profile, BlendedProfile) and self.profile.at(time):
-            self.profile = self.profile.new
-
     def compute(self, time: float, live, x, y) -> PlatoonState:
         """Errors, branch and command for every member, on whole arrays, with the optional caps."""
         ahead = self.leader.ahead(self.kernel, live, x, y)
@@ -307,17 +333,7 @@ class PlatoonController(_Platoon):
         if isinstance(self.profile, BlendedProfile):   # v_d moves in time: feedforward dv_d/dt
             fb = fb._replace(accel=fb.accel + np.where(fb.mode == SPEED, self.profile.time_derivative(x), 0.0))
         command = self.command(y, fb.accel)
-        if ahead.gap_seen is None:
-            headway, gap = self._headway_gap(x, y, ahead.x)
-        else:
-            # followers' headway and gap to whatever the radar sees; the platoon's leader has none
-            # in the logs and metrics (they are about the platoon), as with the platoon order
-            with np.errstate(divide="ignore", invalid="ignore"):
-                headway = np.where(y > 0, (ahead.x_seen - x) / y, np.inf)
-            headway[np.isnan(ahead.x_seen)] = np.nan
-            gap = ahead.gap_seen.copy()
-            headway[:1] = np.nan
-            gap[:1] = np.nan
+        headway, gap = self.headway_gap(x, y, ahead)
         state = PlatoonState(time, live, self._member_number, x, y, v_d, fb, command, headway, gap)
         if self.safety_decel > 0:
             self.cap(state, ahead)
@@ -326,9 +342,10 @@ class PlatoonController(_Platoon):
         return state
 
     def law(self, x, y, v_d, dv_d, x_ahead, y_ahead) -> Feedback:
-        """The feedback: the paper's switched law, eq. (1), or its generalization.
+        """The feedback: the paper's switched law, eq. (1), its generalization, or a user's law.
 
-        With the default options this is exactly :func:`switched_feedback`.
+        With the default options this is exactly :func:`switched_feedback`; with
+        ``options.law`` (``[controller] law``) that function, called with the same arrays.
         Otherwise the law sees the sensor's (noisy, delayed) measurements,
         uses the configured decay laws and spacing policy, and with the
         step-exact option returns the acceleration that puts the active error
@@ -349,6 +366,10 @@ class PlatoonController(_Platoon):
         if not opt.senses_exactly:
             x, y, x_ahead, y_ahead = self.sensor.measure(idx, x, y, x_ahead, y_ahead)
             v_d, dv_d = self.profile(x), self.profile.derivative(x)
+        if opt.law is not None:   # the user's law, on what the sensor measured; the errors logged are the true ones
+            accel, mode = opt.law(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead, opt.speed_gain[idx],
+                                  opt.spacing_gain[idx])
+            return Feedback(accel, mode, e1_true, e2_true)
         fb = generalized_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
                                   opt.speed_law[idx], opt.speed_gain[idx], opt.speed_scale[idx],
                                   opt.spacing_law[idx], opt.spacing_gain[idx], opt.spacing_scale[idx], self.offset)
@@ -387,8 +408,10 @@ class PlatoonController(_Platoon):
                                             self.step_length)
         if capped:
             self.capped_steps += capped
+            before = state.command_speed
             state.command_speed = command
             state.feedback = state.feedback._replace(accel=accel)
+            state.mark_capped(before)
 
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),
@@ -409,9 +432,15 @@ class SumoDrivenController(_Platoon):
 
     Reads and measures exactly like :class:`PlatoonController` (so e1, e2,
     headway and gap are logged against the same v_d(x) and T, with the
-    paper's spacing), but commands nothing: ``accel`` is SUMO's acceleration
-    over the last step and the mode is ``sumo``.  Lane changes are off;
-    SUMO's speed checks stay on.
+    paper's spacing), but commands no speed: ``accel`` is SUMO's acceleration
+    over the last step and the mode is ``sumo``.  SUMO's own lane changes are
+    off and its speed checks stay on.  Wherever SUMO lets a model be driven
+    from outside, it gets the paper's collaborators: the limit watcher (v_d
+    moves with the speed signs, as SUMO's model itself follows the new
+    limits), the planned lane moves of the whole platoon (their gap check and
+    lane-change requests; SUMO's model brakes for the end of its lane by
+    itself) and the radar (the errors, headway and gap are measured to what
+    is ahead on the lane, which SUMO's model follows anyway).
 
     Parameters (beyond those both controllers share)
     ----------
@@ -423,16 +452,24 @@ class SumoDrivenController(_Platoon):
         ``carFollowModel.ccds``): it is set to the limit of each member's
         current lane whenever that limit changes, the step drop SUMO's own
         models see.
+    leader, geometry, limits, limit_change_time, lane_moves
+        As for :class:`PlatoonController`.
     """
 
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
                  step_length: float, depart_x, vehicle_length, *, parameters: dict | None = None,
-                 cruise_parameter: str | None = None, route_length: float = np.inf, on_lost=None):
+                 cruise_parameter: str | None = None, leader=None, geometry=None, limits=None,
+                 limit_change_time: float = 0.0, lane_moves=(), route_length: float = np.inf, on_lost=None):
         super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length,
                          route_length, on_lost)
         self.parameters = dict(parameters or {})
         self.cruise_parameter = cruise_parameter
         self._cruise = np.full(self.ids.size, np.nan)
+        self.leader = leader if leader is not None else PlatoonOrder()
+        self.geometry = geometry
+        self.limits = limits
+        self.limit_change_time = float(limit_change_time)
+        self.lane_moves = list(lane_moves)
 
     def attach(self) -> None:
         self.kernel.keep_lane(self.members)
@@ -440,13 +477,16 @@ class SumoDrivenController(_Platoon):
             self.kernel.set_parameters(self.members, self.parameters)
 
     def advance(self, time: float, live, x, y) -> PlatoonState:
-        x_ahead, y_ahead = PlatoonOrder().ahead(self.kernel, live, x, y)[:2]
+        self.watch_limits(time)
+        for move in self.lane_moves:
+            move.update(self, time, live, x)
+        ahead = self.leader.ahead(self.kernel, live, x, y)
         v_d = self.profile(x)
-        errors = switched_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway, x_ahead, y_ahead)
+        errors = switched_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway, ahead.x, ahead.y)
         accel = self.kernel.read_accel(live)
         fb = Feedback(accel, np.full(live.size, SUMO_DRIVEN, dtype=np.int8), errors.speed_error,
                       errors.spacing_error)
-        headway, gap = self._headway_gap(x, y, x_ahead)
+        headway, gap = self.headway_gap(x, y, ahead)
         state = PlatoonState(time, live, self._member_number, x, y, v_d, fb, np.full(live.size, np.nan),
                              headway, gap)
         self.apply(state)
@@ -465,8 +505,20 @@ class SumoDrivenController(_Platoon):
         self._cruise[idx] = limits
 
     def outcome(self) -> PlatoonOutcome:
-        """SUMO's model watches no limits of ours, makes its own lane decisions and has no cap of ours."""
-        return PlatoonOutcome(lost=list(self.lost))
+        """Limit changes, rebuilt profiles, lane moves and lost members (SUMO's model has no cap of ours)."""
+        w = self.limits
+        return PlatoonOutcome(list(w.changes) if w else [], list(w.rebuilt) if w else [], list(self.lane_moves),
+                              0, list(self.lost))
+
+
+def collaborators(ids, geometry, platoon: PlatoonTable, profile_table: ProfileTable, watch_limits: bool = True):
+    """The leader source, the limit watcher and the planned lane moves a ``[platoon]`` table asks for."""
+    T = platoon.time_headway
+    leader = Radar(ids, T, platoon.sensor_range) if platoon.leader == "radar" else PlatoonOrder()
+    limits = LimitWatcher(geometry, profile_table.ramp_length, T) if watch_limits else None
+    return {"leader": leader, "geometry": geometry, "limits": limits,
+            "limit_change_time": profile_table.limit_change_time,
+            "lane_moves": plan_moves(geometry, platoon.move_before, platoon.move_decel)}
 
 
 def paper_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length: float, depart_x, vehicle_length,
@@ -475,12 +527,18 @@ def paper_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length
                      on_lost=None) -> PlatoonController:
     """The paper's law for one platoon with the collaborators its ``[platoon]`` and ``[profile]`` tables ask for:
     the leader source, the limit watcher, the planned lane moves and the safety cap."""
-    T = platoon.time_headway
-    leader = Radar(ids, T, platoon.sensor_range) if platoon.leader == "radar" else PlatoonOrder()
-    limits = LimitWatcher(geometry, profile_table.ramp_length, T) if watch_limits else None
-    return PlatoonController(kernel, ids, profile, T, step_length, depart_x, vehicle_length, options=options,
-                             leader=leader, geometry=geometry, limits=limits,
-                             limit_change_time=profile_table.limit_change_time,
-                             lane_moves=plan_moves(geometry, platoon.move_before, platoon.move_decel),
+    return PlatoonController(kernel, ids, profile, platoon.time_headway, step_length, depart_x, vehicle_length,
+                             options=options, **collaborators(ids, geometry, platoon, profile_table, watch_limits),
                              safety_decel=safety_decel_for(platoon.safety_decel, platoon.leader),
                              route_length=geometry.length, on_lost=on_lost)
+
+
+def sumo_driven_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length: float, depart_x,
+                           vehicle_length, geometry, platoon: PlatoonTable, profile_table: ProfileTable,
+                           parameters: dict | None = None, cruise_parameter: str | None = None,
+                           on_lost=None) -> SumoDrivenController:
+    """One of SUMO's models for one platoon, with the same collaborators as :func:`paper_controller` (no cap)."""
+    return SumoDrivenController(kernel, ids, profile, platoon.time_headway, step_length, depart_x, vehicle_length,
+                                parameters=parameters, cruise_parameter=cruise_parameter,
+                                **collaborators(ids, geometry, platoon, profile_table),
+                                route_length=geometry.length, on_lost=on_lost)

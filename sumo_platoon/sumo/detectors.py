@@ -385,6 +385,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     platoons = layout.get("platoons") or [_first_platoon_layout(run_dir, sc, layout)]
     intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
     dt = float(sc.simulation.step_length)
+    begin = float(sc.simulation.begin)
     rebuilt = _read_rebuilt(run_dir)
     tables = []
     for pl in platoons:
@@ -397,7 +398,8 @@ def validate_run(run_dir: Path, summary: dict | None = None):
         offset = sc.control_options().spacing_offset(float(pl["vehicle_length"]))
         t = validate_detectors(
             mine, passages, intervals, initial, pl["ids"], pl["x0"], float(pl["time_headway"]),
-            float(pl["vehicle_length"]), run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
+            float(pl["vehicle_length"]), run_begin=begin + dt,
+            run_end=begin + float(summary.get("time_end", 0.0)) + dt,
             flow_tolerance=float(cfg.flow_tolerance), density_tolerance=float(cfg.density_tolerance),
             spacing_offset=offset, v_desired_at=history if history.changes else None)
         tables.append(t.assign(platoon=pl["id"]))

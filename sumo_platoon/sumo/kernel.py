@@ -106,19 +106,27 @@ class SumoKernel:
         self.subscribe = "libsumo" not in getattr(self.sumo, "__name__", "")
         self._subscribed: set[str] = set()
         self._arrived: tuple[float, tuple[str, ...]] | None = None   # (SUMO time, arrived ids) last asked
+        self.process = None   # the SUMO process traci started (None with libsumo)
 
     # --- life cycle -------------------------------------------------------
     def start(self, cmd: list[str]) -> None:
         try:
-            self.sumo.start(cmd)
+            if self.subscribe:
+                # a port of our own: traci then gives up at once when SUMO dies while starting (a sumo-gui
+                # without a display, a bad option) instead of starting it again for a minute
+                self.sumo.start(cmd, port=self.sumo.getFreeSocketPort())
+                self.process = getattr(self.sumo.getConnection(), "_process", None)
+            else:
+                self.sumo.start(cmd)
         except Exception as exc:  # SUMO reports bad options/files as exceptions
             raise SumoError(f"SUMO did not start: {exc}") from None
         self._started = True
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
+        """End the connection; ``wait=False`` leaves a sumo-gui window open (its process is :attr:`process`)."""
         if self._started:
             try:
-                self.sumo.close()
+                self.sumo.close() if wait else self.sumo.close(wait=False)
             except Exception:
                 pass
             self._started = False
@@ -167,6 +175,9 @@ class SumoKernel:
                     v.subscribe(i, (VAR_DISTANCE, VAR_SPEED))
                     self._subscribed.add(i)
             res = v.getAllSubscriptionResults()
+            missing = [i for i in ids if i not in res]
+            if missing:   # gone since the last step: what a getter would say
+                raise self.errors[0](f"Vehicle '{missing[0]}' is not known")
             dist = np.fromiter((res[i][VAR_DISTANCE] for i in ids), float, len(ids))
             speed = np.fromiter((res[i][VAR_SPEED] for i in ids), float, len(ids))
             return dist, speed
@@ -209,6 +220,23 @@ class SumoKernel:
         for i in ids:
             v.setSpeedMode(i, speed_mode)
             v.setLaneChangeMode(i, lane_change_mode)
+
+    def set_colour(self, vehicle: str, rgba) -> None:
+        """Colour one vehicle in sumo-gui (RGBA, 0..255)."""
+        self.sumo.vehicle.setColor(vehicle, tuple(int(c) for c in rgba))
+
+    def move_to(self, vehicle: str, lane_id: str, position: float) -> None:
+        """Put a vehicle on ``lane_id`` at lane position ``position`` [m] (a lateral move, no travel)."""
+        self.sumo.vehicle.moveTo(vehicle, lane_id, float(position))
+
+    def disallowed(self, lane_ids) -> list[tuple[str, ...]]:
+        """The vehicle classes each lane forbids now (a rerouter's closingLaneReroute, ``lane.setDisallowed``)."""
+        get = self.sumo.lane.getDisallowed
+        return [tuple(get(lane)) for lane in lane_ids]
+
+    def vehicle_classes(self, ids) -> list[str]:
+        """SUMO's vehicle class of each vehicle (``passenger``, ``truck``...)."""
+        return [self.sumo.vehicle.getVehicleClass(i) for i in ids]
 
     def read_accel(self, ids) -> np.ndarray:
         """SUMO's acceleration of each vehicle over the last step [m/s^2]."""

@@ -58,6 +58,15 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     return out
 
 
+def _open_net(path: Path):
+    """A network file to parse: a gzip-compressed one (``.net.xml.gz``, as SUMO reads them) is unpacked on the fly."""
+    if path.suffix == ".gz":
+        import gzip
+
+        return gzip.open(path)
+    return path
+
+
 @dataclass
 class Lane:
     id: str
@@ -88,7 +97,7 @@ class Network:
         path = Path(path)
         net = cls(path)
         try:
-            for _, el in ET.iterparse(path, events=("end",)):
+            for _, el in ET.iterparse(_open_net(path), events=("end",)):
                 if el.tag == "edge":
                     lanes = [Lane(ln.get("id"), int(ln.get("index")), float(ln.get("speed")),
                                   float(ln.get("length"))) for ln in el.iter("lane")]

@@ -14,6 +14,7 @@ import numpy as np
 from ..control.profile import ProfileError, SpeedProfile
 from ..control.target import PlacementError, check_fits, initial_state
 from ..scenario import PlatoonTable, Scenario, ScenarioError
+from ..scenario.sumocfg import read_sumocfg
 from .closure import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
@@ -114,6 +115,15 @@ def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
         raise ScenarioError([f"{sc.source}: [network]/[route]: {exc}"]) from None
 
 
+def own_additional(sc: Scenario) -> list[str]:
+    """The scenario's own additional files: those its ``.sumocfg`` brings are SUMO's to check, and may hold
+    speed signs anywhere in the network."""
+    if not sc.network.sumocfg:
+        return list(sc.traffic.additional)
+    from_config = set(read_sumocfg(sc.network.sumocfg).files("additional-files"))
+    return [f for f in sc.traffic.additional if f not in from_config]
+
+
 def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     """Build the network, the profiles and the platoons; write the route file into ``out_dir``."""
     out_dir = Path(out_dir)
@@ -121,10 +131,11 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     net_path, net = read_network(sc, out_dir)
     several = len(sc.platoons) > 1
     platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "") for pl in sc.platoons]
-    problems = check_additional(sc.traffic.additional, net, platoons[0].geometry.edges) + check_apart(platoons)
+    problems = check_additional(own_additional(sc), net, platoons[0].geometry.edges) + check_apart(platoons)
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
-    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model)
+    routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
+                               depart=sc.simulation.begin)
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

@@ -13,13 +13,14 @@ def vtype_id(pp, several: bool) -> str:
     return f"{pp.config.id}_type" if several else "platoon_type"
 
 
-def write_routes(path: Path, platoons, model: str = "paper") -> Path:
-    """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time 0.
+def write_routes(path: Path, platoons, model: str = "paper", *, depart: float) -> Path:
+    """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time ``depart`` [s].
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
     """
     several = len(platoons) > 1
+    when = "0" if depart == 0 else repr(float(depart))
     lines = ["<routes>"]
     for pp in platoons:
         attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config).items())
@@ -31,7 +32,7 @@ def write_routes(path: Path, platoons, model: str = "paper") -> Path:
         for vid, ki, p, y in zip(pp.ids, k, pos, pp.y0):
             edges = " ".join(geometry.edges[ki:])
             lines.append(
-                f'    <vehicle id={quoteattr(vid)} type={vtype} depart="0" departPos="{p:.9f}" '
+                f'    <vehicle id={quoteattr(vid)} type={vtype} depart="{when}" departPos="{p:.9f}" '
                 f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
                 f'<route edges="{edges}"/></vehicle>')
     lines.append("</routes>")

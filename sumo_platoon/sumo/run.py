@@ -31,17 +31,20 @@ from ..analysis.metrics import RunningStats
 from ..analysis.theorem import max_delta, observed
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
+from ..control.user_law import LawError
 from ..control.theorem import assess
 from ..io.files import write_csv, write_json, write_text
 from ..io.progress import Progress
 from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, sumo_command
-from .controller import PlatoonController, SumoDrivenController, paper_controller
+from .controller import paper_controller, sumo_driven_controller
+from .gui import BranchColours, GuiOptions
 from .hooks import RunHook, default_hooks
 from .kernel import SumoError, SumoKernel
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
+from .sumocfg import scenario_arguments
 
 
 class VehicleLost(SumoError):
@@ -76,16 +79,19 @@ def make_controller(kernel: SumoKernel, sc: Scenario, pp: PreparedPlatoon, on_lo
     pl, dt = pp.config, sc.simulation.step_length
     if not sc.paper_law:
         spec = SUMO_MODELS[sc.controller.model]
-        return SumoDrivenController(kernel, pp.ids, pp.profile, pl.time_headway, dt, pp.depart_x, pl.vehicle_length,
-                                    parameters=spec.vehicle_parameters(pl), cruise_parameter=spec.cruise_parameter,
-                                    route_length=pp.geometry.length, on_lost=on_lost)
+        return sumo_driven_controller(kernel, pp.ids, pp.profile, dt, pp.depart_x, pl.vehicle_length, pp.geometry,
+                                      pl, sc.profile, parameters=spec.vehicle_parameters(pl),
+                                      cruise_parameter=spec.cruise_parameter, on_lost=on_lost)
     return paper_controller(kernel, pp.ids, pp.profile, dt, pp.depart_x, pl.vehicle_length, pp.geometry, pl,
                             sc.profile, options=sc.control_options(pl), on_lost=on_lost)
 
 
 def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
-    """The law's settings the theorem's figures are computed for (the paper's law alone for SUMO's models)."""
-    return sc.control_options(pp.config) if sc.paper_law else ControlOptions.paper(len(pp.ids))
+    """The law's settings the theorem's figures are computed for (the paper's law alone for SUMO's models
+    and for a user's law: the theorem is about the paper's)."""
+    if sc.paper_law and not sc.controller.law:
+        return sc.control_options(pp.config)
+    return ControlOptions.paper(len(pp.ids))
 
 
 class TrajectoryLog:
@@ -144,16 +150,18 @@ class Run:
     """One scenario run.  ``start()``, then ``step()`` while it returns True, then ``finish()``.
 
     ``hooks`` are :class:`~sumo_platoon.sumo.hooks.RunHook` instances (None:
-    :func:`~sumo_platoon.sumo.hooks.default_hooks`).  ``gui`` runs sumo-gui
-    through traci (``backend`` is then ``"traci"``).
+    :func:`~sumo_platoon.sumo.hooks.default_hooks`).  ``gui`` (True or a
+    :class:`~sumo_platoon.sumo.gui.GuiOptions`) runs sumo-gui through traci
+    (``backend`` is then ``"traci"``), the members coloured by the law's branch.
     """
 
     def __init__(self, sc: Scenario, out_dir: Path, *, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False, hooks=None):
+                 gui=False, hooks=None):
         self.scenario = sc
         self.out_dir = Path(out_dir)
-        self.gui = gui
-        self.backend = "traci" if gui else backend
+        self.gui = GuiOptions() if gui is True else (gui or None)
+        self.backend = "traci" if self.gui else backend
+        self.colours = None
         self.hooks = default_hooks() if hooks is None else list(hooks)
         # called every step: only the hooks that do something after a step
         self.stepping = [h for h in self.hooks if type(h).after_step is not RunHook.after_step]
@@ -175,9 +183,10 @@ class Run:
         write_json(p.out_dir / "scenario.json", sc.to_dict())
         write_csv(p.out_dir / "profile.csv", _profile_frame(p.platoons[0].profile))
         self.kernel = kernel = SumoKernel(self.backend)
-        cmd = merge_list_options(sumo_command(p, gui=self.gui) + [a for h in self.hooks for a in h.sumo_args(p)])
+        cmd = merge_list_options(sumo_command(p, gui=bool(self.gui)) + [a for h in self.hooks for a in h.sumo_args(p)])
+        cmd += scenario_arguments(p, cmd)
         if self.gui:
-            cmd += ["--start", "true", "--quit-on-end", "true"]
+            cmd += self.gui.arguments()
         self.cmd = cmd
         self.controllers = [make_controller(kernel, sc, pp, self._lost) for pp in p.platoons]
         self.guarantees = [assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
@@ -206,6 +215,8 @@ class Run:
             raise SumoError(f"SUMO did not insert {len(missing)} platoon vehicle(s), first {missing[0]}; see sumo.log")
         for c in self.controllers:
             c.attach()
+        if self.gui:
+            self.colours = BranchColours(kernel)
         _call_hooks(self.hooks, "on_start", self.p, kernel, passthrough=kernel.errors)
         self.t_loop, self.cpu_loop = wallclock.perf_counter(), wallclock.process_time()
 
@@ -230,6 +241,8 @@ class Run:
         live = [st for st in states if st is not None]
         if not live:
             return False
+        if self.colours is not None:
+            self.colours.show(live)
         for st, run_stats in zip(states, self.stats):
             if st is not None:
                 run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
@@ -264,7 +277,7 @@ class Run:
         self.bar.close()
         self.log.writer.close()
         self.sumo_version = self.kernel.version()
-        self.kernel.close()
+        self.kernel.close(wait=not (self.gui and self.gui.keep))
 
     def finish(self, status: str, cause: str) -> dict:
         """Write vehicles.csv, the limit changes and summary.json; return the summary."""
@@ -279,10 +292,11 @@ class Run:
 
 
 def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False, hooks=None) -> dict:
+                 gui=False, hooks=None) -> dict:
     """Run a checked scenario; write the run folder; return the summary dict.
 
-    ``gui`` runs sumo-gui through traci.  ``hooks`` are
+    ``gui`` (True or a :class:`~sumo_platoon.sumo.gui.GuiOptions`) runs sumo-gui through traci;
+    with ``keep`` the call returns once the window is closed.  ``hooks`` are
     :class:`~sumo_platoon.sumo.hooks.RunHook` instances (None: the default
     hooks, SUMO's detectors and the steady-state check); an exception in one
     stops the run cleanly with status ``plugin_error``.  A mistake in the
@@ -307,6 +321,8 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     except PluginError as exc:
         run.status, run.cause = "plugin_error", f"at t = {_time_or_nan(run.kernel):.2f} s in {exc}"
         (run.out_dir / "plugin_error.txt").write_text("".join(traceback.format_exception(exc.exc)))
+    except LawError as exc:
+        run.status, run.cause = "plugin_error", f"at t = {_time_or_nan(run.kernel):.2f} s: {exc}"
     except run.kernel.errors as exc:
         run.status, run.cause = "sumo_error", f"SUMO error at t = {_time_or_nan(run.kernel):.2f} s: {exc}"
     except VehicleLost as exc:
@@ -319,6 +335,9 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
         run.close()
         _restore_sigterm(old_term)
     summary = run.finish(run.status, run.cause)
+    if run.kernel.process is not None and run.gui and run.gui.keep:
+        print("sumo-gui stays open: close its window to end the run", file=sys.stderr)
+        run.kernel.process.wait()
     if failure is not None:
         raise failure
     return summary

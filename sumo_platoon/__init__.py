@@ -14,7 +14,7 @@ The layers, each depending only on those above it:
 The public API is importable from here and loaded on first use, so that
 ``import sumo_platoon`` stays cheap:
 
-- :func:`attach_platoon`, :func:`run_scenario`, :func:`load_scenario`,
+- :func:`attach_platoon`, :func:`write_platoon_routes`, :func:`run_scenario`, :func:`load_scenario`,
   :func:`switched_feedback`, :class:`SpeedProfile`, :class:`Scenario`,
   :class:`ControlOptions`.
 """
@@ -27,6 +27,7 @@ __version__ = "0.2.0"
 #: Public name -> the module that defines it.
 _API = {
     "attach_platoon": "sumo_platoon.sumo.plugin",
+    "write_platoon_routes": "sumo_platoon.sumo.plugin",
     "run_scenario": "sumo_platoon.sumo.run",
     "load_scenario": "sumo_platoon.scenario.loader",
     "Scenario": "sumo_platoon.scenario.model",

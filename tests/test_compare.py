@@ -77,7 +77,7 @@ def test_sumo_models_drive_and_their_acceleration_is_logged(comparison):
 
 
 def test_a_failing_model_gets_a_row_with_the_reason(tmp_path):
-    row = run_model(tmp_path / "missing.toml", "idm", tmp_path / "idm")
+    (row,) = run_model(tmp_path / "missing.toml", "idm", tmp_path / "idm")
     assert row["status"] == "failed"
     assert "scenario file not found" in row["cause"]
 

@@ -28,12 +28,13 @@ from ..io.files import write_csv, write_text
 from ..io.trajectories import read_trajectories
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..sumo.child import run_child
-from ..sumo.detectors import run_scenario_of
+from ..sumo.detectors import LAYOUT_FILE, run_scenario_of
 from ..sumo.models import ALL_MODELS, EMISSION_CLASS
 
 #: comparison.csv columns: (name, header in comparison.md, digits, meaning with unit).
 COLUMNS = [
-    ("model", "model", None, "[controller] model"),
+    ("model", "model", None, "[controller] model, or the function of [controller] law"),
+    ("platoon", "platoon", None, "the platoon's id (one row per platoon)"),
     ("status", "status", None, "run status (completed, collision, sumo_error, failed, ...)"),
     ("collisions", "collisions", 0, "distinct colliding pairs SUMO reported"),
     ("headway_min_s", "h min [s]", 3, "smallest follower time headway (x_ahead - x)/v"),
@@ -66,9 +67,26 @@ COLUMN_NAMES = [c[0] for c in COLUMNS]
 COMPARE_HOOKS = ["detectors", "emissions"]
 
 
-def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None = None) -> dict:
-    """Run one model in its own process and return its comparison row."""
-    spec = {"scenario": str(scenario), "overrides": dict(overrides or {}) | {"controller.model": model},
+def is_law(model: str) -> bool:
+    """A comparison entry that names a user's law (``package.module:function``), not a model."""
+    return ":" in model
+
+
+def model_overrides(model: str) -> dict:
+    """The scenario overrides that make ``model`` drive: one of SUMO's models, the paper's law, or a user's law."""
+    if is_law(model):
+        return {"controller.model": "paper", "controller.law": model}
+    return {"controller.model": model, "controller.law": None}   # None: the paper's own law
+
+
+def run_folder_name(model: str) -> str:
+    """The folder of one entry under the comparison folder: the model, or the law's function name."""
+    return model.rsplit(":", 1)[-1] if is_law(model) else model
+
+
+def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None = None) -> list[dict]:
+    """Run one model in its own process and return its comparison rows, one per platoon."""
+    spec = {"scenario": str(scenario), "overrides": dict(overrides or {}) | model_overrides(model),
             "out_dir": str(run_dir), "hooks": COMPARE_HOOKS}
     t0 = wallclock.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sumo_platoon_compare_") as tmp:
@@ -76,17 +94,16 @@ def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None 
     wall = wallclock.perf_counter() - t0
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
-        return failed_row(model, result.get("error") or f"the run's process ended with exit code "
-                                                       f"{result.get('exit')} and wrote no summary.json")
+        return [failed_row(model, result.get("error") or f"the run's process ended with exit code "
+                                                        f"{result.get('exit')} and wrote no summary.json")]
     import json
 
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     try:
-        row = model_row(model, run_dir, summary)
+        rows = model_rows(model, run_dir, summary)
     except Exception as exc:  # a run that wrote nothing usable still gets a row
-        row = failed_row(model, f"metrics failed: {type(exc).__name__}: {exc}")
-    row["wall_s"] = wall
-    return row
+        rows = [failed_row(model, f"metrics failed: {type(exc).__name__}: {exc}")]
+    return [row | {"wall_s": wall} for row in rows]
 
 
 def failed_row(model: str, reason: str) -> dict:
@@ -95,15 +112,19 @@ def failed_row(model: str, reason: str) -> dict:
     return row
 
 
-def emission_totals(tripinfo: Path) -> dict:
-    """Sum of fuel [mg], CO2 [mg] and distance driven [m] over the trips in a tripinfo file."""
+def emission_totals(tripinfo: Path, prefix: str = "") -> dict:
+    """Sum of fuel [mg], CO2 [mg] and distance driven [m] over the trips in a tripinfo file.
+
+    ``prefix`` keeps the vehicles whose id starts with it (one platoon's ``<id>.``; background
+    traffic is left out then).
+    """
     fuel = co2 = dist = 0.0
     n = 0
     for _, el in ET.iterparse(tripinfo):
         if el.tag != "tripinfo":
             continue
         em = el.find("emissions")
-        if em is not None:
+        if em is not None and el.get("id", "").startswith(prefix):
             fuel += float(em.get("fuel_abs", "nan"))
             co2 += float(em.get("CO2_abs", "nan"))
             dist += float(el.get("routeLength", "nan"))
@@ -112,38 +133,68 @@ def emission_totals(tripinfo: Path) -> dict:
     return {"fuel_mg": fuel, "co2_mg": co2, "distance_m": dist, "trips": n}
 
 
-def model_row(model: str, run_dir: Path, summary: dict) -> dict:
-    """Every comparison metric of one finished run folder."""
+def model_rows(model: str, run_dir: Path, summary: dict) -> list[dict]:
+    """Every comparison metric of one finished run folder, one row per platoon."""
+    sc = run_scenario_of(run_dir)
     traj = read_trajectories(run_dir)
+    knots = platoon_profiles(run_dir)
+    validation = next((pd.read_csv(run_dir / n) for n in ("validation.csv", "detectors.csv")
+                       if (run_dir / n).is_file()), None)   # the passage-based flow first, SUMO's intervals else
+    tripinfo = run_dir / "tripinfo.xml"
+    several = len(sc.platoons) > 1
+    rows = []
+    for pl in sc.platoons:
+        mine = traj[traj["vehicle"].str.startswith(pl.id + ".")] if several else traj
+        emissions = emission_totals(tripinfo, prefix=pl.id + ".") if tripinfo.is_file() else None
+        rows.append(platoon_row(model, pl, mine, knots.get(pl.id, knots[None]), summary,
+                                _platoon_table(validation, pl.id), emissions,
+                                string_ratio_applies(model, sc)))
+    return rows
+
+
+def platoon_profiles(run_dir: Path) -> dict:
+    """Each platoon's initial v_d knots (``detectors.json``), and under None the run's ``profile.csv``."""
+    import json
+
     profile = pd.read_csv(run_dir / "profile.csv")
-    zone_start, zone_end, zone_limit = cm.zone_from_profile(profile["x"], profile["v_desired"])
+    out = {None: (profile["x"].to_numpy(), profile["v_desired"].to_numpy())}
+    layout = run_dir / LAYOUT_FILE
+    if layout.is_file():
+        for pl in json.loads(layout.read_text(encoding="utf-8")).get("platoons") or []:
+            out[pl["id"]] = (np.asarray(pl["knots_x"], dtype=float), np.asarray(pl["knots_v"], dtype=float))
+    return out
+
+
+def _platoon_table(table: pd.DataFrame | None, platoon: str):
+    """The rows of a detector table about one platoon (a table without a platoon column is about the first)."""
+    if table is None or "platoon" not in table.columns:
+        return table
+    return table[table["platoon"] == platoon]
+
+
+def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detectors, emissions,
+                string_ratio: bool) -> dict:
+    """The comparison metrics of one platoon's trajectories."""
+    zone_start, zone_end, zone_limit = cm.zone_from_profile(*knots)
     h_min, h_max = cm.follower_headway_band(traj)
     rms, e_max = cm.speed_error_rms_max(traj)
     decel, jerk = cm.max_deceleration_and_jerk(traj)
     tt = cm.zone_travel_times(traj, zone_start, zone_end)
-    T = float(summary.get("time_headway") or math.nan)
-    flow = math.nan
-    for name in ("validation.csv", "detectors.csv"):  # the passage-based flow first, SUMO's intervals else
-        if (run_dir / name).is_file():
-            flow = cm.zone_flow_from_detectors(pd.read_csv(run_dir / name), zone_start, zone_end)
-            break
+    flow = cm.zone_flow_from_detectors(detectors, zone_start, zone_end) if detectors is not None else math.nan
     fuel = co2 = math.nan
-    tripinfo = run_dir / "tripinfo.xml"
-    if tripinfo.is_file():
-        tot = emission_totals(tripinfo)
-        fuel = cm.per_vehicle_km(tot["fuel_mg"], tot["distance_m"])
-        co2 = cm.per_vehicle_km(tot["co2_mg"], tot["distance_m"])
+    if emissions is not None:
+        fuel = cm.per_vehicle_km(emissions["fuel_mg"], emissions["distance_m"])
+        co2 = cm.per_vehicle_km(emissions["co2_mg"], emissions["distance_m"])
     return {
-        "model": model, "status": summary.get("status"), "collisions": summary.get("collisions"),
+        "model": model, "platoon": pl.id, "status": summary.get("status"), "collisions": summary.get("collisions"),
         "headway_min_s": h_min, "headway_max_s": h_max, "ttc_min_s": cm.min_time_to_collision(traj),
         "speed_error_rms_mps": rms, "speed_error_max_mps": e_max,
         "zone_entry_overspeed_mps": cm.worst_entry_overspeed(traj, zone_start, zone_limit),
         "decel_max_mps2": decel, "jerk_max_mps3": jerk,
         "zone_travel_time_mean_s": float(tt.mean()) if len(tt) else math.nan,
         "zone_travel_time_std_s": float(tt.std(ddof=0)) if len(tt) else math.nan,
-        "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / T,
-        "string_stability_ratio": cm.string_stability_ratio(traj)
-        if string_ratio_applies(model, run_scenario_of(run_dir)) else math.nan,
+        "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / pl.time_headway,
+        "string_stability_ratio": cm.string_stability_ratio(traj) if string_ratio else math.nan,
         "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.get("cause") or "",
     }
 
@@ -161,7 +212,7 @@ def string_ratio_applies(model: str, sc: Scenario) -> bool:
     disturbance) and only when the scenario has a disturbance (without one,
     delta is the ramp's own small error).
     """
-    return model == "paper" and has_perturbations(sc)
+    return (model == "paper" or is_law(model)) and has_perturbations(sc)
 
 
 def _cell(value, digits) -> str:
@@ -176,7 +227,8 @@ def _cell(value, digits) -> str:
 
 def markdown_table(df: pd.DataFrame) -> str:
     """comparison.csv as a Markdown table (one row per model)."""
-    cols = [c for c in COLUMNS if c[0] in df.columns]
+    one_platoon = "platoon" in df.columns and df["platoon"].nunique() <= 1
+    cols = [c for c in COLUMNS if c[0] in df.columns and not (one_platoon and c[0] == "platoon")]
     lines = ["| " + " | ".join(c[1] for c in cols) + " |", "|" + "---|" * len(cols)]
     for _, r in df.iterrows():
         lines.append("| " + " | ".join(_cell(r[c[0]], c[2]) for c in cols) + " |")
@@ -186,20 +238,19 @@ def markdown_table(df: pd.DataFrame) -> str:
 def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None = None,
             log=print) -> pd.DataFrame:
     """Run every model on ``scenario`` and write comparison.csv and comparison.md under ``out_dir``."""
-    models = list(models or ALL_MODELS)
-    unknown = [m for m in models if m not in ALL_MODELS]
-    if unknown:
-        raise ScenarioError([f"--models: unknown model(s) {', '.join(unknown)}; allowed: {', '.join(ALL_MODELS)}"])
     sc = load_scenario(scenario, overrides)  # a scenario mistake is reported once, before any run
+    models = list(models or (ALL_MODELS + ([sc.controller.law] if sc.controller.law else [])))
+    check_models(models, scenario)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for m in models:
         log(f"[{m}] running ...")
-        row = run_model(Path(scenario), m, out_dir / m, overrides)
+        mine = run_model(Path(scenario), m, out_dir / run_folder_name(m), overrides)
+        row = mine[0]
         log(f"[{m}] {row['status']}" + (f": {row['cause']}" if row.get("cause") else "")
             + (f" ({row['wall_s']:.1f} s)" if "wall_s" in row else ""))
-        rows.append(row)
+        rows += mine
     df = pd.DataFrame(rows)
     for c in COLUMN_NAMES + ["wall_s"]:
         if c not in df.columns:
@@ -208,6 +259,27 @@ def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None =
     write_csv(out_dir / "comparison.csv", df)
     write_text(out_dir / "comparison.md", comparison_markdown(df, sc))
     return df
+
+
+def check_models(models: list[str], scenario: Path) -> None:
+    """Every entry is one of :data:`ALL_MODELS` or an importable law ``package.module:function``."""
+    problems = []
+    unknown = [m for m in models if not is_law(m) and m not in ALL_MODELS]
+    if unknown:
+        problems.append(f"--models: unknown model(s) {', '.join(unknown)}; allowed: {', '.join(ALL_MODELS)}, "
+                        "or a law as package.module:function")
+    for m in models:
+        if is_law(m):
+            try:
+                load_scenario(scenario, model_overrides(m))
+            except ScenarioError as exc:
+                problems += [f"--models {m}: {p}" for p in exc.problems]
+    names = [run_folder_name(m) for m in models]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        problems.append(f"--models: two entries would share the run folder {', '.join(twice)}")
+    if problems:
+        raise ScenarioError(problems)
 
 
 def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:
@@ -227,6 +299,11 @@ def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:
         "",
     ]
     lines += [f"- `{name}` ({header}): {doc}" for name, header, _, doc in COLUMNS]
+    laws = [m for m in df["model"].unique() if isinstance(m, str) and is_law(m)]
+    if laws:
+        lines += ["", "Laws: " + ", ".join(f"`{m}`" for m in laws) + " drive the platoon through the same "
+                  "controller as the paper's law (`[controller] law`), with its own switch and gains; v_d(x) is "
+                  "the same ramp."]
     lines += ["", "String ratio: " + (
         "only the paper's law has one: SUMO's models are not on the paper's target curve, so their "
         "delta = max(|e1|, |e2|) is their steady offset from it, not a disturbance."

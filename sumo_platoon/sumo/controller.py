@@ -40,6 +40,7 @@ from .closure import plan_moves
 from .kernel import SumoError, SumoKernel, step_listener
 from .leaders import PlatoonOrder, Radar
 from .limits import LimitWatcher
+from .permissions import ClosureWatcher
 
 #: [m/s^2] the collision-avoidance cap's braking when ``[platoon] safety_decel`` is omitted and
 #: the radar is on (other traffic can cut in, far outside the theorem's non-collision bound)
@@ -84,6 +85,11 @@ class PlatoonOutcome:
     lane_moves: list = field(default_factory=list)        # LaneMove records
     capped_steps: int = 0                                 # member-steps the safety cap lowered a command
     lost: list = field(default_factory=list)              # (time [s], vehicle id) of members lost
+    closures: list = field(default_factory=list)          # LaneClosure records: SUMO closed or opened a lane
+
+
+class _Empty(Exception):
+    """Every member has left the simulation (found while reading)."""
 
 
 class _Platoon:
@@ -107,6 +113,7 @@ class _Platoon:
         self.limits = None
         self.limit_change_time = 0.0
         self.lane_moves: list = []
+        self.closures = None   # a ClosureWatcher: SUMO's own lane closures during the run
         self.last_state: PlatoonState | None = None
         self.lost: list[tuple[float, str]] = []
         self._listener = None
@@ -153,29 +160,41 @@ class _Platoon:
         of the route's end at the last step.
         """
         arrived = self.kernel.arrived_ids_at(time)
-        if not arrived:
-            return
+        if arrived:
+            self._gone(list(arrived), time)
+
+    def _gone(self, gone: list, time: float) -> None:
+        """Members no longer in SUMO: arrived if they were at their route's end at the last step, else lost."""
         st = self.last_state
         if st is not None:
-            gone = np.isin(st.ids, list(arrived))
-            early = gone & (st.x + st.speed * self.step_length * 2 + 1.0 < self.route_length)
+            was = np.isin(st.ids, gone)
+            early = was & (st.x + st.speed * self.step_length * 2 + 1.0 < self.route_length)
             lost = [str(v) for v in st.ids[early]]
             if lost:
                 self._lose(lost, time)
-        self.drop(arrived)
+        self.drop(gone)
 
     def read(self):
-        """Ids, route positions [m] and speeds [m/s] of the members; vanished members are lost first."""
+        """Ids, route positions [m] and speeds [m/s] of the members.
+
+        Members SUMO no longer knows (a script that stepped SUMO more than once
+        since the last :meth:`step`) arrived or were lost, by the same rule as :meth:`leave`.
+        """
         while True:
             try:
                 dist, speed = self.kernel.read_motion(self._member_list)
                 return self._members, self._member_depart_x + dist, speed
             except self.kernel.errors:
                 present = set(self.kernel.vehicle_ids())
-                lost = [str(i) for i in self._members if i not in present]
-                if not lost:
+                gone = [str(i) for i in self._members if i not in present]
+                if not gone:
                     raise
-                self._lose(lost, self.kernel.time())
+                if self.last_state is None:   # never seen driving: nothing says it arrived
+                    self._lose(gone, self.kernel.time())
+                else:
+                    self._gone(gone, self.kernel.time())
+                if not self._member_list:
+                    raise _Empty() from None
 
     def _headway_gap(self, x, y, x_ahead):
         """Time headway (x_ahead - x)/v [s] and bumper gap [m] to the member ahead (NaN for the first)."""
@@ -186,6 +205,10 @@ class _Platoon:
             headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
             headway[np.isnan(spacing)] = np.nan
         return headway, spacing - self._length_ahead
+
+    def closure_records(self) -> list:
+        """The lane closures SUMO made on the platoon's route (empty without a closure watcher)."""
+        return list(self.closures.records) if self.closures is not None else []
 
     def headway_gap(self, x, y, ahead):
         """Headway [s] and bumper gap [m] of each member to what is ahead of it (NaN for the first)."""
@@ -209,7 +232,11 @@ class _Platoon:
         if not self._member_list:
             self.last_state = None
             return None
-        live, x, y = self.read()
+        try:
+            live, x, y = self.read()
+        except _Empty:
+            self.last_state = None
+            return None
         state = self.advance(time, live, x, y)
         self.last_state = state
         return state
@@ -276,6 +303,9 @@ class PlatoonController(_Platoon):
         decays like exp(-t).
     lane_moves : sequence of LaneMove
         Planned moves of the whole platoon off a closed lane.
+    closures : ClosureWatcher, optional
+        Plans the lanes again when SUMO closes one during the run (a
+        rerouter's ``closingLaneReroute``, ``lane.setDisallowed``).
     safety_decel : float
         [m/s^2] collision-avoidance cap on the commanded speed: never faster
         than the speed from which the member can stop behind the vehicle
@@ -290,7 +320,7 @@ class PlatoonController(_Platoon):
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
                  step_length: float, depart_x, vehicle_length, *, options: ControlOptions | None = None,
                  leader=None, geometry=None, limits=None, limit_change_time: float = 0.0, lane_moves=(),
-                 safety_decel: float = 0.0, route_length: float = np.inf, on_lost=None):
+                 closures=None, safety_decel: float = 0.0, route_length: float = np.inf, on_lost=None):
         super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length,
                          route_length, on_lost)
         n = self.ids.size
@@ -300,6 +330,7 @@ class PlatoonController(_Platoon):
         self.limits = limits
         self.limit_change_time = float(limit_change_time)
         self.lane_moves = list(lane_moves)
+        self.closures = closures
         self.safety_decel = float(safety_decel)
         self.capped_steps = 0
         self.offset = opt.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
@@ -317,8 +348,10 @@ class PlatoonController(_Platoon):
 
     # --- one step ------------------------------------------------------------------------------
     def advance(self, time: float, live, x, y) -> PlatoonState:
-        """Limits, lane moves, compute, apply (after :meth:`step` has read the members)."""
+        """Limits, closures, lane moves, compute, apply (after :meth:`step` has read the members)."""
         self.watch_limits(time)
+        if self.closures is not None:
+            self.closures.update(self, time)
         for move in self.lane_moves:
             move.update(self, time, live, x)
         state = self.compute(time, live, x, y)
@@ -424,7 +457,7 @@ class PlatoonController(_Platoon):
         """Limit changes, rebuilt profiles, lane moves, capped steps and lost members of the run so far."""
         w = self.limits
         return PlatoonOutcome(list(w.changes) if w else [], list(w.rebuilt) if w else [], list(self.lane_moves),
-                              self.capped_steps, list(self.lost))
+                              self.capped_steps, list(self.lost), self.closure_records())
 
 
 class SumoDrivenController(_Platoon):
@@ -459,7 +492,8 @@ class SumoDrivenController(_Platoon):
     def __init__(self, kernel: SumoKernel, vehicle_ids, profile: SpeedProfile, time_headway: float,
                  step_length: float, depart_x, vehicle_length, *, parameters: dict | None = None,
                  cruise_parameter: str | None = None, leader=None, geometry=None, limits=None,
-                 limit_change_time: float = 0.0, lane_moves=(), route_length: float = np.inf, on_lost=None):
+                 limit_change_time: float = 0.0, lane_moves=(), closures=None, route_length: float = np.inf,
+                 on_lost=None):
         super().__init__(kernel, vehicle_ids, profile, time_headway, step_length, depart_x, vehicle_length,
                          route_length, on_lost)
         self.parameters = dict(parameters or {})
@@ -470,6 +504,7 @@ class SumoDrivenController(_Platoon):
         self.limits = limits
         self.limit_change_time = float(limit_change_time)
         self.lane_moves = list(lane_moves)
+        self.closures = closures
 
     def attach(self) -> None:
         self.kernel.keep_lane(self.members)
@@ -478,6 +513,8 @@ class SumoDrivenController(_Platoon):
 
     def advance(self, time: float, live, x, y) -> PlatoonState:
         self.watch_limits(time)
+        if self.closures is not None:
+            self.closures.update(self, time)
         for move in self.lane_moves:
             move.update(self, time, live, x)
         ahead = self.leader.ahead(self.kernel, live, x, y)
@@ -508,27 +545,34 @@ class SumoDrivenController(_Platoon):
         """Limit changes, rebuilt profiles, lane moves and lost members (SUMO's model has no cap of ours)."""
         w = self.limits
         return PlatoonOutcome(list(w.changes) if w else [], list(w.rebuilt) if w else [], list(self.lane_moves),
-                              0, list(self.lost))
+                              0, list(self.lost), self.closure_records())
 
 
-def collaborators(ids, geometry, platoon: PlatoonTable, profile_table: ProfileTable, watch_limits: bool = True):
-    """The leader source, the limit watcher and the planned lane moves a ``[platoon]`` table asks for."""
+def collaborators(ids, geometry, platoon: PlatoonTable, profile_table: ProfileTable, watch_limits: bool = True,
+                  network=None):
+    """The leader source, the limit watcher and the planned lane moves a ``[platoon]`` table asks for, and
+    (for a platoon that may change lanes, given its ``network``) the watcher of SUMO's own lane closures."""
     T = platoon.time_headway
     leader = Radar(ids, T, platoon.sensor_range) if platoon.leader == "radar" else PlatoonOrder()
     limits = LimitWatcher(geometry, profile_table.ramp_length, T) if watch_limits else None
+    closures = None
+    if platoon.change_lanes and network is not None:
+        closures = ClosureWatcher(network, geometry.edges, geometry.lane_index[0], platoon.move_before,
+                                  platoon.move_decel, profile_table.ramp_length, T)
     return {"leader": leader, "geometry": geometry, "limits": limits,
             "limit_change_time": profile_table.limit_change_time,
-            "lane_moves": plan_moves(geometry, platoon.move_before, platoon.move_decel)}
+            "lane_moves": plan_moves(geometry, platoon.move_before, platoon.move_decel), "closures": closures}
 
 
 def paper_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length: float, depart_x, vehicle_length,
                      geometry, platoon: PlatoonTable, profile_table: ProfileTable,
                      options: ControlOptions | None = None, watch_limits: bool = True,
-                     on_lost=None) -> PlatoonController:
+                     on_lost=None, network=None) -> PlatoonController:
     """The paper's law for one platoon with the collaborators its ``[platoon]`` and ``[profile]`` tables ask for:
-    the leader source, the limit watcher, the planned lane moves and the safety cap."""
+    the leader source, the limit watcher, the planned lane moves, the closure watcher and the safety cap."""
     return PlatoonController(kernel, ids, profile, platoon.time_headway, step_length, depart_x, vehicle_length,
-                             options=options, **collaborators(ids, geometry, platoon, profile_table, watch_limits),
+                             options=options,
+                             **collaborators(ids, geometry, platoon, profile_table, watch_limits, network),
                              safety_decel=safety_decel_for(platoon.safety_decel, platoon.leader),
                              route_length=geometry.length, on_lost=on_lost)
 
@@ -536,9 +580,9 @@ def paper_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length
 def sumo_driven_controller(kernel: SumoKernel, ids, profile: SpeedProfile, step_length: float, depart_x,
                            vehicle_length, geometry, platoon: PlatoonTable, profile_table: ProfileTable,
                            parameters: dict | None = None, cruise_parameter: str | None = None,
-                           on_lost=None) -> SumoDrivenController:
+                           on_lost=None, network=None) -> SumoDrivenController:
     """One of SUMO's models for one platoon, with the same collaborators as :func:`paper_controller` (no cap)."""
     return SumoDrivenController(kernel, ids, profile, platoon.time_headway, step_length, depart_x, vehicle_length,
                                 parameters=parameters, cruise_parameter=cruise_parameter,
-                                **collaborators(ids, geometry, platoon, profile_table),
+                                **collaborators(ids, geometry, platoon, profile_table, network=network),
                                 route_length=geometry.length, on_lost=on_lost)

@@ -83,3 +83,10 @@ class LimitWatcher:
         self._limits_list = self.limits.tolist()
         self.rebuilt.append((float(time), profile))
         return profile
+
+    def follow(self, time: float, geometry: RouteGeometry, limits, profile: SpeedProfile) -> None:
+        """From now on watch the lanes of ``geometry`` (a lane closure moved the platoon), whose v_d is ``profile``."""
+        self.geometry = geometry
+        self.limits = np.array(limits, dtype=float)
+        self._limits_list = self.limits.tolist()
+        self.rebuilt.append((float(time), profile))

@@ -73,6 +73,15 @@ class Lane:
     index: int
     speed: float   # speed limit [m/s]
     length: float  # [m]
+    allow: str = ""      # the lane's permissions as the .net.xml writes them (space-separated classes)
+    disallow: str = ""
+
+    def forbids(self, vclass: str) -> bool:
+        """Whether the network's own permissions keep ``vclass`` off this lane."""
+        disallow, allow = self.disallow.split(), self.allow.split()
+        if "all" in disallow or vclass in disallow:
+            return True
+        return bool(allow) and "all" not in allow and vclass not in allow
 
 
 @dataclass
@@ -100,7 +109,8 @@ class Network:
             for _, el in ET.iterparse(_open_net(path), events=("end",)):
                 if el.tag == "edge":
                     lanes = [Lane(ln.get("id"), int(ln.get("index")), float(ln.get("speed")),
-                                  float(ln.get("length"))) for ln in el.iter("lane")]
+                                  float(ln.get("length")), ln.get("allow", ""), ln.get("disallow", ""))
+                             for ln in el.iter("lane")]
                     if el.get("function") == "internal":
                         for ln in lanes:
                             net.internal[ln.id] = ln
@@ -171,7 +181,7 @@ class RouteGeometry:
 
 
 def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool = False,
-                   reach: float = 300.0) -> RouteGeometry:
+                   reach: float = 300.0, closed=frozenset()) -> RouteGeometry:
     """Route coordinate of each edge of ``edges`` for a platoon starting on lane ``lane``.
 
     The platoon keeps its lane index where the next edge has it; otherwise it
@@ -180,8 +190,9 @@ def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool
     plans a move of the whole platoon, on that edge, to the nearest lane
     that has one (recorded in ``moves``; the edge's limit is the lower of the
     two lanes'; ``move_lanes`` lists the lanes of each move's target lane, ``reach``
-    [m] upstream and on the next edge).  Raises :class:`NetworkError` naming the first unknown edge,
-    missing lane or missing connection.
+    [m] upstream and on the next edge).  Lanes in ``closed`` (ids of lanes SUMO closed during the
+    run) are driven neither into nor out of.  Raises :class:`NetworkError` naming the first unknown
+    edge, missing lane or missing connection.
     """
     if not edges:
         raise NetworkError("the route has no edges")
@@ -209,6 +220,11 @@ def route_geometry(net: Network, edges: list[str], lane: int, change_lanes: bool
             conns = net.connections.get((e, nxt), [])
             if not conns:
                 raise NetworkError(f"route is not connected: no connection from edge '{e}' to edge '{nxt}'")
+            if closed:
+                conns = [c for c in conns if net.lanes[e][c.from_lane].id not in closed
+                         and net.lanes[nxt][c.to_lane].id not in closed]
+                if not conns:
+                    raise NetworkError(f"every lane from edge '{e}' to edge '{nxt}' is closed")
             mine = [c for c in conns if c.from_lane == cur]
             if not mine and change_lanes:
                 target = min({c.from_lane for c in conns}, key=lambda j: (abs(j - cur), j))

@@ -24,14 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from ..control.options import ControlOptions
-from ..scenario import PlatoonTable, ProfileTable, check_table
+from ..scenario import PlatoonTable, ProfileTable, ScenarioError, check_table, validate
 from .controller import PlatoonController, paper_controller
 from .kernel import SumoError, SumoKernel
 from .network import Network, NetworkError, route_geometry
-from .prepare import speed_profile
+from .prepare import prepare_platoon, speed_profile
+from .routes import write_routes
 
 #: The scenario keys :func:`attach_platoon` takes as keywords, by table.
-PLATOON_SETTINGS = ("leader", "sensor_range", "safety_decel", "change_lanes", "move_before", "move_decel")
+PLATOON_SETTINGS = ("leader", "sensor_range", "safety_decel", "change_lanes", "move_before", "move_decel", "lane")
 PROFILE_SETTINGS = ("ramp_length", "limit_change_time")
 
 
@@ -61,7 +62,9 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
     that inserts them).  The route is the rearmost member's; the others'
     routes must be parts of it.  The network is read from ``net_file`` or
     from SUMO's own ``net-file`` option; v_d is built from the speed limits of
-    the lanes the platoon is on, with ramps of ``ramp_length`` [m].
+    the lanes the platoon is on, with ramps of ``ramp_length`` [m].  Members
+    must drive on the platoon's lane (the rearmost member's); ``lane=INDEX``
+    puts every member on that lane of its edge first.
 
     Parameters
     ----------
@@ -73,7 +76,7 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
         T [s].
     options : ControlOptions, optional
         The law's settings (decay laws, gains, spacing policy, actuator and
-        sensor models); default the paper's law alone.
+        sensor models, a user's law); default the paper's law alone.
     net_file : path, optional
         The ``.net.xml`` (default: the one SUMO was started with).
     watch_limits : bool
@@ -83,8 +86,8 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
     **settings
         Scenario keys with the same meaning and defaults as in a scenario
         file: of ``[platoon]`` ``leader``, ``sensor_range``, ``safety_decel``,
-        ``change_lanes``, ``move_before``, ``move_decel``; of ``[profile]``
-        ``ramp_length``, ``limit_change_time``.
+        ``change_lanes``, ``move_before``, ``move_decel``, ``lane``; of
+        ``[profile]`` ``ramp_length``, ``limit_change_time``.
     """
     kernel = SumoKernel(sumo)
     ids = [str(i) for i in vehicle_ids]
@@ -93,27 +96,98 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
     missing = [i for i in ids if i not in present]
     if missing:
         raise SumoError(f"platoon member(s) not in the simulation yet: {', '.join(missing[:5])}")
+    net, geometry = _geometry(kernel, ids, net_file, platoon, settings.get("lane"))
+    lane_ids, lane_pos = kernel.lane_positions(ids)
+    _one_lane(kernel, ids, geometry, lane_ids, lane_pos, align=settings.get("lane") is not None)
+    depart_x = np.empty(len(ids))
+    dist, _ = kernel.read_motion(ids)
+    for j, (lane, pos) in enumerate(zip(lane_ids, lane_pos)):
+        k = geometry.edges.index(lane.rsplit("_", 1)[0])
+        depart_x[j] = geometry.start[k] + pos - dist[j]
+    profile = speed_profile(geometry, profile_table.ramp_length)
+    controller = paper_controller(kernel, ids, profile, kernel.step_length(), depart_x, kernel.lengths(ids),
+                                  geometry, platoon, profile_table, options=options, watch_limits=watch_limits,
+                                  on_lost=on_lost, network=net)
+    controller.attach()
+    return controller
+
+
+def _geometry(kernel: SumoKernel, ids: list[str], net_file, platoon: PlatoonTable, lane: int | None):
+    """The network and the platoon's route geometry: the rearmost member's route, on its lane or on ``lane``."""
     net_path = Path(net_file) if net_file else Path(kernel.option("net-file"))
     try:
         net = Network.read(net_path)
         route = list(kernel.routes([ids[-1]])[0])
-        _, lanes = kernel.read_location([ids[-1]])
-        geometry = route_geometry(net, route, int(lanes[0]), platoon.change_lanes)
+        if lane is None:
+            lane = int(kernel.read_location([ids[-1]])[1][0])
+        return net, route_geometry(net, route, int(lane), platoon.change_lanes)
     except NetworkError as exc:
         raise SumoError(f"cannot attach the platoon: {exc}") from None
-    lane_ids, lane_pos = kernel.lane_positions(ids)
-    depart_x = np.empty(len(ids))
-    dist, _ = kernel.read_motion(ids)
+
+
+def _one_lane(kernel: SumoKernel, ids, geometry, lane_ids, lane_pos, align: bool) -> None:
+    """Every member on the platoon's lane of its edge: checked, or (``align``) put there with ``moveTo``."""
+    wrong = []
     for j, (lane, pos) in enumerate(zip(lane_ids, lane_pos)):
         edge = lane.rsplit("_", 1)[0]
         if edge not in geometry.edges:
             raise SumoError(f"vehicle '{ids[j]}' is on '{lane}', not on the route of '{ids[-1]}' "
                             f"(attach the platoon while every member is on a normal edge of one route)")
-        k = geometry.edges.index(edge)
-        depart_x[j] = geometry.start[k] + pos - dist[j]
-    profile = speed_profile(geometry, profile_table.ramp_length)
-    controller = paper_controller(kernel, ids, profile, kernel.step_length(), depart_x, kernel.lengths(ids),
-                                  geometry, platoon, profile_table, options=options, watch_limits=watch_limits,
-                                  on_lost=on_lost)
-    controller.attach()
-    return controller
+        want = geometry.lane_ids[geometry.edges.index(edge)]
+        if lane != want:
+            wrong.append((j, lane, want, pos))
+    if wrong and not align:
+        listed = ", ".join(f"'{ids[j]}' on {lane} (not {want})" for j, lane, want, _ in wrong[:5])
+        raise SumoError(f"platoon members on different lanes: {listed}; a platoon drives one lane: give the "
+                        "route file a departLane (write_platoon_routes does), or pass lane=INDEX to put every "
+                        "member on that lane")
+    for j, _, want, pos in wrong:
+        kernel.move_to(ids[j], want, pos)
+        lane_ids[j] = want
+
+
+def write_platoon_routes(path: str | Path, net_file: str | Path, route_edges, vehicles: int, time_headway: float,
+                         leader_position: float, *, depart: float | None = None, **settings) -> list[str]:
+    """Write a SUMO route file that inserts a platoon exactly on its initial state; return its ids, leader first.
+
+    The same file ``sumo-platoon run`` writes: one vType, and every member with its ``departPos``,
+    ``departSpeed``, ``departLane`` and ``insertionChecks="none"`` (SUMO's safe-gap check would
+    otherwise insert one vehicle per step), each on the edge its front bumper is on.  The initial
+    state is the target curve of v_d built from the network's limits (``speed`` gives every member
+    one speed instead), checked to fit on the route.
+
+    Parameters
+    ----------
+    path : path
+        The route file to write.
+    net_file : path
+        The ``.net.xml`` the platoon drives on.
+    route_edges : sequence of str
+        The platoon's route, in driving order.
+    vehicles, time_headway, leader_position
+        n, T [s] and the leader's front bumper along the route [m].
+    depart : float, optional
+        Insertion time [s] (default: ``[simulation] begin``'s default).
+    **settings
+        ``[platoon]`` keys (``id``, ``lane``, ``speed``, ``vehicle_length``, ``perturbations``,
+        ``change_lanes``...) and ``[profile]`` keys (``ramp_length``), with the schema's defaults.
+    """
+    profile_keys = {k: settings.pop(k) for k in PROFILE_SETTINGS if k in settings}
+    raw = {"simulation": {"end": 1.0} | ({} if depart is None else {"begin": float(depart)}),
+           "network": {"net": str(net_file)}, "route": {"edges": list(route_edges)},
+           "platoon": {"vehicles": vehicles, "time_headway": time_headway, "leader_position": leader_position}
+           | settings, "profile": profile_keys}
+    try:
+        sc = validate(raw, "write_platoon_routes")
+    except ScenarioError as exc:
+        raise ValueError("; ".join(exc.problems)) from None
+    try:
+        net = Network.read(Path(net_file))
+    except NetworkError as exc:
+        raise ValueError(f"write_platoon_routes: {exc}") from None
+    try:
+        pp = prepare_platoon(sc, net, sc.platoon)
+    except ScenarioError as exc:
+        raise ValueError("; ".join(exc.problems)) from None
+    write_routes(Path(path), [pp], depart=sc.simulation.begin)
+    return list(pp.ids)

@@ -44,6 +44,7 @@ class Prepared:
     net_path: Path
     platoons: list[PreparedPlatoon]
     routes_path: Path
+    network: Network | None = None   # the network read from net_path
 
 
 def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
@@ -140,4 +141,4 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
         from .equilibrium import write_record
 
         write_record(out_dir, {pp.config.id: pp.equilibrium for pp in platoons if pp.equilibrium})
-    return Prepared(sc, out_dir, net_path, platoons, routes_path)
+    return Prepared(sc, out_dir, net_path, platoons, routes_path, net)

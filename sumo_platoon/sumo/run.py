@@ -74,16 +74,16 @@ def _call_hooks(hooks, method: str, *args, passthrough=()) -> None:
             raise PluginError(h, exc) from exc
 
 
-def make_controller(kernel: SumoKernel, sc: Scenario, pp: PreparedPlatoon, on_lost):
+def make_controller(kernel: SumoKernel, sc: Scenario, pp: PreparedPlatoon, on_lost, network=None):
     """The controller of one prepared platoon; read-only when one of SUMO's own models drives it."""
     pl, dt = pp.config, sc.simulation.step_length
     if not sc.paper_law:
         spec = SUMO_MODELS[sc.controller.model]
         return sumo_driven_controller(kernel, pp.ids, pp.profile, dt, pp.depart_x, pl.vehicle_length, pp.geometry,
                                       pl, sc.profile, parameters=spec.vehicle_parameters(pl),
-                                      cruise_parameter=spec.cruise_parameter, on_lost=on_lost)
+                                      cruise_parameter=spec.cruise_parameter, on_lost=on_lost, network=network)
     return paper_controller(kernel, pp.ids, pp.profile, dt, pp.depart_x, pl.vehicle_length, pp.geometry, pl,
-                            sc.profile, options=sc.control_options(pl), on_lost=on_lost)
+                            sc.profile, options=sc.control_options(pl), on_lost=on_lost, network=network)
 
 
 def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
@@ -188,7 +188,7 @@ class Run:
         if self.gui:
             cmd += self.gui.arguments()
         self.cmd = cmd
-        self.controllers = [make_controller(kernel, sc, pp, self._lost) for pp in p.platoons]
+        self.controllers = [make_controller(kernel, sc, pp, self._lost, p.network) for pp in p.platoons]
         self.guarantees = [assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
                                   theorem_options(sc, pp), self.dt) for pp in p.platoons]
         several = len(p.platoons) > 1
@@ -415,6 +415,9 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     capped = sum(o.capped_steps for o in outcomes)
     if capped:
         summary["safety_capped_steps"] = capped
+    closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
+    if closures:
+        summary["lane_closures"] = closures
 
 
 def _time_or_nan(kernel: SumoKernel) -> float:

@@ -145,11 +145,13 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     _check_law(out["controller"], source, problems)
 
     sim = out["simulation"]
-    if "step_length" in sim and "end" in sim:
-        steps = sim["end"] / sim["step_length"]
+    if "step_length" in sim and "end" in sim and "begin" in sim:
+        begin = sim["begin"]   # SUMO's end is a time, not a duration
+        steps = (sim["end"] - begin) / sim["step_length"]
         if steps < 1:
+            after = f" after begin ({begin:g} s)" if begin else ""
             problems.append(f"{source}: [simulation].end: must be at least one step_length "
-                            f"({sim['step_length']} s), got {sim['end']}")
+                            f"({sim['step_length']} s){after}, got {sim['end']}")
         elif abs(steps - round(steps)) > 1e-6 * max(steps, 1):
             problems.append(f"{source}: [simulation].end: must be a whole number of steps of "
                             f"{sim['step_length']} s, got {sim['end']} ({steps:.3f} steps)")

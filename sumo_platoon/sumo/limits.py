@@ -89,4 +89,7 @@ class LimitWatcher:
         self.geometry = geometry
         self.limits = np.array(limits, dtype=float)
         self._limits_list = self.limits.tolist()
-        self.rebuilt.append((float(time), profile))
+        if self.rebuilt and self.rebuilt[-1][0] == float(time):   # one v_d per instant (a limit changed too)
+            self.rebuilt[-1] = (float(time), profile)
+        else:
+            self.rebuilt.append((float(time), profile))

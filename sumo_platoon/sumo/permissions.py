@@ -31,7 +31,7 @@ class LaneClosure:
     time: float                 # [s]
     lane: str
     closed: bool                # True: closed now; False: opened again
-    replanned: bool             # the platoon's lanes were planned again
+    replanned: bool             # the platoon's lanes changed (False: the closure is not on them)
     move_edges: list            # route edges on which the platoon will move as a whole
     in_time: bool               # the leader can still stop before each new move's lane end at move_decel
     note: str = ""
@@ -99,6 +99,12 @@ class ClosureWatcher:
             geometry = route_geometry(self.net, self.edges, self.lane, True, closed=self.closed)
         except NetworkError as exc:
             self._record(time, changed, False, [], False, f"cannot avoid the closure: {exc}")
+            return
+        old = platoon.geometry
+        if geometry.lane_ids == old.lane_ids and geometry.moves == old.moves:
+            self._record(time, changed, False, [], True, "the platoon's lanes stay open")
+            self.watch(geometry)
+            self._seen = platoon.kernel.disallowed(self._watched)
             return
         started = [m for m in platoon.lane_moves if m.time is not None]
         new = [m for m in plan_moves(geometry, self.move_before, self.move_decel)

@@ -18,7 +18,7 @@ from ..scenario.sumocfg import read_sumocfg
 from .closure import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
-from .speed_signs import check_additional
+from .speed_signs import check_additional, limits_at, read_speed_signs
 
 
 @dataclass
@@ -52,13 +52,19 @@ def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:
     return SpeedProfile.from_limits(geometry.start, geometry.end, geometry.speed_limit, ramp_length)
 
 
-def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "") -> PreparedPlatoon:
-    """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake)."""
+def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "", signs=()) -> PreparedPlatoon:
+    """Geometry, profile and initial state of one platoon (ScenarioError on a user mistake).
+
+    ``signs`` are the variable speed signs of the additional files: those already showing at
+    ``[simulation] begin`` set the limits v_d starts from.
+    """
     src = sc.source
     try:
         geometry = route_geometry(net, list(sc.route.edges), pl.lane, pl.change_lanes)
     except NetworkError as exc:
         raise ScenarioError([f"{src}: [network]/[route]{where}: {exc}"]) from None
+    if signs:
+        geometry.speed_limit = limits_at(signs, geometry.lane_ids, geometry.speed_limit, sc.simulation.begin)
     try:
         profile = speed_profile(geometry, sc.profile.ramp_length)
         profile.check_theorem(pl.time_headway)
@@ -116,6 +122,18 @@ def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
         raise ScenarioError([f"{sc.source}: [network]/[route]: {exc}"]) from None
 
 
+def readable_signs(additional_files) -> list:
+    """The variable speed signs of the additional files that can be read (the others are reported by
+    :func:`~sumo_platoon.sumo.speed_signs.check_additional`)."""
+    signs = []
+    for path in additional_files:
+        try:
+            signs += read_speed_signs(Path(path))
+        except ValueError:
+            pass
+    return signs
+
+
 def own_additional(sc: Scenario) -> list[str]:
     """The scenario's own additional files: those its ``.sumocfg`` brings are SUMO's to check, and may hold
     speed signs anywhere in the network."""
@@ -131,7 +149,9 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     out_dir.mkdir(parents=True, exist_ok=True)
     net_path, net = read_network(sc, out_dir)
     several = len(sc.platoons) > 1
-    platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "") for pl in sc.platoons]
+    signs = readable_signs(sc.traffic.additional)
+    platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "", signs)
+                for pl in sc.platoons]
     problems = check_additional(own_additional(sc), net, platoons[0].geometry.edges) + check_apart(platoons)
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])

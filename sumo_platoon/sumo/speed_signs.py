@@ -14,6 +14,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .network import Network
 
 
@@ -66,3 +68,22 @@ def check_additional(additional_files, net: Network, route_edges) -> list[str]:
     except ValueError as exc:
         return [f"[traffic].additional: {exc}"]
     return [f"[traffic].additional: {p}" for p in check_speed_signs(signs, list(route_edges), known)]
+
+
+def limits_at(signs: list[SpeedSign], lane_ids, limits, time: float):
+    """The limits [m/s] of ``lane_ids`` at ``time`` [s]: ``limits`` (the network's) where a sign shows nothing yet.
+
+    A sign's step at or before ``time`` holds (its last one; speed -1 gives the lane its own limit
+    back), so a work zone signed from the start is part of the initial v_d, not a change at the
+    first step.
+    """
+    out = np.array(limits, dtype=float)
+    index = {lane: k for k, lane in enumerate(lane_ids)}
+    for sign in signs:
+        shown = [speed for t, speed in sorted(sign.steps) if t <= time]
+        if not shown:
+            continue
+        for lane in sign.lanes:
+            if lane in index:
+                out[index[lane]] = shown[-1] if shown[-1] >= 0 else limits[index[lane]]
+    return out

@@ -122,11 +122,11 @@ class SumoKernel:
             raise SumoError(f"SUMO did not start: {exc}") from None
         self._started = True
 
-    def close(self, wait: bool = True) -> None:
-        """End the connection; ``wait=False`` leaves a sumo-gui window open (its process is :attr:`process`)."""
+    def close(self) -> None:
+        """End the connection (SUMO ends too; a sumo-gui that already quit is fine)."""
         if self._started:
             try:
-                self.sumo.close() if wait else self.sumo.close(wait=False)
+                self.sumo.close()
             except Exception:
                 pass
             self._started = False

@@ -277,7 +277,21 @@ class Run:
         self.bar.close()
         self.log.writer.close()
         self.sumo_version = self.kernel.version()
-        self.kernel.close(wait=not (self.gui and self.gui.keep))
+        if not self.keeps_window:   # a kept window stays connected (no dialog) until the user closes it
+            self.kernel.close()
+
+    @property
+    def keeps_window(self) -> bool:
+        """True when sumo-gui's window stays open after the run (``--gui-keep``)."""
+        return bool(self.gui and self.gui.keep)
+
+    def wait_for_window(self) -> None:
+        """The run folder is written: wait until the user closes sumo-gui's window, then disconnect."""
+        print(f"run folder: {self.out_dir} written; sumo-gui stays open: close its window to end the command",
+              file=sys.stderr)
+        if self.kernel.process is not None:
+            self.kernel.process.wait()
+        self.kernel.close()
 
     def finish(self, status: str, cause: str) -> dict:
         """Write vehicles.csv, the limit changes and summary.json; return the summary."""
@@ -335,9 +349,8 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
         run.close()
         _restore_sigterm(old_term)
     summary = run.finish(run.status, run.cause)
-    if run.kernel.process is not None and run.gui and run.gui.keep:
-        print("sumo-gui stays open: close its window to end the run", file=sys.stderr)
-        run.kernel.process.wait()
+    if run.keeps_window:
+        run.wait_for_window()
     if failure is not None:
         raise failure
     return summary

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from sumo_platoon.cli import main
 from tests.conftest import dump_toml, scenario_dict
@@ -59,3 +60,17 @@ def test_platoon_and_platoons_together_are_refused(tmp_path, capsys):
     path.write_text("[platoon]\nvehicles = 2\ntime_headway = 1.0\nleader_position = 100.0\n" + path.read_text())
     assert main(["run", str(path), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_compare_measures_each_platoon_on_its_own(tmp_path):
+    from sumo_platoon.experiments.compare import compare
+
+    df = compare(two_platoons(tmp_path), tmp_path / "cmp", ["paper", "krauss"], log=lambda msg: None)
+    assert list(zip(df["model"], df["platoon"])) == [("paper", "a"), ("paper", "b"), ("krauss", "a"), ("krauss", "b")]
+    paper = df[df["model"] == "paper"].set_index("platoon")
+    assert paper.loc["a", "target_flow_veh_h"] == 3600.0 and paper.loc["b", "target_flow_veh_h"] == 2400.0
+    # each platoon's band is its own T: no headway of one platoon counted against the other
+    assert 0.9 < paper.loc["a", "headway_min_s"] and paper.loc["a", "headway_max_s"] < 1.2
+    assert 1.4 < paper.loc["b", "headway_min_s"]
+    assert "| platoon |" in (tmp_path / "cmp" / "comparison.md").read_text()

@@ -19,11 +19,13 @@ arrive or vanish inside ``step()``.  It touches only its members.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..control.options import ControlOptions
+from ..control.user_law import LawError, UserLaw, import_law
 from ..scenario import PlatoonTable, ProfileTable, ScenarioError, check_table, validate
 from .controller import PlatoonController, paper_controller
 from .kernel import SumoError, SumoKernel
@@ -54,7 +56,7 @@ def _settings(vehicles: int, time_headway: float, settings: dict) -> tuple[Plato
 
 
 def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOptions | None = None,
-                   net_file: str | Path | None = None, watch_limits: bool = True, on_lost=None,
+                   law=None, net_file: str | Path | None = None, watch_limits: bool = True, on_lost=None,
                    **settings) -> PlatoonController:
     """Take over vehicles of a running simulation as one platoon, leader first.
 
@@ -76,7 +78,11 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
         T [s].
     options : ControlOptions, optional
         The law's settings (decay laws, gains, spacing policy, actuator and
-        sensor models, a user's law); default the paper's law alone.
+        sensor models); default the paper's law alone.
+    law : callable or str, optional
+        Your own law in place of the paper's: a function with the signature of
+        :func:`~sumo_platoon.control.law.switched_feedback`, or its name
+        ``"package.module:function"`` (as ``[controller] law``).
     net_file : path, optional
         The ``.net.xml`` (default: the one SUMO was started with).
     watch_limits : bool
@@ -105,11 +111,21 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
         k = geometry.edges.index(lane.rsplit("_", 1)[0])
         depart_x[j] = geometry.start[k] + pos - dist[j]
     profile = speed_profile(geometry, profile_table.ramp_length)
+    if law is not None:
+        options = replace(options or ControlOptions.paper(len(ids)), law=_user_law(law))
     controller = paper_controller(kernel, ids, profile, kernel.step_length(), depart_x, kernel.lengths(ids),
                                   geometry, platoon, profile_table, options=options, watch_limits=watch_limits,
                                   on_lost=on_lost, network=net)
     controller.attach()
     return controller
+
+
+def _user_law(law) -> UserLaw:
+    """A law given by name (imported and checked) or as a function (checked when called)."""
+    try:
+        return import_law(law) if isinstance(law, str) else UserLaw(getattr(law, "__name__", repr(law)), law)
+    except LawError as exc:
+        raise ValueError(f"attach_platoon: law: {exc}") from None
 
 
 def _geometry(kernel: SumoKernel, ids: list[str], net_file, platoon: PlatoonTable, lane: int | None):

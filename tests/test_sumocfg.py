@@ -231,3 +231,16 @@ def test_a_scenario_without_any_network_names_the_sumocfg_too(write_scenario):
     with pytest.raises(ScenarioError) as err:
         load_scenario(write_scenario({"network": None}))
     assert "'sumocfg'" in str(err.value)
+
+
+def test_options_that_would_copy_or_coarsen_the_platoon_are_refused(config_dir, write_scenario, tmp_path, capsys):
+    scaled = config_dir / "cfg" / "scaled.sumocfg"
+    scaled.write_text(CONFIG.replace("<processing>", '<processing>\n        <scale value="3"/>'))
+    path = scenario_file(config_dir, {"network": {"sumocfg": "../cfg/scaled.sumocfg"}}, "scaled.toml")
+    assert main(["run", str(path), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "<scale value='3'/>: SUMO's --scale copies every vehicle, the platoon's too" in err[0]
+    path = write_scenario({"sumo": {"options": ["--scale", "2", "--mesosim", "true"]}})
+    assert main(["run", str(path), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err
+    assert "--scale is set by the run" in err and "--mesosim is set by the run" in err

@@ -338,6 +338,8 @@ def layer_sumocfg(raw: dict, scenario: Path) -> None:
         values = config.scenario_values()
     except SumoConfigError as exc:
         raise ScenarioError([f"{scenario}: [network].sumocfg: {exc}"]) from None
+    if config.refused():
+        raise ScenarioError([f"{scenario}: [network].sumocfg: {p}" for p in config.refused()])
     own_network = any(network.get(k) is not None for k in ("net", "nodes", "edges"))
     for dotted, value in values.items():
         table, name = dotted.split(".")

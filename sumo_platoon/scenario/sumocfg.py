@@ -54,6 +54,22 @@ RUN_OWNED = {
     "start": "sumo-platoon run --gui", "quit-on-end": "sumo-platoon run --gui-keep",
     "delay": "sumo-platoon run --delay", "gui-settings-file": "sumo-platoon run --gui-settings",
     "demo": "nothing: a run ends once",
+    "scale": "scaled route files of the background traffic (SUMO's --scale would copy the platoon's vehicles too)",
+    "mesosim": "nothing: the platoon needs SUMO's microscopic model",
+}
+
+def _is_one(text: str) -> bool:
+    try:
+        return float(text) == 1.0
+    except ValueError:
+        return False
+
+
+#: Options a config may set only to their defaults (other values would break the platoon, and overriding
+#: them would change the config's own traffic): option -> (whether a value is fine, why not).
+CONFIG_REFUSED = {
+    "scale": (_is_one, "SUMO's --scale copies every vehicle, the platoon's too; scale the background's route files"),
+    "mesosim": (lambda v: not _true(v), "the platoon needs SUMO's microscopic model"),
 }
 
 #: The special file names SUMO does not resolve against the configuration's folder.
@@ -123,6 +139,15 @@ class SumoConfig:
             return parse_sumo_time(value)
         except ValueError:
             raise SumoConfigError(f"{self.path}: <{option} value={value!r}>: not a SUMO time") from None
+
+    def refused(self) -> list[str]:
+        """What this config sets that a platoon run cannot take (:data:`CONFIG_REFUSED`), one line each."""
+        out = []
+        for option, (fine, why) in CONFIG_REFUSED.items():
+            value = self.options.get(option)
+            if value is not None and not fine(value):
+                out.append(f"{self.path}: <{option} value={value!r}/>: {why}")
+        return out
 
     def scenario_values(self) -> dict:
         """The scenario keys (dotted) this config gives values for: its files, time frame, seed and update."""

@@ -1,14 +1,16 @@
 """The controller as a plugin for a user's own SUMO simulation (libsumo or traci).
 
-    import traci
-    from sumo_platoon import attach_platoon
+    import libsumo
+    from sumo_platoon import attach_platoon, write_platoon_routes
 
-    traci.start(["sumo", "-n", "my.net.xml", "-r", "my.rou.xml"])
-    traci.simulationStep()                      # SUMO inserts the members
-    platoon = attach_platoon(traci, ["p.1", "p.2", "p.3"], time_headway=1.0)
-    traci.addStepListener(platoon.listener())   # or call platoon.step() after each simulationStep
-    while traci.simulation.getMinExpectedNumber() > 0:
-        traci.simulationStep()
+    ids = write_platoon_routes("platoon.rou.xml", "my.net.xml", ["a", "b"], 3, 1.0, 500.0, id="p")
+    libsumo.start(["sumo", "-n", "my.net.xml", "-r", "platoon.rou.xml"])
+    libsumo.simulationStep()                    # SUMO inserts the members
+    platoon = attach_platoon(libsumo, ids, time_headway=1.0)
+    while platoon.step() is not None:           # with traci: or traci.addStepListener(platoon.listener())
+        libsumo.simulationStep()
+
+``docs/plugin-guide.md`` walks through it (every block there is run by a test).
 
 The platoon is a :class:`~sumo_platoon.sumo.controller.PlatoonController`,
 the same object ``sumo-platoon run`` steps: it knows who is ahead

@@ -79,7 +79,7 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
 
         try:
             x0, y0, equilibrium = equilibrium_start(profile, pl, sc.controller.model, sc.simulation.step_length,
-                                                    sc.simulation.integrator)
+                                                    sc.simulation.integrator, sc.controller.action_step_length)
         except RuntimeError as exc:
             raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
     try:
@@ -156,7 +156,7 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
-                               depart=sc.simulation.begin)
+                               sc.controller.action_step_length, depart=sc.simulation.begin)
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

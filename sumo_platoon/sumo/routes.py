@@ -13,7 +13,8 @@ def vtype_id(pp, several: bool) -> str:
     return f"{pp.config.id}_type" if several else "platoon_type"
 
 
-def write_routes(path: Path, platoons, model: str = "paper", *, depart: float) -> Path:
+def write_routes(path: Path, platoons, model: str = "paper", action_step_length: float | None = None, *,
+                 depart: float) -> Path:
     """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time ``depart`` [s].
 
     Each vehicle's route starts on the edge its front is on, with
@@ -23,7 +24,7 @@ def write_routes(path: Path, platoons, model: str = "paper", *, depart: float) -
     when = "0" if depart == 0 else repr(float(depart))
     lines = ["<routes>"]
     for pp in platoons:
-        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config).items())
+        attrs = " ".join(f'{a}="{v}"' for a, v in vtype_attributes(model, pp.config, action_step_length).items())
         lines.append(f'    <vType id={quoteattr(vtype_id(pp, several))} {attrs}/>')
     for pp in platoons:
         vtype = quoteattr(vtype_id(pp, several))

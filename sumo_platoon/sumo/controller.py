@@ -110,17 +110,21 @@ class _Platoon:
         self.route_length = float(route_length)
         self.on_lost = on_lost
         self.active = np.ones(self.ids.size, dtype=bool)
-        # collaborators (see PlatoonController); a subclass sets the ones it has
-        self.leader = PlatoonOrder()
-        self.geometry = None
-        self.limits = None
-        self.limit_change_time = 0.0
-        self.lane_moves: list = []
-        self.closures = None   # a ClosureWatcher: SUMO's own lane closures during the run
+        self.take_collaborators()   # none yet: a subclass hands over those it has
         self.last_state: PlatoonState | None = None
         self.lost: list[tuple[float, str]] = []
         self._listener = None
         self._refresh_members()
+
+    def take_collaborators(self, leader=None, geometry=None, limits=None, limit_change_time: float = 0.0,
+                           lane_moves=(), closures=None) -> None:
+        """The optional parts both controllers share (see :class:`PlatoonController` and :func:`collaborators`)."""
+        self.leader = leader if leader is not None else PlatoonOrder()
+        self.geometry = geometry
+        self.limits = limits
+        self.limit_change_time = float(limit_change_time)
+        self.lane_moves = list(lane_moves)
+        self.closures = closures   # a ClosureWatcher: SUMO's own lane closures during the run
 
     def _refresh_members(self) -> None:
         # cached between arrivals: the step passes a plain list to the kernel (fastest to iterate),
@@ -328,12 +332,7 @@ class PlatoonController(_Platoon):
                          route_length, on_lost)
         n = self.ids.size
         self.options = opt = options if options is not None else ControlOptions.paper(n)
-        self.leader = leader if leader is not None else PlatoonOrder()
-        self.geometry = geometry
-        self.limits = limits
-        self.limit_change_time = float(limit_change_time)
-        self.lane_moves = list(lane_moves)
-        self.closures = closures
+        self.take_collaborators(leader, geometry, limits, limit_change_time, lane_moves, closures)
         self.safety_decel = float(safety_decel)
         self.capped_steps = 0
         self.offset = opt.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
@@ -524,12 +523,7 @@ class SumoDrivenController(_Platoon):
         self.parameters = dict(parameters or {})
         self.cruise_parameter = cruise_parameter
         self._cruise = np.full(self.ids.size, np.nan)
-        self.leader = leader if leader is not None else PlatoonOrder()
-        self.geometry = geometry
-        self.limits = limits
-        self.limit_change_time = float(limit_change_time)
-        self.lane_moves = list(lane_moves)
-        self.closures = closures
+        self.take_collaborators(leader, geometry, limits, limit_change_time, lane_moves, closures)
 
     def attach(self) -> None:
         self.kernel.keep_lane(self.members)

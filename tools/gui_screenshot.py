@@ -78,11 +78,23 @@ def wait_for_run(out: Path, proc: subprocess.Popen, timeout: float) -> dict:
     raise TimeoutError(f"no finished summary.json in {out} after {timeout:.0f} s")
 
 
+def child_pids(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc: no procps needed)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
 def close_window(proc: subprocess.Popen) -> None:
     """Close sumo-gui (the run's child process): the run's command then returns."""
-    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
-    for pid in children:
-        os.kill(int(pid), 15)
+    for pid in child_pids(proc.pid):
+        os.kill(pid, 15)
     try:
         proc.wait(timeout=30)
     except subprocess.TimeoutExpired:

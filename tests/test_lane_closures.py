@@ -76,6 +76,7 @@ def test_set_disallowed_during_the_run_moves_the_platoon(tmp_path):
     assert move["waited_steps"] == 0          # an empty road: the move starts at the trigger
 
 
+@pytest.mark.slow
 def test_a_closure_off_the_platoons_lanes_changes_nothing(tmp_path):
     sc = load_scenario(REROUTER, {"traffic.additional": [], "traffic.routes": [], "simulation.end": 30.0})
     summary = run_scenario(sc, tmp_path / "run", progress=False, hooks=[Disallow("s2_2", 5.0)])
@@ -101,6 +102,7 @@ def test_a_sumo_models_v_d_follows_the_speed_signs(tmp_path):
     assert late["v_desired"].max() < 33.0
 
 
+@pytest.mark.slow
 def test_a_sumo_model_with_the_radar_is_measured_by_it_and_drives_as_before(tmp_path):
     """The radar changes what is measured (gaps to whatever is ahead), never what SUMO's model does."""
     common = ["--set", "controller.model=krauss", "--end", "40", "--set", "platoon.change_lanes=false",

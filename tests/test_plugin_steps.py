@@ -41,7 +41,9 @@ def test_write_platoon_routes_places_the_platoon_on_its_target_curve(nets, tmp_p
         write_platoon_routes(routes, nets["one"], ROUTE, 4, 1.0, 300.0, colour="red")
 
 
-@pytest.mark.parametrize("backend_name, listener", [("libsumo", False), ("traci", False), ("traci", True)])
+@pytest.mark.parametrize("backend_name, listener", [("libsumo", False),
+                                                    pytest.param("traci", False, marks=pytest.mark.slow),
+                                                    pytest.param("traci", True, marks=pytest.mark.slow)])
 def test_stepping_by_hand_through_the_arrival_of_every_member(nets, tmp_path, backend_name, listener):
     """The leader reaches its route's end first: step() drops it and the next member leads; no exception."""
     backend = pytest.importorskip(backend_name)

@@ -104,6 +104,7 @@ def test_config_paths_resolve_as_sumo_resolves_them(config_dir, tmp_path):
         assert list(ours.files(option)) == files(sumo[option]), option
 
 
+@pytest.mark.slow
 def test_configs_shipped_with_sumo_resolve_as_sumo_resolves_them(tmp_path):
     import sumo
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.metrics import RunningStats
-from ..analysis.theorem import max_delta, observed
+from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, observed
 from ..control.delay import SOURCE_NAMES
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
@@ -423,9 +423,9 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
                                             "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    logged = max_delta(_until(iter_trajectory_columns(p.out_dir, ["time", "e1", "e2"]),
-                              run.until["time"] if run.until else None))
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, logged)}
+    per_vehicle = delta_by_vehicle(_until(iter_trajectory_columns(p.out_dir, ["time", *DELTA_COLUMNS]),
+                                          run.until["time"] if run.until else None))
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, per_vehicle, dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary

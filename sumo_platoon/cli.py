@@ -266,6 +266,19 @@ def _indices(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"{text!r}: comma-separated vehicle indices, e.g. 10,20,30") from None
 
 
+def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
+    """``run``'s sumo-gui options and its ``--sumocfg``."""
+    run.add_argument("--gui", action="store_true",
+                     help="show the run in sumo-gui (through traci), members coloured by the law's branch")
+    run.add_argument("--delay", type=float, metavar="MS", help="sumo-gui's delay between steps [ms] (implies --gui)")
+    run.add_argument("--gui-settings", metavar="FILE", help="a sumo-gui settings file (implies --gui)")
+    run.add_argument("--gui-keep", action="store_true",
+                     help="leave the sumo-gui window open at the end; the command returns when it is closed "
+                          "(implies --gui)")
+    run.add_argument("--sumocfg", metavar="FILE",
+                     help="a SUMO configuration: override [network] sumocfg (its net, traffic, times, options)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
@@ -281,15 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
                      help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
-    run.add_argument("--gui", action="store_true",
-                     help="show the run in sumo-gui (through traci), members coloured by the law's branch")
-    run.add_argument("--delay", type=float, metavar="MS", help="sumo-gui's delay between steps [ms] (implies --gui)")
-    run.add_argument("--gui-settings", metavar="FILE", help="a sumo-gui settings file (implies --gui)")
-    run.add_argument("--gui-keep", action="store_true",
-                     help="leave the sumo-gui window open at the end; the command returns when it is closed "
-                          "(implies --gui)")
-    run.add_argument("--sumocfg", metavar="FILE",
-                     help="a SUMO configuration: override [network] sumocfg (its net, traffic, times, options)")
+    add_sumo_arguments(run)
     run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 

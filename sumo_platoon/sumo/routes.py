@@ -14,8 +14,8 @@ def vtype_id(pp, several: bool) -> str:
 
 
 def write_routes(path: Path, platoons, model: str = "paper", action_step_length: float | None = None, *,
-                 top_speed: float = 0.0, speed_ratio: float = 1.0) -> Path:
-    """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time 0.
+                 depart: float, top_speed: float = 0.0, speed_ratio: float = 1.0) -> Path:
+    """SUMO route file inserting every prepared platoon exactly at (x0, y0) at time ``depart`` [s].
 
     Each vehicle's route starts on the edge its front is on, with
     ``insertionChecks="none"`` so SUMO does not shift or delay anyone.
@@ -24,6 +24,7 @@ def write_routes(path: Path, platoons, model: str = "paper", action_step_length:
     speed over its lane's limit: the paper vType's speedFactor follows it.
     """
     several = len(platoons) > 1
+    when = "0" if depart == 0 else repr(float(depart))
     lines = ["<routes>"]
     for pp in platoons:
         attrs = " ".join(f'{a}={quoteattr(str(v))}' for a, v in vtype_attributes(
@@ -36,7 +37,7 @@ def write_routes(path: Path, platoons, model: str = "paper", action_step_length:
         for vid, ki, p, y in zip(pp.ids, k, pos, pp.y0):
             edges = escape(" ".join(geometry.edges[ki:]))
             lines.append(
-                f'    <vehicle id={quoteattr(vid)} type={vtype} depart="0" departPos="{p:.9f}" '
+                f'    <vehicle id={quoteattr(vid)} type={vtype} depart="{when}" departPos="{p:.9f}" '
                 f'departSpeed="{y:.9f}" departLane="{geometry.lane_index[ki]}" insertionChecks="none">'
                 f'<route edges="{edges}"/></vehicle>')
     lines.append("</routes>")

@@ -70,6 +70,25 @@ def check_additional(additional_files, net: Network, route_edges) -> list[str]:
     return [f"[traffic].additional: {p}" for p in check_speed_signs(signs, list(route_edges), known)]
 
 
+def limits_at(signs: list[SpeedSign], lane_ids, limits, time: float):
+    """The limits [m/s] of ``lane_ids`` at ``time`` [s]: ``limits`` (the network's) where a sign shows nothing yet.
+
+    A sign's step at or before ``time`` holds (its last one; speed -1 gives the lane its own limit
+    back), so a work zone signed from the start is part of the initial v_d, not a change at the
+    first step.
+    """
+    out = np.array(limits, dtype=float)
+    index = {lane: k for k, lane in enumerate(lane_ids)}
+    for sign in signs:
+        shown = [speed for t, speed in sorted(sign.steps) if t <= time]
+        if not shown:
+            continue
+        for lane in sign.lanes:
+            if lane in index:
+                out[index[lane]] = shown[-1] if shown[-1] >= 0 else limits[index[lane]]
+    return out
+
+
 def _steps_on(signs: list[SpeedSign], lane_ids: list[str]):
     """(time [s], route edge index, speed [m/s] or -1 for "back to the network's limit") of every sign step
     on one of ``lane_ids``, in time order."""
@@ -78,24 +97,24 @@ def _steps_on(signs: list[SpeedSign], lane_ids: list[str]):
     return sorted(out, key=lambda step: step[0])
 
 
-def check_sign_profiles(additional_files, platoons, ramp_length: float) -> list[str]:
-    """Problems of the v_d(x) the signs' steps will make on each platoon's lanes, found before SUMO starts.
+def check_sign_profiles(signs: list[SpeedSign], platoons, ramp_length: float, begin: float = 0.0) -> list[str]:
+    """Problems of the v_d(x) the signs' steps after ``begin`` [s] will make on each platoon's lanes,
+    found before SUMO starts.
 
     A step to speed 0 (v_d must stay > 0) or a step that makes the rebuilt
     profile too steep (M >= 1/T) would stop the run midway; here it is a
-    mistake in the scenario.
+    mistake in the scenario.  The platoons' limits are those at ``begin``
+    (a step back to the lane's own limit, speed -1, is taken as back to them).
     """
     from ..control.profile import ProfileError, SpeedProfile
 
-    try:
-        signs = [s for path in additional_files for s in read_speed_signs(Path(path))]
-    except ValueError:
-        return []   # check_additional reports the unreadable file
     problems = []
     for pp in platoons:
         g = pp.geometry
         limits = np.array(g.speed_limit, dtype=float)
         for t, k, v, sign in _steps_on(signs, list(g.lane_ids)):
+            if t <= begin:
+                continue   # part of the initial v_d already
             if 0 <= v < 1e-9 or not np.isfinite(v):
                 problems.append(f"[traffic].additional: {sign.source}: variableSpeedSign '{sign.id}' steps lane "
                                 f"'{g.lane_ids[k]}' of the platoon's route to speed {v:g} at t = {t:g} s: "
@@ -111,10 +130,6 @@ def check_sign_profiles(additional_files, platoons, ramp_length: float) -> list[
     return problems
 
 
-def top_sign_speed(additional_files, lane_ids) -> float:
+def top_sign_speed(signs: list[SpeedSign], lane_ids) -> float:
     """The highest speed [m/s] a sign sets on ``lane_ids`` (0 without signs)."""
-    try:
-        signs = [s for path in additional_files for s in read_speed_signs(Path(path))]
-    except ValueError:
-        return 0.0
     return max([v for _, _, v, _ in _steps_on(signs, list(lane_ids)) if np.isfinite(v)], default=0.0)

@@ -76,7 +76,7 @@ REASONS = {
     "collision": "a collision with on_collision = \"stop\"",
     "vehicle_lost": "a platoon vehicle left SUMO early with on_vehicle_lost = \"stop\"",
     "sumo_error": "SUMO refused a call or failed",
-    "plugin_error": "a run hook (user code) raised",
+    "plugin_error": "a run hook or a user's law ([controller] law) raised or broke its contract",
     "non_finite": "a state or command became NaN or infinite",
     "output_error": "a file could not be written (a full disk, a file-size limit)",
     "crashed": "the run's process died (SUMO crashed it)",

@@ -231,8 +231,13 @@ class FolderTransaction:
             shutil.rmtree(p, ignore_errors=True)
 
     def commit(self) -> Path:
-        """Drop stray part files, flush the staging folder to disk and move it into place; return the folder."""
+        """Drop stray part files, flush the staging folder to disk and move it into place; return the folder.
+
+        A second commit does nothing.
+        """
         staging = self.staging
+        if staging is None:
+            return self.target
         for part in staging.rglob("*.part"):
             part.unlink()
         fsync_tree(staging)

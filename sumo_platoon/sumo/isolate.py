@@ -44,8 +44,12 @@ def can_isolate() -> bool:
     return hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
-def run_isolated(run) -> dict:
-    """Insertion, loop and outputs of a prepared :class:`~sumo_platoon.sumo.run.Run` in a forked child; its summary."""
+def run_isolated(run, on_written=None) -> dict:
+    """Insertion, loop and outputs of a prepared :class:`~sumo_platoon.sumo.run.Run` in a forked child; its summary.
+
+    ``on_written()`` is called here as soon as the child has written the run's
+    summary, where the child then goes on (it waits for a kept sumo-gui window).
+    """
     if not can_isolate():
         run.execute()
         with SignalNote() as note:
@@ -54,7 +58,7 @@ def run_isolated(run) -> dict:
     sys.stdout.flush()
     sys.stderr.flush()
     read_end, write_end = os.pipe()
-    supervisor = Supervisor(run, read_end)
+    supervisor = Supervisor(run, read_end, on_written)
     with SignalNote(supervisor.forward) as note:   # from before the fork: no signal falls between two handlers
         pid = os.fork()
         if pid == 0:   # the child: never returns
@@ -88,6 +92,9 @@ def _child(run, pipe: int) -> None:
         with SignalNote(run.on_signal) as note:
             summary = run.conclude(note)
         code = 0 if run.succeeded(summary) else 1
+        if run.keeps_window:
+            report("written")   # the parent moves the folder into place meanwhile
+            run.wait_for_window()
         if run.failure is not None:
             traceback.print_exception(run.failure)
     except OutputError:   # the summary could not be written: the parent tries, and says so
@@ -105,8 +112,8 @@ def _child(run, pipe: int) -> None:
 class Supervisor:
     """The parent's side: pass signals on, follow the child's phase, kill it if it does not answer."""
 
-    def __init__(self, run, pipe: int):
-        self.run, self.pipe = run, pipe
+    def __init__(self, run, pipe: int, on_written=None):
+        self.run, self.pipe, self.on_written = run, pipe, on_written
         self.pid: int | None = None   # the child, once forked
         self.phase = "insertion"
         self.answered = False
@@ -148,6 +155,9 @@ class Supervisor:
                 self.phase = value
             elif word == "signal" and not self.answered:
                 self.answered, self.answered_at = True, time.monotonic()
+            elif word == "written" and self.on_written is not None:
+                self.on_written()
+                self.on_written = None
         return True
 
     def _overdue(self) -> bool:

@@ -131,11 +131,14 @@ class SumoKernel:
             raise SumoError(f"SUMO did not start: {'; '.join(reasons) if reasons else exc}") from None
         self._started = True
 
-    def close(self) -> None:
-        """End the connection (SUMO ends too; a sumo-gui that already quit is fine)."""
+    def close(self, wait: bool = True) -> None:
+        """End the connection (SUMO ends too; a sumo-gui that already quit is fine).
+
+        ``wait=False`` (traci): do not wait for SUMO's process to end (a sumo-gui kept open does not).
+        """
         if self._started:
             try:
-                self.sumo.close()
+                self.sumo.close(wait) if self.subscribe else self.sumo.close()
             except Exception:
                 pass
             self._started = False

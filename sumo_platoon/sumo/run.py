@@ -442,7 +442,7 @@ class Run:
             self.close()
         except OutputError as exc:
             self.end_as("failed", "output_error", str(exc))
-        short = cut_short_outputs(self.out_dir)
+        short = [] if self.keeps_window else cut_short_outputs(self.out_dir)   # a kept window: SUMO writes on
         if short:   # SUMO does not say when a write fails (a full disk): files that do not end are not kept
             for name in short:
                 (self.out_dir / name).unlink()
@@ -472,9 +472,7 @@ class Run:
             self.log.writer.close()
         finally:
             self.sumo_version = self.kernel.version()
-            if self.keeps_window:   # a kept window stays connected (no dialog) until the user closes it
-                self.wait_for_window()
-            else:
+            if not self.keeps_window:   # a kept window stays connected (no dialog) until the user closes it
                 self.kernel.close()
 
     @property
@@ -483,12 +481,23 @@ class Run:
         return bool(self.gui and self.gui.keep)
 
     def wait_for_window(self) -> None:
-        """Wait until the user closes sumo-gui's window, then disconnect (SUMO then ends its outputs)."""
-        print(f"the run has ended; sumo-gui stays open: close its window to write the run folder {self.final_dir} "
-              "and end the command", file=sys.stderr)
-        if self.kernel.process is not None:
-            self.kernel.process.wait()
+        """The run folder is in place: wait until the user closes sumo-gui's window, then disconnect.
+
+        SUMO ends its own outputs then (their files were moved with the folder, still open).
+        """
+        print(f"run folder: {self.final_dir} written; sumo-gui stays open: close its window to end the command",
+              file=sys.stderr)
+        with SignalNote(lambda signum: self._end_window()):   # SIGINT/SIGTERM: SUMO ends its outputs, then goes
+            if self.kernel.process is not None:
+                self.kernel.process.wait()
         self.kernel.close()
+
+    def _end_window(self) -> None:
+        """A signal while the window is kept: the connection, then the window goes (sumo-gui ends its own
+        outputs only when its user closes it)."""
+        self.kernel.close(wait=False)   # the window itself would stay (--quit-on-end false)
+        if self.kernel.process is not None and self.kernel.process.poll() is None:
+            self.kernel.process.terminate()
 
     def finish(self, status: str, cause: str, note: SignalNote | None = None) -> dict:
         """Write vehicles.csv, the limit changes and summary.json; return the summary.
@@ -503,8 +512,11 @@ class Run:
             self.end_as("failed", "output_error", str(exc))
             summary = self.ending_summary()
         else:
+            if self.keeps_window:   # SUMO ends its outputs when the window closes: nothing to read yet
+                summary["after_run"] = ("left out: sumo-gui stays open and SUMO ends its outputs when its window "
+                                        "closes; then sumo-platoon validate DIR checks the detectors")
             try:
-                if noted is None and self.reason != "output_error":   # the hooks would read broken files
+                if noted is None and self.reason != "output_error" and not self.keeps_window:   # readable files
                     _call_hooks(self.hooks, "after_run", self.p, summary, passthrough=(OutputError, DetectorOutputError))
             except PluginError as exc:
                 self.end_as("failed", "plugin_error", f"after the run in {exc}")
@@ -547,18 +559,27 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
         if not run.begin():
             summary = run.summary
         elif isolate:
-            summary = run_isolated(run)
+            summary = run_isolated(run, on_written=lambda: _move_into_place(folder, run))
         else:
             run.execute()
             with SignalNote() as note:
                 summary = run.conclude(note)
         with SignalNote():
             folder.commit()
+        if run.keeps_window and not isolate:
+            run.wait_for_window()
     finally:
         folder.release()
     if run.failure is not None:
         raise run.failure
     return summary
+
+
+def _move_into_place(folder: FolderTransaction, run: Run) -> None:
+    """Commit a run whose process still waits (for a kept sumo-gui window); this process reads it there."""
+    with SignalNote():
+        folder.commit()
+    run.out_dir = folder.target
 
 
 def run_succeeded(summary: dict) -> bool:

@@ -73,7 +73,7 @@ def test_a_law_that_fails_during_the_run_stops_it_with_one_line(write_scenario, 
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 1
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "plugin_error"
+    assert (summary["status"], summary["reason"]) == ("failed", "plugin_error")
     assert summary["cause"] == ("at t = 0.10 s: law laws_for_tests:blows_up returned a non-finite acceleration "
                                 "(nan) for member 10 of 10")
 

@@ -206,7 +206,7 @@ def main(argv=None) -> int:
     rows = []
     for s in settings:
         rec = by_case.get(case_name(s["overrides"]))
-        if rec is None or rec["status"] == "error":
+        if rec is None or not (Path(rec["run_dir"]) / "summary.json").is_file():   # the case never ran
             print(f"{s['law']} delay {s['delay']} lag {s['lag']}: failed: {None if rec is None else rec['error']}",
                   file=sys.stderr)
             continue

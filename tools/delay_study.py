@@ -91,7 +91,7 @@ def main(argv=None) -> int:
         frames[name] = {r["case"]: r for _, r in frame.iterrows()}
     for label, name, t_from, delay, variant, over in settings():
         rec = frames[name][case_name(over)]
-        if rec["status"] == "error":
+        if not (Path(rec["run_dir"]) / "summary.json").is_file():   # the case never ran
             print(f"{label} {delay} {variant}: {rec['error']}", file=sys.stderr)
             continue
         rows.append({"scenario": label, "delay": delay, "variant": variant} | measure(Path(rec["run_dir"]), t_from))

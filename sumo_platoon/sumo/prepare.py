@@ -14,11 +14,12 @@ import numpy as np
 from ..control.profile import ProfileError, SpeedProfile
 from ..control.target import PlacementError, check_fits, initial_state
 from ..scenario import PlatoonTable, Scenario, ScenarioError
+from ..scenario.schema import MAX_SPEED
 from ..scenario.sumocfg import read_sumocfg
 from .closure import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
-from .speed_signs import check_additional, limits_at, read_speed_signs
+from .speed_signs import check_additional, check_sign_profiles, limits_at, read_speed_signs, top_sign_speed
 
 
 @dataclass
@@ -82,6 +83,10 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
                                                     sc.simulation.integrator, sc.controller.action_step_length)
         except RuntimeError as exc:
             raise ScenarioError([f"{src}: [controller].initial_state{where}: {exc}"]) from None
+    if np.max(y0) > MAX_SPEED:   # a perturbation dv on top of the speed
+        j = int(np.argmax(y0))
+        raise ScenarioError([f"{src}: [platoon]{where}.perturbations: vehicle {j + 1} starts at {y0[j]:g} m/s: "
+                             f"an initial speed must be <= {MAX_SPEED:g} m/s"])
     try:
         check_fits(x0, y0, pl.vehicle_length, geometry.length)
     except PlacementError as exc:
@@ -90,6 +95,13 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
     if stop:
         raise ScenarioError([f"{src}: [platoon]{where}.leader_position: {p}" for p in stop])
     k, pos = geometry.locate(x0)
+    too_fast = np.flatnonzero(y0 > geometry.speed_limit[k] + 1e-9)
+    if too_fast.size and not sc.paper_law:
+        j = too_fast[0]
+        raise ScenarioError([f"{src}: [platoon]{where}.speed: vehicle {j + 1} starts at {y0[j]:g} m/s on lane "
+                             f"'{geometry.lane_ids[k[j]]}', whose limit is {geometry.speed_limit[k[j]]:g} m/s: "
+                             f"SUMO does not insert a vehicle of its model '{sc.controller.model}' faster than "
+                             "its lane allows"])
     return PreparedPlatoon(pl, geometry, profile, x0, y0, pl.vehicle_ids(), geometry.start[k] + pos,
                            equilibrium=equilibrium)
 
@@ -108,6 +120,22 @@ def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
                                 f"'{b.config.id}' ({b_lo:.1f}..{b_hi:.1f} m) overlap on lane "
                                 f"{a.geometry.lane_index[0]}: move one leader_position")
     return problems
+
+
+def top_speed(platoons: list[PreparedPlatoon], signs) -> float:
+    """[m/s] the highest speed the scenario asks of its platoons: initial speeds, lane limits, speed signs.
+
+    The vTypes' maxSpeed follows it (:func:`~sumo_platoon.sumo.models.vtype_max_speed`).
+    """
+    return max(max(float(np.max(pp.y0)), float(np.max(pp.geometry.speed_limit)), pp.profile.v_max,
+                   top_sign_speed(signs, pp.geometry.lane_ids)) for pp in platoons)
+
+
+def depart_speed_ratio(platoons: list[PreparedPlatoon]) -> float:
+    """The largest initial speed over the limit of the lane it starts on (SUMO inserts none faster than
+    limit * speedFactor; the paper's vType gets a speedFactor to match)."""
+    ratios = [float(np.max(pp.y0 / pp.geometry.speed_limit[pp.geometry.locate(pp.x0)[0]])) for pp in platoons]
+    return max(ratios)
 
 
 def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
@@ -153,10 +181,12 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "", signs)
                 for pl in sc.platoons]
     problems = check_additional(own_additional(sc), net, platoons[0].geometry.edges) + check_apart(platoons)
+    problems = problems or check_sign_profiles(signs, platoons, sc.profile.ramp_length, sc.simulation.begin)
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
-                               sc.controller.action_step_length, depart=sc.simulation.begin)
+                               sc.controller.action_step_length, depart=sc.simulation.begin,
+                               top_speed=top_speed(platoons, signs), speed_ratio=depart_speed_ratio(platoons))
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 

@@ -87,3 +87,49 @@ def limits_at(signs: list[SpeedSign], lane_ids, limits, time: float):
             if lane in index:
                 out[index[lane]] = shown[-1] if shown[-1] >= 0 else limits[index[lane]]
     return out
+
+
+def _steps_on(signs: list[SpeedSign], lane_ids: list[str]):
+    """(time [s], route edge index, speed [m/s] or -1 for "back to the network's limit") of every sign step
+    on one of ``lane_ids``, in time order."""
+    where = {lane: k for k, lane in enumerate(lane_ids)}
+    out = [(t, where[lane], v, s) for s in signs for t, v in s.steps for lane in s.lanes if lane in where]
+    return sorted(out, key=lambda step: step[0])
+
+
+def check_sign_profiles(signs: list[SpeedSign], platoons, ramp_length: float, begin: float = 0.0) -> list[str]:
+    """Problems of the v_d(x) the signs' steps after ``begin`` [s] will make on each platoon's lanes,
+    found before SUMO starts.
+
+    A step to speed 0 (v_d must stay > 0) or a step that makes the rebuilt
+    profile too steep (M >= 1/T) would stop the run midway; here it is a
+    mistake in the scenario.  The platoons' limits are those at ``begin``
+    (a step back to the lane's own limit, speed -1, is taken as back to them).
+    """
+    from ..control.profile import ProfileError, SpeedProfile
+
+    problems = []
+    for pp in platoons:
+        g = pp.geometry
+        limits = np.array(g.speed_limit, dtype=float)
+        for t, k, v, sign in _steps_on(signs, list(g.lane_ids)):
+            if t <= begin:
+                continue   # part of the initial v_d already
+            if 0 <= v < 1e-9 or not np.isfinite(v):
+                problems.append(f"[traffic].additional: {sign.source}: variableSpeedSign '{sign.id}' steps lane "
+                                f"'{g.lane_ids[k]}' of the platoon's route to speed {v:g} at t = {t:g} s: "
+                                "a speed limit on the route must stay > 0 (v_d > 0)")
+                break
+            limits[k] = v if v > 0 else g.speed_limit[k]
+            try:
+                SpeedProfile.from_limits(g.start, g.end, limits, ramp_length).check_theorem(pp.config.time_headway)
+            except ProfileError as exc:
+                problems.append(f"[traffic].additional: {sign.source}: variableSpeedSign '{sign.id}' at t = {t:g} s "
+                                f"(lane '{g.lane_ids[k]}' to {v:g} m/s): {exc}")
+                break
+    return problems
+
+
+def top_sign_speed(signs: list[SpeedSign], lane_ids) -> float:
+    """The highest speed [m/s] a sign sets on ``lane_ids`` (0 without signs)."""
+    return max([v for _, _, v, _ in _steps_on(signs, list(lane_ids)) if np.isfinite(v)], default=0.0)

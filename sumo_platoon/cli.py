@@ -23,6 +23,8 @@ def overrides_from_args(args) -> dict:
         out["simulation.end"] = args.end
     if getattr(args, "start", None) is not None:
         out["controller.initial_state"] = args.start
+    if getattr(args, "csv", False):
+        out["output.csv"] = True
     from .scenario import parse_assignments
 
     try:
@@ -187,6 +189,18 @@ def cmd_validate(args) -> int:
     return EXIT_OK if entries["passed"] else EXIT_FAILED
 
 
+def cmd_export(args) -> int:
+    from .io.trajectories import export_csv
+    from .scenario import ScenarioError
+
+    try:
+        path = export_csv(Path(args.run_dir))
+    except FileNotFoundError as exc:
+        raise ScenarioError([str(exc)]) from None
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 def cmd_sweep(args) -> int:
     from .experiments.sweep import FINISHED, run_sweep
 
@@ -214,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--csv", action="store_true",
+                     help="also write trajectories.csv (as [output] csv = true; Parquet is the default format)")
     run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
                      help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
     run.add_argument("--gui", action="store_true", help="show the run in sumo-gui (through traci)")
@@ -239,6 +255,13 @@ def build_parser() -> argparse.ArgumentParser:
                                      "table. Exit status 0 if every detector passes, 1 if one fails.")
     val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
     val.set_defaults(func=cmd_validate)
+
+    exp = sub.add_parser("export", help="write a run folder's trajectories in another format",
+                         description="Write trajectories.csv from a run folder's trajectories.parquet "
+                                     "(the same text [output] csv = true writes during the run).")
+    exp.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    exp.add_argument("--csv", action="store_true", required=True, help="write trajectories.csv")
+    exp.set_defaults(func=cmd_export)
 
     from .sumo.models import ALL_MODELS
 

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from sumo_platoon.cli import main
+from sumo_platoon.io.trajectories import read_trajectories
 
 CLOSURE = Path(__file__).resolve().parents[1] / "scenarios" / "motorway_closure.toml"
 
@@ -21,7 +22,7 @@ def test_platoon_leaves_the_closed_lane_as_a_whole(tmp_path):
     assert summary["collisions"] == 0
     (move,) = summary["lane_moves"]
     assert (move["edge"], move["from_lane"], move["to_lane"], move["forced"]) == ("approach", 0, 1, False)
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert set(traj[traj["edge"] == "zone"]["lane"]) == {1}              # nobody on the closed lane
     # every member changed lane at the same step
     first_on_1 = traj[traj["lane"] == 1].groupby("vehicle")["time"].min()
@@ -55,7 +56,7 @@ def test_platoon_waits_for_a_gap_in_a_busy_target_lane(tmp_path):
     assert move["time"] is not None and not move["forced"]
     assert move["waited_steps"] > 0 and move["slowed_steps"] > 0      # the column made it slow down
     assert move["leader_x"] < move["end_x"]
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert set(traj[traj["edge"] == "zone"]["lane"]) == {1}
     first_on_1 = traj[traj["lane"] == 1].groupby("vehicle")["time"].min()
     assert first_on_1.nunique() == 1

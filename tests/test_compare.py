@@ -11,6 +11,7 @@ from sumo_platoon.experiments.compare import COLUMN_NAMES, compare, run_model
 from sumo_platoon.analysis.comparison import zone_from_profile
 from sumo_platoon.sumo.models import ALL_MODELS, SUMO_MODELS
 from sumo_platoon.scenario import ScenarioError, load_scenario
+from sumo_platoon.io.trajectories import read_trajectories, trajectory_files
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +42,7 @@ def test_every_model_runs_and_has_a_row(comparison):
     assert all(f"| {m} |" in md for m in ALL_MODELS)
     assert "String ratio: empty, the scenario has no perturbation" in md
     for m in ALL_MODELS:
-        assert (out / m / "trajectories.csv").is_file()
+        assert trajectory_files(out / m)
 
 
 @pytest.mark.slow
@@ -57,7 +58,7 @@ def test_paper_law_keeps_its_band_and_sumo_models_do_not_start_on_it(comparison)
 @pytest.mark.slow
 def test_sumo_models_drive_and_their_acceleration_is_logged(comparison):
     out, _ = comparison
-    traj = pd.read_csv(out / "krauss" / "trajectories.csv")
+    traj = read_trajectories(out / "krauss")
     assert set(traj["mode"]) == {"sumo"}
     traj = traj.sort_values(["index", "time"])
     g = traj[traj["index"] == 5]
@@ -72,7 +73,7 @@ def test_sumo_models_drive_and_their_acceleration_is_logged(comparison):
     assert (leader_on_ramp["speed"] - leader_on_ramp["v_desired"]).max() > 1.0
     inside = traj[(traj["edge"] == "zone") & (traj["x"] >= start + 5.0)]
     assert inside["speed"].max() <= limit + 1e-6
-    paper = pd.read_csv(out / "paper" / "trajectories.csv")
+    paper = read_trajectories(out / "paper")
     assert set(paper["mode"]) <= {"speed", "spacing"}
 
 

@@ -12,6 +12,7 @@ from sumo_platoon.control.law import (LINEAR, SATURATED, SPACING, SPEED, TANH, d
 from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def hand_solution(law, e, t, k, e0):
@@ -84,7 +85,7 @@ def run_two(write_scenario, tmp_path, controller, perturbation, step=0.05, end=6
                            "controller": controller, "output": {"parquet": False}}, name=f"{name}.toml")
     summary = run_scenario(load_scenario(path), tmp_path / name, progress=False)
     assert summary["status"] == "completed"
-    traj = pd.read_csv(tmp_path / name / "trajectories.csv")
+    traj = read_trajectories(tmp_path / name)
     return traj[traj["index"] == 2].reset_index(drop=True)
 
 

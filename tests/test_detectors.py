@@ -14,6 +14,7 @@ from sumo_platoon.sumo.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
 from sumo_platoon.analysis.validation import ramp_time_headway
+from sumo_platoon.io.trajectories import read_trajectories
 
 #: Long enough for all 10 vehicles to pass the loops upstream, on the ramp and in the zone.
 END_S = 150.0
@@ -81,7 +82,7 @@ def test_a_detector_off_the_route_is_a_clear_error(write_scenario, tmp_path, cap
 
 def test_loop_counts_equal_platoon_vehicles_crossing_in_the_trajectories(default_run):
     out, _ = default_run
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     span = traj.groupby("vehicle")["x"].agg(["min", "max"])
     intervals = pd.read_csv(out / "detectors.csv")
     passages = pd.read_csv(out / "passages.csv")

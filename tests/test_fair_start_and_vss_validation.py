@@ -14,6 +14,7 @@ from sumo_platoon.sumo.equilibrium import measure_gap
 from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.analysis.validation import VdHistory
 from tests.conftest import dump_toml, scenario_dict
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,7 +92,7 @@ def test_equilibrium_gap_of_krauss_and_a_start_on_it(write_scenario, tmp_path):
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
     rec = json.loads((out / "equilibrium.json").read_text())["platoon"]
     assert rec["settled"] and rec["gap_m"] == pytest.approx(m["gap_m"])
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     first = traj[traj["time"] == traj["time"].min()]
     assert first["gap"].dropna().to_numpy() == pytest.approx(rec["gap_m"], abs=0.01)
     # on its own steady state nobody brakes before the zone: the slowest speed over 10 s stays at 20 m/s

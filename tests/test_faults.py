@@ -10,6 +10,7 @@ from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.hooks import RunHook
 from sumo_platoon.sumo.run import run_scenario
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).parents[1]
 TIMING = ("wall_seconds", "loop_seconds", "step_seconds", "loop_cpu_seconds")
@@ -42,7 +43,7 @@ def test_collision_stop_ends_the_run_with_ids_and_time(write_scenario, tmp_path,
     assert code == 1 and s["status"] == "collision"
     assert "platoon.2 hit platoon.1" in s["cause"] and "t = " in s["cause"]
     assert s["time_end"] < 5
-    traj = pd.read_csv(tmp_path / "out" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "out")
     assert traj["time"].max() <= s["collision_events"][0]["time"]
 
 
@@ -64,7 +65,7 @@ def test_vehicle_removed_from_outside(write_scenario, tmp_path, on_lost):
     s = run_scenario(sc, tmp_path, progress=False, hooks=[RemoveVehicle()])
     assert s["faults"] and s["faults"][0]["vehicle"] == "platoon.5"
     assert s["faults"][0]["time"] == pytest.approx(5.0, abs=0.11)
-    traj = pd.read_csv(tmp_path / "trajectories.csv")
+    traj = read_trajectories(tmp_path)
     assert traj[traj["index"] == 5]["time"].max() < 5.1
     if on_lost == "stop":
         assert s["status"] == "vehicle_lost" and "platoon.5" in s["cause"]
@@ -89,7 +90,7 @@ def test_exception_in_plugin_code_stops_cleanly(write_scenario, tmp_path):
     s = run_scenario(sc, tmp_path, progress=False, hooks=[Broken()])
     assert s["status"] == "plugin_error" and "user plugin bug" in s["cause"] and "Broken" in s["cause"]
     assert "ValueError: user plugin bug" in (tmp_path / "plugin_error.txt").read_text()
-    traj = pd.read_csv(tmp_path / "trajectories.csv")
+    traj = read_trajectories(tmp_path)
     assert 2.9 < traj["time"].max() < 3.2
     assert summary_of(tmp_path)["status"] == "plugin_error"
     assert not list(tmp_path.glob("*.part"))

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from sumo_platoon.cli import main
 
 from conftest import dump_toml, scenario_dict
+from sumo_platoon.io.trajectories import read_trajectories
 
 WEIRD = st.one_of(
     st.integers(-10**12, 10**12),
@@ -85,5 +86,5 @@ def test_fuzzed_scenarios_never_crash(tmp_path_factory, capsys, mutations):
     else:
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] in ("completed", "collision", "sumo_error")
-        pd.read_csv(out / "trajectories.csv")
+        read_trajectories(out)
     assert not list(tmp.rglob("*.part"))

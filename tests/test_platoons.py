@@ -8,6 +8,7 @@ import pandas as pd
 
 from sumo_platoon.cli import main
 from tests.conftest import dump_toml, scenario_dict
+from sumo_platoon.io.trajectories import read_trajectories
 
 DATA = Path(__file__).parent / "data"
 
@@ -36,7 +37,7 @@ def test_two_platoons_with_background_traffic(tmp_path):
     assert summary["collisions"] == 0
     assert set(summary["platoons"]) == {"a", "b"}
     assert summary["platoons"]["b"]["time_headway"] == 1.5
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     traj["platoon"] = traj["vehicle"].str.split(".").str[0]
     assert set(traj["platoon"]) == {"a", "b"}
     for pid, T in (("a", 1.0), ("b", 1.5)):

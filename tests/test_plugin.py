@@ -9,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from sumo_platoon.cli import main
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,7 +24,7 @@ def test_traci_user_script_matches_the_run(write_scenario, tmp_path):
                           env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr
     line = proc.stdout.strip().splitlines()[-1]
-    rows = len(pd.read_csv(run / "trajectories.csv"))
+    rows = len(read_trajectories(run))
     assert f"rows compared: {rows} of {rows}" in line
     dx = float(line.split("max |dx| = ")[1].split()[0])
     dv = float(line.split("max |dv| = ")[1].split()[0])
@@ -35,6 +36,6 @@ def test_traci_backend_run_matches_libsumo(write_scenario, tmp_path):
     scenario = write_scenario({"platoon": {"vehicles": 4}, "simulation": {"end": 20.0}})
     assert main(["run", str(scenario), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
     assert main(["run", str(scenario), "--out", str(tmp_path / "b"), "--no-progress", "--backend", "traci"]) == 0
-    a = pd.read_csv(tmp_path / "a" / "trajectories.csv")
-    b = pd.read_csv(tmp_path / "b" / "trajectories.csv")
+    a = read_trajectories(tmp_path / "a")
+    b = read_trajectories(tmp_path / "b")
     pd.testing.assert_frame_equal(a, b, check_exact=False, atol=1e-9, rtol=0)

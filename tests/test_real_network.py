@@ -12,6 +12,7 @@ import sumolib
 from sumo_platoon.cli import main
 from sumo_platoon.sumo.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
+from sumo_platoon.io.trajectories import read_trajectories
 
 REAL = Path(__file__).resolve().parents[1] / "scenarios" / "real_links.toml"
 
@@ -27,7 +28,7 @@ def test_real_links_route_profile_and_run(tmp_path):
     assert main(["run", str(REAL), "--out", str(out), "--no-progress", "--end", "25"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["collisions"] == 0
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert traj["edge"].str.startswith(":").any()                         # drove through junctions
     for vid, v in traj.groupby("vehicle"):
         # Euler: x(t + dt) - x(t) = v(t + dt) * dt, on edges and junction lanes alike
@@ -70,7 +71,7 @@ def test_real_ramp_merges_into_main_line_traffic(tmp_path):
     assert summary["collisions"] == 0 and summary["background_vehicles"] > 20
     (move,) = summary["lane_moves"]
     assert move["time"] is not None and not move["forced"] and move["leader_x"] < move["end_x"]
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert (traj["edge"] == "191842213").any() and set(traj[traj["edge"] == "191842213"]["lane"]) == {0}
     assert traj[traj["edge"].isin(["201283198", "201283198.145"])]["speed"].min() > 15.0   # no stop at J2
     profile = pd.read_csv(out / "profile.csv")

@@ -10,12 +10,13 @@ import pandas as pd
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def run(write_scenario, tmp_path, changes, name):
     path = write_scenario(changes | {"output": {"parquet": False}}, name=f"{name}.toml")
     summary = run_scenario(load_scenario(path), tmp_path / name, progress=False)
-    traj = pd.read_csv(tmp_path / name / "trajectories.csv")
+    traj = read_trajectories(tmp_path / name)
     return summary, traj
 
 

@@ -12,6 +12,7 @@ import pytest
 from replica import ReplicaKernel, drive, replica_platoon
 from sumo_platoon.control import SPACING, SpeedProfile, delta
 from sumo_platoon.sumo.controller import PlatoonController
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAT = SpeedProfile.constant(20.0)
@@ -102,7 +103,7 @@ def test_replica_reproduces_sumo(tmp_path):
     states = drive(kernel, ctl, int(round(sc.simulation.end / dt)) - 1)
     mine = pd.concat(pd.DataFrame({"time": round(st.time + dt, 6), "vehicle": st.ids, "x": st.x, "speed": st.speed})
                      for st in states)
-    sumo = pd.read_csv(tmp_path / "run" / "trajectories.csv", usecols=["time", "vehicle", "x", "speed"])
+    sumo = read_trajectories(tmp_path / "run", ["time", "vehicle", "x", "speed"])
     sumo["time"] = sumo["time"].round(6)
     both = mine.merge(sumo, on=["time", "vehicle"], suffixes=("", "_sumo"))
     assert len(both) == len(sumo)

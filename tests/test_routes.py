@@ -10,6 +10,7 @@ import sumolib
 
 from sumo_platoon.cli import main
 from sumo_platoon.sumo.network import Network, route_geometry
+from sumo_platoon.io.trajectories import read_trajectories
 
 DATA = Path(__file__).parent / "data"
 JUNCTION = DATA / "junction.toml"
@@ -23,7 +24,7 @@ def junction_run(tmp_path_factory):
 
 
 def test_route_coordinate_is_continuous_across_junctions(junction_run):
-    traj = pd.read_csv(junction_run / "trajectories.csv")
+    traj = read_trajectories(junction_run)
     assert {":b_1", ":c_0"} <= set(traj["edge"])          # the platoon drove through junction lanes
     net = Network.read(junction_run / "network.net.xml")
     g = route_geometry(net, ["e1", "e2", "e3", "e4"], 1)

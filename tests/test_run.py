@@ -11,6 +11,7 @@ from sumo_platoon.analysis.metrics import decay_envelope_ratio
 from sumo_platoon.control import delta as max_error
 
 from conftest import SHORT
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).parents[1]
 
@@ -18,7 +19,7 @@ ROOT = Path(__file__).parents[1]
 def run(scenario, out, *extra):
     code = main(["run", str(scenario), "--out", str(out), "--no-progress", *extra])
     summary = json.loads((Path(out) / "summary.json").read_text())
-    return code, summary, pd.read_csv(Path(out) / "trajectories.csv")
+    return code, summary, read_trajectories(Path(out))
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +66,7 @@ def test_positions_follow_sumo_integration(short_run):
 def test_same_seed_same_trajectories(short_run, tmp_path):
     run(SHORT, tmp_path)
     _, _, traj = short_run
-    again = pd.read_csv(tmp_path / "trajectories.csv")
+    again = read_trajectories(tmp_path)
     pd.testing.assert_frame_equal(traj, again)
 
 

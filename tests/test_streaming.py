@@ -16,7 +16,7 @@ import pytest
 from sumo_platoon.sumo import run as simulation
 from sumo_platoon.sumo.hooks import RunHook, default_hooks
 from sumo_platoon.cli import main
-from sumo_platoon.io.trajectories import TrajectoryWriter
+from sumo_platoon.io.trajectories import TrajectoryWriter, read_trajectories, trajectory_files
 from sumo_platoon.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,7 +34,7 @@ def fake_step(n: int, t: float, offset: int = 0) -> dict:
 
 def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
     pytest.importorskip("pyarrow")
-    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]})
+    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]}, csv=True)
     most = 0
     for k in range(101):
         w.append(fake_step(50, 0.1 * k))
@@ -55,7 +55,7 @@ def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
 def test_log_every_and_selected_vehicles(tmp_path, write_scenario):
     path = write_scenario({"simulation": {"end": 20.0}, "output": {"log_every": 10, "vehicles": [1, 4, 10]}})
     summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
-    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "run")
     steps = summary["steps"]
     assert sorted(traj["index"].unique()) == [1, 4, 10]
     assert sorted(traj["vehicle"].unique()) == ["platoon.1", "platoon.10", "platoon.4"]
@@ -85,7 +85,7 @@ def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert saved["status"] == "sumo_error"
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
-    assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
+    assert len(traj) == saved["trajectory_rows"]
 
 
 @pytest.mark.slow
@@ -94,7 +94,7 @@ def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-m", "sumo_platoon", "run", str(WORKZONE), "--out", str(out),
-                             "--no-progress"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             "--no-progress", "--csv"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.monotonic() + 30
     # wait until the loop runs (sumo.log exists once SUMO started) and a second of it has passed
@@ -119,16 +119,24 @@ def test_interrupted_run_leaves_readable_outputs(tmp_path, sig):
     assert "interrupted" in stdout
 
 
-def test_parquet_only_logging(tmp_path, write_scenario, capsys):
+def test_parquet_is_the_default_and_csv_comes_on_request(tmp_path, write_scenario, capsys):
     pytest.importorskip("pyarrow")
-    path = write_scenario({"simulation": {"end": 5.0}, "output": {"csv": False}})
+    path = write_scenario({"simulation": {"end": 5.0}})
     summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "trajectories.csv").exists()
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
     assert len(traj) == summary["trajectory_rows"] == 10 * summary["steps"]
-    both_off = write_scenario({"output": {"csv": False, "parquet": False}}, name="off.toml")
-    assert main(["run", str(both_off), "--out", str(tmp_path / "o")]) == 2
-    assert "[output].csv: false needs parquet = true" in capsys.readouterr().err
+    # the CSV a run writes with --csv is the one `export --csv` makes from the Parquet file afterwards
+    assert main(["run", str(path), "--out", str(tmp_path / "both"), "--no-progress", "--csv"]) == 0
+    during = (tmp_path / "both" / "trajectories.csv").read_bytes()
+    assert main(["export", str(tmp_path / "run"), "--csv"]) == 0
+    assert (tmp_path / "run" / "trajectories.csv").read_bytes() == during
+    assert main(["export", str(tmp_path / "nowhere"), "--csv"]) == 2
+    assert "no trajectories.parquet to export" in capsys.readouterr().err
+    # without Parquet the trajectories are CSV
+    csv_only = write_scenario({"simulation": {"end": 5.0}, "output": {"parquet": False}}, name="csv.toml")
+    assert main(["run", str(csv_only), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    assert [p.name for p in trajectory_files(tmp_path / "o")] == ["trajectories.csv"]
 
 
 @pytest.mark.parametrize("parquet", [True, False])
@@ -139,7 +147,7 @@ def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
 
     sc = load_scenario(write_scenario({"output": {"parquet": parquet}}))
     summary = simulation.run_scenario(sc, tmp_path / "run", progress=False)
-    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "run")
     full = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0)).max()
     assert max_delta(iter_trajectory_columns(tmp_path / "run", ["e1", "e2"])) == pytest.approx(full, rel=0, abs=0)
     assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full, rel=0, abs=0)

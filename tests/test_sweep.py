@@ -10,6 +10,7 @@ from sumo_platoon.cli import main
 from sumo_platoon.experiments.sweep import load_sweep
 
 from conftest import SHORT
+from sumo_platoon.io.trajectories import read_trajectories
 
 #: Columns that measure the machine, not the run.
 TIMING = ["wall_seconds", "step_seconds", "run_dir"]
@@ -65,7 +66,7 @@ def test_failing_case_is_recorded_and_rerun_skips_finished(tmp_path, capsys):
     assert "ramp_length" in table.loc[0, "error"] and table.loc[1:, "error"].eq("").all()
     assert table.loc[1:, "steps"].eq(199).all()
     for run_dir in table.loc[1:, "run_dir"]:
-        assert len(pd.read_csv(f"{run_dir}/trajectories.csv")) == 10 * 199
+        assert len(read_trajectories(run_dir)) == 10 * 199
 
     stamps = {d: (tmp_path / d / "summary.json").stat().st_mtime_ns for d in table.loc[1:, "run_dir"]}
     failed_result = tmp_path / table.loc[0, "run_dir"] / "result.json"

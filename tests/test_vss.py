@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from sumo_platoon.cli import main
+from sumo_platoon.io.trajectories import read_trajectories
 
 DATA = Path(__file__).parent / "data"
 VSS = str(DATA / "vss_up.add.xml")
@@ -25,7 +26,7 @@ def test_vss_change_mid_run_changes_v_d_and_the_platoon_follows(write_scenario, 
     assert 5.0 <= changes["time"].iloc[0] <= 5.2
     assert changes["lipschitz"].iloc[0] * 1.0 < 1.0          # the ramp rule still holds: M < 1/T
 
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     lead = traj[traj["index"] == 1].set_index("time")
     assert np.all(lead.loc[:5.0, "v_desired"] == 20.0)
     assert np.all(lead.loc[5.2:22.0, "v_desired"] == 15.0)      # the leader is on up, far from the ramp
@@ -85,7 +86,7 @@ def test_limit_change_spread_over_time_keeps_the_leader_on_v_d(write_scenario, t
                                "profile": {"ramp_length": 200.0, "limit_change_time": 5.0}})
     out = tmp_path / "run"
     assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
-    lead = pd.read_csv(out / "trajectories.csv").query("index == 1").set_index("time")
+    lead = read_trajectories(out).query("index == 1").set_index("time")
     np.testing.assert_allclose(lead.loc[7.6, "v_desired"], 17.5, atol=0.11)   # halfway through 5.1..10.1 s
     assert np.all(lead.loc[10.2:, "v_desired"] == 15.0)
     assert np.abs(lead["e1"]).max() < 0.05                 # instead of the 5 m/s jump

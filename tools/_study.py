@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sumo_platoon.scenario import load_scenario  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
 from sumo_platoon.sumo.run import run_scenario  # noqa: E402
 from sumo_platoon.analysis.string_stability import decay_rate_fit  # noqa: E402
 
@@ -22,7 +23,7 @@ def run(scenario: Path, overrides: dict, out: Path):
     """Run one variant; return (summary, trajectories frame)."""
     sc = load_scenario(scenario, overrides | {"output.parquet": True})
     summary = run_scenario(sc, out, progress=False)
-    traj = pd.read_parquet(out / "trajectories.parquet")
+    traj = read_trajectories(out)
     return summary, traj
 
 

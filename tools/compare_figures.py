@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sumo_platoon.experiments.compare import read_trajectories  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories, trajectory_files  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from figures import save_figure  # noqa: E402
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     order = pd.read_csv(args.compare_dir / "comparison.csv")["model"].tolist() \
         if (args.compare_dir / "comparison.csv").is_file() else sorted(p.name for p in args.compare_dir.iterdir())
-    run_dirs = [args.compare_dir / m for m in order if (args.compare_dir / m / "trajectories.csv").is_file()]
+    run_dirs = [args.compare_dir / m for m in order if trajectory_files(args.compare_dir / m)]
     if not run_dirs:
         print(f"error: no run folders with trajectories under {args.compare_dir}", file=sys.stderr)
         return 2

@@ -32,7 +32,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sumo_platoon.control.theorem import steady_density, steady_flow  # noqa: E402
-from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories, trajectory_files  # noqa: E402
 from sumo_platoon.sumo.detectors import run_scenario_of  # noqa: E402
 
 
@@ -42,7 +42,7 @@ def load_run(run_dir: Path) -> tuple[pd.DataFrame, dict, pd.DataFrame]:
     try:
         traj = read_trajectories(run_dir, cols)
     except FileNotFoundError:
-        raise FileNotFoundError(f"{run_dir}: no trajectories.csv (not a sumo-platoon run folder)") from None
+        raise FileNotFoundError(f"{run_dir}: no trajectories.parquet or .csv (not a sumo-platoon run folder)") from None
     summary = json.loads((run_dir / "summary.json").read_text())
     profile = pd.read_csv(run_dir / "profile.csv")
     return traj, summary, profile
@@ -187,7 +187,7 @@ def main(argv=None) -> int:
         out = args.out / run.name if args.out else None
         has_detectors = (run / "validation.csv").is_file()
         try:
-            paths = draw(run, vehicles, out) if not has_detectors or (run / "trajectories.csv").exists() else []
+            paths = draw(run, vehicles, out) if not has_detectors or trajectory_files(run) else []
         except FileNotFoundError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -24,12 +24,12 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sumo_platoon.analysis.metrics import decay_envelope_ratio, headway_band  # noqa: E402
 from sumo_platoon.control import delta as error_delta  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
 
 
 def read(run: Path) -> tuple[pd.DataFrame, dict]:
     cols = ["time", "index", "speed", "e1", "e2", "headway", "mode"]
-    pq = run / "trajectories.parquet"
-    traj = pd.read_parquet(pq, columns=cols) if pq.exists() else pd.read_csv(run / "trajectories.csv", usecols=cols)
+    traj = read_trajectories(run, cols)
     return traj, json.loads((run / "summary.json").read_text())
 
 

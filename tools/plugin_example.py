@@ -11,6 +11,7 @@ import sys
 import pandas as pd
 import traci
 from sumo_platoon import attach_platoon
+from sumo_platoon.io.trajectories import read_trajectories
 from sumo_platoon.sumo.network import sumo_binary
 
 run = sys.argv[1]
@@ -30,7 +31,7 @@ while traci.simulation.getTime() < end - 1.5 * dt and platoon.last_state is not 
 traci.close()
 
 mine = pd.concat(pd.DataFrame({"time": s.time, "vehicle": s.ids, "x": s.x, "speed": s.speed}) for s in log if s)
-theirs = pd.read_csv(f"{run}/trajectories.csv", usecols=["time", "vehicle", "x", "speed"])
+theirs = read_trajectories(run, ["time", "vehicle", "x", "speed"])
 both = mine.merge(theirs, on=["time", "vehicle"], suffixes=("", "_run"))
 print(f"rows compared: {len(both)} of {len(theirs)}; max |dx| = {(both.x - both.x_run).abs().max():.3g} m, "
       f"max |dv| = {(both.speed - both.speed_run).abs().max():.3g} m/s")

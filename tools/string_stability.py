@@ -18,11 +18,11 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sumo_platoon.analysis.string_stability import amplification, peak_errors  # noqa: E402
+from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
 
 
 def read(run_dir: Path) -> pd.DataFrame:
-    pq = run_dir / "trajectories.parquet"
-    return pd.read_parquet(pq) if pq.is_file() else pd.read_csv(run_dir / "trajectories.csv")
+    return read_trajectories(run_dir)
 
 
 def main(argv=None):

@@ -1,8 +1,15 @@
-"""Trajectories: the columns of ``trajectories.csv`` / ``.parquet``, streamed writing, one reader.
+"""Trajectories: the columns of ``trajectories.parquet`` / ``.csv``, streamed writing, one reader.
 
 Trajectories are streamed in chunks; on an interrupted run what was logged so
 far is still closed and renamed.  :func:`read_trajectories` is the one way
 the package reads them back (Parquet when it is there, else CSV).
+
+Parquet is the run folder's trajectory format; CSV is written on request
+(``[output] csv = true``, ``sumo-platoon run --csv``) or afterwards from the
+Parquet file (``sumo-platoon export RUN --csv``, :func:`export_csv`).  The
+writer builds its Arrow arrays straight from numpy buffers: pyarrow's own
+conversions of numpy arrays and lists import pandas (0.4-0.6 s, 40 MiB),
+which a default run does without.
 """
 from __future__ import annotations
 
@@ -13,7 +20,7 @@ import numpy as np
 
 from .files import parquet_available, signals_deferred
 
-#: Columns of ``trajectories.csv`` / ``.parquet``, in order, with units.
+#: Columns of ``trajectories.parquet`` / ``.csv``, in order, with units.
 TRAJECTORY_COLUMNS = {
     "time": "s",
     "vehicle": "SUMO vehicle id",
@@ -31,24 +38,30 @@ TRAJECTORY_COLUMNS = {
     "lane": "SUMO lane index",
 }
 
+#: Rows buffered before a chunk is written (one Parquet row group): about 5 MB of arrays.
+CHUNK_ROWS = 50_000
+#: Text columns whose values repeat (Parquet dictionary pages); the float columns are stored
+#: byte-stream-split instead, which compresses them 30 % better at the same speed.
+DICTIONARY_COLUMNS = ("vehicle", "mode", "edge")
+
 
 class TrajectoryWriter:
-    """Stream trajectory rows to CSV (and Parquet) in chunks.
+    """Stream trajectory rows to Parquet (and CSV) in chunks.
 
     ``append`` takes one step's columns as arrays; rows are buffered and
     flushed every ``chunk_rows`` rows, so memory stays flat on long runs.
     ``close`` flushes and renames the files to their final names.
 
     ``categories`` maps a column to its labels: that column is then appended
-    as integer codes (cheap per step) and written as the labels (a
-    dictionary column in Parquet).  With pyarrow installed both files are
-    written by Arrow (several times faster than pandas' CSV writer); without
-    it, pandas writes the CSV.  ``csv=False`` writes Parquet alone (when
-    pyarrow is there): formatting floats as text is most of a chunk's cost.
+    as integer codes and written as a dictionary column (its labels in
+    Parquet, as text in CSV).  ``labels`` does the same for columns written
+    as plain text (vehicle and edge ids); its label lists may grow during the
+    run.  Without pyarrow, pandas writes the CSV alone.
     """
 
-    def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = 200_000,
-                 name: str = "trajectories", categories: dict | None = None, csv: bool = True):
+    def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = CHUNK_ROWS,
+                 name: str = "trajectories", categories: dict | None = None, csv: bool = False,
+                 labels: dict | None = None):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
@@ -58,7 +71,8 @@ class TrajectoryWriter:
         self.parquet = parquet and self.arrow
         self.csv = csv or not self.parquet
         self.chunk_rows = chunk_rows
-        self.categories = {c: [str(x) for x in labels] for c, labels in (categories or {}).items()}
+        self.categories = {c: [str(x) for x in values] for c, values in (categories or {}).items()}
+        self.labels = dict(labels or {})
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
@@ -89,31 +103,40 @@ class TrajectoryWriter:
 
     def _flush(self) -> None:
         cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
-        labels = self.categories
         self._buf.clear()
         self._rows_buffered = 0
         n = len(cols["time"])
         if self.arrow:
-            self._write_arrow(cols, labels)
+            self._write_arrow(cols)
         else:
-            self._write_pandas(cols, labels)
+            self._write_pandas(cols)
         self.rows_written += n
 
-    def _write_arrow(self, cols: dict, labels: dict) -> None:
+    def _arrow_table(self, cols: dict):
         import pyarrow as pa
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
 
         arrays = {}
         for c, a in cols.items():
-            if c in labels:
-                arrays[c] = pa.DictionaryArray.from_arrays(pa.array(a.astype(np.int32)), pa.array(labels[c]))
+            if c in self.categories:
+                arrays[c] = pa.DictionaryArray.from_arrays(_arrow_numbers(a.astype(np.int32)),
+                                                           _arrow_strings(self.categories[c]))
+            elif c in self.labels:
+                arrays[c] = pa.DictionaryArray.from_arrays(_arrow_numbers(a.astype(np.int32)),
+                                                           _arrow_strings(self.labels[c])).dictionary_decode()
+            elif a.dtype == object:
+                arrays[c] = _arrow_strings(a)
             else:
-                arrays[c] = pa.array(a, from_pandas=True)  # NaN -> null: an empty CSV cell
-        table = pa.table(arrays)
+                arrays[c] = _arrow_numbers(a)
+        return pa.table(arrays)
+
+    def _write_arrow(self, cols: dict) -> None:
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+
+        table = self._arrow_table(cols)
         if self._schema is None:
             self._schema = table.schema
-        else:
+        elif table.schema != self._schema:
             table = table.cast(self._schema)
         if self._csv is not None:
             if self._csv_writer is None:
@@ -122,18 +145,18 @@ class TrajectoryWriter:
             self._csv_writer.write_table(table)
         if self.parquet:
             if self._pq_writer is None:
-                # dictionary pages only where values repeat (ids, labels, edges): trying them on
-                # the float columns is most of Parquet's default cost (measured 2.4x slower)
+                names = table.column_names
+                floats = [c for c in names if table.schema.field(c).type == "double"]
                 self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
-                                                   use_dictionary=[c for c in ("vehicle", "mode", "edge")
-                                                                   if c in table.column_names])
+                                                   use_dictionary=[c for c in DICTIONARY_COLUMNS if c in names],
+                                                   use_byte_stream_split=floats)
             self._pq_writer.write_table(table)
 
-    def _write_pandas(self, cols: dict, labels: dict) -> None:
+    def _write_pandas(self, cols: dict) -> None:
         cols = dict(cols)
-        for c, codes in list(cols.items()):
-            if c in labels:
-                cols[c] = np.asarray(labels[c], dtype=object)[codes]
+        for c, values in {**self.categories, **self.labels}.items():
+            if c in cols:
+                cols[c] = np.asarray(list(values), dtype=object)[cols[c]]
         import pandas as pd
 
         pd.DataFrame(cols).to_csv(self._csv, index=False, header=False)
@@ -151,6 +174,49 @@ class TrajectoryWriter:
             if self._pq_writer is not None:
                 self._pq_writer.close()
                 os.replace(self._pq_tmp, self.parquet_path)
+
+
+# --- Arrow arrays from numpy buffers and back (no pandas) -------------------------------------
+def _arrow_numbers(a: np.ndarray):
+    """An Arrow array sharing a numeric array's buffer; NaN becomes null (an empty CSV cell)."""
+    import pyarrow as pa
+
+    a = np.ascontiguousarray(a)
+    validity = None
+    if a.dtype.kind == "f":
+        missing = np.isnan(a)
+        if missing.any():
+            validity = pa.py_buffer(np.packbits(~missing, bitorder="little"))
+    return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [validity, pa.py_buffer(a)])
+
+
+def _arrow_strings(values):
+    """An Arrow string array of ``values`` (a sequence of str)."""
+    import pyarrow as pa
+
+    data = [str(v).encode() for v in values]
+    offsets = np.zeros(len(data) + 1, dtype=np.int32)
+    np.cumsum([len(b) for b in data], out=offsets[1:])
+    return pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+
+
+def _numpy_of(array) -> np.ndarray:
+    """A numeric Arrow array (or chunked array) as numpy, null as NaN; other types through pyarrow."""
+    import pyarrow as pa
+
+    if isinstance(array, pa.ChunkedArray):
+        array = array.combine_chunks()
+    if not (pa.types.is_floating(array.type) or pa.types.is_integer(array.type)):
+        return array.to_numpy(zero_copy_only=False)
+    validity, data = array.buffers()
+    kind = "f" if pa.types.is_floating(array.type) else "i" if pa.types.is_signed_integer(array.type) else "u"
+    dtype = np.dtype(f"{kind}{array.type.bit_width // 8}")
+    values = np.frombuffer(data, dtype=dtype, count=len(array) + array.offset)[array.offset:]
+    if array.null_count == 0:
+        return values
+    bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), bitorder="little")
+    present = bits[array.offset:array.offset + len(array)].astype(bool)
+    return np.where(present, values, np.nan)
 
 
 def trajectory_files(run_dir: Path) -> list[Path]:
@@ -178,7 +244,7 @@ def read_trajectories(run_dir: Path, columns=None):
     return pd.read_csv(csv, usecols=list(columns) if columns is not None else None)
 
 
-def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = 200_000):
+def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = CHUNK_ROWS):
     """The given columns of a run folder's trajectories as numpy arrays, in chunks (memory stays flat).
 
     Yields one dict ``{column: array}`` per chunk; nothing when the folder has no trajectories.
@@ -190,7 +256,7 @@ def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = 200_000):
         import pyarrow.parquet as papq
 
         for batch in papq.ParquetFile(files[0]).iter_batches(batch_size=chunk_rows, columns=list(columns)):
-            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
+            yield {c: _numpy_of(batch.column(c)) for c in columns}
         return
     csv = Path(run_dir) / "trajectories.csv"
     if csv.is_file():
@@ -198,3 +264,28 @@ def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = 200_000):
 
         for chunk in pd.read_csv(csv, usecols=list(columns), chunksize=chunk_rows):
             yield {c: chunk[c].to_numpy() for c in columns}
+
+
+def export_csv(run_dir: Path, path: Path | None = None) -> Path:
+    """Write a run folder's ``trajectories.parquet`` as CSV (``path``: default ``trajectories.csv`` beside it).
+
+    Row group by row group, so memory stays flat; the text is the one
+    ``[output] csv = true`` writes during the run.
+    """
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as papq
+
+    source = Path(run_dir) / "trajectories.parquet"
+    if not source.is_file():
+        raise FileNotFoundError(f"{run_dir}: no trajectories.parquet to export")
+    path = Path(path) if path is not None else source.with_suffix(".csv")
+    tmp = path.with_name(path.name + ".part")
+    parquet = papq.ParquetFile(source)
+    with open(tmp, "wb") as out:
+        out.write((",".join(parquet.schema_arrow.names) + "\n").encode())
+        with pacsv.CSVWriter(out, parquet.schema_arrow,
+                             write_options=pacsv.WriteOptions(include_header=False)) as writer:
+            for k in range(parquet.num_row_groups):
+                writer.write_table(parquet.read_row_group(k))
+    os.replace(tmp, path)
+    return path

@@ -161,8 +161,6 @@ def _check_indices(out: dict, n: int | None, source: str, problems: list[str]) -
     if chosen is not None and isinstance(n, int):
         if not all(isinstance(i, int) and not isinstance(i, bool) and 1 <= i <= n for i in chosen):
             problems.append(f"{source}: [output].vehicles: must list vehicle indices 1..{n}, got {list(chosen)!r}")
-    if out["output"].get("csv") is False and out["output"].get("parquet") is False:
-        problems.append(f"{source}: [output].csv: false needs parquet = true (else no trajectories are written)")
     for j, ov in enumerate(out["controller"].get("overrides", ())):
         if "vehicle" in ov and ov["vehicle"] is not None and isinstance(n, int) and ov["vehicle"] > n:
             problems.append(f"{source}: [controller].overrides[{j}].vehicle: must name a vehicle 1..{n}, "

@@ -277,10 +277,11 @@ class TrafficTable:
 class OutputTable:
     """``[output]``: what the run folder holds."""
 
-    parquet: bool = key(True, None, "", "also write trajectories.parquet (needs pyarrow)")
+    parquet: bool = key(True, None, "", "write trajectories.parquet (false, or no pyarrow: trajectories.csv instead)")
     log_every: int = key(1, at_least(1), "", "log every k-th step")
     vehicles: tuple[int, ...] | None = key(None, None, "", "1-based indices of the vehicles to log (omitted: all)")
-    csv: bool = key(True, None, "", "write trajectories.csv (false: Parquet only, much cheaper)")
+    csv: bool = key(False, None, "", "also write trajectories.csv (4x the size and time of Parquet; "
+                                     "sumo-platoon export RUN --csv writes it afterwards)")
 
 
 @dataclass(frozen=True)

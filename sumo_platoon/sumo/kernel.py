@@ -97,9 +97,9 @@ class SumoKernel:
         self.hot = hot_vehicle_calls(self.sumo)
         compiled = getattr(self.sumo, "_libsumo", None)
         self._lane_max_speed = getattr(compiled, "lane_getMaxSpeed", None) or self.sumo.lane.getMaxSpeed
-        # lane ids seen so far -> code; the code's edge id and lane index
+        # lane ids seen so far -> code; each code's edge id and lane index
         self._lane_code: dict[str, int] = {}
-        self._lane_edge = np.empty(0, dtype=object)
+        self.lane_edges: list[str] = []
         self._lane_index = np.empty(0, dtype=np.int64)
         self._started = False
         # over a socket one subscription per vehicle beats two getters by far
@@ -174,7 +174,13 @@ class SumoKernel:
         return np.fromiter(map(hot.getDistance, ids), float, n), np.fromiter(map(hot.getSpeed, ids), float, n)
 
     def read_location(self, ids) -> tuple[np.ndarray, np.ndarray]:
-        """Edge id (object array) and lane index of each vehicle.
+        """Edge id (object array) and lane index of each vehicle."""
+        codes = self.read_lanes(ids)
+        return np.array(self.lane_edges, dtype=object)[codes], self.lane_indices(codes)
+
+    def read_lanes(self, ids) -> np.ndarray:
+        """A code for the lane of each vehicle: :attr:`lane_edges` ``[code]`` is its edge id,
+        :meth:`lane_indices` its lane index.
 
         One ``getLaneID`` call per vehicle (half the cost of ``getRoadID`` plus
         ``getLaneIndex``); each lane id is resolved to its edge and index the
@@ -182,12 +188,15 @@ class SumoKernel:
         """
         lane_ids = list(map(self.hot.getLaneID, ids))
         try:
-            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+            return np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
         except KeyError:
             for lane_id in set(lane_ids) - self._lane_code.keys():
                 self._add_lane(lane_id, ids[lane_ids.index(lane_id)])
-            codes = np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
-        return self._lane_edge[codes], self._lane_index[codes]
+            return np.fromiter(map(self._lane_code.__getitem__, lane_ids), np.int64, len(lane_ids))
+
+    def lane_indices(self, codes) -> np.ndarray:
+        """Lane index of each lane code of :meth:`read_lanes` (-1: not on a lane)."""
+        return self._lane_index[codes]
 
     def _add_lane(self, lane_id: str, vehicle: str) -> None:
         """Remember the edge id and index of a lane id seen for the first time (on ``vehicle``)."""
@@ -196,7 +205,7 @@ class SumoKernel:
         else:  # SUMO's empty lane id: not on a lane
             edge, index = self.sumo.vehicle.getRoadID(vehicle), -1
         self._lane_code[lane_id] = len(self._lane_code)
-        self._lane_edge = np.append(self._lane_edge, np.array([edge], dtype=object))
+        self.lane_edges.append(edge)
         self._lane_index = np.append(self._lane_index, index)
 
     def set_speeds(self, ids, speeds) -> None:

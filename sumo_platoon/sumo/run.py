@@ -89,45 +89,57 @@ def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
 
 
 class TrajectoryLog:
-    """Every ``log_every``-th step of the chosen vehicles into the trajectory files."""
+    """Every ``log_every``-th step of the chosen vehicles into the trajectory files.
 
-    def __init__(self, out_dir: Path, output: OutputTable, sizes: list[int]):
+    Vehicle and edge ids go to the writer as integer codes (into every platoon's
+    ids, and into the kernel's list of edges seen): no strings are built per step.
+    """
+
+    def __init__(self, out_dir: Path, output: OutputTable, platoon_ids: list, kernel: SumoKernel):
+        sizes = [len(ids) for ids in platoon_ids]
         self.every = int(output.log_every)
         self.masks = [_log_selection(output, n) for n in sizes]
         self.enabled = any(m is None or m.any() for m in self.masks)
+        # code of a platoon's first member among every platoon's ids, one after another
+        self.offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
-                                       categories={"mode": MODE_NAMES})
+                                       categories={"mode": MODE_NAMES},
+                                       labels={"vehicle": [str(i) for ids in platoon_ids for i in ids],
+                                               "edge": kernel.lane_edges})
 
     def log(self, kernel: SumoKernel, states, step: int) -> None:
         if not (self.enabled and step % self.every == 0):
             return
-        for st, mask in zip(states, self.masks):
+        for st, mask, offset in zip(states, self.masks, self.offsets):
             if st is None:
                 continue
             if mask is None:
-                edges, lanes = kernel.read_location(st.ids)
-                self.writer.append(log_columns(st) | {"edge": edges, "lane": lanes})
+                self.writer.append(log_columns(st, kernel, offset))
             else:
                 rows = np.flatnonzero(mask[st.index - 1])
                 if rows.size:
-                    edges, lanes = kernel.read_location(st.ids[rows])
-                    self.writer.append(log_columns(st, rows) | {"edge": edges, "lane": lanes})
+                    self.writer.append(log_columns(st, kernel, offset, rows))
 
 
-def log_columns(state, rows=None) -> dict:
-    """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller).
+def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
+    """One step of a platoon as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
 
-    ``rows`` (positions in the state's arrays) selects the vehicles to log.
-    ``mode`` stays an integer code: the writer turns it into its label once
-    per chunk rather than once per step.
+    ``offset`` + index is the vehicle's code; ``rows`` (positions in the
+    state's arrays) selects the vehicles to log.  ``mode`` stays an integer
+    code: the writer turns it into its label once per chunk.
     """
     fb = state.feedback
-    cols = {"vehicle": state.ids, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
+    cols = {"vehicle": state.index, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
             "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
+    ids = state.ids
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
-    return {"time": np.full(cols["index"].size, state.time)} | cols
+        ids = ids[rows]
+    lanes = kernel.read_lanes(ids.tolist())
+    cols["vehicle"] = cols["vehicle"] + offset
+    return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": lanes,
+                                                                        "lane": kernel.lane_indices(lanes)}
 
 
 def _log_selection(output: OutputTable, n: int):
@@ -188,7 +200,7 @@ class Run:
             for line in g.warnings:
                 print(f"warning: {where}{line}", file=sys.stderr)
         self.stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
-        self.log = TrajectoryLog(p.out_dir, sc.output, [len(pp.ids) for pp in p.platoons])
+        self.log = TrajectoryLog(p.out_dir, sc.output, [pp.ids for pp in p.platoons], kernel)
         # a run folder that a hard kill leaves behind still says what happened
         write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
                                                 "time_reached": 0.0})

@@ -156,12 +156,11 @@ def cmd_check(args) -> int:
 
 
 def _print_validation(run_dir: Path):
-    import pandas as pd
-
     from .analysis.validation import format_table
+    from .io.files import read_csv_columns
 
     print("steady state against q = 1/T, k = 1/(T v_d) (validation.csv):")
-    print(format_table(pd.read_csv(run_dir / "validation.csv")))
+    print(format_table(read_csv_columns(run_dir / "validation.csv")))
 
 
 def cmd_validate(args) -> int:

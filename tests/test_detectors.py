@@ -196,4 +196,4 @@ def test_outputs_cut_short_still_validate(default_run, tmp_path):
     assert len(table) == len(pd.read_csv(out / "validation.csv"))
     assert entries["detectors"] == len(table)
     # the upstream loop's passages all lie in the first half of the file: its flow is still measured
-    assert table.set_index("detector").at["e1_upstream", "flow"] == pytest.approx(3600.0, rel=0.01)
+    assert table.to_frame().set_index("detector").at["e1_upstream", "flow"] == pytest.approx(3600.0, rel=0.01)

@@ -72,7 +72,7 @@ def test_validate_detectors_on_a_perfect_stream():
     det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
     table = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
                                ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02)
-    r = table.iloc[0]
+    r = table.row(0)
     assert r["flow"] == pytest.approx(3600.0)
     assert r["density"] == pytest.approx(50.0)
     assert r["flow_intervals"] == pytest.approx(3600.0)
@@ -80,7 +80,7 @@ def test_validate_detectors_on_a_perfect_stream():
     # a user window keeps the passages inside it
     det.window = [12.0, 15.0]
     r = validate_detectors([det], passages, intervals, lambda x: np.full_like(np.asarray(x, float), 20.0),
-                           ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02).iloc[0]
+                           ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1, 100.0, 0.01, 0.02).row(0)
     assert r["samples"] == 4 and r["flow"] == pytest.approx(3600.0)
 
 

@@ -1,13 +1,15 @@
 """Run metrics as pure numpy/pandas functions (no SUMO, no files).
 
 :class:`RunningStats` keeps per-vehicle extremes while the run streams, so
-the summary costs no second pass over the trajectories.  The other functions
-work on a trajectories DataFrame (the ``trajectories.csv`` schema).
+the summary costs no second pass over the trajectories; it needs numpy only.
+The other functions work on a trajectories DataFrame (the ``trajectories``
+schema).
 """
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
+
+from .table import Table
 
 
 class RunningStats:
@@ -87,35 +89,39 @@ class RunningStats:
         self.accel_min[key] = np.minimum(self.accel_min[key], accel)
         self.samples[key] += 1
 
-    def frame(self, ids) -> pd.DataFrame:
+    def table(self, ids) -> Table:
         """One row per vehicle (``vehicles.csv``)."""
         self.fold()
 
         def nan_inf(a):
             return np.where(np.isfinite(a), a, np.nan)
 
-        return pd.DataFrame({
-            "vehicle": list(ids), "index": np.arange(1, len(ids) + 1),
+        return Table({
+            "vehicle": np.array(list(ids), dtype=object), "index": np.arange(1, len(ids) + 1),
             "headway_min": nan_inf(self.headway_min), "headway_max": nan_inf(self.headway_max),
             "headway_final": self.headway_last, "max_speed_error": self.speed_error_max,
             "max_abs_accel": self.accel_abs_max, "min_accel": nan_inf(self.accel_min),
             "min_gap": nan_inf(self.gap_min), "steps": self.samples,
         })
 
+    def frame(self, ids):
+        """:meth:`table` as a pandas DataFrame."""
+        return self.table(ids).to_frame()
+
     @staticmethod
-    def summary(per_vehicle: pd.DataFrame) -> dict:
-        """Platoon-wide figures for ``summary.json``."""
-        last = per_vehicle.iloc[-1]
+    def summary(per_vehicle) -> dict:
+        """Platoon-wide figures for ``summary.json`` (``per_vehicle``: a :meth:`table`, or its DataFrame)."""
+        t = Table.of(per_vehicle)
         return {
-            "headway_min": _nanmin(per_vehicle["headway_min"]),
-            "headway_max": _nanmax(per_vehicle["headway_max"]),
-            "max_speed_error": _nanmax(per_vehicle["max_speed_error"]),
-            "max_abs_accel": _nanmax(per_vehicle["max_abs_accel"]),
-            "min_gap": _nanmin(per_vehicle["min_gap"]),
+            "headway_min": _nanmin(t["headway_min"]),
+            "headway_max": _nanmax(t["headway_max"]),
+            "max_speed_error": _nanmax(t["max_speed_error"]),
+            "max_abs_accel": _nanmax(t["max_abs_accel"]),
+            "min_gap": _nanmin(t["min_gap"]),
             "last_vehicle": {
-                "index": int(last["index"]), "max_speed_error": float(last["max_speed_error"]),
-                "headway_min": float(last["headway_min"]), "headway_max": float(last["headway_max"]),
-                "headway_final": float(last["headway_final"]),
+                "index": int(t["index"][-1]), "max_speed_error": float(t["max_speed_error"][-1]),
+                "headway_min": float(t["headway_min"][-1]), "headway_max": float(t["headway_max"][-1]),
+                "headway_final": float(t["headway_final"][-1]),
             },
         }
 
@@ -134,13 +140,18 @@ def _as_slice(idx):
 
 
 def _nanmin(s) -> float:
-    s = pd.Series(s).dropna()
+    s = _present(s)
     return float(s.min()) if len(s) else float("nan")
 
 
 def _nanmax(s) -> float:
-    s = pd.Series(s).dropna()
+    s = _present(s)
     return float(s.max()) if len(s) else float("nan")
+
+
+def _present(s) -> np.ndarray:
+    s = np.asarray(s, dtype=float)
+    return s[~np.isnan(s)]
 
 
 def decay_envelope_ratio(time, delta, t0=None, rate: float = 1.0):
@@ -160,7 +171,7 @@ def decay_envelope_ratio(time, delta, t0=None, rate: float = 1.0):
         return t, d / envelope
 
 
-def headway_band(traj: pd.DataFrame, vehicles=None, t_from: float | None = None) -> tuple[float, float]:
+def headway_band(traj, vehicles=None, t_from: float | None = None) -> tuple[float, float]:
     """Smallest and largest follower headway [s] in a trajectories frame."""
     sel = traj["headway"].notna()
     if vehicles is not None:

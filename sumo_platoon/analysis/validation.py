@@ -1,6 +1,7 @@
 """The steady-state check: what SUMO's detectors measured against q = 1/T, k = 1/(T v_d).
 
-Pure functions on numpy arrays and pandas tables (no SUMO, no files).  The
+Pure functions on numpy arrays and column tables (:class:`~sumo_platoon.analysis.table.Table`,
+or DataFrames; no SUMO, no files, no pandas needed).  The
 paper's Remark: on the target curve every vehicle drives at v_d(x) and
 ``x_{i-1} - x_i = T*v_i`` (front to front), so at every location l the flow is
 q = 1/T and the density k(l) = 1/(T v_d(l)), with q = k v_d (Wardrop).
@@ -20,10 +21,12 @@ Measurement rules (see :func:`validate_detectors`):
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
-import pandas as pd
 
 from ..control.theorem import steady_density, steady_flow
+from .table import Table
 
 #: Columns of ``validation.csv`` with units.
 VALIDATION_COLUMNS = {
@@ -115,9 +118,10 @@ def harmonic_mean(values) -> float:
     return float(v.size / np.sum(1.0 / v)) if v.size else float("nan")
 
 
-def intervals_inside(intervals: pd.DataFrame, begin: float, end: float, eps: float = 1e-6) -> pd.DataFrame:
+def intervals_inside(intervals, begin: float, end: float, eps: float = 1e-6) -> Table:
     """The aggregation intervals lying wholly in [begin, end]."""
-    return intervals[(intervals["begin"] >= begin - eps) & (intervals["end"] <= end + eps)]
+    t = Table.of(intervals)
+    return t.where((t["begin"] >= begin - eps) & (t["end"] <= end + eps))
 
 
 def loop_window(enter_times, window=None) -> tuple[float, float, np.ndarray]:
@@ -157,18 +161,18 @@ def mean_over_span(f, x0: float, x1: float, points: int = 201) -> float:
 
 
 # --- the check ---------------------------------------------------------------------
-def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFrame, v_desired, platoon_ids,
+def validate_detectors(detectors, passages, intervals, v_desired, platoon_ids,
                        platoon_x0, time_headway: float, vehicle_length: float, run_begin: float, run_end: float,
                        flow_tolerance: float, density_tolerance: float, spacing_offset: float = 0.0,
-                       v_desired_at=None) -> pd.DataFrame:
+                       v_desired_at=None) -> Table:
     """Measured against predicted flow and density at every detector (the ``validation.csv`` table).
 
     Parameters
     ----------
     detectors : list of :class:`sumo_platoon.detectors.Detector`
-    passages : DataFrame
+    passages : Table or DataFrame
         ``detector, vehicle, enter, leave, speed`` of the instant loops.
-    intervals : DataFrame
+    intervals : Table or DataFrame
         SUMO's aggregated outputs (``detectors.csv``).
     v_desired : callable
         v_d(x) [m/s] on arrays of route positions [m].
@@ -191,12 +195,19 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
         the predicted headways), an area detector's the time mean over its
         window's intervals of the spatial mean over its length at each
         interval's middle.  Without it, v_d(x) is the same at every time.
+
+    Returns
+    -------
+    Table
+        The ``validation.csv`` columns (:data:`VALIDATION_COLUMNS`), one row per detector.
     """
     ids = list(platoon_ids)
     x0 = np.asarray(platoon_x0, dtype=float)
-    mine = passages[passages["vehicle"].isin(ids)]
-    by_det = {k: g for k, g in mine.groupby("detector")}
-    empty = mine.iloc[:0]
+    passages, intervals = Table.of(passages), Table.of(intervals)
+    mine = passages.where(np.isin(passages["vehicle"], ids))
+
+    def at(det_id):   # the platoon's passages at one instant loop, in file order
+        return mine.where(mine["detector"] == det_id)
 
     def pred(v):
         return (steady_flow(v, time_headway, spacing_offset) * 3600.0,
@@ -204,16 +215,16 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
 
     rows = []
     for d in detectors:
-        ivals = intervals[intervals["detector"] == d.id]
+        ivals = intervals.where(intervals["detector"] == d.id)
         v_d = mean_over_span(v_desired, d.x, d.x_end)
         q_pred = mean_over_span(lambda x: pred(v_desired(x))[0], d.x, d.x_end)
         k_pred = mean_over_span(lambda x: pred(v_desired(x))[1], d.x, d.x_end)
         row = {"detector": d.id, "kind": d.kind, "label": d.label, "x": d.x, "x_end": d.x_end,
                "flow_pred": q_pred, "density_pred": k_pred, "v_desired": v_d}
         if d.kind == "E1":
-            row |= _loop_row(d, by_det.get(f"{d.id}.i", empty), ivals, pred, v_desired_at)
+            row |= _loop_row(d, at(f"{d.id}.i"), ivals, pred, v_desired_at)
         else:
-            ends = (by_det.get(f"{d.id}.begin", empty), by_det.get(f"{d.id}.end", empty))
+            ends = (at(f"{d.id}.begin"), at(f"{d.id}.end"))
             if d.window is not None:
                 window = tuple(d.window)
             else:
@@ -221,114 +232,120 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
             row |= _area_row(d, window, ivals, pred, v_desired_at)
         rows.append(row)
 
-    df = pd.DataFrame(rows, columns=list(VALIDATION_COLUMNS))
+    df = Table.from_rows(rows, VALIDATION_COLUMNS)
     df["flow_err"] = relative_error(df["flow"], df["flow_pred"])
     df["density_err"] = relative_error(df["density"], df["density_pred"])
     _wardrop(df)
-    err = np.where(df["checked"] == "flow", df["flow_err"].abs(), df["density_err"].abs())
+    err = np.where(df["checked"] == "flow", np.abs(df["flow_err"]), np.abs(df["density_err"]))
     tol = np.where(df["checked"] == "flow", flow_tolerance, density_tolerance)
     df["passed"] = np.isfinite(err) & (err <= tol)
     return df
 
 
-def _loop_row(d, p: pd.DataFrame, ivals: pd.DataFrame, pred, v_desired_at) -> dict:
+def _loop_row(d, p: Table, ivals: Table, pred, v_desired_at) -> dict:
     """An induction loop's measured figures from the platoon's passages ``p``, and the prediction if v_d moved."""
     row = {}
-    t0, t1, t = loop_window(p["enter"].to_numpy(), d.window)
+    t0, t1, t = loop_window(p["enter"], d.window)
     if v_desired_at is not None and t.size:
         v_at = np.array([float(v_desired_at(np.array([d.x]), tj)[0]) for tj in t])
         q_at, k_at = pred(v_at)
         heads = 1.0 / q_at[1:] if t.size > 1 else 1.0 / q_at
         row |= {"flow_pred": float(1.0 / np.mean(heads)), "density_pred": float(np.mean(k_at)),
                 "v_desired": float(np.mean(v_at))}
-    speeds = p[p["enter"].isin(t)]["speed"].to_numpy()
+    speeds = p["speed"][np.isin(p["enter"], t)]
     q = headway_flow(t) * 3600.0
     v = harmonic_mean(speeds)
-    inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.iloc[:0]
-    dur = float((inside["end"] - inside["begin"]).sum())
+    inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.where(slice(0, 0))
+    dur = float(np.nansum(inside["end"] - inside["begin"]))
     return row | {"window_begin": t0, "window_end": t1, "samples": int(t.size), "flow": q,
                   "density": q / (3.6 * v) if v > 0 else np.nan, "speed": v,
-                  "flow_intervals": inside["vehicles"].sum() / dur * 3600.0 if dur > 0 else np.nan,
+                  "flow_intervals": np.nansum(inside["vehicles"]) / dur * 3600.0 if dur > 0 else np.nan,
                   "checked": "flow"}
 
 
 def _area_window_of(d, ends, ids, x0, vehicle_length: float, run_begin: float, run_end: float):
     """:func:`area_window` of an area detector from the instant loops at its ``ends`` (begin, end)."""
     p_beg, p_end = ends
-    lead = p_end[p_end["vehicle"] == ids[0]]["leave"]
-    last = p_beg[p_beg["vehicle"] == ids[-1]]["enter"]
-    return area_window(float(lead.iloc[0]) if len(lead) else np.nan,
-                       float(last.iloc[0]) if len(last) else np.nan, run_begin, run_end,
+    lead = p_end["leave"][p_end["vehicle"] == ids[0]]
+    last = p_beg["enter"][p_beg["vehicle"] == ids[-1]]
+    return area_window(float(lead[0]) if len(lead) else np.nan,
+                       float(last[0]) if len(last) else np.nan, run_begin, run_end,
                        bool(x0[0] - vehicle_length > d.x_end), bool(x0[-1] > d.x))
 
 
-def _area_row(d, window, ivals: pd.DataFrame, pred, v_desired_at) -> dict:
+def _area_row(d, window, ivals: Table, pred, v_desired_at) -> dict:
     """An area detector's density and speed over the intervals inside ``window``, and the prediction if v_d moved."""
     row = {}
     w0, w1 = window
-    inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.iloc[:0]
-    dur = (inside["end"] - inside["begin"]).to_numpy()
+    inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.where(slice(0, 0))
+    dur = (inside["end"] - inside["begin"]).astype(float)
     if v_desired_at is not None and dur.sum() > 0:
-        mids = 0.5 * (inside["begin"].to_numpy() + inside["end"].to_numpy())
+        mids = 0.5 * (inside["begin"] + inside["end"])
         span = np.linspace(d.x, d.x_end, 201)
         v_t = [v_desired_at(span, tm) for tm in mids]
         w = dur / dur.sum()
         row |= {"flow_pred": float(np.sum(w * [np.mean(pred(v)[0]) for v in v_t])),
                 "density_pred": float(np.sum(w * [np.mean(pred(v)[1]) for v in v_t])),
                 "v_desired": float(np.sum(w * [np.mean(v) for v in v_t]))}
-    k = float(np.sum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
-    ok = inside["speed"].notna().to_numpy()
-    v = float(np.sum(inside["speed"].to_numpy()[ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 else np.nan
+    # the sum of a column skips missing values, as pandas' does
+    k = float(np.nansum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
+    ok = ~np.isnan(inside["speed"].astype(float))
+    v = float(np.sum(inside["speed"][ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 else np.nan
     return row | {"window_begin": w0, "window_end": w1, "samples": int(len(inside)), "flow": k * v * 3.6,
                   "density": k, "speed": v, "wardrop_flow": k * v * 3.6, "checked": "density"}
 
 
-def _wardrop(df: pd.DataFrame) -> None:
+def _wardrop(df: Table) -> None:
     """q = k v across instruments: each E2's density*speed against the flow of a loop inside it.
 
     Without a loop inside, against the predicted flow.
     """
-    loops = df[(df["kind"] == "E1") & df["flow"].notna()]
-    for i in df.index[df["kind"] == "E2"]:
-        a, b = df.at[i, "x"], df.at[i, "x_end"]
-        inside = loops[(loops["x"] >= a) & (loops["x"] <= b)]
-        ref = inside["flow"].iloc[0] if len(inside) else df.at[i, "flow_pred"]
-        df.at[i, "wardrop_err"] = relative_error(df.at[i, "wardrop_flow"], ref)
+    x, x_end, flow = df["x"].astype(float), df["x_end"].astype(float), df["flow"].astype(float)
+    loops = np.flatnonzero((df["kind"] == "E1") & ~np.isnan(flow))
+    wardrop = df["wardrop_err"].astype(float)
+    for i in np.flatnonzero(df["kind"] == "E2"):
+        inside = loops[(x[loops] >= x[i]) & (x[loops] <= x_end[i])]
+        ref = flow[inside[0]] if len(inside) else df["flow_pred"][i]
+        wardrop[i] = relative_error(df["wardrop_flow"][i], ref)
+    df["wardrop_err"] = wardrop
 
 
-def summary_entries(table: pd.DataFrame) -> dict:
+def summary_entries(table) -> dict:
     """The largest relative errors of a validation table, for ``summary.json``.
 
     With several platoons checked, detectors are named ``id (platoon)``.
     """
+    table = Table.of(table)
     names = row_names(table)
 
     def worst(kind, col):
-        sub = table[(table["kind"] == kind) & table[col].notna()]
-        if sub.empty:
+        values = table[col].astype(float)
+        rows = np.flatnonzero((table["kind"] == kind) & ~np.isnan(values))
+        if not rows.size:
             return None, None
-        i = sub[col].abs().idxmax()
-        return float(abs(sub.at[i, col])), names[i]
+        i = rows[np.argmax(np.abs(values[rows]))]
+        return float(abs(values[i])), names[i]
 
     q, q_at = worst("E1", "flow_err")
     k, k_at = worst("E2", "density_err")
     w, w_at = worst("E2", "wardrop_err")
     return {"detectors": int(len(table)), "passed": bool(table["passed"].all()) if len(table) else False,
-            "failed": [names[i] for i in table.index[~table["passed"].astype(bool)]],
+            "failed": [names[i] for i in np.flatnonzero(~table["passed"].astype(bool))],
             "max_flow_rel_error": q, "max_flow_rel_error_at": q_at,
             "max_density_rel_error": k, "max_density_rel_error_at": k_at,
             "max_wardrop_rel_error": w, "max_wardrop_rel_error_at": w_at}
 
 
-def row_names(table: pd.DataFrame) -> pd.Series:
+def row_names(table) -> list[str]:
     """Each row's detector id, as ``id (platoon)`` when the table checks more than one platoon."""
-    det = table["detector"].astype(str)
-    if "platoon" in table.columns and table["platoon"].nunique() > 1:
-        return det + " (" + table["platoon"].astype(str) + ")"
+    table = Table.of(table)
+    det = [str(d) for d in table["detector"]]
+    if "platoon" in table and len({str(p) for p in table["platoon"]}) > 1:
+        return [f"{d} ({p})" for d, p in zip(det, table["platoon"])]
     return det
 
 
-def format_table(table: pd.DataFrame) -> str:
+def format_table(table) -> str:
     """The validation table as text, one line per detector.
 
     The last column says which error is checked (q at a loop, k at an area
@@ -341,7 +358,9 @@ def format_table(table: pd.DataFrame) -> str:
     def f(v, fmt):
         return "-" if v is None or not np.isfinite(v) else format(v, fmt)
 
-    for r, name in zip(table.itertuples(), row_names(table)):
+    table = Table.of(table)
+    rows = (SimpleNamespace(**table.row(i)) for i in range(len(table)))
+    for r, name in zip(rows, row_names(table)):
         span = f"{r.x:.0f}" if r.kind == "E1" else f"{r.x:.0f}-{r.x_end:.0f}"
         win = f"{f(r.window_begin, '.1f')}-{f(r.window_end, '.1f')}"
         lines.append(f"  {name:<16} {span:>15} {win:>15} {r.samples:>4} {f(r.flow, '9.1f'):>9} "

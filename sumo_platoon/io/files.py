@@ -6,6 +6,7 @@ file under its final name is never half written.
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import math
 import os
@@ -36,12 +37,63 @@ def write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def write_csv(path: Path, df) -> None:
-    """Write a DataFrame as CSV atomically."""
+def write_csv(path: Path, table) -> None:
+    """Write a table as CSV atomically: a DataFrame (through pandas), or any ``items()`` of equal-length columns.
+
+    Columns are written as pandas writes them: floats in their shortest exact
+    form (``repr``), NaN and None as empty cells, booleans as True/False, text
+    quoted only where it holds a comma, a quote or a line break.
+    """
     path = Path(path)
     tmp = path.with_name(path.name + ".part")
-    df.to_csv(tmp, index=False)
+    if hasattr(table, "to_csv"):
+        table.to_csv(tmp, index=False)
+    else:
+        columns = [(str(name), list(values)) for name, values in table.items()]
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            out = csv.writer(f, lineterminator="\n")
+            out.writerow([name for name, _ in columns])
+            out.writerows(zip(*[map(_cell, values) for _, values in columns]))
     os.replace(tmp, path)
+
+
+def _cell(value) -> str:
+    """One CSV cell, as pandas writes it."""
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (float, np.floating)):
+        return "" if value != value else repr(float(value))
+    if isinstance(value, np.integer):
+        return str(int(value))
+    return str(value)
+
+
+def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
+    """A CSV file as ``{column: numpy array}``, without pandas: whole numbers as int, other numbers as
+    float (empty cells NaN), True/False as bool, anything else as text."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return {}
+    names, body = rows[0], rows[1:]
+    return {name: _parse_column([r[j] if j < len(r) else "" for r in body]) for j, name in enumerate(names)}
+
+
+def _parse_column(cells: list[str]) -> np.ndarray:
+    filled = [c for c in cells if c != ""]
+    if filled and all(c in ("True", "False") for c in filled) and len(filled) == len(cells):
+        return np.array([c == "True" for c in cells])
+    for kind in (int, float):
+        try:
+            values = [kind(c) if c != "" else np.nan for c in cells]
+        except ValueError:
+            continue
+        if kind is int and len(filled) < len(cells):
+            continue   # a missing whole number makes the column float, as in pandas
+        return np.array(values, dtype=np.int64 if kind is int else float)
+    return np.array(cells, dtype=object)
 
 
 def write_text(path: Path, text: str) -> None:

@@ -30,8 +30,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import pandas as pd
 
+from ..analysis.table import Table
 from ..analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
 from ..control.profile import SpeedProfile
 from ..io.files import write_csv, write_json, write_text
@@ -284,7 +284,7 @@ def _elements(path: Path, tag: str):
         return
 
 
-def read_passages(run_dir: Path) -> pd.DataFrame:
+def read_passages(run_dir: Path) -> Table:
     """Every vehicle passing an instant loop: ``detector, vehicle, enter, leave`` [s], ``speed`` [m/s], ``length`` [m].
 
     ``enter`` is when the front reaches the loop, ``leave`` when the rear leaves
@@ -302,10 +302,10 @@ def read_passages(run_dir: Path) -> pd.DataFrame:
                                         "speed": float(a["speed"]), "length": float(a.get("length", "nan"))})
             row["leave"] = float(a["time"])
     cols = ["detector", "vehicle", "enter", "leave", "speed", "length"]
-    return pd.DataFrame(list(rows.values()), columns=cols)
+    return Table.from_rows(list(rows.values()), cols)
 
 
-def read_intervals(run_dir: Path, detectors: list[Detector], vehicle_length: float) -> pd.DataFrame:
+def read_intervals(run_dir: Path, detectors: list[Detector], vehicle_length: float) -> Table:
     """SUMO's aggregated E1/E2 outputs as one table (the ``detectors.csv`` schema).
 
     E1: ``vehicles`` = nVehContrib, ``flow`` SUMO's [veh/h], ``speed`` the
@@ -330,7 +330,7 @@ def read_intervals(run_dir: Path, detectors: list[Detector], vehicle_length: flo
                          "end": float(a["end"])} | figures(a, np.nan if speed < 0 else speed, vehicle_length))
     cols = ["detector", "kind", "x", "x_end", "begin", "end", "vehicles", "flow", "density", "speed",
             "occupancy", "mean_vehicles"]
-    return pd.DataFrame(rows, columns=cols)
+    return Table.from_rows(rows, cols)
 
 
 def _loop_figures(a: dict, speed: float, vehicle_length: float) -> dict:
@@ -351,7 +351,7 @@ def _area_figures(a: dict, speed: float, vehicle_length: float) -> dict:
 
 
 def write_detector_tables(run_dir: Path, detectors: list[Detector], vehicle_length: float):
-    """Parse SUMO's outputs and write ``detectors.csv`` and ``passages.csv``; return both frames."""
+    """Parse SUMO's outputs and write ``detectors.csv`` and ``passages.csv``; return both tables."""
     run_dir = Path(run_dir)
     intervals = read_intervals(run_dir, detectors, vehicle_length)
     passages = read_passages(run_dir)
@@ -371,7 +371,8 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     """Parse a run folder's detector outputs, check the steady state, write the tables.
 
     Writes ``detectors.csv``, ``passages.csv`` and ``validation.csv``; returns
-    the validation table and the entries for ``summary.json``.  The
+    the validation table (a :class:`~sumo_platoon.analysis.table.Table`;
+    ``.to_frame()`` for pandas) and the entries for ``summary.json``.  The
     prediction follows the controller's spacing policy
     (``[controller] spacing_policy``, ``standstill_distance``).
     """
@@ -400,14 +401,17 @@ def validate_run(run_dir: Path, summary: dict | None = None):
             float(pl["vehicle_length"]), run_begin=dt, run_end=float(summary.get("time_end", 0.0)) + dt,
             flow_tolerance=float(cfg.flow_tolerance), density_tolerance=float(cfg.density_tolerance),
             spacing_offset=offset, v_desired_at=history if history.changes else None)
-        tables.append(t.assign(platoon=pl["id"]))
-    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=[*VALIDATION_COLUMNS, "platoon"])
+        t["platoon"] = np.full(len(t), pl["id"], dtype=object)
+        tables.append(t)
+    table = Table.concat(tables, [*VALIDATION_COLUMNS, "platoon"])
     write_csv(run_dir / "validation.csv", table)
     return table, summary_entries(table)
 
 
 def _first_platoon_layout(run_dir: Path, sc: Scenario, layout: dict) -> dict:
     """The layout of a run folder written before ``platoons`` was stored: its first platoon only."""
+    import pandas as pd
+
     knots = pd.read_csv(run_dir / "profile.csv")
     pl = sc.platoon
     lanes = sorted({d["lane"] for d in layout["detectors"]})
@@ -421,6 +425,8 @@ def _read_rebuilt(run_dir: Path) -> dict:
     path = run_dir / PROFILE_CHANGES_CSV
     if not path.is_file():
         return {}
+    import pandas as pd
+
     df = pd.read_csv(path)
     out: dict = {}
     for (pid, t), g in df.groupby(["platoon", "time"], sort=True):

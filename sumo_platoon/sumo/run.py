@@ -28,6 +28,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.metrics import RunningStats
+from ..analysis.table import Table
 from ..analysis.theorem import max_delta, observed
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
@@ -345,15 +346,13 @@ def run_succeeded(summary: dict) -> bool:
 # --- the summary --------------------------------------------------------------------------------
 def build_summary(run: Run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
-    import pandas as pd
-
     p, dt = run.p, run.dt
     several = len(p.platoons) > 1
-    frames = [st.frame(pp.ids) for st, pp in zip(run.stats, p.platoons)]
+    frames = [st.table(pp.ids) for st, pp in zip(run.stats, p.platoons)]
     if several:
-        for f, pp in zip(frames, p.platoons):
-            f.insert(0, "platoon", pp.config.id)
-    per_vehicle = pd.concat(frames, ignore_index=True)
+        frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
+                  for f, pp in zip(frames, p.platoons)]
+    per_vehicle = Table.concat(frames)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
     summary = RunningStats.summary(per_vehicle)
     members = {i for pp in p.platoons for i in pp.ids}
@@ -388,10 +387,10 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
 
 def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     """Limit changes (and their files), lane moves, the equilibrium start and capped steps, where there are any."""
-    import pandas as pd
-
     changes = [ch for o in outcomes for ch in o.limit_changes]
     if changes:
+        import pandas as pd
+
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
         summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
         rebuilt = [{"platoon": pp.config.id, "time": t, "x": x, "v_desired": v}
@@ -441,7 +440,5 @@ def _describe_collision(c) -> str:
     return f"collision at t = {c.time:.2f} s: {c.collider} hit {c.victim} on lane {c.lane} at {c.pos:.2f} m"
 
 
-def _profile_frame(profile):
-    import pandas as pd
-
-    return pd.DataFrame({"x": profile.knots_x, "v_desired": profile.knots_v})
+def _profile_frame(profile) -> dict:
+    return {"x": profile.knots_x, "v_desired": profile.knots_v}

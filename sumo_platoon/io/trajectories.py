@@ -121,8 +121,7 @@ class TrajectoryWriter:
                 arrays[c] = pa.DictionaryArray.from_arrays(_arrow_numbers(a.astype(np.int32)),
                                                            _arrow_strings(self.categories[c]))
             elif c in self.labels:
-                arrays[c] = pa.DictionaryArray.from_arrays(_arrow_numbers(a.astype(np.int32)),
-                                                           _arrow_strings(self.labels[c])).dictionary_decode()
+                arrays[c] = _arrow_labels(a, self.labels[c])
             elif a.dtype == object:
                 arrays[c] = _arrow_strings(a)
             else:
@@ -130,21 +129,22 @@ class TrajectoryWriter:
         return pa.table(arrays)
 
     def _write_arrow(self, cols: dict) -> None:
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
-
         table = self._arrow_table(cols)
         if self._schema is None:
             self._schema = table.schema
         elif table.schema != self._schema:
             table = table.cast(self._schema)
         if self._csv is not None:
+            import pyarrow.csv as pacsv
+
             if self._csv_writer is None:
                 self._csv_writer = pacsv.CSVWriter(self._csv, table.schema,
                                                    write_options=pacsv.WriteOptions(include_header=False))
             self._csv_writer.write_table(table)
         if self.parquet:
             if self._pq_writer is None:
+                import pyarrow.parquet as pq
+
                 names = table.column_names
                 floats = [c for c in names if table.schema.field(c).type == "double"]
                 self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
@@ -198,6 +198,27 @@ def _arrow_strings(values):
     offsets = np.zeros(len(data) + 1, dtype=np.int32)
     np.cumsum([len(b) for b in data], out=offsets[1:])
     return pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+
+
+def _arrow_labels(codes: np.ndarray, labels):
+    """An Arrow string array of ``labels[codes]``, gathered in numpy.
+
+    Arrow's own ``dictionary_decode`` would do the same, but its first call
+    loads pyarrow's compute kernels: 8 MiB of memory for a few lines of work.
+    """
+    import pyarrow as pa
+
+    words = [str(v).encode() for v in labels]
+    text = np.frombuffer(b"".join(words), dtype=np.uint8)
+    sizes = np.array([len(w) for w in words], dtype=np.int64)
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    lengths = sizes[codes]
+    offsets = np.zeros(len(codes) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    # the byte positions of every row's label: its label's start plus 0, 1, ... within it
+    gather = np.repeat(starts[codes] - offsets[:-1], lengths) + np.arange(offsets[-1])
+    return pa.Array.from_buffers(pa.string(), len(codes),
+                                 [None, pa.py_buffer(offsets.astype(np.int32)), pa.py_buffer(text[gather])])
 
 
 def _numpy_of(array) -> np.ndarray:

@@ -35,7 +35,7 @@ from ..control.options import ControlOptions
 from ..control.theorem import assess
 from ..io.files import write_csv, write_json, write_text
 from ..io.progress import Progress
-from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
+from ..io.trajectories import TrajectoryWriter
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, sumo_command
 from .controller import PlatoonController, SumoDrivenController, paper_controller
@@ -94,6 +94,8 @@ class TrajectoryLog:
 
     Vehicle and edge ids go to the writer as integer codes (into every platoon's
     ids, and into the kernel's list of edges seen): no strings are built per step.
+    ``max_delta`` is the largest delta = max(|e1|, |e2|) logged so far (None:
+    nothing logged), for the theorem's figures after the run.
     """
 
     def __init__(self, out_dir: Path, output: OutputTable, platoon_ids: list, kernel: SumoKernel):
@@ -101,6 +103,7 @@ class TrajectoryLog:
         self.every = int(output.log_every)
         self.masks = [_log_selection(output, n) for n in sizes]
         self.enabled = any(m is None or m.any() for m in self.masks)
+        self.max_delta: float | None = None
         # code of a platoon's first member among every platoon's ids, one after another
         self.offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
@@ -115,11 +118,16 @@ class TrajectoryLog:
             if st is None:
                 continue
             if mask is None:
-                self.writer.append(log_columns(st, kernel, offset))
+                self._append(log_columns(st, kernel, offset))
             else:
                 rows = np.flatnonzero(mask[st.index - 1])
                 if rows.size:
-                    self.writer.append(log_columns(st, kernel, offset, rows))
+                    self._append(log_columns(st, kernel, offset, rows))
+
+    def _append(self, columns: dict) -> None:
+        self.writer.append(columns)
+        step_max = max_delta([columns])
+        self.max_delta = step_max if self.max_delta is None else max(self.max_delta, step_max)
 
 
 def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
@@ -378,8 +386,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    logged = max_delta(iter_trajectory_columns(p.out_dir, ["e1", "e2"]))
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, logged)}
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.max_delta)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary

@@ -121,6 +121,50 @@ def _is_one(k) -> bool:
     return isinstance(k, (int, float)) and k == 1
 
 
+def chain_feedback(x, y, v_d, dv_d, time_headway, leaders=(0,)) -> tuple[Feedback, np.ndarray]:
+    """:func:`switched_feedback` with unit gains for platoons in platoon order, in one pass.
+
+    The arrays hold one or several platoons one after another, each leader
+    first; every vehicle follows the one before it except at ``leaders``
+    (the positions where a platoon begins: nothing ahead).  The result is
+    bit for bit that of :func:`switched_feedback` on each platoon with
+    :func:`predecessor_states`, in half the array operations: no arrays of
+    the vehicles ahead are built, the spacing comes from shifted views.
+    This is the per-step kernel of the controller.
+
+    Parameters
+    ----------
+    x, y, v_d, dv_d : ndarray of float, shape (n,)
+        Route positions [m], speeds [m/s], v_d(x) [m/s], v_d'(x) [1/s].
+    time_headway : float or ndarray
+        T [s], scalar or per vehicle.
+    leaders : sequence of int
+        Array positions of the platoons' leaders (0 must be one of them when n > 0).
+
+    Returns
+    -------
+    Feedback, ndarray
+        The feedback, and the spacing ``x_ahead - x`` [m] (NaN at the leaders).
+    """
+    n = x.size
+    spacing = np.empty(n)
+    np.subtract(x[:-1], x[1:], out=spacing[1:])
+    if n:
+        spacing[leaders] = np.nan
+    e1 = y - v_d
+    e2 = spacing - time_headway * y
+    use_spacing = np.abs(e1) < np.abs(e2)
+    u_speed = y * dv_d
+    u_speed -= e1
+    u_spacing = np.empty(n)
+    np.add(e2[1:], y[:-1], out=u_spacing[1:])   # e2 + y_ahead; NaN at every leader, whatever is before it
+    u_spacing[:1] = np.nan
+    u_spacing -= y
+    u_spacing /= time_headway
+    accel = np.where(use_spacing, u_spacing, u_speed)
+    return Feedback(accel, use_spacing.view(np.int8), e1, e2), spacing
+
+
 # --- the generalized family (the paper's Remark after the theorem) -----------
 #
 # Each error obeys its own decay law e' = g(e).  Every law here is written with

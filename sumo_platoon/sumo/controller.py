@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.law import SPEED, SUMO_DRIVEN, Feedback, decay_flow, generalized_feedback, spacing_error, \
-    step_exact_speeds, switched_feedback
+from ..control.law import SPEED, SUMO_DRIVEN, Feedback, chain_feedback, decay_flow, generalized_feedback, \
+    spacing_error, step_exact_speeds, switched_feedback
 from ..control.options import Actuator, ControlOptions, Sensor
 from ..control.profile import BlendedProfile, ProfileError, SpeedProfile
 from ..control.safety import cap_speeds, stopping_speed
@@ -53,9 +53,20 @@ def safety_decel_for(safety_decel: float | None, leader: str) -> float:
     return float(safety_decel)
 
 
+def headway_and_gap(spacing, y, length_ahead):
+    """Time headway spacing/v [s] and bumper gap spacing - length ahead [m]; NaN where the spacing is
+    (nobody ahead), inf where a vehicle stands."""
+    if y.size and y.min() > 0:   # the usual step: a NaN spacing (nobody ahead) stays NaN
+        headway = spacing / y
+    else:
+        headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
+        headway[np.isnan(spacing)] = np.nan
+    return headway, spacing - length_ahead
+
+
 @dataclass
 class PlatoonState:
-    """One step of a platoon, leader first (only members still driving)."""
+    """One step of a platoon, leader first (only members still driving), or of a batch of platoons."""
 
     time: float             # [s]
     ids: np.ndarray         # SUMO vehicle ids
@@ -67,6 +78,14 @@ class PlatoonState:
     command_speed: np.ndarray  # speed sent to SUMO for the next step [m/s]
     headway: np.ndarray     # (x_ahead - x) / v [s], NaN for the leader
     gap: np.ndarray         # bumper-to-bumper gap [m], NaN for the leader
+    #: 1-based position among every vehicle of the batch that stepped it, platoon after platoon
+    #: (:class:`~sumo_platoon.sumo.batch.PlatoonBatch`); None: ``index``
+    number: np.ndarray | None = None
+
+    @property
+    def position(self) -> np.ndarray:
+        """``number``, or ``index`` for a platoon stepped on its own: where its statistics and log rows go."""
+        return self.index if self.number is None else self.number
 
 
 @dataclass
@@ -167,13 +186,7 @@ class _Platoon:
 
     def _headway_gap(self, x, y, x_ahead):
         """Time headway (x_ahead - x)/v [s] and bumper gap [m] to the member ahead (NaN for the first)."""
-        spacing = x_ahead - x
-        if y.size and y.min() > 0:   # the usual step: a NaN spacing (nobody ahead) stays NaN
-            headway = spacing / y
-        else:
-            headway = np.divide(spacing, y, out=np.full(y.shape, np.inf), where=y > 0)
-            headway[np.isnan(spacing)] = np.nan
-        return headway, spacing - self._length_ahead
+        return headway_and_gap(x_ahead - x, y, self._length_ahead)
 
     def step(self) -> PlatoonState | None:
         """Members, read, compute, apply for the current SUMO time; None once the platoon is empty."""
@@ -267,6 +280,9 @@ class PlatoonController(_Platoon):
         self._paper_law = opt.paper_feedback and opt.senses_exactly
         self._unit_gains = bool(np.all(opt.speed_gain == 1.0) and np.all(opt.spacing_gain == 1.0))
         self._ideal_actuator = opt.actuates_exactly
+        # the paper's law on the platoon order, nothing capping it: one pass of chain_feedback
+        self.chained = (self._paper_law and self._unit_gains and isinstance(self.leader, PlatoonOrder)
+                        and self.safety_decel == 0 and not self.lane_moves)
 
     def attach(self) -> None:
         """Take the members over from SUMO's car-following model (speed mode 0, no lane changes)."""
@@ -282,12 +298,17 @@ class PlatoonController(_Platoon):
         self.apply(state)
         return state
 
-    def watch_limits(self, time: float) -> None:
-        """Rebuild v_d if a limit of the platoon's lanes changed since the last step."""
+    def watch_limits(self, time: float, limits: list | None = None) -> None:
+        """Rebuild v_d if a limit of the platoon's lanes changed since the last step.
+
+        ``limits``: the limits of the platoon's lanes polled already (platoons on the same lanes share one poll).
+        """
         if self.limits is None:
             return
+        if limits is None:
+            limits = self.kernel.lane_limits(self.geometry.lane_ids)
         try:
-            new = self.limits.update(time, self.kernel.lane_limits(self.geometry.lane_ids))
+            new = self.limits.update(time, limits)
         except ProfileError as exc:
             raise SumoError(str(exc)) from None
         if new is not None:
@@ -301,6 +322,12 @@ class PlatoonController(_Platoon):
 
     def compute(self, time: float, live, x, y) -> PlatoonState:
         """Errors, branch and command for every member, on whole arrays, with the optional caps."""
+        if self.chained and not isinstance(self.profile, BlendedProfile):
+            v_d = self.profile(x)
+            fb, spacing = chain_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway)
+            headway, gap = headway_and_gap(spacing, y, self._length_ahead)
+            return PlatoonState(time, live, self._member_number, x, y, v_d, fb, self.command(y, fb.accel),
+                                headway, gap)
         ahead = self.leader.ahead(self.kernel, live, x, y)
         v_d = self.profile(x)
         fb = self.law(x, y, v_d, self.profile.derivative(x), ahead.x, ahead.y)

@@ -38,7 +38,8 @@ from ..io.progress import Progress
 from ..io.trajectories import TrajectoryWriter
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, sumo_command
-from .controller import PlatoonController, SumoDrivenController, paper_controller
+from .batch import PlatoonBatch, steppers
+from .controller import PlatoonController, PlatoonState, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
 from .kernel import SumoError, SumoKernel
 from .models import SUMO_MODELS
@@ -98,14 +99,18 @@ class TrajectoryLog:
     nothing logged), for the theorem's figures after the run.
     """
 
-    def __init__(self, out_dir: Path, output: OutputTable, platoon_ids: list, kernel: SumoKernel):
+    def __init__(self, out_dir: Path, output: OutputTable, platoon_ids: list, kernel: SumoKernel, groups=None):
         sizes = [len(ids) for ids in platoon_ids]
         self.every = int(output.log_every)
-        self.masks = [_log_selection(output, n) for n in sizes]
-        self.enabled = any(m is None or m.any() for m in self.masks)
+        masks = [_log_selection(output, n) for n in sizes]
+        self.enabled = any(m is None or m.any() for m in masks)
         self.max_delta: float | None = None
         # code of a platoon's first member among every platoon's ids, one after another
-        self.offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
+        offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
+        # each state the run logs covers ``groups[k]`` consecutive platoons (a batch), numbered one after another
+        bounds = np.concatenate(([0], np.cumsum(groups if groups is not None else [1] * len(sizes))))
+        self.masks = [_joined(masks[a:b], sizes[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.offsets = offsets[bounds[:-1]]
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
                                        categories={"mode": MODE_NAMES},
                                        labels={"vehicle": [str(i) for ids in platoon_ids for i in ids],
@@ -120,7 +125,7 @@ class TrajectoryLog:
             if mask is None:
                 self._append(log_columns(st, kernel, offset))
             else:
-                rows = np.flatnonzero(mask[st.index - 1])
+                rows = np.flatnonzero(mask[st.position - 1])
                 if rows.size:
                     self._append(log_columns(st, kernel, offset, rows))
 
@@ -131,14 +136,14 @@ class TrajectoryLog:
 
 
 def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
-    """One step of a platoon as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
+    """One step of a platoon (or a batch) as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
 
-    ``offset`` + index is the vehicle's code; ``rows`` (positions in the
+    ``offset`` + position is the vehicle's code; ``rows`` (positions in the
     state's arrays) selects the vehicles to log.  ``mode`` stays an integer
     code: the writer turns it into its label once per chunk.
     """
     fb = state.feedback
-    cols = {"vehicle": state.index, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
+    cols = {"vehicle": state.position, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
             "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
     ids = state.ids
@@ -149,6 +154,13 @@ def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
     cols["vehicle"] = cols["vehicle"] + offset
     return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": lanes,
                                                                         "lane": kernel.lane_indices(lanes)}
+
+
+def _joined(masks: list, sizes: list):
+    """The masks of consecutive platoons as one (None: every vehicle of every one of them)."""
+    if all(m is None for m in masks):
+        return None
+    return np.concatenate([np.ones(n, dtype=bool) if m is None else m for m, n in zip(masks, sizes)])
 
 
 def _log_selection(output: OutputTable, n: int):
@@ -166,12 +178,16 @@ class Run:
 
     ``hooks`` are :class:`~sumo_platoon.sumo.hooks.RunHook` instances (None:
     :func:`~sumo_platoon.sumo.hooks.default_hooks`).  ``gui`` runs sumo-gui
-    through traci (``backend`` is then ``"traci"``).
+    through traci (``backend`` is then ``"traci"``).  ``batch`` steps
+    consecutive platoons under the paper's law together
+    (:class:`~sumo_platoon.sumo.batch.PlatoonBatch`, the same results);
+    False steps every controller on its own.
     """
 
     def __init__(self, sc: Scenario, out_dir: Path, *, progress: bool = True, backend: str = "libsumo",
-                 gui: bool = False, hooks=None):
+                 gui: bool = False, hooks=None, batch: bool = True):
         self.scenario = sc
+        self.batch = batch
         self.out_dir = Path(out_dir)
         self.gui = gui
         self.backend = "traci" if gui else backend
@@ -208,8 +224,12 @@ class Run:
             where = f"platoon '{pp.config.id}': " if several else ""
             for line in g.warnings:
                 print(f"warning: {where}{line}", file=sys.stderr)
-        self.stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
-        self.log = TrajectoryLog(p.out_dir, sc.output, [pp.ids for pp in p.platoons], kernel)
+        # what each step steps: batches of platoons and single controllers, each with its statistics
+        self.steppers = steppers(kernel, self.controllers) if self.batch else list(self.controllers)
+        self.groups = [s.controllers if isinstance(s, PlatoonBatch) else [s] for s in self.steppers]
+        self.stats = [RunningStats(sum(c.ids.size for c in g)) for g in self.groups]
+        self.log = TrajectoryLog(p.out_dir, sc.output, [pp.ids for pp in p.platoons], kernel,
+                                 [len(g) for g in self.groups])
         # a run folder that a hard kill leaves behind still says what happened
         write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
                                                 "time_reached": 0.0})
@@ -247,18 +267,19 @@ class Run:
     def step(self) -> bool:
         """One step of every platoon and of SUMO; False when the run must stop (empty, a collision that stops it)."""
         kernel = self.kernel
-        states = [c.step() for c in self.controllers]   # members, read, compute, apply
+        states = [s.step() for s in self.steppers]   # members, read, compute, apply
         live = [st for st in states if st is not None]
         if not live:
             return False
         for st, run_stats in zip(states, self.stats):
             if st is not None:
-                run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
+                run_stats.update(st.position - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
         self.log.log(kernel, states, self.steps)
         kernel.step()
         self.steps += 1
         if self.stepping:
-            _call_hooks(self.stepping, "after_step", self.p, kernel, live[0], passthrough=kernel.errors)
+            _call_hooks(self.stepping, "after_step", self.p, kernel, self._first_state(states),
+                        passthrough=kernel.errors)
         new = kernel.collisions()
         if new:
             self.collisions += new
@@ -269,12 +290,18 @@ class Run:
         self.bar.show(live[0].time / self.end if self.end > 0 else 1.0, f"t={live[0].time:7.1f} s")
         return True
 
+    def _first_state(self, states) -> PlatoonState:
+        """The state of the first platoon still driving (what a hook's ``after_step`` gets)."""
+        for s, st in zip(self.steppers, states):
+            if st is not None:
+                return s.state_of(0) if isinstance(s, PlatoonBatch) else st
+
     def settle(self) -> None:
         """After the last step: members that arrived in it leave (and vanished ones are lost)."""
         time = self.kernel.time()
-        for c in self.controllers:
-            if len(c.members):
-                c.leave(time)
+        for s in self.steppers:
+            if len(s.members):
+                s.leave(time)
 
     # --- finish ------------------------------------------------------------------------------
     def close(self) -> None:
@@ -356,7 +383,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
     p, dt = run.p, run.dt
     several = len(p.platoons) > 1
-    frames = [st.table(pp.ids) for st, pp in zip(run.stats, p.platoons)]
+    frames = _platoon_tables(run)
     if several:
         frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
                   for f, pp in zip(frames, p.platoons)]
@@ -390,6 +417,20 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary
+
+
+def _platoon_tables(run: Run) -> list[Table]:
+    """Each platoon's ``vehicles.csv`` rows, from the statistics of the batch or controller that stepped it."""
+    out = []
+    for stats, group in zip(run.stats, run.groups):
+        table = stats.table(np.concatenate([c.ids for c in group]))
+        start = 0
+        for c in group:
+            part = table.where(slice(start, start + c.ids.size))
+            part["index"] = np.arange(1, c.ids.size + 1)
+            out.append(part)
+            start += c.ids.size
+    return out
 
 
 def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:

@@ -18,8 +18,10 @@ Ctrl-C, SIGTERM, a hook's exception) into a status in ``summary.json``.
 """
 from __future__ import annotations
 
+import contextlib
 import shlex
 import sys
+import threading
 import time as wallclock
 import traceback
 from pathlib import Path
@@ -238,8 +240,9 @@ class Run:
     def insert(self) -> None:
         """Start SUMO and insert the platoons at t = dt without moving them; the controllers take over."""
         kernel = self.kernel
-        kernel.start(self.cmd)
-        kernel.step()
+        with _sigterm_ends_sumo_setup():
+            kernel.start(self.cmd)
+            kernel.step()
         self.departed.update(kernel.departed_ids())  # background traffic departing at t = 0 counts too
         present = set(kernel.vehicle_ids())
         missing = [i for pp in self.p.platoons for i in pp.ids if i not in present]
@@ -337,10 +340,17 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     scenario raises :class:`~sumo_platoon.scenario.ScenarioError` before SUMO starts.
     """
     run = Run(sc, out_dir, progress=progress, backend=backend, gui=gui, hooks=hooks)
-    run.start()
+    old_term = _install_sigterm()
+    try:
+        run.start()
+    except _Terminated:
+        _restore_sigterm(old_term)
+        return _terminated_in_preparation(run)
+    except BaseException:
+        _restore_sigterm(old_term)
+        raise
     run.status, run.cause = "completed", ""
     failure = None
-    old_term = _install_sigterm()
     try:
         run.insert()
         while run.running:
@@ -470,11 +480,42 @@ def _raise_terminated(signum, frame):
 
 def _install_sigterm():
     import signal
-    import threading
 
     if threading.current_thread() is not threading.main_thread():
         return None
     return signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+@contextlib.contextmanager
+def _sigterm_ends_sumo_setup():
+    """SIGTERM ends the process at once while SUMO loads and inserts the platoons.
+
+    Both are single calls into SUMO that hold the interpreter (seconds for
+    tens of thousands of vehicles: SUMO's insertion is quadratic in the
+    vehicles on a lane), and Python runs its handler only after them.  The
+    run folder then keeps the summary that says ``running``.
+    """
+    import signal
+
+    ours = threading.current_thread() is threading.main_thread() and \
+        signal.getsignal(signal.SIGTERM) is _raise_terminated
+    if ours:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        if ours:
+            signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def _terminated_in_preparation(run: Run) -> dict:
+    """The summary of a run that SIGTERM stopped before SUMO started (also written, if the folder exists)."""
+    summary = {"status": "interrupted", "cause": "terminated (SIGTERM) while the run was prepared",
+               "vehicles": sum(pl.vehicles for pl in run.scenario.platoons), "steps": 0, "time_reached": 0.0,
+               "wall_seconds": wallclock.perf_counter() - run.t_wall}
+    if run.out_dir.is_dir():
+        write_json(run.out_dir / "summary.json", summary)
+    return summary
 
 
 def _restore_sigterm(old) -> None:

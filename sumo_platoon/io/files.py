@@ -125,6 +125,13 @@ def signals_deferred():
             signal.raise_signal(caught[0])
 
 
+def parquet_installed() -> bool:
+    """Whether pyarrow can be imported, without importing it (0.1-0.3 s that a run's start need not wait for)."""
+    import importlib.util
+
+    return importlib.util.find_spec("pyarrow") is not None
+
+
 def parquet_available() -> bool:
     try:
         import pyarrow  # noqa: F401

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import parquet_available, signals_deferred
+from .files import parquet_available, parquet_installed, signals_deferred
 
 #: Columns of ``trajectories.parquet`` / ``.csv``, in order, with units.
 TRAJECTORY_COLUMNS = {
@@ -38,8 +38,9 @@ TRAJECTORY_COLUMNS = {
     "lane": "SUMO lane index",
 }
 
-#: Rows buffered before a chunk is written (one Parquet row group): about 5 MB of arrays.
-CHUNK_ROWS = 50_000
+#: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
+#: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.
+CHUNK_ROWS = 20_000
 #: Text columns whose values repeat (Parquet dictionary pages); the float columns are stored
 #: byte-stream-split instead, which compresses them 30 % better at the same speed.
 DICTIONARY_COLUMNS = ("vehicle", "mode", "edge")
@@ -56,23 +57,26 @@ class TrajectoryWriter:
     as integer codes and written as a dictionary column (its labels in
     Parquet, as text in CSV).  ``labels`` does the same for columns written
     as plain text (vehicle and edge ids); its label lists may grow during the
-    run.  Without pyarrow, pandas writes the CSV alone.
+    run.  Without pyarrow, pandas writes the CSV alone.  ``max_abs`` holds
+    the largest absolute value written of each column named in ``extremes``
+    (None until one is written), taken chunk by chunk.
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = CHUNK_ROWS,
                  name: str = "trajectories", categories: dict | None = None, csv: bool = False,
-                 labels: dict | None = None):
+                 labels: dict | None = None, extremes=()):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
         self._csv_tmp = self.csv_path.with_name(self.csv_path.name + ".part")
         self._pq_tmp = self.parquet_path.with_name(self.parquet_path.name + ".part")
-        self.arrow = parquet_available()
+        self.arrow = parquet_installed()   # imported at the first chunk, not before the run starts
         self.parquet = parquet and self.arrow
         self.csv = csv or not self.parquet
         self.chunk_rows = chunk_rows
         self.categories = {c: [str(x) for x in values] for c, values in (categories or {}).items()}
         self.labels = dict(labels or {})
+        self.max_abs: dict[str, float | None] = {c: None for c in extremes}
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
@@ -106,6 +110,11 @@ class TrajectoryWriter:
         self._buf.clear()
         self._rows_buffered = 0
         n = len(cols["time"])
+        for c, best in self.max_abs.items():
+            values = np.abs(cols[c])
+            if values.size and not np.isnan(values).all():
+                m = float(np.nanmax(values))
+                self.max_abs[c] = m if best is None else max(best, m)
         if self.arrow:
             self._write_arrow(cols)
         else:

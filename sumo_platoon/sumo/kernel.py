@@ -97,8 +97,9 @@ class SumoKernel:
         self.hot = hot_vehicle_calls(self.sumo)
         compiled = getattr(self.sumo, "_libsumo", None)
         self._lane_max_speed = getattr(compiled, "lane_getMaxSpeed", None) or self.sumo.lane.getMaxSpeed
-        # lane ids seen so far -> code; each code's edge id and lane index
+        # lane ids seen so far -> code; each code's lane id, edge id and lane index
         self._lane_code: dict[str, int] = {}
+        self.lane_names: list[str] = []
         self.lane_edges: list[str] = []
         self._lane_index = np.empty(0, dtype=np.int64)
         self._started = False
@@ -205,6 +206,7 @@ class SumoKernel:
         else:  # SUMO's empty lane id: not on a lane
             edge, index = self.sumo.vehicle.getRoadID(vehicle), -1
         self._lane_code[lane_id] = len(self._lane_code)
+        self.lane_names.append(lane_id)
         self.lane_edges.append(edge)
         self._lane_index = np.append(self._lane_index, index)
 

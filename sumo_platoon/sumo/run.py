@@ -31,7 +31,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.metrics import RunningStats
 from ..analysis.table import Table
-from ..analysis.theorem import max_delta, observed
+from ..analysis.theorem import observed
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
 from ..control.theorem import assess
@@ -44,6 +44,7 @@ from .batch import PlatoonBatch, steppers
 from .controller import PlatoonController, PlatoonState, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
 from .kernel import SumoError, SumoKernel
+from .lanes import LaneTracker
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
 
@@ -96,53 +97,59 @@ class TrajectoryLog:
     """Every ``log_every``-th step of the chosen vehicles into the trajectory files.
 
     Vehicle and edge ids go to the writer as integer codes (into every platoon's
-    ids, and into the kernel's list of edges seen): no strings are built per step.
-    ``max_delta`` is the largest delta = max(|e1|, |e2|) logged so far (None:
-    nothing logged), for the theorem's figures after the run.
+    ids, and into the kernel's list of edges seen): no strings are built per step;
+    the lanes come from a :class:`~sumo_platoon.sumo.lanes.LaneTracker` per
+    state.  ``groups[k]`` is the number of consecutive platoons the k-th state
+    of a step covers (a batch; default one each).
     """
 
-    def __init__(self, out_dir: Path, output: OutputTable, platoon_ids: list, kernel: SumoKernel, groups=None):
+    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel: SumoKernel, groups=None):
+        platoon_ids = [pp.ids for pp in platoons]
         sizes = [len(ids) for ids in platoon_ids]
         self.every = int(output.log_every)
         masks = [_log_selection(output, n) for n in sizes]
         self.enabled = any(m is None or m.any() for m in masks)
-        self.max_delta: float | None = None
         # code of a platoon's first member among every platoon's ids, one after another
         offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
         # each state the run logs covers ``groups[k]`` consecutive platoons (a batch), numbered one after another
         bounds = np.concatenate(([0], np.cumsum(groups if groups is not None else [1] * len(sizes))))
         self.masks = [_joined(masks[a:b], sizes[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
         self.offsets = offsets[bounds[:-1]]
+        self.lanes = [LaneTracker(kernel, [pp.geometry for pp in platoons[a:b]], sizes[a:b])
+                      for a, b in zip(bounds[:-1], bounds[1:])]
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
                                        categories={"mode": MODE_NAMES},
                                        labels={"vehicle": [str(i) for ids in platoon_ids for i in ids],
-                                               "edge": kernel.lane_edges})
+                                               "edge": kernel.lane_edges}, extremes=("e1", "e2"))
+
+    @property
+    def max_delta(self) -> float | None:
+        """The largest delta = max(|e1|, |e2|) written so far (None: nothing), for the theorem's figures."""
+        found = [m for m in self.writer.max_abs.values() if m is not None]
+        return max(found) if found else None
 
     def log(self, kernel: SumoKernel, states, step: int) -> None:
         if not (self.enabled and step % self.every == 0):
             return
-        for st, mask, offset in zip(states, self.masks, self.offsets):
+        for st, mask, offset, lanes in zip(states, self.masks, self.offsets, self.lanes):
             if st is None:
                 continue
             if mask is None:
-                self._append(log_columns(st, kernel, offset))
+                self.writer.append(log_columns(st, kernel, offset, lanes=lanes))
             else:
                 rows = np.flatnonzero(mask[st.position - 1])
                 if rows.size:
-                    self._append(log_columns(st, kernel, offset, rows))
-
-    def _append(self, columns: dict) -> None:
-        self.writer.append(columns)
-        step_max = max_delta([columns])
-        self.max_delta = step_max if self.max_delta is None else max(self.max_delta, step_max)
+                    self.writer.append(log_columns(st, kernel, offset, rows, lanes))
 
 
-def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
+def log_columns(state, kernel: SumoKernel, offset: int, rows=None, lanes=None) -> dict:
     """One step of a platoon (or a batch) as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
 
     ``offset`` + position is the vehicle's code; ``rows`` (positions in the
-    state's arrays) selects the vehicles to log.  ``mode`` stays an integer
-    code: the writer turns it into its label once per chunk.
+    state's arrays) selects the vehicles to log; ``lanes``, a
+    :class:`~sumo_platoon.sumo.lanes.LaneTracker`, finds their lanes (None:
+    SUMO is asked for each).  ``mode`` stays an integer code: the writer turns
+    it into its label once per chunk.
     """
     fb = state.feedback
     cols = {"vehicle": state.position, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
@@ -152,10 +159,11 @@ def log_columns(state, kernel: SumoKernel, offset: int, rows=None) -> dict:
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
         ids = ids[rows]
-    lanes = kernel.read_lanes(ids.tolist())
+    ids = ids.tolist()
+    codes = kernel.read_lanes(ids) if lanes is None else lanes.codes(cols["vehicle"], ids, cols["x"])
     cols["vehicle"] = cols["vehicle"] + offset
-    return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": lanes,
-                                                                        "lane": kernel.lane_indices(lanes)}
+    return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": codes,
+                                                                        "lane": kernel.lane_indices(codes)}
 
 
 def _joined(masks: list, sizes: list):
@@ -230,8 +238,7 @@ class Run:
         self.steppers = steppers(kernel, self.controllers) if self.batch else list(self.controllers)
         self.groups = [s.controllers if isinstance(s, PlatoonBatch) else [s] for s in self.steppers]
         self.stats = [RunningStats(sum(c.ids.size for c in g)) for g in self.groups]
-        self.log = TrajectoryLog(p.out_dir, sc.output, [pp.ids for pp in p.platoons], kernel,
-                                 [len(g) for g in self.groups])
+        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, [len(g) for g in self.groups])
         # a run folder that a hard kill leaves behind still says what happened
         write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
                                                 "time_reached": 0.0})

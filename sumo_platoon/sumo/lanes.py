@@ -1,0 +1,76 @@
+"""The lane of every logged vehicle without asking SUMO for most of them.
+
+The trajectory log's ``edge`` and ``lane`` columns are SUMO's, but asking
+``getLaneID`` of every vehicle every step costs as much as reading its
+odometer.  A platoon that makes no lane move drives its route's lanes one
+after another, so a vehicle whose route position x lies well inside an
+edge's stretch [start + margin, end - margin] is on that edge's lane of the
+route: :class:`LaneTracker` takes its lane from the route and asks SUMO only
+for the vehicles near an edge's end, on a junction, or of a platoon with
+planned lane moves.  A lane is taken from the route only once SUMO has
+reported a vehicle on it (so its code, edge and index are SUMO's own).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: [m] distance to an edge's ends within which SUMO is asked (rounding of x against SUMO's lane
+#: position is below a micrometre; a vehicle moves at most a few metres in a step)
+MARGIN = 0.5
+
+
+class LaneTracker:
+    """Lane codes (the kernel's, see :meth:`~sumo_platoon.sumo.kernel.SumoKernel.read_lanes`) of the
+    vehicles of a run's stepper.
+
+    Parameters
+    ----------
+    kernel : SumoKernel
+    geometries : list of RouteGeometry
+        One per platoon of the stepper, in its order.
+    sizes : list of int
+        The platoons' sizes: vehicle ``number`` n (1-based, platoon after platoon) belongs to the
+        platoon whose numbers include n.
+    """
+
+    def __init__(self, kernel, geometries, sizes):
+        self.kernel = kernel
+        shared: dict[tuple, int] = {}
+        spans, shifts = [], []
+        # every lane geometry's edge stretches in one sorted table: geometry g is shifted by g * stride
+        stride = max(float(g.length) for g in geometries) + 1e4
+        for g in geometries:
+            key = tuple(g.lane_ids)
+            if key not in shared:
+                shared[key] = len(shared)
+                spans += [(len(shared) - 1, k, g) for k in range(len(g.edges))]
+            shifts.append(shared[key] * stride)
+        self._shift = np.repeat(shifts, sizes)
+        self._start = np.array([s[2].start[s[1]] + s[0] * stride for s in spans])
+        self._low = self._start + MARGIN
+        self._high = np.array([s[2].end[s[1]] + s[0] * stride - MARGIN for s in spans])
+        self._lane = [s[2].lane_ids[s[1]] for s in spans]
+        # a stretch's lane code once SUMO has reported it; -1 (ask SUMO) before, and always for a platoon
+        # that moves between lanes
+        self._code = np.full(len(spans), -1, dtype=np.int64)
+        self._moves = [bool(s[2].moves) for s in spans]
+
+    def codes(self, numbers, ids, x) -> np.ndarray:
+        """The lane codes of the vehicles ``numbers`` (1-based), ids ``ids`` (a list), route positions ``x``."""
+        shifted = x + self._shift[numbers - 1]
+        j = np.maximum(np.searchsorted(self._start, shifted, side="right") - 1, 0)
+        codes = self._code[j]
+        ask = np.flatnonzero((codes < 0) | ~((shifted > self._low[j]) & (shifted < self._high[j])))
+        if ask.size:
+            read = self.kernel.read_lanes([ids[i] for i in ask])
+            codes = codes.copy()
+            codes[ask] = read
+            self._learn(j[ask], read)
+        return codes
+
+    def _learn(self, stretches, read) -> None:
+        """Note the code SUMO reported on each stretch's own lane (the vehicle was on the route's lane)."""
+        names = self.kernel.lane_names
+        for k, code in zip(stretches.tolist(), read.tolist()):
+            if self._code[k] < 0 and not self._moves[k] and names[code] == self._lane[k]:
+                self._code[k] = code

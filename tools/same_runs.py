@@ -83,13 +83,20 @@ def compare_runs(a: Path, b: Path, atol: float) -> list[str]:
         if (fa is None) != (fb is None):
             bad.append(f"{name}: only in one folder")
             continue
+        gained = [c for c in fb.columns if c not in fa.columns]
+        if gained and set(fa.columns) <= set(fb.columns):   # columns a newer version adds, as for the summary
+            print(f"  {name} gains {', '.join(gained)}")
+            fb = fb[list(fa.columns)]
         worst, note = compare_frames(fa, fb)
         print(f"  {name:<16} rows {len(fa):>8}  max |diff| {worst:.3g}" + (f"  ({note})" if note else ""))
         if worst > atol or note:
             bad.append(f"{name}: max |diff| {worst:.3g}" + (f" ({note})" if note else ""))
     sa = dict(_figures(json.loads((a / "summary.json").read_text())))
     sb = dict(_figures(json.loads((b / "summary.json").read_text())))
-    for k in sorted(set(sa) | set(sb)):
+    added = sorted(set(sb) - set(sa))
+    if added:   # entries a newer version adds are not a change of what the run computed
+        print(f"  summary gains {', '.join(added)}")
+    for k in sorted(set(sa)):
         va, vb = sa.get(k, "<missing>"), sb.get(k, "<missing>")
         if isinstance(va, (int, float)) and isinstance(vb, (int, float)) and not isinstance(va, bool):
             if abs(va - vb) > atol * max(1.0, abs(va)):

@@ -76,12 +76,16 @@ class Table:
 
 
 def _column(values: list) -> np.ndarray:
-    """A column from row values: numbers as a numeric array, anything else as objects."""
+    """A column from row values, typed as pandas types it: booleans as bool, whole numbers as int,
+    numbers with a float or a missing value (None) among them as float, anything else as objects."""
     if not values:
         return np.empty(0)
     if all(isinstance(v, (bool, np.bool_)) for v in values):
         return np.array(values, dtype=bool)
-    if all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-           for v in values):
+    numbers = [v for v in values if v is not None]
+    if numbers and all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+                       for v in numbers):
+        if len(numbers) < len(values):
+            return np.array([np.nan if v is None else v for v in values], dtype=float)
         return np.array(values)
     return np.array(values, dtype=object)

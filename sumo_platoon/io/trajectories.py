@@ -38,6 +38,12 @@ TRAJECTORY_COLUMNS = {
     "lane": "SUMO lane index",
 }
 
+#: Columns written only when a scenario asks for them: name -> (unit / meaning, when).
+OPTIONAL_COLUMNS = {
+    "estimate": ('what the law\'s view of the vehicle ahead rests on: "radar" (the filter) or "v2v" (received '
+                 'commands), "none" for the leader', "[sensor] compensation = \"predictor\""),
+}
+
 #: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
 #: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.
 CHUNK_ROWS = 20_000
@@ -57,14 +63,14 @@ class TrajectoryWriter:
     as integer codes and written as a dictionary column (its labels in
     Parquet, as text in CSV).  ``labels`` does the same for columns written
     as plain text (vehicle and edge ids); its label lists may grow during the
-    run.  Without pyarrow, pandas writes the CSV alone.  ``max_abs`` holds
-    the largest absolute value written of each column named in ``extremes``
-    (None until one is written), taken chunk by chunk.
+    run.  ``extra`` names columns of :data:`OPTIONAL_COLUMNS` to write too.
+    ``on_chunk(columns)`` sees each chunk's columns (codes as appended) before
+    they are written.  Without pyarrow, pandas writes the CSV alone.
     """
 
     def __init__(self, out_dir: Path, parquet: bool = True, chunk_rows: int = CHUNK_ROWS,
                  name: str = "trajectories", categories: dict | None = None, csv: bool = False,
-                 labels: dict | None = None, extremes=()):
+                 labels: dict | None = None, extra=(), on_chunk=None):
         self.out_dir = Path(out_dir)
         self.csv_path = self.out_dir / f"{name}.csv"
         self.parquet_path = self.out_dir / f"{name}.parquet"
@@ -76,13 +82,14 @@ class TrajectoryWriter:
         self.chunk_rows = chunk_rows
         self.categories = {c: [str(x) for x in values] for c, values in (categories or {}).items()}
         self.labels = dict(labels or {})
-        self.max_abs: dict[str, float | None] = {c: None for c in extremes}
+        self.columns = [*TRAJECTORY_COLUMNS, *extra]   # the schema's, then the optional ones asked for
+        self.on_chunk = on_chunk
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
         self._csv = open(self._csv_tmp, "wb") if self.csv else None
         if self._csv:
-            self._csv.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode())
+            self._csv.write((",".join(self.columns) + "\n").encode())
         self._csv_writer = None
         self._pq_writer = None
         self._schema = None
@@ -106,15 +113,12 @@ class TrajectoryWriter:
             self._flush()
 
     def _flush(self) -> None:
-        cols = {c: self._column(c) for c in TRAJECTORY_COLUMNS}
+        cols = {c: self._column(c) for c in self.columns}
         self._buf.clear()
         self._rows_buffered = 0
         n = len(cols["time"])
-        for c, best in self.max_abs.items():
-            values = np.abs(cols[c])
-            if values.size and not np.isnan(values).all():
-                m = float(np.nanmax(values))
-                self.max_abs[c] = m if best is None else max(best, m)
+        if self.on_chunk is not None:
+            self.on_chunk(cols)
         if self.arrow:
             self._write_arrow(cols)
         else:

@@ -101,7 +101,7 @@ class PlatoonBatch:
         command = np.maximum(y + fb.accel * self.step_length, 0.0)
         self.kernel.set_speeds(self._member_list, command)
         self.last_state = PlatoonState(time, self._members, self._index, x, y, v_d, fb, command, headway, gap,
-                                       self._number)
+                                       number=self._number)
         return self.last_state
 
     def _read(self):

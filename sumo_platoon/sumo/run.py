@@ -31,7 +31,8 @@ import numpy as np
 from .. import __version__
 from ..analysis.metrics import RunningStats
 from ..analysis.table import Table
-from ..analysis.theorem import observed
+from ..analysis.theorem import DeltaByVehicle, observed
+from ..control.delay import SOURCE_NAMES
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
 from ..control.theorem import assess
@@ -43,7 +44,7 @@ from .command import merge_list_options, portable_command, sumo_command
 from .batch import PlatoonBatch, steppers
 from .controller import PlatoonController, PlatoonState, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
-from .kernel import SumoError, SumoKernel
+from .kernel import SumoError, SumoKernel, count_warnings, messages_to_log_only
 from .lanes import LaneTracker
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
@@ -100,10 +101,12 @@ class TrajectoryLog:
     ids, and into the kernel's list of edges seen): no strings are built per step;
     the lanes come from a :class:`~sumo_platoon.sumo.lanes.LaneTracker` per
     state.  ``groups[k]`` is the number of consecutive platoons the k-th state
-    of a step covers (a batch; default one each).
+    of a step covers (a batch; default one each).  ``deltas`` keeps Lemma 1's
+    figures of the rows written (:class:`~sumo_platoon.analysis.theorem.DeltaByVehicle`).
     """
 
-    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel: SumoKernel, groups=None):
+    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel: SumoKernel, groups=None,
+                 estimate: bool = False):
         platoon_ids = [pp.ids for pp in platoons]
         sizes = [len(ids) for ids in platoon_ids]
         self.every = int(output.log_every)
@@ -117,16 +120,15 @@ class TrajectoryLog:
         self.offsets = offsets[bounds[:-1]]
         self.lanes = [LaneTracker(kernel, [pp.geometry for pp in platoons[a:b]], sizes[a:b])
                       for a, b in zip(bounds[:-1], bounds[1:])]
+        names = [str(i) for ids in platoon_ids for i in ids]
+        self.deltas = DeltaByVehicle(names)
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
-                                       categories={"mode": MODE_NAMES},
-                                       labels={"vehicle": [str(i) for ids in platoon_ids for i in ids],
-                                               "edge": kernel.lane_edges}, extremes=("e1", "e2"))
+                                       categories={"mode": MODE_NAMES, "estimate": SOURCE_NAMES},
+                                       labels={"vehicle": names, "edge": kernel.lane_edges},
+                                       extra=["estimate"] if estimate else [], on_chunk=self._chunk)
 
-    @property
-    def max_delta(self) -> float | None:
-        """The largest delta = max(|e1|, |e2|) written so far (None: nothing), for the theorem's figures."""
-        found = [m for m in self.writer.max_abs.values() if m is not None]
-        return max(found) if found else None
+    def _chunk(self, cols: dict) -> None:
+        self.deltas.add(cols["vehicle"], cols["index"], cols["e1"], cols["e2"], cols["mode"], cols["time"])
 
     def log(self, kernel: SumoKernel, states, step: int) -> None:
         if not (self.enabled and step % self.every == 0):
@@ -156,6 +158,8 @@ def log_columns(state, kernel: SumoKernel, offset: int, rows=None, lanes=None) -
             "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
     ids = state.ids
+    if state.estimate is not None:
+        cols["estimate"] = state.estimate
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
         ids = ids[rows]
@@ -213,6 +217,7 @@ class Run:
         self.departed: set[str] = set()
         self.t_wall = wallclock.perf_counter()
         self.t_loop = self.cpu_loop = 0.0
+        self.until = None   # the first platoon collision: {time, reason, vehicles (frames frozen then)}
 
     # --- start -------------------------------------------------------------------------------
     def start(self) -> None:
@@ -238,7 +243,8 @@ class Run:
         self.steppers = steppers(kernel, self.controllers) if self.batch else list(self.controllers)
         self.groups = [s.controllers if isinstance(s, PlatoonBatch) else [s] for s in self.steppers]
         self.stats = [RunningStats(sum(c.ids.size for c in g)) for g in self.groups]
-        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, [len(g) for g in self.groups])
+        estimate = any(getattr(c, "predictor", None) is not None for c in self.controllers)
+        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, [len(g) for g in self.groups], estimate)
         # a run folder that a hard kill leaves behind still says what happened
         write_json(p.out_dir / "summary.json", {"status": "running", "vehicles": sum(len(pp.ids) for pp in p.platoons),
                                                 "time_reached": 0.0})
@@ -293,6 +299,7 @@ class Run:
         new = kernel.collisions()
         if new:
             self.collisions += new
+            self._first_contact(new)
             if self.scenario.simulation.on_collision == "stop":
                 self.status, self.cause = "collision", _describe_collision(new[0])
                 return False
@@ -305,6 +312,18 @@ class Run:
         for s, st in zip(self.steppers, states):
             if st is not None:
                 return s.state_of(0) if isinstance(s, PlatoonBatch) else st
+
+    def _first_contact(self, new) -> None:
+        """At the first contact of a platoon vehicle the per-vehicle figures are frozen: after it they mean nothing."""
+        if self.until is not None:
+            return
+        members = {i for pp in self.p.platoons for i in pp.ids}
+        mine = [c for c in new if c.collider in members or c.victim in members]
+        if mine:
+            c = mine[0]
+            self.until = {"time": c.time, "reason": f"first collision: {c.collider} hit {c.victim}",
+                          "vehicles": _platoon_tables(self)}
+            self.log.deltas.until = c.time
 
     def settle(self) -> None:
         """After the last step: members that arrived in it leave (and vanished ones are lost)."""
@@ -359,12 +378,13 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     run.status, run.cause = "completed", ""
     failure = None
     try:
-        run.insert()
-        while run.running:
-            if not run.step():
-                break
-        else:
-            run.settle()
+        with messages_to_log_only():   # SUMO's warnings (one per collision...) go to sumo.log, counted
+            run.insert()
+            while run.running:
+                if not run.step():
+                    break
+            else:
+                run.settle()
     except KeyboardInterrupt:
         run.status, run.cause = "interrupted", "interrupted by the user (Ctrl-C)"
     except _Terminated:
@@ -400,7 +420,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
     p, dt = run.p, run.dt
     several = len(p.platoons) > 1
-    frames = _platoon_tables(run)
+    frames = run.until["vehicles"] if run.until else _platoon_tables(run)
     if several:
         frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
                   for f, pp in zip(frames, p.platoons)]
@@ -421,6 +441,7 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
         "background_vehicles": len(run.departed - members),
         "profile_lipschitz": first.profile.lipschitz, "profile_v_min": first.profile.v_min,
         "sumo_version": run.sumo_version, "package_version": __version__,
+        "sumo_warnings": count_warnings(p.out_dir / "sumo.log"),
         "sumo_command": portable_command(run.cmd, p.out_dir), "trajectory_rows": run.log.writer.rows_written,
         "loop_seconds": run.t_loop, "step_seconds": run.t_loop / run.steps if run.steps else None,
         "loop_cpu_seconds": run.cpu_loop,
@@ -428,9 +449,13 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
     if several:
         summary["platoons"] = {pp.config.id: RunningStats.summary(f) | {
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
+    if run.until:
+        summary["metrics_until"] = {"time": run.until["time"], "reason": run.until["reason"],
+                                    "note": "per-vehicle figures, the theorem's observed figures and the detector "
+                                            "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.max_delta)}
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary

@@ -164,7 +164,8 @@ def mean_over_span(f, x0: float, x1: float, knots=(), points: int = 201) -> floa
     if x1 <= x0:
         return float(np.asarray(f(np.array([x0])))[0])
     k = np.asarray(knots, dtype=float)
-    grid = np.union1d(np.linspace(x0, x1, points), k[(k > x0) & (k < x1)])
+    grid = np.sort(np.concatenate((np.linspace(x0, x1, points), k[(k > x0) & (k < x1)])))
+    grid = grid[np.r_[True, grid[1:] != grid[:-1]]]   # np.union1d's values; its first call imports numpy.ma (50 ms)
     y = np.asarray(f(grid), dtype=float)
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(grid)) / (x1 - x0))
 

@@ -75,6 +75,13 @@ class Table:
         return pd.DataFrame(self.columns)
 
 
+def isin(values, members) -> np.ndarray:
+    """``np.isin`` for the few hundred values of a run's tables, by a set: numpy's first ``isin``
+    imports ``numpy.ma`` (50 ms)."""
+    members = set(members)
+    return np.fromiter((v in members for v in values), bool, len(values))
+
+
 def _column(values: list) -> np.ndarray:
     """A column from row values, typed as pandas types it: booleans as bool, whole numbers as int,
     numbers with a float or a missing value (None) among them as float, anything else as objects."""

@@ -72,7 +72,9 @@ class DeltaByVehicle:
         if not len(vehicle):
             return
         d = delta(e1, np.asarray(e2, dtype=float))
-        seen, first = np.unique(vehicle, return_index=True)
+        order = np.argsort(vehicle, kind="stable")   # each vehicle's first row (np.unique would import numpy.ma)
+        step = np.r_[True, vehicle[order][1:] != vehicle[order][:-1]]
+        seen, first = vehicle[order][step], order[step]
         new = self.first_row[seen] < 0
         fresh, at = seen[new], first[new]
         self.first_row[fresh] = self.rows + at

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..control.profile import SpeedProfile
 from .passage import Prediction, combine, mean_over_span, predict_detector
-from .table import Table
+from .table import Table, isin
 from .verdicts import FAILS, HOLDS, NOT_REACHED, PREDICTED, detector_verdict, worst
 
 #: Columns of ``validation.csv`` with units.
@@ -196,7 +196,7 @@ def validate_detectors(detectors, passages, intervals, v_desired: SpeedProfile,
     ids = list(platoon_ids)
     x0 = np.asarray(platoon_x0, dtype=float)
     passages, intervals = Table.of(passages), Table.of(intervals)
-    mine = passages.where(np.isin(passages["vehicle"], ids))
+    mine = passages.where(isin(passages["vehicle"], ids))
 
     def at(det_id):   # the platoon's passages at one instant loop, in file order
         return mine.where(mine["detector"] == det_id)
@@ -242,7 +242,7 @@ def _loop_row(d, p: Table, ivals: Table, x0: np.ndarray, run_end: float) -> dict
     ``_times`` are the passage times a moving v_d is predicted at (all but the first: each closes a headway).
     """
     t0, t1, t = loop_window(p["enter"], d.window)
-    speeds = p["speed"][np.isin(p["enter"], t)]
+    speeds = p["speed"][isin(p["enter"], t.tolist())]
     q = headway_flow(t) * 3600.0
     v = harmonic_mean(speeds)
     inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.where(slice(0, 0))
@@ -306,7 +306,7 @@ def _judge(df: Table, judged: list[tuple[Prediction, np.ndarray | None]], flow_t
     df["verdict"] = [v.state for v in out]
     df["reason"] = [v.reason for v in out]
     df["docs"] = [v.link for v in out]
-    df["passed"] = np.isin(df["verdict"], [HOLDS, PREDICTED])
+    df["passed"] = isin(df["verdict"], [HOLDS, PREDICTED])
 
 
 def _wardrop(df: Table) -> None:

@@ -122,12 +122,20 @@ class Sensor:
     """Measured gap and speeds: seeded Gaussian noise, then a delay of whole steps."""
 
     def __init__(self, n: int, options: ControlOptions, dt: float):
-        self.rng = np.random.default_rng(options.seed)
+        self.seed = options.seed
+        self._rng = None   # made at the first measurement: importing numpy.random costs 30 ms
         self.gap_noise = options.gap_noise
         self.speed_noise = options.speed_noise
         self.steps = int(round(options.delay / dt))
         self.n = n
         self.buffer: deque = deque(maxlen=self.steps + 1)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The noise's generator, seeded with ``[sensor] seed``."""
+        if self._rng is None:
+            self._rng = np.random.default_rng(self.seed)
+        return self._rng
 
     def measure(self, idx, x, y, x_ahead, y_ahead):
         """What the controller sees of (x, y, x_ahead, y_ahead) for the vehicles ``idx``."""

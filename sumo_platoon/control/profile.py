@@ -136,7 +136,8 @@ class SpeedProfile:
         xi = xi[np.isfinite(xi)]
         cand.append(xi)
         lo, hi = a[0], b[-1]
-        kx = np.unique(np.clip(np.concatenate(cand), lo, hi))
+        kx = np.sort(np.clip(np.concatenate(cand), lo, hi))
+        kx = kx[np.r_[True, kx[1:] != kx[:-1]]]   # np.unique's values; its first call imports numpy.ma (50 ms)
         kx = kx[np.r_[True, np.diff(kx) > 1e-6]]  # knots closer than a micrometre are one
         kv = _envelope(kx, a, b, v, s_left, s_right)
         # drop knots in the middle of straight pieces

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.table import isin
 from ..control.delay import predictor_for
 from ..control.law import SPEED, SUMO_DRIVEN, Feedback, chain_feedback, decay_flow, generalized_feedback, \
     spacing_error, step_exact_speeds, switched_feedback
@@ -146,7 +147,7 @@ class _Platoon:
     def drop(self, gone) -> None:
         """Remove vehicles that left the simulation (arrived or removed)."""
         if gone:
-            self.active &= ~np.isin(self.ids, list(gone))
+            self.active &= ~isin(self.ids, gone)
             self._refresh_members()
 
     def _lose(self, lost: list[str], time: float) -> None:
@@ -167,7 +168,7 @@ class _Platoon:
             return
         st = self.last_state
         if st is not None:
-            gone = np.isin(st.ids, list(arrived))
+            gone = isin(st.ids, arrived)
             early = gone & (st.x + st.speed * self.step_length * 2 + 1.0 < self.route_length)
             lost = [str(v) for v in st.ids[early]]
             if lost:

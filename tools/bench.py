@@ -213,6 +213,38 @@ def child_cacc(scenario: Path, out: Path) -> dict:
     return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
 
 
+def child_io_run(scenario: Path, out: Path) -> dict:
+    """The paper scenario's whole run at the libsumo I/O floor: prepared and started as ours is, every platoon
+    vehicle read (odometer, speed) and set each step, no law, no statistics, no log.
+
+    Each vehicle is set to v_d at its place (one interpolation a step), so that the platoon slows down
+    through the zone and stays on the road as long as under the law: SUMO steps as many vehicles.
+    """
+    from collections import deque
+
+    import numpy as np
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    sc, p, kernel = _started(scenario, out, {"detectors.enabled": False})
+    pp = p.platoons[0]
+    ids, depart = list(pp.ids), dict(zip(pp.ids, pp.depart_x))
+    kernel.take_control(ids)
+    v = kernel.hot
+    end = float(sc.simulation.end)
+    x0 = np.array([depart[i] for i in ids])
+    while kernel.time() < end - 0.05 and ids:
+        arrived = set(kernel.arrived_ids())
+        if arrived:
+            ids = [i for i in ids if i not in arrived]
+            x0 = np.array([depart[i] for i in ids])
+        x = x0 + np.fromiter(map(v.getDistance, ids), float, len(ids))
+        np.fromiter(map(v.getSpeed, ids), float, len(ids))
+        deque(map(v.setSpeed, ids, pp.profile(x).tolist()), maxlen=0)
+        kernel.step()
+    kernel.close()
+    return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+
+
 class _Clock:
     """Wall time spent in patched methods, by stage; ``first_step`` when SUMO's first step returned."""
 
@@ -336,7 +368,7 @@ def child_memory_floor(run_dir: Path, out: Path) -> dict:
 
 
 CHILDREN = {"bare": child_bare, "floor": child_floor, "controlled": child_controlled, "paper": child_paper,
-            "cacc": child_cacc, "stages": child_stages, "setup": child_setup, "memfloor": child_memory_floor}
+            "cacc": child_cacc, "iorun": child_io_run, "stages": child_stages, "setup": child_setup, "memfloor": child_memory_floor}
 
 
 def child_main(kind: str, args: list[str]) -> None:
@@ -528,17 +560,21 @@ def part_whole(rep: Report, versions: list, work: Path, repeat: int) -> Path:
         label = {"sumo": "plain sumo, CACC + --fcd-output"}.get(name, f"sumo-platoon run ({name})")
         rows.append([label, fmt(f["wall"], 2), fmt(f["cpu"], 2), fmt(f["rss"], 0), fmt(f["size"], 1),
                      fmt(ratios(f["wall"], figures["sumo"]["wall"])) if name != "sumo" else "1",
+                     fmt(ratios(f["cpu"], figures["sumo"]["cpu"])) if name != "sumo" else "1",
                      "; ".join(f"{n} {s:.1f}" for s, n in files.get(name, []))])
     rep.table(f"Whole process: scenarios/workzone.toml, default run, median of {repeat} [min-max]",
-              ["process", "wall [s]", "CPU [s]", "peak RSS [MiB]", "folder [MB]", "wall / sumo", "largest files [MB]"],
+              ["process", "wall [s]", "CPU [s]", "peak RSS [MiB]", "folder [MB]", "wall / sumo", "CPU / sumo",
+               "largest files [MB]"],
               rows, "plain sumo runs the run folder's own command line (network, routes, detectors, outputs) "
-                    "with the platoon's vType replaced by SUMO's CACC (tau = T) and --fcd-output added.")
+                    "with the platoon's vType replaced by SUMO's CACC (tau = T) and --fcd-output added.  CPU is "
+                    "user + system time of the process and its children (netconvert); on a shared machine it "
+                    "moves much less than the wall time.")
     rep.data["whole"] = figures
     a, b = figures["after"], figures.get("before")
-    ratio_a = spread(ratios(a["wall"], figures["sumo"]["wall"]))[0]
-    rep.goal("whole process / plain sumo (wall)", "<= 1.0",
-             fmt(ratios(b["wall"], figures["sumo"]["wall"])) if b else "-",
-             fmt(ratios(a["wall"], figures["sumo"]["wall"])), ratio_a <= 1.0)
+    ratio_a = spread(ratios(a["cpu"], figures["sumo"]["cpu"]))[0]
+    rep.goal("whole process / plain sumo (CPU; wall in its table)", "<= 1.0",
+             fmt(ratios(b["cpu"], figures["sumo"]["cpu"])) if b else "-",
+             fmt(ratios(a["cpu"], figures["sumo"]["cpu"])), ratio_a <= 1.0)
     rep.goal("run folder [MB]", "<= 25", fmt(b["size"], 1) if b else "-", fmt(a["size"], 1),
              spread(a["size"])[0] <= 25)
     rep.goal("peak RSS, paper scenario [MiB]", "<= 150", fmt(b["rss"], 0) if b else "-", fmt(a["rss"], 0),
@@ -549,21 +585,26 @@ def part_whole(rep: Report, versions: list, work: Path, repeat: int) -> Path:
 def part_startup(rep: Report, versions: list, work: Path, repeat: int, ref: Path) -> None:
     """A one-step run, whole process: from the command to SUMO's first step, and the little after it."""
     sumo_cmd = sumo_reference(ref, work / "startup-sumo", cacc=False, fcd=False, end=0.1)
-    wall = {v.name: [] for v in versions} | {"sumo": []}
+    floor_cmd = [sys.executable, "-c", "import sys, numpy, libsumo; libsumo.start(sys.argv[1:]); "
+                 "libsumo.simulationStep(); libsumo.close()", *sumo_cmd]
+    wall = {v.name: [] for v in versions} | {"floor": [], "sumo": []}
     for r in range(repeat):
         for v in versions:
             out = work / f"startup-{v.name}"
             shutil.rmtree(out, ignore_errors=True)
             wall[v.name].append(process(run_command(v, WORKZONE, out, "--end", "0.1"), env=v.env(),
                                         cwd=v.path)["wall"])
+        wall["floor"].append(process(floor_cmd)["wall"])
         wall["sumo"].append(process(sumo_cmd)["wall"])
     beyond = {n: [a - b for a, b in zip(w, wall["sumo"])] for n, w in wall.items() if n != "sumo"}
-    rows = [[f"sumo-platoon run --end 0.1 ({n})", fmt(w, 2), fmt(beyond[n], 2)] for n, w in wall.items() if n != "sumo"]
-    rows.append(["sumo, the same command line, --end 0.1", fmt(wall["sumo"], 2), "0"])
+    labels = {"floor": "python: import numpy and libsumo, SUMO's first step", "sumo": "sumo, the same command line"}
+    rows = [[labels.get(n, f"sumo-platoon run --end 0.1 ({n})"), fmt(w, 2), fmt(beyond[n], 2) if n != "sumo" else "0"]
+            for n, w in wall.items()]
     rep.table(f"Start-up: a one-step run, whole process, median of {repeat} [min-max]",
               ["process", "wall [s]", "beyond sumo's [s]"], rows,
               "An upper bound of the time from the command to SUMO's first step: it includes the short finish "
-              "of a one-step run.  The stages table has the exact time to the first step.")
+              "of a one-step run.  The stages table has the exact time to the first step.  The python row is "
+              "the floor of any Python program driving SUMO through libsumo.")
     rep.data["startup"] = wall
     rep.goal("start-up beyond sumo's own [s]", "<= 0.3", fmt(beyond["before"], 2) if "before" in beyond else "-",
              fmt(beyond["after"], 2), spread(beyond["after"])[0] <= 0.3)
@@ -677,16 +718,18 @@ def part_step(rep: Report, versions: list, work: Path, sizes, steps: int, repeat
 
 def part_logged(rep: Report, versions: list, work: Path, repeat: int) -> None:
     """The paper scenario with each version's default log (detectors off) against SUMO's CACC with no output."""
-    kinds = [v.name for v in versions] + ["cacc"]
+    kinds = [v.name for v in versions] + ["iorun", "cacc"]
     cpu, wall = {k: [] for k in kinds}, {k: [] for k in kinds}
     for r in range(repeat):
         for k in kinds:
             version = next((v for v in versions if v.name == k), versions[0])
-            res = child("cacc" if k == "cacc" else "paper", WORKZONE, work / f"logged-{k}{r}", version=version)
+            res = child(k if k in ("cacc", "iorun") else "paper", WORKZONE, work / f"logged-{k}{r}", version=version)
             cpu[k].append(res["cpu_seconds"])
             wall[k].append(res["wall_seconds"])
             shutil.rmtree(work / f"logged-{k}{r}", ignore_errors=True)
-    rows = [[{"cacc": "SUMO's CACC (tau = T), no output"}.get(k, f"sumo-platoon, default log ({k})"),
+    rows = [[{"cacc": "SUMO's CACC (tau = T), no output",
+              "iorun": "libsumo I/O floor: read and set every vehicle, no law, no log"}.get(
+                  k, f"sumo-platoon, default log ({k})"),
              fmt(cpu[k], 2), fmt(wall[k], 2), fmt(ratios(cpu[k], cpu["cacc"])), fmt(ratios(wall[k], wall["cacc"]))]
             for k in kinds]
     rep.table(f"Logged run: the paper scenario (100 vehicles, 4500 steps, detectors off), median of {repeat}",

@@ -31,12 +31,12 @@ def four_platoons(tmp_path: Path, output: dict) -> Path:
     the run steps a batch (a, b), the radar platoon alone, and a batch of one (c)."""
     sc = scenario_dict()
     sc["network"]["edges"] = str(DATA / "twolane.edg.xml")
-    sc["simulation"]["end"] = 60.0
+    sc["simulation"]["end"] = 45.0
     sc["traffic"] = {"additional": [str(DATA / "vss_up.add.xml")]}
     sc["output"] = output
     del sc["platoon"]
     text = dump_toml(sc)
-    for pl in ({"id": "a", "vehicles": 6, "time_headway": 1.0, "leader_position": 2900.0, "lane": 0},
+    for pl in ({"id": "a", "vehicles": 6, "time_headway": 1.0, "leader_position": 3300.0, "lane": 0},
                {"id": "b", "vehicles": 4, "time_headway": 1.3, "leader_position": 1000.0, "lane": 0},
                {"id": "d", "vehicles": 3, "time_headway": 1.0, "leader_position": 2500.0, "lane": 1,
                 "leader": "radar"},
@@ -72,7 +72,7 @@ def test_a_batch_steps_exactly_like_its_controllers(tmp_path):
         # what happened is covered: arrivals, a lost member, a rebuilt profile
         assert any(f["vehicle"] == "b.2" for f in a["faults"]) and a["limit_changes"]
         last_seen = read_trajectories(tmp_path / "batched").groupby("vehicle")["time"].max()
-        assert last_seen["a.1"] < 50.0    # the first platoon arrives at the route's end
+        assert last_seen["a.1"] < 20.0 and last_seen["a.3"] < 30.0   # the first platoon arrives at the end
         pd.testing.assert_frame_equal(read_trajectories(tmp_path / "batched"), read_trajectories(tmp_path / "alone"))
         for name in ("vehicles.csv", "validation.csv"):
             assert (tmp_path / "batched" / name).read_bytes() == (tmp_path / "alone" / name).read_bytes(), name

@@ -99,3 +99,28 @@ def test_a_single_vehicle_given_as_scalars():
     fb = switched_feedback(100.0, 18.0, 20.0, -0.02, 1.0)
     assert_allclose(fb.accel, [1.64])
     assert fb.mode[0] == SPEED
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(min_value=1, max_value=8), min_size=1, max_size=4), st.integers(0, 2 ** 31 - 1),
+       st.sampled_from([0.7, 1.0, 1.3]))
+def test_chain_feedback_is_switched_feedback_bit_for_bit(sizes, seed, time_headway):
+    """Several platoons in one pass of the per-step kernel give exactly what the law gives on each one."""
+    from sumo_platoon.control.law import chain_feedback, predecessor_states
+
+    rng = np.random.default_rng(seed)
+    parts = []
+    for n in sizes:
+        x = 1000.0 - np.cumsum(rng.uniform(5.0, 40.0, n))
+        y = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.0, 25.0, n))
+        parts.append((x, y, rng.uniform(5.0, 20.0, n), rng.normal(0.0, 0.02, n)))
+    leaders = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    fb, spacing = chain_feedback(*(np.concatenate([p[k] for p in parts]) for k in range(4)), time_headway, leaders)
+    alone = [switched_feedback(x, y, v, dv, time_headway, *predecessor_states(x, y)) for x, y, v, dv in parts]
+    for k, name in enumerate(fb._fields):
+        want = np.concatenate([f[k] for f in alone])
+        assert want.dtype == fb[k].dtype and np.array_equal(want, fb[k], equal_nan=True), name
+        assert np.array_equal(np.signbit(want), np.signbit(fb[k])), name   # zeros keep their sign too
+    x = np.concatenate([p[0] for p in parts])
+    gaps = np.concatenate([predecessor_states(p[0], p[1])[0] - p[0] for p in parts])
+    assert np.array_equal(spacing, gaps, equal_nan=True) and np.isnan(spacing[leaders]).all() and x.size == spacing.size

@@ -44,6 +44,10 @@ OPTIONAL_COLUMNS = {
                  'commands), "none" for the leader', "[sensor] compensation = \"predictor\""),
 }
 
+#: The integer columns (codes included) of an empty log; the others are floats.
+_EMPTY_DTYPES = {"index": np.int64, "lane": np.int64, "vehicle": np.int64, "edge": np.int64, "mode": np.int8,
+                 "estimate": np.int8}
+
 #: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
 #: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.
 CHUNK_ROWS = 20_000
@@ -175,9 +179,12 @@ class TrajectoryWriter:
         pd.DataFrame(cols).to_csv(self._csv, index=False, header=False)
 
     def close(self) -> None:
-        """Flush what is buffered and give the files their final names."""
+        """Flush what is buffered and give the files their final names (a Parquet file with no rows when
+        nothing was logged, so that every run folder holds its trajectories' schema)."""
         try:
             self.flush()
+            if self.parquet and self._pq_writer is None:
+                self._write_arrow({c: np.empty(0, dtype=_EMPTY_DTYPES.get(c, float)) for c in self.columns})
         finally:
             if self._csv_writer is not None:
                 self._csv_writer.close()

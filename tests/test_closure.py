@@ -5,7 +5,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from sumo_platoon.cli import main
 from sumo_platoon.io.trajectories import read_trajectories

@@ -3,7 +3,6 @@ import hashlib
 import json
 from pathlib import Path
 
-import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main

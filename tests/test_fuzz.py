@@ -3,7 +3,6 @@ import pytest
 import json
 import math
 
-import pandas as pd
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

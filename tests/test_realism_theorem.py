@@ -5,7 +5,6 @@ import json
 import math
 
 import numpy as np
-import pandas as pd
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario

@@ -42,7 +42,7 @@ from ..io.trajectories import TrajectoryWriter
 from ..scenario import OutputTable, Scenario
 from .command import merge_list_options, portable_command, sumo_command
 from .batch import PlatoonBatch, steppers
-from .controller import PlatoonController, PlatoonState, SumoDrivenController, paper_controller
+from .controller import PlatoonState, SumoDrivenController, paper_controller
 from .hooks import RunHook, default_hooks
 from .kernel import SumoError, SumoKernel, count_warnings, messages_to_log_only
 from .lanes import LaneTracker

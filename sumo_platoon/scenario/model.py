@@ -7,8 +7,9 @@ import numpy as np
 
 from ..control.law import DECAY_LAWS
 from ..control.options import LAW_KEYS, ControlOptions, V2VOptions
+from ..control.user_law import import_law
 from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
-                     ProfileTable, RouteTable, SensorTable, SimulationTable, TrafficTable, V2VTable)
+                     ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable, V2VTable)
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,7 @@ class Scenario:
     traffic: TrafficTable
     output: OutputTable
     detectors: DetectorsTable
+    sumo: SumoTable = SumoTable()
     source: str = "<scenario>"
 
     @property
@@ -68,7 +70,7 @@ class Scenario:
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
             seed=int(s.seed), compensation=s.compensation == "predictor", jerk_psd=float(s.jerk_psd),
-            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v())
+            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law) if c.law else None)
 
     def _v2v(self) -> V2VOptions | None:
         v = self.v2v

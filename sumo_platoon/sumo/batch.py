@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.law import chain_feedback
-from .controller import PlatoonController, PlatoonState, headway_and_gap
+from .controller import PlatoonController, PlatoonState, _Empty as Empty, headway_and_gap
 
 
 def can_batch(controller) -> bool:
@@ -93,7 +93,11 @@ class PlatoonBatch:
             if not self._member_list:
                 self.last_state = None
                 return None
-        x, y = self._read()
+        read = self._read()
+        if read is None:   # every member left (a script stepped SUMO more than once since the last step)
+            self.last_state = None
+            return None
+        x, y = read
         self._watch_limits(time)
         v_d, dv_d = self._desired_speeds(x)
         fb, spacing = chain_feedback(x, y, v_d, dv_d, self._time_headway, self._leaders)
@@ -105,15 +109,21 @@ class PlatoonBatch:
         return self.last_state
 
     def _read(self):
-        """Route positions [m] and speeds [m/s] of every member; a controller loses its vanished members first."""
-        while True:
+        """Route positions [m] and speeds [m/s] of every member (None: none is left); a controller finds its
+        vanished members first, arrived or lost."""
+        while self._member_list:
             try:
                 dist, y = self.kernel.read_motion(self._member_list)
                 return self._depart_x + dist, y
             except self.kernel.errors:
+                self._hand_states()
                 for c, _ in self._live:
-                    c.read()   # finds and loses its own vanished members (or raises what is not a loss)
+                    try:
+                        c.read()   # settles its own vanished members (or raises what is not one of them)
+                    except Empty:
+                        pass
                 self._form()
+        return None
 
     def _watch_limits(self, time: float) -> None:
         """One poll per group of platoons on the same lanes; the watchers see it when it changed."""

@@ -31,19 +31,23 @@ class LaneTracker:
     sizes : list of int
         The platoons' sizes: vehicle ``number`` n (1-based, platoon after platoon) belongs to the
         platoon whose numbers include n.
+    moving : list of bool, optional
+        Platoons that may change lanes during the run (``[platoon] change_lanes``): SUMO is asked for
+        all of their lanes.  A platoon with planned lane moves counts as moving whatever this says.
     """
 
-    def __init__(self, kernel, geometries, sizes):
+    def __init__(self, kernel, geometries, sizes, moving=None):
         self.kernel = kernel
+        moving = [bool(g.moves) or bool(m) for g, m in zip(geometries, moving or [False] * len(geometries))]
         shared: dict[tuple, int] = {}
         spans, shifts = [], []
         # every lane geometry's edge stretches in one sorted table: geometry g is shifted by g * stride
         stride = max(float(g.length) for g in geometries) + 1e4
-        for g in geometries:
-            key = tuple(g.lane_ids)
+        for g, m in zip(geometries, moving):
+            key = (tuple(g.lane_ids), m)
             if key not in shared:
                 shared[key] = len(shared)
-                spans += [(len(shared) - 1, k, g) for k in range(len(g.edges))]
+                spans += [(len(shared) - 1, k, g, m) for k in range(len(g.edges))]
             shifts.append(shared[key] * stride)
         self._shift = np.repeat(shifts, sizes)
         self._start = np.array([s[2].start[s[1]] + s[0] * stride for s in spans])
@@ -53,7 +57,7 @@ class LaneTracker:
         # a stretch's lane code once SUMO has reported it; -1 (ask SUMO) before, and always for a platoon
         # that moves between lanes
         self._code = np.full(len(spans), -1, dtype=np.int64)
-        self._moves = [bool(s[2].moves) for s in spans]
+        self._moves = [s[3] for s in spans]
 
     def codes(self, numbers, ids, x) -> np.ndarray:
         """The lane codes of the vehicles ``numbers`` (1-based), ids ``ids`` (a list), route positions ``x``."""

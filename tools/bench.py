@@ -615,7 +615,6 @@ def _stage_rows(res: dict) -> dict:
     s = res["stages"]
     get = s.get
     loop_sumo, log = get("loop.sumo_step", 0.0), get("loop.log", 0.0)
-    measured = res["interpreter"] + res["imports"] + res["cli"]
     return {
         "python and this bench's own imports": res["interpreter"],
         "importing the package (sumo_platoon.cli, .sumo.run)": res["imports"],
@@ -633,7 +632,6 @@ def _stage_rows(res: dict) -> dict:
         "closing the log and SUMO": get("close", 0.0),
         "finish: summary, vehicles.csv": get("finish", 0.0) - get("finish.validation", 0.0),
         "finish: detector outputs and validation": get("finish.validation", 0.0),
-        "printing, interpreter exit": res["total"] - measured,
         "total": res["total"],
         "from the command to SUMO's first step": res["first_step"],
     }
@@ -795,9 +793,11 @@ def part_setup(rep: Report, versions: list, work: Path, sizes) -> None:
     rep.data["setup"] = {f"{k[0]} {k[1]}": v for k, v in data.items()}
     big = max(sizes)
     per = [(data[("after", n)]["ours_before"] + data[("after", n)]["ours_after"]) / n for n in sizes]
-    linear = max(per[1:] or per) <= 1.5 * min(per[1:] or per)
-    rep.goal(f"our set-up linear up to {big:,} vehicles (per-vehicle cost within 1.5x)", "linear, SUMO's share measured",
-             "-", f"{min(per) * 1e6:.0f}-{max(per) * 1e6:.0f} us/vehicle", linear)
+    # linear: the largest platoon costs us no more per vehicle than the cheapest size did (fixed costs aside)
+    linear = per[-1] <= 1.5 * min(per)
+    rep.goal(f"our set-up linear up to {big:,} vehicles (per-vehicle cost of the largest within 1.5x of the "
+             "lowest); SUMO's share in its table", "linear, SUMO's share measured", "-",
+             f"{per[-1] * 1e6:.0f} us/vehicle at {big:,} (lowest {min(per) * 1e6:.0f})", linear)
     part_sigterm(rep, versions, work, scenarios[big], data[("after", big)])
 
 
@@ -806,14 +806,18 @@ def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup:
     import signal
 
     span = setup["ours_before"] + setup["sumo_load"] + setup["sumo_insert"] + setup["ours_after"]
+    # after about a second of interpreter and imports: halfway through our preparation, then three moments of
+    # SUMO's loading and insertion
+    sumo = setup["sumo_load"] + setup["sumo_insert"]
+    moments = [0.5 * setup["ours_before"]] + [setup["ours_before"] + f * sumo for f in (0.1, 0.5, 0.9)]
     rows, worst = [], {}
     for v in versions:
-        for fraction in (0.15, 0.4, 0.7, 0.95):
+        for moment in moments:
             out = work / f"sigterm-{v.name}"
             shutil.rmtree(out, ignore_errors=True)
             proc = subprocess.Popen(run_command(v, scenario, out), env=v.env(), cwd=v.path,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            time.sleep(1.0 + fraction * span)   # about a second of interpreter and imports first
+            time.sleep(1.0 + moment)
             phase = "SUMO's set-up" if (out / "sumo.log").exists() else "preparing"
             t0 = time.perf_counter()
             proc.send_signal(signal.SIGTERM)
@@ -826,7 +830,7 @@ def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup:
             status = json.loads((out / "summary.json").read_text()).get("status") \
                 if (out / "summary.json").is_file() else "-"
             worst[v.name] = max(worst.get(v.name, 0.0), latency)
-            rows.append([v.name, f"{fraction:.0%}", phase, f"{latency:.2f}", str(code), status])
+            rows.append([v.name, f"{1.0 + moment:.1f} s", phase, f"{latency:.2f}", str(code), status])
     rep.table(f"SIGTERM during the set-up of {setup['vehicles']:,} vehicles (about {span:.0f} s)",
               ["version", "sent at", "phase", "until the process ended [s]", "exit status", "summary status"], rows,
               "While SUMO itself loads and inserts (single calls that hold the interpreter) SIGTERM ends the process "
@@ -907,7 +911,7 @@ def main(argv=None) -> int:
         if "memory" in parts:
             part_memory(rep, versions, work, 300 if args.quick else 900, ref)
         if "step" in parts:
-            part_step(rep, versions, work, args.sizes, 300, repeat)
+            part_step(rep, versions, work, args.sizes, 300 if args.quick else 600, repeat)
         if "logged" in parts:
             part_logged(rep, versions, work, repeat)
         if "many" in parts:

@@ -323,7 +323,7 @@ class OutputTable:
     parquet: bool = key(True, None, "", "write trajectories.parquet (false, or no pyarrow: trajectories.csv instead)")
     log_every: int = key(1, at_least(1), "", "log every k-th step")
     vehicles: tuple[int, ...] | None = key(None, None, "", "1-based indices of the vehicles to log (omitted: all)")
-    csv: bool = key(False, None, "", "also write trajectories.csv (4x the size and time of Parquet; "
+    csv: bool = key(False, None, "", "also write trajectories.csv (several times the size and time of Parquet; "
                                      "sumo-platoon export RUN --csv writes it afterwards)")
     fcd: str = key("none", one_of("none", "platoon", "all"), "",
                    "SUMO's own fcd-output into fcd.xml: of the platoon vehicles, of every vehicle, or none")

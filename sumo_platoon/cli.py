@@ -27,6 +27,8 @@ def overrides_from_args(args) -> dict:
         out["simulation.end"] = args.end
     if getattr(args, "start", None) is not None:
         out["controller.initial_state"] = args.start
+    if getattr(args, "csv", False):
+        out["output.csv"] = True
     if getattr(args, "sumocfg", None) is not None:   # relative to where the command runs
         out["network.sumocfg"] = str(Path(args.sumocfg).resolve())
     from .scenario import parse_assignments
@@ -186,12 +188,11 @@ def cmd_check(args) -> int:
 
 
 def _print_validation(run_dir: Path):
-    import pandas as pd
-
     from .analysis.validation import format_table
+    from .io.files import read_csv_columns
 
-    table = pd.read_csv(run_dir / "validation.csv")
-    if "verdict" not in table.columns:
+    table = read_csv_columns(run_dir / "validation.csv")
+    if "verdict" not in table:
         print(f"validation.csv predates the verdicts: sumo-platoon validate {run_dir}")
         return
     print("detectors against the target curve Gamma* at their place, beside the paper's 1/T (validation.csv):")
@@ -282,6 +283,18 @@ def cmd_plot(args) -> int:
     return _on_folder(args.folder, lambda d: write_figures(d, args.out, args.vehicles, args.bumper))
 
 
+def cmd_export(args) -> int:
+    from .io.trajectories import export_csv
+    from .scenario import ScenarioError
+
+    try:
+        path = export_csv(Path(args.run_dir))
+    except FileNotFoundError as exc:
+        raise ScenarioError([str(exc)]) from None
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 def cmd_sweep(args) -> int:
     from .experiments.sweep import finished, run_sweep
 
@@ -304,6 +317,15 @@ def _indices(text: str) -> list[int]:
         return [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r}: comma-separated vehicle indices, e.g. 10,20,30") from None
+
+
+def _add_export(sub) -> None:
+    exp = sub.add_parser("export", help="write a run folder's trajectories in another format",
+                         description="Write trajectories.csv from a run folder's trajectories.parquet "
+                                     "(the same text [output] csv = true writes during the run).")
+    exp.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    exp.add_argument("--csv", action="store_true", required=True, help="write trajectories.csv")
+    exp.set_defaults(func=cmd_export)
 
 
 def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
@@ -333,6 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--csv", action="store_true",
+                     help="also write trajectories.csv (as [output] csv = true; Parquet is the default format)")
     run.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
                      help="how to talk to SUMO (default libsumo; traci is a socket, slower)")
     add_sumo_arguments(run)
@@ -364,6 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--strict", action="store_true", help=STRICT_HELP)
     val.set_defaults(func=cmd_validate)
 
+    _add_export(sub)
     rep = sub.add_parser("report", help="write report.html: one self-contained page of a run or compare folder")
     rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     rep.set_defaults(func=cmd_report)

@@ -14,6 +14,7 @@ from sumo_platoon.sumo.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
 from sumo_platoon.analysis.passage import linear_ramp_headway
+from sumo_platoon.io.trajectories import read_trajectories
 
 #: Long enough for all 10 vehicles to pass the loops upstream, on the ramp and in the zone.
 END_S = 150.0
@@ -81,7 +82,7 @@ def test_a_detector_off_the_route_is_a_clear_error(write_scenario, tmp_path, cap
 
 def test_loop_counts_equal_platoon_vehicles_crossing_in_the_trajectories(default_run):
     out, _ = default_run
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     span = traj.groupby("vehicle")["x"].agg(["min", "max"])
     intervals = pd.read_csv(out / "detectors.csv")
     passages = pd.read_csv(out / "passages.csv")
@@ -183,4 +184,4 @@ def test_outputs_cut_short_still_validate(default_run, tmp_path):
     assert len(table) == len(pd.read_csv(out / "validation.csv"))
     assert entries["detectors"] == len(table)
     # the upstream loop's passages all lie in the first half of the file: its flow is still measured
-    assert table.set_index("detector").at["e1_upstream", "flow"] == pytest.approx(3600.0, rel=0.01)
+    assert table.to_frame().set_index("detector").at["e1_upstream", "flow"] == pytest.approx(3600.0, rel=0.01)

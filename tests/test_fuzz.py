@@ -18,6 +18,7 @@ from sumo_platoon.scenario import TABLES as SCHEMA_TABLES, keys_of
 
 from conftest import SHORT, dump_toml, scenario_dict
 from processes import one_run
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def examples(ci: int) -> int:
@@ -110,7 +111,7 @@ def check_outcome(code: int, err: str, out: Path) -> None:
         # a bug in the run's (forked) process shows here, not on this process's stderr
         assert summary.get("reason") not in ("error", "crashed"), summary["cause"]
         if summary["status"] == "completed":
-            pd.read_csv(out / "trajectories.csv")
+            read_trajectories(out)
 
 
 #: Every scenario key as --set names it, and some that no scenario has.

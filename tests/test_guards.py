@@ -6,7 +6,6 @@ import json
 from types import SimpleNamespace
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
@@ -16,6 +15,7 @@ from sumo_platoon.sumo.run import non_finite, run_scenario
 
 from conftest import dump_toml
 from processes import one_run
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def state(x, speed, accel, command):
@@ -52,7 +52,7 @@ def test_a_non_finite_command_stops_the_run_as_failed(write_scenario, tmp_path):
     assert (s["status"], s["reason"], s["phase"]) == ("failed", "non_finite", "loop")
     assert s["cause"].startswith("the acceleration of vehicle platoon.1 is nan at t = 2.")
     one_run(out)
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert np.isfinite(traj["accel"]).all() and traj["time"].max() < 2.2   # the bad step is not logged
 
 
@@ -80,7 +80,7 @@ def test_the_vtype_max_speed_follows_the_scenario(tmp_path, limit, speed):
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
     top = max(limit, speed or 0)
     assert f'maxSpeed="{2 * top}"' in (out / "platoon.rou.xml").read_text()
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert traj[traj["time"] == traj["time"].min()]["speed"].iloc[0] == pytest.approx(top)
     assert one_run(out)["status"] == "completed"
 

@@ -11,6 +11,7 @@ from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.hooks import RunHook, default_hooks
 from sumo_platoon.sumo.run import run_scenario
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 REROUTER = ROOT / "scenarios" / "rerouter_closure.toml"
@@ -19,7 +20,7 @@ VSS = ROOT / "scenarios" / "vss_harmonization.toml"
 
 def run(scenario, out, *extra):
     code = main(["run", str(scenario), "--out", str(out), "--no-progress", *extra])
-    return code, json.loads((Path(out) / "summary.json").read_text()), pd.read_csv(Path(out) / "trajectories.csv")
+    return code, json.loads((Path(out) / "summary.json").read_text()), read_trajectories(Path(out))
 
 
 def assert_moved_off_in_time(summary, traj, closed_at):
@@ -69,7 +70,7 @@ class Disallow(RunHook):
 def test_set_disallowed_during_the_run_moves_the_platoon(tmp_path):
     sc = load_scenario(REROUTER, {"traffic.additional": [], "traffic.routes": [], "simulation.end": 60.0})
     summary = run_scenario(sc, tmp_path / "run", progress=False, hooks=[*default_hooks(), Disallow("s2_0", 15.0)])
-    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "run")
     assert summary["status"] == "completed"
     assert_moved_off_in_time(summary, traj, 15.0)
     (move,) = summary["lane_moves"]
@@ -82,7 +83,7 @@ def test_a_closure_off_the_platoons_lanes_changes_nothing(tmp_path):
     summary = run_scenario(sc, tmp_path / "run", progress=False, hooks=[Disallow("s2_2", 5.0)])
     # only the platoon's lanes (and those its moves lead to) are watched: s2_2 is neither
     assert "lane_closures" not in summary and "lane_moves" not in summary
-    assert set(pd.read_csv(tmp_path / "run" / "trajectories.csv")["lane"]) == {0}
+    assert set(read_trajectories(tmp_path / "run")["lane"]) == {0}
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
+from sumo_platoon.io.trajectories import read_trajectories
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "a10kw_workzone.toml"
 
@@ -26,7 +27,7 @@ def test_the_platoon_crosses_the_zone_in_the_scenarios_own_traffic(a10):
     assert summary["vehicles"] == 20 and summary["collisions"] == 0 and not summary["faults"]
     assert summary["background_vehicles"] > 250                  # the config's cars and trucks
     assert 0.98 < summary["headway_min"] and summary["headway_max"] < 1.02
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     zone = traj[traj["edge"] == "264308373"]
     assert zone["vehicle"].nunique() == 20                        # everybody went through the zone
     assert (zone["lane"] == 1).all()                              # on the open middle lane

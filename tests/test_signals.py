@@ -18,6 +18,7 @@ import pytest
 
 from conftest import dump_toml, scenario_dict
 from processes import ROOT, alive, command_name, descendants, one_run, running_phase, start, wait_until
+from sumo_platoon.io.trajectories import read_trajectories
 
 pytestmark = pytest.mark.slow
 WORKZONE = ROOT / "scenarios" / "workzone.toml"
@@ -148,11 +149,10 @@ def test_a_signal_in_the_loop_leaves_a_readable_folder(tmp_path, sig):
     s = one_run(out)
     assert (s["status"], s["reason"], s["phase"]) == ("interrupted", signal.Signals(sig).name.lower(), "loop")
     assert 0 < s["time_reached"] < 450.0
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     # the signal may land between logging a step and SUMO taking it
     assert len(traj) == s["trajectory_rows"] in (100 * s["steps"], 100 * (s["steps"] + 1))
     assert (traj.groupby("time").size() == 100).all()
-    assert len(pd.read_parquet(out / "trajectories.parquet")) == len(traj)
     assert len(pd.read_csv(out / "vehicles.csv")) == 100
 
 

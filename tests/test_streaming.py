@@ -10,7 +10,7 @@ import pytest
 from sumo_platoon.sumo import run as simulation
 from sumo_platoon.sumo.hooks import RunHook, default_hooks
 from sumo_platoon.cli import main
-from sumo_platoon.io.trajectories import TrajectoryWriter
+from sumo_platoon.io.trajectories import TrajectoryWriter, read_trajectories, trajectory_files
 from sumo_platoon.scenario import load_scenario
 
 
@@ -25,7 +25,7 @@ def fake_step(n: int, t: float, offset: int = 0) -> dict:
 
 def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
     pytest.importorskip("pyarrow")
-    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]})
+    w = TrajectoryWriter(tmp_path, chunk_rows=500, categories={"mode": ["speed", "spacing"]}, csv=True)
     most = 0
     for k in range(101):
         w.append(fake_step(50, 0.1 * k))
@@ -46,7 +46,7 @@ def test_writer_buffers_at_most_a_chunk_and_csv_equals_parquet(tmp_path):
 def test_log_every_and_selected_vehicles(tmp_path, write_scenario):
     path = write_scenario({"simulation": {"end": 20.0}, "output": {"log_every": 10, "vehicles": [1, 4, 10]}})
     summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
-    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "run")
     steps = summary["steps"]
     assert sorted(traj["index"].unique()) == [1, 4, 10]
     assert sorted(traj["vehicle"].unique()) == ["platoon.1", "platoon.10", "platoon.4"]
@@ -76,33 +76,46 @@ def test_sumo_error_mid_run_leaves_a_complete_folder(tmp_path, write_scenario):
     saved = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert saved["status"] == "failed" and saved["reason"] == "sumo_error"
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
-    assert len(traj) == saved["trajectory_rows"] == len(pd.read_csv(tmp_path / "run" / "trajectories.csv"))
+    assert len(traj) == saved["trajectory_rows"]
 
 
-def test_parquet_only_logging(tmp_path, write_scenario, capsys):
+def test_parquet_is_the_default_and_csv_comes_on_request(tmp_path, write_scenario, capsys):
     pytest.importorskip("pyarrow")
-    path = write_scenario({"simulation": {"end": 5.0}, "output": {"csv": False}})
+    path = write_scenario({"simulation": {"end": 5.0}})
     summary = simulation.run_scenario(load_scenario(path), tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "trajectories.csv").exists()
     traj = pd.read_parquet(tmp_path / "run" / "trajectories.parquet")
     assert len(traj) == summary["trajectory_rows"] == 10 * summary["steps"]
-    both_off = write_scenario({"output": {"csv": False, "parquet": False}}, name="off.toml")
-    assert main(["run", str(both_off), "--out", str(tmp_path / "o")]) == 2
-    assert "[output].csv: false needs parquet = true" in capsys.readouterr().err
+    # the CSV a run writes with --csv is the one `export --csv` makes from the Parquet file afterwards
+    assert main(["run", str(path), "--out", str(tmp_path / "both"), "--no-progress", "--csv"]) == 0
+    during = (tmp_path / "both" / "trajectories.csv").read_bytes()
+    assert main(["export", str(tmp_path / "run"), "--csv"]) == 0
+    assert (tmp_path / "run" / "trajectories.csv").read_bytes() == during
+    assert main(["export", str(tmp_path / "nowhere"), "--csv"]) == 2
+    assert "no trajectories.parquet to export" in capsys.readouterr().err
+    # without Parquet the trajectories are CSV
+    csv_only = write_scenario({"simulation": {"end": 5.0}, "output": {"parquet": False}}, name="csv.toml")
+    assert main(["run", str(csv_only), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    assert [p.name for p in trajectory_files(tmp_path / "o")] == ["trajectories.csv"]
 
 
 @pytest.mark.parametrize("parquet", [True, False])
 def test_theorem_figures_are_read_in_chunks(tmp_path, write_scenario, parquet):
     """The after-run deltas are computed chunk by chunk (flat memory) and equal a full read."""
-    from sumo_platoon.analysis.theorem import DELTA_COLUMNS, delta_by_vehicle
+    from sumo_platoon.analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, lemma_1, step_tolerance
     from sumo_platoon.io.trajectories import iter_trajectory_columns
 
     sc = load_scenario(write_scenario({"output": {"parquet": parquet}}))
     summary = simulation.run_scenario(sc, tmp_path / "run", progress=False)
-    traj = pd.read_csv(tmp_path / "run" / "trajectories.csv")
+    traj = read_trajectories(tmp_path / "run")
     traj["delta"] = np.fmax(traj["e1"].abs(), traj["e2"].abs().fillna(0.0))
     full = traj.groupby("vehicle").agg(delta0=("delta", "first"), delta_max=("delta", "max"))
     chunked = delta_by_vehicle(iter_trajectory_columns(tmp_path / "run", DELTA_COLUMNS, chunk_rows=997))
     pd.testing.assert_frame_equal(chunked[["delta0", "delta_max"]].sort_index(), full.sort_index(),
                                   check_names=False, rtol=0, atol=0)
     assert summary["theorem"]["observed"]["max_delta"] == pytest.approx(full["delta_max"].max(), rel=0, abs=0)
+    # the run kept the same figures while it logged (DeltaByVehicle), without reading the file back
+    dt = summary["step_length"]
+    g = summary["theorem"]
+    tol = step_tolerance(dt, g["v_sup"], g["lipschitz"])
+    assert summary["theorem"]["observed"]["lemma_1"] == lemma_1(chunked, tol) | {"v_d_moved": False}

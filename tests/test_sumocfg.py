@@ -7,7 +7,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from urllib.parse import unquote
 
-import pandas as pd
 import pytest
 
 from conftest import DATA, dump_toml
@@ -15,6 +14,7 @@ from sumo_platoon.cli import main
 from sumo_platoon.scenario import ScenarioError, load_scenario
 from sumo_platoon.scenario.sumocfg import parse_sumo_time, read_sumocfg
 from sumo_platoon.sumo.network import build_network, sumo_binary
+from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -204,7 +204,7 @@ def test_fcd_output_of_the_platoon_written_by_sumo(write_scenario, tmp_path):
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
     fcd = [el.attrib for el in ET.parse(out / "fcd.xml").getroot().iter("vehicle")]
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert {v["id"] for v in fcd} == set(traj["vehicle"])
     # SUMO's positions are the trajectories' (x is the route position of the front bumper here: one straight lane)
     first = next(v for v in fcd if v["id"] == "platoon.1")
@@ -215,7 +215,7 @@ def test_begin_from_the_scenario_departs_the_platoon_then(write_scenario, tmp_pa
     path = write_scenario({"simulation": {"begin": 100.0, "end": 110.0}})
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert traj["time"].min() == pytest.approx(100.1) and traj["time"].max() == pytest.approx(109.9)
     assert 'depart="100.0"' in (out / "platoon.rou.xml").read_text()
 

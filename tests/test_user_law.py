@@ -14,6 +14,7 @@ from sumo_platoon.control.laws import ACC_LAMBDA, linear_acc
 from sumo_platoon.control.user_law import LawError, import_law
 from sumo_platoon.experiments.compare import compare
 from sumo_platoon.scenario import ScenarioError, load_scenario
+from sumo_platoon.io.trajectories import read_trajectories, trajectory_files
 
 ACC = "sumo_platoon.control.laws:linear_acc"
 
@@ -82,7 +83,7 @@ def test_the_example_law_drives_a_run(write_scenario, tmp_path):
     path = write_scenario({"controller": {"law": ACC}})
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
-    traj = pd.read_csv(out / "trajectories.csv")
+    traj = read_trajectories(out)
     assert set(traj["mode"]) == {"speed", "spacing"}
     h = traj["headway"].dropna()
     assert 0.98 < h.min() and h.max() < 1.02          # on the short work zone it keeps T as well
@@ -100,7 +101,7 @@ def test_the_gains_reach_the_law(write_scenario, tmp_path):
                                "simulation": {"end": 2.0}, "detectors": {"enabled": False}}, name=f"k{gain}.toml")
         out = tmp_path / f"k{gain}"
         assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
-        first = pd.read_csv(out / "trajectories.csv").iloc[0]
+        first = read_trajectories(out).iloc[0]
         rates.append(first["accel"] / -first["e1"])
     np.testing.assert_allclose(rates, [1.0, 3.0], rtol=1e-9)
 
@@ -123,7 +124,7 @@ def test_compare_has_a_row_for_the_law_beside_the_paper_and_sumo(tmp_path):
     assert (df["status"] == "completed").all() and (df["collisions"] == 0).all()
     row = df.set_index("model").loc[ACC]
     assert 0.98 < row["headway_min_s"] and row["headway_max_s"] < 1.02
-    assert (tmp_path / "linear_acc" / "trajectories.csv").is_file()
+    assert trajectory_files(tmp_path / "linear_acc")
     md = (tmp_path / "comparison.md").read_text()
     assert f"| {ACC} | completed |" in md and "drive the platoon through the same controller" in md
     # the paper's row is the paper's law, not the scenario's

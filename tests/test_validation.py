@@ -75,7 +75,7 @@ def test_validate_detectors_on_a_perfect_stream():
     flat = SpeedProfile.constant(20.0)
     table = validate_detectors([det], passages, intervals, flat, ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1,
                                100.0, 0.01, 0.02)
-    r = table.iloc[0]
+    r = table.row(0)
     assert r["flow"] == pytest.approx(3600.0) and r["flow_target"] == pytest.approx(3600.0)
     assert r["density"] == pytest.approx(50.0) and r["density_target"] == pytest.approx(50.0)
     assert r["flow_intervals"] == pytest.approx(3600.0)
@@ -84,7 +84,7 @@ def test_validate_detectors_on_a_perfect_stream():
     # a user window keeps the passages inside it
     det.window = [12.0, 15.0]
     r = validate_detectors([det], passages, intervals, flat, ids, 480.0 - 20.0 * np.arange(20), 1.0, 5.0, 0.1,
-                           100.0, 0.01, 0.02).iloc[0]
+                           100.0, 0.01, 0.02).row(0)
     assert r["samples"] == 4 and r["flow"] == pytest.approx(3600.0) and r["verdict"] == "holds"
 
 
@@ -93,7 +93,7 @@ def test_a_platoon_cut_short_by_the_run_end_is_not_reached():
     det = Detector("l", "E1", "upstream", 500.0, 500.0, "a_0", 500.0, 500.0, 10.0)
     # 25 vehicles started behind the loop, 20 passed before the run ended
     r = validate_detectors([det], passages, intervals, SpeedProfile.constant(20.0), ids + ["p.21", "p.22"],
-                           480.0 - 20.0 * np.arange(22), 1.0, 5.0, 0.1, 60.0, 0.01, 0.02).iloc[0]
+                           480.0 - 20.0 * np.arange(22), 1.0, 5.0, 0.1, 60.0, 0.01, 0.02).row(0)
     assert r["expected"] == 22 and not r["complete"] and r["verdict"] == "not reached" and not r["passed"]
     assert r["reason"] == "20 of 22 platoon vehicles passed it before the run ended at 60 s"
 
@@ -106,7 +106,7 @@ def test_a_moving_v_d_is_predicted_at_each_passage():
     history = VdHistory(SpeedProfile.constant(20.0), [(20.0, SpeedProfile.constant(10.0))])
     assert history.profile_at(25.0)(np.array([0.0, 1e4])).tolist() == [10.0, 10.0]
     r = validate_detectors([det], passages, intervals, SpeedProfile.constant(20.0), ids, 480.0 - 20.0 * np.arange(20),
-                           1.0, 5.0, 0.1, 100.0, 0.01, 0.02, v_desired_at=history).iloc[0]
+                           1.0, 5.0, 0.1, 100.0, 0.01, 0.02, v_desired_at=history).row(0)
     assert r["flow_target"] == pytest.approx(3600.0) and r["flow_pred"] == pytest.approx(3600.0)
     # densities 50 and 100 veh/km over the 19 passages that close a headway: 9 at 20 m/s, 10 at 10 m/s
     assert r["density_target"] == pytest.approx((9 * 50.0 + 10 * 100.0) / 19)

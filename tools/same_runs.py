@@ -83,6 +83,10 @@ def compare_runs(a: Path, b: Path, atol: float) -> list[str]:
         if (fa is None) != (fb is None):
             bad.append(f"{name}: only in one folder")
             continue
+        gained = [c for c in fb.columns if c not in fa.columns]
+        if gained and set(fa.columns) <= set(fb.columns):   # columns a newer version adds, as for the summary
+            print(f"  {name} gains {', '.join(gained)}")
+            fb = fb[list(fa.columns)]
         worst, note = compare_frames(fa, fb)
         print(f"  {name:<16} rows {len(fa):>8}  max |diff| {worst:.3g}" + (f"  ({note})" if note else ""))
         if worst > atol or note:

@@ -1,6 +1,7 @@
 """The steady-state check: what SUMO's detectors measured against the target curve, with a verdict each.
 
-Pure functions on numpy arrays and pandas tables (no SUMO, no files).  The
+Pure functions on numpy arrays and column tables (:class:`~sumo_platoon.analysis.table.Table`,
+or DataFrames; no SUMO, no files, no pandas needed).  The
 paper's Remark: on the target curve every vehicle drives at v_d(x) and
 ``x_{i-1} - x_i = T*v_i`` (front to front), so at every location l the flow is
 q = 1/T and the density k(l) = 1/(T v_d(l)), with q = k v_d (Wardrop).  That
@@ -25,11 +26,13 @@ Measurement rules (see :func:`validate_detectors`):
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
-import pandas as pd
 
 from ..control.profile import SpeedProfile
 from .passage import Prediction, combine, mean_over_span, predict_detector
+from .table import Table, isin
 from .verdicts import FAILS, HOLDS, NOT_REACHED, PREDICTED, detector_verdict, worst
 
 #: Columns of ``validation.csv`` with units.
@@ -121,9 +124,10 @@ def harmonic_mean(values) -> float:
     return float(v.size / np.sum(1.0 / v)) if v.size else float("nan")
 
 
-def intervals_inside(intervals: pd.DataFrame, begin: float, end: float, eps: float = 1e-6) -> pd.DataFrame:
+def intervals_inside(intervals, begin: float, end: float, eps: float = 1e-6) -> Table:
     """The aggregation intervals lying wholly in [begin, end]."""
-    return intervals[(intervals["begin"] >= begin - eps) & (intervals["end"] <= end + eps)]
+    t = Table.of(intervals)
+    return t.where((t["begin"] >= begin - eps) & (t["end"] <= end + eps))
 
 
 def loop_window(enter_times, window=None) -> tuple[float, float, np.ndarray]:
@@ -156,18 +160,18 @@ def area_window(leader_leaves_end: float, last_enters_begin: float, run_begin: f
 
 
 # --- the check ---------------------------------------------------------------------
-def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFrame, v_desired: SpeedProfile,
+def validate_detectors(detectors, passages, intervals, v_desired: SpeedProfile,
                        platoon_ids, platoon_x0, time_headway: float, vehicle_length: float, run_begin: float,
                        run_end: float, flow_tolerance: float, density_tolerance: float, spacing_offset: float = 0.0,
-                       v_desired_at: VdHistory | None = None) -> pd.DataFrame:
+                       v_desired_at: VdHistory | None = None) -> Table:
     """Measured against predicted flow and density at every detector, with verdicts (the ``validation.csv`` table).
 
     Parameters
     ----------
     detectors : list of :class:`sumo_platoon.sumo.detectors.Detector`
-    passages : DataFrame
+    passages : Table or DataFrame
         ``detector, vehicle, enter, leave, speed`` of the instant loops.
-    intervals : DataFrame
+    intervals : Table or DataFrame
         SUMO's aggregated outputs (``detectors.csv``).
     v_desired : SpeedProfile
         v_d(x).
@@ -191,23 +195,25 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
     """
     ids = list(platoon_ids)
     x0 = np.asarray(platoon_x0, dtype=float)
-    mine = passages[passages["vehicle"].isin(ids)]
-    by_det = {k: g for k, g in mine.groupby("detector")}
-    empty = mine.iloc[:0]
+    passages, intervals = Table.of(passages), Table.of(intervals)
+    mine = passages.where(isin(passages["vehicle"], ids))
+
+    def at(det_id):   # the platoon's passages at one instant loop, in file order
+        return mine.where(mine["detector"] == det_id)
 
     def predict(profile, d):
         return predict_detector(profile, d.x, d.x_end, time_headway, spacing_offset)
 
     rows, judged = [], []
     for d in detectors:
-        ivals = intervals[intervals["detector"] == d.id]
+        ivals = intervals.where(intervals["detector"] == d.id)
         row = {"detector": d.id, "kind": d.kind, "label": d.label, "x": d.x, "x_end": d.x_end,
                "v_desired": mean_over_span(v_desired, d.x, d.x_end, v_desired.knots_x)}
         if d.kind == "E1":
-            row |= _loop_row(d, by_det.get(f"{d.id}.i", empty), ivals, x0, run_end)
+            row |= _loop_row(d, at(f"{d.id}.i"), ivals, x0, run_end)
             times, weights, headways = row.pop("_times"), None, row.pop("_headways")
         else:
-            ends = (by_det.get(f"{d.id}.begin", empty), by_det.get(f"{d.id}.end", empty))
+            ends = (at(f"{d.id}.begin"), at(f"{d.id}.end"))
             row |= _area_row(d, ends, ids, x0, vehicle_length, ivals, run_begin, run_end)
             times, weights, headways = row.pop("_times"), row.pop("_weights"), None
         if v_desired_at is not None and len(times):
@@ -221,7 +227,7 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
         rows.append(row | {"flow_pred": pred.paper_flow, "density_pred": pred.paper_density,
                            "flow_target": pred.flow, "density_target": pred.density})
 
-    df = pd.DataFrame(rows, columns=list(VALIDATION_COLUMNS))
+    df = Table.from_rows(rows, VALIDATION_COLUMNS)
     for q in ("flow", "density"):
         df[f"{q}_err"] = relative_error(df[q], df[f"{q}_pred"])
         df[f"{q}_target_err"] = relative_error(df[q], df[f"{q}_target"])
@@ -230,22 +236,23 @@ def validate_detectors(detectors, passages: pd.DataFrame, intervals: pd.DataFram
     return df
 
 
-def _loop_row(d, p: pd.DataFrame, ivals: pd.DataFrame, x0: np.ndarray, run_end: float) -> dict:
+def _loop_row(d, p: Table, ivals: Table, x0: np.ndarray, run_end: float) -> dict:
     """An induction loop's measured figures from the platoon's passages ``p``, and whether all of it passed.
 
     ``_times`` are the passage times a moving v_d is predicted at (all but the first: each closes a headway).
     """
-    t0, t1, t = loop_window(p["enter"].to_numpy(), d.window)
-    speeds = p[p["enter"].isin(t)]["speed"].to_numpy()
+    t0, t1, t = loop_window(p["enter"], d.window)
+    speeds = p["speed"][isin(p["enter"], t.tolist())]
     q = headway_flow(t) * 3600.0
     v = harmonic_mean(speeds)
-    inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.iloc[:0]
-    dur = float((inside["end"] - inside["begin"]).sum())
+    inside = intervals_inside(ivals, t0, t1) if np.isfinite(t0) else ivals.where(slice(0, 0))
+    # the sum of a column skips missing values, as pandas' does
+    dur = float(np.nansum(inside["end"] - inside["begin"]))
     expected = None if d.window is not None else int(np.count_nonzero(x0 < d.x))
     complete = d.window[1] <= run_end if d.window is not None else bool(expected and t.size >= expected)
     return {"window_begin": t0, "window_end": t1, "samples": int(t.size), "expected": expected,
             "complete": bool(complete), "flow": q, "density": q / (3.6 * v) if v > 0 else np.nan, "speed": v,
-            "flow_intervals": inside["vehicles"].sum() / dur * 3600.0 if dur > 0 else np.nan, "checked": "flow",
+            "flow_intervals": np.nansum(inside["vehicles"]) / dur * 3600.0 if dur > 0 else np.nan, "checked": "flow",
             "_times": t[1:] if t.size > 1 else t, "_headways": np.diff(t)}
 
 
@@ -253,15 +260,15 @@ def _area_window_of(d, ends, ids, x0, vehicle_length: float, run_begin: float, r
     """:func:`area_window` of an area detector from the instant loops at its ``ends`` (begin, end), and
     whether the last vehicle's front reached the detector's start."""
     p_beg, p_end = ends
-    lead = p_end[p_end["vehicle"] == ids[0]]["leave"]
-    last = p_beg[p_beg["vehicle"] == ids[-1]]["enter"]
-    window = area_window(float(lead.iloc[0]) if len(lead) else np.nan,
-                         float(last.iloc[0]) if len(last) else np.nan, run_begin, run_end,
+    lead = p_end["leave"][p_end["vehicle"] == ids[0]]
+    last = p_beg["enter"][p_beg["vehicle"] == ids[-1]]
+    window = area_window(float(lead[0]) if len(lead) else np.nan,
+                         float(last[0]) if len(last) else np.nan, run_begin, run_end,
                          bool(x0[0] - vehicle_length > d.x_end), bool(x0[-1] > d.x))
-    return window, bool(len(last) and np.isfinite(float(last.iloc[0])))
+    return window, bool(len(last) and np.isfinite(float(last[0])))
 
 
-def _area_row(d, ends, ids, x0, vehicle_length: float, ivals: pd.DataFrame, run_begin: float,
+def _area_row(d, ends, ids, x0, vehicle_length: float, ivals: Table, run_begin: float,
               run_end: float) -> dict:
     """An area detector's density and speed over the intervals inside its window, and whether that window closed.
 
@@ -271,50 +278,59 @@ def _area_row(d, ends, ids, x0, vehicle_length: float, ivals: pd.DataFrame, run_
         (w0, w1), complete = tuple(d.window), d.window[1] <= run_end
     else:
         (w0, w1), complete = _area_window_of(d, ends, ids, x0, vehicle_length, run_begin, run_end)
-    inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.iloc[:0]
-    dur = (inside["end"] - inside["begin"]).to_numpy()
-    k = float(np.sum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
-    ok = inside["speed"].notna().to_numpy()
-    v = float(np.sum(inside["speed"].to_numpy()[ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 else np.nan
+    inside = intervals_inside(ivals, w0, w1) if np.isfinite(w0) else ivals.where(slice(0, 0))
+    dur = (inside["end"] - inside["begin"]).astype(float)
+    # the sum of a column skips missing values, as pandas' does
+    k = float(np.nansum(inside["density"] * dur) / dur.sum()) if dur.sum() > 0 else np.nan
+    ok = ~np.isnan(inside["speed"].astype(float))
+    v = float(np.sum(inside["speed"][ok] * dur[ok]) / dur[ok].sum()) if dur[ok].sum() > 0 else np.nan
     return {"window_begin": w0, "window_end": w1, "samples": int(len(inside)), "complete": bool(complete),
             "flow": k * v * 3.6, "density": k, "speed": v, "wardrop_flow": k * v * 3.6, "checked": "density",
-            "_times": 0.5 * (inside["begin"].to_numpy() + inside["end"].to_numpy()),
+            "_times": 0.5 * (inside["begin"] + inside["end"]),
             "_weights": dur if dur.sum() > 0 else None}
 
 
-def _judge(df: pd.DataFrame, judged: list[tuple[Prediction, np.ndarray | None]], flow_tolerance: float,
+def _judge(df: Table, judged: list[tuple[Prediction, np.ndarray | None]], flow_tolerance: float,
            density_tolerance: float, run_end: float) -> None:
     """The ``verdict``, ``reason``, ``docs`` and ``passed`` columns (:func:`detector_verdict` per row).
 
     ``judged`` holds each row's prediction and, for a loop, the platoon's headways there.
     """
     out = []
-    for r, (pred, headways) in zip(df.itertuples(), judged):
+    for r, (pred, headways) in zip(_rows(df), judged):
         loop = r.kind == "E1"
-        expected = None if pd.isna(r.expected) else int(r.expected)
+        expected = None if r.expected is None or r.expected != r.expected else int(r.expected)
         out.append(detector_verdict(r.kind, r.flow if loop else r.density, pred,
                                     flow_tolerance if loop else density_tolerance, int(r.samples), expected,
                                     bool(r.complete), run_end, headways))
     df["verdict"] = [v.state for v in out]
     df["reason"] = [v.reason for v in out]
     df["docs"] = [v.link for v in out]
-    df["passed"] = df["verdict"].isin([HOLDS, PREDICTED])
+    df["passed"] = isin(df["verdict"], [HOLDS, PREDICTED])
 
 
-def _wardrop(df: pd.DataFrame) -> None:
+def _wardrop(df: Table) -> None:
     """q = k v across instruments: each E2's density*speed against the flow of a loop inside it.
 
     Without a loop inside, against the predicted flow.
     """
-    loops = df[(df["kind"] == "E1") & df["flow"].notna()]
-    for i in df.index[df["kind"] == "E2"]:
-        a, b = df.at[i, "x"], df.at[i, "x_end"]
-        inside = loops[(loops["x"] >= a) & (loops["x"] <= b)]
-        ref = inside["flow"].iloc[0] if len(inside) else df.at[i, "flow_pred"]
-        df.at[i, "wardrop_err"] = relative_error(df.at[i, "wardrop_flow"], ref)
+    x, x_end, flow = df["x"].astype(float), df["x_end"].astype(float), df["flow"].astype(float)
+    loops = np.flatnonzero((df["kind"] == "E1") & ~np.isnan(flow))
+    wardrop = df["wardrop_err"].astype(float)
+    for i in np.flatnonzero(df["kind"] == "E2"):
+        inside = loops[(x[loops] >= x[i]) & (x[loops] <= x_end[i])]
+        ref = flow[inside[0]] if len(inside) else df["flow_pred"][i]
+        wardrop[i] = relative_error(df["wardrop_flow"][i], ref)
+    df["wardrop_err"] = wardrop
 
 
-def summary_entries(table: pd.DataFrame) -> dict:
+def _rows(table) -> list:
+    """The rows of a table, each with its columns as attributes."""
+    table = Table.of(table)
+    return [SimpleNamespace(**table.row(i)) for i in range(len(table))]
+
+
+def summary_entries(table) -> dict:
     """The verdicts and the largest relative errors of a validation table, for ``summary.json``.
 
     ``verdict`` is :func:`~sumo_platoon.analysis.verdicts.worst` of the rows:
@@ -324,17 +340,19 @@ def summary_entries(table: pd.DataFrame) -> dict:
     curve at each detector.  With several platoons checked, detectors are
     named ``id (platoon)``.
     """
+    table = Table.of(table)
     names = row_names(table)
 
     def largest(kind, col):
-        sub = table[(table["kind"] == kind) & table[col].notna()]
-        if sub.empty:
+        values = table[col].astype(float)
+        rows = np.flatnonzero((table["kind"] == kind) & ~np.isnan(values))
+        if not rows.size:
             return None, None
-        i = sub[col].abs().idxmax()
-        return float(abs(sub.at[i, col])), names[i]
+        i = rows[np.argmax(np.abs(values[rows]))]
+        return float(abs(values[i])), names[i]
 
     def named(state):
-        return [names[i] for i in table.index[table["verdict"] == state]]
+        return [names[i] for i in np.flatnonzero(table["verdict"] == state)]
 
     verdict = worst(table["verdict"]) if len(table) else NOT_REACHED
     out = {"detectors": int(len(table)), "verdict": verdict, "passed": verdict in (HOLDS, PREDICTED),
@@ -348,15 +366,16 @@ def summary_entries(table: pd.DataFrame) -> dict:
     return out
 
 
-def row_names(table: pd.DataFrame) -> pd.Series:
+def row_names(table) -> list[str]:
     """Each row's detector id, as ``id (platoon)`` when the table checks more than one platoon."""
-    det = table["detector"].astype(str)
-    if "platoon" in table.columns and table["platoon"].nunique() > 1:
-        return det + " (" + table["platoon"].astype(str) + ")"
+    table = Table.of(table)
+    det = [str(d) for d in table["detector"]]
+    if "platoon" in table and len({str(p) for p in table["platoon"]}) > 1:
+        return [f"{d} ({p})" for d, p in zip(det, table["platoon"])]
     return det
 
 
-def format_table(table: pd.DataFrame) -> str:
+def format_table(table) -> str:
     """The validation table as text: one line per detector, the reason of a verdict other than holds below it.
 
     Each checked quantity (q at a loop, k at an area detector) is shown against
@@ -372,7 +391,7 @@ def format_table(table: pd.DataFrame) -> str:
     def pct(v):
         return f"{f(100 * v, '+6.2f'):>6}%"
 
-    for r, name in zip(table.itertuples(), row_names(table)):
+    for r, name in zip(_rows(table), row_names(table)):
         span = f"{r.x:.0f}" if r.kind == "E1" else f"{r.x:.0f}-{r.x_end:.0f}"
         win = f"{f(r.window_begin, '.1f')}-{f(r.window_end, '.1f')}"
         lines.append(f"  {name:<16} {span:>11} {win:>13} {r.samples:>4} {f(r.flow, '9.1f'):>9} "

@@ -31,7 +31,8 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.metrics import RunningStats
-from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, observed
+from ..analysis.table import Table
+from ..analysis.theorem import DeltaByVehicle, observed
 from ..control.delay import SOURCE_NAMES
 from ..control.law import MODE_NAMES
 from ..control.options import ControlOptions
@@ -41,15 +42,17 @@ from ..io.files import OutputError, write_csv, write_json, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
 from ..io.transaction import FolderTransaction
-from ..io.trajectories import TrajectoryWriter, iter_trajectory_columns
+from ..io.trajectories import TrajectoryWriter
 from ..scenario import OutputTable, Scenario
+from .batch import PlatoonBatch, steppers
 from .command import merge_list_options, portable_command, relocated_command, sumo_command
-from .controller import paper_controller, sumo_driven_controller
+from .controller import PlatoonState, paper_controller, sumo_driven_controller
 from .detectors import DetectorOutputError
 from .gui import BranchColours, GuiOptions
 from .hooks import RunHook, default_hooks
 from .isolate import run_isolated
 from .kernel import SumoError, SumoKernel, count_warnings, messages_to_log_only
+from .lanes import LaneTracker
 from .models import SUMO_MODELS
 from .prepare import Prepared, PreparedPlatoon, prepare
 from .sumocfg import scenario_arguments
@@ -122,48 +125,87 @@ def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
 
 
 class TrajectoryLog:
-    """Every ``log_every``-th step of the chosen vehicles into the trajectory files."""
+    """Every ``log_every``-th step of the chosen vehicles into the trajectory files.
 
-    def __init__(self, out_dir: Path, output: OutputTable, sizes: list[int], estimate: bool = False):
+    Vehicle and edge ids go to the writer as integer codes (into every platoon's
+    ids, and into the kernel's list of edges seen): no strings are built per step;
+    the lanes come from a :class:`~sumo_platoon.sumo.lanes.LaneTracker` per
+    state.  ``groups[k]`` is the number of consecutive platoons the k-th state
+    of a step covers (a batch; default one each).  ``deltas`` keeps Lemma 1's
+    figures of the rows written (:class:`~sumo_platoon.analysis.theorem.DeltaByVehicle`).
+    """
+
+    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel: SumoKernel, groups=None,
+                 estimate: bool = False):
+        platoon_ids = [pp.ids for pp in platoons]
+        sizes = [len(ids) for ids in platoon_ids]
         self.every = int(output.log_every)
-        self.masks = [_log_selection(output, n) for n in sizes]
-        self.enabled = any(m is None or m.any() for m in self.masks)
+        masks = [_log_selection(output, n) for n in sizes]
+        self.enabled = any(m is None or m.any() for m in masks)
+        # code of a platoon's first member among every platoon's ids, one after another
+        offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64) - 1
+        # each state the run logs covers ``groups[k]`` consecutive platoons (a batch), numbered one after another
+        bounds = np.concatenate(([0], np.cumsum(groups if groups is not None else [1] * len(sizes))))
+        self.masks = [_joined(masks[a:b], sizes[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.offsets = offsets[bounds[:-1]]
+        self.lanes = [LaneTracker(kernel, [pp.geometry for pp in platoons[a:b]], sizes[a:b],
+                                  [pp.config.change_lanes for pp in platoons[a:b]])
+                      for a, b in zip(bounds[:-1], bounds[1:])]
+        names = [str(i) for ids in platoon_ids for i in ids]
+        self.deltas = DeltaByVehicle(names)
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
                                        categories={"mode": MODE_NAMES, "estimate": SOURCE_NAMES},
-                                       extra=["estimate"] if estimate else [])
+                                       labels={"vehicle": names, "edge": kernel.lane_edges},
+                                       extra=["estimate"] if estimate else [], on_chunk=self._chunk)
+
+    def _chunk(self, cols: dict) -> None:
+        self.deltas.add(cols["vehicle"], cols["index"], cols["e1"], cols["e2"], cols["mode"], cols["time"])
 
     def log(self, kernel: SumoKernel, states, step: int) -> None:
         if not (self.enabled and step % self.every == 0):
             return
-        for st, mask in zip(states, self.masks):
+        for st, mask, offset, lanes in zip(states, self.masks, self.offsets, self.lanes):
             if st is None:
                 continue
             if mask is None:
-                edges, lanes = kernel.read_location(st.ids)
-                self.writer.append(log_columns(st) | {"edge": edges, "lane": lanes})
+                self.writer.append(log_columns(st, kernel, offset, lanes=lanes))
             else:
-                rows = np.flatnonzero(mask[st.index - 1])
+                rows = np.flatnonzero(mask[st.position - 1])
                 if rows.size:
-                    edges, lanes = kernel.read_location(st.ids[rows])
-                    self.writer.append(log_columns(st, rows) | {"edge": edges, "lane": lanes})
+                    self.writer.append(log_columns(st, kernel, offset, rows, lanes))
 
 
-def log_columns(state, rows=None) -> dict:
-    """One step of a platoon as ``trajectories.csv`` columns (edge/lane filled by the caller).
+def log_columns(state, kernel: SumoKernel, offset: int, rows=None, lanes=None) -> dict:
+    """One step of a platoon (or a batch) as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
 
-    ``rows`` (positions in the state's arrays) selects the vehicles to log.
-    ``mode`` stays an integer code: the writer turns it into its label once
-    per chunk rather than once per step.
+    ``offset`` + position is the vehicle's code; ``rows`` (positions in the
+    state's arrays) selects the vehicles to log; ``lanes``, a
+    :class:`~sumo_platoon.sumo.lanes.LaneTracker`, finds their lanes (None:
+    SUMO is asked for each).  ``mode`` stays an integer code: the writer turns
+    it into its label once per chunk.
     """
     fb = state.feedback
-    cols = {"vehicle": state.ids, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
+    cols = {"vehicle": state.position, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
             "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
             "headway": state.headway, "gap": state.gap}
+    ids = state.ids
     if state.estimate is not None:
         cols["estimate"] = state.estimate
     if rows is not None:
         cols = {k: v[rows] for k, v in cols.items()}
-    return {"time": np.full(cols["index"].size, state.time)} | cols
+        ids = ids[rows]
+    ids = ids.tolist()
+    codes = kernel.read_lanes(ids) if lanes is None else lanes.codes(cols["vehicle"], ids, cols["x"])
+    cols["vehicle"] = cols["vehicle"] + offset
+    return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": codes,
+                                                                        "lane": kernel.lane_indices(codes)}
+
+
+def _joined(masks: list, sizes: list):
+    """The masks of consecutive platoons as one (None: every vehicle of every one of them)."""
+    if all(m is None for m in masks):
+        return None
+    return np.concatenate([np.ones(n, dtype=bool) if m is None else m for m, n in zip(masks, sizes)])
 
 
 def _log_selection(output: OutputTable, n: int):
@@ -183,11 +225,15 @@ class Run:
     :func:`~sumo_platoon.sumo.hooks.default_hooks`).  ``gui`` (True or a
     :class:`~sumo_platoon.sumo.gui.GuiOptions`) runs sumo-gui through traci
     (``backend`` is then ``"traci"``), the members coloured by the law's branch.
+    ``batch`` steps consecutive platoons under the paper's law together
+    (:class:`~sumo_platoon.sumo.batch.PlatoonBatch`, the same results);
+    False steps every controller on its own.
     """
 
     def __init__(self, sc: Scenario, out_dir: Path, *, progress: bool = True, backend: str = "libsumo",
-                 gui=False, hooks=None, final_dir: Path | None = None):
+                 gui=False, hooks=None, final_dir: Path | None = None, batch: bool = True):
         self.scenario = sc
+        self.batch = batch
         self.out_dir = Path(out_dir)
         # where the folder goes when the run ends (out_dir is its staging folder)
         self.final_dir = Path(final_dir) if final_dir is not None else self.out_dir
@@ -234,9 +280,12 @@ class Run:
             where = f"platoon '{pp.config.id}': " if several else ""
             for line in g.warnings:
                 print(f"warning: {where}{line}", file=sys.stderr)
-        self.stats = [RunningStats(len(pp.ids)) for pp in p.platoons]
+        # what each step steps: batches of platoons and single controllers, each with its statistics
+        self.steppers = steppers(kernel, self.controllers) if self.batch else list(self.controllers)
+        self.groups = [s.controllers if isinstance(s, PlatoonBatch) else [s] for s in self.steppers]
+        self.stats = [RunningStats(sum(c.ids.size for c in g)) for g in self.groups]
         estimate = any(getattr(c, "predictor", None) is not None for c in self.controllers)
-        self.log = TrajectoryLog(p.out_dir, sc.output, [len(pp.ids) for pp in p.platoons], estimate)
+        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, [len(g) for g in self.groups], estimate)
         write_text(p.out_dir / "sumo_command.txt", shlex.join(relocated_command(cmd, p.out_dir, self.final_dir)) + "\n")
 
     def insert(self) -> None:
@@ -274,7 +323,7 @@ class Run:
     def step(self) -> bool:
         """One step of every platoon and of SUMO; False when the run must stop (empty, a collision that stops it)."""
         kernel = self.kernel
-        states = [c.step() for c in self.controllers]   # members, read, compute, apply
+        states = [s.step() for s in self.steppers]   # members, read, compute, apply
         live = [st for st in states if st is not None]
         if not live:
             return False
@@ -286,12 +335,13 @@ class Run:
             self.colours.show(live)
         for st, run_stats in zip(states, self.stats):
             if st is not None:
-                run_stats.update(st.index - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
+                run_stats.update(st.position - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
         self.log.log(kernel, states, self.steps)
         kernel.step()
         self.steps += 1
         if self.stepping:
-            _call_hooks(self.stepping, "after_step", self.p, kernel, live[0], passthrough=kernel.errors)
+            _call_hooks(self.stepping, "after_step", self.p, kernel, self._first_state(states),
+                        passthrough=kernel.errors)
         new = kernel.collisions()
         if new:
             self.collisions += new
@@ -303,6 +353,12 @@ class Run:
         self.bar.show(live[0].time / self.end if self.end > 0 else 1.0, f"t={live[0].time:7.1f} s")
         return True
 
+    def _first_state(self, states) -> PlatoonState:
+        """The state of the first platoon still driving (what a hook's ``after_step`` gets)."""
+        for s, st in zip(self.steppers, states):
+            if st is not None:
+                return s.state_of(0) if isinstance(s, PlatoonBatch) else st
+
     def _first_contact(self, new) -> None:
         """At the first contact of a platoon vehicle the per-vehicle figures are frozen: after it they mean nothing."""
         if self.until is not None:
@@ -312,14 +368,15 @@ class Run:
         if mine:
             c = mine[0]
             self.until = {"time": c.time, "reason": f"first collision: {c.collider} hit {c.victim}",
-                          "vehicles": [st.frame(pp.ids) for st, pp in zip(self.stats, self.p.platoons)]}
+                          "vehicles": _platoon_tables(self)}
+            self.log.deltas.until = c.time
 
     def settle(self) -> None:
         """After the last step: members that arrived in it leave (and vanished ones are lost)."""
         time = self.kernel.time()
-        for c in self.controllers:
-            if len(c.members):
-                c.leave(time)
+        for s in self.steppers:
+            if len(s.members):
+                s.leave(time)
 
     # --- the phases, as run_scenario drives them ---------------------------------------------
     def enter(self, phase: str, detail: str = "") -> None:
@@ -591,15 +648,13 @@ def run_succeeded(summary: dict) -> bool:
 # --- the summary --------------------------------------------------------------------------------
 def build_summary(run: Run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
-    import pandas as pd
-
     p, dt = run.p, run.dt
     several = len(p.platoons) > 1
-    frames = run.until["vehicles"] if run.until else [st.frame(pp.ids) for st, pp in zip(run.stats, p.platoons)]
+    frames = run.until["vehicles"] if run.until else _platoon_tables(run)
     if several:
-        for f, pp in zip(frames, p.platoons):
-            f.insert(0, "platoon", pp.config.id)
-    per_vehicle = pd.concat(frames, ignore_index=True)
+        frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
+                  for f, pp in zip(frames, p.platoons)]
+    per_vehicle = Table.concat(frames)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
     summary = RunningStats.summary(per_vehicle)
     members = {i for pp in p.platoons for i in pp.ids}
@@ -630,20 +685,32 @@ def build_summary(run: Run, status: str, cause: str) -> dict:
                                             "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
     g = run.guarantees[0]
-    per_vehicle = delta_by_vehicle(_until(iter_trajectory_columns(p.out_dir, ["time", *DELTA_COLUMNS]),
-                                          run.until["time"] if run.until else None))
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, per_vehicle, dt)}
+    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary
 
 
+def _platoon_tables(run: Run) -> list[Table]:
+    """Each platoon's ``vehicles.csv`` rows, from the statistics of the batch or controller that stepped it."""
+    out = []
+    for stats, group in zip(run.stats, run.groups):
+        table = stats.table(np.concatenate([c.ids for c in group]))
+        start = 0
+        for c in group:
+            part = table.where(slice(start, start + c.ids.size))
+            part["index"] = np.arange(1, c.ids.size + 1)
+            out.append(part)
+            start += c.ids.size
+    return out
+
+
 def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     """Limit changes (and their files), lane moves, the equilibrium start and capped steps, where there are any."""
-    import pandas as pd
-
     changes = [ch for o in outcomes for ch in o.limit_changes]
     if changes:
+        import pandas as pd
+
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
         summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
         rebuilt = [{"platoon": pp.config.id, "time": t, "x": x, "v_desired": v}
@@ -663,15 +730,6 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
     if closures:
         summary["lane_closures"] = closures
-
-
-def _until(chunks, time: float | None):
-    """Chunks of logged columns with only the rows up to ``time`` [s] (all of them for None)."""
-    for chunk in chunks:
-        if time is not None:
-            keep = chunk["time"] <= time + 1e-9
-            chunk = {k: v[keep] for k, v in chunk.items()}
-        yield chunk
 
 
 def _time_or_nan(kernel: SumoKernel) -> float:
@@ -743,7 +801,5 @@ def _describe_collision(c) -> str:
     return f"collision at t = {c.time:.2f} s: {c.collider} hit {c.victim} on lane {c.lane} at {c.pos:.2f} m"
 
 
-def _profile_frame(profile):
-    import pandas as pd
-
-    return pd.DataFrame({"x": profile.knots_x, "v_desired": profile.knots_v})
+def _profile_frame(profile) -> dict:
+    return {"x": profile.knots_x, "v_desired": profile.knots_v}

@@ -1,4 +1,4 @@
-"""The ``sumo-platoon`` command line.
+"""The sumo-platoon command line.
 
 Exit status: 0 the run completed, 1 the run failed (collision with
 ``on_collision = "stop"``, SUMO error, interrupted), 2 a user error in the
@@ -8,6 +8,7 @@ scenario or the arguments (one line per problem, no traceback unless
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -205,10 +206,87 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if failed.empty else EXIT_FAILED
 
 
+def version_text() -> str:
+    """What ``--version`` prints: this package's version, SUMO's (the eclipse-sumo wheel) and Python's."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from . import __version__
+
+    try:
+        sumo = version("eclipse-sumo")
+    except PackageNotFoundError:
+        sumo = "not installed"
+    return f"sumo-platoon {__version__} (SUMO {sumo}, Python {sys.version.split()[0]})"
+
+
+def cmd_init(args) -> int:
+    from .io.files import write_text
+    from .scenario import ScenarioError
+    from .scenario.starter import Section, StarterError, StarterRoad, parse_section, starter_files
+
+    try:
+        sections = tuple(parse_section(s) for s in args.limits) if args.limits else \
+            (Section(20.0), Section(10.0), Section(20.0))
+        road = StarterRoad(sections, args.vehicles, args.headway, args.lanes, args.lane, args.vehicle_length,
+                           args.ramp_length, args.step_length)
+        files = starter_files(road, _init_command(args))
+    except StarterError as exc:
+        raise ScenarioError([f"init: {exc}"]) from None
+    out = Path(args.dir)
+    clash = [n for n in files if (out / n).exists()]
+    if clash and not args.force:
+        raise ScenarioError([f"{out}: {', '.join(clash)} already there; --force overwrites"])
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        write_text(out / name, text)
+    print(f"wrote {', '.join(str(out / n) for n in files)}")
+    print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
+    return EXIT_OK
+
+
+def _init_command(args) -> str:
+    """The init command line that writes these files again (for the scenario's header)."""
+    words = ["sumo-platoon init", args.dir]
+    if args.limits:
+        words += ["--limits", *args.limits]
+    words += [f"--lanes {args.lanes}", f"--lane {args.lane}", f"--vehicles {args.vehicles}",
+              f"--headway {args.headway:g}"]
+    for opt in ("vehicle_length", "ramp_length", "step_length"):
+        if getattr(args, opt) is not None:
+            words.append(f"--{opt.replace('_', '-')} {getattr(args, opt):g}")
+    return " ".join(words)
+
+
+def add_init_parser(sub) -> None:
+    ini = sub.add_parser(
+        "init", help="write a road (nodes, edges) and a scenario that runs as written",
+        description="Write DIR/road.nod.xml, DIR/road.edg.xml and DIR/scenario.toml: a straight road of "
+                    "sections with their own speed limits, and a platoon that starts on the target curve of "
+                    "the first section. leader_position, the first section's length, the ramp length and the "
+                    "end time are computed; the scenario's comments say how.")
+    ini.add_argument("dir", metavar="DIR", help="folder to write the three files into (created if needed)")
+    ini.add_argument("--limits", nargs="+", metavar="SPEED[:LENGTH]",
+                     help="the sections in driving order: speed limit [m/s] and length [m]; a length left out "
+                          "is computed (default: 20 10 20, a work zone at half speed)")
+    ini.add_argument("--lanes", type=int, default=1, help="lanes of every section (default 1)")
+    ini.add_argument("--lane", type=int, default=0, help="the platoon's lane, 0 the rightmost (default 0)")
+    ini.add_argument("--vehicles", type=int, default=10, help="vehicles in the platoon (default 10)")
+    ini.add_argument("--headway", type=float, default=1.0, help="time headway T [s] (default 1)")
+    ini.add_argument("--vehicle-length", type=float, help="[m] (default: the scenario default)")
+    ini.add_argument("--ramp-length", type=float,
+                     help="[m] of each limit change (default: the scenario default, longer if needed for "
+                          "T*M <= 0.01)")
+    ini.add_argument("--step-length", type=float, help="SUMO step [s] (default: the scenario default)")
+    ini.add_argument("--force", action="store_true", help="overwrite the files if they are there")
+    ini.set_defaults(func=cmd_init)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=version_text())
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
+    add_init_parser(sub)
 
     run = sub.add_parser("run", help="run a scenario headless and write its run folder")
     run.add_argument("scenario", help="scenario TOML file")
@@ -263,6 +341,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly."""
+    try:
+        try:
+            return _dispatch(argv)
+        finally:
+            sys.stdout.flush()
+    except BrokenPipeError:
+        # Nobody reads stdout any more: point it at /dev/null so that the flush at exit does not fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+
+
+def _dispatch(argv) -> int:
     from .scenario import ScenarioError
     from .sumo.kernel import SumoError
 

@@ -59,22 +59,29 @@ def finite(v):
     return None if math.isfinite(v) else "must be a finite number"
 
 
+# what each check allows, in the words of the reference documentation
+positive.rule, non_negative.rule, finite.rule = "> 0", ">= 0", "finite"
+
+
 def one_of(*choices):
     def check(v):
         return None if v in choices else "must be one of " + ", ".join(f'"{c}"' for c in choices)
     check.choices = choices
+    check.rule = ", ".join(f'"{c}"' for c in choices)
     return check
 
 
 def at_least(lo):
     def check(v):
         return None if v >= lo else f"must be >= {lo}"
+    check.rule = f">= {lo}"
     return check
 
 
 def between(lo, hi):
     def check(v):
         return None if lo <= v <= hi else f"must be between {lo} and {hi}"
+    check.rule = f"{lo:g} to {hi:g}"
     return check
 
 
@@ -112,6 +119,13 @@ def time_window(v):
             and v[0] < v[1]):
         return "must be [begin, end] in s with begin < end"
     return None
+
+
+step_length_ok.rule = "> 0 and <= 60, whole milliseconds"
+sumo_id.rule = "letters, digits, _ and - (ASCII)"
+nonempty_str_list.rule = "at least one edge id"
+file_list.rule = "file names"
+time_window.rule = "[begin, end], begin < end"
 
 
 #: Who may drive a platoon: the paper's law, or one of SUMO's car-following models

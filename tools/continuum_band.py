@@ -1,0 +1,43 @@
+#!/usr/bin/env python3
+"""The headway band of the paper's scenario 1 as the step shrinks: what the continuous law itself does.
+
+    python tools/continuum_band.py [--steps 0.1 0.05 0.01 0.005] [--vehicles 100]
+
+The real controller drives the platoon on ``tests/replica.py`` (SUMO's Euler position update in numpy,
+no SUMO), so small steps are cheap.  As dt -> 0 the band tends to the band of the continuous law: what
+the kinks of v_d cost even without discretization.  Prints one row per step length.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from replica import run  # noqa: E402
+
+from sumo_platoon.scenario import load_scenario  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", nargs="+", type=float, default=[0.1, 0.05, 0.01, 0.005])
+    ap.add_argument("--vehicles", type=int, default=100)
+    args = ap.parse_args(argv)
+    print("dt_s headway_min_s headway_max_s half_width_pct max_speed_error_mps")
+    for dt in args.steps:
+        sc = load_scenario(ROOT / "scenarios" / "workzone.toml",
+                           {"simulation.step_length": dt, "platoon.vehicles": args.vehicles})
+        r = run(sc)
+        T = sc.platoons[0].time_headway
+        half = max(1 - r["headway_min"] / T, r["headway_max"] / T - 1) * 100
+        print(f"{dt:g} {r['headway_min']:.4f} {r['headway_max']:.4f} {half:.2f} {r['max_speed_error']:.4f}",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -49,6 +49,7 @@ class Ctx:
     runs: Path
     workers: int | None
     commands: list
+    last_output: str = ""
 
     def sh(self, *args, ok=(0,), capture=True) -> str:
         """Run ``python ARGS...`` in the repository; return its standard output."""
@@ -70,7 +71,7 @@ class Ctx:
         out = self.runs / name
         shutil.rmtree(out, ignore_errors=True)
         extra = [w for s in sets for w in ("--set", s)]
-        self.sumo_platoon("run", scenario, "--out", out, "--no-progress", *extra, ok=ok)
+        self.last_output = self.sumo_platoon("run", scenario, "--out", out, "--no-progress", *extra, ok=ok)
         return out
 
 
@@ -126,7 +127,10 @@ def text_block(command: str, output: str) -> str:
 # --- the parts -----------------------------------------------------------------------------------
 def part_paper(ctx: Ctx) -> None:
     """The paper's two scenarios: the experiment, the theorem's checks, the detectors, the figures."""
-    s1, s2 = ctx.run(S1, "paper/s1"), ctx.run(S2, "paper/s2")
+    s1 = ctx.run(S1, "paper/s1")
+    printed = ctx.last_output.replace(str(s1), "runs/workzone")
+    write("workzone-run.md", f"```text\n$ sumo-platoon run {S1} --out runs/workzone\n{printed.rstrip()}\n```")
+    s2 = ctx.run(S2, "paper/s2")
     ctx.sh("tools/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
            "--names", "scenario 1 (on the target curve)", "scenario 2 (vehicle 3 moved 10 m)")
     checks = []
@@ -324,6 +328,16 @@ def part_bench(ctx: Ctx) -> None:
     write("bench.md", text_block("python tools/bench.py", out))
 
 
+def part_tutorial(ctx: Ctx) -> None:
+    """The tutorial's commands, run as written; their outputs go under each command of the page."""
+    from doc_examples import run_example
+
+    folder = ctx.runs / "tutorial"
+    shutil.rmtree(folder, ignore_errors=True)
+    ctx.commands.append("python tools/doc_examples.py docs/tutorial.md --dir DIR --outputs")
+    run_example(ROOT / "docs" / "tutorial.md", folder, outputs=True)
+
+
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
@@ -331,7 +345,7 @@ def part_architecture(ctx: Ctx) -> None:
 
 #: name -> (function, the generated files it writes).
 PARTS = {
-    "paper": (part_paper, ["paper-experiment.md", "theorem-checks.md", "detectors-workzone.md", "ramp-headway.md",
+    "paper": (part_paper, ["workzone-run.md", "paper-experiment.md", "theorem-checks.md", "detectors-workzone.md", "ramp-headway.md",
                            "string-stability.md", "img/workzone-*.png"]),
     "compare": (part_compare, ["compare-workzone.md", "compare-fair.md", "compare-perturbed.md",
                                "compare-end800.md", "equilibrium-gaps.md", "krauss-validation.md",
@@ -341,6 +355,7 @@ PARTS = {
     "studies": (part_studies, ["discretization.md", "realism.md", "perturbation.md", "perturbation-limits.md",
                                "headway-search.md"]),
     "delay": (part_delay, ["delay-study.md", "delay-map.md", "img/delay-map.png"]),
+    "tutorial": (part_tutorial, ["tutorial-*.md"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),
 }

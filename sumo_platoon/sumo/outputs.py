@@ -96,7 +96,7 @@ COLUMNS: dict[str, dict[str, str]] = {
         "detector": "id of the instant loop (an E2's ends: <id>.begin, <id>.end)", "vehicle": "SUMO vehicle id",
         "enter": "front reaches the loop, s", "leave": "rear leaves it, s", "speed": "m/s", "length": "m",
     },
-    "validation": dict(VALIDATION_COLUMNS),
+    "validation": {**VALIDATION_COLUMNS, "platoon": "the platoon the row checks (its id)"},
     "limit_changes": {"time": "s", "lane": "SUMO lane id", "old": "limit before, m/s", "new": "limit after, m/s",
                       "lipschitz": "M of the rebuilt v_d, 1/s"},
     "profile_changes": {"platoon": "platoon id", "time": "when v_d was rebuilt, s", "x": "knot, m",

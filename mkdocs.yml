@@ -1,0 +1,71 @@
+site_name: sumo_platoon
+site_description: A provably stable switched platoon controller driving Eclipse SUMO through work zones
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  font: false            # no web fonts: the site builds and reads offline
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+  palette:
+    - scheme: default
+      primary: teal
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Tutorial: tutorial.md
+  - User guide:
+      - Scenarios and the speed profile: scenarios.md
+      - The controller's settings: controller.md
+      - Detectors and the steady-state check: detectors.md
+      - Real roads: real-roads.md
+      - Delays, estimation and V2V: delay.md
+      - Comparison with SUMO's models: comparison.md
+      - Sweeps and clusters: sweeps.md
+  - Theory and validation:
+      - What the paper claims, what holds in SUMO: theory.md
+      - Delay compensation, derivation: theory/delay-compensation.md
+  - Reference:
+      - Scenario files: reference/scenario.md
+      - Run folder: reference/run-folder.md
+      - Commands: reference/cli.md
+      - Python API: reference/api.md
+  - Development:
+      - Architecture: architecture.md
+      - Where the numbers come from: numbers.md
+      - Changelog: changelog.md
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - footnotes
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.snippets:
+      base_path: [!relative $config_dir]
+      check_paths: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            heading_level: 3
+            show_signature_annotations: true
+            separate_signature: true
+            filters: ["!^_"]

@@ -167,7 +167,7 @@ def test_readme_main_job_without_the_install(tmp_path):
     # the first quick-start command after its venv and pip steps, with this interpreter's scripts
     readme = (ROOT / "README.md").read_text()
     line = next(ln for ln in readme.splitlines() if "sumo-platoon run scenarios/workzone.toml" in ln)
-    steps = [s.strip() for s in line.split("&&") if "venv" not in s.split()[0] and "pip install" not in s]
+    steps = [s.strip() for s in line.split("&&") if " -m venv " not in s and "pip install" not in s]
     repo = tmp_path / "repo"
     shutil.copytree(ROOT / "scenarios", repo / "scenarios")
     shutil.copytree(ROOT / "tools", repo / "tools")
@@ -177,7 +177,9 @@ def test_readme_main_job_without_the_install(tmp_path):
         step = step.replace(".venv/bin/", bin_dir + "/")
         proc = subprocess.run(step, shell=True, cwd=repo, capture_output=True, text=True)
         assert proc.returncode == 0, f"{step}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+    assert len(steps) == 2, steps
     assert (repo / "runs" / "workzone" / "summary.json").is_file()
+    assert (repo / "runs" / "workzone" / "speed_vs_location.png").is_file()
 
 
 # --- the site ---------------------------------------------------------------------------------------------

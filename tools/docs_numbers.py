@@ -269,10 +269,15 @@ def part_theory(ctx: Ctx) -> None:
           + ", ".join(f"{peaks[i]:.3g}" for i in (2, 5, 10, 30, 60))
           + f"; {int((ratios > 1).sum())} of the {len(ratios)} ratios to the vehicle ahead above 1 "
           f"(median {ratios.median():.3f}).")
+    columns = {"ramp_m": ("ramp [m]", None), "M_per_s": ("M [1/s]", None), "dt_s": ("dt [s]", None),
+               "headway_min_s": ("headway min [s]", None), "headway_max_s": ("headway max [s]", None),
+               "half_width_pct": ("half-width [% of T]", None), "max_speed_error_mps": ("max \\|v - v_d\\| [m/s]", None)}
     out = ctx.sh("tools/continuum_band.py")
-    write("continuum-band.md", md_table(whitespace_table(out), {
-        "dt_s": ("dt [s]", None), "headway_min_s": ("headway min [s]", None), "headway_max_s": ("headway max [s]", None),
-        "half_width_pct": ("half-width [% of T]", None), "max_speed_error_mps": ("max \\|v - v_d\\| [m/s]", None)}))
+    write("continuum-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items()
+                                                                if k not in ("ramp_m", "M_per_s")}))
+    out = ctx.sh("tools/continuum_band.py", "--steps", "0.1", "--vehicles", "30", "--ramps", "500", "1000",
+                 "1500", "2000")
+    write("ramp-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items() if k != "dt_s"}))
 
 
 def part_studies(ctx: Ctx) -> None:
@@ -351,7 +356,7 @@ PARTS = {
                                "compare-end800.md", "equilibrium-gaps.md", "krauss-validation.md",
                                "img/compare-last-vehicle.png"]),
     "roads": (part_roads, ["real-roads.md"]),
-    "theory": (part_theory, ["sliding-rate.md", "standstill.md", "continuum-band.md"]),
+    "theory": (part_theory, ["sliding-rate.md", "standstill.md", "continuum-band.md", "ramp-band.md"]),
     "studies": (part_studies, ["discretization.md", "realism.md", "perturbation.md", "perturbation-limits.md",
                                "headway-search.md"]),
     "delay": (part_delay, ["delay-study.md", "delay-map.md", "img/delay-map.png"]),

@@ -2,6 +2,11 @@ site_name: sumo_platoon
 site_description: A provably stable switched platoon controller driving Eclipse SUMO through work zones
 docs_dir: docs
 strict: true
+# the generated tables are included into the pages (pymdownx.snippets), not pages of their own
+exclude_docs: |
+  generated/
+validation:
+  anchors: warn          # a link to a missing heading fails the strict build
 
 theme:
   name: material
@@ -39,6 +44,12 @@ nav:
       - Where the numbers come from: numbers.md
       - Changelog: changelog.md
 
+extra_css:
+  - stylesheets/extra.css
+
+hooks:
+  - tools/mkdocs_hooks.py
+
 markdown_extensions:
   - admonition
   - attr_list
@@ -67,5 +78,4 @@ plugins:
             members_order: source
             heading_level: 3
             show_signature_annotations: true
-            separate_signature: true
             filters: ["!^_"]

@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: (name, what it holds, column, row): the layers, drawn top (uses) to bottom (used).
 LAYERS = [
-    ("cli", "sumo-platoon run / check / validate / compare / sweep", 0, 0),
+    ("cli", "sumo-platoon init / run / check / validate / compare / sweep", 0, 0),
     ("experiments", "compare, sweep: many runs, one child process each", 0, 1),
     ("sumo", "kernel (the only libsumo/traci import), controller, run loop, detectors, plugin", 0, 2),
     ("scenario", "schema, typed frozen tables", -1, 3),

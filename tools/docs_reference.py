@@ -37,10 +37,10 @@ def plain(text: str) -> str:
 
 
 def cell(text) -> str:
-    """A table cell: pipes escaped, and < > outside code spans (``<id>.1`` is not an HTML tag)."""
+    """A table cell: pipes escaped, and < > * outside code spans (``<id>.1`` is not an HTML tag)."""
     pieces = str(text).replace("|", "\\|").replace("\n", " ").split("`")
-    for j in range(0, len(pieces), 2):
-        pieces[j] = pieces[j].replace("<", "&lt;").replace(">", "&gt;")
+    for j in range(0, len(pieces), 2):   # outside code spans: no HTML tags, no emphasis from k*e*x
+        pieces[j] = pieces[j].replace("<", "&lt;").replace(">", "&gt;").replace("*", "\\*")
     return "`".join(pieces)
 
 
@@ -142,6 +142,11 @@ RUN_FOLDER_INTRO = """# Run folder reference
 `sumo-platoon run SCENARIO --out DIR` writes everything about one run into DIR. The files below are
 all of them; *written* says which runs have a file. Numbers are SI units unless a column says
 otherwise; an empty CSV cell is a value that does not exist (the leader has no headway).
+
+Files get their final name only when they are complete. A run that stops early (a SUMO error, an
+exception in a hook, Ctrl-C or SIGTERM) still leaves a readable folder whose `summary.json` says how far
+it got (`status`, `cause`, `time_reached`). The same scenario, seed and versions give the same
+`trajectories.csv` byte for byte; `summary.json` differs only in its timings.
 """
 
 
@@ -165,7 +170,7 @@ def run_folder_page() -> str:
     parts = [HEADER.format(source="sumo_platoon/sumo/outputs.py and the column tables it names"),
              RUN_FOLDER_INTRO, "\n## Files\n\n"]
     parts.append(table(["file", "written", "content"],
-                       [[f"`{f.name}`", f.when, f.content + (f" ([columns](#{f.columns.replace('_', '-')}))"
+                       [[f"`{f.name}`", f.when, f.content + (f" ([columns](#{f.columns}))"
                                                              if f.columns else "")] for f in RUN_FILES]))
     seen = []
     for f in RUN_FILES:

@@ -127,10 +127,10 @@ def text_block(command: str, output: str) -> str:
 # --- the parts -----------------------------------------------------------------------------------
 def part_paper(ctx: Ctx) -> None:
     """The paper's two scenarios: the experiment, the theorem's checks, the detectors, the figures."""
-    s1 = ctx.run(S1, "paper/s1")
+    s1 = ctx.run(S1, "paper/workzone")
     printed = ctx.last_output.replace(str(s1), "runs/workzone")
     write("workzone-run.md", f"```text\n$ sumo-platoon run {S1} --out runs/workzone\n{printed.rstrip()}\n```")
-    s2 = ctx.run(S2, "paper/s2")
+    s2 = ctx.run(S2, "paper/workzone_perturbed")
     ctx.sh("tools/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
            "--names", "scenario 1 (on the target curve)", "scenario 2 (vehicle 3 moved 10 m)")
     checks = []

@@ -178,9 +178,12 @@ def run_folder_page() -> str:
             seen.append(f.columns)
             files = ", ".join(f"`{g.name}`" for g in RUN_FILES if g.columns == f.columns)
             parts.append(f"\n## {f.columns}\n\nColumns of {files}, in order.\n\n")
-            rows = [[f"`{c}`", meaning, CONDITIONAL_COLUMNS.get((f.columns, c), "always")]
+            rows = [[f"`{c}`", meaning, CONDITIONAL_COLUMNS.get((f.columns, c), "")]
                     for c, meaning in COLUMNS[f.columns].items()]
-            parts.append(table(["column", "unit and meaning", "written"], rows))
+            if any(r[2] for r in rows):
+                parts.append(table(["column", "unit and meaning", "only when"], rows))
+            else:
+                parts.append(table(["column", "unit and meaning"], [r[:2] for r in rows]))
     parts.append("\n## summary.json\n\nOne JSON object. Entries marked *always* are in every finished run's "
                  "summary; a run still going (or killed hard) has only `status` = \"running\" and `vehicles`.\n\n")
     parts.append(table(["entry", "written", "meaning"], summary_rows(SUMMARY, CONDITIONAL_SUMMARY)))
@@ -226,9 +229,21 @@ def option_rows(parser: argparse.ArgumentParser) -> list[list]:
 
 
 def cli_page() -> str:
+    # argparse wraps usage lines at the terminal's width (COLUMNS): the same width everywhere
+    old = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"
+    try:
+        return _cli_page()
+    finally:
+        if old is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = old
+
+
+def _cli_page() -> str:
     from sumo_platoon.cli import build_parser
 
-    os.environ["COLUMNS"] = "100"   # argparse wraps usage lines at the terminal's width: make it the same everywhere
     parser = build_parser()
     parts = [HEADER.format(source="the argument parsers of sumo_platoon/cli.py"), CLI_INTRO]
     parts.append("\n## sumo-platoon\n\n```text\n" + parser.format_usage().strip() + "\n```\n\n")

@@ -268,15 +268,15 @@ def add_init_parser(sub) -> None:
     ini.add_argument("--limits", nargs="+", metavar="SPEED[:LENGTH]",
                      help="the sections in driving order: speed limit [m/s] and length [m]; a length left out "
                           "is computed (default: 20 10 20, a work zone at half speed)")
-    ini.add_argument("--lanes", type=int, default=1, help="lanes of every section (default 1)")
-    ini.add_argument("--lane", type=int, default=0, help="the platoon's lane, 0 the rightmost (default 0)")
-    ini.add_argument("--vehicles", type=int, default=10, help="vehicles in the platoon (default 10)")
-    ini.add_argument("--headway", type=float, default=1.0, help="time headway T [s] (default 1)")
-    ini.add_argument("--vehicle-length", type=float, help="[m] (default: the scenario default)")
-    ini.add_argument("--ramp-length", type=float,
+    ini.add_argument("--lanes", type=int, default=1, metavar="N", help="lanes of every section (default 1)")
+    ini.add_argument("--lane", type=int, default=0, metavar="INDEX", help="the platoon's lane, 0 the rightmost (default 0)")
+    ini.add_argument("--vehicles", type=int, default=10, metavar="N", help="vehicles in the platoon (default 10)")
+    ini.add_argument("--headway", type=float, default=1.0, metavar="T", help="time headway T [s] (default 1)")
+    ini.add_argument("--vehicle-length", type=float, metavar="M", help="[m] (default: the scenario default)")
+    ini.add_argument("--ramp-length", type=float, metavar="M",
                      help="[m] of each limit change (default: the scenario default, longer if needed for "
                           "T*M <= 0.01)")
-    ini.add_argument("--step-length", type=float, help="SUMO step [s] (default: the scenario default)")
+    ini.add_argument("--step-length", type=float, metavar="S", help="SUMO step [s] (default: the scenario default)")
     ini.add_argument("--force", action="store_true", help="overwrite the files if they are there")
     ini.set_defaults(func=cmd_init)
 

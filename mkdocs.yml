@@ -23,6 +23,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Tutorial: tutorial.md
+  - The run report and the figures: report.md
   - User guide:
       - Scenarios and the speed profile: scenarios.md
       - The controller's settings: controller.md
@@ -31,6 +32,7 @@ nav:
       - Delays, estimation and V2V: delay.md
       - Comparison with SUMO's models: comparison.md
       - Sweeps and clusters: sweeps.md
+      - Verdicts: verdicts.md
   - Theory and validation:
       - What the paper claims, what holds in SUMO: theory.md
       - Delay compensation, derivation: theory/delay-compensation.md

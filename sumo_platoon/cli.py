@@ -307,7 +307,7 @@ def add_init_parser(sub) -> None:
     ini.add_argument("--vehicle-length", type=float, metavar="M", help="[m] (default: the scenario default)")
     ini.add_argument("--ramp-length", type=float, metavar="M",
                      help="[m] of each limit change (default: the scenario default, longer if needed for "
-                          "T*M <= 0.01)")
+                          "T*M <= 0.02, the paper's)")
     ini.add_argument("--step-length", type=float, metavar="S", help="SUMO step [s] (default: the scenario default)")
     ini.add_argument("--force", action="store_true", help="overwrite the files if they are there")
     ini.set_defaults(func=cmd_init)

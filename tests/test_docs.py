@@ -88,7 +88,7 @@ def short_run(tmp_path_factory):
 def test_run_folder_has_the_declared_files(short_run):
     from sumo_platoon.sumo.outputs import ALWAYS, RUN_FILES
 
-    declared = {f.name for f in RUN_FILES}
+    declared = {name.strip() for f in RUN_FILES for name in f.name.split(",")}
     present = {p.name for p in short_run.iterdir()}
     assert present <= declared, f"files not in sumo_platoon/sumo/outputs.py: {sorted(present - declared)}"
     always = {f.name for f in RUN_FILES if f.when == ALWAYS}
@@ -150,8 +150,8 @@ def test_readme_worked_example_runs_as_written(tmp_path):
 @pytest.mark.slow
 def test_tutorial_runs_as_written(tmp_path):
     done = doc_examples.run_example(ROOT / "docs" / "tutorial.md", tmp_path)
-    assert len(done) >= 6
-    assert (tmp_path / "cmp" / "comparison.csv").is_file()
+    assert len(done) >= 7
+    assert (tmp_path / "cmp" / "comparison.csv").is_file() and (tmp_path / "run" / "report.html").is_file()
 
 
 def test_example_blocks_are_found_in_order():
@@ -179,7 +179,7 @@ def test_readme_main_job_without_the_install(tmp_path):
         assert proc.returncode == 0, f"{step}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
     assert len(steps) == 2, steps
     assert (repo / "runs" / "workzone" / "summary.json").is_file()
-    assert (repo / "runs" / "workzone" / "speed_vs_location.png").is_file()
+    assert (repo / "runs" / "workzone" / "report.html").stat().st_size > 10_000
 
 
 # --- the site ---------------------------------------------------------------------------------------------

@@ -22,20 +22,20 @@ def test_leader_position_is_the_platoon_behind_it():
     assert p.leader_position - 9 * 1.2 * 25 - 4.5 == pytest.approx(REAR_MARGIN)
 
 
-def test_the_ramp_keeps_T_times_M_at_one_percent():
-    # a 20 -> 10 m/s drop with T = 1.5 s: 10 m/s * 1.5 s / 0.01 = 1500 m; with T = 0.5 s the schema's 500 m
-    assert plan(StarterRoad((Section(20.0), Section(10.0)), 5, 1.5)).ramp_length == 1500.0
+def test_the_ramp_keeps_T_times_M_at_the_papers_value():
+    # a 20 -> 10 m/s drop with T = 1.5 s: 10 m/s * 1.5 s / 0.02 = 750 m; with T = 0.5 s the schema's 500 m
+    assert plan(StarterRoad((Section(20.0), Section(10.0)), 5, 1.5)).ramp_length == 750.0
     assert plan(StarterRoad((Section(20.0), Section(10.0)), 5, 0.5)).ramp_length == 500.0
     p = plan(StarterRoad((Section(20.0), Section(10.0)), 5, 1.0, ramp_length=200.0))
     assert p.ramp_length == 200.0 and p.profile.lipschitz == pytest.approx(0.05)
 
 
 def test_the_first_section_holds_platoon_detectors_and_ramp():
-    # leader at 9*1*20 + 5 + 10 = 195 m, then max(100, 10*T*v) = 200 m for the detectors, then the 1000 m ramp
+    # leader at 9*1*20 + 5 + 10 = 195 m, then max(100, 10*T*v) = 200 m for the detectors, then the 500 m ramp
     p = plan(StarterRoad((Section(20.0), Section(10.0), Section(20.0)), 10, 1.0))
-    assert p.lengths[0] == 1400.0
-    with pytest.raises(StarterError, match=r"section 1 \(20 m/s\) is 900 m long but needs at least 1395 m"):
-        plan(StarterRoad((Section(20.0, 900.0), Section(10.0)), 10, 1.0))
+    assert p.lengths[0] == 900.0
+    with pytest.raises(StarterError, match=r"section 1 \(20 m/s\) is 800 m long but needs at least 895 m"):
+        plan(StarterRoad((Section(20.0, 800.0), Section(10.0)), 10, 1.0))
 
 
 def test_the_files_load_as_a_scenario(tmp_path):
@@ -91,11 +91,11 @@ def sumo_platoon(*args, cwd):
 def test_init_run_validate(tmp_path, name):
     made = sumo_platoon("init", "road", *ROADS[name], cwd=tmp_path)
     assert made.returncode == 0, made.stderr
-    ran = sumo_platoon("run", "road/scenario.toml", "--out", "road/run", "--no-progress", cwd=tmp_path)
+    ran = sumo_platoon("run", "road/scenario.toml", "--out", "road/run", "--no-progress", "--strict", cwd=tmp_path)
     assert ran.returncode == 0, ran.stdout + ran.stderr
-    checked = sumo_platoon("validate", "road/run", cwd=tmp_path)
+    checked = sumo_platoon("validate", "road/run", "--strict", cwd=tmp_path)
     assert checked.returncode == 0, checked.stdout + checked.stderr
-    assert "FAILED" not in checked.stdout
+    assert "detectors: holds" in checked.stdout or "detectors: predicted" in checked.stdout, checked.stdout
     sc = load_scenario(tmp_path / "road" / "scenario.toml")
     T = sc.platoons[0].time_headway
     vehicles = pd.read_csv(tmp_path / "road" / "run" / "vehicles.csv")

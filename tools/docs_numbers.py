@@ -20,6 +20,7 @@ import json
 import math
 import os
 import platform
+import resource
 import shlex
 import shutil
 import subprocess
@@ -141,11 +142,10 @@ def part_paper(ctx: Ctx) -> None:
     detectors_tables(s1)
     tmp = ctx.runs / "paper" / "figures"
     shutil.rmtree(tmp, ignore_errors=True)
-    ctx.sh("tools/figures.py", s1, "--out", tmp)
-    for src, dst in (("speed_vs_location.png", "workzone-speed.png"), ("headway_vs_distance.png",
-                                                                         "workzone-headway.png"),
+    ctx.sumo_platoon("plot", s1, "--out", tmp)
+    for src, dst in (("speed.png", "workzone-speed.png"), ("headway.png", "workzone-headway.png"),
                      ("flow_density.png", "workzone-flow-density.png")):
-        figure(tmp / s1.name / src, dst)
+        figure(tmp / src, dst)
     ctx.sh("tools/string_stability.py", s2, "--baseline", s1)
     string_stability_table(s2 / "string_stability.csv")
 
@@ -217,7 +217,7 @@ def part_compare(ctx: Ctx) -> None:
     write("equilibrium-gaps.md", md_table(pd.DataFrame(gaps), {
         "model": ("model", None), "gap_m": ("gap [m]", ".3f"), "drift_m": ("drift over the last 30 s [m]", ".3g"),
         "settled": ("settled", lambda s: "yes" if s else "no")}))
-    ctx.sh("tools/compare_figures.py", ctx.runs / "compare-workzone")
+    ctx.sumo_platoon("plot", ctx.runs / "compare-workzone")
     figure(ctx.runs / "compare-workzone" / "last_vehicle.png", "compare-last-vehicle.png")
     krauss = ctx.runs / "krauss"
     shutil.rmtree(krauss, ignore_errors=True)
@@ -343,6 +343,32 @@ def part_tutorial(ctx: Ctx) -> None:
     run_example(ROOT / "docs" / "tutorial.md", folder, outputs=True)
 
 
+def part_report(ctx: Ctx) -> None:
+    """The report pages of the paper's run and of the comparison: their size, their CPU time, screenshots."""
+    sizes = {}
+    for name, folder, part in (("run", ctx.runs / "paper" / "workzone", part_paper),
+                               ("compare", ctx.runs / "compare-workzone", part_compare)):
+        if not (folder / "summary.json").is_file() and not (folder / "comparison.csv").is_file():
+            part(ctx)   # the folder comes from that part
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        ctx.sumo_platoon("report", folder)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        page = folder / "report.html"
+        sizes[name] = (page.stat().st_size / 1e6, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        browser = shutil.which("chromium") or shutil.which("chromium-browser")
+        if browser:
+            shot = ctx.runs / f"report-{name}.png"
+            cmd = [browser, "--headless", "--no-sandbox", "--hide-scrollbars", f"--screenshot={shot}",
+                   "--window-size=1280,2600", page.resolve().as_uri()]
+            ctx.commands.append(shlex.join(["chromium", *cmd[1:-1], "file://.../report.html"]))
+            subprocess.run(cmd, capture_output=True, timeout=300)
+            figure(shot, f"report-{name}.png")
+    (run_mb, run_cpu), (cmp_mb, cmp_cpu) = sizes["run"], sizes["compare"]
+    models = len(pd.read_csv(ctx.runs / "compare-workzone" / "comparison.csv"))
+    write("report-sizes.md", f"The compare page of `{S1}` with {models} models is {cmp_mb:.2f} MB and takes "
+          f"{cmp_cpu:.1f} s of CPU time; the run page of scenario 1 is {run_mb:.2f} MB ({run_cpu:.1f} s).")
+
+
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
@@ -361,6 +387,7 @@ PARTS = {
                                "headway-search.md"]),
     "delay": (part_delay, ["delay-study.md", "delay-map.md", "img/delay-map.png"]),
     "tutorial": (part_tutorial, ["tutorial-*.md"]),
+    "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),
 }

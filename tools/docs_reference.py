@@ -189,7 +189,9 @@ def run_folder_page() -> str:
     parts.append(table(["entry", "written", "meaning"], summary_rows(SUMMARY, CONDITIONAL_SUMMARY)))
     parts.append("\n## A comparison folder\n\n`sumo-platoon compare SCENARIO --out DIR` writes one run folder "
                  "per model, `DIR/<model>/`, and `DIR/comparison.csv` (the columns below) and "
-                 "`DIR/comparison.md` (the same table with rounded figures and these meanings under it).\n\n")
+                 "`DIR/comparison.md` (the same table with rounded figures and these meanings under it); "
+                 "`sumo-platoon report DIR` adds `DIR/report.html`, `sumo-platoon plot DIR` each model's figures "
+                 "and `DIR/last_vehicle.png`, `DIR/flow_density_models.png`.\n\n")
     parts.append(table(["column", "header in comparison.md", "meaning"],
                        [[f"`{name}`", head, meaning] for name, head, _, meaning in COMPARISON_COLUMNS]))
     return "".join(parts)
@@ -199,9 +201,9 @@ def run_folder_page() -> str:
 CLI_INTRO = """# Command reference
 
 Every command prints its options with `--help`. Exit status, for every command: **0** it did what was
-asked and every check passed; **1** a run failed (a collision, a vehicle lost, a SUMO error, Ctrl-C) or
-a check did not pass; **2** a mistake in the arguments or in a scenario, reported as one line per problem
-before anything runs (`--debug` shows a traceback instead).
+asked; **1** a run failed (a collision, a vehicle lost, a SUMO error, Ctrl-C), or with `--strict` a
+verdict is *fails* ([verdicts](../verdicts.md)); **2** a mistake in the arguments or in a scenario,
+reported as one line per problem before anything runs (`--debug` shows a traceback instead).
 """
 
 

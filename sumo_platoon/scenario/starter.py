@@ -10,8 +10,7 @@ numbers a new user would otherwise work out by hand are computed here:
 - the first section's length: the platoon, room ahead of the leader for the
   upstream detectors, and the ramp of the first limit change;
 - the ramp length: the schema's default, or longer so that T*M stays at or
-  below :data:`MAX_TM` (on a ramp q = 1/T holds only to about M*T/2, and the
-  detector check allows 1 %);
+  below :data:`MAX_TM`, the paper's value;
 - ``[simulation] end``: the time the last vehicle needs, at v_d, to reach the
   road's end, with a margin.
 
@@ -29,10 +28,10 @@ from .schema import PlatoonTable, ProfileTable, SimulationTable, default
 
 #: The last vehicle's rear starts this far after the road's start [m].
 REAR_MARGIN = 10.0
-#: The largest T*M a starter profile gets when the ramp length is not given.  Vehicles on the target curve pass
-#: a place on a ramp h = -ln(1 - M*T)/M ~ T*(1 + M*T/2) apart, and the detector check expects T there too:
-#: 0.01 keeps that within its 1 % (the paper's 0.02 does not: 1.0 % off on a 10-vehicle platoon, measured).
-MAX_TM = 0.01
+#: The largest T*M a starter profile gets when the ramp length is not given: the paper's (20 -> 10 m/s over
+#: 500 m at T = 1 s).  The theorem only needs T*M < 1, but the headway band that the kinks of v_d leave grows
+#: about in proportion to M (docs/theory.md), so a larger drop or headway gets a longer ramp.
+MAX_TM = 0.02
 #: The shortest constant stretch of a section, and of the room ahead of the leader [m] ...
 MIN_STRETCH = 100.0
 #: ... or this many steady spacings T*v, if more (an E2 detector is up to ten of them long).

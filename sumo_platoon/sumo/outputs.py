@@ -68,6 +68,10 @@ RUN_FILES: tuple[RunFile, ...] = (
     RunFile("equilibrium.json", "[controller] initial_state = \"equilibrium\" with a SUMO model",
             "per platoon, the steady state it started on: gap, speed, drift, settled"),
     RunFile("plugin_error.txt", "a run hook raised an exception", "the hook's traceback"),
+    RunFile("report.html", "after sumo-platoon report DIR",
+            "one self-contained page: summary, verdicts, the theorem's table, the figures (docs/report.md)"),
+    RunFile("headway.png, speed.png, time_space.png, branch.png, lemma_1.png, flow_density.png",
+            "after sumo-platoon plot DIR (those the folder has the data for)", "the report's figures as files"),
 )
 
 #: Column tables of the CSV files: column -> unit and meaning.
@@ -152,8 +156,19 @@ SUMMARY: dict[str, str | dict] = {
                     "spacing_floor, collisions, max_delta, max_delta0, delta_grew",
     },
     "validation": {
-        "detectors": "rows checked", "passed": "every row within its tolerance", "failed": "the rows that are not",
-        "max_flow_rel_error": "largest relative flow error at a loop", "max_flow_rel_error_at": "that loop",
+        "detectors": "rows checked",
+        "verdict": "fails if a detector fails; else not reached if none was judged; else predicted if one is; "
+                   "else holds (see verdicts.md)",
+        "passed": "the verdict is holds or predicted",
+        "failed": "the detectors whose verdict is fails", "predicted": "those whose verdict is predicted",
+        "not_reached": "those the platoon had not passed completely when the run ended",
+        "verdicts": "each detector's verdict",
+        "max_flow_target_error": "largest relative flow error against the target curve's prediction at a loop",
+        "max_flow_target_error_at": "that loop",
+        "max_density_target_error": "largest relative density error against the target curve's prediction",
+        "max_density_target_error_at": "that detector",
+        "max_flow_rel_error": "largest relative flow error against the paper's 1/T at a loop",
+        "max_flow_rel_error_at": "that loop",
         "max_density_rel_error": "largest relative density error at an area detector",
         "max_density_rel_error_at": "that detector",
         "max_wardrop_rel_error": "largest relative error of q = k v at an area detector",

@@ -136,7 +136,7 @@ def part_paper(ctx: Ctx) -> None:
            "--names", "scenario 1 (on the target curve)", "scenario 2 (vehicle 3 moved 10 m)")
     checks = []
     for scenario, run, name in ((S1, s1, "scenario 1"), (S2, s2, "scenario 2")):
-        out = ctx.sumo_platoon("check", scenario, "--run", run)
+        out = ctx.sumo_platoon("check", scenario, "--run", run).split("detectors against")[0]   # the detectors: below
         checks.append(f"**{name}**: " + text_block(f"sumo-platoon check {scenario} --run RUN", out))
     write("theorem-checks.md", "\n".join(checks))
     detectors_tables(s1)
@@ -151,16 +151,16 @@ def part_paper(ctx: Ctx) -> None:
 
 
 def detectors_tables(run: Path) -> None:
-    from sumo_platoon.analysis.validation import ramp_time_headway
+    from sumo_platoon.analysis.passage import linear_ramp_headway as ramp_time_headway
 
     v = pd.read_csv(run / "validation.csv")
     pct = (lambda x: f"{x * 100:+.2f} %")
     write("detectors-workzone.md", md_table(v, {
         "detector": ("detector", None), "x": ("x [m]", ".1f"), "samples": ("samples", "d"),
-        "flow": ("flow [veh/h]", ".1f"), "flow_pred": ("predicted", ".0f"), "flow_err": ("error", pct),
-        "density": ("density [veh/km]", ".2f"), "density_pred": ("predicted", ".1f"),
-        "density_err": ("error", pct), "speed": ("speed [m/s]", ".2f"), "checked": ("checked", None),
-        "passed": ("passed", lambda p: "yes" if p else "**no**")}))
+        "flow": ("flow [veh/h]", ".1f"), "flow_target": ("target curve", ".1f"), "flow_target_err": ("error", pct),
+        "flow_err": ("against 1/T", pct), "density": ("density [veh/km]", ".2f"),
+        "density_target": ("target curve", ".2f"), "density_target_err": ("error", pct),
+        "density_err": ("against 1/(T v_d)", pct), "checked": ("checked", None), "verdict": ("verdict", None)}))
     s = summary(run)
     M, T = s["profile_lipschitz"], s["time_headway"]
     h = ramp_time_headway(M, T)
@@ -241,8 +241,8 @@ def part_roads(ctx: Ctx) -> None:
                      "moves": "; ".join(f"{m['edge']}: lane {m['from_lane']} to {m['to_lane']} at t = "
                                         f"{m['time']:.1f} s after {m['waited_steps']} steps of waiting"
                                         for m in moves if m.get("time") is not None),
-                     "detectors": (f"{val['detectors'] - len(val['failed'])} of {val['detectors']} pass"
-                                   if val else "off")})
+                     "detectors": (f"{val.get('verdict', '')}: {val['detectors'] - len(val['failed'])} of "
+                                   f"{val['detectors']} do not fail" if val else "off")})
     write("real-roads.md", md_table(pd.DataFrame(rows), {
         "scenario": ("scenario", None), "status": ("status", None), "collisions": ("collisions", "d"),
         "background": ("background vehicles", "d"), "band": ("follower headway [s]", None),

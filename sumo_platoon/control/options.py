@@ -62,6 +62,7 @@ class ControlOptions:
     jerk_psd: float = 0.0       # the filter's model: spectral density of the predecessor's jerk [m^2/s^5]
     model_accel_psd: float = 0.0   # ... and of the own acceleration the actuator model misses [m^2/s^3]
     v2v: V2VOptions | None = None  # commands received from the vehicle ahead (with compensation)
+    law: object = None          # a user's law (user_law.UserLaw) in place of the paper's; None: the paper's
 
     @classmethod
     def paper(cls, n: int) -> "ControlOptions":
@@ -77,7 +78,7 @@ class ControlOptions:
     @property
     def paper_feedback(self) -> bool:
         """True when the law itself is the paper's switched feedback, possibly with gains."""
-        return self.linear and not self.standstill and not self.step_exact
+        return self.linear and not self.standstill and not self.step_exact and self.law is None
 
     @property
     def senses_exactly(self) -> bool:

@@ -135,6 +135,7 @@ step_length_ok.rule = "> 0 and <= 60, whole milliseconds"
 sumo_id.rule = "letters, digits, _ and - (ASCII)"
 nonempty_str_list.rule = "at least one edge id"
 file_list.rule = "file names"
+law_name.rule = '"package.module:function"'
 time_window.rule = "[begin, end], begin < end"
 
 

@@ -218,3 +218,6 @@ def check_sumo_options(args) -> str | None:
     if owned:
         return "; ".join(f"--{n} is set by the run (use {RUN_OWNED[n]})" for n in dict.fromkeys(owned))
     return None
+
+
+check_sumo_options.rule = "options (--name value ...), not those the run sets itself"

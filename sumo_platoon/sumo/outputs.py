@@ -68,6 +68,7 @@ RUN_FILES: tuple[RunFile, ...] = (
     RunFile("equilibrium.json", "[controller] initial_state = \"equilibrium\" with a SUMO model",
             "per platoon, the steady state it started on: gap, speed, drift, settled"),
     RunFile("plugin_error.txt", "a run hook raised an exception", "the hook's traceback"),
+    RunFile("fcd.xml", "[output] fcd = \"platoon\" or \"all\"", "SUMO's own fcd-output (floating car data)"),
     RunFile("report.html", "after sumo-platoon report DIR",
             "one self-contained page: summary, verdicts, the theorem's table, the figures (docs/report.md)"),
     RunFile("headway.png, speed.png, time_space.png, branch.png, lemma_1.png, flow_density.png",
@@ -181,6 +182,7 @@ SUMMARY: dict[str, str | dict] = {
     "lane_moves": "every lane move: edge, lanes, time, leader position and speed, waits",
     "equilibrium": "per platoon, the steady state a SUMO model started on (as equilibrium.json)",
     "safety_capped_steps": "member-steps in which the radar's safety cap lowered the command",
+    "lane_closures": "SUMO's own closures of the platoon's lanes seen during the run (rerouters, setDisallowed)",
 }
 
 #: ``summary.json`` entries that only some runs write: name -> when.
@@ -189,4 +191,5 @@ CONDITIONAL_SUMMARY: dict[str, str] = {
     "platoons": "several platoons", "theorem_platoons": "several platoons",
     "limit_changes": "a limit changed", "lane_moves": "a lane move", "equilibrium": "initial_state = equilibrium",
     "safety_capped_steps": "leader = \"radar\" or safety_decel set",
+    "lane_closures": "SUMO closed a lane of the route during the run",
 }

@@ -333,6 +333,59 @@ def part_bench(ctx: Ctx) -> None:
     write("bench.md", text_block("python tools/bench.py", out))
 
 
+def part_integration(ctx: Ctx) -> None:
+    """A real SUMO scenario (A10KW from its .sumocfg), a rerouter's closure over six seeds, your own law."""
+    from sumo_platoon.experiments.compare import markdown_table
+    from sumo_platoon.io.trajectories import read_trajectories
+
+    run = ctx.run("scenarios/a10kw_workzone.toml", "integration/a10kw")
+    s = summary(run)
+    closures = "; ".join(f"{c['lane']} at t = {c['time']:.1f} s ({'on' if c['replanned'] else 'not on'} the "
+                         f"platoon's lanes)" for c in s.get("lane_closures") or [])
+    rows = [("status, collisions", f"{s['status']}, {s['collisions']}"),
+            ("background vehicles", str(s.get("background_vehicles"))),
+            ("follower headway, whole run", band(s["headway_min"], s["headway_max"]) + " s"),
+            ("max \\|v - v_d\\|, max \\|u\\|, min gap",
+             f"{s['max_speed_error']:.3f} m/s, {s['max_abs_accel']:.2f} m/s^2, {s['min_gap']:.2f} m"),
+            ("the rerouter's closure", closures or "none seen"), ("wall time", f"{s['wall_seconds']:.1f} s")]
+    table = "| | |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows) + "\n"
+    v = pd.read_csv(run / "validation.csv")
+    pct = (lambda x: f"{x * 100:+.2f} %")
+    write("a10kw.md", table + "\n" + md_table(v, {
+        "detector": ("detector", None), "x": ("x [m]", ".0f"), "flow": ("flow [veh/h]", ".1f"),
+        "flow_target_err": ("error", pct), "density": ("density [veh/km]", ".2f"),
+        "density_target_err": ("error", pct), "verdict": ("verdict", None)}))
+    seeds = []
+    for seed in range(1, 7):
+        run = ctx.run("scenarios/rerouter_closure.toml", f"integration/rerouter_seed{seed}", f"simulation.seed={seed}",
+                      ok=(0, 1))
+        s = summary(run)
+        closure = next((c for c in s.get("lane_closures") or [] if c["closed"]), None)
+        move = next((m for m in s.get("lane_moves") or [] if m.get("time") is not None), None)
+        t = read_trajectories(run, ["time", "edge", "lane"]) if closure else None
+        on_closed = 0 if t is None else int(((t["time"] > closure["time"]) & (t["edge"].astype(str) + "_"
+                                              + t["lane"].astype(str) == closure["lane"])).sum())
+        seeds.append({"seed": seed, "seen": (f"{closure['time']:.1f} s, " + ("in time" if closure["in_time"] else
+                                                                            "**late**")) if closure else "no",
+                      "moved": f"{move['time']:.1f} s" if move else "", "x": move and move["leader_x"],
+                      "v": move and move["leader_speed"],
+                      "waited": move and move["waited_steps"] * s["step_length"],
+                      "closed": "nobody" if not on_closed else f"{on_closed} member-steps",
+                      "collisions": s["collisions"], "band": band(s["headway_min"], s["headway_max"], 3)})
+    write("rerouter-seeds.md", md_table(pd.DataFrame(seeds), {
+        "seed": ("seed", "d"), "seen": ("closure seen", None), "moved": ("moved off at", None),
+        "x": ("leader x [m]", ".1f"), "v": ("leader speed [m/s]", ".2f"), "waited": ("waited [s]", ".1f"),
+        "closed": ("on the closed lane", None), "collisions": ("collisions", "d"),
+        "band": ("follower headway [s]", None)}))
+    out = ctx.runs / "integration" / "compare-law"
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    ctx.sumo_platoon("compare", S2, "--out", out, "--no-progress", "--models", "paper", "krauss", "idm", "eidm",
+                     "acc", "cacc", "cc", "sumo_platoon.control.laws:linear_acc", ok=(0, 1))
+    df = pd.read_csv(out / "comparison.csv")
+    write("compare-law.md", markdown_table(df) + f"\n\n*{len(df)} runs in {time.perf_counter() - t0:.0f} s.*")
+
+
 def part_tutorial(ctx: Ctx) -> None:
     """The tutorial's commands, run as written; their outputs go under each command of the page."""
     from doc_examples import run_example
@@ -387,6 +440,7 @@ PARTS = {
                                "headway-search.md"]),
     "delay": (part_delay, ["delay-study.md", "delay-map.md", "img/delay-map.png"]),
     "tutorial": (part_tutorial, ["tutorial-*.md"]),
+    "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),

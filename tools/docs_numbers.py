@@ -467,8 +467,9 @@ def machine() -> str:
 def git_commit() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
+        # what this tool writes itself does not make the code uncommitted
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":!docs/generated", ":!docs/img"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
         return out.stdout.strip() + (" with uncommitted changes" if dirty else "")
     except OSError:
         return "?"

@@ -100,6 +100,7 @@ def test_init_run_validate(tmp_path, name):
     T = sc.platoons[0].time_headway
     vehicles = pd.read_csv(tmp_path / "road" / "run" / "vehicles.csv")
     followers = vehicles.iloc[1:]
-    assert followers["headway_min"].min() > 0.99 * T and followers["headway_max"].max() < 1.01 * T
+    # the paper's band, [0.98, 1.04] T
+    assert followers["headway_min"].min() > 0.98 * T and followers["headway_max"].max() < 1.04 * T
     trajectories = pd.read_csv(tmp_path / "road" / "run" / "trajectories.csv", usecols=["lane", "index"])
     assert set(trajectories["lane"]) == {sc.platoons[0].lane}

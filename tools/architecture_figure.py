@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: (name, what it holds, column, row): the layers, drawn top (uses) to bottom (used).
 LAYERS = [
-    ("cli", "sumo-platoon run / check / validate / report / plot / compare / sweep", 0, 0),
+    ("cli", "sumo-platoon init / run / check / validate / report / plot / compare / sweep", 0, 0),
     ("experiments", "compare, sweep: many runs, one child process each", -0.5, 1),
     ("report", "figures, report.html,\nfrom a run folder's files", 1, 1.5),
     ("sumo", "kernel (the only libsumo/traci import), controller,\nrun loop, detectors, plugin", -0.5, 2),

@@ -34,6 +34,8 @@ nav:
       - Delays, estimation and V2V: delay.md
       - Comparison with SUMO's models: comparison.md
       - Sweeps and clusters: sweeps.md
+      - Run folders you can trust: run-folders.md
+      - Performance: performance.md
       - Verdicts: verdicts.md
   - Theory and validation:
       - What the paper claims, what holds in SUMO: theory.md

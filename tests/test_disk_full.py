@@ -55,7 +55,7 @@ def test_a_full_disk_in_the_loop_fails_the_run_and_keeps_no_half_file(small_disk
     assert code == 1
     s = one_run(out)
     assert (s["status"], s["reason"], s["phase"]) == ("failed", "output_error", "loop")
-    assert "cannot write trajectories.csv: No space left on device (at t = " in s["cause"]
+    assert "cannot write trajectories.parquet: No space left on device (at t = " in s["cause"]
     assert s["cause"] in stdout
     assert not list(out.glob("trajectories.*")) and s["trajectory_rows"] == 0
     assert len(pd.read_csv(out / "vehicles.csv")) == 100   # the figures of the run so far are kept
@@ -89,6 +89,6 @@ def test_a_file_size_limit_fails_the_run_with_efbig(tmp_path):
     assert code == 1
     s = one_run(out)
     assert (s["status"], s["reason"], s["phase"]) == ("failed", "output_error", "loop")
-    assert "cannot write trajectories.csv: File too large" in s["cause"]
+    assert "cannot write trajectories.parquet: File too large" in s["cause"]
     assert not list(out.glob("trajectories.*"))
     assert all(p.stat().st_size <= 4 << 20 for p in out.iterdir())

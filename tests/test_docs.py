@@ -79,7 +79,7 @@ def test_cli_reference_has_every_command_and_option():
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("short") / "run"
     proc = subprocess.run([sys.executable, "-m", "sumo_platoon", "run", str(SHORT), "--out", str(out),
-                           "--no-progress"], capture_output=True, text=True)
+                           "--no-progress", "--csv"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return out
 

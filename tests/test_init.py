@@ -102,5 +102,5 @@ def test_init_run_validate(tmp_path, name):
     followers = vehicles.iloc[1:]
     # the paper's band, [0.98, 1.04] T
     assert followers["headway_min"].min() > 0.98 * T and followers["headway_max"].max() < 1.04 * T
-    trajectories = pd.read_csv(tmp_path / "road" / "run" / "trajectories.csv", usecols=["lane", "index"])
+    trajectories = pd.read_parquet(tmp_path / "road" / "run" / "trajectories.parquet", columns=["lane", "index"])
     assert set(trajectories["lane"]) == {sc.platoons[0].lane}

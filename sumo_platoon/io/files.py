@@ -13,6 +13,7 @@ import errno
 import json
 import math
 import os
+import re
 import signal
 from pathlib import Path
 
@@ -28,7 +29,11 @@ class OutputError(OSError):
     """A run-folder file that could not be written; ``str`` names the file and the system's reason."""
 
     def __init__(self, name: str, exc: OSError):
-        super().__init__(exc.errno, exc.strerror or str(exc))
+        number = exc.errno
+        if number is None:   # pyarrow says the system's errno only in its text: "... Detail: [errno 28] ..."
+            found = re.search(r"\[errno (\d+)\]", str(exc))
+            number = int(found.group(1)) if found else None
+        super().__init__(number, os.strerror(number) if number else (exc.strerror or str(exc)))
         self.name = name
 
     def __str__(self) -> str:

@@ -99,6 +99,7 @@ class TrajectoryWriter:
         self._csv_writer = None
         self._pq_writer = None
         self._schema = None
+        self.aborted = False
 
     def append(self, columns: dict) -> None:
         n = len(columns["time"])
@@ -201,6 +202,8 @@ class TrajectoryWriter:
         If any of it fails, the part files are removed (:meth:`abort`) and
         :class:`~sumo_platoon.io.files.OutputError` names the file.
         """
+        if self.aborted:   # a failed write dropped the files: nothing is to get a name
+            return
         try:
             self.flush()
             if self.parquet and self._pq_writer is None:
@@ -235,6 +238,7 @@ class TrajectoryWriter:
                 except Exception:
                     pass
         self._csv_writer = self._csv = self._pq_writer = None
+        self.aborted = True
         self._buf.clear()
         self._rows_buffered = 0
         self.rows_written = 0

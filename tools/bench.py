@@ -28,6 +28,7 @@ of FILE.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import platform
@@ -295,6 +296,11 @@ def child_stages(scenario: Path, out: Path, spawned: float) -> dict:
     clock.wrap(kernel.SumoKernel, "step", "sumo_step")
     clock.wrap(run.TrajectoryLog, "log", "log")
     clock.wrap(hooks.DetectorHook, "after_run", "validation")
+    if "isolate" in inspect.signature(run.run_scenario).parameters:
+        # the command runs SUMO in a supervised fork, where these timers would not be seen: here it runs in
+        # this process (the whole-process figures include the fork)
+        whole = run.run_scenario
+        run.run_scenario = lambda *a, **kw: whole(*a, **(kw | {"isolate": False}))
     t1 = time.perf_counter()
     with open(os.devnull, "w") as sink:
         stdout, sys.stdout = sys.stdout, sink

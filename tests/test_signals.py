@@ -103,21 +103,25 @@ def test_ctrl_c_during_netconvert_leaves_a_summary(tmp_path):
     assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigint", "prepare")
 
 
-def test_sigterm_during_sumos_insertion_takes_effect_when_sumo_returns(tmp_path):
+def test_sigterm_during_sumos_insertion_ends_the_run_there_within_the_grace(tmp_path):
+    from sumo_platoon.sumo.isolate import INSERTION_GRACE_S
+
     out = tmp_path / "run"
     proc = start(["run", str(long_road(tmp_path, 5000)), "--out", str(out), "--no-progress"])
     wait_until(lambda: running_phase(out) == "insertion", proc, what="the insertion")
+    t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     finish(proc)
+    # answered when SUMO returns within the grace, else killed at its end: either way at once
+    assert time.monotonic() - t0 < INSERTION_GRACE_S + 5
     assert proc.returncode == 1
     s = one_run(out)
     assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "insertion")
-    assert "was killed" not in s["cause"]
-    assert s["vehicles"] == 5000 and s["steps"] == 0
+    assert s["vehicles"] == 5000 and not s.get("steps")
 
 
-def test_sigterm_while_sumo_holds_the_process_for_long_kills_it_after_the_grace(tmp_path):
-    from sumo_platoon.sumo.isolate import GRACE_S
+def test_sigterm_while_sumo_inserts_for_long_kills_it_after_the_insertion_grace(tmp_path):
+    from sumo_platoon.sumo.isolate import INSERTION_GRACE_S
 
     out = tmp_path / "run"
     proc = start(["run", str(long_road(tmp_path, 30000)), "--out", str(out), "--no-progress"])
@@ -130,11 +134,11 @@ def test_sigterm_while_sumo_holds_the_process_for_long_kills_it_after_the_grace(
     finish(proc)
     took = time.monotonic() - t0
     assert proc.returncode == 1
-    assert GRACE_S <= took < GRACE_S + 10
+    assert INSERTION_GRACE_S <= took < INSERTION_GRACE_S + 2   # SIGTERM takes effect within a second or so
     assert not any(alive(k) for k in kids)
     s = one_run(out)
     assert (s["status"], s["reason"], s["phase"]) == ("interrupted", "sigterm", "insertion")
-    assert f"did not answer within {GRACE_S:g} s (inside SUMO) and was killed" in s["cause"]
+    assert f"did not answer within {INSERTION_GRACE_S:g} s (inside SUMO) and was killed" in s["cause"]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

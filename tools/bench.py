@@ -807,6 +807,16 @@ def part_setup(rep: Report, versions: list, work: Path, sizes) -> None:
     part_sigterm(rep, versions, work, scenarios[big], data[("after", big)])
 
 
+def _setup_phase(out: Path) -> str:
+    """The phase a run into ``out`` is in: its staging folder's summary says it (older versions: sumo.log in ``out``)."""
+    for staging in out.parent.glob(f".{out.name}.staging-*"):
+        try:
+            return json.loads((staging / "summary.json").read_text()).get("phase", "preparing")
+        except (OSError, ValueError):
+            return "preparing"
+    return "SUMO's set-up" if (out / "sumo.log").exists() else "preparing"
+
+
 def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup: dict) -> None:
     """SIGTERM sent during a big set-up: how long until the process has ended."""
     import signal
@@ -824,7 +834,7 @@ def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup:
             proc = subprocess.Popen(run_command(v, scenario, out), env=v.env(), cwd=v.path,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             time.sleep(1.0 + moment)
-            phase = "SUMO's set-up" if (out / "sumo.log").exists() else "preparing"
+            phase = _setup_phase(out)
             t0 = time.perf_counter()
             proc.send_signal(signal.SIGTERM)
             try:
@@ -839,9 +849,11 @@ def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup:
             rows.append([v.name, f"{1.0 + moment:.1f} s", phase, f"{latency:.2f}", str(code), status])
     rep.table(f"SIGTERM during the set-up of {setup['vehicles']:,} vehicles (about {span:.0f} s)",
               ["version", "sent at", "phase", "until the process ended [s]", "exit status", "summary status"], rows,
-              "While SUMO itself loads and inserts (single calls that hold the interpreter) SIGTERM ends the process "
-              "at once (exit status -15, the summary says running); while the run is prepared in Python the run "
-              "stops with status interrupted.")
+              "The phase is what the run folder said when the signal was sent (the staging folder's summary.json, "
+              "or sumo.log for a version without one).  While SUMO itself loads and inserts (single calls that "
+              "hold the interpreter) the command kills the run's process after a short grace and writes the "
+              "summary; while the run is prepared in Python the run stops by itself.  Either way the summary "
+              "status should be interrupted.")
     rep.goal("SIGTERM during a big set-up [s]", "<= 1", f"{worst['before']:.2f}" if "before" in worst else "-",
              f"{worst['after']:.2f}", worst["after"] <= 1.0)
 

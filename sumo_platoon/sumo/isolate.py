@@ -11,7 +11,8 @@ writes the outputs; the parent only waits, and stays responsive.
 - A SIGINT or SIGTERM to the parent goes on to the child.  The child's
   handler says on a pipe that it has the signal, and the child ends the run
   as interrupted, writing everything it has.
-- If the child has not answered within :data:`GRACE_S` seconds (it is inside
+- If the child has not answered within :data:`GRACE_S` seconds
+  (:data:`INSERTION_GRACE_S` while SUMO starts and inserts: it is inside
   SUMO), the parent kills the child's process group (SUMO-GUI or a traci
   SUMO with it) and writes the summary itself: ``interrupted``, the phase the
   child was in.
@@ -37,6 +38,9 @@ from ..io.interrupts import Interrupted, SignalNote
 
 #: [s] how long the parent waits for the child to answer a signal before killing it.
 GRACE_S = 5.0
+#: [s] the same while SUMO starts and inserts the platoons: nothing of the run is lost by ending it there,
+#: and one call into SUMO may hold the child for minutes (its insertion grows with the square of the platoon).
+INSERTION_GRACE_S = 0.5
 
 
 def can_isolate() -> bool:
@@ -160,9 +164,14 @@ class Supervisor:
                 self.on_written = None
         return True
 
+    @property
+    def grace(self) -> float:
+        """[s] how long an unanswered signal waits: short while SUMO starts and inserts, where nothing is lost."""
+        return INSERTION_GRACE_S if self.phase == "insertion" else GRACE_S
+
     def _overdue(self) -> bool:
         now = time.monotonic()
-        unanswered = self.signalled_at is not None and not self.answered and now - self.signalled_at > GRACE_S
+        unanswered = self.signalled_at is not None and not self.answered and now - self.signalled_at > self.grace
         return unanswered or (self.forced_at is not None and now - self.forced_at > GRACE_S)
 
     def wait(self, note: SignalNote) -> dict:
@@ -205,7 +214,7 @@ class Supervisor:
         if self.killed or note.first is not None:
             stop = note.interrupted or Interrupted(signal.SIGTERM)
             how = (f"it went on {GRACE_S:g} s after a second signal and was killed" if self.forced_at is not None
-                   else f"the run's process did not answer within {GRACE_S:g} s (inside SUMO) and was killed")
+                   else f"the run's process did not answer within {self.grace:g} s (inside SUMO) and was killed")
             run.end_as("interrupted", stop.reason, f"{stop.describe()} during {run.phase_text()}; {how}")
         else:
             run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"

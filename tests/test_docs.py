@@ -186,7 +186,7 @@ def test_readme_main_job_without_the_install(tmp_path):
 @pytest.mark.slow
 def test_mkdocs_build_strict(tmp_path):
     if shutil.which("mkdocs", path=str(Path(sys.executable).parent)) is None:
-        pytest.skip("mkdocs is not installed: pip install -e '.[docs]' (.ci/run builds the site after the tests)")
+        pytest.skip("mkdocs is not installed: pip install -e '.[docs]' (.ci/run installs it before the tests)")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
                           cwd=ROOT, capture_output=True, text=True, env=env)

@@ -160,10 +160,7 @@ class LaneMove:
                                             platoon.step_length, where=waiting)
         if slowed:
             self.slowed_steps += slowed
-            before = state.command_speed
-            state.command_speed = command
-            state.feedback = state.feedback._replace(accel=accel)
-            state.mark_capped(before)
+            state.cap(command, accel)
 
     def record(self) -> dict:
         """The move as a summary entry (``pending`` and ``lanes`` left out)."""

@@ -88,10 +88,13 @@ class PlatoonState:
     #: (:class:`~sumo_platoon.sumo.batch.PlatoonBatch`); None: ``index``
     number: np.ndarray | None = None
 
-    def mark_capped(self, before: np.ndarray) -> None:
-        """Record the members whose command is now below ``before`` (the command before a cap)."""
-        lowered = self.command_speed < before
+    def cap(self, command: np.ndarray, accel: np.ndarray) -> None:
+        """Replace the command by a capped one (and the logged acceleration by the one applied); record the
+        members whose command it lowered."""
+        lowered = command < self.command_speed
         self.capped = lowered if self.capped is None else self.capped | lowered
+        self.command_speed = command
+        self.feedback = self.feedback._replace(accel=accel)
 
     @property
     def position(self) -> np.ndarray:
@@ -265,6 +268,14 @@ class _Platoon:
     def advance(self, time: float, live, x, y) -> PlatoonState:   # pragma: no cover - every subclass has one
         raise NotImplementedError
 
+    def follow_road(self, time: float, live, x) -> None:
+        """What the road asks of the platoon before it computes: changed limits, closures, lane moves."""
+        self.watch_limits(time)
+        if self.closures is not None:
+            self.closures.update(self, time)
+        for move in self.lane_moves:
+            move.update(self, time, live, x)
+
     def watch_limits(self, time: float, limits: list | None = None) -> None:
         """Rebuild v_d if a limit of the platoon's lanes changed since the last step.
 
@@ -377,11 +388,7 @@ class PlatoonController(_Platoon):
     # --- one step ------------------------------------------------------------------------------
     def advance(self, time: float, live, x, y) -> PlatoonState:
         """Limits, closures, lane moves, compute, apply (after :meth:`step` has read the members)."""
-        self.watch_limits(time)
-        if self.closures is not None:
-            self.closures.update(self, time)
-        for move in self.lane_moves:
-            move.update(self, time, live, x)
+        self.follow_road(time, live, x)
         state = self.compute(time, live, x, y)
         self.apply(state)
         return state
@@ -486,10 +493,7 @@ class PlatoonController(_Platoon):
                                             self.step_length)
         if capped:
             self.capped_steps += capped
-            before = state.command_speed
-            state.command_speed = command
-            state.feedback = state.feedback._replace(accel=accel)
-            state.mark_capped(before)
+            state.cap(command, accel)
 
     def apply(self, state: PlatoonState) -> None:
         self.kernel.set_speeds(self._member_list if state.ids is self._members else state.ids.tolist(),
@@ -559,11 +563,7 @@ class SumoDrivenController(_Platoon):
             self.kernel.set_parameters(self.members, self.parameters)
 
     def advance(self, time: float, live, x, y) -> PlatoonState:
-        self.watch_limits(time)
-        if self.closures is not None:
-            self.closures.update(self, time)
-        for move in self.lane_moves:
-            move.update(self, time, live, x)
+        self.follow_road(time, live, x)
         ahead = self.leader.ahead(self.kernel, live, x, y)
         v_d = self.profile(x)
         errors = switched_feedback(x, y, v_d, self.profile.derivative(x), self.time_headway, ahead.x, ahead.y)

@@ -310,6 +310,48 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if failed.empty else EXIT_FAILED
 
 
+def cmd_capacity(args) -> int:
+    from .experiments.capacity import run_study
+    from .experiments.sweep import finished
+
+    if args.workers is not None and args.workers < 1:
+        return _usage_error(f"--workers {args.workers}: must be >= 1")
+    out = out_folder(args.out)
+    tables = run_study(args.study, out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.no_progress, warn=lambda line: print(f"warning: {line}", file=sys.stderr))
+    page = _capacity_page(out)
+    failed = [r for r in tables.records.values() if not finished(r)]
+    print(f"capacity study: {out}  ({len(tables.records)} cases, {len(failed)} failed; tables: capacity.csv, "
+          f"cases.csv{'; page: ' + str(page) if page else ''})")
+    for r in failed:
+        print(f"  failed {r['case']}: {r.get('error', '')}")
+    return EXIT_OK if not failed else EXIT_FAILED
+
+
+def _capacity_page(out: Path):
+    """capacity.html and capacity.png of a study folder (None without matplotlib)."""
+    from .report.capacity import write_capacity_page
+    from .report.plot import figures_available
+
+    return write_capacity_page(out) if figures_available() else None
+
+
+def add_capacity_parser(sub) -> None:
+    cap = sub.add_parser("capacity", help="a work zone's capacity at every share of automated vehicles",
+                         description="Run a capacity study (STUDY.toml): every controller at every share and seed "
+                                     "on a lane-drop road, SUMO's own detectors measuring the breakdown flow, the "
+                                     "queue discharge, travel time and delay, the queue, TTC conflicts, fuel and "
+                                     "CO2. Writes DIR/capacity.csv (mean and interval over the seeds), "
+                                     "DIR/cases.csv, DIR/capacity.html and DIR/capacity.png; each case's SUMO "
+                                     "inputs stay in DIR/cases/<case>/ for sumo -c case.sumocfg.")
+    cap.add_argument("study", metavar="STUDY", help="study TOML file")
+    cap.add_argument("--out", required=True, help="study folder (a new one, or one to go on with)")
+    cap.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    cap.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    cap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cap.set_defaults(func=cmd_capacity)
+
+
 def version_text() -> str:
     """What ``--version`` prints: this package's version, SUMO's (the eclipse-sumo wheel) and Python's."""
     from importlib.metadata import PackageNotFoundError, version
@@ -324,10 +366,11 @@ def version_text() -> str:
 
 
 def cmd_init(args) -> int:
-    from .io.files import write_text
     from .scenario import ScenarioError
     from .scenario.starter import Section, StarterError, StarterRoad, parse_section, starter_files
 
+    if args.lane_drop:
+        return _init_lane_drop(args)
     try:
         sections = tuple(parse_section(s) for s in args.limits) if args.limits else \
             (Section(20.0), Section(10.0), Section(20.0))
@@ -337,20 +380,59 @@ def cmd_init(args) -> int:
     except StarterError as exc:
         raise ScenarioError([f"init: {exc}"]) from None
     out = Path(args.dir)
+    _write_init_files(out, files, args.force)
+    print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
+    return EXIT_OK
+
+
+def _init_lane_drop(args) -> int:
+    """``init DIR --lane-drop B:I[:A]``: a lane-drop road and a capacity study of it."""
+    from .scenario import ScenarioError
+    from .scenario.lane_drop import LaneDropError, LaneDropRoad, lane_drop_files, parse_lane_drop
+    from .scenario.starter import StarterError, parse_section
+
+    try:
+        before, inside, after = parse_lane_drop(args.lane_drop)
+        sections = [parse_section(s) for s in args.limits] if args.limits else []
+        if sections and len(sections) != 3:
+            raise LaneDropError("with --lane-drop, --limits gives three sections: before, in and after the zone "
+                                "(SPEED[:LENGTH] each, e.g. 33.33:4000 22.22:1000 33.33:1000)")
+        road = LaneDropRoad(before, inside, after)
+        if sections:
+            lengths = {f"{part}_length": sec.length for part, sec in zip(("approach", "zone", "exit"), sections)
+                       if sec.length is not None}
+            road = LaneDropRoad(before, inside, after, sections[0].speed, sections[1].speed, sections[2].speed,
+                                **lengths)
+        if args.taper is not None:
+            road = LaneDropRoad(**{**road.__dict__, "taper_length": args.taper})
+        files = lane_drop_files(road, _init_command(args))
+    except (LaneDropError, StarterError) as exc:
+        raise ScenarioError([f"init: {exc}"]) from None
+    _write_init_files(Path(args.dir), files, args.force)
+    print(f"next: sumo-platoon capacity {Path(args.dir) / 'study.toml'} --out {Path(args.dir) / 'capacity'}")
+    return EXIT_OK
+
+
+def _write_init_files(out: Path, files: dict, force: bool) -> None:
+    from .io.files import write_text
+    from .scenario import ScenarioError
+
     clash = [n for n in files if (out / n).exists()]
-    if clash and not args.force:
+    if clash and not force:
         raise ScenarioError([f"{out}: {', '.join(clash)} already there; --force overwrites"])
     out.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():
         write_text(out / name, text)
     print(f"wrote {', '.join(str(out / n) for n in files)}")
-    print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
-    return EXIT_OK
 
 
 def _init_command(args) -> str:
     """The init command line that writes these files again (for the scenario's header)."""
     words = ["sumo-platoon init", args.dir]
+    if args.lane_drop:
+        words += ["--lane-drop", args.lane_drop] + (["--limits", *args.limits] if args.limits else []) \
+            + ([f"--taper {args.taper:g}"] if args.taper is not None else [])
+        return " ".join(words)
     if args.limits:
         words += ["--limits", *args.limits]
     words += [f"--lanes {args.lanes}", f"--lane {args.lane}", f"--vehicles {args.vehicles}",
@@ -381,6 +463,13 @@ def add_init_parser(sub) -> None:
                      help="[m] of each limit change (default: the scenario default, longer if needed for "
                           "T*M <= 0.02, the paper's)")
     ini.add_argument("--step-length", type=float, metavar="S", help="SUMO step [s] (default: the scenario default)")
+    ini.add_argument("--lane-drop", metavar="BEFORE:IN[:AFTER]",
+                     help="write a lane-drop work zone instead (road.nod.xml, road.edg.xml) and a capacity study "
+                          "of it (study.toml): lanes before, in and after the zone, e.g. 2:1 or 3:2; --limits "
+                          "then gives the three sections (default 33.33:4000 22.22:1000 33.33:1000)")
+    ini.add_argument("--taper", type=float, metavar="M",
+                     help="with --lane-drop: length of the taper where the closed lanes end [m] (default 250; "
+                          "0: they end where the zone begins)")
     ini.add_argument("--force", action="store_true", help="overwrite the files if they are there")
     ini.set_defaults(func=cmd_init)
 
@@ -448,6 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
+    add_capacity_parser(sub)
     check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
     check.add_argument("scenario", help="scenario TOML file")
     check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")

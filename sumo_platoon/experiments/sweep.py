@@ -41,6 +41,7 @@ import itertools
 import json
 import os
 import shutil
+import threading
 import time as wallclock
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -299,26 +300,74 @@ def not_run_record(case: Case, why: str) -> dict:
     return _record(case.spec(), {"status": "interrupted", "reason": "not_run"}, why)
 
 
-# --- the sweep ---------------------------------------------------------------
+# --- the executor: a sweep's cases and a capacity study's ----------------------------------------
 class CaseProgress:
-    """How many cases are done and failed, on a one-line bar (only on a terminal)."""
+    """Cases done, running, left and failed, on a one-line bar (only on a terminal).
 
-    def __init__(self, total: int, enabled: bool = True, stream=None):
-        self.total, self.done, self.failed = total, 0, 0
-        self.bar = Progress("sweep", enabled, stream)
+    :meth:`started` and :meth:`update` may be called from several threads.
+    """
+
+    def __init__(self, total: int, enabled: bool = True, stream=None, label: str = "sweep"):
+        self.total, self.done, self.failed, self.running = total, 0, 0, 0
+        self.bar = Progress(label, enabled, stream)
         self.t0 = wallclock.perf_counter()
+        self._lock = threading.Lock()
 
-    def update(self, record: dict) -> None:
-        self.done += 1
-        self.failed += not finished(record)
-        self.bar.show(self.done / max(self.total, 1), f"{self.done}/{self.total} cases  {self.failed} failed  "
-                      f"{wallclock.perf_counter() - self.t0:6.1f} s", force=True)
+    @property
+    def left(self) -> int:
+        return self.total - self.done - self.running
+
+    def started(self) -> None:
+        with self._lock:
+            self.running += 1
+            self._show()
+
+    def set_running(self, running: int) -> None:
+        with self._lock:
+            self.running = max(0, min(running, self.total - self.done))
+            self._show()
+
+    def update(self, record: dict, was_running: bool = True) -> None:
+        with self._lock:
+            self.done += 1
+            self.running = max(0, self.running - was_running)
+            self.failed += not finished(record)
+            self._show()
+
+    def text(self) -> str:
+        return (f"{self.done}/{self.total} done  {self.running} running  {self.left} left  {self.failed} failed  "
+                f"{wallclock.perf_counter() - self.t0:6.1f} s")
+
+    def _show(self) -> None:
+        self.bar.show(self.done / max(self.total, 1), self.text(), force=True)
 
     def close(self) -> None:
         self.bar.close()
 
 
-def _execute_local(specs: list[dict], workers: int, on_record) -> None:
+def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None = None, client=None,
+                  bar: CaseProgress | None = None, crashed=None) -> None:
+    """Run ``runner(spec, children)`` for every spec, ``workers`` at a time here or on a Dask ``client``.
+
+    ``on_record(record)`` is called in this thread as each case ends;
+    ``runner`` (default: a sweep case, :func:`run_case`) must be a module's
+    function (Dask sends it by name) that never raises; ``crashed(spec,
+    error)`` is the record of a case whose Dask task failed for good (its
+    worker died more often than the scheduler's ``allowed-failures``; each
+    death before that runs the case again elsewhere).  SIGINT or SIGTERM end
+    the running cases (here) or cancel those not done (on Dask) and are
+    raised again.
+    """
+    runner = runner or run_case
+    bar = bar or CaseProgress(len(specs), enabled=False)
+    crashed = crashed or (lambda spec, error: _record(spec, {"status": "failed", "reason": "crashed"}, error))
+    if client is not None:
+        _execute_dask(specs, client, on_record, runner, bar, crashed)
+    else:
+        _execute_local(specs, workers or os.cpu_count() or 1, on_record, runner, bar)
+
+
+def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: CaseProgress) -> None:
     """Run the cases ``workers`` at a time; ``on_record(record)`` in this thread as each one ends.
 
     On SIGINT or SIGTERM the case processes still running are ended (they
@@ -327,15 +376,23 @@ def _execute_local(specs: list[dict], workers: int, on_record) -> None:
     :class:`~sumo_platoon.io.interrupts.Interrupted`.
     """
     children = ChildProcesses()
+
+    def task(spec):
+        if not children.stopping:
+            bar.started()
+        return runner(spec, children)
+
     # threads suffice: each case is a child process, so the cases do run in parallel
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_case, s, children) for s in specs]
+        futures = [pool.submit(task, s) for s in specs]
         seen = set()
         try:
             with signals_raise():
                 for fut in as_completed(futures):
                     seen.add(fut)
-                    on_record(fut.result())
+                    rec = fut.result()
+                    on_record(rec)
+                    bar.update(rec)
         except KeyboardInterrupt:
             with SignalNote():
                 for fut in futures:
@@ -343,7 +400,9 @@ def _execute_local(specs: list[dict], workers: int, on_record) -> None:
                 children.terminate()
                 for fut in futures:
                     if fut not in seen and not fut.cancelled():
-                        on_record(fut.result())
+                        rec = fut.result()
+                        on_record(rec)
+                        bar.update(rec)
             raise
 
 
@@ -359,25 +418,46 @@ def dask_client(address: str):
         raise ScenarioError([f"--scheduler {address}: cannot reach the Dask scheduler ({exc})"]) from None
 
 
-def _execute_dask(specs: list[dict], client, on_record) -> None:
+#: [s] how often the progress asks the Dask scheduler which cases are running.
+DASK_POLL_S = 2.0
+
+
+def _running_on_dask(client, keys: set) -> int:
+    try:
+        return sum(len(keys.intersection(v)) for v in client.processing().values())
+    except Exception:  # the scheduler is busy or gone: the count waits for the next poll
+        return -1
+
+
+def _execute_dask(specs: list[dict], client, on_record, runner, bar: CaseProgress, crashed) -> None:
     """The same cases on a Dask cluster; on a signal the futures not done are cancelled (cases already
     running on a worker go on there: Dask cannot end their processes)."""
-    from dask.distributed import as_completed as dask_completed
+    from dask.distributed import wait
 
-    futures = [client.submit(run_case, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False)
-               for s in specs]
+    futures = {client.submit(runner, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False): s
+               for s in specs}
+    pending, keys = set(futures), {f.key for f in futures}
     try:
         with signals_raise():
-            for fut in dask_completed(futures):
+            while pending:
                 try:
-                    rec = fut.result()
-                except Exception as exc:  # the worker itself died or the task was lost
-                    spec = specs[futures.index(fut)]
-                    rec = _record(spec, {"status": "failed", "reason": "crashed"}, f"Dask: {type(exc).__name__}: {exc}")
-                on_record(rec)
+                    done, pending = wait(pending, timeout=DASK_POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                for fut in done:
+                    keys.discard(fut.key)
+                    try:
+                        rec = fut.result()
+                    except Exception as exc:  # the worker died too often or the task was lost
+                        rec = crashed(futures[fut], f"Dask: {type(exc).__name__}: {exc}")
+                    on_record(rec)
+                    bar.update(rec, was_running=False)
+                running = _running_on_dask(client, keys)
+                if running >= 0:
+                    bar.set_running(running)
     except KeyboardInterrupt:
         with SignalNote():
-            client.cancel(futures)
+            client.cancel(list(pending))
         raise
 
 
@@ -487,19 +567,10 @@ def _run_cases(sweep_file: Path, out_dir: Path, cases: list[Case], workers, clie
     table.skipped = len(cases) - len(todo)
     bar = CaseProgress(len(cases), progress)
     for rec in table.records.values():
-        bar.update(rec)
+        bar.update(rec, was_running=False)
     table.write()
-
-    def on_record(rec: dict) -> None:
-        table.add(rec)
-        bar.update(rec)
-
-    specs = [c.spec() for c in todo]
     try:
-        if client is not None:
-            _execute_dask(specs, client, on_record)
-        else:
-            _execute_local(specs, workers or os.cpu_count() or 1, on_record)
+        execute_cases([c.spec() for c in todo], table.add, run_case, workers, client, bar)
     except KeyboardInterrupt as exc:
         with SignalNote():
             table.interrupted = as_interrupted(exc).describe()

@@ -49,7 +49,11 @@ class ChildProcesses:
         self._lock = threading.Lock()
         self.stopping = False
 
-    def start(self, cmd: list[str], **kwargs) -> subprocess.Popen:
+    def start(self, cmd: list[str], die_with_parent: bool = False, **kwargs) -> subprocess.Popen:
+        """Start ``cmd`` in its own process group; ``die_with_parent``: the kernel kills it (SIGKILL) when the
+        thread that started it ends, as when a Dask worker dies mid-case (Linux; elsewhere ignored)."""
+        if die_with_parent and _PRCTL is not None:
+            kwargs["preexec_fn"] = _die_with_parent
         # a signal inside Popen itself would leave the child unknown here, running on its own
         with self._lock, signals_deferred():
             if self.stopping:
@@ -77,6 +81,27 @@ class ChildProcesses:
                 pass
             _signal_group(proc, signal.SIGKILL, group=True)   # whatever is left of its group (a forked run, SUMO)
             proc.wait()
+
+
+def _libc_prctl():
+    """libc's prctl, loaded once here: the child between fork and exec only calls it (Linux; None elsewhere)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _libc_prctl()
+#: Linux's PR_SET_PDEATHSIG: the signal a process gets when its parent (the thread that forked it) ends.
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGKILL))
 
 
 def _signal_group(proc: subprocess.Popen, sig: int, group: bool) -> None:
@@ -122,8 +147,8 @@ def run_child(spec: dict, spec_path: Path, children: ChildProcesses | None = Non
     group = children if children is not None else ChildProcesses()
     proc = None
     try:
-        proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], env=env, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
+        proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], die_with_parent=True, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         stdout, stderr = proc.communicate()
     except BaseException:
         if children is None:

@@ -1,0 +1,446 @@
+"""Work-zone capacity at every market share: ``sumo-platoon capacity STUDY.toml --out DIR`` (docs/capacity.md).
+
+A study (:mod:`sumo_platoon.scenario.study`) becomes one case per controller,
+share and seed.  Each case is a folder ``DIR/cases/<controller>-<share>-seed<n>/``
+with every SUMO input of the case (the network, the demand with the mixture of
+vTypes, the detectors, ``case.sumocfg``), so plain ``sumo -c case.sumocfg``
+replays it; SUMO's outputs beside them; ``measures.json`` and ``record.json``.
+
+- Share 0 is the human drivers alone: one case per seed, shared by every
+  controller's curve (a vTypeDistribution with a share of 0 drives nobody).
+- SUMO's models at a share are a ``vTypeDistribution`` of the human vType and
+  the model's: plain SUMO, run as ``sumo -c`` in a child process.
+- The paper's law and a user's law at a share need a run's ``[automation]``
+  table: :func:`automation_runner` is the one place where they plug in.
+
+The cases go through the sweep's executor
+(:func:`sumo_platoon.experiments.sweep.execute_cases`): here ``--workers`` at a
+time, or on a Dask cluster with ``--scheduler``.  A case runs in a fresh
+folder beside its own (``.NAME.try-XXXX``), moved into place when it ends, so
+a case whose worker died leaves no half case: Dask runs it again and the new
+try clears the old one.  A finished case with the same inputs is kept when the
+study runs again.  The table of points (``capacity.csv``: the mean and a
+Student-t interval over the seeds of each measure) is written as cases end.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+import shutil
+import socket
+import subprocess
+import tempfile
+import time as wallclock
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from ..analysis.capacity import mean_interval
+from ..io.files import write_csv, write_json
+from ..io.interrupts import SignalNote, as_interrupted
+from ..io.transaction import FolderLock, RunFolderError, target_path
+from ..scenario import ScenarioError
+from ..scenario.study import HUMAN, MeasuresTable, Study, controller_kind, load_study
+from ..scenario.sumocfg import SumoConfigError, read_sumocfg
+from ..sumo.capacity_inputs import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, Closure, ClosureError,
+                                    Mix, check_demand, controller_vtype, demand_xml, detectors_xml, find_closure,
+                                    place_detectors, read_network, sumocfg_xml)
+from ..sumo.capacity_outputs import case_measures
+from ..sumo.child import ChildProcesses
+from ..sumo.network import NetworkError, build_network, sumo_binary, tool_errors
+from .sweep import CaseProgress, dask_client, execute_cases, finished
+
+#: The measures of a case that the table of points averages, in its order (units in the names).
+MEASURES = ("discharge_vphpl", "breakdown_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
+            "conflicts", "fuel_g_per_vkm", "co2_g_per_vkm")
+RECORD, MEASURES_FILE, STUDY_JSON = "record.json", "measures.json", "study.json"
+POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
+
+
+# --- the seam for the paper's law and a user's law ----------------------------------------------
+def automation_runner():
+    """The function that runs one case whose automated share the paper's law or a user's law drives.
+
+    It is called as ``runner(spec, folder, children) -> (exit status, CPU seconds)`` with the case's spec
+    (``spec["controller"]`` is ``"paper"`` or ``"package.module:function"``, ``spec["share"]``,
+    ``spec["seed"]``, ``spec["paper"]`` the study's ``[paper]`` options) in a folder that already holds
+    the case's SUMO inputs (``case.sumocfg`` with the human vType and the demand, the detectors).  It
+    must leave SUMO's outputs (the files ``case.sumocfg`` names) in that folder, for
+    :func:`sumo_platoon.sumo.capacity_outputs.case_measures`: for example by writing a scenario whose
+    ``[network] sumocfg`` is ``case.sumocfg`` and whose ``[automation]`` table (issue 22) says
+    ``share = spec["share"]``, ``seed = spec["seed"]`` and the law's options, and running it with
+    ``sumo-platoon run`` through :func:`run_command`.
+
+    Until ``[automation]`` exists this returns None, and a study that names ``paper`` or a user's
+    law is refused before anything runs.
+    """
+    return None
+
+
+AUTOMATION_MISSING = ("needs a run's [automation] table (issue 22: any share of a scenario driven by the law), "
+                      "not yet available; the SUMO models (human, cacc, acc, idm, eidm, krauss) run now")
+
+
+def run_command(cmd: list[str], folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
+    """Run ``cmd`` in ``folder`` (output into ``sumo.out``); its exit status and CPU seconds (user + system).
+
+    The process dies with the thread that started it (a Dask worker that dies
+    mid-case takes its SUMO with it).
+    """
+    group = children if children is not None else ChildProcesses()
+    with open(folder / "sumo.out", "wb") as out:
+        proc = group.start(cmd, die_with_parent=True, cwd=folder, stdout=out, stderr=subprocess.STDOUT)
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+            proc.returncode = os.waitstatus_to_exitcode(status)
+        except ChildProcessError:   # reaped by the command's terminate() meanwhile
+            proc.wait()
+            usage = None
+        except BaseException:
+            if children is None:
+                group.terminate()
+            raise
+        finally:
+            group.done(proc)
+    return proc.returncode, (usage.ru_utime + usage.ru_stime) if usage is not None else float("nan")
+
+
+def run_sumo(spec: dict, folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
+    """A SUMO-model case: plain ``sumo -c case.sumocfg`` in its folder."""
+    return run_command([sumo_binary("sumo"), "-c", CONFIG], folder, children)
+
+
+# --- the study's cases ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Plan:
+    """A checked study with its road: the network built, the closure and its detectors, the warnings."""
+
+    study: Study
+    closure: Closure
+    net_xml: bytes
+    additional: dict = field(default_factory=dict)    # case file name -> the base's own additional file
+    warnings: tuple[str, ...] = ()
+
+
+def _base_network(study: Study, tmp: Path) -> tuple[Path, dict]:
+    b = study.base
+    if b.sumocfg:
+        try:
+            cfg = read_sumocfg(study.file(b.sumocfg))
+        except SumoConfigError as exc:
+            raise ClosureError(str(exc)) from None
+        nets = cfg.files("net-file")
+        if not nets:
+            raise ClosureError(f"[base].sumocfg: {cfg.path} names no net-file")
+        return Path(nets[0]), {f"base_{k}.add.xml": Path(a) for k, a in enumerate(cfg.files("additional-files"))}
+    if b.net:
+        return study.file(b.net), {}
+    try:
+        return build_network(study.file(b.nodes), study.file(b.edges), tmp / NET), {}
+    except NetworkError as exc:
+        raise ClosureError(f"[base]: {exc}") from None
+
+
+def plan_study(study: Study) -> Plan:
+    """The study's road and closure (netconvert runs in a temporary folder); problems as :class:`ScenarioError`."""
+    src = str(study.source)
+    problems = [f"{src}: [study].controllers[{j}]: {name!r} {AUTOMATION_MISSING}"
+                for j, name in enumerate(study.study.controllers)
+                if controller_kind(name) == "automation" and automation_runner() is None]
+    if problems:
+        raise ScenarioError(problems)
+    with tempfile.TemporaryDirectory(prefix="sumo-platoon-capacity-") as tmp:
+        try:
+            net_path, additional = _base_network(study, Path(tmp))
+            net = read_network(net_path)
+            edges, k = find_closure(net, study.base.route, study.base.closure)
+            closure = place_detectors(net, edges, k, study.measures)
+            net_xml = net_path.read_bytes()
+        except ClosureError as exc:
+            raise ScenarioError([f"{src}: {exc}"]) from None
+    warning = check_demand(study.demand, closure)
+    return Plan(study, closure, net_xml, additional, (f"{src}: {warning}",) if warning else ())
+
+
+def case_name(controller: str, share: float, seed: int) -> str:
+    """``cacc-0.30-seed3``; a user's law ``pkg.mod:fn`` as ``pkg.mod-fn``."""
+    return f"{controller.replace(':', '-')}-{share:.2f}-seed{seed}"
+
+
+def _points(study: Study) -> list[tuple[str, float]]:
+    """(controller, share) of every case but the humans' share 0."""
+    return [(c, float(s)) for c in study.study.controllers if c != HUMAN for s in study.study.shares if s > 0]
+
+
+def case_specs(plan: Plan, out_dir: Path, human: dict | None = None, tag: str = "") -> list[dict]:
+    """One spec per case: share 0 (human drivers) per seed, then every controller at every share > 0."""
+    st, m = plan.study, plan.study.measures
+    human = controller_vtype(HUMAN, st.vtypes.get(HUMAN, {}) if human is None else human)
+    detectors = detectors_xml(plan.closure, m, st.end)
+    net_digest = hashlib.sha256(plan.net_xml).hexdigest()
+    specs = []
+    for controller, share in [(HUMAN, 0.0)] + _points(st):
+        for seed in st.seeds:
+            kind = "sumo" if controller_kind(controller) in ("human", "sumo") else "automation"
+            mix = Mix(human, controller, controller_vtype(controller, st.vtypes.get(controller, {})), share)
+            files = {DEMAND: demand_xml(plan.closure.route, st.demand, mix), DETECTORS: detectors,
+                     CONFIG: sumocfg_xml(seed, st.study.step_length, st.end, m, list(plan.additional)),
+                     LAYOUT_FILE: json.dumps(plan.closure.as_dict(), indent=1) + "\n"}
+            name = tag + case_name(controller, share, seed)
+            spec = {"index": len(specs), "case": name, "controller": controller, "share": share, "seed": seed,
+                    "kind": kind, "out_dir": str(out_dir / "cases" / name), "files": files,
+                    "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
+                    "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
+                    "vtype": mix.vtype if controller != HUMAN else human}
+            ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "measures", "paper")}
+            spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]
+            specs.append(spec)
+    return specs
+
+
+# --- one case ------------------------------------------------------------------------------------
+def _new_try(out: Path) -> tuple[Path, int]:
+    """A fresh folder for one try of a case, beside its folder; the tries an earlier worker left are removed."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stale = sorted(p for p in out.parent.iterdir() if p.name.startswith(f".{out.name}.try-"))
+    for p in stale:
+        shutil.rmtree(p, ignore_errors=True)
+    tries = 1 + len(stale)
+    if (out / RECORD).is_file():
+        try:
+            tries = max(tries, int(json.loads((out / RECORD).read_text(encoding="utf-8")).get("tries", 0)) + 1)
+        except (OSError, ValueError, TypeError):
+            pass
+    folder = out.parent / f".{out.name}.try-{secrets.token_hex(4)}"
+    folder.mkdir()
+    return folder, tries
+
+
+def _write_inputs(spec: dict, folder: Path) -> None:
+    for name, text in spec["files"].items():
+        (folder / name).write_text(text, encoding="utf-8")
+    for name, src in spec["copy"].items():
+        shutil.copyfile(src, folder / name)
+
+
+def _failure(folder: Path, code: int) -> tuple[str, str]:
+    """Status and error of a SUMO that did not end well, from its log."""
+    if code < 0:
+        return "interrupted", f"SUMO was ended by signal {-code}"
+    try:
+        text = (folder / LOG_FILE).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = ""
+    if not text.strip():
+        try:
+            text = (folder / "sumo.out").read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            text = ""
+    return "failed", f"SUMO exited with status {code}: {tool_errors(text)}"
+
+
+def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dict:
+    """Run one case in a fresh folder, measure it, move it into place; its record (never raises).
+
+    This is the function the executor runs here or on a Dask worker.  An
+    interrupted case leaves nothing; a failed one is kept with its error.
+    """
+    out, t0 = Path(spec["out_dir"]), wallclock.perf_counter()
+    record = {k: spec[k] for k in ("index", "case", "controller", "share", "seed", "kind", "identity")}
+    record |= {"run_dir": str(out), "host": socket.gethostname(), "pid": os.getpid(), "measures": {}}
+    folder = None
+    try:
+        folder, record["tries"] = _new_try(out)
+        _write_inputs(spec, folder)
+        runner = run_sumo if spec["kind"] == "sumo" else automation_runner()
+        code, record["cpu_s"] = runner(spec, folder, children)
+        if code == 0:
+            record["measures"] = case_measures(folder, Closure(**spec["closure"]), MeasuresTable(**spec["measures"]))
+            record |= {"status": "completed", "error": ""}
+            write_json(folder / MEASURES_FILE, record["measures"])
+        else:
+            record["status"], record["error"] = _failure(folder, code)
+    except InterruptedError as exc:   # the study was stopping when this case came to start
+        record |= {"status": "interrupted", "error": f"not run: {exc}"}
+    except Exception as exc:   # the record must say why, whatever happened
+        record |= {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+    record["wall_s"] = wallclock.perf_counter() - t0
+    return _keep(folder, out, record)
+
+
+def _keep(folder: Path | None, out: Path, record: dict) -> dict:
+    """The try's folder in place of the case's (an interrupted try is thrown away)."""
+    if folder is None:
+        return record
+    if record["status"] == "interrupted":
+        shutil.rmtree(folder, ignore_errors=True)
+        return record
+    write_json(folder / RECORD, record)
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{secrets.token_hex(4)}"
+        os.replace(out, old)
+        shutil.rmtree(old, ignore_errors=True)
+    os.replace(folder, out)
+    return record
+
+
+def crashed_record(spec: dict, error: str) -> dict:
+    """The record of a case whose Dask task failed for good (its worker died too often)."""
+    return {k: spec[k] for k in ("index", "case", "controller", "share", "seed", "kind", "identity")} | {
+        "run_dir": spec["out_dir"], "measures": {}, "status": "failed", "error": error}
+
+
+def finished_record(spec: dict) -> dict | None:
+    """The stored record of a case that finished with the same inputs, else None."""
+    try:
+        rec = json.loads((Path(spec["out_dir"]) / RECORD).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return rec if finished(rec) and rec.get("identity") == spec["identity"] else None
+
+
+# --- the tables ----------------------------------------------------------------------------------
+def cases_frame(records: list[dict]) -> pd.DataFrame:
+    """``cases.csv``: one row per case, its measures and what it cost."""
+    rows = []
+    for r in sorted(records, key=lambda r: r["index"]):
+        rows.append({k: r.get(k) for k in ("case", "controller", "share", "seed", "status", "error")}
+                    | {m: r["measures"].get(m) for m in r.get("measures", {})}
+                    | {k: r.get(k) for k in ("cpu_s", "wall_s", "tries", "host", "run_dir")})
+    return pd.DataFrame(rows)
+
+
+def points_frame(records: list[dict], study: Study) -> pd.DataFrame:
+    """``capacity.csv``: per controller and share, each measure's mean and interval over the seeds.
+
+    Share 0 is the human drivers' cases, for every controller; ``human`` has only share 0.
+    """
+    done = [r for r in records if finished(r)]
+    rows = []
+    for controller in study.study.controllers:
+        shares = [0.0] if controller == HUMAN else sorted(float(s) for s in study.study.shares)
+        for share in shares:
+            who = HUMAN if share == 0 else controller
+            got = [r for r in done if r["controller"] == who and abs(r["share"] - share) < 1e-9]
+            row = {"controller": controller, "share": share, "seeds": len(got)}
+            for m in MEASURES:
+                iv = mean_interval([r["measures"].get(m, float("nan")) for r in got], study.study.level)
+                row |= {m: iv.mean, f"{m}_low": iv.low, f"{m}_high": iv.high}
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+class StudyTables:
+    """``cases.csv``, ``capacity.csv`` and ``study.json``, written again as each case ends."""
+
+    def __init__(self, out_dir: Path, study: Study, specs: list[dict], bar: CaseProgress):
+        self.out_dir, self.study, self.specs, self.bar = out_dir, study, specs, bar
+        self.records: dict[str, dict] = {}
+        self.skipped, self.interrupted, self.t0, self.workers = 0, "", wallclock.perf_counter(), 1
+        self.kept: set[str] = set()   # cases finished before this run: their CPU time is not this run's
+        self.closure = specs[0]["closure"] if specs else {"closure": "", "lanes_before": 0, "lanes_in": 0}
+        self.automated = any(controller_kind(c) == "automation" for c in study.study.controllers)
+
+    def add(self, record: dict) -> None:
+        self.records[record["case"]] = record
+        self.write()
+
+    def write(self) -> pd.DataFrame:
+        records = list(self.records.values())
+        write_csv(self.out_dir / CASES_CSV, cases_frame(records))
+        points = points_frame(records, self.study)
+        write_csv(self.out_dir / POINTS_CSV, points)
+        wall = wallclock.perf_counter() - self.t0
+        ran = [r for r in records if r.get("case") not in self.kept]
+        cpu = sum(r.get("cpu_s") or 0.0 for r in ran)
+        write_json(self.out_dir / STUDY_JSON, {
+            "study_file": str(self.study.source), "cases": len(self.specs), "done": self.bar.done,
+            "running": self.bar.running, "left": self.bar.left, "failed": self.bar.failed, "skipped": self.skipped,
+            "interrupted": self.interrupted, "workers": self.workers, "wall_s": wall, "cpu_s": cpu,
+            "efficiency": cpu / (self.workers * wall) if ran and wall > 0 else None,
+            "closure": {k: self.closure[k] for k in ("closure", "lanes_before", "lanes_in")},
+            "paper_time_headway": self.study.paper.get("time_headway", 1.0) if self.automated else None})
+        return points
+
+
+# --- the command ---------------------------------------------------------------------------------
+def check_study_folder(out_dir: Path) -> None:
+    """A study writes into a new folder, an empty one or a study folder (it goes on where it stopped)."""
+    if not out_dir.exists():
+        return
+    if not out_dir.is_dir():
+        raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
+    entries = {p.name for p in out_dir.iterdir()}
+    if entries and not entries & {STUDY_JSON, "cases"}:
+        raise RunFolderError(f"{out_dir}: exists and is not a capacity study folder (no {STUDY_JSON}); "
+                             "choose another --out")
+
+
+def _cluster_threads(client) -> int:
+    try:
+        return max(1, sum(client.nthreads().values()))
+    except Exception:
+        return 1
+
+
+def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None, client,
+              progress: bool) -> StudyTables:
+    """Run every spec not finished already into a locked study folder; the tables written as cases end."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lock = FolderLock(out_dir)
+    lock.acquire()
+    try:
+        (out_dir / INPUTS).mkdir(exist_ok=True)
+        (out_dir / INPUTS / NET).write_bytes(plan.net_xml)
+        shutil.copyfile(plan.study.source, out_dir / INPUTS / plan.study.source.name)
+        bar = CaseProgress(len(specs), progress, label="capacity")
+        tables = StudyTables(out_dir, plan.study, specs, bar)
+        tables.workers = _cluster_threads(client) if client is not None else (workers or os.cpu_count() or 1)
+        todo = []
+        for spec in specs:
+            rec = finished_record(spec)
+            if rec:
+                tables.records[spec["case"]] = rec
+                bar.update(rec, was_running=False)
+            else:
+                todo.append(spec)
+        tables.skipped = len(specs) - len(todo)
+        tables.kept = set(tables.records)
+        tables.write()
+        try:
+            execute_cases(todo, tables.add, run_capacity_case, workers, client, bar, crashed_record)
+        except KeyboardInterrupt as exc:
+            with SignalNote():
+                tables.interrupted = as_interrupted(exc).describe()
+                tables.write()
+            raise
+        finally:
+            bar.close()
+        tables.write()
+        return tables
+    finally:
+        lock.release()
+
+
+def run_study(study_file: str | Path, out_dir: str | Path, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True, warn=None) -> StudyTables:
+    """Check a study and its road, then run every case not finished already; the study's tables.
+
+    Every mistake is a :class:`ScenarioError` (or :class:`RunFolderError`)
+    before anything is written; ``warn(line)`` gets the warnings (a demand
+    that never exceeds the closure's capacity).
+    """
+    out_dir = target_path(out_dir)
+    plan = plan_study(load_study(study_file))
+    for line in plan.warnings:
+        (warn or (lambda text: None))(line)
+    check_study_folder(out_dir)
+    client = dask_client(scheduler) if scheduler else None
+    try:
+        return run_specs(plan, case_specs(plan, out_dir), out_dir, workers, client, progress)
+    finally:
+        if client is not None:
+            client.close()

@@ -1,0 +1,146 @@
+"""SUMO's outputs of one capacity case, read into arrays, and the case's measures.
+
+Each reader takes one of SUMO's XML files (the loops' and lane-area
+detectors' intervals, ``tripinfo``, the SSM device's conflicts, the edge
+meandata) and returns numpy columns; :func:`case_measures` hands them to the
+pure functions of :mod:`sumo_platoon.analysis.capacity`.
+"""
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis import capacity as cap
+from ..scenario.study import MeasuresTable
+from .capacity_inputs import (E1_FILE, E2_FILE, EDGES_FILE, EMISSIONS_FILE, LOG_FILE, SSM_FILE, TRIPS_FILE,
+                              Closure)
+from .detectors import DetectorOutputError
+
+
+def _number(text: str | None) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _elements(path: Path, tag: str):
+    if not path.is_file():
+        raise DetectorOutputError(f"{path}: SUMO wrote no such output")
+    try:
+        for _, el in ET.iterparse(path, events=("end",)):
+            if el.tag == tag:
+                yield el
+    except ET.ParseError as exc:
+        raise DetectorOutputError(f"{path}: SUMO's output is not readable XML ({exc})") from None
+
+
+def read_intervals(path: Path, detectors, columns) -> dict[str, dict[str, np.ndarray]]:
+    """Per detector id: ``begin``, ``end`` and the asked ``columns`` of its intervals, in time order."""
+    rows: dict[str, dict[str, list]] = {d: {c: [] for c in ("begin", "end", *columns)} for d in detectors}
+    for el in _elements(path, "interval"):
+        det = rows.get(el.get("id"))
+        if det is not None:
+            for c in det:
+                det[c].append(_number(el.get(c)))
+        el.clear()
+    return {d: {c: np.asarray(v, dtype=float) for c, v in cols.items()} for d, cols in rows.items()}
+
+
+def read_trips(path: Path) -> dict[str, np.ndarray]:
+    """``tripinfo``: duration, timeLoss, departDelay [s] and whether each vehicle arrived."""
+    cols: dict[str, list] = {"duration": [], "timeLoss": [], "departDelay": [], "arrived": []}
+    for el in _elements(path, "tripinfo"):
+        for c in ("duration", "timeLoss", "departDelay"):
+            cols[c].append(_number(el.get(c)))
+        cols["arrived"].append(_number(el.get("arrival")) >= 0 and el.get("vaporized", "") == "")
+        el.clear()
+    return {c: np.asarray(v, dtype=bool if c == "arrived" else float) for c, v in cols.items()}
+
+
+def read_conflicts(path: Path) -> dict[str, np.ndarray]:
+    """The SSM device's conflicts: ego, foe, time and value [s] of each one's smallest TTC."""
+    cols: dict[str, list] = {"ego": [], "foe": [], "time": [], "ttc": []}
+    for el in _elements(path, "conflict"):
+        ttc = el.find("minTTC")
+        cols["ego"].append(el.get("ego", ""))
+        cols["foe"].append(el.get("foe", ""))
+        cols["time"].append(_number(ttc.get("time")) if ttc is not None else math.nan)
+        cols["ttc"].append(_number(ttc.get("value")) if ttc is not None else math.nan)
+        el.clear()
+    return {c: np.asarray(v, dtype=object if c in ("ego", "foe") else float) for c, v in cols.items()}
+
+
+def read_edge_sums(path: Path, columns) -> dict[str, float]:
+    """Each of ``columns`` summed over the edges and intervals of an edge meandata file."""
+    sums = dict.fromkeys(columns, 0.0)
+    for el in _elements(path, "edge"):
+        for c in columns:
+            v = _number(el.get(c))
+            sums[c] += 0.0 if math.isnan(v) else v
+        el.clear()
+    return sums
+
+
+_COUNT = re.compile(r"^\s*(Teleports|Collisions|Waiting|Inserted):\s*(\d+)")
+
+
+def read_log_counts(path: Path) -> dict[str, int]:
+    """Teleports, collisions, vehicles inserted and still waiting to be inserted, from SUMO's statistics."""
+    out = {"teleports": 0, "collisions": 0, "waiting": 0, "inserted": 0}
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        m = _COUNT.match(line)
+        if m:
+            out[m.group(1).lower()] = int(m.group(2))
+    return out
+
+
+def closure_flows(folder: Path, c: Closure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Begin, end [s] and vehicle count of every interval, summed over the closure's loops."""
+    loops = read_intervals(folder / E1_FILE, [d for d, *_ in c.loops], ("nVehContrib",))
+    first = loops[c.loops[0][0]]
+    counts = np.sum([loops[d]["nVehContrib"] for d, *_ in c.loops], axis=0)
+    return first["begin"], first["end"], counts
+
+
+def queue_jams(folder: Path, c: Closure) -> tuple[np.ndarray, np.ndarray]:
+    """Per upstream lane (rows) and interval: the mean and the largest of the longest jam [m]."""
+    areas = read_intervals(folder / E2_FILE, [d for d, *_ in c.areas],
+                           ("meanMaxJamLengthInMeters", "maxJamLengthInMeters"))
+    mean = np.array([areas[d]["meanMaxJamLengthInMeters"] for d, *_ in c.areas])
+    most = np.array([areas[d]["maxJamLengthInMeters"] for d, *_ in c.areas])
+    return mean, most
+
+
+def case_measures(folder: Path, c: Closure, m: MeasuresTable) -> dict:
+    """Every measure of one case folder (docs/capacity.md), with units in the names."""
+    begin, end, counts = closure_flows(folder, c)
+    mean_jam, max_jam = queue_jams(folder, c)
+    n = min(len(counts), mean_jam.shape[1])
+    queue = cap.queue_present(mean_jam[:, :n], m.queue_length)
+    d = cap.discharge(cap.flows_vph(counts[:n], begin[:n], end[:n]), queue, c.lanes_in, begin[:n],
+                      m.sustain, m.persist)
+    tr = read_trips(folder / TRIPS_FILE)
+    t = cap.trips(tr["duration"], tr["timeLoss"], tr["departDelay"], tr["arrived"])
+    out = {"discharge_vphpl": d.discharge_rate, "breakdown_vphpl": d.breakdown_flow,
+           "breakdown_time_s": d.breakdown_time, "discharge_intervals": d.discharge_intervals,
+           "queue_intervals": d.queue_intervals, "max_queue_m": cap.largest_queue(max_jam),
+           "travel_time_s": t.travel_time, "delay_s": t.delay, "vehicles_arrived": t.vehicles}
+    if m.ssm:
+        s = read_conflicts(folder / SSM_FILE)
+        k = cap.conflicts(s["ego"], s["foe"], s["time"], s["ttc"], m.ttc_threshold)
+        out |= {"min_ttc_s": k.min_ttc, "conflicts": k.below}
+    if m.emissions:
+        em = read_edge_sums(folder / EMISSIONS_FILE, ("fuel_abs", "CO2_abs"))
+        dist = read_edge_sums(folder / EDGES_FILE, ("distance",))["distance"]
+        out |= {"fuel_g_per_vkm": cap.per_vehicle_km(em["fuel_abs"], dist),
+                "co2_g_per_vkm": cap.per_vehicle_km(em["CO2_abs"], dist), "vehicle_km": dist / 1000.0}
+    return out | read_log_counts(folder / LOG_FILE)

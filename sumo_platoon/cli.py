@@ -352,6 +352,49 @@ def add_capacity_parser(sub) -> None:
     cap.set_defaults(func=cmd_capacity)
 
 
+def cmd_calibrate(args) -> int:
+    from .experiments.calibrate import CALIBRATION_CSV, best_point, human_table, run_calibration
+
+    if args.workers is not None and args.workers < 1:
+        return _usage_error(f"--workers {args.workers}: must be >= 1")
+    out = out_folder(args.out)
+    frame = run_calibration(args.study, out, workers=args.workers, scheduler=args.scheduler,
+                            progress=not args.no_progress,
+                            warn=lambda line: print(f"warning: {line}", file=sys.stderr))
+    shown = frame.drop(columns=[c for c in ("discharge_vphpl_low", "discharge_vphpl_high") if c in frame])
+    print(f"calibration: {out / CALIBRATION_CSV}")
+    print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    best = best_point(frame)
+    if best is None:
+        print("no point of [calibrate.grid] puts the queue discharge in [calibrate] band: widen the grid")
+        return EXIT_FAILED
+    names = [c for c in frame.columns if c not in CALIBRATION_COLUMNS]
+    print(f"nearest the target in the band: point {int(best['point'])}, "
+          f"{best['discharge_vphpl']:.0f} veh/h/lane; for the study file:")
+    print(human_table(best, names))
+    return EXIT_OK
+
+
+#: The columns of calibration.csv that are not vType attributes.
+CALIBRATION_COLUMNS = ("point", "vtype", "seeds", "discharge_vphpl", "discharge_vphpl_low", "discharge_vphpl_high",
+                       "breakdown_vphpl", "in_band", "distance_vphpl")
+
+
+def add_calibrate_parser(sub) -> None:
+    cal = sub.add_parser("calibrate", help="search the human drivers' vType for a queue discharge in the field range",
+                         description="Run a capacity study's road with human drivers only, for SUMO's defaults and "
+                                     "for every combination of [calibrate.grid] (vType attributes on top of "
+                                     "[human]), and write DIR/calibration.csv: the queue discharge of each point "
+                                     "with its interval over [calibrate] seeds, and whether it lies in [calibrate] "
+                                     "band. Prints the point nearest [calibrate] target as a [human] table.")
+    cal.add_argument("study", metavar="STUDY", help="study TOML file with a [calibrate.grid] table")
+    cal.add_argument("--out", required=True, help="calibration folder (a new one, or one to go on with)")
+    cal.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    cal.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cal.set_defaults(func=cmd_calibrate)
+
+
 def version_text() -> str:
     """What ``--version`` prints: this package's version, SUMO's (the eclipse-sumo wheel) and Python's."""
     from importlib.metadata import PackageNotFoundError, version
@@ -538,6 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
     add_capacity_parser(sub)
+    add_calibrate_parser(sub)
     check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
     check.add_argument("scenario", help="scenario TOML file")
     check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")

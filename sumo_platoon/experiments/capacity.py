@@ -55,8 +55,10 @@ from .sweep import CaseProgress, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
 MEASURES = ("discharge_vphpl", "breakdown_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
-            "conflicts", "fuel_g_per_vkm", "co2_g_per_vkm")
+            "conflicts", "collisions", "fuel_g_per_vkm", "co2_g_per_vkm")
 RECORD, MEASURES_FILE, STUDY_JSON = "record.json", "measures.json", "study.json"
+#: What a case's record copies from its spec (``point``: a calibration's grid point).
+RECORD_KEYS = ("index", "case", "controller", "share", "seed", "kind", "identity", "point")
 POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
 
 
@@ -170,20 +172,25 @@ def case_name(controller: str, share: float, seed: int) -> str:
     return f"{controller.replace(':', '-')}-{share:.2f}-seed{seed}"
 
 
-def _points(study: Study) -> list[tuple[str, float]]:
-    """(controller, share) of every case but the humans' share 0."""
-    return [(c, float(s)) for c in study.study.controllers if c != HUMAN for s in study.study.shares if s > 0]
+def study_points(study: Study) -> list[tuple[str, float]]:
+    """(controller, share) of every case: the human drivers alone (share 0), then each controller at each share > 0."""
+    return [(HUMAN, 0.0)] + [(c, float(s)) for c in study.study.controllers if c != HUMAN
+                             for s in study.study.shares if s > 0]
 
 
-def case_specs(plan: Plan, out_dir: Path, human: dict | None = None, tag: str = "") -> list[dict]:
-    """One spec per case: share 0 (human drivers) per seed, then every controller at every share > 0."""
+def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None, tag: str = "",
+               seeds=None) -> list[dict]:
+    """One spec per (controller, share) of ``points`` (default: :func:`study_points`) and seed.
+
+    ``human`` replaces the study's ``[human]`` vType attributes, ``tag`` starts every case's name.
+    """
     st, m = plan.study, plan.study.measures
     human = controller_vtype(HUMAN, st.vtypes.get(HUMAN, {}) if human is None else human)
     detectors = detectors_xml(plan.closure, m, st.end)
     net_digest = hashlib.sha256(plan.net_xml).hexdigest()
     specs = []
-    for controller, share in [(HUMAN, 0.0)] + _points(st):
-        for seed in st.seeds:
+    for controller, share in points or study_points(st):
+        for seed in seeds or st.seeds:
             kind = "sumo" if controller_kind(controller) in ("human", "sumo") else "automation"
             mix = Mix(human, controller, controller_vtype(controller, st.vtypes.get(controller, {})), share)
             files = {DEMAND: demand_xml(plan.closure.route, st.demand, mix), DETECTORS: detectors,
@@ -194,7 +201,7 @@ def case_specs(plan: Plan, out_dir: Path, human: dict | None = None, tag: str = 
                     "kind": kind, "out_dir": str(out_dir / "cases" / name), "files": files,
                     "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
                     "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
-                    "vtype": mix.vtype if controller != HUMAN else human}
+                    "vtype": human if controller == HUMAN else mix.vtype}
             ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "measures", "paper")}
             spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]
             specs.append(spec)
@@ -249,7 +256,7 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
     interrupted case leaves nothing; a failed one is kept with its error.
     """
     out, t0 = Path(spec["out_dir"]), wallclock.perf_counter()
-    record = {k: spec[k] for k in ("index", "case", "controller", "share", "seed", "kind", "identity")}
+    record = {k: spec[k] for k in RECORD_KEYS if k in spec}
     record |= {"run_dir": str(out), "host": socket.gethostname(), "pid": os.getpid(), "measures": {}}
     folder = None
     try:
@@ -289,7 +296,7 @@ def _keep(folder: Path | None, out: Path, record: dict) -> dict:
 
 def crashed_record(spec: dict, error: str) -> dict:
     """The record of a case whose Dask task failed for good (its worker died too often)."""
-    return {k: spec[k] for k in ("index", "case", "controller", "share", "seed", "kind", "identity")} | {
+    return {k: spec[k] for k in RECORD_KEYS if k in spec} | {
         "run_dir": spec["out_dir"], "measures": {}, "status": "failed", "error": error}
 
 
@@ -334,12 +341,16 @@ def points_frame(records: list[dict], study: Study) -> pd.DataFrame:
 
 
 class StudyTables:
-    """``cases.csv``, ``capacity.csv`` and ``study.json``, written again as each case ends."""
+    """The tables of a study folder (``cases.csv`` and ``capacity.csv`` by default) and ``study.json``,
+    written again as each case ends; ``tables(records)`` gives file name -> frame."""
 
-    def __init__(self, out_dir: Path, study: Study, specs: list[dict], bar: CaseProgress):
+    def __init__(self, out_dir: Path, study: Study, specs: list[dict], bar: CaseProgress, tables=None):
         self.out_dir, self.study, self.specs, self.bar = out_dir, study, specs, bar
+        self.tables = tables or (lambda records: {CASES_CSV: cases_frame(records),
+                                                  POINTS_CSV: points_frame(records, study)})
         self.records: dict[str, dict] = {}
         self.skipped, self.interrupted, self.t0, self.workers = 0, "", wallclock.perf_counter(), 1
+        self.count_workers = lambda: 1   # the workers (Dask: the cluster's threads, the most seen)
         self.kept: set[str] = set()   # cases finished before this run: their CPU time is not this run's
         self.closure = specs[0]["closure"] if specs else {"closure": "", "lanes_before": 0, "lanes_in": 0}
         self.automated = any(controller_kind(c) == "automation" for c in study.study.controllers)
@@ -348,12 +359,13 @@ class StudyTables:
         self.records[record["case"]] = record
         self.write()
 
-    def write(self) -> pd.DataFrame:
+    def write(self) -> dict:
         records = list(self.records.values())
-        write_csv(self.out_dir / CASES_CSV, cases_frame(records))
-        points = points_frame(records, self.study)
-        write_csv(self.out_dir / POINTS_CSV, points)
+        frames = self.tables(records)
+        for name, frame in frames.items():
+            write_csv(self.out_dir / name, frame)
         wall = wallclock.perf_counter() - self.t0
+        self.workers = max(self.workers, self.count_workers())
         ran = [r for r in records if r.get("case") not in self.kept]
         cpu = sum(r.get("cpu_s") or 0.0 for r in ran)
         write_json(self.out_dir / STUDY_JSON, {
@@ -363,7 +375,7 @@ class StudyTables:
             "efficiency": cpu / (self.workers * wall) if ran and wall > 0 else None,
             "closure": {k: self.closure[k] for k in ("closure", "lanes_before", "lanes_in")},
             "paper_time_headway": self.study.paper.get("time_headway", 1.0) if self.automated else None})
-        return points
+        return frames
 
 
 # --- the command ---------------------------------------------------------------------------------
@@ -387,8 +399,9 @@ def _cluster_threads(client) -> int:
 
 
 def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None, client,
-              progress: bool) -> StudyTables:
-    """Run every spec not finished already into a locked study folder; the tables written as cases end."""
+              progress: bool, frames=None) -> StudyTables:
+    """Run every spec not finished already into a locked study folder; the tables written as cases end
+    (``frames``: :class:`StudyTables`' table function)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lock = FolderLock(out_dir)
     lock.acquire()
@@ -397,8 +410,9 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
         (out_dir / INPUTS / NET).write_bytes(plan.net_xml)
         shutil.copyfile(plan.study.source, out_dir / INPUTS / plan.study.source.name)
         bar = CaseProgress(len(specs), progress, label="capacity")
-        tables = StudyTables(out_dir, plan.study, specs, bar)
-        tables.workers = _cluster_threads(client) if client is not None else (workers or os.cpu_count() or 1)
+        tables = StudyTables(out_dir, plan.study, specs, bar, frames)
+        local = workers or os.cpu_count() or 1
+        tables.count_workers = (lambda: _cluster_threads(client)) if client is not None else (lambda: local)
         todo = []
         for spec in specs:
             rec = finished_record(spec)

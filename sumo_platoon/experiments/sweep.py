@@ -391,8 +391,8 @@ def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: Case
                 for fut in as_completed(futures):
                     seen.add(fut)
                     rec = fut.result()
-                    on_record(rec)
                     bar.update(rec)
+                    on_record(rec)
         except KeyboardInterrupt:
             with SignalNote():
                 for fut in futures:
@@ -401,8 +401,8 @@ def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: Case
                 for fut in futures:
                     if fut not in seen and not fut.cancelled():
                         rec = fut.result()
-                        on_record(rec)
                         bar.update(rec)
+                        on_record(rec)
             raise
 
 
@@ -450,8 +450,8 @@ def _execute_dask(specs: list[dict], client, on_record, runner, bar: CaseProgres
                         rec = fut.result()
                     except Exception as exc:  # the worker died too often or the task was lost
                         rec = crashed(futures[fut], f"Dask: {type(exc).__name__}: {exc}")
-                    on_record(rec)
                     bar.update(rec, was_running=False)
+                    on_record(rec)
                 running = _running_on_dask(client, keys)
                 if running >= 0:
                     bar.set_running(running)

@@ -153,7 +153,7 @@ class MeasuresTable:
                                                      "(at most 10 m before the zone's end)")
     queue_length: float = key(100.0, positive, "m", "an interval has a queue when the longest jam upstream, "
                                                     "its mean over the interval, is at least this")
-    queue_speed: float = key(5.0, positive, "m/s", "a vehicle slower than this (for a second or more) is queued: "
+    queue_speed: float = key(10.0, positive, "m/s", "a vehicle slower than this (for a second or more) is queued: "
                                                    "the lane-area detectors' speedThreshold")
     queue_detector: float = key(3000.0, positive, "m", "length of the lane-area detectors upstream of the lane "
                                                        "drop, on every lane (at most the road before it)")

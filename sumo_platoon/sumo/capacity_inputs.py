@@ -106,10 +106,13 @@ def _route_of(net: Network, route, closure: str | None, where: str) -> list[str]
         return chain_through(net, closure)
     drops = [(frm, to) for (frm, to) in net.connections if not frm.startswith(":")
              and len(open_lanes(net, to)) < len(open_lanes(net, frm))]
-    if len(drops) != 1:
-        found = ", ".join(f"'{to}'" for _, to in drops[:5]) or "none"
+    if not drops:
+        raise ClosureError(f"{where}: cannot find the closure: no edge of the network {net.path.name} has fewer "
+                           "lanes open to cars than the edge before it")
+    if len(drops) > 1:
+        found = ", ".join(f"'{to}'" for _, to in drops[:5])
         raise ClosureError(f"{where}: cannot find the closure: {len(drops)} lane drops in the network "
-                           f"{net.path.name} ({found}); name it with [base] closure (and [base] route)")
+                           f"{net.path.name} ({found}); name one with [base] closure (and [base] route)")
     return chain_through(net, drops[0][1])
 
 

@@ -86,20 +86,26 @@ def read_edge_sums(path: Path, columns) -> dict[str, float]:
     return sums
 
 
-_COUNT = re.compile(r"^\s*(Teleports|Collisions|Waiting|Inserted):\s*(\d+)")
+_COUNTS = {"inserted": re.compile(r"^\s*Inserted:\s*(\d+)"), "waiting": re.compile(r"^\s*Waiting:\s*(\d+)"),
+           "teleports": re.compile(r"^\s*Teleports:\s*(\d+)"), "collisions": re.compile(r"Collisions:\s*(\d+)"),
+           "emergency_braking": re.compile(r"^\s*Emergency Braking:\s*(\d+)")}
 
 
 def read_log_counts(path: Path) -> dict[str, int]:
-    """Teleports, collisions, vehicles inserted and still waiting to be inserted, from SUMO's statistics."""
-    out = {"teleports": 0, "collisions": 0, "waiting": 0, "inserted": 0}
+    """SUMO's end-of-run statistics: vehicles inserted and still waiting to be, teleports, collisions (each
+    teleported, SUMO's default), emergency brakings (0 where SUMO lists none)."""
+    out = dict.fromkeys(_COUNTS, 0)
     try:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError:
         return out
     for line in text.splitlines():
-        m = _COUNT.match(line)
-        if m:
-            out[m.group(1).lower()] = int(m.group(2))
+        if line.startswith("Warning:") or line.startswith("Error:"):
+            continue
+        for name, pattern in _COUNTS.items():
+            m = pattern.search(line)
+            if m:
+                out[name] = int(m.group(1))
     return out
 
 

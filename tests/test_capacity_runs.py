@@ -1,0 +1,176 @@
+"""A small capacity study on real SUMO: measured, replayed by plain sumo, resumed after an interruption,
+and run on a Dask cluster of separate processes whose worker is killed mid-case."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from capacity_study import write_study
+from processes import alive, command_name, descendants, start, wait_until
+from sumo_platoon.analysis.capacity import student_t_quantile
+from sumo_platoon.cli import main
+from sumo_platoon.experiments.capacity import MEASURES
+from sumo_platoon.sumo.network import sumo_binary
+
+CASES = ["cacc-1.00-seed1", "cacc-1.00-seed2", "human-0.00-seed1", "human-0.00-seed2"]
+#: Columns that measure the machine, not the run.
+MACHINE = ["cpu_s", "wall_s", "tries", "host", "run_dir"]
+
+
+@pytest.fixture(scope="module")
+def local_study(tmp_path_factory):
+    """The small study (human drivers at share 0, SUMO's CACC at share 1, 2 seeds), run here on 2 workers."""
+    tmp = tmp_path_factory.mktemp("capacity")
+    path = write_study(tmp / "road")
+    out = tmp / "study"
+    assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    return path, out
+
+
+def _body(path: Path) -> str:
+    """An XML output without SUMO's header comment (it holds the date)."""
+    text = path.read_text()
+    return text[text.index("-->", text.index("<!--")) + 3:] if "<!--" in text else text
+
+
+def _cases(out: Path) -> pd.DataFrame:
+    return pd.read_csv(out / "cases.csv").sort_values("case").reset_index(drop=True)
+
+
+@pytest.mark.slow
+def test_every_case_is_measured_and_each_point_is_the_mean_over_its_seeds(local_study):
+    _, out = local_study
+    cases = _cases(out)
+    assert list(cases["case"]) == CASES
+    assert (cases["status"] == "completed").all() and (cases["cpu_s"] > 0).all()
+    # a queue formed in every case, and the closure discharged at a flow its one lane can carry
+    assert (cases["queue_intervals"] >= 3).all()
+    assert cases["discharge_vphpl"].between(300, 3600).all()
+    assert (cases["vehicles_arrived"] > 50).all() and (cases["fuel_g_per_vkm"] > 0).all()
+    points = pd.read_csv(out / "capacity.csv")
+    assert list(points["controller"]) == ["human", "cacc", "cacc"] and list(points["share"]) == [0.0, 0.0, 1.0]
+    for _, row in points.iterrows():   # the mean and the Student-t interval of the seeds' values
+        who = "human" if row["share"] == 0 else row["controller"]
+        v = cases.loc[(cases["controller"] == who) & (cases["share"] == row["share"]), "discharge_vphpl"]
+        half = student_t_quantile(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
+        assert row["discharge_vphpl"] == pytest.approx(v.mean())
+        assert (row["discharge_vphpl_low"], row["discharge_vphpl_high"]) == pytest.approx((v.mean() - half,
+                                                                                          v.mean() + half))
+    assert set(MEASURES) <= set(points.columns)
+    page = (out / "capacity.html").read_text()
+    assert page.count("data:image/png;base64,") >= 2 and "queue discharge" in page
+    assert (out / "capacity.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_plain_sumo_replays_a_case_from_its_folder(local_study, tmp_path):
+    _, out = local_study
+    case = out / "cases" / "cacc-1.00-seed2"
+    replay = tmp_path / "replay"
+    shutil.copytree(case, replay, ignore=shutil.ignore_patterns("e1.xml", "e2.xml", "tripinfo.xml", "ssm.xml"))
+    subprocess.run([sumo_binary("sumo"), "-c", "case.sumocfg"], cwd=replay, check=True, capture_output=True)
+    for name in ("e1.xml", "e2.xml", "tripinfo.xml", "ssm.xml"):
+        assert _body(replay / name) == _body(case / name), name
+
+
+@pytest.mark.slow
+def test_an_interrupted_study_goes_on_with_its_finished_cases_kept(local_study, tmp_path):
+    path, done = local_study
+    out = tmp_path / "study"
+    shutil.copytree(done, out)
+    for name in CASES[:3]:   # three cases to run again, one kept
+        shutil.rmtree(out / "cases" / name)
+    kept = (out / "cases" / CASES[3] / "record.json").stat().st_mtime_ns
+    proc = start(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"])
+    wait_until(lambda: sum((out / "cases" / n / "record.json").is_file() for n in CASES[:3]) >= 1, proc, 300,
+               "a case to finish")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "interrupted" in err
+    state = json.loads((out / "study.json").read_text())
+    assert state["interrupted"].startswith("interrupted by the user") and state["left"] + state["done"] <= 4
+    finished = {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in CASES
+                if (out / "cases" / n / "record.json").is_file()}
+    assert 2 <= len(finished) <= 3 and finished[CASES[3]] == kept
+    assert not list((out / "cases").glob(".*.try-*"))   # an interrupted try leaves nothing
+    assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    assert {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in finished} == finished
+    assert json.loads((out / "study.json").read_text())["skipped"] == len(finished)
+    pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), _cases(done).drop(columns=MACHINE))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _dask(*args, log: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(Path(sys.executable).parent / "dask"), *args], stdout=log.open("w"),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _sumo_below(pids) -> list[tuple[int, int]]:
+    """(worker process, SUMO) pairs: a SUMO process below one of ``pids`` and the process that started it."""
+    out = []
+    for top in pids:
+        for p in descendants(top):
+            if command_name(p) == "sumo":
+                parent = int(Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[1])
+                out.append((parent, p))
+    return out
+
+
+@pytest.mark.slow
+def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_study, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    path, local = local_study
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard",
+                   log=tmp_path / "scheduler.log")]
+    try:
+        time.sleep(2.0)
+        procs += [_dask("worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                        "--local-directory", str(tmp_path / f"w{k}"), log=tmp_path / f"worker{k}.log")
+                  for k in range(2)]
+        with distributed.Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+        out = tmp_path / "study"
+        cmd = start(["capacity", str(path), "--out", str(out), "--scheduler", address, "--no-progress"])
+        found: list = []
+        wait_until(lambda: found.extend(_sumo_below([p.pid for p in procs[1:]])) or found, cmd, 180,
+                   "a case to start on a worker")
+        time.sleep(1.0)   # mid-case
+        worker, sumo = found[0]
+        case = Path(f"/proc/{sumo}/cwd").resolve().name   # .NAME.try-XXXX
+        os.kill(worker, signal.SIGKILL)
+        _, err = cmd.communicate(timeout=600)
+        assert cmd.returncode == 0, err
+        assert not alive(sumo)   # its SUMO died with the worker
+        name = case[1:].split(".try-")[0]
+        record = json.loads((out / "cases" / name / "record.json").read_text())
+        assert record["status"] == "completed" and record["tries"] == 2 and record["pid"] != worker
+        # the cluster measures what this machine measured, case by case
+        pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), _cases(local).drop(columns=MACHINE))
+        state = json.loads((out / "study.json").read_text())
+        assert (state["done"], state["failed"], state["running"], state["left"]) == (4, 0, 0, 0)
+        assert state["workers"] == 2
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()

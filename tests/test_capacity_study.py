@@ -1,0 +1,86 @@
+"""The capacity study's file: its mistakes (one line, exit 2, nothing written), its warning, and the lane-drop
+roads of init (the study's real SUMO runs: test_capacity_runs.py)."""
+from __future__ import annotations
+
+import pytest
+
+from capacity_study import write_study
+from sumo_platoon.cli import main
+from sumo_platoon.experiments.capacity import plan_study
+from sumo_platoon.scenario.lane_drop import LaneDropRoad, lane_drop_files
+from sumo_platoon.scenario.study import load_study
+
+
+def _one_error(capsys, *words) -> str:
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if line]
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    for w in words:
+        assert w in err[0], err[0]
+    return err[0]
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"controllers": '["human", "cac"]'}, ["[study].controllers[1]", "unknown controller 'cac'", "cacc"]),
+    ({"shares": "[0.0, 1.5]"}, ["[study].shares", "between 0 and 1", "1.5"]),
+    ({"seeds": 1}, ["[study].seeds", ">= 2"]),
+    ({"controllers": '["paper"]'}, ["[study].controllers[0]", "'paper'", "[automation]", "not yet available"]),
+    ({"controllers": '["mylaws.strict:law"]'}, ["[study].controllers[0]", "[automation]"]),
+])
+def test_a_mistake_in_the_study_is_one_line_before_anything_runs(tmp_path, capsys, change, words):
+    path = write_study(tmp_path / "road", **change)
+    assert main(["capacity", str(path), "--out", str(tmp_path / "out")]) == 2
+    line = _one_error(capsys, str(path), *words)
+    assert line.count(str(path)) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_road_without_a_lane_drop_or_room_for_the_detectors_is_refused(tmp_path, capsys):
+    flat = write_study(tmp_path / "flat", road=LaneDropRoad(2, 1, approach_length=800.0))
+    edges = flat.parent / "road.edg.xml"
+    edges.write_text(edges.read_text().replace('numLanes="1"', 'numLanes="2"'))
+    assert main(["capacity", str(flat), "--out", str(tmp_path / "out")]) == 2
+    _one_error(capsys, "[base]", "cannot find the closure", "no edge of the network")
+    named = write_study(tmp_path / "named", extra='')
+    named.write_text(named.read_text().replace('edges = "road.edg.xml"', 'edges = "road.edg.xml"\nclosure = "exit"'))
+    assert main(["capacity", str(named), "--out", str(tmp_path / "out")]) == 2
+    _one_error(capsys, "[base].closure", "'exit'", "not a lane drop")
+    short = write_study(tmp_path / "short", road=LaneDropRoad(2, 1, 2, zone_length=12.0))
+    assert main(["capacity", str(short), "--out", str(tmp_path / "out")]) == 2
+    _one_error(capsys, "[base]", "'zone'", "too short for the loops")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_demand_that_never_exceeds_the_closure_is_a_warning(tmp_path, capsys):
+    path = write_study(tmp_path / "road")
+    path.write_text(path.read_text().replace("flows = [1200.0, 3200.0, 3200.0]", "flows = [600.0, 1300.0, 1300.0]"))
+    warnings = plan_study(load_study(path)).warnings
+    assert len(warnings) == 1 and "[demand].flows" in warnings[0] and "1300 veh/h" in warnings[0]
+    (tmp_path / "taken").write_text("a file")
+    assert main(["capacity", str(path), "--out", str(tmp_path / "taken")]) == 2   # the warning comes first
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("warning: ") and "HCM 2010: 1400 veh/h/lane" in err[0] and err[1].startswith("error: ")
+    path.write_text(path.read_text().replace("flows = [600.0, 1300.0, 1300.0]", "flows = [600.0, 1500.0, 1300.0]"))
+    assert plan_study(load_study(path)).warnings == ()
+
+
+@pytest.mark.parametrize("drop, lanes", [("2:1", (2, 1)), ("3:2", (3, 2))])
+def test_init_writes_a_lane_drop_whose_closure_is_found(tmp_path, drop, lanes):
+    assert main(["init", str(tmp_path / "road"), "--lane-drop", drop]) == 0
+    plan = plan_study(load_study(tmp_path / "road" / "study.toml"))
+    c = plan.closure
+    assert (c.closure, c.lanes_before, c.lanes_in) == ("zone", *lanes)
+    assert c.route == ("approach", "taper", "zone", "exit")
+    assert len(c.loops) == lanes[1] and len(c.areas) == lanes[0]
+    # the loops stand 900 m into the zone; each queue detector is 3 km long and ends where its lane does
+    assert {pos for _, _, pos in c.loops} == {900.0}
+    assert {length for *_, length in c.areas} == {3000.0}
+    assert all(lanes_[-1].startswith("taper_") for _, lanes_, *_ in c.areas)
+
+
+def test_init_refuses_a_road_that_is_no_lane_drop(tmp_path, capsys):
+    assert main(["init", str(tmp_path / "road"), "--lane-drop", "1:2"]) == 2
+    _one_error(capsys, "init:", "fewer lanes")
+    assert main(["init", str(tmp_path / "road"), "--lane-drop", "2:1", "--limits", "30", "20"]) == 2
+    _one_error(capsys, "three sections")
+    with pytest.raises(ValueError, match="taper"):
+        lane_drop_files(LaneDropRoad(taper_length=-1.0))

@@ -37,13 +37,15 @@ def test_breakdown_flow_and_queue_discharge_by_hand():
 
 
 def test_a_queue_that_clears_and_comes_back_counts_only_where_it_is():
-    q = np.array([1000, 1800, 1600, 1400, 1500, 1700, 1300.0])
-    queue = [False, False, True, True, False, True, True]
-    d = cap.discharge(q, queue, 1, np.arange(7) * 60.0, sustain=2, persist=2)
-    # breakdown at interval 2; before it one 2-window: (1000 + 1800)/2 = 1400
-    assert d.breakdown_flow == pytest.approx(1400.0)
-    # discharge over intervals 2, 3, 5, 6: (1600 + 1400 + 1700 + 1300)/4 = 1500
+    # the first vehicles reach the loop in interval 1 (600 veh/h): intervals 0 and 1 are the road filling up
+    q = np.array([0, 600, 1000, 1800, 1600, 1400, 1500, 1700, 1300.0])
+    queue = [False, False, False, False, True, True, False, True, True]
+    d = cap.discharge(q, queue, 1, np.arange(9) * 60.0, sustain=2, persist=2)
+    # breakdown at interval 4; from interval 2 on, one 2-window before it: (1000 + 1800)/2 = 1400
+    assert d.breakdown_flow == pytest.approx(1400.0) and d.breakdown_time == 240.0
+    # discharge over intervals 4, 5, 7, 8: (1600 + 1400 + 1700 + 1300)/4 = 1500
     assert d.discharge_rate == pytest.approx(1500.0) and d.discharge_intervals == 4
+    assert cap.first_full_interval([0, 0, 300, 1200]) == 3 and cap.first_full_interval([0, 0]) == 0
 
 
 def test_no_queue_no_discharge_and_a_queue_from_the_start_no_breakdown_flow():

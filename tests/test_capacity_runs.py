@@ -89,24 +89,23 @@ def test_an_interrupted_study_goes_on_with_its_finished_cases_kept(local_study, 
     path, done = local_study
     out = tmp_path / "study"
     shutil.copytree(done, out)
-    for name in CASES[:3]:   # three cases to run again, one kept
+    again, kept = CASES[2:], CASES[:2]   # the human drivers' cases run again, SUMO's CACC's are kept
+    for name in again:
         shutil.rmtree(out / "cases" / name)
-    kept = (out / "cases" / CASES[3] / "record.json").stat().st_mtime_ns
-    proc = start(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"])
-    wait_until(lambda: sum((out / "cases" / n / "record.json").is_file() for n in CASES[:3]) >= 1, proc, 300,
-               "a case to finish")
-    proc.send_signal(signal.SIGINT)
+    stamps = {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in kept}
+    proc = start(["capacity", str(path), "--out", str(out), "--workers", "1", "--no-progress"])
+    wait_until(lambda: (out / "cases" / again[0] / "record.json").is_file(), proc, 300, "a case to finish")
+    proc.send_signal(signal.SIGINT)   # while the second one runs
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "interrupted" in err
     state = json.loads((out / "study.json").read_text())
-    assert state["interrupted"].startswith("interrupted by the user") and state["left"] + state["done"] <= 4
-    finished = {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in CASES
-                if (out / "cases" / n / "record.json").is_file()}
-    assert 2 <= len(finished) <= 3 and finished[CASES[3]] == kept
+    assert state["interrupted"].startswith("interrupted by the user") and state["done"] == 3
+    assert not (out / "cases" / again[1]).exists()
     assert not list((out / "cases").glob(".*.try-*"))   # an interrupted try leaves nothing
+    stamps[again[0]] = (out / "cases" / again[0] / "record.json").stat().st_mtime_ns
     assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
-    assert {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in finished} == finished
-    assert json.loads((out / "study.json").read_text())["skipped"] == len(finished)
+    assert {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in stamps} == stamps
+    assert json.loads((out / "study.json").read_text())["skipped"] == 3
     pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), _cases(done).drop(columns=MACHINE))
 
 
@@ -135,7 +134,8 @@ def _sumo_below(pids) -> list[tuple[int, int]]:
 @pytest.mark.slow
 def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_study, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
-    path, local = local_study
+    _, local = local_study
+    path = write_study(tmp_path / "road", controllers='["human"]', shares="[0.0]")   # the same human cases
     address = f"tcp://127.0.0.1:{_free_port()}"
     procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard",
                    log=tmp_path / "scheduler.log")]
@@ -162,9 +162,10 @@ def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_s
         record = json.loads((out / "cases" / name / "record.json").read_text())
         assert record["status"] == "completed" and record["tries"] == 2 and record["pid"] != worker
         # the cluster measures what this machine measured, case by case
-        pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), _cases(local).drop(columns=MACHINE))
+        humans = _cases(local).iloc[2:].reset_index(drop=True)
+        pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), humans.drop(columns=MACHINE))
         state = json.loads((out / "study.json").read_text())
-        assert (state["done"], state["failed"], state["running"], state["left"]) == (4, 0, 0, 0)
+        assert (state["done"], state["failed"], state["running"], state["left"]) == (2, 0, 0, 0)
         assert state["workers"] == 2
     finally:
         for p in reversed(procs):

@@ -18,7 +18,8 @@ The definitions, with the HCM's (capacity = the mean queue-discharge rate):
 - the queue *forms* (breakdown) at the first interval that starts ``persist``
   intervals in a row with a queue;
 - the **breakdown flow** is the highest mean flow over ``sustain`` intervals in a
-  row before that one, per open lane;
+  row before that one, per open lane (from the interval after the one in which
+  the first vehicle reached the loops: the road filling up is not a flow it carries);
 - the **queue-discharge rate** is the mean flow past the closure over the
   intervals from the breakdown on that have a queue, per open lane.
 
@@ -100,8 +101,16 @@ def discharge(flow_vph, queue, lanes: int, begin_s, sustain: int = 5, persist: i
     if k is None:
         return Discharge(math.nan, math.nan, math.nan, 0, int(q.sum()))
     during = np.flatnonzero(q[k:]) + k
-    return Discharge(highest_sustained(flow[:k], sustain), float(flow[during].mean()),
+    filled = first_full_interval(flow)
+    return Discharge(highest_sustained(flow[filled:k], sustain), float(flow[during].mean()),
                      float(np.asarray(begin_s, dtype=float)[k]), int(len(during)), int(q.sum()))
+
+
+def first_full_interval(flow) -> int:
+    """The first interval after the one in which the first vehicle reached the loops (the road filling up
+    before it is no flow the road could carry)."""
+    seen = np.flatnonzero(np.asarray(flow, dtype=float) > 0)
+    return int(seen[0]) + 1 if seen.size else 0
 
 
 class Trips(NamedTuple):

@@ -167,6 +167,12 @@ def plan_study(study: Study) -> Plan:
     return Plan(study, closure, net_xml, additional, (f"{src}: {warning}",) if warning else ())
 
 
+def _without_header(xml: bytes) -> bytes:
+    """A SUMO file from its root element on: netconvert's header comment holds the date and the input paths."""
+    start = xml.find(b"<net ")
+    return xml[start:] if start >= 0 else xml
+
+
 def case_name(controller: str, share: float, seed: int) -> str:
     """``cacc-0.30-seed3``; a user's law ``pkg.mod:fn`` as ``pkg.mod-fn``."""
     return f"{controller.replace(':', '-')}-{share:.2f}-seed{seed}"
@@ -187,7 +193,7 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
     st, m = plan.study, plan.study.measures
     human = controller_vtype(HUMAN, st.vtypes.get(HUMAN, {}) if human is None else human)
     detectors = detectors_xml(plan.closure, m, st.end)
-    net_digest = hashlib.sha256(plan.net_xml).hexdigest()
+    net_digest = hashlib.sha256(_without_header(plan.net_xml)).hexdigest()
     specs = []
     for controller, share in points or study_points(st):
         for seed in seeds or st.seeds:
@@ -202,7 +208,8 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
                     "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
                     "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
                     "vtype": human if controller == HUMAN else mix.vtype}
-            ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "measures", "paper")}
+            # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
+            ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "paper")}
             spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]
             specs.append(spec)
     return specs
@@ -265,9 +272,8 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
         runner = run_sumo if spec["kind"] == "sumo" else automation_runner()
         code, record["cpu_s"] = runner(spec, folder, children)
         if code == 0:
-            record["measures"] = case_measures(folder, Closure(**spec["closure"]), MeasuresTable(**spec["measures"]))
             record |= {"status": "completed", "error": ""}
-            write_json(folder / MEASURES_FILE, record["measures"])
+            _measure(spec, folder, record)
         else:
             record["status"], record["error"] = _failure(folder, code)
     except InterruptedError as exc:   # the study was stopping when this case came to start
@@ -276,6 +282,24 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
         record |= {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     record["wall_s"] = wallclock.perf_counter() - t0
     return _keep(folder, out, record)
+
+
+def _measure(spec: dict, folder: Path, record: dict) -> None:
+    """The case's measures from SUMO's outputs in ``folder``, into the record and ``measures.json``."""
+    record["measures"] = case_measures(folder, Closure(**spec["closure"]), MeasuresTable(**spec["measures"]))
+    record["measured_with"] = spec["measures"]
+    write_json(folder / MEASURES_FILE, record["measures"])
+
+
+def measured_again(spec: dict, record: dict) -> dict:
+    """A finished case's record, its measures taken again from its outputs if the study's thresholds changed."""
+    if record.get("measured_with") == spec["measures"]:
+        return record
+    out = Path(spec["out_dir"])
+    record = dict(record)
+    _measure(spec, out, record)
+    write_json(out / RECORD, record)
+    return record
 
 
 def _keep(folder: Path | None, out: Path, record: dict) -> dict:
@@ -417,6 +441,7 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
         for spec in specs:
             rec = finished_record(spec)
             if rec:
+                rec = measured_again(spec, rec)
                 tables.records[spec["case"]] = rec
                 bar.update(rec, was_running=False)
             else:

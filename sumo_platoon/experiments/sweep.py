@@ -328,10 +328,12 @@ class CaseProgress:
             self._show()
 
     def update(self, record: dict, was_running: bool = True) -> None:
+        """A case ended; an interrupted one is left to do, not done."""
         with self._lock:
-            self.done += 1
             self.running = max(0, self.running - was_running)
-            self.failed += not finished(record)
+            if record.get("status") != "interrupted":
+                self.done += 1
+                self.failed += not finished(record)
             self._show()
 
     def text(self) -> str:

@@ -336,6 +336,21 @@ def _capacity_page(out: Path):
     return write_capacity_page(out) if figures_available() else None
 
 
+def add_sweep_parser(sub) -> None:
+    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
+    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
+    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
+    _add_executor_arguments(sw)
+    sw.set_defaults(func=cmd_sweep)
+
+
+def _add_executor_arguments(parser) -> None:
+    """``--workers``, ``--scheduler`` and ``--no-progress`` of the commands that run many cases."""
+    parser.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def add_capacity_parser(sub) -> None:
     cap = sub.add_parser("capacity", help="a work zone's capacity at every share of automated vehicles",
                          description="Run a capacity study (STUDY.toml): every controller at every share and seed "
@@ -346,9 +361,7 @@ def add_capacity_parser(sub) -> None:
                                      "inputs stay in DIR/cases/<case>/ for sumo -c case.sumocfg.")
     cap.add_argument("study", metavar="STUDY", help="study TOML file")
     cap.add_argument("--out", required=True, help="study folder (a new one, or one to go on with)")
-    cap.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
-    cap.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    cap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_executor_arguments(cap)
     cap.set_defaults(func=cmd_capacity)
 
 
@@ -389,9 +402,7 @@ def add_calibrate_parser(sub) -> None:
                                      "band. Prints the point nearest [calibrate] target as a [human] table.")
     cal.add_argument("study", metavar="STUDY", help="study TOML file with a [calibrate.grid] table")
     cal.add_argument("--out", required=True, help="calibration folder (a new one, or one to go on with)")
-    cal.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
-    cal.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_executor_arguments(cal)
     cal.set_defaults(func=cmd_calibrate)
 
 
@@ -573,13 +584,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 
-    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
-    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
-    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
-    sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
-    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
-    sw.set_defaults(func=cmd_sweep)
+    add_sweep_parser(sub)
     add_capacity_parser(sub)
     add_calibrate_parser(sub)
     check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")

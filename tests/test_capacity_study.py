@@ -71,9 +71,9 @@ def test_init_writes_a_lane_drop_whose_closure_is_found(tmp_path, drop, lanes):
     assert (c.closure, c.lanes_before, c.lanes_in) == ("zone", *lanes)
     assert c.route == ("approach", "taper", "zone", "exit")
     assert len(c.loops) == lanes[1] and len(c.areas) == lanes[0]
-    # the loops stand 900 m into the zone; each queue detector is 3 km long and ends where its lane does
+    # the loops stand 900 m into the zone; each queue detector covers the 2.25 km before the zone, to its lane's end
     assert {pos for _, _, pos in c.loops} == {900.0}
-    assert {length for *_, length in c.areas} == {3000.0}
+    assert all(2240.0 < length <= 2250.0 for *_, length in c.areas)   # less the junctions' shapes
     assert all(lanes_[-1].startswith("taper_") for _, lanes_, *_ in c.areas)
 
 

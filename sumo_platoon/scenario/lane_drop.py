@@ -39,7 +39,7 @@ class LaneDropRoad:
     speed_before: float = 33.33
     speed_in: float = 22.22
     speed_after: float | None = None
-    approach_length: float = 4000.0
+    approach_length: float = 2000.0
     taper_length: float = 250.0
     zone_length: float = 1000.0
     exit_length: float = 1000.0

@@ -165,7 +165,11 @@ class MeasuresTable:
     ssm_threshold: float = key(3.0, positive, "s", "the SSM device logs encounters with a TTC below this "
                                                    "(the smallest TTC is only known below it)")
     ssm_range: float = key(50.0, positive, "m", "the SSM device's range")
-    ssm: bool = key(True, None, "", "equip every vehicle with SUMO's SSM device")
+    ssm: bool = key(True, None, "", "equip vehicles with SUMO's SSM device")
+    ssm_share: float = key(0.1, between(0.001, 1.0), "", "the share of vehicles with the SSM device, every "
+                                                        "1/share-th one (SUMO's deterministic assignment): with "
+                                                        "every vehicle it costs about 20 times the rest of a "
+                                                        "queued run")
     emissions: bool = key(True, None, "", "SUMO's emission meandata on every edge (fuel, CO2)")
 
 

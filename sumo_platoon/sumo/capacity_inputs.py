@@ -258,7 +258,8 @@ def sumocfg_xml(seed: int, step_length: float, end: float, m: MeasuresTable, add
     extra = "".join(f",{a}" for a in additional)
     ssm = ""
     if m.ssm:
-        ssm = f"""    <device.ssm.probability value="1"/>
+        ssm = f"""    <device.ssm.probability value="{m.ssm_share:g}"/>
+    <device.ssm.deterministic value="true"/>
     <device.ssm.measures value="TTC"/>
     <device.ssm.thresholds value="{m.ssm_threshold:g}"/>
     <device.ssm.range value="{m.ssm_range:g}"/>

@@ -33,6 +33,7 @@ nav:
       - The controller in your own simulation: plugin-guide.md
       - Delays, estimation and V2V: delay.md
       - Comparison with SUMO's models: comparison.md
+      - Work-zone capacity at every market share: capacity.md
       - Sweeps and clusters: sweeps.md
       - Run folders you can trust: run-folders.md
       - Performance: performance.md

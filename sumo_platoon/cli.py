@@ -310,15 +310,21 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if failed.empty else EXIT_FAILED
 
 
+def _executor_options(args) -> dict:
+    """The keyword arguments of ``--workers``, ``--scheduler`` and ``--no-progress`` (a bad count: exit 2)."""
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(_usage_error(f"--workers {args.workers}: must be >= 1"))
+    return {"workers": args.workers, "scheduler": args.scheduler, "progress": not args.no_progress,
+            "warn": lambda line: print(f"warning: {line}", file=sys.stderr)}
+
+
 def cmd_capacity(args) -> int:
     from .experiments.capacity import run_study
     from .experiments.sweep import finished
 
-    if args.workers is not None and args.workers < 1:
-        return _usage_error(f"--workers {args.workers}: must be >= 1")
+    options = _executor_options(args)
     out = out_folder(args.out)
-    tables = run_study(args.study, out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.no_progress, warn=lambda line: print(f"warning: {line}", file=sys.stderr))
+    tables = run_study(args.study, out, **options)
     page = _capacity_page(out)
     failed = [r for r in tables.records.values() if not finished(r)]
     print(f"capacity study: {out}  ({len(tables.records)} cases, {len(failed)} failed; tables: capacity.csv, "
@@ -368,12 +374,9 @@ def add_capacity_parser(sub) -> None:
 def cmd_calibrate(args) -> int:
     from .experiments.calibrate import CALIBRATION_CSV, best_point, human_table, run_calibration
 
-    if args.workers is not None and args.workers < 1:
-        return _usage_error(f"--workers {args.workers}: must be >= 1")
+    options = _executor_options(args)
     out = out_folder(args.out)
-    frame = run_calibration(args.study, out, workers=args.workers, scheduler=args.scheduler,
-                            progress=not args.no_progress,
-                            warn=lambda line: print(f"warning: {line}", file=sys.stderr))
+    frame = run_calibration(args.study, out, **options)
     shown = frame.drop(columns=[c for c in ("discharge_vphpl_low", "discharge_vphpl_high") if c in frame])
     print(f"calibration: {out / CALIBRATION_CSV}")
     print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))

@@ -40,7 +40,6 @@ import pandas as pd
 
 from ..analysis.capacity import mean_interval
 from ..io.files import write_csv, write_json
-from ..io.interrupts import SignalNote, as_interrupted
 from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError
 from ..scenario.study import HUMAN, MeasuresTable, Study, controller_kind, load_study
@@ -51,7 +50,7 @@ from ..sumo.capacity_inputs import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_
 from ..sumo.capacity_outputs import case_measures
 from ..sumo.child import ChildProcesses
 from ..sumo.network import NetworkError, build_network, sumo_binary, tool_errors
-from .sweep import CaseProgress, dask_client, execute_cases, finished
+from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
 MEASURES = ("discharge_vphpl", "breakdown_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
@@ -383,6 +382,11 @@ class StudyTables:
         self.records[record["case"]] = record
         self.write()
 
+    def interrupt(self, why: str) -> None:
+        """The study was stopped: ``study.json`` says so."""
+        self.interrupted = why
+        self.write()
+
     def write(self) -> dict:
         records = list(self.records.values())
         frames = self.tables(records)
@@ -405,14 +409,7 @@ class StudyTables:
 # --- the command ---------------------------------------------------------------------------------
 def check_study_folder(out_dir: Path) -> None:
     """A study writes into a new folder, an empty one or a study folder (it goes on where it stopped)."""
-    if not out_dir.exists():
-        return
-    if not out_dir.is_dir():
-        raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
-    entries = {p.name for p in out_dir.iterdir()}
-    if entries and not entries & {STUDY_JSON, "cases"}:
-        raise RunFolderError(f"{out_dir}: exists and is not a capacity study folder (no {STUDY_JSON}); "
-                             "choose another --out")
+    check_sweep_folder(out_dir, STUDY_JSON, "capacity study folder")
 
 
 def _cluster_threads(client) -> int:
@@ -449,15 +446,7 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
         tables.skipped = len(specs) - len(todo)
         tables.kept = set(tables.records)
         tables.write()
-        try:
-            execute_cases(todo, tables.add, run_capacity_case, workers, client, bar, crashed_record)
-        except KeyboardInterrupt as exc:
-            with SignalNote():
-                tables.interrupted = as_interrupted(exc).describe()
-                tables.write()
-            raise
-        finally:
-            bar.close()
+        execute_cases(todo, tables.add, run_capacity_case, workers, client, bar, crashed_record, tables.interrupt)
         tables.write()
         return tables
     finally:

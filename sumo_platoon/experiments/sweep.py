@@ -348,7 +348,7 @@ class CaseProgress:
 
 
 def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None = None, client=None,
-                  bar: CaseProgress | None = None, crashed=None) -> None:
+                  bar: CaseProgress | None = None, crashed=None, on_interrupt=None) -> None:
     """Run ``runner(spec, children)`` for every spec, ``workers`` at a time here or on a Dask ``client``.
 
     ``on_record(record)`` is called in this thread as each case ends;
@@ -357,16 +357,25 @@ def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None
     error)`` is the record of a case whose Dask task failed for good (its
     worker died more often than the scheduler's ``allowed-failures``; each
     death before that runs the case again elsewhere).  SIGINT or SIGTERM end
-    the running cases (here) or cancel those not done (on Dask) and are
-    raised again.
+    the running cases (here) or cancel those not done (on Dask), call
+    ``on_interrupt(why)`` (the tables say so) and are raised again.  The bar
+    is closed at the end.
     """
     runner = runner or run_case
     bar = bar or CaseProgress(len(specs), enabled=False)
     crashed = crashed or (lambda spec, error: _record(spec, {"status": "failed", "reason": "crashed"}, error))
-    if client is not None:
-        _execute_dask(specs, client, on_record, runner, bar, crashed)
-    else:
-        _execute_local(specs, workers or os.cpu_count() or 1, on_record, runner, bar)
+    try:
+        if client is not None:
+            _execute_dask(specs, client, on_record, runner, bar, crashed)
+        else:
+            _execute_local(specs, workers or os.cpu_count() or 1, on_record, runner, bar)
+    except KeyboardInterrupt as exc:
+        if on_interrupt is not None:
+            with SignalNote():
+                on_interrupt(as_interrupted(exc).describe())
+        raise
+    finally:
+        bar.close()
 
 
 def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: CaseProgress) -> None:
@@ -503,6 +512,11 @@ class SweepTable:
         self.records[record["case"]] = record
         self.write()
 
+    def interrupt(self, why: str) -> None:
+        """The sweep was stopped: the table says so, with the cases not run."""
+        self.interrupted = why
+        self.write()
+
     def write(self) -> pd.DataFrame:
         records = list(self.records.values())
         if self.interrupted:
@@ -519,15 +533,16 @@ class SweepTable:
         return frame
 
 
-def check_sweep_folder(out_dir: Path) -> None:
-    """A sweep writes into a new folder, an empty one or a sweep folder (it goes on where it stopped)."""
+def check_sweep_folder(out_dir: Path, marker: str = "sweep.json", what: str = "sweep folder") -> None:
+    """A sweep (or a study: ``marker``, ``what``) writes into a new folder, an empty one or a folder of its kind
+    (it goes on where it stopped)."""
     if not out_dir.exists():
         return
     if not out_dir.is_dir():
         raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
     entries = {p.name for p in out_dir.iterdir()}
-    if entries and not entries & {"sweep.json", "cases"}:
-        raise RunFolderError(f"{out_dir}: exists and is not a sweep folder (no sweep.json); choose another --out")
+    if entries and not entries & {marker, "cases"}:
+        raise RunFolderError(f"{out_dir}: exists and is not a {what} (no {marker}); choose another --out")
 
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None = None,
@@ -571,13 +586,5 @@ def _run_cases(sweep_file: Path, out_dir: Path, cases: list[Case], workers, clie
     for rec in table.records.values():
         bar.update(rec, was_running=False)
     table.write()
-    try:
-        execute_cases([c.spec() for c in todo], table.add, run_case, workers, client, bar)
-    except KeyboardInterrupt as exc:
-        with SignalNote():
-            table.interrupted = as_interrupted(exc).describe()
-            table.write()
-        raise
-    finally:
-        bar.close()
+    execute_cases([c.spec() for c in todo], table.add, run_case, workers, client, bar, on_interrupt=table.interrupt)
     return table.write()

@@ -157,7 +157,7 @@ class MeasuresTable:
                                                    "the lane-area detectors' speedThreshold")
     queue_detector: float = key(3000.0, positive, "m", "length of the lane-area detectors upstream of the lane "
                                                        "drop, on every lane (at most the road before it)")
-    sustain: int = key(5, at_least(1), "intervals", "the breakdown flow is the highest mean over this many "
+    sustain: int = key(3, at_least(1), "intervals", "the breakdown flow is the highest mean over this many "
                                                     "intervals in a row before the queue forms")
     persist: int = key(5, at_least(1), "intervals", "the queue forms at the first of this many intervals in a "
                                                     "row with a queue")
@@ -167,8 +167,8 @@ class MeasuresTable:
     ssm_range: float = key(50.0, positive, "m", "the SSM device's range")
     ssm: bool = key(True, None, "", "equip vehicles with SUMO's SSM device")
     ssm_share: float = key(0.1, between(0.001, 1.0), "", "the share of vehicles with the SSM device, every "
-                                                        "1/share-th one (SUMO's deterministic assignment): with "
-                                                        "every vehicle it costs about 20 times the rest of a "
+                                                        "1/share-th one (SUMO's deterministic assignment): on "
+                                                        "every vehicle it is by far the costliest part of a "
                                                         "queued run")
     emissions: bool = key(True, None, "", "SUMO's emission meandata on every edge (fuel, CO2)")
 

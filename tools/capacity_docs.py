@@ -1,0 +1,187 @@
+#!/usr/bin/env python3
+"""The tables and figures of docs/capacity.md, from capacity study folders (and, with --run, the studies).
+
+    python tools/capacity_docs.py                  # from runs/capacity_2to1, runs/capacity_3to2, runs/calibrate_2to1
+    python tools/capacity_docs.py --run            # run the calibration and both studies first (hours on 2 cores)
+    python tools/capacity_docs.py --run --scheduler tcp://HOST:8786   # the studies on a Dask cluster
+
+Writes docs/generated/capacity-{2to1,3to2}.md (the queue discharge and breakdown flow with their intervals,
+then the other measures), capacity-{2to1,3to2}-cost.md (cases, workers, wall and CPU time, efficiency),
+capacity-calibration.md, capacity-keys.md (the study file's keys, from the schema) and
+docs/img/capacity-{2to1,3to2}.png (the main figure).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sumo_platoon.scenario.schema import keys_of  # noqa: E402
+from sumo_platoon.scenario.study import (BaseTable, CalibrateTable, DemandTable, MeasuresTable,  # noqa: E402
+                                         StudyTable)
+
+GENERATED, IMG = ROOT / "docs" / "generated", ROOT / "docs" / "img"
+RUNS = ROOT / "runs"
+STUDIES = {"2to1": "scenarios/capacity/drop_2to1.toml", "3to2": "scenarios/capacity/drop_3to2.toml"}
+CALIBRATION = ("2to1", "scenarios/capacity/drop_2to1.toml")
+OTHER = [("travel_time_s", "travel time [s]", ".0f"), ("delay_s", "delay [s]", ".0f"),
+         ("max_queue_m", "largest queue [m]", ".0f"), ("min_ttc_s", "smallest TTC [s]", ".2f"),
+         ("conflicts", "conflicts below 1.5 s", ".0f"), ("collisions", "collisions", ".1f"),
+         ("fuel_g_per_vkm", "fuel [g/veh-km]", ".1f"), ("co2_g_per_vkm", "CO2 [g/veh-km]", ".0f")]
+
+
+def _f(v, fmt: str) -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+
+def _with_interval(row, m: str) -> str:
+    lo, hi = row[f"{m}_low"], row[f"{m}_high"]
+    band = f" ({_f(lo, ',.0f')}-{_f(hi, ',.0f')})" if not math.isnan(lo) else ""
+    return f"{_f(row[m], ',.0f')}{band}"
+
+
+def capacity_table(points: pd.DataFrame) -> str:
+    """The queue discharge and breakdown flow per controller and share, with their 95 % intervals."""
+    lines = ["| controller | share | seeds | queue discharge [veh/h/lane] (95 % interval) "
+             "| breakdown flow [veh/h/lane] (95 % interval) |", "|---|---|---|---|---|"]
+    for _, r in points.iterrows():
+        lines.append(f"| {r['controller']} | {r['share']:.1f} | {int(r['seeds'])} | "
+                     f"{_with_interval(r, 'discharge_vphpl')} | {_with_interval(r, 'breakdown_vphpl')} |")
+    return "\n".join(lines) + "\n"
+
+
+def measures_table(points: pd.DataFrame) -> str:
+    """The other measures' means over the seeds."""
+    lines = ["| controller | share | " + " | ".join(name for _, name, _ in OTHER) + " |",
+             "|---|---|" + "---|" * len(OTHER)]
+    for _, r in points.iterrows():
+        lines.append(f"| {r['controller']} | {r['share']:.1f} | " + " | ".join(_f(r[m], fmt) for m, _, fmt in OTHER)
+                     + " |")
+    return "\n".join(lines) + "\n"
+
+
+def cost_table(study: dict, cases: pd.DataFrame) -> str:
+    """How long the study took, on how many workers, and the efficiency."""
+    rows = [("cases", f"{study['cases']}"), ("failed", f"{study['failed']}"), ("workers", f"{study['workers']}"),
+            ("wall time [h]", f"{study['wall_s'] / 3600:.2f}"),
+            ("CPU time of the cases [h]", f"{study['cpu_s'] / 3600:.2f}"),
+            ("CPU time of one case, median [s]", f"{cases['cpu_s'].median():.0f}"),
+            ("efficiency: CPU / (workers x wall)", _f(study.get("efficiency"), ".2f"))]
+    return "| | |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
+
+
+def calibration_table(frame: pd.DataFrame) -> str:
+    """The calibration's points: the vType attributes, the queue discharge and whether it lies in the band."""
+    names = [c for c in frame.columns if c not in ("point", "vtype", "seeds", "discharge_vphpl", "discharge_vphpl_low",
+                                                   "discharge_vphpl_high", "breakdown_vphpl", "in_band",
+                                                   "distance_vphpl")]
+    lines = ["| drivers | " + " | ".join(names) + " | seeds | queue discharge [veh/h/lane] (95 % interval) "
+             "| in 1,072-1,500 |", "|---|" + "---|" * len(names) + "---|---|---|"]
+    for _, r in frame.iterrows():
+        attrs = " | ".join("SUMO's default" if pd.isna(r[n]) else f"{r[n]:g}" for n in names)
+        lines.append(f"| {r['vtype']} | {attrs} | {int(r['seeds'])} | {_with_interval(r, 'discharge_vphpl')} | "
+                     f"{'yes' if r['in_band'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def keys_table() -> str:
+    """Every key of a study file, from the schema: table, key, default, unit, meaning."""
+    lines = ["| table | key | default | unit | meaning |", "|---|---|---|---|---|"]
+    for name, table in (("base", BaseTable), ("demand", DemandTable), ("study", StudyTable),
+                        ("measures", MeasuresTable), ("calibrate", CalibrateTable)):
+        for key, spec in keys_of(table).items():
+            d = spec.key.default
+            default = "required" if repr(d) == "REQUIRED" else ("-" if d is None else f"`{d!r}`".replace("|", "/"))
+            lines.append(f"| `[{name}]` | `{key}` | {default} | {spec.key.unit} | {spec.key.doc} |")
+    return "\n".join(lines) + "\n"
+
+
+#: The published anchors and where each comes from (the numbers are report.capacity.ANCHORS).
+SOURCES = {
+    "hcm": "HCM 2010, Exhibit 10-14: short-term work zones; the HCM's work-zone capacity is the mean "
+           "queue-discharge rate",
+    "field": "Bham and Khazraee (2011), Missouri: queue discharge 1,072; Dixon et al. (1996), TRR 1529, heavy "
+             "work 2 to 1, urban: about 1,500 (rural about 1,200)",
+    "liu": "Liu et al. (2018), Transportation Research Part C 95: CACC lane capacity at market shares "
+           "0, 0.5 and 1, an open motorway (no work zone)",
+}
+
+
+def anchors_table() -> str:
+    """The anchors drawn on the main figure, from the code."""
+    from sumo_platoon.report.capacity import ANCHORS
+
+    hcm = ", ".join(f"{b} to {i} lanes: {q:,.0f}" for (b, i), q in ANCHORS["hcm"].items())
+    lo, hi = ANCHORS["field"]
+    liu = ", ".join(f"share {s:g}: {q:,.0f}" for s, q in ANCHORS["liu"])
+    rows = [("HCM 2010", hcm, SOURCES["hcm"]), ("field range", f"{lo:,.0f}-{hi:,.0f}", SOURCES["field"]),
+            ("Liu et al. 2018", liu, SOURCES["liu"]),
+            ("the paper's 1/T", "3,600/T per lane: 3,600 at T = 1 s", "the paper's steady state, q = 1/T")]
+    return "| anchor | veh/h/lane | source |\n|---|---|---|\n" + "".join(f"| {a} | {b} | {c} |\n" for a, b, c in rows)
+
+
+def _sh(*args) -> None:
+    print("$", " ".join(map(str, args)), flush=True)
+    subprocess.run([sys.executable, "-m", "sumo_platoon", *map(str, args)], cwd=ROOT, check=False)
+
+
+def run_studies(scheduler: str | None, workers: int) -> None:
+    where = ["--scheduler", scheduler] if scheduler else ["--workers", str(workers)]
+    _sh("calibrate", CALIBRATION[1], "--out", RUNS / f"calibrate_{CALIBRATION[0]}", "--workers", workers,
+        "--no-progress")
+    for tag, study in STUDIES.items():
+        _sh("capacity", study, "--out", RUNS / f"capacity_{tag}", *where, "--no-progress")
+
+
+def write_docs() -> list[Path]:
+    written = []
+
+    def put(name: str, text: str) -> None:
+        (GENERATED / name).write_text(text, encoding="utf-8")
+        written.append(GENERATED / name)
+
+    put("capacity-keys.md", keys_table())
+    put("capacity-anchors.md", anchors_table())
+    for tag in STUDIES:
+        folder = RUNS / f"capacity_{tag}"
+        if not (folder / "capacity.csv").is_file():
+            print(f"{folder}: no study here; run: python tools/capacity_docs.py --run", file=sys.stderr)
+            continue
+        points = pd.read_csv(folder / "capacity.csv")
+        put(f"capacity-{tag}.md", capacity_table(points))
+        put(f"capacity-{tag}-measures.md", measures_table(points))
+        put(f"capacity-{tag}-cost.md", cost_table(json.loads((folder / "study.json").read_text()),
+                                                  pd.read_csv(folder / "cases.csv")))
+        if (folder / "capacity.png").is_file():
+            shutil.copyfile(folder / "capacity.png", IMG / f"capacity-{tag}.png")
+            written.append(IMG / f"capacity-{tag}.png")
+    calibration = RUNS / f"calibrate_{CALIBRATION[0]}" / "calibration.csv"
+    if calibration.is_file():
+        put("capacity-calibration.md", calibration_table(pd.read_csv(calibration)))
+    return written
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", action="store_true", help="run the calibration and the studies first")
+    ap.add_argument("--scheduler", help="run the studies on this Dask scheduler")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    if args.run:
+        run_studies(args.scheduler, args.workers)
+    for path in write_docs():
+        print(f"wrote {path.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

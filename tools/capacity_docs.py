@@ -154,7 +154,10 @@ def write_docs() -> list[Path]:
     for tag in STUDIES:
         folder = RUNS / f"capacity_{tag}"
         if not (folder / "capacity.csv").is_file():
-            print(f"{folder}: no study here; run: python tools/capacity_docs.py --run", file=sys.stderr)
+            note = f"*Not run yet: `python tools/capacity_docs.py --run` runs {STUDIES[tag]}.*\n"
+            for name in (f"capacity-{tag}.md", f"capacity-{tag}-measures.md", f"capacity-{tag}-cost.md"):
+                if not (GENERATED / name).is_file():
+                    put(name, note)
             continue
         points = pd.read_csv(folder / "capacity.csv")
         put(f"capacity-{tag}.md", capacity_table(points))

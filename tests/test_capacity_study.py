@@ -84,3 +84,28 @@ def test_init_refuses_a_road_that_is_no_lane_drop(tmp_path, capsys):
     _one_error(capsys, "three sections")
     with pytest.raises(ValueError, match="taper"):
         lane_drop_files(LaneDropRoad(taper_length=-1.0))
+
+
+def test_calibration_points_are_sumo_defaults_then_every_grid_combination(tmp_path):
+    from sumo_platoon.experiments.calibrate import best_point, calibration_frame, grid_points, human_table
+
+    path = write_study(tmp_path / "road", extra="\n[calibrate]\ntarget = 1400.0\n\n[calibrate.grid]\n"
+                                                "tau = [1.0, 1.5]\nactionStepLength = [0.5]\n")
+    study = load_study(path)
+    points = grid_points(study)
+    # SUMO's defaults first; then [human] (actionStepLength 1.0) overridden by each combination of the grid
+    assert points == [{}, {"actionStepLength": 0.5, "tau": 1.0}, {"actionStepLength": 0.5, "tau": 1.5}]
+
+    def rec(point, seed, q):
+        return {"point": point, "seed": seed, "status": "completed", "measures": {"discharge_vphpl": q}}
+
+    records = [rec(0, 1, 2400.0), rec(0, 2, 2500.0), rec(1, 1, 1500.0), rec(1, 2, 1600.0), rec(2, 1, 1300.0),
+               rec(2, 2, 1420.0), {"point": 2, "seed": 3, "status": "failed", "measures": {}}]
+    frame = calibration_frame(records, points, study)
+    assert list(frame["discharge_vphpl"]) == [2450.0, 1550.0, 1360.0] and list(frame["seeds"]) == [2, 2, 2]
+    # in 1,072-1,500: only the last point; it is 40 veh/h/lane from the target
+    assert list(frame["in_band"]) == [False, False, True] and frame["distance_vphpl"][2] == pytest.approx(40.0)
+    best = best_point(frame)
+    assert int(best["point"]) == 2
+    assert human_table(best, ["actionStepLength", "tau"]) == "[human]\nactionStepLength = 0.5\ntau = 1.5"
+    assert best_point(frame[frame["point"] < 2]) is None

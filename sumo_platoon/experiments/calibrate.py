@@ -72,8 +72,10 @@ def human_table(row: pd.Series, names) -> str:
     lines = ["[human]"]
     for n in names:
         v = row.get(n)
+        if hasattr(v, "item"):   # a numpy scalar of the frame
+            v = v.item()
         if v is not None and not (isinstance(v, float) and math.isnan(v)):
-            lines.append(f"{n} = {v!r}" if not isinstance(v, str) else f'{n} = "{v}"')
+            lines.append(f'{n} = "{v}"' if isinstance(v, str) else f"{n} = {v!r}")
     return "\n".join(lines)
 
 

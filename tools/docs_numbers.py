@@ -422,6 +422,14 @@ def part_report(ctx: Ctx) -> None:
           f"{cmp_cpu:.1f} s of CPU time; the run page of scenario 1 is {run_mb:.2f} MB ({run_cpu:.1f} s).")
 
 
+def part_capacity(ctx: Ctx) -> None:
+    """Work-zone capacity: the calibration, the 2-to-1 and 3-to-2 studies (hours on 2 cores; finished cases
+    in runs/capacity_* are kept), the issue's plain-SUMO lane drop again."""
+    workers = ["--workers", str(ctx.workers or 2)]
+    ctx.sh("tools/capacity_docs.py", "--run", *workers)
+    ctx.sh("tools/capacity_why.py", "--out", ctx.runs / "capacity_why", "--docs", *workers)
+
+
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
@@ -444,6 +452,7 @@ PARTS = {
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),
+    "capacity": (part_capacity, ["capacity-*.md", "img/capacity-*.png"]),
 }
 
 

@@ -109,3 +109,28 @@ def test_calibration_points_are_sumo_defaults_then_every_grid_combination(tmp_pa
     assert int(best["point"]) == 2
     assert human_table(best, ["actionStepLength", "tau"]) == "[human]\nactionStepLength = 0.5\ntau = 1.5"
     assert best_point(frame[frame["point"] < 2]) is None
+
+
+def test_a_sumocfg_base_lends_its_network_and_additional_files(tmp_path):
+    from sumo_platoon.experiments.capacity import case_specs
+    from sumo_platoon.sumo.network import build_network
+
+    road = write_study(tmp_path / "road")
+    (tmp_path / "cfg").mkdir()
+    net = build_network(road.parent / "road.nod.xml", road.parent / "road.edg.xml", tmp_path / "cfg" / "my.net.xml")
+    (tmp_path / "cfg" / "signs.add.xml").write_text('<additional>\n  <variableSpeedSign id="vss" lanes="zone_0">\n'
+                                                    '    <step time="0" speed="20"/>\n  </variableSpeedSign>\n'
+                                                    '</additional>\n')
+    (tmp_path / "cfg" / "my.sumocfg").write_text(
+        '<configuration><input><net-file value="my.net.xml"/><route-files value="gone.rou.xml"/>'
+        '<additional-files value="signs.add.xml"/></input></configuration>\n')
+    study = road.read_text().replace('nodes = "road.nod.xml"\nedges = "road.edg.xml"',
+                                     'sumocfg = "../cfg/my.sumocfg"')
+    (road.parent / "cfg_study.toml").write_text(study)
+    plan = plan_study(load_study(road.parent / "cfg_study.toml"))
+    assert plan.closure.closure == "zone" and plan.net_xml == net.read_bytes()
+    spec = case_specs(plan, tmp_path / "out")[0]
+    # the config's additional file goes with every case, its routes do not: the study's demand replaces them
+    assert spec["copy"]["base_0.add.xml"] == str(tmp_path / "cfg" / "signs.add.xml")
+    assert '<additional-files value="detectors.add.xml,base_0.add.xml"/>' in spec["files"]["case.sumocfg"]
+    assert "gone.rou.xml" not in spec["files"]["case.sumocfg"]

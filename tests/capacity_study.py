@@ -8,14 +8,14 @@ from sumo_platoon.scenario.lane_drop import LaneDropRoad, lane_drop_files
 #: A short 2 -> 1 lane drop: 1.2 km of approach, a 100 m taper, 400 m of zone, 200 m of exit.
 SHORT_ROAD = LaneDropRoad(2, 1, approach_length=1200.0, taper_length=100.0, zone_length=400.0, exit_length=200.0)
 
-#: Ten minutes: the demand rises above the closure's capacity in 3 and stays there; drivers who decide every
+#: Eight minutes: the demand rises above the closure's capacity in 2.5 and stays there; drivers who decide every
 #: second (a queue forms at every seed).
 STUDY = """[base]
 nodes = "road.nod.xml"
 edges = "road.edg.xml"
 
 [demand]
-times = [0.0, 180.0, 600.0]
+times = [0.0, 150.0, 480.0]
 flows = [1200.0, 3200.0, 3200.0]
 
 [study]

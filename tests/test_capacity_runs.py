@@ -76,7 +76,7 @@ def test_every_case_is_measured_and_each_point_is_the_mean_over_its_seeds(local_
 @pytest.mark.slow
 def test_plain_sumo_replays_a_case_from_its_folder(local_study, tmp_path):
     _, out = local_study
-    case = out / "cases" / "cacc-1.00-seed2"
+    case = out / "cases" / "human-0.00-seed2"
     replay = tmp_path / "replay"
     shutil.copytree(case, replay, ignore=shutil.ignore_patterns("e1.xml", "e2.xml", "tripinfo.xml", "ssm.xml"))
     subprocess.run([sumo_binary("sumo"), "-c", "case.sumocfg"], cwd=replay, check=True, capture_output=True)
@@ -151,8 +151,8 @@ def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_s
         found: list = []
         wait_until(lambda: found.extend(_sumo_below([p.pid for p in procs[1:]])) or found, cmd, 180,
                    "a case to start on a worker")
-        time.sleep(1.0)   # mid-case
         worker, sumo = found[0]
+        os.kill(sumo, signal.SIGSTOP)   # held mid-case, so that it cannot finish before its worker dies
         case = Path(f"/proc/{sumo}/cwd").resolve().name   # .NAME.try-XXXX
         os.kill(worker, signal.SIGKILL)
         _, err = cmd.communicate(timeout=600)

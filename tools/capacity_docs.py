@@ -70,13 +70,17 @@ def measures_table(points: pd.DataFrame) -> str:
 
 
 def cost_table(study: dict, cases: pd.DataFrame) -> str:
-    """How long the study took, on how many workers, and the efficiency."""
-    rows = [("cases", f"{study['cases']}"), ("failed", f"{study['failed']}"), ("workers", f"{study['workers']}"),
-            ("wall time [h]", f"{study['wall_s'] / 3600:.2f}"),
-            ("CPU time of the cases [h]", f"{study['cpu_s'] / 3600:.2f}"),
-            ("CPU time of one case, median [s]", f"{cases['cpu_s'].median():.0f}"),
-            ("efficiency: CPU / (workers x wall)", _f(study.get("efficiency"), ".2f"))]
-    return "| | |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
+    """How long the study took, on how many workers, and the efficiency: one row per run of the command."""
+    sessions = study.get("sessions") or [study]
+    lines = ["| run of the command | cases run | workers | wall time [h] | CPU time of its cases [h] "
+             "| efficiency: CPU / (workers x wall) | the machine's load, 15 min |", "|---|---|---|---|---|---|---|"]
+    for k, ses in enumerate(sessions, 1):
+        lines.append(f"| {k} | {ses.get('ran', '-')} | {ses['workers']} | {ses['wall_s'] / 3600:.2f} | "
+                     f"{ses['cpu_s'] / 3600:.2f} | {_f(ses.get('efficiency'), '.2f')} | "
+                     f"{_f(ses.get('load_average_15min'), '.1f')} |")
+    lines += ["", f"{study['cases']} cases, {study['failed']} failed; the median case took "
+                  f"{cases['cpu_s'].median():.0f} s of CPU time."]
+    return "\n".join(lines) + "\n"
 
 
 def calibration_table(frame: pd.DataFrame) -> str:

@@ -375,8 +375,8 @@ class StudyTables:
         self.skipped, self.interrupted, self.t0, self.workers = 0, "", wallclock.perf_counter(), 1
         self.count_workers = lambda: 1   # the workers (Dask: the cluster's threads, the most seen)
         self.kept: set[str] = set()   # cases finished before this run: their CPU time is not this run's
+        self.earlier: list[dict] = []  # the sessions of earlier runs of the study (study.json)
         self.closure = specs[0]["closure"] if specs else {"closure": "", "lanes_before": 0, "lanes_in": 0}
-        self.automated = any(controller_kind(c) == "automation" for c in study.study.controllers)
 
     def add(self, record: dict) -> None:
         self.records[record["case"]] = record
@@ -392,18 +392,39 @@ class StudyTables:
         frames = self.tables(records)
         for name, frame in frames.items():
             write_csv(self.out_dir / name, frame)
-        wall = wallclock.perf_counter() - self.t0
-        self.workers = max(self.workers, self.count_workers())
-        ran = [r for r in records if r.get("case") not in self.kept]
-        cpu = sum(r.get("cpu_s") or 0.0 for r in ran)
+        session = self.session()
         write_json(self.out_dir / STUDY_JSON, {
             "study_file": str(self.study.source), "cases": len(self.specs), "done": self.bar.done,
             "running": self.bar.running, "left": self.bar.left, "failed": self.bar.failed, "skipped": self.skipped,
-            "interrupted": self.interrupted, "workers": self.workers, "wall_s": wall, "cpu_s": cpu,
-            "efficiency": cpu / (self.workers * wall) if ran and wall > 0 else None,
+            "interrupted": self.interrupted, **session, "sessions": self.earlier + ([session] if session["ran"]
+                                                                                   else []),
             "closure": {k: self.closure[k] for k in ("closure", "lanes_before", "lanes_in")},
-            "paper_time_headway": self.study.paper.get("time_headway", 1.0) if self.automated else None})
+            # the paper's 1/T is drawn on the figure: the [paper] table's T, the paper's 1 s without one
+            "paper_time_headway": self.study.paper.get("time_headway", 1.0)})
         return frames
+
+    def session(self) -> dict:
+        """This run of the command: the cases it ran, on how many workers, its wall and CPU time, the efficiency
+        (the CPU time of its cases over workers x wall time)."""
+        wall = wallclock.perf_counter() - self.t0
+        self.workers = max(self.workers, self.count_workers())
+        ran = [r for r in self.records.values() if r.get("case") not in self.kept]
+        cpu = sum(r.get("cpu_s") or 0.0 for r in ran)
+        load = os.getloadavg()[2] if hasattr(os, "getloadavg") else None   # the machine's other work shows here
+        return {"ran": len(ran), "workers": self.workers, "wall_s": wall, "cpu_s": cpu,
+                "efficiency": cpu / (self.workers * wall) if ran and wall > 0 else None, "load_average_15min": load}
+
+    def read_earlier(self) -> None:
+        """The sessions an earlier run of the study recorded (one without them: its own figures, if it ran any)."""
+        try:
+            old = json.loads((self.out_dir / STUDY_JSON).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return
+        sessions = old.get("sessions")
+        if sessions is None and old.get("cpu_s"):
+            sessions = [{"ran": old.get("done", 0) - old.get("skipped", 0), "workers": old.get("workers"),
+                         "wall_s": old.get("wall_s"), "cpu_s": old.get("cpu_s"), "efficiency": old.get("efficiency")}]
+        self.earlier = list(sessions or [])
 
 
 # --- the command ---------------------------------------------------------------------------------
@@ -432,6 +453,7 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
         shutil.copyfile(plan.study.source, out_dir / INPUTS / plan.study.source.name)
         bar = CaseProgress(len(specs), progress, label="capacity")
         tables = StudyTables(out_dir, plan.study, specs, bar, frames)
+        tables.read_earlier()
         local = workers or os.cpu_count() or 1
         tables.count_workers = (lambda: _cluster_threads(client)) if client is not None else (lambda: local)
         todo = []

@@ -46,7 +46,7 @@ from ..scenario.study import HUMAN, MeasuresTable, Study, controller_kind, load_
 from ..scenario.sumocfg import SumoConfigError, read_sumocfg
 from ..sumo.capacity_inputs import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, Closure, ClosureError,
                                     Mix, check_demand, controller_vtype, demand_xml, detectors_xml, find_closure,
-                                    place_detectors, read_network, sumocfg_xml)
+                                    place_detectors, read_network, sumocfg_xml, vtype_id)
 from ..sumo.capacity_outputs import case_measures
 from ..sumo.child import ChildProcesses
 from ..sumo.network import NetworkError, build_network, sumo_binary, tool_errors
@@ -68,12 +68,13 @@ def automation_runner():
     It is called as ``runner(spec, folder, children) -> (exit status, CPU seconds)`` with the case's spec
     (``spec["controller"]`` is ``"paper"`` or ``"package.module:function"``, ``spec["share"]``,
     ``spec["seed"]``, ``spec["paper"]`` the study's ``[paper]`` options) in a folder that already holds
-    the case's SUMO inputs (``case.sumocfg`` with the human vType and the demand, the detectors).  It
-    must leave SUMO's outputs (the files ``case.sumocfg`` names) in that folder, for
-    :func:`sumo_platoon.sumo.capacity_outputs.case_measures`: for example by writing a scenario whose
-    ``[network] sumocfg`` is ``case.sumocfg`` and whose ``[automation]`` table (issue 22) says
-    ``share = spec["share"]``, ``seed = spec["seed"]`` and the law's options, and running it with
-    ``sumo-platoon run`` through :func:`run_command`.
+    the case's SUMO inputs: ``case.sumocfg``, the detectors, and the demand, in which the share of
+    vehicles to automate already has its own vType (``spec["vtype_id"]``, in a ``vTypeDistribution``
+    with the human drivers').  It must leave SUMO's outputs (the files ``case.sumocfg`` names) in that
+    folder, for :func:`sumo_platoon.sumo.capacity_outputs.case_measures`: for example by writing a
+    scenario whose ``[network] sumocfg`` is ``case.sumocfg`` and whose ``[automation]`` table (issue 22)
+    takes over the vehicles of that vType (``vtypes = [spec["vtype_id"]]``) with the law's options, and
+    running it with ``sumo-platoon run`` through :func:`run_command`.
 
     Until ``[automation]`` exists this returns None, and a study that names ``paper`` or a user's
     law is refused before anything runs.
@@ -206,7 +207,7 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
                     "kind": kind, "out_dir": str(out_dir / "cases" / name), "files": files,
                     "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
                     "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
-                    "vtype": human if controller == HUMAN else mix.vtype}
+                    "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller)}
             # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
             ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "paper")}
             spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]

@@ -227,14 +227,20 @@ class Mix:
     share: float = 0.0
 
 
+def vtype_id(controller: str) -> str:
+    """The vType id of a controller's vehicles: its name, a user's law ``pkg.mod:fn`` as ``pkg.mod-fn``."""
+    return controller.replace(":", "-")
+
+
 def vtypes_xml(mix: Mix) -> tuple[list[str], str]:
     """The vType lines and the type id the flows use."""
     if mix.controller == HUMAN or mix.share <= 0.0:
         return [_vtype(HUMAN, mix.human)], HUMAN
+    vid = vtype_id(mix.controller)
     if mix.share >= 1.0:
-        return [_vtype(mix.controller, mix.vtype)], mix.controller
+        return [_vtype(vid, mix.vtype)], vid
     lines = ['  <vTypeDistribution id="mix">', _vtype(HUMAN, mix.human, 1.0 - mix.share, "    "),
-             _vtype(mix.controller, mix.vtype, mix.share, "    "), "  </vTypeDistribution>"]
+             _vtype(vid, mix.vtype, mix.share, "    "), "  </vTypeDistribution>"]
     return lines, "mix"
 
 

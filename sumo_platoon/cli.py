@@ -393,7 +393,7 @@ def cmd_calibrate(args) -> int:
 
 #: The columns of calibration.csv that are not vType attributes.
 CALIBRATION_COLUMNS = ("point", "vtype", "seeds", "discharge_vphpl", "discharge_vphpl_low", "discharge_vphpl_high",
-                       "breakdown_vphpl", "in_band", "distance_vphpl")
+                       "breakdown_vphpl", "in_band", "interval_in_band", "distance_vphpl")
 
 
 def add_calibrate_parser(sub) -> None:

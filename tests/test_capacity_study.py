@@ -134,3 +134,18 @@ def test_a_sumocfg_base_lends_its_network_and_additional_files(tmp_path):
     assert spec["copy"]["base_0.add.xml"] == str(tmp_path / "cfg" / "signs.add.xml")
     assert '<additional-files value="detectors.add.xml,base_0.add.xml"/>' in spec["files"]["case.sumocfg"]
     assert "gone.rou.xml" not in spec["files"]["case.sumocfg"]
+
+
+def test_calibration_prefers_a_point_whose_whole_interval_lies_in_the_band(tmp_path):
+    from sumo_platoon.experiments.calibrate import best_point, calibration_frame
+
+    study = load_study(write_study(tmp_path / "road"))
+    points = [{}, {"tau": 1.2}, {"tau": 1.4}]
+    records = [{"point": j, "seed": k, "status": "completed", "measures": {"discharge_vphpl": q}}
+               for j, values in ((0, (2400, 2450, 2500)), (1, (1440, 1450, 1460)), (2, (1000, 1400, 1800)))
+               for k, q in enumerate(values)]
+    frame = calibration_frame(records, points, study)
+    # point 2's mean is the target itself, but its interval (t(0.975, 2) = 4.30 times 400/sqrt(3)) is
+    # 1400 +- 994; point 1's is 1450 +- 24.8, inside 1,072-1,500: point 1
+    assert list(frame["interval_in_band"]) == [False, True, False] and list(frame["in_band"]) == [False, True, True]
+    assert int(best_point(frame)["point"]) == 1

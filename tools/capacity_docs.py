@@ -85,15 +85,15 @@ def cost_table(study: dict, cases: pd.DataFrame) -> str:
 
 def calibration_table(frame: pd.DataFrame) -> str:
     """The calibration's points: the vType attributes, the queue discharge and whether it lies in the band."""
-    names = [c for c in frame.columns if c not in ("point", "vtype", "seeds", "discharge_vphpl", "discharge_vphpl_low",
-                                                   "discharge_vphpl_high", "breakdown_vphpl", "in_band",
-                                                   "distance_vphpl")]
+    from sumo_platoon.cli import CALIBRATION_COLUMNS
+
+    names = [c for c in frame.columns if c not in CALIBRATION_COLUMNS]
     lines = ["| drivers | " + " | ".join(names) + " | seeds | queue discharge [veh/h/lane] (95 % interval) "
-             "| in 1,072-1,500 |", "|---|" + "---|" * len(names) + "---|---|---|"]
+             "| mean in 1,072-1,500 | interval in it |", "|---|" + "---|" * len(names) + "---|---|---|---|"]
     for _, r in frame.iterrows():
         attrs = " | ".join("SUMO's default" if pd.isna(r[n]) else f"{r[n]:g}" for n in names)
         lines.append(f"| {r['vtype']} | {attrs} | {int(r['seeds'])} | {_with_interval(r, 'discharge_vphpl')} | "
-                     f"{'yes' if r['in_band'] else 'no'} |")
+                     f"{'yes' if r['in_band'] else 'no'} | {'yes' if r['interval_in_band'] else 'no'} |")
     return "\n".join(lines) + "\n"
 
 

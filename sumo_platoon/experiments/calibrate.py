@@ -8,10 +8,11 @@ point of ``[calibrate.grid]`` (vType attributes, each a list: every
 combination, on top of the study's ``[human]``) and for SUMO's defaults, with
 ``[calibrate] seeds`` seeds each, through the same executor as the study.
 ``calibration.csv`` has one row per point: its attributes, the queue
-discharge's mean and interval, the breakdown flow, whether the discharge
-lies in ``[calibrate] band`` and how far it is from ``target``.  The point in
-the band nearest the target is printed as a ``[human]`` table to paste into
-the study.  The SSM device and the emission meandata are off here: only the
+discharge's mean and interval, the breakdown flow, whether the mean and the
+whole interval lie in ``[calibrate] band`` and how far the mean is from
+``target``.  The point nearest the target among those whose interval lies
+in the band (else whose mean does) is printed as a ``[human]`` table to paste
+into the study.  The SSM device and the emission meandata are off here: only the
 discharge counts.
 """
 from __future__ import annotations
@@ -56,15 +57,21 @@ def calibration_frame(records: list[dict], points: list[dict], study: Study) -> 
         row |= {"seeds": d.n, "discharge_vphpl": d.mean, "discharge_vphpl_low": d.low,
                 "discharge_vphpl_high": d.high, "breakdown_vphpl": b.mean,
                 "in_band": bool(c.band[0] <= d.mean <= c.band[1]) if math.isfinite(d.mean) else False,
+                "interval_in_band": bool(c.band[0] <= d.low and d.high <= c.band[1]) if math.isfinite(d.low)
+                else False,
                 "distance_vphpl": abs(d.mean - c.target) if math.isfinite(d.mean) else math.nan}
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def best_point(frame: pd.DataFrame) -> pd.Series | None:
-    """The grid point in the band nearest the target (None: no point is in the band)."""
-    ok = frame[frame["in_band"] & (frame["vtype"] != DEFAULTS)]
-    return None if ok.empty else ok.loc[ok["distance_vphpl"].idxmin()]
+    """The grid point nearest the target among those whose whole interval lies in the band, else among those
+    whose mean does (None: no point's mean is in the band)."""
+    grid = frame[frame["vtype"] != DEFAULTS]
+    for ok in (grid[grid["interval_in_band"]], grid[grid["in_band"]]):
+        if not ok.empty:
+            return ok.loc[ok["distance_vphpl"].idxmin()]
+    return None
 
 
 def human_table(row: pd.Series, names) -> str:

@@ -434,8 +434,11 @@ DASK_POLL_S = 2.0
 
 
 def _running_on_dask(client, keys: set) -> int:
+    """The cases running on the cluster: those it gave a worker, at most one per worker thread (the others
+    wait in the worker's queue); -1 when the scheduler does not answer."""
     try:
-        return sum(len(keys.intersection(v)) for v in client.processing().values())
+        given = sum(len(keys.intersection(v)) for v in client.processing().values())
+        return min(given, sum(client.nthreads().values()))
     except Exception:  # the scheduler is busy or gone: the count waits for the next poll
         return -1
 

@@ -7,16 +7,16 @@ The layers, each depending only on those above it:
 - :mod:`sumo_platoon.scenario`     the scenario schema and its typed, frozen objects
 - :mod:`sumo_platoon.analysis`     metrics, comparison metrics, string stability, the steady-state check (pure)
 - :mod:`sumo_platoon.io`           run-folder files: atomic writes, trajectories, progress bars
-- :mod:`sumo_platoon.sumo`         the kernel (the only module importing libsumo/traci), the controller, the run loop
+- :mod:`sumo_platoon.sumo`         the kernel (the only module importing libsumo/traci), the stepper, the run
 - :mod:`sumo_platoon.experiments`  comparisons of models and parameter sweeps
 - :mod:`sumo_platoon.cli`          the ``sumo-platoon`` command
 
 The public API is importable from here and loaded on first use, so that
 ``import sumo_platoon`` stays cheap:
 
-- :func:`attach_platoon`, :func:`write_platoon_routes`, :func:`run_scenario`, :func:`load_scenario`,
-  :func:`switched_feedback`, :class:`SpeedProfile`, :class:`Scenario`,
-  :class:`ControlOptions`.
+- :func:`attach_platoon` (returns an :class:`AttachedPlatoon`), :func:`write_platoon_routes`,
+  :func:`run_scenario`, :class:`RunHook`, :class:`BranchColours`, :func:`load_scenario`,
+  :func:`switched_feedback`, :class:`SpeedProfile`, :class:`Scenario`, :class:`ControlOptions`.
 """
 from __future__ import annotations
 
@@ -28,6 +28,9 @@ __version__ = "0.2.0"
 _API = {
     "attach_platoon": "sumo_platoon.sumo.plugin",
     "write_platoon_routes": "sumo_platoon.sumo.plugin",
+    "AttachedPlatoon": "sumo_platoon.sumo.plugin",
+    "RunHook": "sumo_platoon.sumo.run.hooks",
+    "BranchColours": "sumo_platoon.sumo.run.gui",
     "run_scenario": "sumo_platoon.sumo.run",
     "load_scenario": "sumo_platoon.scenario.loader",
     "Scenario": "sumo_platoon.scenario.model",

@@ -91,7 +91,7 @@ def _f(v, digits):
 
 def gui_options(args):
     """The sumo-gui options of ``run`` (None: headless); ``--delay``, ``--gui-settings``, ``--gui-keep`` imply ``--gui``."""
-    from .sumo.gui import GuiOptions
+    from .sumo.run.gui import GuiOptions
 
     if not (args.gui or args.delay is not None or args.gui_settings or args.gui_keep):
         return None
@@ -104,7 +104,7 @@ def gui_options(args):
 
 def cmd_run(args) -> int:
     from .scenario import load_scenario
-    from .sumo.gui import display_problem
+    from .sumo.run.gui import display_problem
     from .sumo.run import run_scenario, run_succeeded
 
     out = out_folder(args.out)

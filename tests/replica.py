@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sumo_platoon.control import initial_state  # noqa: E402
-from sumo_platoon.sumo.controller import PlatoonController  # noqa: E402
+from sumo_platoon.sumo.plugin import AttachedPlatoon, drive_platoon  # noqa: E402
 
 
 class ReplicaError(RuntimeError):
@@ -28,7 +28,7 @@ class ReplicaError(RuntimeError):
 
 
 class ReplicaKernel:
-    """The kernel calls of :class:`~sumo_platoon.sumo.controller.PlatoonController`, with SUMO's update."""
+    """The kernel calls of the fleet (:class:`~sumo_platoon.sumo.step.fleet.Fleet`), with SUMO's update."""
 
     errors = (ReplicaError,)
 
@@ -90,12 +90,11 @@ def replica_platoon(profile, n: int, time_headway: float, dt: float, leader_posi
     x0, y0 = initial_state(profile, n, time_headway, leader_position, None, perturbations)
     ids = [f"p.{i + 1}" for i in range(n)]
     kernel = ReplicaKernel(ids, x0, y0, dt, ballistic, route_end)
-    ctl = PlatoonController(kernel, ids, profile, time_headway, dt, x0, 5.0, options=options,
-                            route_length=route_end)
+    ctl = drive_platoon(kernel, ids, profile, time_headway, dt, x0, 5.0, options=options, route_length=route_end)
     return kernel, ctl
 
 
-def drive(kernel: ReplicaKernel, ctl: PlatoonController, steps: int):
+def drive(kernel: ReplicaKernel, ctl: AttachedPlatoon, steps: int):
     """``steps`` steps of the controller and the replica; the states, in order."""
     states = []
     for _ in range(steps):
@@ -117,8 +116,8 @@ def run(sc) -> dict:
         pp = prepare(sc, Path(tmp)).platoons[0]
     dt = sc.simulation.step_length
     kernel = ReplicaKernel(pp.ids, pp.x0, pp.y0, dt, sc.simulation.integrator == "ballistic")
-    ctl = PlatoonController(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.x0,
-                            pp.config.vehicle_length, options=sc.control_options())
+    ctl = drive_platoon(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.x0, pp.config.vehicle_length,
+                        options=sc.control_options())
     states = drive(kernel, ctl, int(round(sc.simulation.end / dt)))
     h = np.concatenate([st.headway[1:] for st in states])
     return {"headway_min": float(h.min()), "headway_max": float(h.max()),

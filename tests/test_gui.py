@@ -12,7 +12,7 @@ import pytest
 
 from conftest import SHORT
 from sumo_platoon.control.law import CAPPED, LEADER, SPACING, SPEED, Feedback
-from sumo_platoon.sumo.gui import BRANCH_COLOURS, GuiOptions, display_codes, display_problem
+from sumo_platoon.sumo.run.gui import BRANCH_COLOURS, GuiOptions, display_codes, display_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))

@@ -9,7 +9,7 @@ import pytest
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import load_scenario
-from sumo_platoon.sumo.hooks import RunHook, default_hooks
+from sumo_platoon.sumo.run.hooks import RunHook, default_hooks
 from sumo_platoon.sumo.run import run_scenario
 from sumo_platoon.io.trajectories import read_trajectories
 

@@ -45,7 +45,7 @@ def test_a_default_run_imports_neither_pandas_nor_matplotlib(tmp_path):
 def test_lanes_from_the_route_are_the_lanes_sumo_reports(tmp_path, monkeypatch):
     """Across a bend, a branch and a lane drop: the log's edge and lane columns as if SUMO were asked for every row."""
     from sumo_platoon.cli import main
-    from sumo_platoon.sumo import lanes
+    from sumo_platoon.sumo.step import lanes
 
     args = ["run", str(DATA / "junction.toml"), "--no-progress"]
     assert main(args + ["--out", str(tmp_path / "route")]) == 0

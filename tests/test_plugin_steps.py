@@ -132,3 +132,69 @@ def test_members_on_different_lanes_are_refused_or_put_on_one(nets, tmp_path):
     finally:
         libsumo.close()
     assert abs(headway - 1.0).max() < 0.01     # on one lane, each member follows the one ahead: T again
+
+
+def test_a_users_script_steps_exactly_what_sumo_platoon_run_steps(tmp_path):
+    """The same network and route file, stepped by sumo-platoon run and by attach_platoon in a script: the
+    same trajectories, bit for bit (both step the one fleet)."""
+    import json
+
+    import libsumo
+
+    from conftest import SHORT
+    from sumo_platoon.cli import main
+    from sumo_platoon.io.trajectories import read_trajectories
+
+    run = tmp_path / "run"
+    perturbed = ["--set", "platoon.perturbations=[{vehicle = 3, dx = 5.0}]", "--set", "simulation.end=40.0"]
+    assert main(["run", str(SHORT), "--out", str(run), "--no-progress", *perturbed]) == 0
+    sc = json.loads((run / "scenario.json").read_text())
+    libsumo.start([sumo_binary("sumo"), "-n", str(run / "network.net.xml"), "-r", str(run / "platoon.rou.xml"),
+                   "--step-length", "0.1", "--no-step-log", "true", "--collision.action", "warn",
+                   "--collision.mingap-factor", "0"])
+    try:
+        libsumo.simulationStep()                  # SUMO inserts the platoon
+        ids = [f"{sc['platoon']['id']}.{i + 1}" for i in range(sc["platoon"]["vehicles"])]
+        platoon = attach_platoon(libsumo, ids, sc["platoon"]["time_headway"], ramp_length=sc["profile"]["ramp_length"])
+        rows = []
+        while libsumo.simulation.getTime() < sc["simulation"]["end"] - 0.05 and (st := platoon.step()) is not None:
+            rows += [(st.time, v, x, s, a) for v, x, s, a in zip(st.ids, st.x, st.speed, st.feedback.accel)]
+            libsumo.simulationStep()
+    finally:
+        libsumo.close()
+    theirs = read_trajectories(run, ["time", "vehicle", "x", "speed", "accel"])
+    assert len(rows) == len(theirs)
+    mine = list(zip(theirs["time"], theirs["vehicle"], theirs["x"], theirs["speed"], theirs["accel"]))
+    assert rows == mine
+
+
+def test_vehicles_join_and_leave_a_platoon_at_any_step(nets, tmp_path):
+    """A vehicle of SUMO's own taken over at the tail follows at T; a member released drives by SUMO again."""
+    import libsumo
+
+    routes = tmp_path / "p.rou.xml"
+    ids = write_platoon_routes(routes, nets["one"], ROUTE, 3, 1.0, 800.0, id="p")
+    # a vehicle of SUMO's own default type, 18 m behind the platoon's last member (T*v = 20 m)
+    text = routes.read_text().replace("</routes>", '    <vehicle id="late" depart="0" departPos="742" departSpeed="20" '
+                                      'departLane="0" insertionChecks="none"><route edges="up zone down"/></vehicle>\n</routes>')
+    routes.write_text(text)
+    start(libsumo, nets["one"], routes)
+    try:
+        assert "late" in libsumo.vehicle.getIDList()
+        platoon = attach_platoon(libsumo, ids, 1.0)
+        for k in range(400):
+            if k == 50:
+                platoon.join("late")
+            if k == 300:
+                platoon.release(["p.2"])
+            state = platoon.step()
+            if k == 299:
+                joined = state
+            libsumo.simulationStep()
+        released_mode = libsumo.vehicle.getSpeedMode("p.2")
+    finally:
+        libsumo.close()
+    assert joined.ids.tolist() == ["p.1", "p.2", "p.3", "late"]
+    assert abs(joined.headway[3] - 1.0) < 0.01          # the newcomer closed up to T behind p.3
+    assert state.ids.tolist() == ["p.1", "p.3", "late"] and released_mode == 31
+    assert platoon.lost == []

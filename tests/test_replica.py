@@ -11,7 +11,7 @@ import pytest
 
 from replica import ReplicaKernel, drive, replica_platoon
 from sumo_platoon.control import SPACING, SpeedProfile, delta
-from sumo_platoon.sumo.controller import PlatoonController
+from sumo_platoon.sumo.plugin import drive_platoon
 from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,8 +98,8 @@ def test_replica_reproduces_sumo(tmp_path):
     dt = sc.simulation.step_length
     kernel = ReplicaKernel(pp.ids, pp.depart_x, pp.y0, dt)
     kernel.dist[:] = pp.x0 - pp.depart_x
-    ctl = PlatoonController(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.depart_x,
-                            pp.config.vehicle_length)
+    ctl = drive_platoon(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.depart_x,
+                        pp.config.vehicle_length)
     states = drive(kernel, ctl, int(round(sc.simulation.end / dt)) - 1)
     mine = pd.concat(pd.DataFrame({"time": round(st.time + dt, 6), "vehicle": st.ids, "x": st.x, "speed": st.speed})
                      for st in states)

@@ -191,7 +191,7 @@ SLOW_OUTPUTS = """
 import sys, time
 from pathlib import Path
 from sumo_platoon.scenario import load_scenario
-from sumo_platoon.sumo.hooks import RunHook
+from sumo_platoon.sumo.run.hooks import RunHook
 from sumo_platoon.sumo.run import run_scenario, run_succeeded
 
 class Slow(RunHook):

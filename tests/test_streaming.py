@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.sumo import run as simulation
-from sumo_platoon.sumo.hooks import RunHook, default_hooks
+from sumo_platoon.sumo.run.hooks import RunHook, default_hooks
 from sumo_platoon.cli import main
 from sumo_platoon.io.trajectories import TrajectoryWriter, read_trajectories, trajectory_files
 from sumo_platoon.scenario import load_scenario

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sumo_platoon.control.law import MODE_NAMES  # noqa: E402
-from sumo_platoon.sumo.gui import BRANCH_COLOURS  # noqa: E402
+from sumo_platoon.sumo.run.gui import BRANCH_COLOURS  # noqa: E402
 
 WINDOW = (1200, 640)   # px
 

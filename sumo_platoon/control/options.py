@@ -6,7 +6,7 @@ and lag, and the sensor noise and delay.  A scenario builds them with
 :meth:`sumo_platoon.scenario.Scenario.control_options`; the paper's law alone
 is :meth:`ControlOptions.paper`.  :class:`Actuator` and :class:`Sensor` hold
 the state those models carry from one step to the next.
-:class:`~sumo_platoon.sumo.controller.PlatoonController` uses them when it
+:class:`~sumo_platoon.sumo.step.drivers.LawDriver` uses them when it
 computes and applies a command.
 """
 from __future__ import annotations
@@ -87,6 +87,17 @@ class ControlOptions:
     @property
     def actuates_exactly(self) -> bool:
         return not (np.isfinite(self.max_accel) or np.isfinite(self.max_decel) or self.lag > 0)
+
+    def resized(self, n: int) -> "ControlOptions":
+        """The same options for n vehicles: the per-vehicle settings of those beyond the old size are the last
+        vehicle's (a vehicle that joins at the tail drives like the one it follows)."""
+        from dataclasses import replace
+
+        def fit(a):
+            a = np.asarray(a)
+            return a[:n] if a.size >= n else np.concatenate((a, np.repeat(a[-1:], n - a.size)))
+
+        return replace(self, **{k: fit(getattr(self, k)) for k in LAW_KEYS})
 
     def spacing_offset(self, vehicle_length: float) -> float:
         """What the spacing error subtracts besides T*y: 0 (paper) or length + s0 [m]."""

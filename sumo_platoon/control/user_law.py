@@ -8,7 +8,7 @@
 arrays in, one entry per platoon member, leader first (``x_ahead``/``y_ahead`` NaN where nothing
 is ahead; the gains are arrays too), and the accelerations [m/s^2] and the active branch codes
 (:data:`~.law.SPEED`, :data:`~.law.SPACING`) out: a :class:`~.law.Feedback`, or any pair
-``(accel, mode)``.  The one :class:`~sumo_platoon.sumo.controller.PlatoonController` calls it
+``(accel, mode)``.  The one :class:`~sumo_platoon.sumo.step.drivers.LawDriver` calls it
 where it would call the paper's law; the errors it logs stay the paper's e1 and e2.
 
 A name that cannot be imported, or a function that does not take those arguments, is a scenario

@@ -12,7 +12,7 @@ A spec is a dict with:
   ``scenario_data``: a scenario as a dict (checked like a file), with ``source``
   naming it in messages;
 - ``out_dir``: the run folder;
-- ``hooks``: names of :data:`sumo_platoon.sumo.hooks.HOOKS` (omitted: the default hooks).
+- ``hooks``: names of :data:`sumo_platoon.sumo.run.hooks.HOOKS` (omitted: the default hooks).
 
 The result is ``{"status": ..., "reason": ..., "exit": ..., "error": ...}``:
 the run's status (``completed``, ``failed``, ``interrupted``) and reason;

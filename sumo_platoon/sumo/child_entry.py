@@ -11,7 +11,7 @@ from ..io.interrupts import as_interrupted, file_size_limit_as_error, signals_ra
 from ..io.transaction import RunFolderError
 from ..scenario import ScenarioError, load_scenario, validate
 from .child import result_path_of
-from .hooks import default_hooks, hooks_by_name
+from .run.hooks import default_hooks, hooks_by_name
 from .run import run_scenario, run_succeeded
 
 

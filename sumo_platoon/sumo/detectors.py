@@ -17,7 +17,7 @@ step), and every E2 gets two at its ends, from which
 :mod:`sumo_platoon.validation` finds the window in which the detector lies
 wholly inside the platoon.
 
-:class:`~sumo_platoon.sumo.hooks.DetectorHook` plugs all of this into a
+:class:`~sumo_platoon.sumo.run.hooks.DetectorHook` plugs all of this into a
 scenario run; :func:`validate_run` checks a run folder's readings against the
 steady state (:mod:`sumo_platoon.analysis.validation`).
 """

@@ -209,7 +209,6 @@ class Supervisor:
         if summary.get("status") in ("completed", "failed", "interrupted"):
             return summary
         run = self.run
-        run.steps = None   # how far the child got is not known here
         run.phase = self.phase if self.phase in ("insertion", "loop", "outputs") else "insertion"
         if self.killed or note.first is not None:
             stop = note.interrupted or Interrupted(signal.SIGTERM)
@@ -219,7 +218,7 @@ class Supervisor:
         else:
             run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"
                        + run.sumo_reasons(""))
-        summary = run.ending_summary()
+        summary = run.ending_summary(steps=None)   # how far the child got is not known here
         write_json(path, summary)
         return summary
 

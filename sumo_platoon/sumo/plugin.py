@@ -12,12 +12,14 @@
 
 ``docs/plugin-guide.md`` walks through it (every block there is run by a test).
 
-The platoon is a :class:`~sumo_platoon.sumo.controller.PlatoonController`,
-the same object ``sumo-platoon run`` steps: it knows who is ahead
-(``leader = "platoon"`` or ``"radar"``), watches the speed limits of its
-lanes (VSS, ``lane.setMaxSpeed``) and rebuilds v_d when they change, moves
-the whole platoon off a closed lane when asked to, and handles members that
-arrive or vanish inside ``step()``.  It touches only its members.
+:func:`attach_platoon` returns an :class:`AttachedPlatoon`: a thin handle on a
+:class:`~sumo_platoon.sumo.step.fleet.Fleet` of one platoon, the same stepper
+``sumo-platoon run`` steps.  It knows who is ahead (``leader = "platoon"`` or
+``"radar"``), watches the speed limits of its lanes (VSS, ``lane.setMaxSpeed``)
+and rebuilds v_d when they change, moves the whole platoon off a closed lane
+when asked to, and handles members that arrive or vanish inside ``step()``.
+Vehicles join it (:meth:`AttachedPlatoon.join`) and leave it
+(:meth:`AttachedPlatoon.release`) at any step.  It touches only its members.
 """
 from __future__ import annotations
 
@@ -29,11 +31,15 @@ import numpy as np
 from ..control.options import ControlOptions
 from ..control.user_law import LawError, UserLaw, import_law
 from ..scenario import PlatoonTable, ProfileTable, ScenarioError, check_table, validate
-from .controller import PlatoonController, paper_controller
 from .kernel import SumoError, SumoKernel
 from .network import Network, NetworkError, route_geometry
 from .prepare import prepare_platoon, speed_profile
 from .routes import write_routes
+from .step.drivers import Policy
+from .step.fleet import Fleet, Platoon
+from .step.road import Road
+from .step.setup import law_policy, make_platoon, make_road
+from .step.state import StepState
 
 #: The scenario keys :func:`attach_platoon` takes as keywords, by table.
 PLATOON_SETTINGS = ("leader", "sensor_range", "safety_decel", "change_lanes", "move_before", "move_decel", "lane")
@@ -57,9 +63,88 @@ def _settings(vehicles: int, time_headway: float, settings: dict) -> tuple[Plato
     return PlatoonTable(**pl), ProfileTable(**prof)
 
 
+class AttachedPlatoon:
+    """A platoon attached to a running simulation: its fleet of one, stepped by :meth:`step`.
+
+    ``step()`` returns the platoon's :class:`~sumo_platoon.sumo.step.state.StepState` (None once every
+    member has left); ``last_state`` is the last one.  ``members`` are the ids still driving, ``lost`` the
+    (time, id) of members that vanished before their route's end, ``outcome()`` what the platoon did besides
+    driving (limit changes, lane moves, capped steps, lost members, closures).
+    """
+
+    def __init__(self, kernel: SumoKernel, platoon: Platoon, step_length: float):
+        self.kernel = kernel
+        self.platoon = platoon
+        self.fleet = Fleet(kernel, [platoon], step_length)
+
+    def attach(self) -> None:
+        """Take the members over from SUMO (speed mode 0, no lane changes of SUMO's own)."""
+        self.fleet.attach()
+
+    def step(self) -> StepState | None:
+        """Members, read, road, law, actuator, caps, apply for the current SUMO time; None once empty."""
+        return self.fleet.step()
+
+    @property
+    def last_state(self) -> StepState | None:
+        return self.fleet.last_state
+
+    @property
+    def ids(self):
+        """Every member the platoon has had, in order."""
+        return self.platoon.ids
+
+    @property
+    def members(self):
+        """Ids still driving, leader first."""
+        return self.platoon.members
+
+    @property
+    def lost(self) -> list:
+        return self.platoon.lost
+
+    @property
+    def on_lost(self):
+        """``on_lost(vehicle_ids, time)``, called when members vanish before their route's end."""
+        return self.platoon.on_lost
+
+    @on_lost.setter
+    def on_lost(self, callback) -> None:
+        self.platoon.on_lost = callback
+
+    @property
+    def leader(self):
+        """Who each member follows (``PlatoonOrder``, or a ``Radar`` whose ``seen`` names what it saw)."""
+        return self.platoon.driver.leader
+
+    def outcome(self):
+        return self.platoon.outcome()
+
+    def listener(self):
+        """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the platoon after every
+        ``traci.simulationStep()``."""
+        return self.fleet.listener()
+
+    def join(self, vehicle: str) -> None:
+        """Take over a vehicle of the simulation at the platoon's tail (it must drive on the platoon's route)."""
+        vehicle = str(vehicle)
+        geometry = self.platoon.road.geometry
+        (lane,), (pos,) = self.kernel.lane_positions([vehicle])
+        edge = lane.rsplit("_", 1)[0]
+        if edge not in geometry.edges:
+            raise SumoError(f"vehicle '{vehicle}' is on '{lane}', not on the platoon's route")
+        dist, _ = self.kernel.read_motion([vehicle])
+        depart_x = geometry.start[geometry.edges.index(edge)] + pos - dist[0]
+        self.platoon.join(vehicle, depart_x, float(self.kernel.lengths([vehicle])[0]))
+
+    def release(self, vehicle_ids) -> None:
+        """Give vehicles back to SUMO's car-following model; they leave the platoon."""
+        self.fleet.release(vehicle_ids)
+
+
 def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOptions | None = None,
                    law=None, net_file: str | Path | None = None, watch_limits: bool = True, on_lost=None,
-                   **settings) -> PlatoonController:
+                   **settings) -> AttachedPlatoon:
     """Take over vehicles of a running simulation as one platoon, leader first.
 
     Every member must be in the simulation already (call it after the step
@@ -113,13 +198,31 @@ def attach_platoon(sumo, vehicle_ids, time_headway: float, *, options: ControlOp
         k = geometry.edges.index(lane.rsplit("_", 1)[0])
         depart_x[j] = geometry.start[k] + pos - dist[j]
     profile = speed_profile(geometry, profile_table.ramp_length)
+    options = options or ControlOptions.paper(len(ids))
     if law is not None:
-        options = replace(options or ControlOptions.paper(len(ids)), law=_user_law(law))
-    controller = paper_controller(kernel, ids, profile, kernel.step_length(), depart_x, kernel.lengths(ids),
-                                  geometry, platoon, profile_table, options=options, watch_limits=watch_limits,
-                                  on_lost=on_lost, network=net)
-    controller.attach()
-    return controller
+        options = replace(options, law=_user_law(law))
+    road = make_road(geometry, profile, platoon, profile_table, watch_limits=watch_limits, network=net)
+    dt = kernel.step_length()
+    member = make_platoon(ids, depart_x, kernel.lengths(ids), road, law_policy(platoon, options), dt,
+                          id=platoon.id, on_lost=on_lost)
+    attached = AttachedPlatoon(kernel, member, dt)
+    attached.attach()
+    return attached
+
+
+def drive_platoon(kernel, vehicle_ids, profile, time_headway: float, step_length: float, depart_x, lengths, *,
+                  options: ControlOptions | None = None, route_length: float = np.inf, on_lost=None) -> AttachedPlatoon:
+    """A platoon on a kernel of your own (SUMO's, or a stand-in with the same calls), driven on ``profile``.
+
+    The road is known only by its v_d and its end ``route_length`` [m]; the members follow each other in
+    platoon order.  The members are not taken over: call ``attach()`` where the kernel needs it.
+    """
+    ids = [str(i) for i in vehicle_ids]
+    options = options or ControlOptions.paper(len(ids))
+    road = Road(None, profile, time_headway, route_length=route_length)
+    policy = Policy(float(time_headway), options)
+    return AttachedPlatoon(kernel, make_platoon(ids, depart_x, lengths, road, policy, step_length, on_lost=on_lost),
+                           step_length)
 
 
 def _user_law(law) -> UserLaw:

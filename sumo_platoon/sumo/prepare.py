@@ -16,7 +16,7 @@ from ..control.target import PlacementError, check_fits, initial_state
 from ..scenario import PlatoonTable, Scenario, ScenarioError
 from ..scenario.schema import MAX_SPEED
 from ..scenario.sumocfg import read_sumocfg
-from .closure import check_can_stop, plan_moves
+from .step.lane_moves import check_can_stop, plan_moves
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
 from .speed_signs import check_additional, check_sign_profiles, limits_at, read_speed_signs, top_sign_speed

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.profile import ProfileError, SpeedProfile
-from .network import RouteGeometry
+from ...control.profile import ProfileError, SpeedProfile
+from ..network import RouteGeometry
 
 
 @dataclass

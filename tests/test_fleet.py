@@ -1,4 +1,4 @@
-"""Platoons stepped as one batch give bit for bit what stepping each controller gives."""
+"""The fleet: platoons in one pass give bit for bit what each platoon computed on its own gives."""
 from __future__ import annotations
 
 import json
@@ -7,11 +7,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sumo_platoon.io.interrupts import SignalNote
 from sumo_platoon.io.trajectories import read_trajectories
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo import run as simulation
-from sumo_platoon.sumo.batch import PlatoonBatch
-from sumo_platoon.sumo.hooks import RunHook, default_hooks
+from sumo_platoon.sumo.run.hooks import RunHook, default_hooks
+from sumo_platoon.sumo.step.drivers import ChainPass
 from tests.conftest import dump_toml, scenario_dict
 
 DATA = Path(__file__).parent / "data"
@@ -28,7 +29,7 @@ class RemoveOne(RunHook):
 
 def four_platoons(tmp_path: Path, output: dict) -> Path:
     """Two lanes, a speed sign on lane 0, two platoons there (a, b), a radar one and a last one on lane 1:
-    the run steps a batch (a, b), the radar platoon alone, and a batch of one (c)."""
+    the fleet computes a pass for (a, b), the radar platoon's own, and a pass of one (c)."""
     sc = scenario_dict()
     sc["network"]["edges"] = str(DATA / "twolane.edg.xml")
     sc["simulation"]["end"] = 45.0
@@ -48,27 +49,25 @@ def four_platoons(tmp_path: Path, output: dict) -> Path:
     return path
 
 
-def _run(path: Path, out: Path, batch: bool) -> dict:
+def _run(path: Path, out: Path, merge: bool) -> dict:
     sc = load_scenario(path)
-    run = simulation.Run(sc, out, progress=False, hooks=[*default_hooks(), RemoveOne()], batch=batch)
+    run = simulation.Run(sc, out, progress=False, hooks=[*default_hooks(), RemoveOne()], merge=merge)
     run.start()
-    run.insert()
-    kinds = [type(s).__name__ for s in run.steppers]
-    while run.running and run.step():
-        pass
-    run.settle()
-    run.close()
-    summary = run.finish("completed", "")
-    return summary | {"steppers": kinds}
+    kinds = [type(d).__name__ for d, _, _ in run.fleet._passes]
+    run.execute()
+    with SignalNote() as note:
+        summary = run.conclude(note)
+    assert summary["status"] == "completed", summary["cause"]
+    return summary | {"passes": kinds}
 
 
-def test_a_batch_steps_exactly_like_its_controllers(tmp_path):
+def test_platoons_in_one_pass_step_exactly_like_each_on_its_own(tmp_path):
     for output in ({}, {"vehicles": [1, 3], "log_every": 3}):
         path = four_platoons(tmp_path, output)
-        a = _run(path, tmp_path / "batched", batch=True)
-        b = _run(path, tmp_path / "alone", batch=False)
-        assert a.pop("steppers") == ["PlatoonBatch", "PlatoonController", "PlatoonBatch"]
-        assert b.pop("steppers") == ["PlatoonController"] * 4
+        a = _run(path, tmp_path / "batched", merge=True)
+        b = _run(path, tmp_path / "alone", merge=False)
+        assert a.pop("passes") == ["ChainPass", "LawDriver", "ChainPass"]
+        assert b.pop("passes") == ["LawDriver"] * 4
         # what happened is covered: arrivals, a lost member, a rebuilt profile
         assert any(f["vehicle"] == "b.2" for f in a["faults"]) and a["limit_changes"]
         last_seen = read_trajectories(tmp_path / "batched").groupby("vehicle")["time"].max()
@@ -79,18 +78,17 @@ def test_a_batch_steps_exactly_like_its_controllers(tmp_path):
         assert {k: v for k, v in a.items() if k not in VOLATILE} == {k: v for k, v in b.items() if k not in VOLATILE}
 
 
-def test_state_of_a_platoon_is_its_part_of_the_batch(tmp_path):
+def test_state_of_a_platoon_is_its_part_of_the_fleet(tmp_path):
     path = four_platoons(tmp_path, {"vehicles": []})
     run = simulation.Run(load_scenario(path), tmp_path / "run", progress=False, hooks=[])
     run.start()
-    run.insert()
-    run.step()
-    batch = run.steppers[0]
-    assert isinstance(batch, PlatoonBatch)
-    whole = batch.last_state
-    second = batch.state_of(1)
+    run.loop.insert(run.cmd, lambda *a: None)
+    run.loop.step()
+    assert isinstance(run.fleet._passes[0][0], ChainPass)
+    whole = run.fleet.last_state
+    second = run.fleet.state_of(run.fleet.platoons[1])
     assert list(second.ids) == [f"b.{i}" for i in range(1, 5)]
     assert list(second.index) == [1, 2, 3, 4]
-    np.testing.assert_array_equal(second.x, whole.x[6:])
+    np.testing.assert_array_equal(second.x, whole.x[6:10])
     assert np.isnan(second.feedback.spacing_error[0]) and np.isnan(second.headway[0])   # b's leader
-    run.close()
+    run.kernel.close()

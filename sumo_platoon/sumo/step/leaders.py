@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..control.law import predecessor_states
+from ...control.law import predecessor_states
 
 #: ``[platoon] leader`` values.
 LEADER_MODES = ("platoon", "radar")

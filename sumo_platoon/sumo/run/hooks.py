@@ -7,8 +7,8 @@ adds one.  Nothing registers itself by being imported.
 """
 from __future__ import annotations
 
-from .detectors import OUTPUT_PRECISION, place_detectors, validate_run, write_detector_files
-from .kernel import SumoKernel
+from ..detectors import OUTPUT_PRECISION, place_detectors, validate_run, write_detector_files
+from ..kernel import SumoKernel
 
 
 class RunHook:

@@ -1,28 +1,29 @@
 """A run's ``summary.json`` figures, and the files written with them (``vehicles.csv``, limit changes).
 
-:func:`build_summary` reads a finished :class:`~sumo_platoon.sumo.run.Run`:
-its statistics, controllers, collisions and theorem assessment.  It talks
-to no SUMO: everything it needs was gathered while the run went.
+:func:`build_summary` reads a finished :class:`~sumo_platoon.sumo.run.Run`: its loop's statistics and
+collisions, its fleet's platoons and its theorem assessment.  It talks to no SUMO: everything it needs was
+gathered while the run went.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .. import __version__
-from ..analysis.metrics import RunningStats
-from ..analysis.table import Table
-from ..analysis.theorem import observed
-from ..io.files import write_csv
-from .command import portable_command
-from .kernel import count_warnings
-from .prepare import Prepared
+from ... import __version__
+from ...analysis.metrics import RunningStats
+from ...analysis.table import Table
+from ...analysis.theorem import observed
+from ...io.files import write_csv
+from ..command import portable_command
+from ..kernel import count_warnings
+from ..prepare import Prepared
 
 
 def build_summary(run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
-    p, dt = run.p, run.dt
+    p, loop = run.p, run.loop
+    dt = float(run.scenario.simulation.step_length)
     several = len(p.platoons) > 1
-    frames = run.until["vehicles"] if run.until else platoon_tables(run)
+    frames = loop.until["vehicles"] if loop.until else loop.tables()
     if several:
         frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
                   for f, pp in zip(frames, p.platoons)]
@@ -31,50 +32,36 @@ def build_summary(run, status: str, cause: str) -> dict:
     summary = RunningStats.summary(per_vehicle)
     members = {i for pp in p.platoons for i in pp.ids}
     first = p.platoons[0]
-    pairs = {(c.collider, c.victim) for c in run.collisions}
+    pairs = {(c.collider, c.victim) for c in loop.collisions}
     summary.update({
-        "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": run.steps,
-        "time_end": run.steps * dt, "time_reached": run.time_reached, "step_length": dt,
+        "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": loop.steps,
+        "time_end": loop.steps * dt, "time_reached": loop.time_reached, "step_length": dt,
         "time_headway": float(first.config.time_headway),
         "collisions": len(pairs),
         "platoon_collisions": len({(a, b) for a, b in pairs if a in members or b in members}),
-        "collision_events": [c.__dict__ for c in run.collisions[:100]],
+        "collision_events": [c.__dict__ for c in loop.collisions[:100]],
         "faults": run.faults[:100],
-        "background_vehicles": len(run.departed - members),
+        "background_vehicles": len(loop.departed - members),
         "profile_lipschitz": first.profile.lipschitz, "profile_v_min": first.profile.v_min,
         "sumo_version": run.sumo_version, "package_version": __version__,
         "sumo_warnings": count_warnings(p.out_dir / "sumo.log"),
         "sumo_command": portable_command(run.cmd, p.out_dir), "trajectory_rows": run.log.writer.rows_written,
-        "loop_seconds": run.t_loop, "step_seconds": run.t_loop / run.steps if run.steps else None,
-        "loop_cpu_seconds": run.cpu_loop,
+        "loop_seconds": loop.t_loop, "step_seconds": loop.t_loop / loop.steps if loop.steps else None,
+        "loop_cpu_seconds": loop.cpu_loop,
     })
     if several:
         summary["platoons"] = {pp.config.id: RunningStats.summary(f) | {
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
-    if run.until:
-        summary["metrics_until"] = {"time": run.until["time"], "reason": run.until["reason"],
+    if loop.until:
+        summary["metrics_until"] = {"time": loop.until["time"], "reason": loop.until["reason"],
                                     "note": "per-vehicle figures, the theorem's observed figures and the detector "
                                             "checks cover the run up to the first collision of a platoon vehicle"}
-    _add_outcomes(summary, p, [c.outcome() for c in run.controllers])
+    _add_outcomes(summary, p, [pl.outcome() for pl in run.fleet.platoons])
     g = run.guarantees[0]
     summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:
         summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary
-
-
-def platoon_tables(run) -> list[Table]:
-    """Each platoon's ``vehicles.csv`` rows, from the statistics of the batch or controller that stepped it."""
-    out = []
-    for stats, group in zip(run.stats, run.groups):
-        table = stats.table(np.concatenate([c.ids for c in group]))
-        start = 0
-        for c in group:
-            part = table.where(slice(start, start + c.ids.size))
-            part["index"] = np.arange(1, c.ids.size + 1)
-            out.append(part)
-            start += c.ids.size
-    return out
 
 
 def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:

@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..control.safety import cap_speeds, stopping_speed
-from .network import RouteGeometry
+from ...control.safety import cap_speeds, stopping_speed
+from ..network import RouteGeometry
 
 #: [m] bumper gap left at a stop before the lane's end, and the least gap accepted in the target lane
 MIN_GAP = 2.0
@@ -67,21 +67,23 @@ class LaneMove:
     def done(self) -> bool:
         return self.time is not None and not self.pending
 
-    def update(self, platoon, time: float, live, x) -> None:
-        """Called by the platoon every step before the law is computed."""
+    def update(self, kernel, time: float, geometry: RouteGeometry, live, x, y, lengths, time_headway: float,
+               step_length: float) -> list:
+        """Called every step before the law is computed; returns the lane-change requests to send.
+
+        ``live``: the members' ids (leader first), ``x``, ``y``: their route positions [m] and speeds [m/s],
+        ``lengths``: their lengths [m].  A request is ``(ids, lane index, duration [s])``.
+        """
         if self.done or len(live) == 0:
-            return
-        kernel = platoon.kernel
-        geometry: RouteGeometry = platoon.geometry
+            return []
         if self.time is None:
             if x[0] < self.trigger_x:
-                return
-            y = kernel.read_motion(live)[1]
+                return []
             lowest = float(y.min())
             self.min_speed = lowest if self.min_speed is None else min(self.min_speed, lowest)
-            if not self.gap_in_target_lane(platoon, live, x, y):
+            if not self.gap_in_target_lane(kernel, live, x, y, lengths, time_headway, step_length):
                 self.waited_steps += 1
-                return
+                return []
             self.time, self.leader_x, self.leader_speed = time, float(x[0]), float(y[0])
             self.pending = set(live)
         # ask every member still before the closure's end and not yet on the target lane;
@@ -94,8 +96,7 @@ class LaneMove:
         # members behind, on an edge before (or a junction lane), are asked when they reach this edge,
         # whose lane index is the one meant; until then the stop-before-the-end cap holds them
         ask = [v for v, e in zip(live, edges) if v in self.pending and e == edge]
-        if ask:
-            kernel.change_lanes(ask, self.to_lane, platoon.step_length)
+        return [(ask, self.to_lane, step_length)] if ask else []
 
     def target_lane_traffic(self, kernel, members, lo: float, hi: float) -> tuple[list, np.ndarray]:
         """Other vehicles on the target lane between route positions ``lo`` and ``hi`` [m]: ids, positions.
@@ -112,10 +113,10 @@ class LaneMove:
                     xs.append(x0 + p)
         return ids, np.array(xs, dtype=float)
 
-    def gap_in_target_lane(self, platoon, live, x, y) -> bool:
+    def gap_in_target_lane(self, kernel, live, x, y, lengths, time_headway: float, dt: float) -> bool:
         """True if the whole platoon fits into the target lane now (see the module's docstring)."""
-        kernel, dt, b = platoon.kernel, platoon.step_length, self.move_decel
-        length_last = float(platoon.member_lengths[-1])
+        b = self.move_decel
+        length_last = float(lengths[-1])
         front, rear = float(x[0]), float(x[-1]) - length_last
         others, xo = self.target_lane_traffic(kernel, set(live), rear - LOOK_BEHIND, front + LOOK_AHEAD)
         if not others:
@@ -130,7 +131,7 @@ class LaneMove:
             gap = xo[j] - length_o[j] - front
             if gap < MIN_GAP or y[0] > stopping_speed(gap - MIN_GAP, speed_o[j], b, dt):
                 return False
-            if xo[j] - front < platoon.time_headway * y[0]:
+            if xo[j] - front < time_headway * y[0]:
                 # the leader would start behind it with e2 < 0, and the spacing branch
                 # (e2 + v_ahead - v)/T would chase a faster car (+11 m/s^2 measured on a merge)
                 return False
@@ -142,25 +143,25 @@ class LaneMove:
                 return False
         return True
 
-    def limit(self, platoon, state) -> None:
-        """Until it has moved, no member before the lane's end faster than it can stop ``MIN_GAP`` before it."""
+    def limit(self, ids, x, speed, command, accel, lengths, step_length: float):
+        """Until it has moved, no member before the lane's end faster than it can stop ``MIN_GAP`` before it.
+
+        Returns the commands and accelerations, lowered where the cap acts, and how many it lowered.
+        """
         if self.done:
-            return
-        waiting = state.x < self.end_x
+            return command, accel, 0
+        waiting = x < self.end_x
         if self.time is not None:   # the move has started: only members still on the closed lane
-            waiting &= np.isin(state.ids, list(self.pending))
+            waiting &= np.isin(ids, list(self.pending))
         if not waiting.any():
-            return
+            return command, accel, 0
         # each member's stop: MIN_GAP before the end, or behind the stopped members ahead of it
-        length = platoon.vehicle_length[state.index - 1]
-        queue = np.concatenate(([0.0], np.cumsum(length[:-1] + MIN_GAP)))
+        queue = np.concatenate(([0.0], np.cumsum(lengths[:-1] + MIN_GAP)))
         stop_x = self.end_x - MIN_GAP - queue
-        safe = stopping_speed(stop_x - state.x, 0.0, self.move_decel, platoon.step_length)
-        command, accel, slowed = cap_speeds(state.command_speed, state.speed, state.feedback.accel, safe,
-                                            platoon.step_length, where=waiting)
-        if slowed:
-            self.slowed_steps += slowed
-            state.cap(command, accel)
+        safe = stopping_speed(stop_x - x, 0.0, self.move_decel, step_length)
+        command, accel, slowed = cap_speeds(command, speed, accel, safe, step_length, where=waiting)
+        self.slowed_steps += slowed
+        return command, accel, slowed
 
     def record(self) -> dict:
         """The move as a summary entry (``pending`` and ``lanes`` left out)."""

@@ -9,7 +9,7 @@ reads the permissions of the lanes the platoon will drive and of the lanes its p
 lead to; when one closes (or opens again) it plans the platoon's lanes again with every closed
 lane of the route left out (:func:`~sumo_platoon.sumo.network.route_geometry` with ``closed``),
 so the whole platoon moves off, on the edge before the closed lane, exactly as it leaves a lane
-that ends (:class:`~sumo_platoon.sumo.closure.LaneMove`).  v_d is rebuilt for the new lanes.
+that ends (:class:`~sumo_platoon.sumo.step.lane_moves.LaneMove`).  v_d is rebuilt for the new lanes.
 
 Each change is recorded (:class:`LaneClosure`), with whether the leader could still stop before
 the end of the lane it has to leave: a closure announced too late for that is not a move in time.
@@ -18,10 +18,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..control.profile import ProfileError, SpeedProfile
-from .closure import check_can_stop, plan_moves
-from .kernel import SumoError
-from .network import Network, NetworkError, RouteGeometry, route_geometry
+from ...control.profile import ProfileError, SpeedProfile
+from ..kernel import SumoError
+from ..network import Network, NetworkError, RouteGeometry, route_geometry
+from .lane_moves import LaneMove, check_can_stop, plan_moves
 
 
 @dataclass
@@ -35,6 +35,16 @@ class LaneClosure:
     move_edges: list            # route edges on which the platoon will move as a whole
     in_time: bool               # the leader can still stop before each new move's lane end at move_decel
     note: str = ""
+
+
+@dataclass
+class Replan:
+    """A platoon's road planned again around SUMO's closed lanes: what its road takes over."""
+
+    geometry: RouteGeometry
+    lane_moves: list[LaneMove]   # the moves already started, then the new ones
+    profile: SpeedProfile        # v_d on the new lanes
+    limits: list                 # [m/s] the limits of the new lanes now (for the limit watcher)
 
 
 class ClosureWatcher:
@@ -71,65 +81,65 @@ class ClosureWatcher:
         self._watched = list(dict.fromkeys(geometry.lane_ids + [lanes[0][0] for lanes in geometry.move_lanes]))
         self._seen = None
 
-    def update(self, platoon, time: float) -> None:
-        """Called by the platoon every step before its lane moves: replan if a watched lane changed."""
-        kernel = platoon.kernel
+    def update(self, kernel, time: float, road, first_member: str, last_x, last_speed,
+               step_length: float) -> "Replan | None":
+        """Called every step before the lane moves: the road planned again if a watched lane changed (else None).
+
+        ``road`` is the platoon's :class:`~sumo_platoon.sumo.step.road.Road` (its geometry, lane moves and
+        limit watcher are read, not changed); ``first_member`` the id of its first member; ``last_x``,
+        ``last_speed`` the members' route positions [m] and speeds [m/s] at the last step (None before the first).
+        """
         if self.vclass is None:
-            if not len(platoon.members):
-                return
-            self.vclass = kernel.vehicle_classes(list(platoon.members[:1]))[0]
+            self.vclass = kernel.vehicle_classes([first_member])[0]
             # what the network itself forbids is in the planned lanes already
             self.closed = frozenset(ln.id for e in self.edges for ln in self.net.lanes[e] if ln.forbids(self.vclass))
-            self.watch(platoon.geometry)
+            self.watch(road.geometry)
         seen = kernel.disallowed(self._watched)
         if seen == self._seen:
-            return
+            return None
         self._seen = seen
         closed = frozenset(lane for lane, d in zip(self._route_lanes, kernel.disallowed(self._route_lanes))
                            if self.vclass in d)
         if closed == self.closed:
-            return
+            return None
         changed = sorted(closed ^ self.closed)
         self.closed = closed
-        self.replan(platoon, time, changed)
+        return self.replan(kernel, time, changed, road, last_x, last_speed, step_length)
 
-    def replan(self, platoon, time: float, changed: list[str]) -> None:
-        """The platoon's lanes with every closed lane left out; its moves and v_d follow."""
+    def replan(self, kernel, time: float, changed: list[str], road, last_x, last_speed,
+               step_length: float) -> "Replan | None":
+        """The platoon's lanes with every closed lane left out, its moves and v_d (None: nothing to change)."""
         try:
             geometry = route_geometry(self.net, self.edges, self.lane, True, closed=self.closed)
         except NetworkError as exc:
             self._record(time, changed, False, [], False, f"cannot avoid the closure: {exc}")
-            return
-        old = platoon.geometry
+            return None
+        old = road.geometry
         if geometry.lane_ids == old.lane_ids and geometry.moves == old.moves:
             self._record(time, changed, False, [], True, "the platoon's lanes stay open")
             self.watch(geometry)
-            self._seen = platoon.kernel.disallowed(self._watched)
-            return
-        started = [m for m in platoon.lane_moves if m.time is not None]
+            self._seen = kernel.disallowed(self._watched)
+            return None
+        started = [m for m in road.lane_moves if m.time is not None]
         new = [m for m in plan_moves(geometry, self.move_before, self.move_decel)
                if m.edge_index not in {s.edge_index for s in started}]
-        st = platoon.last_state
-        late = check_can_stop(new, st.x, st.speed, platoon.step_length) if st is not None else []
-        platoon.geometry = geometry
-        platoon.lane_moves = started + new
-        platoon.profile = self.profile_for(platoon, time, geometry)
+        late = check_can_stop(new, last_x, last_speed, step_length) if last_x is not None else []
+        limits = kernel.lane_limits(geometry.lane_ids)
+        profile = self.profile_for(time, geometry, limits)
         self.watch(geometry)
-        self._seen = platoon.kernel.disallowed(self._watched)
+        self._seen = kernel.disallowed(self._watched)
         self._record(time, changed, True, [geometry.edges[m.edge_index] for m in new], not late,
                      late[0] if late else "")
+        return Replan(geometry, started + new, profile, limits)
 
-    def profile_for(self, platoon, time: float, geometry: RouteGeometry) -> SpeedProfile:
-        """v_d on the new lanes (their limits now); the limit watcher follows the new lanes from here."""
-        limits = platoon.kernel.lane_limits(geometry.lane_ids)
+    def profile_for(self, time: float, geometry: RouteGeometry, limits) -> SpeedProfile:
+        """v_d on the new lanes (their limits now)."""
         try:
             profile = SpeedProfile.from_limits(geometry.start, geometry.end, limits, self.ramp_length)
             profile.check_theorem(self.time_headway)
         except ProfileError as exc:
             raise SumoError(f"at t = {time:.2f} s a lane closure moved the platoon to lanes whose limits "
                             f"break the theorem: {exc}") from None
-        if platoon.limits is not None:
-            platoon.limits.follow(time, geometry, limits, profile)
         return profile
 
     def _record(self, time, changed, replanned, move_edges, in_time, note) -> None:

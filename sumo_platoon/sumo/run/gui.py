@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.law import CAPPED, LEADER, MODE_NAMES, SPACING, SPEED, SUMO_DRIVEN
+from ...control.law import CAPPED, LEADER, MODE_NAMES, SPACING, SPEED, SUMO_DRIVEN
 
 #: RGBA of each display code (the names are :data:`~sumo_platoon.control.law.MODE_NAMES`).
 BRANCH_COLOURS = {

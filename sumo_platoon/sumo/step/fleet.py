@@ -1,0 +1,464 @@
+"""The one stepper: every controlled vehicle of a simulation, stepped as one set of arrays.
+
+A :class:`Fleet` holds platoons; a :class:`Platoon` is a view on the fleet: its members' ids in order,
+its road and its driver.  Each :meth:`Fleet.step` runs one visible sequence over all of them:
+
+1. **members**: vehicles SUMO reports as arrived leave; one that vanished before its route's end is lost;
+2. **read**: every member's odometer and speed, one batched read (x = depart position + odometer);
+3. **road**: the lane limits polled (v_d rebuilt when one changed), SUMO's closures and the planned lane
+   moves asked (:class:`~sumo_platoon.sumo.step.road.Road`);
+4. **law**: v_d(x) and v_d'(x) once per distinct profile, then each driver's ahead, estimate and law
+   (consecutive platoons under the paper's law in platoon order as one
+   :class:`~sumo_platoon.sumo.step.drivers.ChainPass`);
+5. **actuator**: the actuator model's response; the commanded speed v + a*dt;
+6. **caps**: the collision-avoidance cap and the lane moves' stop-before-the-end cap;
+7. **apply**: ``setSpeed`` for every commanded member, the lane-change requests, and each driver's record
+   of what it applied.
+
+Vehicles join (:meth:`Platoon.join`) and leave at any step: the fleet's arrays are formed again after a
+change, so the cost of a step is that of its vehicles, not of its platoons.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...analysis.table import isin
+from ...control.law import SPEED, Feedback
+from ...control.safety import cap_speeds, stopping_speed
+from ..kernel import step_listener
+from .drivers import ChainPass, LawOut
+from .state import PlatoonOutcome, StepState
+
+
+class _Empty(Exception):
+    """Every member has left the simulation (found while reading)."""
+
+
+class Platoon:
+    """One platoon of a fleet: its members leader first, its road (lanes and v_d) and its driver.
+
+    Parameters
+    ----------
+    id : str
+        The platoon's id (``[platoon] id``).
+    vehicle_ids : sequence of str
+        Its members, leader first.
+    depart_x : array_like
+        Route position [m] of each member's depart point; x = depart_x + odometer.
+    lengths : float or array_like
+        Vehicle lengths [m].
+    road : Road
+        Its lanes and v_d.
+    driver : LawDriver or ObserveDriver
+        Who drives it.
+    on_lost : callable, optional
+        ``on_lost(vehicle_ids, time)`` when members vanish before their route's end; it may raise to stop
+        the run.
+    """
+
+    def __init__(self, id: str, vehicle_ids, depart_x, lengths, road, driver, on_lost=None):
+        self.id = str(id)
+        self.ids = np.array(list(vehicle_ids), dtype=object)
+        self.depart_x = np.asarray(depart_x, dtype=float)
+        self.lengths = np.array(np.broadcast_to(np.asarray(lengths, dtype=float), self.ids.shape))
+        self.road = road
+        self.driver = driver
+        self.on_lost = on_lost
+        self.active = np.ones(self.ids.size, dtype=bool)
+        self.lost: list[tuple[float, str]] = []
+        self.capped_steps = 0
+        self.first_number = 0   # the fleet's number of the first member, minus 1
+        self.fleet: Fleet | None = None
+        self._slots = np.arange(self.ids.size)
+
+    @property
+    def slots(self) -> np.ndarray:
+        """0-based places (in :attr:`ids`) of the members still driving, leader first."""
+        return self._slots
+
+    @property
+    def members(self) -> np.ndarray:
+        """Ids still driving, leader first."""
+        return self.ids[self._slots]
+
+    @property
+    def member_lengths(self) -> np.ndarray:
+        """Lengths [m] of the members still driving, leader first."""
+        return self.lengths[self._slots]
+
+    @property
+    def last_state(self) -> StepState | None:
+        """This platoon's part of the fleet's last step (None before the first, or once it is empty)."""
+        return self.fleet.state_of(self) if self.fleet is not None else None
+
+    def drop(self, gone) -> bool:
+        """Remove vehicles that left the simulation (arrived, removed or released); True if any was a member."""
+        hit = isin(self.ids, list(gone)) & self.active
+        if not hit.any():
+            return False
+        self.active &= ~hit
+        self._slots = np.flatnonzero(self.active)
+        return True
+
+    def join(self, vehicle: str, depart_x: float, length: float) -> None:
+        """A vehicle of the simulation taken over at the platoon's tail (its depart point ``depart_x`` [m] on the
+        platoon's route coordinate, its length [m]); the fleet's arrays are formed again."""
+        self.ids = np.append(self.ids, np.array([str(vehicle)], dtype=object))
+        self.driver.grow(self.ids)
+        self.depart_x = np.append(self.depart_x, float(depart_x))
+        self.lengths = np.append(self.lengths, float(length))
+        self.active = np.append(self.active, True)
+        self._slots = np.flatnonzero(self.active)
+        if self.fleet is not None:
+            self.driver.attach(self.fleet.kernel, [str(vehicle)])
+            self.fleet.form()
+
+    def outcome(self) -> PlatoonOutcome:
+        """Limit changes, rebuilt profiles, lane moves, capped steps, lost members and closures so far."""
+        changes, rebuilt, closures = self.road.records()
+        return PlatoonOutcome(changes, rebuilt, list(self.road.lane_moves), self.capped_steps, list(self.lost),
+                              closures)
+
+
+class Fleet:
+    """Every controlled vehicle of a simulation, in platoons, stepped as one set of arrays.
+
+    ``step()`` returns one :class:`~sumo_platoon.sumo.step.state.StepState` over every member still
+    driving, platoon after platoon; its ``number`` counts the fleet's vehicles (the first platoon's
+    1..n, then the next one's n+1..), so that one set of statistics and one log serve the whole fleet.
+    """
+
+    def __init__(self, kernel, platoons, step_length: float, merge: bool = True):
+        self.kernel = kernel
+        self.merge = merge   # consecutive chain platoons in one pass (False: each platoon computes its own)
+        self.platoons = list(platoons)
+        self.step_length = float(step_length)
+        self.last_state: StepState | None = None
+        self.vehicles = 0
+        for p in self.platoons:
+            p.fleet = self
+            p.first_number = self.vehicles
+            self.vehicles += p.ids.size
+        self._listener = None
+        self._live: list = []
+        self._id_list: list = []
+        self._last_platoons: dict = {}
+        self.form()
+
+    # --- the members as arrays ---------------------------------------------------------------------
+    def form(self) -> None:
+        """The fleet's arrays (again after members left or joined, or a road changed)."""
+        live = [p for p in self.platoons if p.slots.size]
+        self._live = live
+        self._id_list = [i for p in live for i in p.ids[p.slots].tolist()]
+        if not live:
+            return
+        sizes = [p.slots.size for p in live]
+        self._bounds = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        self._rows = [slice(int(a), int(b)) for a, b in zip(self._bounds[:-1], self._bounds[1:])]
+        self._ids = np.concatenate([p.ids[p.slots] for p in live])
+        self._index = np.concatenate([p.slots + 1 for p in live])
+        self._number = np.concatenate([p.slots + 1 + p.first_number for p in live])
+        self._depart_x = np.concatenate([p.depart_x[p.slots] for p in live])
+        self._length_ahead = np.concatenate([np.concatenate(([0.0], p.member_lengths[:-1])) for p in live])
+        self._commanded = all(p.driver.commands for p in live)
+        self._passes = self._form_passes(live)
+        self._form_profiles()
+        self._form_limit_polls()
+
+    def _form_passes(self, live) -> list:
+        """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
+        runs: list[list] = []
+        for k, p in enumerate(live):
+            if self.merge and p.driver.chain and runs and live[runs[-1][0]].driver.chain:
+                runs[-1].append(k)
+            else:
+                runs.append([k])
+        out = []
+        for run in runs:
+            first, last = run[0], run[-1]
+            rows = slice(int(self._bounds[first]), int(self._bounds[last + 1]))
+            platoons = [live[k] for k in run]
+            if self.merge and platoons[0].driver.chain:
+                leaders = self._bounds[run] - self._bounds[first]
+                headways = {p.driver.time_headway for p in platoons}
+                T = headways.pop() if len(headways) == 1 else \
+                    np.repeat([p.driver.time_headway for p in platoons], [p.slots.size for p in platoons])
+                speed_ahead = any(p.driver.safety_decel > 0 for p in platoons)
+                out.append((ChainPass(leaders, T, self._length_ahead[rows], speed_ahead), rows, platoons))
+            else:
+                out.append((platoons[0].driver, rows, platoons))
+        return out
+
+    def _form_profiles(self) -> None:
+        """(profile, rows) for each set of platoons whose profiles are equal (one v_d evaluation each)."""
+        groups: list[tuple] = []
+        for p, rows in zip(self._live, self._rows):
+            prof = p.road.profile
+            r = np.arange(rows.start, rows.stop)
+            for j, (q, qr) in enumerate(groups):
+                if q is prof or (hasattr(q, "knots_x") and hasattr(prof, "knots_x")
+                                 and np.array_equal(q.knots_x, prof.knots_x)
+                                 and np.array_equal(q.knots_v, prof.knots_v)):
+                    groups[j] = (q, np.concatenate((qr, r)))
+                    break
+            else:
+                groups.append((prof, r))
+        if len(groups) == 1:
+            groups = [(groups[0][0], slice(None))]
+        self._profiles = groups
+        self._feedforward = [(p.road, rows) for p, rows in zip(self._live, self._rows) if p.road.blending]
+
+    def _form_limit_polls(self) -> None:
+        """Platoons on the same lanes read one poll of their limits: [lanes, roads, last poll] per set."""
+        groups: dict[tuple, list] = {}
+        for p in self._live:
+            if p.road.limits is not None:
+                groups.setdefault(tuple(p.road.geometry.lane_ids), []).append(p.road)
+        self._limit_polls = [[list(lanes), roads, None] for lanes, roads in groups.items()]
+
+    @property
+    def members(self) -> np.ndarray:
+        """Ids still driving, platoon after platoon."""
+        return self._ids if self._id_list else np.empty(0, dtype=object)
+
+    def attach(self) -> None:
+        """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept)."""
+        for p in self._live:
+            p.driver.attach(self.kernel, p.members)
+
+    def state_of(self, platoon: Platoon) -> StepState | None:
+        """A platoon's part of the last step."""
+        st = self.last_state
+        if st is None:
+            return None
+        for k, p in enumerate(st.platoons):
+            if p is platoon:
+                return st.part(k)
+        return None
+
+    # --- one step ----------------------------------------------------------------------------------
+    def step(self) -> StepState | None:
+        """Members, read, road, law, actuator, caps, apply for the current SUMO time; None once empty."""
+        if not self._id_list:
+            self.last_state = None
+            return None
+        time = self.kernel.time()
+        arrived = self.kernel.arrived_ids_at(time)
+        if arrived:
+            self.leave(time, arrived)
+        try:
+            x, y = self.read()
+        except _Empty:
+            self.last_state = None
+            return None
+        requests = self.follow_roads(time, x, y)
+        v_d, dv_d = self.desired(x)
+        out = self.compute(x, y, v_d, dv_d)
+        fb = self.feedforward(out.feedback, x)
+        command = self.actuate(y, fb.accel)
+        command, fb, capped = self.cap(x, y, command, fb, out)
+        self.apply(command, y, fb.accel, requests)
+        self.last_state = StepState(time, self._ids, self._index, x, y, v_d, fb, command, out.headway,
+                                    out.gap, out.estimate, capped, self._number, self._bounds, tuple(self._live))
+        return self.last_state
+
+    def read(self):
+        """Route positions [m] and speeds [m/s] of every member.
+
+        Members SUMO no longer knows (a script that stepped SUMO more than once since the last step)
+        arrived or were lost, by the same rule as :meth:`leave`; raises ``_Empty`` once none is left.
+        """
+        while self._id_list:
+            try:
+                dist, y = self.kernel.read_motion(self._id_list)
+                return self._depart_x + dist, y
+            except self.kernel.errors:
+                present = set(self.kernel.vehicle_ids())
+                gone = [i for i in self._id_list if i not in present]
+                if not gone:
+                    raise
+                time = self.kernel.time()
+                if self.last_state is None:   # never seen driving: nothing says it arrived
+                    for p in self._live:
+                        mine = [str(v) for v in p.members if v in set(gone)]
+                        if mine:
+                            self._lose(p, mine, time)
+                    self.form()
+                else:
+                    self.leave(time, gone)
+        raise _Empty()
+
+    def leave(self, time: float, gone) -> None:
+        """Members no longer in SUMO leave: arrived if they were at their route's end at the last step, else lost.
+
+        SUMO lists a vehicle removed from outside (``vehicle.remove``) among the arrived ones; a real
+        arrival had its front within two steps (plus 1 m) of the route's end at the last step.
+        """
+        gone = list(gone)
+        hit = isin(self._ids, gone)
+        if not hit.any():
+            return
+        for p, rows in zip(self._live, self._rows):
+            if not hit[rows].any():
+                continue
+            was = self.state_of(p)
+            if was is not None:
+                early = isin(was.ids, gone) & (was.x + was.speed * self.step_length * 2 + 1.0 < p.road.length)
+                lost = [str(v) for v in was.ids[early]]
+                if lost:
+                    self._lose(p, lost, time)
+            p.drop(gone)
+        self.form()
+
+    def _lose(self, p: Platoon, lost: list[str], time: float) -> None:
+        p.lost += [(time, v) for v in lost]
+        if p.on_lost is not None:
+            p.on_lost(lost, time)
+        p.drop(lost)
+
+    def release(self, ids) -> None:
+        """Give vehicles back to SUMO's car-following model; they leave their platoons."""
+        ids = [str(i) for i in ids]
+        self.kernel.release(ids)
+        if any([p.drop(ids) for p in self.platoons]):
+            self.form()
+
+    def follow_roads(self, time: float, x, y) -> list:
+        """The road stage: limits polled, closures and lane moves asked; the lane-change requests to send."""
+        changed = replanned = False
+        for poll in self._limit_polls:
+            lanes, roads, last = poll
+            limits = self.kernel.lane_limits(lanes)
+            if limits != last:
+                poll[2] = limits
+                for road in roads:
+                    changed |= road.watch_limits(time, limits)
+            else:
+                for road in roads:
+                    if road.blending:
+                        changed |= road.watch_limits(time, limits)
+        requests: list = []
+        for p, rows in zip(self._live, self._rows):
+            if p.road.watches:
+                was = self.state_of(p)
+                last = None if was is None else (was.x, was.speed)
+                new_lanes, asked = p.road.follow(self.kernel, time, self._ids[rows], x[rows], y[rows],
+                                                 p.member_lengths, self.step_length, last)
+                replanned |= new_lanes
+                requests += asked
+        if changed or replanned:
+            self._form_profiles()
+        if replanned:
+            self._form_limit_polls()
+        return requests
+
+    def compute(self, x, y, v_d, dv_d) -> LawOut:
+        """Each pass's ahead, estimate and law over its rows."""
+        outs = []
+        for drive, rows, platoons in self._passes:
+            if isinstance(drive, ChainPass):
+                outs.append(drive.compute(x[rows], y[rows], v_d[rows], dv_d[rows]))
+            else:
+                p = platoons[0]
+                outs.append(drive.compute(self.kernel, self._ids[rows], p.slots, x[rows], y[rows], v_d[rows],
+                                          dv_d[rows], p.road.profile, self._length_ahead[rows]))
+        return outs[0] if len(outs) == 1 else _joined(outs)
+
+    def desired(self, x):
+        """v_d(x) [m/s] and v_d'(x) [1/s], once for each group of platoons with the same profile."""
+        if len(self._profiles) == 1:
+            profile = self._profiles[0][0]
+            return profile(x), profile.derivative(x)
+        v_d, dv_d = np.empty(x.size), np.empty(x.size)
+        for profile, rows in self._profiles:
+            v_d[rows], dv_d[rows] = profile(x[rows]), profile.derivative(x[rows])
+        return v_d, dv_d
+
+    def feedforward(self, fb: Feedback, x) -> Feedback:
+        """While a platoon's v_d moves in time, its speed branch adds dv_d/dt (so e1 still decays like exp(-t))."""
+        if not self._feedforward:
+            return fb
+        accel = fb.accel.copy()
+        for road, rows in self._feedforward:
+            accel[rows] += np.where(fb.mode[rows] == SPEED, road.profile.time_derivative(x[rows]), 0.0)
+        return fb._replace(accel=accel)
+
+    def actuate(self, y, accel):
+        """The commanded speeds [m/s]: v + a*dt (not below 0), a the actuator model's response; NaN where SUMO's
+        model drives."""
+        applied = accel
+        for p, rows in zip(self._live, self._rows):
+            if p.driver.actuator is not None:
+                if applied is accel:
+                    applied = accel.copy()
+                applied[rows] = p.driver.actuate(p.slots, accel[rows])
+        command = np.maximum(y + applied * self.step_length, 0.0)
+        if not self._commanded:
+            for p, rows in zip(self._live, self._rows):
+                if not p.driver.commands:
+                    command[rows] = np.nan
+        return command
+
+    def cap(self, x, y, command, fb: Feedback, out: LawOut):
+        """The safety cap, then each lane move's cap; the logged acceleration becomes the one applied."""
+        capped = None
+        dt = self.step_length
+        for p, rows in zip(self._live, self._rows):
+            b = p.driver.safety_decel
+            if not p.driver.commands or (b <= 0 and not p.road.lane_moves):
+                continue
+            c0 = c = command[rows]
+            a = fb.accel[rows]
+            if b > 0:
+                safe = stopping_speed(out.cap_gap[rows], out.speed_ahead[rows], b, dt)
+                c, a, n = cap_speeds(c, y[rows], a, safe, dt)
+                p.capped_steps += n
+            for move in p.road.lane_moves:
+                c, a, _ = move.limit(self._ids[rows], x[rows], y[rows], c, a, p.member_lengths, dt)
+            if c is not c0:
+                lowered = c < c0
+                if capped is None:
+                    capped = np.zeros(command.size, dtype=bool)
+                    command, fb = command.copy(), fb._replace(accel=fb.accel.copy())
+                capped[rows] = lowered
+                command[rows] = c
+                fb.accel[rows] = a
+        return command, fb, capped
+
+    def apply(self, command, y, accel, requests) -> None:
+        """setSpeed for every commanded member; the lane-change requests; each driver's record of the step."""
+        kernel = self.kernel
+        if self._commanded:
+            kernel.set_speeds(self._id_list, command)
+        else:
+            for p, rows in zip(self._live, self._rows):
+                if p.driver.commands:
+                    kernel.set_speeds(self._ids[rows].tolist(), command[rows])
+        for ids, lane, duration in requests:
+            kernel.change_lanes(ids, lane, duration)
+        for p, rows in zip(self._live, self._rows):
+            if p.driver.keeps_state:
+                p.driver.commit(kernel, self._ids[rows], p.slots, command[rows], y[rows], accel[rows])
+
+    def listener(self):
+        """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the fleet after every
+        ``traci.simulationStep()``."""
+        if self._listener is None:
+            self._listener = step_listener(self.step)
+        return self._listener
+
+
+def _joined(outs: list[LawOut]) -> LawOut:
+    """The outputs of several passes, one after another, as one."""
+    fb = Feedback(*(np.concatenate([o.feedback[j] for o in outs]) for j in range(4)))
+    speed_ahead = None
+    if any(o.speed_ahead is not None for o in outs):
+        speed_ahead = np.concatenate([o.speed_ahead if o.speed_ahead is not None else np.full(o.gap.size, np.nan)
+                                      for o in outs])
+    estimate = None
+    if any(o.estimate is not None for o in outs):
+        estimate = np.concatenate([o.estimate if o.estimate is not None else np.zeros(o.gap.size, dtype=np.int8)
+                                   for o in outs])
+    return LawOut(fb, np.concatenate([o.headway for o in outs]), np.concatenate([o.gap for o in outs]),
+                  np.concatenate([o.cap_gap for o in outs]), speed_ahead, estimate)

@@ -161,15 +161,13 @@ def cmd_check(args) -> int:
     import tempfile
 
     from .analysis.verdicts import FAILS, theorem_verdicts
-    from .control.theorem import assess
     from .scenario import ScenarioError, load_scenario
-    from .sumo.prepare import prepare
+    from .sumo.prepare import guarantees, prepare
 
     sc = load_scenario(args.scenario, overrides_from_args(args))
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
-        g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
-                   sc.control_options(pp.config), sc.simulation.step_length).as_dict()
+        g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:
         path = Path(args.run) / "summary.json"

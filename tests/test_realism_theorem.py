@@ -108,3 +108,25 @@ def test_bad_law_key_is_a_one_line_error(write_scenario, capsys):
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
     assert "[controller].speed_law" in err and '"tanh"' in err and "Traceback" not in err
+
+
+def test_check_and_run_compute_the_theorem_the_same_way(write_scenario, capsys, tmp_path):
+    """The theorem's table of ``check`` and the one a run's summary holds are the same, whoever drives: gains and an
+    actuator model, a user's law (the theorem is the paper's law's), one of SUMO's models."""
+    from sumo_platoon.cli import format_guarantees
+
+    kick = {"platoon": {"vehicles": 6, "perturbations": [{"vehicle": 3, "dx": 5.0}]}}
+    for name, changes in (("gains", {"controller": {"speed_gain": 2.0, "spacing_gain": 0.5},
+                                     "actuator": {"max_decel": 6.0}}),
+                          ("law", {"controller": {"law": "sumo_platoon.control.laws:linear_acc", "speed_gain": 4.0,
+                                                  "spacing_gain": 4.0}}),
+                          ("krauss", {"controller": {"model": "krauss", "speed_gain": 4.0}})):
+        path = write_scenario(kick | changes | {"simulation": {"end": 5.0}, "detectors": {"enabled": False}},
+                              name=f"{name}.toml")
+        capsys.readouterr()
+        assert main(["check", str(path)]) == 0
+        printed = capsys.readouterr().out
+        assert main(["run", str(path), "--out", str(tmp_path / name), "--no-progress"]) == 0
+        theorem = json.loads((tmp_path / name / "summary.json").read_text())["theorem"]
+        theorem.pop("observed")
+        assert format_guarantees(theorem) in printed, name

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.options import ControlOptions
 from ..control.profile import ProfileError, SpeedProfile
+from ..control.theorem import Guarantees, assess
 from ..control.target import PlacementError, check_fits, initial_state
 from ..scenario import PlatoonTable, Scenario, ScenarioError
 from ..scenario.schema import MAX_SPEED
@@ -46,6 +48,20 @@ class Prepared:
     platoons: list[PreparedPlatoon]
     routes_path: Path
     network: Network | None = None   # the network read from net_path
+
+
+def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
+    """The law's settings the theorem's figures are computed for: the scenario's for the paper's law, the paper's
+    law alone for one of SUMO's models and for a user's law (the theorem is about the paper's law)."""
+    if sc.paper_law and not sc.controller.law:
+        return sc.control_options(pp.config)
+    return ControlOptions.paper(len(pp.ids))
+
+
+def guarantees(sc: Scenario, pp: PreparedPlatoon) -> Guarantees:
+    """The theorem's figures for one prepared platoon: what ``sumo-platoon check`` prints and a run's summary holds."""
+    return assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
+                  theorem_options(sc, pp), sc.simulation.step_length)
 
 
 def speed_profile(geometry: RouteGeometry, ramp_length: float) -> SpeedProfile:

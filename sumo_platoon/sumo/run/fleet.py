@@ -1,7 +1,6 @@
 """The fleet of a scenario run: one platoon of the stepper for each prepared platoon."""
 from __future__ import annotations
 
-from ...control.options import ControlOptions
 from ...scenario import Scenario
 from ..models import SUMO_MODELS
 from ..prepare import Prepared, PreparedPlatoon
@@ -28,11 +27,3 @@ def make_fleet(kernel, sc: Scenario, p: Prepared, on_lost, merge: bool = True) -
     :class:`~sumo_platoon.sumo.step.fleet.Fleet`)."""
     platoons = [make_platoon_of(sc, pp, on_lost, p.network) for pp in p.platoons]
     return Fleet(kernel, platoons, sc.simulation.step_length, merge)
-
-
-def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
-    """The law's settings the theorem's figures are computed for (the paper's law alone for SUMO's models
-    and for a user's law: the theorem is about the paper's)."""
-    if sc.paper_law and not sc.controller.law:
-        return sc.control_options(pp.config)
-    return ControlOptions.paper(len(pp.ids))

@@ -17,7 +17,6 @@ import traceback
 from pathlib import Path
 
 from ... import __version__
-from ...control.theorem import assess
 from ...control.user_law import LawError
 from ...io.files import OutputError, write_csv, write_json, write_text
 from ...io.interrupts import SignalNote, as_interrupted, signals_raise
@@ -28,10 +27,10 @@ from ..command import merge_list_options, relocated_command, sumo_command
 from ..detectors import DetectorOutputError
 from ..isolate import run_isolated
 from ..kernel import SumoError, SumoKernel, messages_to_log_only
-from ..prepare import prepare
+from ..prepare import guarantees, prepare
 from ..sumocfg import scenario_arguments
 from ..step.fleet import Fleet
-from .fleet import make_fleet, theorem_options
+from .fleet import make_fleet
 from .gui import GuiOptions
 from .hooks import default_hooks
 from .loop import Loop, NonFiniteState, PluginError, VehicleLost, call_hooks, time_or_nan
@@ -107,8 +106,7 @@ class Run:
             cmd += self.gui.arguments()
         self.cmd = cmd
         self.fleet = make_fleet(kernel, sc, p, self._lost, self.merge)
-        self.guarantees = [assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
-                                  theorem_options(sc, pp), sc.simulation.step_length) for pp in p.platoons]
+        self.guarantees = [guarantees(sc, pp) for pp in p.platoons]
         several = len(p.platoons) > 1
         for g, pp in zip(self.guarantees, p.platoons):
             where = f"platoon '{pp.config.id}': " if several else ""

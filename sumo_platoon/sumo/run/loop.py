@@ -129,7 +129,7 @@ class Loop:
             raise NonFiniteState(bad)
         if self.colours is not None:
             self.colours.show([st])
-        self.stats.update(st.number - 1, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
+        self.stats.update(self.fleet.number_span, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
         self.log.log(kernel, st, self.steps)
         kernel.step()
         self.steps += 1
@@ -194,14 +194,19 @@ def non_finite(state, commanded: bool) -> str | None:
 
     Positions and speeds always; the law's acceleration and the commanded
     speed when the controller commands them (``commanded``).  One sum screens
-    the whole step: only a step whose sum is not finite is searched.
+    the whole step: only a step whose sum is not finite is searched.  Where the law commands, its
+    acceleration alone is screened: it is computed from x, v and v_d(x) (a NaN or an infinity there
+    reaches it), and the commanded speed v + a*dt is finite when both are.
     """
+    with np.errstate(over="ignore", invalid="ignore"):
+        if commanded:
+            if math.isfinite(state.feedback.accel.sum()):
+                return None
+        elif math.isfinite(state.x.sum() + state.speed.sum()):
+            return None
     arrays = {"x": state.x, "speed": state.speed}
     if commanded:
         arrays |= {"acceleration": state.feedback.accel, "commanded speed": state.command_speed}
-    with np.errstate(over="ignore", invalid="ignore"):
-        if math.isfinite(sum(float(a.sum()) for a in arrays.values())):
-            return None
     for name, a in arrays.items():
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:

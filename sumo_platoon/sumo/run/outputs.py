@@ -22,6 +22,9 @@ from ..step.lanes import LaneTracker
 class TrajectoryLog:
     """Every ``log_every``-th step of the chosen vehicles into the trajectory files.
 
+    A step's state is kept as it is (its arrays are not changed after the step) with the lanes of its
+    vehicles; the columns are assembled once per chunk of rows, then written.
+
     Parameters
     ----------
     out_dir : Path
@@ -49,7 +52,11 @@ class TrajectoryLog:
                                        categories={"mode": MODE_NAMES, "estimate": SOURCE_NAMES},
                                        labels={"vehicle": names, "edge": kernel.lane_edges},
                                        extra=["estimate"] if estimate else [], on_chunk=self._chunk)
+        self.kernel = kernel
         self.estimate = estimate
+        self._steps: list = []           # (state, rows, lane codes) of the steps not written yet
+        self._rows = 0                   # rows they hold
+        self._selection = (None, None, None)   # (the state's numbers, rows chosen, their numbers)
 
     def _chunk(self, cols: dict) -> None:
         self.deltas.add(cols["vehicle"], cols["index"], cols["e1"], cols["e2"], cols["mode"], cols["time"])
@@ -59,35 +66,62 @@ class TrajectoryLog:
         if not (self.enabled and step % self.every == 0):
             return
         if self.mask is None:
-            self.writer.append(log_columns(state, kernel, lanes=self.lanes, estimate=self.estimate))
+            rows, numbers = None, state.number
+            codes = self.lanes.codes(numbers, state.ids, state.x)
         else:
-            rows = np.flatnonzero(self.mask[state.number - 1])
-            if rows.size:
-                self.writer.append(log_columns(state, kernel, rows, self.lanes, self.estimate))
+            rows, numbers = self._chosen(state.number)
+            if not rows.size:
+                return
+            codes = self.lanes.codes(numbers, state.ids[rows], state.x[rows])
+        self._steps.append((state, rows, codes))
+        self._rows += codes.size
+        if self._rows >= self.writer.chunk_rows:
+            self.push()
+
+    def _chosen(self, numbers):
+        """The rows of the chosen vehicles among a step's ``numbers``, and their numbers (kept while the fleet's
+        members stay the same)."""
+        key, rows, chosen = self._selection
+        if key is not numbers:
+            rows = np.flatnonzero(self.mask[numbers - 1])
+            chosen = numbers[rows]
+            self._selection = (numbers, rows, chosen)
+        return rows, chosen
+
+    def push(self) -> None:
+        """Write the steps kept so far as one chunk of rows."""
+        if not self._steps:
+            return
+        steps, self._steps, self._rows = self._steps, [], 0
+        self.writer.append(assemble(steps, self.kernel, self.estimate))
+
+    def close(self) -> None:
+        """Write what is kept, then close the files (they get their names)."""
+        try:
+            self.push()
+        finally:
+            self.writer.close()
 
 
-def log_columns(state, kernel, rows=None, lanes=None, estimate: bool = False) -> dict:
-    """One step of the fleet as trajectory columns, ``vehicle`` and ``edge`` as the writer's codes.
+def assemble(steps, kernel, estimate: bool = False) -> dict:
+    """The trajectory columns of logged steps ``(state, rows, lane codes)``, ``vehicle`` and ``edge`` as the
+    writer's codes (``number - 1``, and the kernel's lane codes); ``rows`` None: every vehicle of the state."""
+    def column(get):
+        return np.concatenate([get(st) if rows is None else get(st)[rows] for st, rows, _ in steps])
 
-    ``number - 1`` is the vehicle's code; ``rows`` (positions in the state's arrays) selects the vehicles to
-    log; ``lanes``, a :class:`~sumo_platoon.sumo.step.lanes.LaneTracker`, finds their lanes (None: SUMO is
-    asked for each).  ``mode`` stays an integer code: the writer turns it into its label once per chunk.
-    """
-    fb = state.feedback
-    cols = {"vehicle": state.position, "index": state.index, "x": state.x, "speed": state.speed, "accel": fb.accel,
-            "mode": fb.mode, "e1": fb.speed_error, "e2": fb.spacing_error, "v_desired": state.v_desired,
-            "headway": state.headway, "gap": state.gap}
-    ids = state.ids
+    counts = [codes.size for _, _, codes in steps]
+    edge = np.concatenate([codes for _, _, codes in steps])
+    cols = {"time": np.repeat([st.time for st, _, _ in steps], counts),
+            "vehicle": column(lambda st: st.position) - 1, "index": column(lambda st: st.index),
+            "x": column(lambda st: st.x), "speed": column(lambda st: st.speed),
+            "accel": column(lambda st: st.feedback.accel), "mode": column(lambda st: st.feedback.mode),
+            "e1": column(lambda st: st.feedback.speed_error), "e2": column(lambda st: st.feedback.spacing_error),
+            "v_desired": column(lambda st: st.v_desired), "headway": column(lambda st: st.headway),
+            "gap": column(lambda st: st.gap)}
     if estimate:
-        cols["estimate"] = state.estimate if state.estimate is not None else np.zeros(ids.size, dtype=np.int8)
-    if rows is not None:
-        cols = {k: v[rows] for k, v in cols.items()}
-        ids = ids[rows]
-    ids = ids.tolist()
-    codes = kernel.read_lanes(ids) if lanes is None else lanes.codes(cols["vehicle"], ids, cols["x"])
-    cols["vehicle"] = cols["vehicle"] - 1
-    return {"time": np.full(cols["index"].size, state.time)} | cols | {"edge": codes,
-                                                                        "lane": kernel.lane_indices(codes)}
+        cols["estimate"] = column(lambda st: st.estimate if st.estimate is not None
+                                  else np.zeros(st.ids.size, dtype=np.int8))
+    return cols | {"edge": edge, "lane": kernel.lane_indices(edge)}
 
 
 def _joined(masks: list, sizes: list):

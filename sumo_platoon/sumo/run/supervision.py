@@ -278,7 +278,7 @@ class Run:
         self.loop.stop_clocks()
         self.bar.close()
         try:
-            self.log.writer.close()
+            self.log.close()
         finally:
             self.sumo_version = self.kernel.version()
             if not self.keeps_window:   # a kept window stays connected (no dialog) until the user closes it

@@ -162,6 +162,16 @@ class Fleet:
         self._depart_x = np.concatenate([p.depart_x[p.slots] for p in live])
         self._length_ahead = np.concatenate([np.concatenate(([0.0], p.member_lengths[:-1])) for p in live])
         self._commanded = all(p.driver.commands for p in live)
+        first, last = int(self._number[0]), int(self._number[-1])
+        # where the rows' statistics go: one slice while the numbers are consecutive
+        self.number_span = slice(first - 1, last) if last - first + 1 == self._number.size else self._number - 1
+        pairs = list(zip(live, self._rows))
+        self._actuated = [(p, r) for p, r in pairs if p.driver.actuator is not None]
+        self._capping = [(p, r) for p, r in pairs if p.driver.commands
+                         and (p.driver.safety_decel > 0 or p.road.lane_moves)]
+        self._observed = [(p, r) for p, r in pairs if not p.driver.commands]
+        self._committing = [(p, r) for p, r in pairs if p.driver.keeps_state]
+        self._following = [(p, r) for p, r in pairs if p.road.watches]
         self._passes = self._form_passes(live)
         self._form_profiles()
         self._form_limit_polls()
@@ -339,14 +349,13 @@ class Fleet:
                     if road.blending:
                         changed |= road.watch_limits(time, limits)
         requests: list = []
-        for p, rows in zip(self._live, self._rows):
-            if p.road.watches:
-                was = self.state_of(p)
-                last = None if was is None else (was.x, was.speed)
-                new_lanes, asked = p.road.follow(self.kernel, time, self._ids[rows], x[rows], y[rows],
-                                                 p.member_lengths, self.step_length, last)
-                replanned |= new_lanes
-                requests += asked
+        for p, rows in self._following:
+            was = self.state_of(p)
+            last = None if was is None else (was.x, was.speed)
+            new_lanes, asked = p.road.follow(self.kernel, time, self._ids[rows], x[rows], y[rows],
+                                             p.member_lengths, self.step_length, last)
+            replanned |= new_lanes
+            requests += asked
         if changed or replanned:
             self._form_profiles()
         if replanned:
@@ -388,26 +397,21 @@ class Fleet:
         """The commanded speeds [m/s]: v + a*dt (not below 0), a the actuator model's response; NaN where SUMO's
         model drives."""
         applied = accel
-        for p, rows in zip(self._live, self._rows):
-            if p.driver.actuator is not None:
-                if applied is accel:
-                    applied = accel.copy()
+        if self._actuated:
+            applied = accel.copy()
+            for p, rows in self._actuated:
                 applied[rows] = p.driver.actuate(p.slots, accel[rows])
         command = np.maximum(y + applied * self.step_length, 0.0)
-        if not self._commanded:
-            for p, rows in zip(self._live, self._rows):
-                if not p.driver.commands:
-                    command[rows] = np.nan
+        for p, rows in self._observed:
+            command[rows] = np.nan
         return command
 
     def cap(self, x, y, command, fb: Feedback, out: LawOut):
         """The safety cap, then each lane move's cap; the logged acceleration becomes the one applied."""
         capped = None
         dt = self.step_length
-        for p, rows in zip(self._live, self._rows):
+        for p, rows in self._capping:
             b = p.driver.safety_decel
-            if not p.driver.commands or (b <= 0 and not p.road.lane_moves):
-                continue
             c0 = c = command[rows]
             a = fb.accel[rows]
             if b > 0:
@@ -437,9 +441,8 @@ class Fleet:
                     kernel.set_speeds(self._ids[rows].tolist(), command[rows])
         for ids, lane, duration in requests:
             kernel.change_lanes(ids, lane, duration)
-        for p, rows in zip(self._live, self._rows):
-            if p.driver.keeps_state:
-                p.driver.commit(kernel, self._ids[rows], p.slots, command[rows], y[rows], accel[rows])
+        for p, rows in self._committing:
+            p.driver.commit(kernel, self._ids[rows], p.slots, command[rows], y[rows], accel[rows])
 
     def listener(self):
         """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the fleet after every

@@ -75,6 +75,14 @@ def format_summary(summary: dict) -> str:
         ("SUMO warnings (sumo.log)", summary.get("sumo_warnings")),
         ("wall time [s]", _f(summary.get("wall_seconds"), 1)),
     ]
+    auto = summary.get("automation")
+    if auto:
+        rows[1:2] = [("automated vehicles (humans)", f"{auto['vehicles']} ({auto['human_vehicles']})")]
+        rows += [("platoons formed (largest)", f"{auto['platoons_formed']} ({auto['largest_platoon']}, cap "
+                                               f"{auto['max_size']})"),
+                 ("joins / splits / cut-ins", f"{auto['joins']} / {auto['splits']} / {auto['cut_ins']}"),
+                 ("largest speed over the limit [m/s]", _f(auto["max_speed_over_limit"], 2)),
+                 ("hardest braking [m/s^2]", _f(auto["hardest_braking"], 2))]
     width = max(len(r[0]) for r in rows)
     lines = [f"  {name:<{width}}  {value}" for name, value in rows]
     if summary.get("cause"):
@@ -193,6 +201,12 @@ def _print_validation(run_dir: Path):
     table = read_csv_columns(run_dir / "validation.csv")
     if "verdict" not in table:
         print(f"validation.csv predates the verdicts: sumo-platoon validate {run_dir}")
+        return
+    if "inside" in table:   # automated traffic
+        from .analysis.validation import format_traffic_table
+
+        print("detectors: the demand they count, and the flow inside platoons against 1/T (validation.csv):")
+        print(format_traffic_table(table))
         return
     print("detectors against the target curve Gamma* at their place, beside the paper's 1/T (validation.csv):")
     print(format_table(table))

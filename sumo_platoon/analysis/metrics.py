@@ -39,6 +39,20 @@ class RunningStats:
         self._rows = 0
         self._key: slice | None = None
 
+    def grow(self, n: int) -> None:
+        """Room for n vehicles (vehicles taken over during a run); the figures so far are kept."""
+        old = self.headway_min.size
+        if n <= old:
+            return
+        self.fold()
+        more = n - old
+        for name, fill in (("headway_min", np.inf), ("headway_max", -np.inf), ("speed_error_max", 0.0),
+                           ("accel_abs_max", 0.0), ("accel_min", np.inf), ("gap_min", np.inf),
+                           ("headway_last", np.nan)):
+            setattr(self, name, np.concatenate((getattr(self, name), np.full(more, fill))))
+        self.samples = np.concatenate((self.samples, np.zeros(more, dtype=np.int64)))
+        self._buf = np.empty((self.block, 4, n))
+
     def update(self, idx, headway, speed_error, accel, gap) -> None:
         """Fold one step in; ``idx`` are the rows' 0-based platoon indices, sorted and distinct.
 
@@ -59,6 +73,11 @@ class RunningStats:
         row = self._buf[self._rows, :, : key.stop - key.start]
         row[0], row[1], row[2], row[3] = headway, speed_error, accel, gap
         self._rows += 1
+
+    def update_at(self, idx, headway, speed_error, accel, gap) -> None:
+        """Fold one step in for vehicles ``idx`` in any order (distinct): vehicles that come and go."""
+        self.fold()
+        self._update_indexed(np.asarray(idx), headway, speed_error, accel, gap)
 
     def fold(self) -> None:
         """Fold the buffered steps into the extremes."""
@@ -96,12 +115,13 @@ class RunningStats:
         def nan_inf(a):
             return np.where(np.isfinite(a), a, np.nan)
 
+        # copies: a table taken at the first collision must not move on with the run
         return Table({
             "vehicle": np.array(list(ids), dtype=object), "index": np.arange(1, len(ids) + 1),
             "headway_min": nan_inf(self.headway_min), "headway_max": nan_inf(self.headway_max),
-            "headway_final": self.headway_last, "max_speed_error": self.speed_error_max,
-            "max_abs_accel": self.accel_abs_max, "min_accel": nan_inf(self.accel_min),
-            "min_gap": nan_inf(self.gap_min), "steps": self.samples,
+            "headway_final": self.headway_last.copy(), "max_speed_error": self.speed_error_max.copy(),
+            "max_abs_accel": self.accel_abs_max.copy(), "min_accel": nan_inf(self.accel_min),
+            "min_gap": nan_inf(self.gap_min), "steps": self.samples.copy(),
         })
 
     def frame(self, ids):

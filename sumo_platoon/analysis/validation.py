@@ -402,3 +402,144 @@ def format_table(table) -> str:
         if r.verdict != HOLDS:
             lines.append(f"      {r.reason} ({r.docs})")
     return "\n".join(lines)
+
+
+# --- automated vehicles in traffic ---------------------------------------------------------------------
+#: Columns of ``validation.csv`` for a run of automated traffic (``[automation]``).
+TRAFFIC_COLUMNS = {
+    "detector": "id", "kind": "E1 or E2", "label": "where on the route", "x": "route position, m",
+    "vehicles": "E1: vehicles that passed it; E2: the vehicles SUMO saw, summed over intervals",
+    "flow": "E1: the loop's flow over the run, veh/h (the demand that reached it)",
+    "density": "E2: mean density over the run, veh/km",
+    "flow_pred": "the paper's flow 1/T, veh/h", "v_desired": "v_d at the detector, m/s",
+    "inside": "E1: passages right behind the member ahead in the same platoon",
+    "inside_headway_min": "E1: the smallest of those passage headways, s",
+    "inside_headway_max": "E1: the largest, s",
+    "inside_flow": "E1: the flow inside platoons, 3600 / mean passage headway, veh/h",
+    "inside_flow_err": "(inside_flow - flow_pred) / flow_pred",
+    "verdict": "holds or fails (the flow inside platoons against 1/T); not applicable otherwise",
+    "reason": "the verdict in one line", "docs": "the section of docs/verdicts.md that explains it",
+    "passed": "the verdict is holds",
+}
+
+
+def validate_traffic(detectors, passages, intervals, inside, time_headway: float, v_desired, tolerance: float,
+                     mixed: bool = False):
+    """The detectors of a run of automated traffic: the flow inside platoons at each loop against 1/T.
+
+    In mixed traffic (``mixed``: human drivers too) the figures inside platoons are given but not judged:
+    cut-ins and lane changes keep platoons off the target curve, where the theorem's steady state is.
+
+    Parameters
+    ----------
+    detectors : list
+        The run's detectors (``id``, ``kind``, ``label``, ``x``, and ``helper_ids()``: the instant loop that
+        times a loop's passages).
+    passages : Table
+        Every passage of an instant loop (``detector``, ``vehicle``, ``enter`` [s]).
+    intervals : Table
+        SUMO's aggregated outputs (``detector``, ``vehicles``, ``flow``, ``density``, ``begin``, ``end``).
+    inside : ndarray of bool
+        For each passage: the vehicle crossed right behind the member it follows in its platoon.
+    time_headway : float
+        T [s] inside the platoons.
+    v_desired : callable
+        v_d at a route position [m/s].
+    tolerance : float
+        The relative flow error that holds.
+    """
+    from .verdicts import NOT_APPLICABLE, Verdict
+
+    passages, intervals = Table.of(passages), Table.of(intervals)
+    q_pred = 3600.0 / float(time_headway)
+    rows = []
+    for d in detectors:
+        row = {"detector": d.id, "kind": d.kind, "label": d.label, "x": float(d.x), "flow_pred": q_pred,
+               "v_desired": float(v_desired(d.x)), "vehicles": 0, "flow": np.nan, "density": np.nan, "inside": 0,
+               "inside_headway_min": np.nan, "inside_headway_max": np.nan, "inside_flow": np.nan,
+               "inside_flow_err": np.nan}
+        mine = np.flatnonzero(intervals["detector"] == d.id)
+        if mine.size:
+            row["vehicles"] = int(intervals["vehicles"][mine].sum())
+            span = float(intervals["end"][mine].max() - intervals["begin"][mine].min())
+            if d.kind == "E1":
+                row["flow"] = 3600.0 * row["vehicles"] / span if span > 0 else np.nan
+            else:
+                row["density"] = float(np.nanmean(intervals["density"][mine].astype(float)))
+        verdict = Verdict(NOT_APPLICABLE, "an area detector: the density inside platoons is not measured here"
+                          if d.kind != "E1" else "no vehicle crossed it right behind its platoon's member ahead",
+                          "not-applicable")
+        if d.kind == "E1":
+            judged = _inside_verdict(row, passages, inside, d.helper_ids()[0], q_pred, tolerance)
+            if judged is not None and mixed:
+                judged = Verdict(NOT_APPLICABLE, "mixed traffic: cut-ins and lane changes keep platoons off the "
+                                 f"target curve ({judged.reason}, not judged)", "not-applicable")
+            verdict = judged or verdict
+        rows.append(row | {"verdict": verdict.state, "reason": verdict.reason, "docs": verdict.link,
+                           "passed": verdict.state == HOLDS})
+    return Table.from_rows(rows, list(TRAFFIC_COLUMNS))
+
+
+def _inside_verdict(row: dict, passages, inside, detector: str, q_pred: float, tolerance: float):
+    """Fill a loop's figures inside platoons; its verdict (None: too few passages inside platoons)."""
+    from .verdicts import Verdict
+
+    at = np.flatnonzero(passages["detector"] == detector)
+    enter = passages["enter"][at].astype(float)
+    order = np.argsort(enter, kind="stable")
+    at, enter = at[order], enter[order]
+    gaps = np.diff(enter)
+    mine = np.asarray(inside)[at][1:] & np.isfinite(gaps)
+    row["inside"] = int(mine.sum())
+    if row["inside"] < 2:
+        return None
+    h = gaps[mine]
+    row["inside_headway_min"], row["inside_headway_max"] = float(h.min()), float(h.max())
+    row["inside_flow"] = 3600.0 / float(h.mean())
+    err = row["inside_flow"] / q_pred - 1.0
+    row["inside_flow_err"] = err
+    state = HOLDS if abs(err) <= tolerance else FAILS
+    return Verdict(state, f"inside platoons q = {row['inside_flow']:.0f} veh/h, {100 * err:+.2f} % from 1/T over "
+                          f"{row['inside']} passages (tolerance {100 * tolerance:g} %)",
+                   "holds" if state == HOLDS else "fails")
+
+
+def traffic_summary_entries(table) -> dict:
+    """The verdicts of :func:`validate_traffic` for ``summary.json``: one verdict, and the largest error inside
+    platoons."""
+    from .verdicts import NOT_APPLICABLE
+
+    table = Table.of(table)
+    names = [str(n) for n in table["detector"]]
+    verdict = worst(table["verdict"]) if len(table) else NOT_APPLICABLE
+    err = table["inside_flow_err"].astype(float)
+    judged = np.flatnonzero(~np.isnan(err))
+    out = {"detectors": int(len(table)), "verdict": verdict, "passed": verdict == HOLDS,
+           "failed": [names[i] for i in np.flatnonzero(table["verdict"] == FAILS)],
+           "not_applicable": [names[i] for i in np.flatnonzero(table["verdict"] == NOT_APPLICABLE)],
+           "verdicts": dict(zip(names, table["verdict"])), "max_inside_flow_error": None,
+           "max_inside_flow_error_at": None}
+    if judged.size:
+        i = judged[np.argmax(np.abs(err[judged]))]
+        out["max_inside_flow_error"], out["max_inside_flow_error_at"] = float(abs(err[i])), names[i]
+    return out
+
+
+def format_traffic_table(table) -> str:
+    """The check of a run of automated traffic as a terminal table: each detector's whole-run figures and, at a
+    loop, the flow inside platoons against 1/T."""
+    table = Table.of(table)
+
+    def f(v, fmt):
+        return "-" if v is None or not np.isfinite(v) else format(v, fmt)
+
+    lines = [f"  {'detector':<14} {'x [m]':>8} {'vehicles':>8} {'q [veh/h]':>9} {'k [veh/km]':>10} {'inside':>6} "
+             f"{'headway [s]':>13} {'q inside':>8} {'1/T':>5} {'err':>8}  verdict"]
+    for r in _rows(table):
+        band = f"{f(r.inside_headway_min, '.3f')}-{f(r.inside_headway_max, '.3f')}" if r.inside else "-"
+        err = f"{f(100 * r.inside_flow_err, '+.2f')}%" if r.inside else "-"
+        lines.append(f"  {r.detector:<14} {r.x:>8.0f} {r.vehicles:>8} {f(r.flow, '9.0f'):>9} {f(r.density, '10.2f'):>10} "
+                     f"{r.inside:>6} {band:>13} {f(r.inside_flow, '8.0f'):>8} {r.flow_pred:>5.0f} {err:>8}  {r.verdict}")
+        if r.verdict != HOLDS:
+            lines.append(f"      {r.reason} ({r.docs})")
+    return "\n".join(lines)

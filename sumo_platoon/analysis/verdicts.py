@@ -6,6 +6,8 @@ Pure functions.  A verdict is one of
 * ``predicted``: it misses, in a way the theory predicts at this place (the reason says which way);
 * ``fails``: it misses and the theory gives no reason for it here;
 * ``not reached``: the platoon had not passed the detector completely when the run ended;
+* ``not applicable``: the theory predicts nothing here (automated vehicles in mixed traffic: q = 1/T holds
+  inside platoons only, and a loop counts the demand);
 
 and for the theorem table also ``not met`` (a hypothesis of the theorem does not hold, so the guarantee
 that needs it is not given) and ``no data`` (the run did not record the figure).  Each verdict carries a
@@ -21,8 +23,9 @@ from .passage import Prediction
 
 HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_MET, NO_DATA = "holds", "predicted", "fails", "not reached", "not met", \
     "no data"
+NOT_APPLICABLE = "not applicable"
 #: Every state, in the order a table sorts them.
-STATES = (HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_MET, NO_DATA)
+STATES = (HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_APPLICABLE, NOT_MET, NO_DATA)
 #: The sections of docs/verdicts.md a reason links to: anchor (GitHub's slug of the heading) -> heading.
 SECTIONS = {
     "holds": "Holds",
@@ -32,6 +35,7 @@ SECTIONS = {
     "predicted-below-the-spacing-floor": "Predicted below the spacing floor",
     "fails": "Fails",
     "not-reached": "Not reached",
+    "not-applicable": "Not applicable",
     "not-met": "Not met",
     "no-data": "No data",
 }
@@ -52,10 +56,13 @@ class Verdict(NamedTuple):
 
 
 def worst(states) -> str:
-    """One verdict for many: fails if any fails; else not reached if none was judged; else predicted or holds."""
+    """One verdict for many: fails if any fails; else not reached (not applicable, if every one is) if none was
+    judged; else predicted or holds."""
     s = set(states)
     if FAILS in s:
         return FAILS
+    if s and s <= {NOT_APPLICABLE}:
+        return NOT_APPLICABLE
     if not s & {HOLDS, PREDICTED}:
         return NOT_REACHED
     return PREDICTED if PREDICTED in s else HOLDS

@@ -213,3 +213,52 @@ class BlendedProfile:
     @property
     def v_min(self) -> float:
         return min(self.old.v_min, self.new.v_min)
+
+
+class ProfileStack:
+    """Many speed profiles evaluated in one pass: row i on profile ``keys[i]``.
+
+    Each profile's knots are shifted by ``key * stride`` along one axis and padded with a constant piece on
+    both sides, so that one ``np.interp`` (and one ``searchsorted`` for v_d') serves every row, whatever
+    profile it is on.  A profile's route coordinates must lie within ``stride / 4`` of its knots.
+    """
+
+    def __init__(self, stride: float = 1e6):
+        self.stride = float(stride)
+        self.profiles: list[SpeedProfile] = []
+        self._x = self._v = self._slopes = np.empty(0)
+
+    def add(self, profile: SpeedProfile) -> int:
+        """Add a profile; its key."""
+        self.profiles.append(profile)
+        self._stack()
+        return len(self.profiles) - 1
+
+    def replace(self, key: int, profile: SpeedProfile) -> None:
+        """Profile ``key`` rebuilt (a limit changed)."""
+        self.profiles[key] = profile
+        self._stack()
+
+    def _stack(self) -> None:
+        pad = self.stride / 4
+        xs, vs = [], []
+        for k, p in enumerate(self.profiles):
+            kx, kv = p.knots_x, p.knots_v
+            if kx[-1] - kx[0] + 2 * pad >= self.stride:
+                raise ProfileError(f"a profile {kx[-1] - kx[0]:.0f} m long does not fit a stack of stride "
+                                   f"{self.stride:.0f} m")
+            off = k * self.stride
+            xs.append(np.concatenate(([kx[0] - pad], kx, [kx[-1] + pad])) + off)
+            vs.append(np.concatenate(([kv[0]], kv, [kv[-1]])))
+        self._x = np.concatenate(xs) if xs else np.empty(0)
+        self._v = np.concatenate(vs) if vs else np.empty(0)
+        slopes = np.diff(self._v) / np.diff(self._x) if self._x.size > 1 else np.empty(0)
+        self._slopes = np.concatenate(([0.0], slopes, [0.0]))
+
+    def evaluate(self, x, keys) -> tuple[np.ndarray, np.ndarray]:
+        """v_d(x) [m/s] and v_d'(x) [1/s] of each row on its own profile."""
+        shifted = x + np.asarray(keys) * self.stride
+        return np.interp(shifted, self._x, self._v), self._slopes[np.searchsorted(self._x, shifted, side="right")]
+
+    def lipschitz(self, key: int) -> float:
+        return self.profiles[key].lipschitz

@@ -43,11 +43,13 @@ TRAJECTORY_COLUMNS = {
 OPTIONAL_COLUMNS = {
     "estimate": ('what the law\'s view of the vehicle ahead rests on: "radar" (the filter) or "v2v" (received '
                  'commands), "none" for the leader', "[sensor] compensation = \"predictor\""),
+    "platoon": ("the platoon an automated vehicle is in (an integer id; -1 for a scenario platoon's member); its "
+                "index is its place in it", "[automation]"),
 }
 
 #: The integer columns (codes included) of an empty log; the others are floats.
 _EMPTY_DTYPES = {"index": np.int64, "lane": np.int64, "vehicle": np.int64, "edge": np.int64, "mode": np.int8,
-                 "estimate": np.int8}
+                 "estimate": np.int8, "platoon": np.int64}
 
 #: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
 #: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.

@@ -47,6 +47,10 @@ EXPLANATIONS = {
                                          "floor is lower, and the spacing stayed above that one.",
     "fails": "The measured value is outside the tolerance and the theory gives no reason for it here. For SUMO's "
              "own car-following models this is expected: they are not on the paper's target curve.",
+    "not-applicable": "Automated vehicles in traffic are a stream, not one platoon: a loop counts the demand "
+                      "that reaches it, and q = 1/T holds only between the members of one platoon. A loop is "
+                      "judged on its passages inside platoons when every vehicle is automated; in mixed traffic "
+                      "they are shown, not judged.",
     "not-reached": "The platoon had not passed the detector completely when the run ended: not every vehicle that "
                    "started behind a loop had crossed it, the last vehicle had not reached an area detector's start, "
                    "or a given window had not closed. The numbers so far are shown, not judged.",

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..control.user_law import LawError, import_law
 from .model import Scenario
-from .schema import FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, default, keys_of
+from .schema import OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, default, keys_of
 from .sumocfg import SumoConfigError, read_sumocfg
 
 
@@ -120,8 +120,8 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
             _unknown(source, name, TABLES, problems, table=True)
     out: dict[str, dict] = {}
     for name, table in TABLES.items():
-        if name == "platoon":
-            continue   # one [platoon] or several [[platoons]]: below
+        if name == "platoon" or (name in OPTIONAL_TABLES and raw.get(name) is None):
+            continue   # one [platoon] or several [[platoons]]: below; an optional table left out
         given = raw.get(name, {})
         if not isinstance(given, dict):
             problems.append(f"{source}: [{name}] must be a table, got {given!r}")
@@ -137,7 +137,11 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     if net.get("net") is not None and (net.get("nodes") is not None or net.get("edges") is not None):
         problems.append(f"{source}: [network]: give 'net' or 'nodes' + 'edges', not both")
 
-    platoons = _check_platoons(raw, source, problems)
+    automation = out.get("automation")
+    no_platoon = "platoon" not in raw and raw.get("platoons") in (None, [])
+    platoons = [] if automation is not None and no_platoon else _check_platoons(raw, source, problems)
+    if automation is not None:
+        _check_automation(automation, platoons, out, source, problems)
     sizes = [p.get("vehicles") for p in platoons]
     n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
     _check_indices(out, n, source, problems)
@@ -165,7 +169,31 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     if problems:
         raise ScenarioError(problems)
     tables = {name: _build(TABLES[name], values) for name, values in out.items()}
+    tables.setdefault("automation", None)
     return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source, **tables)
+
+
+def _check_automation(auto: dict, platoons: list[dict], out: dict, source: str, problems: list[str]) -> None:
+    """``vtypes`` or ``share``; ``flows`` with ``share``; no vType both automated and a platoon's; SUMO's law."""
+    where = f"{source}: [automation]"
+    if not auto.get("vtypes") and auto.get("share") is None and auto.get("flows") is None:
+        problems.append(f"{where}: say which vehicles the law drives: vtypes = [\"...\"], flows = [\"...\"] "
+                        "and/or share = 0.3")
+    ours = {"platoon_type"} | {f"{p.get('id')}_type" for p in platoons}
+    both = sorted(set(auto.get("vtypes") or ()) & ours)
+    if both and platoons:
+        problems.append(f"{where}.vtypes: {both[0]!r} is a platoon's vType ([platoon] vehicles are driven as a "
+                        "platoon already); name the vTypes of the traffic")
+    if out["controller"].get("model", "paper") != "paper":
+        problems.append(f"{where}: the law drives the automated vehicles: [controller] model must be \"paper\", "
+                        f"got {out['controller']['model']!r}")
+    if out["sensor"].get("delay") or out["sensor"].get("gap_noise") or out["sensor"].get("speed_noise") \
+            or out["v2v"].get("enabled"):
+        problems.append(f"{where}: the automated vehicles measure exactly: [sensor] noise and delay and [v2v] "
+                        "are for [platoon]s only")
+    if auto.get("split_distance", 150.0) < auto.get("join_distance", 100.0):
+        problems.append(f"{where}.split_distance: must be at least join_distance, got "
+                        f"{auto.get('split_distance')} < {auto.get('join_distance', 100.0)}")
 
 
 def _check_indices(out: dict, n: int | None, source: str, problems: list[str]) -> None:

@@ -8,8 +8,9 @@ import numpy as np
 from ..control.law import DECAY_LAWS
 from ..control.options import LAW_KEYS, ControlOptions, V2VOptions
 from ..control.user_law import import_law
-from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
-                     ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable, V2VTable)
+from .schema import (ActuatorTable, AutomationTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable,
+                     PlatoonTable, ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable,
+                     V2VTable)
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,7 @@ class Scenario:
     detectors: DetectorsTable
     sumo: SumoTable = SumoTable()
     source: str = "<scenario>"
+    automation: AutomationTable | None = None   # None: the law drives the scenario's platoons only
 
     @property
     def platoon(self) -> PlatoonTable:
@@ -82,7 +84,8 @@ class Scenario:
         """The resolved scenario as plain data (``scenario.json`` in a run folder)."""
         out = {f.name: plain(getattr(self, f.name)) for f in fields(self)
                if f.name not in ("platoons", "source")}
-        out["platoon"] = plain(self.platoon)
+        if self.platoons:
+            out["platoon"] = plain(self.platoon)
         out["platoons"] = [plain(p) for p in self.platoons]
         out["_source"] = self.source
         return out

@@ -370,6 +370,57 @@ class TrafficTable:
                                       "SUMO additional files (variable speed signs, detectors, ...)")
 
 
+def str_list(v):
+    if not all(isinstance(s, str) and s for s in v):
+        return "must be a list of non-empty strings (SUMO ids)"
+    return None
+
+
+str_list.rule = "SUMO ids"
+
+
+@dataclass(frozen=True)
+class AutomationTable:
+    """``[automation]``: which vehicles of the scenario's own traffic the law drives, and how their platoons form.
+
+    A departing vehicle is a candidate when its vType is one of ``vtypes`` and it comes from one of ``flows``
+    (either omitted: any); a candidate is automated with probability ``share`` (omitted: every one), and
+    then gets the vType ``vtype`` (omitted: a copy of its own).  The law's gains are those of
+    ``[controller]``; the spacing law is saturated so that a member catches up at ``catch_up_speed`` at most.
+    """
+
+    vtypes: tuple[str, ...] = key((), str_list, "", "the vTypes whose vehicles are candidates (omitted: any)")
+    share: float | None = key(None, between(0.0, 1.0), "",
+                              "each departing candidate is automated with this probability (omitted: every one)")
+    flows: tuple[str, ...] | None = key(None, str_list, "", "the flows whose vehicles are candidates (omitted: any)")
+    seed: int = key(0, at_least(0), "", "seed of the draw (an integer >= 0)")
+    vtype: str | None = key(None, None, "",
+                            "the vType an automated vehicle gets; omitted: with share, a copy of its own named "
+                            "<vType>@auto, else its own")
+    time_headway: float = key(1.0, headway_ok, "s", "T: a platoon member's time headway to the member ahead")
+    head_headway: float = key(2.0, headway_ok, "s",
+                              "a platoon head's time headway to the vehicle ahead (it follows that one only "
+                              "when closer)")
+    catch_up_speed: float = key(2.0, up_to(MAX_SPEED), "m/s",
+                                "the most a member drives faster than the vehicle ahead to close a gap")
+    cut_in_decel: float = key(3.0, up_to(MAX_DECEL), "m/s^2",
+                              "the law's hardest braking (a cut-in); only the safety cap brakes harder")
+    max_accel: float = key(2.6, up_to(MAX_DECEL), "m/s^2", "the law's largest acceleration")
+    safety_decel: float = key(4.5, up_to(MAX_DECEL), "m/s^2",
+                              "braking the safety cap assumes for the vehicle and the one ahead")
+    min_gap: float = key(2.0, at_most(1000.0), "m", "bumper gap the safety cap keeps behind a stopped vehicle")
+    sensor_range: float = key(150.0, positive, "m", "how far ahead an automated vehicle sees")
+    join_distance: float = key(100.0, positive, "m", "a head joins the automated vehicle ahead within this gap")
+    split_distance: float = key(150.0, positive, "m", "a member leaves its platoon beyond this gap")
+    max_size: int = key(10, between(1, 100_000), "", "most vehicles in a platoon")
+    route_lookahead: float = key(500.0, at_most(1e6), "m",
+                                 "how far two routes must go on together for their vehicles to be in one platoon")
+    lc_mode: int = key(1621, between(0, 4095), "", "SUMO's lane-change mode of the automated vehicles")
+    speed_mode: int = key(24, between(0, 63), "",
+                          "SUMO's speed mode of the automated vehicles (24: right of way and red lights kept)")
+    log: bool = key(True, None, "", "log the automated vehicles' trajectories")
+
+
 @dataclass(frozen=True)
 class OutputTable:
     """``[output]``: what the run folder holds."""
@@ -425,8 +476,12 @@ class SumoTable:
 TABLES: dict[str, type] = {
     "simulation": SimulationTable, "network": NetworkTable, "route": RouteTable, "platoon": PlatoonTable,
     "profile": ProfileTable, "controller": ControllerTable, "actuator": ActuatorTable, "sensor": SensorTable,
-    "v2v": V2VTable, "traffic": TrafficTable, "output": OutputTable, "detectors": DetectorsTable, "sumo": SumoTable,
+    "v2v": V2VTable, "traffic": TrafficTable, "automation": AutomationTable, "output": OutputTable,
+    "detectors": DetectorsTable, "sumo": SumoTable,
 }
+
+#: Tables a scenario may leave out altogether (their object is then None).
+OPTIONAL_TABLES = ("automation",)
 
 #: Tables whose list-of-files keys are resolved relative to the scenario file.
 FILE_LIST_KEYS = {"traffic": ("routes", "additional")}

@@ -259,16 +259,19 @@ def platoon_layout(pp) -> dict:
             "knots_x": [float(x) for x in pp.profile.knots_x], "knots_v": [float(v) for v in pp.profile.knots_v]}
 
 
-def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, platoon_x0, platoons=()) -> Path:
+def write_detector_files(out_dir: Path, detectors: list[Detector], platoon_ids, platoon_x0, platoons=(),
+                         reference=None) -> Path:
     """Write the additional file and the layout (``detectors.json``: detectors, the first platoon's ids
-    and initial x, and ``platoons``: every platoon's :func:`platoon_layout`)."""
+    and initial x, ``platoons``: every platoon's :func:`platoon_layout`, and with automated traffic only the
+    ``reference`` route's)."""
     out_dir = Path(out_dir)
     path = out_dir / ADDITIONAL_FILE
     write_text(path, additional_xml(detectors))
     write_json(out_dir / LAYOUT_FILE, {"detectors": [asdict(d) for d in detectors],
                                        "platoon_ids": [str(i) for i in platoon_ids],
                                        "platoon_x0": [float(x) for x in platoon_x0],
-                                       "platoons": [platoon_layout(pp) for pp in platoons]})
+                                       "platoons": [platoon_layout(pp) for pp in platoons]}
+               | ({"reference": platoon_layout(reference)} if reference is not None else {}))
     return path
 
 
@@ -406,6 +409,8 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     layout = json.loads((run_dir / LAYOUT_FILE).read_text(encoding="utf-8"))
     detectors = [Detector(**d) for d in layout["detectors"]]
     cfg = sc.detectors
+    if sc.automation is not None and not sc.platoons:
+        return validate_traffic_run(run_dir, sc, detectors, layout, summary)
     platoons = layout.get("platoons") or [_first_platoon_layout(run_dir, sc, layout)]
     intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
     dt = float(sc.simulation.step_length)
@@ -436,6 +441,50 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     table = Table.concat(tables, [*VALIDATION_COLUMNS, "platoon"])
     write_csv(run_dir / "validation.csv", table)
     return table, summary_entries(table)
+
+
+def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: dict, summary: dict | None = None):
+    """The check of a run of automated traffic (:func:`~sumo_platoon.analysis.validation.validate_traffic`):
+    each loop's passages inside platoons against 1/T, the rest not applicable."""
+    from ..analysis.validation import traffic_summary_entries, validate_traffic
+
+    reference = layout["reference"]
+    intervals, passages = write_detector_tables(run_dir, detectors, float(reference["vehicle_length"]))
+    inside = passages_inside_platoons(run_dir, passages)
+    profile = SpeedProfile(np.asarray(reference["knots_x"]), np.asarray(reference["knots_v"]))
+    humans = ((summary or {}).get("automation") or {}).get("human_vehicles", 1)
+    table = validate_traffic(detectors, passages, intervals, inside, float(sc.automation.time_headway),
+                             lambda x: float(profile(x)), float(sc.detectors.flow_tolerance), mixed=humans > 0)
+    write_csv(run_dir / "validation.csv", table)
+    return table, traffic_summary_entries(table)
+
+
+def passages_inside_platoons(run_dir: Path, passages: Table) -> np.ndarray:
+    """For each loop passage: the vehicle crossed right behind the member it follows in its platoon (from the
+    trajectories' ``platoon`` and ``index`` columns at the passage; False where they were not logged)."""
+    from ..io.trajectories import read_trajectories
+
+    passages = Table.of(passages)
+    n = len(passages)
+    if not n:
+        return np.zeros(0, dtype=bool)
+    try:
+        traj = read_trajectories(run_dir, ["time", "vehicle", "index", "platoon"])
+    except (FileNotFoundError, KeyError, ValueError):
+        return np.zeros(n, dtype=bool)
+    import pandas as pd
+
+    p = pd.DataFrame({"row": np.arange(n), "detector": passages["detector"], "vehicle": passages["vehicle"],
+                      "time": passages["enter"].astype(float)}).dropna(subset=["time"])
+    traj = traj.sort_values("time")
+    found = pd.merge_asof(p.sort_values("time"), traj, on="time", by="vehicle", direction="backward")
+    found = found.sort_values(["detector", "time"], kind="stable")
+    same = found.groupby("detector", sort=False)
+    behind = ((found["platoon"] == same["platoon"].shift()) & (found["index"] == same["index"].shift() + 1)
+              & (found["index"] > 1))
+    inside = np.zeros(n, dtype=bool)
+    inside[found["row"].to_numpy()] = behind.fillna(False).to_numpy(dtype=bool)
+    return inside
 
 
 def _first_platoon_layout(run_dir: Path, sc: Scenario, layout: dict) -> dict:

@@ -18,6 +18,7 @@ compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import sys
 from collections import deque
@@ -111,6 +112,7 @@ class SumoKernel:
         self._subscribed: set[str] = set()
         self._arrived: tuple[float, tuple[str, ...]] | None = None   # (SUMO time, arrived ids) last asked
         self.process = None   # the SUMO process traci started (None with libsumo)
+        self._types: set[str] = set()   # vType ids known to exist
 
     # --- life cycle -------------------------------------------------------
     def start(self, cmd: list[str]) -> None:
@@ -238,7 +240,7 @@ class SumoKernel:
         deque(map(self.hot.setSpeed, ids, speeds.tolist()), maxlen=0)
 
     def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
-        """Turn SUMO's own speed checks and lane changes off for ``ids``."""
+        """Turn SUMO's own speed checks and lane changes off for ``ids`` (or set the modes given)."""
         v = self.sumo.vehicle
         for i in ids:
             v.setSpeedMode(i, speed_mode)
@@ -321,6 +323,44 @@ class SumoKernel:
             else:
                 out_id.append("")
         return out_id, out_gap
+
+    def leader_gaps(self, ids, sensor_range: float) -> tuple[list, np.ndarray]:
+        """SUMO's vehicle ahead of each vehicle within ``sensor_range`` [m] and the gap to it from the ego's
+        front plus its minGap [m] (SUMO's own measure): id ``""`` and gap NaN where there is none."""
+        hits = list(map(self.sumo.vehicle.getLeader, ids, itertools.repeat(float(sensor_range), len(ids))))
+        leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
+        gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, len(ids))
+        return leaders, gaps
+
+    def type_ids(self, ids) -> list[str]:
+        """Each vehicle's vType id."""
+        return [self.sumo.vehicle.getTypeID(i) for i in ids]
+
+    def min_gaps(self, ids) -> np.ndarray:
+        """Each vehicle's minGap [m] (SUMO measures the gap to the leader from the front plus it)."""
+        return np.fromiter((self.sumo.vehicle.getMinGap(i) for i in ids), float, len(ids))
+
+    def route_ids(self, ids) -> list[str]:
+        """Each vehicle's route id (a rerouter or ``setRoute`` gives it a new one)."""
+        return [self.sumo.vehicle.getRouteID(i) for i in ids]
+
+    def route_indices(self, ids) -> np.ndarray:
+        """The index of each vehicle's current edge in its route."""
+        return np.fromiter((self.sumo.vehicle.getRouteIndex(i) for i in ids), np.int64, len(ids))
+
+    def switch_type(self, vehicle: str, type_id: str, from_type: str | None = None) -> None:
+        """Give a vehicle the vType ``type_id``; with ``from_type``, a copy of that type made the first time."""
+        if from_type is not None and type_id not in self._types:
+            self._types.update(self.sumo.vehicletype.getIDList())
+            if type_id not in self._types:
+                self.sumo.vehicletype.copy(from_type, type_id)
+                self._types.add(type_id)
+        self.sumo.vehicle.setType(vehicle, type_id)
+
+    def teleports(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The vehicles whose teleport started, and ended, in the last step."""
+        sim = self.sumo.simulation
+        return tuple(sim.getStartingTeleportIDList()), tuple(sim.getEndingTeleportIDList())
 
     def speeds(self, ids) -> np.ndarray:
         """Speed [m/s] of arbitrary vehicles (not necessarily subscribed)."""

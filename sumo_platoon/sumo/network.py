@@ -341,3 +341,35 @@ def _target_lanes(net: Network, edges: list[str], k: int, lane: int, start: list
             out += _via_lanes(net, nxt[0].via, start[k] + net.lanes[edges[k]][lane].length)
         out.append((net.lanes[edges[k + 1]][idx[k + 1]].id, start[k + 1]))
     return out
+
+
+def route_stretches(net: Network, edges, lane: int):
+    """Where each edge of a route lies on its route coordinate [m] for a vehicle on lane index ``lane``, and the
+    limit [m/s] of that lane on each edge: ``(start, end, limits, lane ids)``.
+
+    Unlike :func:`route_geometry` nothing is refused: on an edge with fewer lanes the vehicle is on its
+    last lane, and between two edges it takes a connection from its lane if there is one (else any): a
+    vehicle that SUMO's lane-change model drives may be on any lane.  Raises :class:`NetworkError` for an
+    edge that is not in the network or two edges that are not connected.
+    """
+    unknown = [e for e in edges if e not in net.lanes]
+    if unknown:
+        raise NetworkError(f"edge '{unknown[0]}' is not in the network {net.path.name}")
+    start, end, limits, ids = [], [], [], []
+    x = 0.0
+    for k, e in enumerate(edges):
+        lanes = net.lanes[e]
+        cur = min(max(int(lane), 0), len(lanes) - 1)
+        ln = lanes[cur]
+        start.append(x)
+        x += ln.length
+        end.append(x)
+        limits.append(ln.speed)
+        ids.append(ln.id)
+        if k + 1 < len(edges):
+            conns = net.connections.get((e, edges[k + 1]), [])
+            if not conns:
+                raise NetworkError(f"route is not connected: no connection from edge '{e}' to edge '{edges[k + 1]}'")
+            mine = [c for c in conns if c.from_lane == cur] or conns
+            x += net.via_length(mine[0].via)
+    return np.array(start), np.array(end), np.array(limits), ids

@@ -19,6 +19,7 @@ from ..scenario import PlatoonTable, Scenario, ScenarioError
 from ..scenario.schema import MAX_SPEED
 from ..scenario.sumocfg import read_sumocfg
 from .step.lane_moves import check_can_stop, plan_moves
+from .kernel import SumoError
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
 from .speed_signs import check_additional, check_sign_profiles, limits_at, read_speed_signs, top_sign_speed
@@ -48,6 +49,10 @@ class Prepared:
     platoons: list[PreparedPlatoon]
     routes_path: Path
     network: Network | None = None   # the network read from net_path
+    #: the first platoon, or (a scenario of automated traffic only) the [route] as a platoon that is not
+    #: inserted: where the detectors go, v_d along the route, the theorem's figures
+    reference: PreparedPlatoon | None = None
+    demand: object = None            # the route files' vTypes, flows and routes (sumo.demand.Demand), with [automation]
 
 
 def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
@@ -196,15 +201,54 @@ def prepare(sc: Scenario, out_dir: Path) -> Prepared:
     signs = readable_signs(sc.traffic.additional)
     platoons = [prepare_platoon(sc, net, pl, f" (platoon '{pl.id}')" if several else "", signs)
                 for pl in sc.platoons]
-    problems = check_additional(own_additional(sc), net, platoons[0].geometry.edges) + check_apart(platoons)
-    problems = problems or check_sign_profiles(signs, platoons, sc.profile.ramp_length, sc.simulation.begin)
+    reference = platoons[0] if platoons else prepare_platoon(sc, net, reference_table(sc, net), " (the route)", signs)
+    problems = check_additional(own_additional(sc), net, reference.geometry.edges) + check_apart(platoons)
+    problems = problems or check_sign_profiles(signs, [reference, *platoons[1:]], sc.profile.ramp_length,
+                                               sc.simulation.begin)
+    demand = check_demand(sc, net) if sc.automation is not None else None
     if problems:
         raise ScenarioError([f"{sc.source}: {p}" for p in problems])
     routes_path = write_routes(out_dir / "platoon.rou.xml", platoons, sc.controller.model,
                                sc.controller.action_step_length, depart=sc.simulation.begin,
-                               top_speed=top_speed(platoons, signs), speed_ratio=depart_speed_ratio(platoons))
+                               top_speed=top_speed([reference, *platoons], signs),
+                               speed_ratio=depart_speed_ratio(platoons) if platoons else 1.0)
     if any(pp.equilibrium for pp in platoons):
         from .equilibrium import write_record
 
         write_record(out_dir, {pp.config.id: pp.equilibrium for pp in platoons if pp.equilibrium})
-    return Prepared(sc, out_dir, net_path, platoons, routes_path, net)
+    return Prepared(sc, out_dir, net_path, platoons, routes_path, net, reference, demand)
+
+
+def reference_table(sc: Scenario, net: Network) -> PlatoonTable:
+    """The [route] as a platoon of one at the route's start (a scenario of automated traffic only): T is
+    ``[automation] time_headway``."""
+    from dataclasses import replace
+
+    from ..scenario.schema import PlatoonTable as Table
+
+    auto = sc.automation
+    return replace(Table(), id="route", vehicles=1, time_headway=auto.time_headway, leader_position=10.0, lane=0,
+                   change_lanes=True)
+
+
+def check_demand(sc: Scenario, net: Network):
+    """The route files' demand, with ``[automation]``'s vTypes and flows in it and a v_d on each route it names."""
+    from .demand import automated_routes, check_automation, read_demand
+    from .step.traffic import RouteProfiles
+
+    try:
+        demand = read_demand(sc.traffic.routes)
+    except ValueError as exc:
+        raise ScenarioError([f"{sc.source}: [traffic].routes: {exc}"]) from None
+    problems = check_automation(sc.automation, demand, sc.source)
+    profiles = RouteProfiles(net, sc.profile.ramp_length, sc.automation.time_headway)
+    for edges in sorted(automated_routes(sc.automation, demand))[:1000]:
+        try:
+            profiles.profile(profiles.route(edges), 0)
+        except (NetworkError, SumoError) as exc:   # SumoError: the limits break M < 1/T
+            problems.append(f"{sc.source}: [automation]: a route of the vehicles it drives gives no v_d "
+                            f"({' '.join(edges[:6])}{' ...' if len(edges) > 6 else ''}): {exc}")
+            break
+    if problems:
+        raise ScenarioError(problems)
+    return demand

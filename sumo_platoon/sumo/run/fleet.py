@@ -1,11 +1,13 @@
 """The fleet of a scenario run: one platoon of the stepper for each prepared platoon."""
 from __future__ import annotations
 
+from ...control.law import DECAY_LAWS, LINEAR, SATURATED
 from ...scenario import Scenario
 from ..models import SUMO_MODELS
 from ..prepare import Prepared, PreparedPlatoon
 from ..step.fleet import Fleet, Platoon
 from ..step.setup import law_policy, make_platoon, make_road, model_policy
+from ..step.traffic import AutomationPolicy, RouteProfiles, Selection, Traffic
 
 
 def make_platoon_of(sc: Scenario, pp: PreparedPlatoon, on_lost, network=None) -> Platoon:
@@ -23,7 +25,37 @@ def make_platoon_of(sc: Scenario, pp: PreparedPlatoon, on_lost, network=None) ->
 
 
 def make_fleet(kernel, sc: Scenario, p: Prepared, on_lost, merge: bool = True) -> Fleet:
-    """Every platoon of a prepared scenario, in its order, as one fleet (``merge``: see
-    :class:`~sumo_platoon.sumo.step.fleet.Fleet`)."""
+    """Every platoon of a prepared scenario, in its order, and its automated traffic, as one fleet (``merge``:
+    see :class:`~sumo_platoon.sumo.step.fleet.Fleet`)."""
     platoons = [make_platoon_of(sc, pp, on_lost, p.network) for pp in p.platoons]
-    return Fleet(kernel, platoons, sc.simulation.step_length, merge)
+    traffic = make_traffic(kernel, sc, p) if sc.automation is not None else None
+    return Fleet(kernel, platoons, sc.simulation.step_length, merge, traffic)
+
+
+def automation_policy(sc: Scenario) -> AutomationPolicy:
+    """How ``[automation]`` and ``[controller]`` say the automated vehicles drive.
+
+    The speed law is ``[controller]``'s; the spacing law is saturated (tanh where ``[controller]`` asks for
+    it) with the scale that makes ``catch_up_speed`` the most a member closes on the vehicle ahead.
+    """
+    a, c = sc.automation, sc.controller
+    spacing = DECAY_LAWS.index(c.spacing_law)
+    return AutomationPolicy(
+        time_headway=a.time_headway, head_headway=a.head_headway, speed_law=DECAY_LAWS.index(c.speed_law),
+        speed_gain=c.speed_gain, speed_scale=c.speed_scale, spacing_law=SATURATED if spacing == LINEAR else spacing,
+        spacing_gain=c.spacing_gain, spacing_scale=a.catch_up_speed / c.spacing_gain,
+        catch_up_speed=a.catch_up_speed, max_accel=a.max_accel,
+        max_decel=a.cut_in_decel, safety_decel=a.safety_decel, min_gap=a.min_gap, sensor_range=a.sensor_range,
+        join_distance=a.join_distance, split_distance=a.split_distance, max_size=a.max_size,
+        route_lookahead=a.route_lookahead, speed_mode=a.speed_mode, lc_mode=a.lc_mode)
+
+
+def make_traffic(kernel, sc: Scenario, p: Prepared) -> Traffic:
+    """The automated vehicles of ``[automation]``: taken over as they depart."""
+    a = sc.automation
+    demand = p.demand
+    vtypes = demand.types_of(a.vtypes) if demand is not None else frozenset(a.vtypes)
+    selection = Selection(vtypes, a.share, None if a.flows is None else frozenset(a.flows), a.seed, a.vtype)
+    profiles = RouteProfiles(p.network, sc.profile.ramp_length, a.time_headway)
+    return Traffic(kernel, profiles, automation_policy(sc), selection, sc.simulation.step_length, [],
+                   exclude={i for pp in p.platoons for i in pp.ids})

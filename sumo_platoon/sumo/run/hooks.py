@@ -36,10 +36,12 @@ class DetectorHook(RunHook):
         self.enabled = bool(sc.detectors.enabled)
         if not self.enabled:
             return []
-        first = p.platoons[0]
+        first = p.reference
         detectors = place_detectors(sc.detectors, first.config, first.geometry, first.profile,
                                     float(first.x0[0]), sc.source)
-        path = write_detector_files(p.out_dir, detectors, first.ids, first.x0, p.platoons)
+        path = write_detector_files(p.out_dir, detectors, first.ids if p.platoons else [],
+                                    first.x0 if p.platoons else [], p.platoons,
+                                    reference=None if p.platoons else first)
         return ["--additional-files", str(path), "--precision", str(OUTPUT_PRECISION)]
 
     def after_run(self, p, summary: dict) -> None:

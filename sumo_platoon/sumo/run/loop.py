@@ -84,6 +84,8 @@ class Loop:
         self.stop_on_collision = sc.simulation.on_collision == "stop"
         self.colours: BranchColours | None = None
         self.stats = RunningStats(fleet.vehicles)
+        self.traffic = fleet.traffic
+        self.traffic_stats = RunningStats(0) if fleet.traffic is not None else None
         self.members = {i for pp in p.platoons for i in pp.ids}
         self.steps = 0
         self.collisions: list = []
@@ -122,19 +124,15 @@ class Loop:
         """One step of every platoon and of SUMO; False when the run must stop (empty, a collision that stops it)."""
         kernel = self.kernel
         st = self.fleet.step()   # members, read, road, law, actuator, caps, apply
-        if st is None:
+        if st is None and self.traffic is None:
             return False
-        bad = non_finite(st, self.commanded)
-        if bad:
-            raise NonFiniteState(bad)
-        if self.colours is not None:
-            self.colours.show([st])
-        self.stats.update(self.fleet.number_span, st.headway, st.feedback.speed_error, st.feedback.accel, st.gap)
-        self.log.log(kernel, st, self.steps)
+        if st is not None:
+            self.record(st)
         kernel.step()
         self.steps += 1
-        if self.stepping:
-            call_hooks(self.stepping, "after_step", self.p, kernel, st.part(0), passthrough=kernel.errors)
+        if self.stepping and st is not None:
+            first = st.part(0) if st.platoons else st
+            call_hooks(self.stepping, "after_step", self.p, kernel, first, passthrough=kernel.errors)
         new = kernel.collisions()
         if new:
             self.collisions += new
@@ -143,19 +141,43 @@ class Loop:
                 self.collision_stop = new[0]
                 return False
         self.departed.update(kernel.departed_ids())
-        self.bar.show(st.time / self.end if self.end > 0 else 1.0, f"t={st.time:7.1f} s")
+        if self.bar.enabled:
+            t = kernel.time()
+            self.bar.show(t / self.end if self.end > 0 else 1.0, f"t={t:7.1f} s")
         return True
+
+    def record(self, st) -> None:
+        """A step's checks (finite), colours, statistics and log."""
+        bad = non_finite(st, self.commanded)
+        if bad:
+            raise NonFiniteState(bad)
+        if self.colours is not None:
+            self.colours.show([st])
+        mine, theirs = self.fleet.parts
+        if mine is not None:
+            self.stats.update(self.fleet.number_span, mine.headway, mine.feedback.speed_error, mine.feedback.accel,
+                              mine.gap)
+        if theirs is not None:
+            rows = theirs.number - self.fleet.vehicles - 1
+            self.traffic_stats.grow(len(self.fleet.names) - self.fleet.vehicles)
+            self.traffic_stats.update_at(rows, theirs.headway, theirs.feedback.speed_error, theirs.feedback.accel,
+                                      theirs.gap)
+        self.log.log(self.kernel, self.fleet.parts, self.steps)
 
     def _first_contact(self, new) -> None:
         """At the first contact of a platoon vehicle the per-vehicle figures are frozen: after it they mean nothing."""
         if self.until is not None:
             return
-        mine = [c for c in new if c.collider in self.members or c.victim in self.members]
+        mine = [c for c in new if self.ours(c.collider) or self.ours(c.victim)]
         if mine:
             c = mine[0]
             self.until = {"time": c.time, "reason": f"first collision: {c.collider} hit {c.victim}",
                           "vehicles": self.tables()}
             self.log.deltas.until = c.time
+
+    def ours(self, vehicle: str) -> bool:
+        """A platoon member, or a vehicle the law drove in traffic."""
+        return vehicle in self.members or (self.traffic is not None and vehicle in self.traffic.ever)
 
     def settle(self) -> None:
         """After the last step: members that arrived in it leave (and vanished ones are lost)."""
@@ -171,14 +193,19 @@ class Loop:
         self.time_reached = time_or_nan(self.kernel)
 
     def tables(self) -> list:
-        """Each platoon's ``vehicles.csv`` rows, from the fleet's statistics."""
-        table = self.stats.table(np.concatenate([p.ids for p in self.fleet.platoons]))
+        """Each platoon's ``vehicles.csv`` rows, from the fleet's statistics (then the automated vehicles')."""
         out, start = [], 0
-        for pl in self.fleet.platoons:
-            part = table.where(slice(start, start + pl.ids.size))
-            part["index"] = np.arange(1, pl.ids.size + 1)
-            out.append(part)
-            start += pl.ids.size
+        if self.fleet.platoons:
+            table = self.stats.table(np.concatenate([p.ids for p in self.fleet.platoons]))
+            for pl in self.fleet.platoons:
+                part = table.where(slice(start, start + pl.ids.size))
+                part["index"] = np.arange(1, pl.ids.size + 1)
+                out.append(part)
+                start += pl.ids.size
+        if self.traffic_stats is not None:
+            names = self.fleet.names[self.fleet.vehicles:]
+            self.traffic_stats.grow(len(names))
+            out.append(self.traffic_stats.table(names))
         return out
 
 

@@ -38,20 +38,24 @@ class TrajectoryLog:
         Write the ``estimate`` column (delay compensation).
     """
 
-    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel, estimate: bool = False):
+    def __init__(self, out_dir: Path, output: OutputTable, platoons: list, kernel, estimate: bool = False,
+                 names: list | None = None, traffic: bool = False):
         sizes = [len(pp.ids) for pp in platoons]
         self.every = int(output.log_every)
         masks = [_log_selection(output, n) for n in sizes]
-        self.enabled = any(m is None or m.any() for m in masks)
-        self.mask = _joined(masks, sizes)
+        self.traffic = traffic   # the automated vehicles are logged too
+        self.enabled = any(m is None or m.any() for m in masks) or traffic
+        self.mask = _joined(masks, sizes) if sizes else None
         self.lanes = LaneTracker(kernel, [pp.geometry for pp in platoons], sizes,
-                                 [pp.config.change_lanes for pp in platoons])
-        names = [str(i) for pp in platoons for i in pp.ids]
-        self.deltas = DeltaByVehicle(names)
+                                 [pp.config.change_lanes for pp in platoons]) if sizes else None
+        names = names if names is not None else [str(i) for pp in platoons for i in pp.ids]
+        self.platoon_vehicles = sum(sizes)
+        self.deltas = DeltaByVehicle(names[:self.platoon_vehicles])
+        extra = (["estimate"] if estimate else []) + (["platoon"] if traffic else [])
         self.writer = TrajectoryWriter(out_dir, parquet=output.parquet, csv=output.csv,
                                        categories={"mode": MODE_NAMES, "estimate": SOURCE_NAMES},
                                        labels={"vehicle": names, "edge": kernel.lane_edges},
-                                       extra=["estimate"] if estimate else [], on_chunk=self._chunk)
+                                       extra=extra, on_chunk=self._chunk)
         self.kernel = kernel
         self.estimate = estimate
         self._steps: list = []           # (state, rows, lane codes) of the steps not written yet
@@ -59,11 +63,23 @@ class TrajectoryLog:
         self._selection = (None, None, None)   # (the state's numbers, rows chosen, their numbers)
 
     def _chunk(self, cols: dict) -> None:
+        """Lemma 1's figures of the scenario platoons' rows of a chunk."""
+        if self.traffic:
+            keep = cols["vehicle"] < self.platoon_vehicles
+            if not keep.any():
+                return
+            cols = {k: cols[k][keep] for k in ("vehicle", "index", "e1", "e2", "mode", "time")}
         self.deltas.add(cols["vehicle"], cols["index"], cols["e1"], cols["e2"], cols["mode"], cols["time"])
 
-    def log(self, kernel, state, step: int) -> None:
-        """Log the fleet's state of step ``step`` (every ``log_every``-th, the chosen vehicles)."""
+    def log(self, kernel, parts, step: int) -> None:
+        """Log the fleet's step ``step`` (every ``log_every``-th): ``parts`` are its platoons' part (the chosen
+        vehicles) and its automated traffic's (every vehicle), either None."""
         if not (self.enabled and step % self.every == 0):
+            return
+        state, theirs = parts
+        if theirs is not None and self.traffic:
+            self._keep(theirs, None, theirs.lane_codes)
+        if state is None or self.lanes is None:
             return
         if self.mask is None:
             rows, numbers = None, state.number
@@ -73,6 +89,9 @@ class TrajectoryLog:
             if not rows.size:
                 return
             codes = self.lanes.codes(numbers, state.ids[rows], state.x[rows])
+        self._keep(state, rows, codes)
+
+    def _keep(self, state, rows, codes) -> None:
         self._steps.append((state, rows, codes))
         self._rows += codes.size
         if self._rows >= self.writer.chunk_rows:
@@ -93,7 +112,7 @@ class TrajectoryLog:
         if not self._steps:
             return
         steps, self._steps, self._rows = self._steps, [], 0
-        self.writer.append(assemble(steps, self.kernel, self.estimate))
+        self.writer.append(assemble(steps, self.kernel, self.estimate, self.traffic))
 
     def close(self) -> None:
         """Write what is kept, then close the files (they get their names)."""
@@ -103,7 +122,7 @@ class TrajectoryLog:
             self.writer.close()
 
 
-def assemble(steps, kernel, estimate: bool = False) -> dict:
+def assemble(steps, kernel, estimate: bool = False, platoon: bool = False) -> dict:
     """The trajectory columns of logged steps ``(state, rows, lane codes)``, ``vehicle`` and ``edge`` as the
     writer's codes (``number - 1``, and the kernel's lane codes); ``rows`` None: every vehicle of the state."""
     def column(get):
@@ -121,6 +140,9 @@ def assemble(steps, kernel, estimate: bool = False) -> dict:
     if estimate:
         cols["estimate"] = column(lambda st: st.estimate if st.estimate is not None
                                   else np.zeros(st.ids.size, dtype=np.int8))
+    if platoon:
+        cols["platoon"] = column(lambda st: st.platoon if st.platoon is not None
+                                 else np.full(st.ids.size, -1, dtype=np.int64))
     return cols | {"edge": edge, "lane": kernel.lane_indices(edge)}
 
 

@@ -6,6 +6,8 @@ gathered while the run went.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ... import __version__
@@ -22,16 +24,18 @@ def build_summary(run, status: str, cause: str) -> dict:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
     p, loop = run.p, run.loop
     dt = float(run.scenario.simulation.step_length)
-    several = len(p.platoons) > 1
+    traffic = run.fleet.traffic
+    several = len(p.platoons) > 1 or (traffic is not None and bool(p.platoons))
     frames = loop.until["vehicles"] if loop.until else loop.tables()
     if several:
-        frames = [Table({"platoon": np.full(len(f), pp.config.id, dtype=object)} | f.columns)
-                  for f, pp in zip(frames, p.platoons)]
+        labels = [pp.config.id for pp in p.platoons] + (["automated"] if traffic is not None else [])
+        frames = [Table({"platoon": np.full(len(f), label, dtype=object)} | f.columns)
+                  for f, label in zip(frames, labels)]
     per_vehicle = Table.concat(frames)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
-    summary = RunningStats.summary(per_vehicle)
-    members = {i for pp in p.platoons for i in pp.ids}
-    first = p.platoons[0]
+    summary = RunningStats.summary(per_vehicle) if len(per_vehicle) else {}
+    members = {i for pp in p.platoons for i in pp.ids} | (traffic.ever if traffic is not None else set())
+    first = p.reference
     pairs = {(c.collider, c.victim) for c in loop.collisions}
     summary.update({
         "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": loop.steps,
@@ -49,9 +53,11 @@ def build_summary(run, status: str, cause: str) -> dict:
         "loop_seconds": loop.t_loop, "step_seconds": loop.t_loop / loop.steps if loop.steps else None,
         "loop_cpu_seconds": loop.cpu_loop,
     })
-    if several:
+    if len(p.platoons) > 1:
         summary["platoons"] = {pp.config.id: RunningStats.summary(f) | {
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
+    if traffic is not None:
+        summary["automation"] = automation_figures(p.out_dir, traffic, frames[-1], loop, dt)
     if loop.until:
         summary["metrics_until"] = {"time": loop.until["time"], "reason": loop.until["reason"],
                                     "note": "per-vehicle figures, the theorem's observed figures and the detector "
@@ -89,3 +95,33 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
     if closures:
         summary["lane_closures"] = closures
+
+
+def automation_figures(out_dir, traffic, table, loop, dt: float) -> dict:
+    """What the automated vehicles did (``summary.json``'s ``automation``); writes ``platoons.csv`` (every
+    join, split, refused join, enter and leave) and ``platoon_sizes.csv`` (each platoon of two or more, every
+    second)."""
+    from ...analysis.formation import lifetimes, size_counts
+
+    ev = traffic.events
+    write_csv(Path(out_dir) / "platoons.csv", Table.from_rows(
+        [dict(zip(("time", "platoon", "vehicle", "event", "reason"), r)) for r in ev.rows],
+        ["time", "platoon", "vehicle", "event", "reason"]))
+    sizes = Table.from_rows([{"time": t, "platoon": pid, "size": n} for t, rows in ev.sizes for pid, n in rows],
+                            ["time", "platoon", "size"])
+    write_csv(Path(out_dir) / "platoon_sizes.csv", sizes)
+    accel = Table.of(table)["min_accel"].astype(float) if len(table) else np.empty(0)
+    life = lifetimes(sizes["time"], sizes["platoon"], sizes["size"])
+    return {
+        "vehicles": int(traffic.taken), "human_vehicles": int(traffic.humans),
+        "time_headway": float(traffic.policy.time_headway), "head_headway": float(traffic.policy.head_headway),
+        "max_size": int(traffic.policy.max_size),
+        "cut_ins": int(ev.cut_ins), "refused_joins": int(ev.refused),
+        "joins": sum(1 for r in ev.rows if r[3] == "join"), "splits": sum(1 for r in ev.rows if r[3] == "split"),
+        "max_speed_over_limit": float(traffic.max_overspeed),
+        "hardest_braking": float(-np.nanmin(accel)) if accel.size and np.isfinite(accel).any() else None,
+        "safety_capped_steps": int(traffic.capped_steps), "catch_up_capped_steps": int(traffic.speed_capped_steps),
+        "platoon_sizes": size_counts(sizes["size"]), "largest_platoon": int(sizes["size"].max()) if len(sizes) else 1,
+        "platoons_formed": int(len(life["platoon"])),
+        "lifetime_median": float(np.median(life["lifetime"])) if len(life["platoon"]) else None,
+    }

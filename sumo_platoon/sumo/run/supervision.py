@@ -98,7 +98,7 @@ class Run:
         sc = self.scenario
         self.p = p = prepare(sc, self.out_dir)
         write_json(p.out_dir / "scenario.json", sc.to_dict())
-        write_csv(p.out_dir / "profile.csv", profile_frame(p.platoons[0].profile))
+        write_csv(p.out_dir / "profile.csv", profile_frame(p.reference.profile))
         self.kernel = kernel = SumoKernel(self.backend)
         cmd = merge_list_options(sumo_command(p, gui=bool(self.gui)) + [a for h in self.hooks for a in h.sumo_args(p)])
         cmd += scenario_arguments(p, cmd)
@@ -106,14 +106,15 @@ class Run:
             cmd += self.gui.arguments()
         self.cmd = cmd
         self.fleet = make_fleet(kernel, sc, p, self._lost, self.merge)
-        self.guarantees = [guarantees(sc, pp) for pp in p.platoons]
+        self.guarantees = [guarantees(sc, pp) for pp in (p.platoons or [p.reference])]
         several = len(p.platoons) > 1
-        for g, pp in zip(self.guarantees, p.platoons):
+        for g, pp in zip(self.guarantees if p.platoons else [], p.platoons):
             where = f"platoon '{pp.config.id}': " if several else ""
             for line in g.warnings:
                 print(f"warning: {where}{line}", file=sys.stderr)
         estimate = any(getattr(pl.driver, "predictor", None) is not None for pl in self.fleet.platoons)
-        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, estimate)
+        self.log = TrajectoryLog(p.out_dir, sc.output, p.platoons, kernel, estimate, names=self.fleet.names,
+                                 traffic=sc.automation is not None and sc.automation.log)
         self.loop = Loop(p, kernel, self.fleet, self.log, self.hooks, bool(self.gui), self.bar)
         write_text(p.out_dir / "sumo_command.txt", shlex.join(relocated_command(cmd, p.out_dir, self.final_dir)) + "\n")
 

@@ -124,21 +124,34 @@ class Fleet:
     """Every controlled vehicle of a simulation, in platoons, stepped as one set of arrays.
 
     ``step()`` returns one :class:`~sumo_platoon.sumo.step.state.StepState` over every member still
-    driving, platoon after platoon; its ``number`` counts the fleet's vehicles (the first platoon's
-    1..n, then the next one's n+1..), so that one set of statistics and one log serve the whole fleet.
+    driving, platoon after platoon, then the automated vehicles in traffic; its ``number`` counts the fleet's
+    vehicles (the first platoon's 1..n, then the next one's n+1.., then the automated vehicles as they are
+    taken over), so that one set of statistics and one log serve the whole fleet.  ``parts`` holds the
+    platoons' and the traffic's parts of the step.
+
+    ``merge``: consecutive platoons under the paper's law in platoon order share one pass (False: each
+    computes its own; the same numbers, bit for bit).  ``traffic``: the automated vehicles of
+    ``[automation]`` (:class:`~sumo_platoon.sumo.step.traffic.Traffic`), or None.
     """
 
-    def __init__(self, kernel, platoons, step_length: float, merge: bool = True):
+    def __init__(self, kernel, platoons, step_length: float, merge: bool = True, traffic=None):
         self.kernel = kernel
-        self.merge = merge   # consecutive chain platoons in one pass (False: each platoon computes its own)
+        self.merge = merge
         self.platoons = list(platoons)
         self.step_length = float(step_length)
         self.last_state: StepState | None = None
+        self.parts: tuple = (None, None)
         self.vehicles = 0
         for p in self.platoons:
             p.fleet = self
             p.first_number = self.vehicles
             self.vehicles += p.ids.size
+        #: every vehicle's name by number - 1 (the automated ones appended as they are taken over)
+        self.names: list[str] = [str(i) for p in self.platoons for i in p.ids]
+        self.traffic = traffic
+        self._away: set[str] = set()   # automated vehicles teleporting
+        if traffic is not None:
+            traffic.names = self.names
         self._listener = None
         self._live: list = []
         self._id_list: list = []
@@ -229,8 +242,11 @@ class Fleet:
 
     @property
     def members(self) -> np.ndarray:
-        """Ids still driving, platoon after platoon."""
-        return self._ids if self._id_list else np.empty(0, dtype=object)
+        """Ids still driving, platoon after platoon, then the automated vehicles in traffic."""
+        mine = self._ids if self._id_list else np.empty(0, dtype=object)
+        if self.traffic is not None and self.traffic.n:
+            return np.concatenate((mine, self.traffic.rows["ids"][:self.traffic.n]))
+        return mine
 
     def attach(self) -> None:
         """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept)."""
@@ -249,11 +265,40 @@ class Fleet:
 
     # --- one step ----------------------------------------------------------------------------------
     def step(self) -> StepState | None:
-        """Members, read, road, law, actuator, caps, apply for the current SUMO time; None once empty."""
-        if not self._id_list:
-            self.last_state = None
-            return None
+        """Members, read, road, law, actuator, caps, apply for the current SUMO time; None when nothing is driven
+        (once every platoon is empty, and with traffic, while no automated vehicle drives)."""
+        if self.traffic is None:
+            if not self._id_list:
+                self.last_state = None
+                return None
+            return self._step_platoons(self.kernel.time())
         time = self.kernel.time()
+        self._traffic_comes_and_goes(time)
+        mine = self._step_platoons(time) if self._id_list else None
+        theirs = self.traffic.step(time)
+        self.parts = (mine, theirs)
+        self.last_state = mine if theirs is None else theirs if mine is None else _concatenated(mine, theirs)
+        return self.last_state
+
+    def _traffic_comes_and_goes(self, time: float) -> None:
+        """Automated vehicles that arrived or started a teleport leave; those that departed or ended one join."""
+        k, traffic = self.kernel, self.traffic
+        arrived = k.arrived_ids_at(time)
+        if arrived:
+            traffic.leave(time, arrived, "arrived")
+        started, ended = k.teleports()
+        for vid in started:
+            if vid in traffic.slot:
+                traffic.leave(time, [vid], "teleport")
+                self._away.add(vid)
+        for vid in ended:
+            if vid in self._away:
+                self._away.discard(vid)
+                traffic.take_over(time, vid)
+        traffic.depart(time, k.departed_ids())
+
+    def _step_platoons(self, time: float) -> StepState | None:
+        """The scenario's platoons: members, read, road, law, actuator, caps, apply."""
         arrived = self.kernel.arrived_ids_at(time)
         if arrived:
             self.leave(time, arrived)
@@ -271,6 +316,7 @@ class Fleet:
         self.apply(command, y, fb.accel, requests)
         self.last_state = StepState(time, self._ids, self._index, x, y, v_d, fb, command, out.headway,
                                     out.gap, out.estimate, capped, self._number, self._bounds, tuple(self._live))
+        self.parts = (self.last_state, None)
         return self.last_state
 
     def read(self):
@@ -450,6 +496,24 @@ class Fleet:
         if self._listener is None:
             self._listener = step_listener(self.step)
         return self._listener
+
+
+def _concatenated(a: StepState, b: StepState) -> StepState:
+    """The platoons' part of a step, then the traffic's, as one state (the platoons' bounds kept)."""
+    def both(u, v, fill):
+        if u is None and v is None:
+            return None
+        return np.concatenate((u if u is not None else np.full(a.ids.size, fill),
+                               v if v is not None else np.full(b.ids.size, fill)))
+
+    fb = Feedback(*(np.concatenate((u, v)) for u, v in zip(a.feedback, b.feedback)))
+    return StepState(a.time, np.concatenate((a.ids, b.ids)), np.concatenate((a.index, b.index)),
+                     np.concatenate((a.x, b.x)), np.concatenate((a.speed, b.speed)),
+                     np.concatenate((a.v_desired, b.v_desired)), fb,
+                     np.concatenate((a.command_speed, b.command_speed)), np.concatenate((a.headway, b.headway)),
+                     np.concatenate((a.gap, b.gap)), both(a.estimate, b.estimate, 0), both(a.capped, b.capped, False),
+                     np.concatenate((a.position, b.number)), a.bounds, a.platoons,
+                     both(a.lane_codes, b.lane_codes, -1), both(a.platoon, b.platoon, -1))
 
 
 def _joined(outs: list[LawOut]) -> LawOut:

@@ -46,6 +46,10 @@ class StepState:
     #: row offsets of the platoons: platoon k of :attr:`platoons` is rows ``bounds[k]:bounds[k + 1]``
     bounds: np.ndarray | None = None
     platoons: tuple = ()
+    #: the kernel's lane code of each vehicle where the step read it (automated vehicles in traffic), else None
+    lane_codes: np.ndarray | None = None
+    #: the id of each vehicle's platoon where platoons form and split in traffic, else None
+    platoon: np.ndarray | None = None
 
     @property
     def position(self) -> np.ndarray:

@@ -310,6 +310,76 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if failed.empty else EXIT_FAILED
 
 
+def read_run(run_dir: Path) -> dict:
+    """The tables of a run folder that ``diff`` compares (only those it has), read through :mod:`.io`."""
+    from .analysis.run_diff import KEYS
+    from .io.run_folder import SUMMARY, has, read_json, read_table
+    from .io.trajectories import read_trajectories, trajectory_files
+
+    tables = {"summary": read_json(run_dir, SUMMARY)}
+    if trajectory_files(run_dir):
+        tables["trajectories"] = read_trajectories(run_dir)
+    for name in KEYS:
+        if name.endswith(".csv") and has(run_dir, name):
+            tables[name] = read_table(run_dir, name)
+    return tables
+
+
+def run_folders_below(root: Path) -> list[Path]:
+    """The run folders (those with a summary.json) below ``root``, as paths relative to it."""
+    return sorted(p.parent.relative_to(root) for p in root.rglob("summary.json"))
+
+
+def diff_pairs(a: Path, b: Path, tree: bool) -> list[tuple[Path, Path]]:
+    """The pairs of run folders ``diff`` compares: A and B, or with ``tree`` (or two folders that are not run
+    folders themselves, such as compare or sweep folders) every run folder below either, paired by name."""
+    from .scenario import ScenarioError
+
+    for root in (a, b):
+        if not root.is_dir():
+            raise ScenarioError([f"{root}: no such folder"])
+    runs = [(root / "summary.json").is_file() for root in (a, b)]
+    if not tree and all(runs):
+        return [(a, b)]
+    if not tree and any(runs):
+        other = b if runs[0] else a
+        raise ScenarioError([f"{other}: not a run folder (no summary.json), while {a if runs[0] else b} is one"])
+    below = {}
+    for root in (a, b):
+        below[root] = run_folders_below(root)
+        if not below[root]:
+            raise ScenarioError([f"{root}: not a run folder (no summary.json) and no run folder below it"])
+    names = sorted(set(below[a]) | set(below[b]))
+    return [(a / n, b / n) for n in names]
+
+
+def cmd_diff(args) -> int:
+    import json
+
+    from .analysis.run_diff import TableDifference, format_run_difference, run_difference
+    from .io.run_folder import MissingRunFile
+    from .scenario import ScenarioError
+
+    if not args.tol >= 0:
+        return _usage_error(f"--tol {args.tol}: must be >= 0")
+    a, b = Path(args.run_a), Path(args.run_b)
+    pairs = diff_pairs(a, b, args.tree)
+    agree = 0
+    for pa, pb in pairs:
+        print(f"{pa} <> {pb}")
+        only = "A" if not (pb / "summary.json").is_file() else "B" if not (pa / "summary.json").is_file() else ""
+        try:
+            diffs = [TableDifference("run folder", (0, 0), problems=(f"only in {only}",))] if only \
+                else run_difference(read_run(pa), read_run(pb))
+        except (MissingRunFile, json.JSONDecodeError) as exc:
+            raise ScenarioError([f"{pa} or {pb}: not readable as a run folder ({exc})"]) from None
+        print(format_run_difference(diffs, args.tol))
+        agree += not any(d.beyond(args.tol) for d in diffs)
+    if len(pairs) > 1:
+        print(f"{agree} of {len(pairs)} run folders agree to {args.tol:g}")
+    return EXIT_OK if agree == len(pairs) else EXIT_FAILED
+
+
 def version_text() -> str:
     """What ``--version`` prints: this package's version, SUMO's (the eclipse-sumo wheel) and Python's."""
     from importlib.metadata import PackageNotFoundError, version
@@ -404,6 +474,34 @@ def _add_export(sub) -> None:
     exp.set_defaults(func=cmd_export)
 
 
+def _add_sweep(sub) -> None:
+    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
+    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
+    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
+    sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
+
+
+def _add_diff(sub) -> None:
+    dif = sub.add_parser("diff", help="compare two run folders: the largest differences per column and vehicle",
+                         description="Compare two run folders: trajectories, vehicles.csv, validation.csv, "
+                                     "passages.csv, detectors.csv and the summary's figures (timings, paths and "
+                                     "versions left out). Prints the largest differences per column and per "
+                                     "vehicle. Exit status 0 when they agree to --tol, 1 when they differ beyond "
+                                     "it, 2 when a folder is missing or not a run folder. Two folders that are "
+                                     "not run folders themselves (compare, sweep folders) are compared run "
+                                     "folder by run folder, as with --tree.")
+    dif.add_argument("run_a", metavar="RUN_A", help="a run folder (with --tree: a folder of run folders)")
+    dif.add_argument("run_b", metavar="RUN_B", help="the run folder to compare with it")
+    dif.add_argument("--tol", type=float, default=0.0, metavar="X",
+                     help="largest |difference| that still counts as the same (default 0: identical)")
+    dif.add_argument("--tree", action="store_true",
+                     help="compare every run folder below RUN_A and RUN_B, paired by their path below them")
+    dif.set_defaults(func=cmd_diff)
+
+
 def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
     """``run``'s sumo-gui options and its ``--sumocfg``."""
     run.add_argument("--gui", action="store_true",
@@ -441,13 +539,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 
-    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
-    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
-    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
-    sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
-    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
-    sw.set_defaults(func=cmd_sweep)
+    _add_sweep(sub)
     check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
     check.add_argument("scenario", help="scenario TOML file")
     check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
@@ -467,6 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
     val.set_defaults(func=cmd_validate)
 
     _add_export(sub)
+    _add_diff(sub)
     rep = sub.add_parser("report", help="write report.html: one self-contained page of a run or compare folder")
     rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     rep.set_defaults(func=cmd_report)

@@ -1,87 +1,20 @@
-"""A numpy stand-in for SUMO's position update, to drive the real controller without SUMO.
+"""The replica kernel as the unit tests' fake: the real controller on SUMO's position update, without SUMO.
 
-:class:`ReplicaKernel` has just the calls the platoon controller makes of its
-kernel, and integrates as SUMO does under speed mode 0 on a straight road
-with no other vehicle: Euler ``x += v_new*dt`` (SUMO's default) or ballistic
-``x += (v_old + v_new)/2*dt``.  Unit tests use it to check the controller's
-step (read, compute, apply) in milliseconds; a SUMO test checks that it
-matches SUMO.  Searching many settings fast:
-
-    python tests/replica.py scenarios/workzone.toml --set controller.speed_gain=5
+:class:`~sumo_platoon.experiments.replica.ReplicaKernel` (in the package, where
+the studies use it too) has just the kernel calls the controller makes.  Unit
+tests build a platoon on it here (:func:`replica_platoon`) and check the
+controller's step (read, compute, apply) in milliseconds; a SUMO test checks
+that it matches SUMO.
 """
 from __future__ import annotations
 
-import argparse
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from sumo_platoon.control import initial_state
+from sumo_platoon.experiments.replica import ReplicaError, ReplicaKernel, drive
+from sumo_platoon.sumo.controller import PlatoonController
 
-from sumo_platoon.control import initial_state  # noqa: E402
-from sumo_platoon.sumo.controller import PlatoonController  # noqa: E402
-
-
-class ReplicaError(RuntimeError):
-    """What a SUMO call raises for an unknown vehicle, here."""
-
-
-class ReplicaKernel:
-    """The kernel calls of :class:`~sumo_platoon.sumo.controller.PlatoonController`, with SUMO's update."""
-
-    errors = (ReplicaError,)
-
-    def __init__(self, ids, x0, y0, dt: float, ballistic: bool = False, route_end: float = np.inf):
-        self.ids = list(ids)
-        self.index = {v: i for i, v in enumerate(self.ids)}
-        self.x0 = np.asarray(x0, dtype=float).copy()
-        self.dist = np.zeros(len(self.ids))
-        self.speed = np.asarray(y0, dtype=float).copy()
-        self.command = self.speed.copy()
-        self.dt = float(dt)
-        self.ballistic = ballistic
-        self.route_end = float(route_end)
-        self.present = np.ones(len(self.ids), dtype=bool)
-        self.arrived: tuple[str, ...] = ()    # what SUMO's getArrivedIDList says after the last step
-        self._removed: list[str] = []
-        self.t = 0.0
-
-    def take_control(self, ids) -> None:
-        pass
-
-    def time(self) -> float:
-        return self.t
-
-    def arrived_ids_at(self, time: float) -> tuple[str, ...]:
-        return self.arrived
-
-    def vehicle_ids(self) -> tuple[str, ...]:
-        return tuple(v for v, p in zip(self.ids, self.present) if p)
-
-    def read_motion(self, ids):
-        rows = [self.index[i] for i in ids]
-        if not self.present[rows].all():
-            raise ReplicaError("a vehicle is not known")
-        return self.dist[rows].copy(), self.speed[rows].copy()
-
-    def set_speeds(self, ids, speeds) -> None:
-        self.command[[self.index[i] for i in ids]] = np.asarray(speeds, dtype=float)
-
-    def remove(self, vehicle: str) -> None:
-        """Take a vehicle out as ``vehicle.remove`` does: unknown at once, listed as arrived after the next step."""
-        self.present[self.index[vehicle]] = False
-        self._removed.append(vehicle)
-
-    def step(self) -> None:
-        old = self.speed
-        self.speed = np.where(self.present, self.command, old)
-        self.dist += (0.5 * (old + self.speed) if self.ballistic else self.speed) * self.dt
-        self.t = round(self.t + self.dt, 9)
-        done = self.present & (self.x0 + self.dist >= self.route_end)
-        self.arrived = tuple(self._removed) + tuple(v for v, d in zip(self.ids, done) if d)
-        self._removed = []
-        self.present &= ~done
+__all__ = ["ReplicaError", "ReplicaKernel", "drive", "replica_platoon"]
 
 
 def replica_platoon(profile, n: int, time_headway: float, dt: float, leader_position: float,
@@ -93,52 +26,3 @@ def replica_platoon(profile, n: int, time_headway: float, dt: float, leader_posi
     ctl = PlatoonController(kernel, ids, profile, time_headway, dt, x0, 5.0, options=options,
                             route_length=route_end)
     return kernel, ctl
-
-
-def drive(kernel: ReplicaKernel, ctl: PlatoonController, steps: int):
-    """``steps`` steps of the controller and the replica; the states, in order."""
-    states = []
-    for _ in range(steps):
-        st = ctl.step()
-        if st is None:
-            break
-        states.append(st)
-        kernel.step()
-    return states
-
-
-def run(sc) -> dict:
-    """A scenario's first platoon on the replica: headway band [s], max |e1| [m/s], max |u| [m/s^2], min gap [m]."""
-    import tempfile
-
-    from sumo_platoon.sumo.prepare import prepare
-
-    with tempfile.TemporaryDirectory() as tmp:
-        pp = prepare(sc, Path(tmp)).platoons[0]
-    dt = sc.simulation.step_length
-    kernel = ReplicaKernel(pp.ids, pp.x0, pp.y0, dt, sc.simulation.integrator == "ballistic")
-    ctl = PlatoonController(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.x0,
-                            pp.config.vehicle_length, options=sc.control_options())
-    states = drive(kernel, ctl, int(round(sc.simulation.end / dt)))
-    h = np.concatenate([st.headway[1:] for st in states])
-    return {"headway_min": float(h.min()), "headway_max": float(h.max()),
-            "max_speed_error": max(float(np.abs(st.feedback.speed_error).max()) for st in states),
-            "max_abs_accel": max(float(np.abs(st.feedback.accel).max()) for st in states),
-            "min_gap": min(float(np.nanmin(st.gap)) for st in states)}
-
-
-def main(argv=None) -> int:
-    from sumo_platoon.scenario import load_scenario, parse_assignments
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenario")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    args = ap.parse_args(argv)
-    r = run(load_scenario(args.scenario, parse_assignments(args.set)))
-    print(f"headway [{r['headway_min']:.5f}, {r['headway_max']:.5f}] s  max|e1| {r['max_speed_error']:.4f} m/s  "
-          f"max|u| {r['max_abs_accel']:.3f} m/s^2  min gap {r['min_gap']:.3f} m")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -72,13 +72,13 @@ def test_a_vanished_member_is_lost_and_the_one_behind_follows_the_next():
 
 
 def test_the_controller_layer_runs_without_sumo():
-    code = ("import sys; sys.path.insert(0, 'tests'); import replica, numpy as np;"
+    code = ("import sys, replica, numpy as np;"
             "from sumo_platoon.control import SpeedProfile;"
             "k, c = replica.replica_platoon(SpeedProfile.constant(20.0), 4, 1.0, 0.1, 100.0);"
             "replica.drive(k, c, 5);"
             "bad = [m for m in ('libsumo', 'traci', 'sumolib') if m in sys.modules];"
             "print(bad); sys.exit(1 if bad else 0)")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT / "tests", capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 

@@ -2,4 +2,5 @@
 
 - :mod:`.compare`  one scenario driven by the paper's law and by SUMO's own car-following models
 - :mod:`.sweep`    a grid of scenario variants, locally or on a Dask cluster
+- :mod:`.replica`  SUMO's position update in numpy: the real controller on many settings without SUMO
 """

@@ -1,24 +1,21 @@
 """Search decay laws, gains and updates for the narrowest headway band on scenario 1.
 
-Uses tests/replica.py (the real controller, SUMO's position update in
-numpy) so that dozens of settings take a minute; confirm the best ones in
-SUMO with ``sumo-platoon run``.  Prints one line per setting, sorted by the
-band's half-width max(1 - min, max - 1)/T, with max |u| so that settings
-needing unrealistic accelerations can be ruled out.
+Uses the replica of SUMO's position update (:mod:`sumo_platoon.experiments.replica`: the real
+controller, numpy, no SUMO), the settings in parallel processes (``--workers``), so that dozens
+of settings take a minute; confirm the best ones in SUMO with ``sumo-platoon run``.  Prints one
+line per setting, sorted by the band's half-width max(1 - min, max - 1)/T, with max |u| so that
+settings needing unrealistic accelerations can be ruled out.
 
-    python tools/headway_search.py [--step 0.1] [--vehicles 100]
+    python studies/headway_search.py [--step 0.1] [--vehicles 100]
 """
 from __future__ import annotations
 
 import argparse
 import itertools
-import sys
 
-from _study import ROOT, SCENARIO_1
+from _study import SCENARIO_1, in_processes
+from sumo_platoon.experiments.replica import replica_run
 from sumo_platoon.scenario import load_scenario, parse_assignments
-
-sys.path.insert(0, str(ROOT / "tests"))
-from replica import run  # noqa: E402
 
 
 def settings():
@@ -40,13 +37,14 @@ def main(argv=None):
     ap.add_argument("--step", type=float, default=0.1)
     ap.add_argument("--vehicles", type=int, default=100)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--workers", type=int, help="settings at once (default: the machine's cores)")
     args = ap.parse_args(argv)
     extra = parse_assignments(args.set)
+    overs = list(settings())
+    scenarios = [load_scenario(SCENARIO_1, extra | over | {"simulation.step_length": args.step,
+                                                            "platoon.vehicles": args.vehicles}) for over in overs]
     rows = []
-    for over in settings():
-        sc = load_scenario(SCENARIO_1, extra | over | {"simulation.step_length": args.step,
-                                                        "platoon.vehicles": args.vehicles})
-        r = run(sc)
+    for over, r in zip(overs, in_processes(replica_run, scenarios, args.workers)):
         half = max(1 - r["headway_min"], r["headway_max"] - 1)
         rows.append((half, r, over))
     rows.sort(key=lambda t: t[0])

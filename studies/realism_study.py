@@ -6,9 +6,10 @@ a first-order actuator lag tau = 0.5 s, sensor noise (gap 0.1 m, speeds
 (100 vehicles, 0.1 s step, 450 s) it prints the follower headway band,
 max |v - v_d|, the largest acceleration applied (from the speeds SUMO
 reports), the smallest bumper gap, SUMO's contacts, and for scenario 2 the
-worst ratio of delta_i(t) to delta_i(t0)*exp(-(t - t0)).
+worst ratio of delta_i(t) to delta_i(t0)*exp(-(t - t0)).  Each scenario's
+configurations are the cases of one sweep (``--workers`` at a time).
 
-    python tools/realism_study.py --out runs/realism [--set controller.discretization='"step_exact"']
+    python studies/realism_study.py --out runs/realism [--set controller.discretization='"step_exact"']
 """
 from __future__ import annotations
 
@@ -17,8 +18,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from _study import SCENARIO_1, SCENARIO_2, envelope_figures, run
-from sumo_platoon.scenario import parse_assignments  # noqa: E402
+from _study import SCENARIO_1, SCENARIO_2, envelope_figures, row_text, run_results
+from sumo_platoon.scenario import parse_assignments
 
 CONFIGS = {
     "paper": {},
@@ -42,12 +43,16 @@ def main(argv=None):
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--configs", nargs="*", default=list(CONFIGS))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--workers", type=int, help="runs at once (default: the machine's cores)")
     args = ap.parse_args(argv)
     extra = parse_assignments(args.set)
+    overs = [extra | CONFIGS[name] | {"output.parquet": True} for name in args.configs]
+    results = {label: run_results(path, overs, args.out, label, args.workers)
+               for label, path in (("s1", SCENARIO_1), ("s2", SCENARIO_2))}
     rows = []
-    for name in args.configs:
-        for label, path in (("s1", SCENARIO_1), ("s2", SCENARIO_2)):
-            summary, traj = run(path, extra | CONFIGS[name], args.out / f"{label}_{name.strip('+')}")
+    for i, name in enumerate(args.configs):
+        for label in ("s1", "s2"):
+            summary, traj = results[label][i]
             lo, hi = applied_extremes(traj, summary["step_length"])
             row = {"config": name, "scenario": label, "headway_min": summary["headway_min"],
                    "headway_max": summary["headway_max"], "max_speed_error": summary["max_speed_error"],
@@ -57,10 +62,8 @@ def main(argv=None):
             if label == "s2":
                 row["worst_ratio"] = envelope_figures(traj)["worst_ratio"]
             rows.append(row)
-            print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
-                  flush=True)
+            print(row_text(row), flush=True)
     df = pd.DataFrame(rows)
-    args.out.mkdir(parents=True, exist_ok=True)
     df.to_csv(args.out / "realism_study.csv", index=False)
     print(df.to_string(index=False))
 

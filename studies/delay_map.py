@@ -2,7 +2,7 @@
 """Where does the platoon stay safe? Sensor delay by actuator lag, for the paper's law, the compensated law,
 and SUMO's CACC and ACC (needs matplotlib).
 
-    python tools/delay_map.py --out runs/delay_map [--workers 2] [--vehicles 20] [--quick]
+    python studies/delay_map.py --out runs/delay_map [--workers 2] [--vehicles 20] [--quick]
         [--figure docs/img/delay-map.png] [--markdown docs/generated/delay-map.md]
 
 A flat one-lane road at v_d = 20 m/s, T = 1 s, vehicle 3 started 5 m too close to vehicle 2 (a disturbance
@@ -27,17 +27,13 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from sumo_platoon.experiments.sweep import case_name, run_sweep  # noqa: E402
-from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from _study import run_variants
+from sumo_platoon.io.trajectories import read_trajectories
 
 DELAYS = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]      # [s]
 LAGS = [0.0, 0.25, 0.5, 0.75, 1.0]           # [s]
@@ -197,21 +193,11 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     scenario = write_scenario(out, args.vehicles, args.end)
     settings = cases(delays, lags)
-    sweep = out / "delay_map.sweep.toml"
-    sweep.write_text(f'scenario = "{scenario.name}"\n' + "".join(
-        "\n[[cases]]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in s["overrides"].items()) for s in settings),
-        encoding="utf-8")
-    frame = run_sweep(sweep, out / "sweep", workers=args.workers)
-    by_case = {r["case"]: r for _, r in frame.iterrows()}
     rows = []
-    for s in settings:
-        rec = by_case.get(case_name(s["overrides"]))
-        if rec is None or not (Path(rec["run_dir"]) / "summary.json").is_file():   # the case never ran
-            print(f"{s['law']} delay {s['delay']} lag {s['lag']}: failed: {None if rec is None else rec['error']}",
-                  file=sys.stderr)
-            continue
-        rows.append({"law": s["law"], "delay": s["delay"], "lag": s["lag"]} | measure(Path(rec["run_dir"]),
-                                                                                        args.vehicles))
+    for s, run in zip(settings, run_variants(scenario, [s["overrides"] for s in settings], out, "sweep",
+                                              args.workers)):
+        if run is not None:   # a case that never ran is reported by run_variants
+            rows.append({"law": s["law"], "delay": s["delay"], "lag": s["lag"]} | measure(run, args.vehicles))
     table = pd.DataFrame(rows)
     table["verdict"] = table.apply(verdict, axis=1)
     table.to_csv(out / "delay_map.csv", index=False)
@@ -229,4 +215,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

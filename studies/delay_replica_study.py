@@ -25,25 +25,21 @@ plant is exactly the actuator model; ``--model-lag`` makes it wrong, and
 ``--model-accel-psd 0.1`` is the setting that tolerates that (see
 docs/theory/delay-compensation.md).
 
-    python tools/delay_replica_study.py --vehicles 10
-    python tools/delay_replica_study.py --vehicles 100 --cases ramp --delays 0.1
+    python studies/delay_replica_study.py --vehicles 10
+    python studies/delay_replica_study.py --vehicles 100 --cases ramp --delays 0.1
 """
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from sumo_platoon.control.options import Actuator, ControlOptions, Sensor  # noqa: E402
-from sumo_platoon.control import switched_feedback  # noqa: E402
-from sumo_platoon.control.delay import (SOURCE_V2V, ActuatorModel, DelayPredictor, GilbertElliott,  # noqa: E402
-                                RadarKalman, V2VChannel)
+from sumo_platoon.control.options import Actuator, ControlOptions, Sensor
+from sumo_platoon.control import switched_feedback
+from sumo_platoon.control.delay import (SOURCE_V2V, ActuatorModel, DelayPredictor, GilbertElliott,
+                                        RadarKalman, V2VChannel)
 
 DT = 0.1            # [s] SUMO step
 T = 1.0             # [s] time headway

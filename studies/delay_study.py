@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The paper's scenarios 1 and 2 under the delays of real vehicles, with and without compensation and V2V.
 
-    python tools/delay_study.py --out runs/delay_study [--workers 2] [--markdown docs/generated/delay-study.md]
+    python studies/delay_study.py --out runs/delay_study [--workers 2] [--markdown docs/generated/delay-study.md]
 
 Every run has the actuator lag 0.5 s, the limits +2.5 / -6 m/s^2 and the sensor noise 0.1 m / 0.05 m/s of
 issue 16, and a sensor delay of 0.1, 0.2 or 0.3 s.  The law acts on the measurements (``none``), on the
@@ -15,16 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from sumo_platoon.experiments.sweep import case_name, run_sweep  # noqa: E402
-from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from _study import ROOT, run_variants
+from sumo_platoon.io.trajectories import read_trajectories
 
 REALISM = {"actuator.lag": 0.5, "actuator.max_accel": 2.5, "actuator.max_decel": 6.0, "sensor.gap_noise": 0.1,
            "sensor.speed_noise": 0.05, "detectors.enabled": False, "output.csv": False}
@@ -44,6 +40,11 @@ def settings():
         for delay in DELAYS:
             for variant, extra in VARIANTS.items():
                 yield label, name, t_from, delay, variant, REALISM | {"sensor.delay": delay} | extra
+
+
+def id_of(setting) -> tuple:
+    """A setting's scenario, delay and variant."""
+    return setting[0], setting[3], setting[4]
 
 
 def measure(run_dir: Path, t_from: float) -> dict:
@@ -79,22 +80,16 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", type=Path, help="also write the table here")
     args = ap.parse_args(argv)
     out = args.out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    rows, frames = [], {}
-    for name in {s[1] for s in settings()}:
+    rows, folders = [], {}
+    for name in dict.fromkeys(s[1] for s in settings()):
         cases = [s for s in settings() if s[1] == name]
-        sweep = out / f"{Path(name).stem}.sweep.toml"
-        sweep.write_text(f'scenario = "{(ROOT / "scenarios" / name).as_posix()}"\n' + "".join(
-            "\n[[cases]]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in c[5].items()) for c in cases),
-            encoding="utf-8")
-        frame = run_sweep(sweep, out / Path(name).stem, workers=args.workers)
-        frames[name] = {r["case"]: r for _, r in frame.iterrows()}
-    for label, name, t_from, delay, variant, over in settings():
-        rec = frames[name][case_name(over)]
-        if not (Path(rec["run_dir"]) / "summary.json").is_file():   # the case never ran
-            print(f"{label} {delay} {variant}: {rec['error']}", file=sys.stderr)
-            continue
-        rows.append({"scenario": label, "delay": delay, "variant": variant} | measure(Path(rec["run_dir"]), t_from))
+        done = run_variants(ROOT / "scenarios" / name, [c[5] for c in cases], out, Path(name).stem, args.workers)
+        folders |= {id_of(c): run for c, run in zip(cases, done)}
+    for setting in settings():
+        label, _, t_from, delay, variant, _ = setting
+        if folders[id_of(setting)] is not None:   # a case that never ran is reported by run_variants
+            rows.append({"scenario": label, "delay": delay, "variant": variant} | measure(folders[id_of(setting)],
+                                                                                         t_from))
     table = pd.DataFrame(rows)
     table.to_csv(out / "delay_study.csv", index=False)
     text = markdown(table)
@@ -107,4 +102,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,6 +1,6 @@
 """Peak errors along the platoon after a perturbation: table, amplification ratios, plot.
 
-    python tools/string_stability.py RUN_DIR [--baseline RUN_DIR] [--from 0]
+    python studies/string_stability.py RUN_DIR [--baseline RUN_DIR] [--from 0]
 
 With ``--baseline`` (the same scenario without the perturbation, same step)
 the baseline's errors are subtracted sample by sample, so the peaks are the
@@ -10,15 +10,12 @@ perturbation's own.  Writes ``string_stability.csv`` and
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from sumo_platoon.analysis.string_stability import amplification, peak_errors  # noqa: E402
-from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from sumo_platoon.analysis.string_stability import amplification, peak_errors
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def read(run_dir: Path) -> pd.DataFrame:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Measure the paper's claims on run folders of its two scenarios.
 
-Usage: python tools/paper_check.py RUN_DIR [RUN_DIR ...] [--vehicle 3] [--settle 20] [--markdown FILE --names ...]
+Usage: python studies/paper_check.py RUN_DIR [RUN_DIR ...] [--vehicle 3] [--settle 20] [--markdown FILE --names ...]
 
 For each run folder prints: the follower headway band (all followers; vehicles
 10, 20, ..., 100; all followers after ``--settle`` seconds), the last
@@ -15,16 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sumo_platoon.analysis.metrics import decay_envelope_ratio, headway_band  # noqa: E402
-from sumo_platoon.control import delta as error_delta  # noqa: E402
-from sumo_platoon.io.trajectories import read_trajectories  # noqa: E402
+from sumo_platoon.analysis.metrics import decay_envelope_ratio, headway_band
+from sumo_platoon.control import delta as error_delta
+from sumo_platoon.io.trajectories import read_trajectories
 
 
 def read(run: Path) -> tuple[pd.DataFrame, dict]:
@@ -130,4 +128,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

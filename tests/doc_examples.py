@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Run the worked examples of the documentation exactly as they are written.
 
-    python tools/doc_examples.py README.md [--dir DIR]
-    python tools/doc_examples.py docs/tutorial.md --dir runs/tutorial --outputs
+    python tests/doc_examples.py README.md [--dir DIR]
+    python tests/doc_examples.py docs/tutorial.md --dir runs/tutorial --outputs
 
 An example is the part of a Markdown file between ``<!-- example -->`` and ``<!-- /example -->``.  Inside it,
 in order:

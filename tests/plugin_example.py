@@ -1,9 +1,10 @@
 """The platoon controller in a user's own traci loop (add --gui to watch it in sumo-gui).
 
-    python tools/plugin_example.py RUN_DIR [--gui]
+    python tests/plugin_example.py RUN_DIR [--gui]
 
 RUN_DIR is a folder written by ``sumo-platoon run``; this script drives its network and
-route file with its own traci loop and compares its trajectories with the run's.
+route file with its own traci loop and compares its trajectories with the run's
+(``tests/test_plugin.py``: the same, to the last digit).
 """
 import json
 import sys

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import doc_examples
 from conftest import SHORT
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +28,6 @@ def tool(name: str):
 
 
 docs_reference = tool("docs_reference")
-doc_examples = tool("doc_examples")
 
 
 @pytest.mark.parametrize("page", sorted(docs_reference.PAGES))
@@ -170,7 +170,6 @@ def test_readme_main_job_without_the_install(tmp_path):
     steps = [s.strip() for s in line.split("&&") if " -m venv " not in s and "pip install" not in s]
     repo = tmp_path / "repo"
     shutil.copytree(ROOT / "scenarios", repo / "scenarios")
-    shutil.copytree(ROOT / "tools", repo / "tools")
     shutil.copytree(ROOT / "sumo_platoon", repo / "sumo_platoon")
     bin_dir = str(Path(sys.executable).parent)
     for step in steps:

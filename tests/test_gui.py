@@ -1,6 +1,7 @@
 """sumo-gui: a missing display reported at once, the branch colours, and a real screenshot under Xvfb."""
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -11,11 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import SHORT
-from sumo_platoon.control.law import CAPPED, LEADER, SPACING, SPEED, Feedback
+from sumo_platoon.control.law import CAPPED, LEADER, MODE_NAMES, SPACING, SPEED, Feedback
 from sumo_platoon.sumo.gui import BRANCH_COLOURS, GuiOptions, display_codes, display_problem
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 
 def test_no_display_is_reported_at_once_with_exit_2(tmp_path):
@@ -57,18 +57,32 @@ def test_display_codes_name_the_branch_the_leader_and_a_cap():
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (Debian: apt-get install xvfb)")
 def test_sumo_gui_shows_the_platoon_coloured_by_branch(tmp_path):
-    """sumo-gui under Xvfb on the short work zone; the screenshot of its last step shows the colours."""
+    """sumo-gui under Xvfb on the short work zone (tools/gui_screenshot.py, as the docs' pictures are made); the
+    screenshot of its last step shows the colours."""
     pytest.importorskip("PIL.ImageGrab")
-    from gui_screenshot import colour_counts, screenshot
-
-    png = tmp_path / "shot.png"
-    summary = screenshot(SHORT, png, center=(1003.0, 0.0), zoom=1500.0, end=20.0, run_dir=tmp_path / "run",
-                         delay_ms=5.0, timeout=240)
+    png, run = tmp_path / "shot.png", tmp_path / "run"
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "gui_screenshot.py"), str(SHORT), str(png),
+                           "--center", "1003", "0", "--zoom", "1500", "--end", "20", "--run-dir", str(run),
+                           "--delay", "5", "--timeout", "240"], capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((run / "summary.json").read_text())
+    command = (run / "sumo_command.txt").read_text()
     assert summary["status"] == "completed" and summary["collisions"] == 0
-    assert "sumo-gui" in summary["sumo_command"] and "--delay 5.0" in summary["sumo_command"]
-    assert "--quit-on-end false" in summary["sumo_command"]
+    assert "sumo-gui" in command and "--delay 5.0" in command and "--quit-on-end false" in command
     counts = colour_counts(png)
     # ten cars of about 15 x 6 px at this zoom: the leader green, the followers blue and orange
     assert counts["leader"] > 20, counts
     assert counts["speed"] > 60 and counts["spacing"] > 60, counts
     assert counts["capped"] == 0, counts    # nothing lowered a command (grey is also the window's own)
+
+
+def colour_counts(png: Path, tolerance: int = 40) -> dict[str, int]:
+    """Pixels of the screenshot within ``tolerance`` (sum of |dR|, |dG|, |dB|) of each branch colour."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+    out = {}
+    for code, colour in BRANCH_COLOURS.items():
+        near = np.abs(rgb - np.array(colour[:3])).sum(axis=2) <= tolerance
+        out[str(MODE_NAMES[code])] = int(near.sum())
+    return out

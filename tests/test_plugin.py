@@ -19,9 +19,8 @@ def test_traci_user_script_matches_the_run(write_scenario, tmp_path):
     scenario = write_scenario({"platoon": {"vehicles": 6}, "simulation": {"end": 40.0}})
     run = tmp_path / "run"
     assert main(["run", str(scenario), "--out", str(run), "--no-progress"]) == 0
-    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "plugin_example.py"), str(run)],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120,
-                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "plugin_example.py"), str(run)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120, env={"PATH": "/usr/bin:/bin"})
     assert proc.returncode == 0, proc.stderr
     line = proc.stdout.strip().splitlines()[-1]
     rows = len(read_trajectories(run))

@@ -5,7 +5,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -141,12 +140,6 @@ def test_plot_writes_every_figure_as_png(short_run, tmp_path, capsys):
     for p in written:
         png = Path(p).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
-    # the old figures tool is a thin wrapper of the same command
-    tool = Path(__file__).parents[1] / "tools" / "figures.py"
-    proc = subprocess.run([sys.executable, str(tool), str(short_run), "--out", str(tmp_path / "tool")],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "tool" / short_run.name / "flow_density.png").is_file()
 
 
 def test_flow_density_labels_do_not_overlap(short_run):

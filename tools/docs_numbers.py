@@ -6,7 +6,7 @@
     python tools/docs_numbers.py --list               # the parts, what they run and the files they write
 
 Each part runs scenarios and tools of this repository (``sumo-platoon run``, ``check``, ``compare``, the
-studies in ``tools/``) into ``--runs`` (default ``runs/docs``), then writes Markdown tables into
+studies in ``studies/``) into ``--runs`` (default ``runs/docs``), then writes Markdown tables into
 ``docs/generated/`` and figures into ``docs/img/``; the pages include the tables with
 ``--8<-- "docs/generated/NAME.md"``.  ``docs/generated/provenance.md`` records, for every part, when and
 on what machine it last ran, how long it took and the commands.  Nothing in the docs is typed by hand
@@ -33,8 +33,6 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
 
 GENERATED = ROOT / "docs" / "generated"
 IMG = ROOT / "docs" / "img"
@@ -132,7 +130,7 @@ def part_paper(ctx: Ctx) -> None:
     printed = ctx.last_output.replace(str(s1), "runs/workzone")
     write("workzone-run.md", f"```text\n$ sumo-platoon run {S1} --out runs/workzone\n{printed.rstrip()}\n```")
     s2 = ctx.run(S2, "paper/workzone_perturbed")
-    ctx.sh("tools/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
+    ctx.sh("studies/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
            "--names", "scenario 1 (on the target curve)", "scenario 2 (vehicle 3 moved 10 m)")
     checks = []
     for scenario, run, name in ((S1, s1, "scenario 1"), (S2, s2, "scenario 2")):
@@ -146,7 +144,7 @@ def part_paper(ctx: Ctx) -> None:
     for src, dst in (("speed.png", "workzone-speed.png"), ("headway.png", "workzone-headway.png"),
                      ("flow_density.png", "workzone-flow-density.png")):
         figure(tmp / src, dst)
-    ctx.sh("tools/string_stability.py", s2, "--baseline", s1)
+    ctx.sh("studies/string_stability.py", s2, "--baseline", s1)
     string_stability_table(s2 / "string_stability.csv")
 
 
@@ -219,10 +217,25 @@ def part_compare(ctx: Ctx) -> None:
         "settled": ("settled", lambda s: "yes" if s else "no")}))
     ctx.sumo_platoon("plot", ctx.runs / "compare-workzone")
     figure(ctx.runs / "compare-workzone" / "last_vehicle.png", "compare-last-vehicle.png")
-    krauss = ctx.runs / "krauss"
-    shutil.rmtree(krauss, ignore_errors=True)
-    out = ctx.sh("tools/krauss_validation.py", S1, "--out", krauss, ok=(0, 1))
-    write("krauss-validation.md", text_block(f"python tools/krauss_validation.py {S1} --out DIR", out))
+    krauss_validation(ctx)
+
+
+#: Krauss (``[controller] model = "krauss"``) checked against the paper's steady state and against its own:
+#: the standstill policy with s0 = SUMO's minGap (``sumo.models``), started on its own steady state.
+KRAUSS = {"paper": ['controller.model="krauss"'],
+          "own": ['controller.model="krauss"', 'controller.initial_state="equilibrium"',
+                  'controller.spacing_policy="standstill"', "controller.standstill_distance=2.5"]}
+
+
+def krauss_validation(ctx: Ctx) -> None:
+    """The detector check of the platoon driven by SUMO's Krauss model, against both predictions."""
+    blocks = []
+    for name, sets in KRAUSS.items():
+        ctx.run(S1, f"krauss/{name}", *sets)
+        table = ctx.last_output[ctx.last_output.index("detectors against"):]
+        command = f"sumo-platoon run {S1} --out DIR " + " ".join(f"--set '{s}'" for s in sets)
+        blocks.append(text_block(command, table))
+    write("krauss-validation.md", "\n".join(blocks))
 
 
 def part_roads(ctx: Ctx) -> None:
@@ -253,7 +266,7 @@ def part_roads(ctx: Ctx) -> None:
 
 def part_theory(ctx: Ctx) -> None:
     """What holds of the theorem in SUMO: the sliding rate, the standstill policy, the continuous limit."""
-    out = ctx.sh("tools/sliding_rate.py", "--out", ctx.runs / "sliding")
+    out = ctx.sh("studies/sliding_rate.py", "--out", ctx.runs / "sliding")
     write("sliding-rate.md", md_table(whitespace_table(out), {
         "T_s": ("T [s]", None), "gain": ("k", None), "update": ("update", None),
         "first_step": ("first step delta(dt)/delta(0)", None), "exp(-k*dt)": ("exp(-k dt)", None),
@@ -272,17 +285,17 @@ def part_theory(ctx: Ctx) -> None:
     columns = {"ramp_m": ("ramp [m]", None), "M_per_s": ("M [1/s]", None), "dt_s": ("dt [s]", None),
                "headway_min_s": ("headway min [s]", None), "headway_max_s": ("headway max [s]", None),
                "half_width_pct": ("half-width [% of T]", None), "max_speed_error_mps": ("max \\|v - v_d\\| [m/s]", None)}
-    out = ctx.sh("tools/continuum_band.py")
+    out = ctx.sh("studies/continuum_band.py")
     write("continuum-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items()
                                                                 if k not in ("ramp_m", "M_per_s")}))
-    out = ctx.sh("tools/continuum_band.py", "--steps", "0.1", "--vehicles", "30", "--ramps", "500", "1000",
+    out = ctx.sh("studies/continuum_band.py", "--steps", "0.1", "--vehicles", "30", "--ramps", "500", "1000",
                  "1500", "2000")
     write("ramp-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items() if k != "dt_s"}))
 
 
 def part_studies(ctx: Ctx) -> None:
     """The controller's settings measured: step length x update x gains, realism, perturbations, laws."""
-    ctx.sh("tools/discretization_study.py", "--out", ctx.runs / "disc")
+    ctx.sh("studies/discretization_study.py", "--out", ctx.runs / "disc")
     d = pd.read_csv(ctx.runs / "disc" / "discretization_study.csv")
     d["s1_band"] = [band(a, b) for a, b in zip(d["s1_headway_min"], d["s1_headway_max"])]
     write("discretization.md", md_table(d, {
@@ -291,7 +304,7 @@ def part_studies(ctx: Ctx) -> None:
         "s2_collisions": ("S2 contacts", "d"), "s2_worst_ratio": ("S2 worst delta/envelope", ".3g"),
         "s2_first_step": ("S2 first step", ".4f"), "exp_minus_k_dt": ("exp(-k dt)", ".4f"),
         "s2_max_abs_accel": ("S2 max \\|u\\| [m/s^2]", ".3g")}))
-    ctx.sh("tools/realism_study.py", "--out", ctx.runs / "realism")
+    ctx.sh("studies/realism_study.py", "--out", ctx.runs / "realism")
     r = pd.read_csv(ctx.runs / "realism" / "realism_study.csv")
     s1, s2 = r[r["scenario"] == "s1"].set_index("config"), r[r["scenario"] == "s2"].set_index("config")
     rows = pd.DataFrame({"config": s1.index, "band": [band(a, b) for a, b in zip(s1["headway_min"],
@@ -308,22 +321,22 @@ def part_studies(ctx: Ctx) -> None:
         "ratio": ("S2 worst ratio", ".3g"), "contacts": ("contacts S1 / S2", None)}))
     for label, extra in (("perturbation", []), ("perturbation-limits",
                                                 ["--set", "actuator.max_accel=2.5", "--set", "actuator.max_decel=6.0"])):
-        out = ctx.sh("tools/perturbation_sweep.py", "--out", ctx.runs / label, *extra)
+        out = ctx.sh("studies/perturbation_sweep.py", "--out", ctx.runs / label, *extra)
         firsts = [ln for ln in out.splitlines() if ln.startswith(("dx3", "dv3", "dv2_dx3", "inside the bound"))]
-        write(f"{label}.md", text_block("python tools/perturbation_sweep.py --out DIR " + " ".join(extra),
+        write(f"{label}.md", text_block("python studies/perturbation_sweep.py --out DIR " + " ".join(extra),
                                         "\n".join(firsts)))
-    out = ctx.sh("tools/headway_search.py")
+    out = ctx.sh("studies/headway_search.py")
     lines = out.strip().splitlines()
-    write("headway-search.md", text_block("python tools/headway_search.py", "\n".join(
+    write("headway-search.md", text_block("python studies/headway_search.py", "\n".join(
         lines[:5] + [f"... ({len(lines) - 6} more settings) ..."] + lines[-1:])))
 
 
 def part_delay(ctx: Ctx) -> None:
-    """Delays, estimation and V2V: the delay study and the safety map (tools of issue 16)."""
+    """Delays, estimation and V2V: the delay study and the safety map (studies of issue 16)."""
     workers = ["--workers", str(ctx.workers)] if ctx.workers else []
-    ctx.sh("tools/delay_study.py", "--out", ctx.runs / "delay_study", "--markdown", GENERATED / "delay-study.md",
+    ctx.sh("studies/delay_study.py", "--out", ctx.runs / "delay_study", "--markdown", GENERATED / "delay-study.md",
            *workers)
-    ctx.sh("tools/delay_map.py", "--out", ctx.runs / "delay_map", "--figure", IMG / "delay-map.png", "--markdown",
+    ctx.sh("studies/delay_map.py", "--out", ctx.runs / "delay_map", "--figure", IMG / "delay-map.png", "--markdown",
            GENERATED / "delay-map.md", *workers)
 
 
@@ -388,12 +401,9 @@ def part_integration(ctx: Ctx) -> None:
 
 def part_tutorial(ctx: Ctx) -> None:
     """The tutorial's commands, run as written; their outputs go under each command of the page."""
-    from doc_examples import run_example
-
     folder = ctx.runs / "tutorial"
     shutil.rmtree(folder, ignore_errors=True)
-    ctx.commands.append("python tools/doc_examples.py docs/tutorial.md --dir DIR --outputs")
-    run_example(ROOT / "docs" / "tutorial.md", folder, outputs=True)
+    ctx.sh("tests/doc_examples.py", "docs/tutorial.md", "--dir", folder, "--outputs")
 
 
 def part_report(ctx: Ctx) -> None:

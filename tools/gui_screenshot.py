@@ -6,7 +6,8 @@
 Starts Xvfb on a free display (Debian's ``xvfb`` package), runs ``sumo-platoon run SCENARIO --gui-keep``
 with a sumo-gui settings file whose view is centred on (X, Y) [m, network coordinates], waits until the
 run folder is written (the window then shows the last step), grabs the screen, closes sumo-gui and Xvfb,
-and prints how many pixels of each branch colour the screenshot holds.  Exit status 2 without Xvfb.
+and prints the run's status.  Exit status 2 without Xvfb.  The docs' sumo-gui pictures are made with it;
+``tests/test_gui.py`` runs it and counts the branch colours in the picture.
 """
 from __future__ import annotations
 
@@ -19,12 +20,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from sumo_platoon.control.law import MODE_NAMES  # noqa: E402
-from sumo_platoon.sumo.gui import BRANCH_COLOURS  # noqa: E402
 
 WINDOW = (1200, 640)   # px
 
@@ -102,19 +97,6 @@ def close_window(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
-def colour_counts(png: Path, tolerance: int = 40) -> dict[str, int]:
-    """Pixels of the screenshot within ``tolerance`` (sum of |dR|, |dG|, |dB|) of each branch colour."""
-    import numpy as np
-    from PIL import Image
-
-    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=int)
-    out = {}
-    for code, colour in BRANCH_COLOURS.items():
-        near = np.abs(rgb - np.array(colour[:3])).sum(axis=2) <= tolerance
-        out[str(MODE_NAMES[code])] = int(near.sum())
-    return out
-
-
 def screenshot(scenario: Path, png: Path, center, zoom: float = 1500.0, exaggeration: float = 3.0,
                end: float | None = None, settings=(), run_dir: Path | None = None, delay_ms: float = 0.0,
                timeout: float = 300.0) -> dict:
@@ -132,7 +114,7 @@ def screenshot(scenario: Path, png: Path, center, zoom: float = 1500.0, exaggera
     cmd += ["--end", str(end)] if end is not None else []
     for s in settings:
         cmd += ["--set", s]
-    env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, DISPLAY=display)
     run = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         summary = wait_for_run(out, run, timeout)
@@ -156,14 +138,16 @@ def main(argv=None) -> int:
     ap.add_argument("--end", type=float)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--run-dir", type=Path, help="keep the run folder here")
+    ap.add_argument("--delay", type=float, default=0.0, metavar="MS", help="sumo-gui's delay between steps [ms]")
+    ap.add_argument("--timeout", type=float, default=300.0, help="seconds to wait for the run (default 300)")
     args = ap.parse_args(argv)
     try:
         summary = screenshot(args.scenario, args.png, args.center, args.zoom, args.exaggeration, args.end, args.set,
-                             args.run_dir)
+                             args.run_dir, args.delay, args.timeout)
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{args.png}: status {summary['status']}, colours {colour_counts(args.png)}")
+    print(f"{args.png}: status {summary['status']}, collisions {summary.get('collisions')}")
     return 0
 
 

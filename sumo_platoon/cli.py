@@ -42,8 +42,17 @@ def overrides_from_args(args) -> dict:
 
 
 def _usage_error(msg: str) -> int:
-    print(f"sumo-platoon: error: {msg}", file=sys.stderr)
+    print_error(msg, "sumo-platoon: error: ")
     return EXIT_USAGE
+
+
+def print_error(msg, prefix: str = "error: ") -> None:
+    """One error line on stderr, with paths inside the working folder shown relative to it (as typed)."""
+    here = os.getcwd()
+    text = str(msg)
+    if here != os.sep:
+        text = text.replace(here + os.sep, "")
+    print(prefix + text, file=sys.stderr)
 
 
 def out_folder(value: str, option: str = "--out") -> Path:
@@ -61,10 +70,12 @@ def format_summary(summary: dict) -> str:
     """A short human-readable table of a run's summary."""
     rows = [
         ("status", summary.get("status")),
+        ("law", law_text(summary.get("law"))),
         ("vehicles", summary.get("vehicles")),
         ("steps", summary.get("steps")),
         ("simulated time [s]", f"{summary.get('time_end', 0):.1f}"),
-        ("collisions", summary.get("collisions")),
+        ("collisions (pairs of vehicles)", f"{summary.get('collisions')} "
+                                           f"({summary.get('platoon_collisions', '-')} with a platoon vehicle)"),
         ("follower headway min [s]", _f(summary.get("headway_min"), 4)),
         ("follower headway max [s]", _f(summary.get("headway_max"), 4)),
         ("max |v - v_d| [m/s]", _f(summary.get("max_speed_error"), 4)),
@@ -83,6 +94,17 @@ def format_summary(summary: dict) -> str:
     if until:
         lines.append(f"  figures above: up to t = {until['time']:.2f} s ({until['reason']})")
     return "\n".join(lines)
+
+
+def law_text(name: str | None) -> str:
+    """What drove a run, in words: the paper's law, a user's law or one of SUMO's models."""
+    from .scenario.schema import MODELS
+
+    if name is None:
+        return "-"   # a summary.json of an older version
+    if name == "paper":
+        return "paper (the paper's switched feedback)"
+    return f"{name} (SUMO's car-following model)" if name in MODELS else f"{name} ([controller] law)"
 
 
 def _f(v, digits):
@@ -129,9 +151,22 @@ def _verdict_status(entries: dict | None, strict: bool) -> int:
 
     if not entries or "verdict" not in entries:   # no detectors, or a summary from before the verdicts
         return EXIT_OK
-    print(f"detectors: {entries['verdict']}" + (f" (fails: {', '.join(entries['failed'])})"
-                                                 if entries["failed"] else ""))
+    print(verdict_line(entries))
     return EXIT_FAILED if strict and entries["verdict"] == FAILS else EXIT_OK
+
+
+def verdict_line(entries: dict) -> str:
+    """``detectors: holds; 2 of 8 not reached (e1_downstream, e2_downstream)``: the worst verdict, then the others."""
+    from .analysis.verdicts import FAILS, NOT_REACHED, PREDICTED
+
+    n = entries.get("detectors", "?")
+    parts = [entries["verdict"]]
+    for state, key in ((FAILS, "failed"), (PREDICTED, "predicted"), (NOT_REACHED, "not_reached")):
+        names = entries.get(key) or []
+        if names:
+            shown = ", ".join(names[:4]) + (f", ... {len(names) - 4} more" if len(names) > 4 else "")
+            parts.append(f"{len(names)} of {n} {state} ({shown})")
+    return "detectors: " + "; ".join(parts)
 
 
 def cmd_compare(args) -> int:
@@ -172,6 +207,8 @@ def cmd_check(args) -> int:
                    sc.control_options(pp.config), sc.simulation.step_length).as_dict()
     observed, entries = None, None
     if args.run:
+        if folder_problem(Path(args.run)):
+            raise ScenarioError([f"--run {folder_problem(Path(args.run))}"])
         path = Path(args.run) / "summary.json"
         try:
             summary = json.loads(path.read_text(encoding="utf-8"))
@@ -224,6 +261,8 @@ def cmd_validate(args) -> int:
     run_dir = Path(args.run_dir)
     needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
     missing = [n for n in needed if not (run_dir / n).is_file()]
+    if folder_problem(run_dir) or "summary.json" in missing:
+        raise ScenarioError([folder_problem(run_dir) or f"{run_dir}: not a run folder (no summary.json)"])
     if missing:
         raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
                              "run it with [detectors] enabled = true"])
@@ -250,6 +289,13 @@ def cmd_validate(args) -> int:
     return _verdict_status(entries, args.strict)
 
 
+def folder_problem(path: Path, what: str = "run folder") -> str | None:
+    """The first line of an error for a folder argument that is not a folder, or None."""
+    if not path.exists():
+        return f"{path}: no such folder"
+    return None if path.is_dir() else f"{path}: is a file, not a {what}"
+
+
 def _on_folder(folder, action) -> int:
     """``action(folder)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
     import json
@@ -257,15 +303,16 @@ def _on_folder(folder, action) -> int:
     from .io.run_folder import MissingRunFile
 
     try:
-        if not Path(folder).is_dir():
-            raise MissingRunFile(folder, "such folder")
+        if folder_problem(Path(folder), "run or compare folder"):
+            print_error(folder_problem(Path(folder), "run or compare folder"))
+            return EXIT_USAGE
         for path in action(folder):
             print(path)
     except MissingRunFile as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(exc)
         return EXIT_USAGE
     except json.JSONDecodeError as exc:
-        print(f"error: {folder}: a JSON file of the folder is not readable ({exc})", file=sys.stderr)
+        print_error(f"{folder}: a JSON file of the folder is not readable ({exc})")
         return EXIT_USAGE
     return EXIT_OK
 
@@ -288,6 +335,8 @@ def cmd_export(args) -> int:
     from .io.trajectories import export_csv
     from .scenario import ScenarioError
 
+    if folder_problem(Path(args.run_dir)):
+        raise ScenarioError([folder_problem(Path(args.run_dir))])
     try:
         path = export_csv(Path(args.run_dir))
     except FileNotFoundError as exc:
@@ -362,8 +411,8 @@ def _init_command(args) -> str:
 
 
 def add_init_parser(sub) -> None:
-    ini = sub.add_parser(
-        "init", help="write a road (nodes, edges) and a scenario that runs as written",
+    ini = add_command(
+        sub, "init", help="write a road (nodes, edges) and a scenario that runs as written",
         description="Write DIR/road.nod.xml, DIR/road.edg.xml and DIR/scenario.toml: a straight road of "
                     "sections with their own speed limits, and a platoon that starts on the target curve of "
                     "the first section. leader_position, the first section's length, the ramp length and the "
@@ -386,6 +435,42 @@ def add_init_parser(sub) -> None:
 
 
 STRICT_HELP = "exit 1 when a detector's verdict is 'fails' (not for 'predicted' or 'not reached')"
+SET_HELP = ("override a scenario key by its dotted name; VALUE is TOML (a bare word is a string), "
+            "e.g. platoon.vehicles=10 or 'platoon.perturbations=[{vehicle = 3, dx = 5.0}]' (repeatable)")
+#: The reference page of the commands, in the repository (``mkdocs serve`` shows the site).
+REFERENCE = "docs/reference/cli.md"
+#: One example per command, shown at the end of its ``--help`` and on the reference page.
+EXAMPLES = {
+    "init": "sumo-platoon init myroad --limits 25:1600 15:1000 25:1400 --vehicles 12",
+    "run": "sumo-platoon run scenarios/workzone.toml --out runs/workzone",
+    "sweep": "sumo-platoon sweep headways.toml --out runs/headways --workers 2",
+    "check": "sumo-platoon check scenarios/workzone.toml --run runs/workzone",
+    "validate": "sumo-platoon validate runs/workzone --strict",
+    "export": "sumo-platoon export runs/workzone --csv",
+    "report": "sumo-platoon report runs/workzone",
+    "plot": "sumo-platoon plot runs/workzone --vehicles 10,50,100",
+    "compare": "sumo-platoon compare scenarios/workzone.toml --out runs/compare --models paper krauss cacc",
+}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, except that a text with line breaks (an epilog) keeps them."""
+
+    def _fill_text(self, text, width, indent):
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def command_epilog(name: str) -> str:
+    """The end of a command's ``--help``: its example and its reference page."""
+    return f"example:\n  {EXAMPLES[name]}\n\nreference: {REFERENCE}#sumo-platoon-{name}"
+
+
+def add_command(sub, name: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
+    """A subcommand's parser, with its example and reference link at the end of its ``--help``."""
+    return sub.add_parser(name, help=help, description=description or help[0].upper() + help[1:] + ".",
+                          epilog=command_epilog(name), formatter_class=_HelpFormatter)
 
 
 def _indices(text: str) -> list[int]:
@@ -396,9 +481,9 @@ def _indices(text: str) -> list[int]:
 
 
 def _add_export(sub) -> None:
-    exp = sub.add_parser("export", help="write a run folder's trajectories in another format",
-                         description="Write trajectories.csv from a run folder's trajectories.parquet "
-                                     "(the same text [output] csv = true writes during the run).")
+    exp = add_command(sub, "export", help="write a run folder's trajectories in another format",
+                      description="Write trajectories.csv from a run folder's trajectories.parquet "
+                                  "(the same text [output] csv = true writes during the run).")
     exp.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
     exp.add_argument("--csv", action="store_true", required=True, help="write trajectories.csv")
     exp.set_defaults(func=cmd_export)
@@ -418,20 +503,26 @@ def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="sumo-platoon", formatter_class=_HelpFormatter,
+        description="Drive platoons through SUMO with the paper's switched feedback, and check the paper's "
+                    "promises against what SUMO measures.",
+        epilog="example (the paper's work zone, then its report page):\n"
+               f"  {EXAMPLES['run']}\n  {EXAMPLES['report']}\n\n"
+               "sumo-platoon COMMAND --help shows a command's options and an example.\n"
+               f"docs: docs/getting-started.md; every command: {REFERENCE}")
     parser.add_argument("--version", action="version", version=version_text())
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
     add_init_parser(sub)
 
-    run = sub.add_parser("run", help="run a scenario headless and write its run folder")
+    run = add_command(sub, "run", help="run a scenario headless and write its run folder")
     run.add_argument("scenario", help="scenario TOML file")
     run.add_argument("--out", required=True, help="run folder to write (a new folder)")
     run.add_argument("--force", action="store_true", help="replace an existing run folder --out whole")
     run.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     run.add_argument("--end", type=float, help="override [simulation] end [s]")
-    run.add_argument("--set", action="append", metavar="KEY=VALUE",
-                     help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--csv", action="store_true",
                      help="also write trajectories.csv (as [output] csv = true; Parquet is the default format)")
@@ -441,24 +532,26 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 
-    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
+    sw = add_command(sub, "sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
     sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
     sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
     sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
-    check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
+    check = add_command(sub, "check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)",
+                        description="Print the theorem's hypotheses and bounds for a scenario's initial state, "
+                                    "each with a verdict; with --run, a run's figures beside them.")
     check.add_argument("scenario", help="scenario TOML file")
     check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
     check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
-    check.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     check.add_argument("--strict", action="store_true",
                        help="exit 1 when a row of the theorem table or (with --run) a detector fails")
     check.set_defaults(func=cmd_check)
 
-    val = sub.add_parser("validate", help="judge a run folder's detector readings against the target curve",
-                         description="Re-parse the detector outputs of a run folder, write detectors.csv, "
+    val = add_command(sub, "validate", help="judge a run folder's detector readings against the target curve",
+                      description="Re-parse the detector outputs of a run folder, write detectors.csv, "
                                      "passages.csv and validation.csv (with a verdict per detector), update "
                                      "summary.json and print the table. Exit status 0, as for 'run'; with "
                                      "--strict 1 when a detector fails.")
@@ -467,11 +560,11 @@ def build_parser() -> argparse.ArgumentParser:
     val.set_defaults(func=cmd_validate)
 
     _add_export(sub)
-    rep = sub.add_parser("report", help="write report.html: one self-contained page of a run or compare folder")
+    rep = add_command(sub, "report", help="write report.html: one self-contained page of a run or compare folder")
     rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     rep.set_defaults(func=cmd_report)
 
-    plot = sub.add_parser("plot", help="write a run folder's figures as PNG (a compare folder: every model's)")
+    plot = add_command(sub, "plot", help="write a run folder's figures as PNG (a compare folder: every model's)")
     plot.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     plot.add_argument("--out", help="write the figures here instead of into the run folder")
     plot.add_argument("--vehicles", type=_indices, help="comma-separated vehicle indices (default 10, 20, ...)")
@@ -481,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .sumo.models import ALL_MODELS
 
-    cmp_ = sub.add_parser("compare", help="run the paper's law and SUMO's car-following models on one scenario")
+    cmp_ = add_command(sub, "compare", help="run the paper's law and SUMO's car-following models on one scenario")
     cmp_.add_argument("scenario", help="scenario TOML file")
     cmp_.add_argument("--out", required=True, help="folder for the run folders, comparison.csv and comparison.md")
     cmp_.add_argument("--force", action="store_true", help="replace an existing comparison folder --out whole")
@@ -489,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="models to run (default: all): " + ", ".join(ALL_MODELS))
     cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     cmp_.add_argument("--end", type=float, help="override [simulation] end [s]")
-    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     cmp_.add_argument("--start", choices=["shared", "equilibrium"],
                       help="override [controller] initial_state: SUMO models start from the paper's initial "
                            "state (shared) or on their own steady-state gap (equilibrium)")
@@ -538,17 +631,17 @@ def _run_command(args) -> int:
         if args.debug:
             raise
         for line in exc.problems:
-            print(f"error: {line}", file=sys.stderr)
+            print_error(line)
         return EXIT_USAGE
     except RunFolderError as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(exc)
         return EXIT_USAGE
     except (SumoError, OutputError, DetectorOutputError) as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(exc)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -242,7 +242,7 @@ CASES += [
                                                 setup=lambda f: (_sweep("")(f), _file("out", "x")(f))[0],
                                                 names="out"), "exists and is a file, not a folder"),
     ("sweep file that is a folder", Cli(["sweep", "{dir}/sweepdir", "--out", "{out}"],
-                                        setup=_file("sweepdir/x", ""), names="sweepdir"), "cannot read sweep file"),
+                                        setup=_file("sweepdir/x", ""), names="sweepdir"), "is a folder, not a sweep file"),
     ("sweep file that is binary", Cli(["sweep", "{dir}/sweep.bin", "--out", "{out}"],
                                       setup=_file("sweep.bin", bytes(range(256))), names="sweep.bin"),
      "cannot read sweep file"),

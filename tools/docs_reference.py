@@ -244,11 +244,12 @@ def cli_page() -> str:
 
 
 def _cli_page() -> str:
-    from sumo_platoon.cli import build_parser
+    from sumo_platoon.cli import EXAMPLES, build_parser
 
     parser = build_parser()
     parts = [HEADER.format(source="the argument parsers of sumo_platoon/cli.py"), CLI_INTRO]
     parts.append("\n## sumo-platoon\n\n```text\n" + parser.format_usage().strip() + "\n```\n\n")
+    parts.append(f"For example:\n\n```sh\n{EXAMPLES['run']}\n{EXAMPLES['report']}\n```\n\n")
     parts.append(table(["option", "meaning", "default"], option_rows(parser)))
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     helps = {c.dest: c.help for c in sub._choices_actions}
@@ -256,6 +257,7 @@ def _cli_page() -> str:
         parts.append(f"\n## sumo-platoon {name}\n\n{plain(p.description or helps.get(name) or '')}\n\n")
         usage = p.format_usage().strip().removeprefix("usage: ")
         parts.append("```text\n" + usage + "\n```\n\n")
+        parts.append(f"For example:\n\n```sh\n{EXAMPLES[name]}\n```\n\n")
         parts.append(table(["argument", "meaning", "default"], option_rows(p)))
     return "".join(parts)
 

@@ -155,19 +155,22 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
 TheoremRow = tuple[str, str, str, "Verdict | None"]
 
 
+_NO_COLLISION = "that no collision happens (item 2)"
+
+
 def _hypothesis(ok: bool, guarantee: str) -> Verdict:
     return (Verdict(HOLDS, "hypothesis of the theorem holds", "holds") if ok
-            else Verdict(NOT_MET, f"hypothesis not met: {guarantee} is not guaranteed", "not-met"))
+            else Verdict(NOT_MET, f"hypothesis not met: the theorem does not promise {guarantee}", "not-met"))
 
 
 def hypothesis_rows(g: Mapping) -> list[TheoremRow]:
     """The theorem's four hypotheses for a scenario (``Guarantees.as_dict()``)."""
     T, M = float(g["time_headway"]), float(g["lipschitz"])
     return [
-        ("Lipschitz M [1/s] < 1/T", f"{1 / T:.4g}", f"{M:.4g}", _hypothesis(M < 1 / T, "no item of the theorem")),
-        ("inf v_d [m/s] > 0", "0", f"{g['v_inf']:.4g}", _hypothesis(g["v_inf"] > 0, "no collision (item 2)")),
+        ("Lipschitz M [1/s] < 1/T", f"{1 / T:.4g}", f"{M:.4g}", _hypothesis(M < 1 / T, "any of its items")),
+        ("inf v_d [m/s] > 0", "0", f"{g['v_inf']:.4g}", _hypothesis(g["v_inf"] > 0, _NO_COLLISION)),
         ("dist(initial state, Gamma*) <= bound (item 2)", f"{g['noncollision_bound']:.4g}", f"{g['distance']:.4g}",
-         _hypothesis(g["distance"] <= g["noncollision_bound"], "no collision (item 2)")),
+         _hypothesis(g["distance"] <= g["noncollision_bound"], _NO_COLLISION)),
         ("max delta_i(t0) < (s0 + T inf v_d)/(1 + T)", f"{g['delta_bound']:.4g}", f"{g['max_delta0']:.4g}",
          _hypothesis(g["max_delta0"] < g["delta_bound"], "the spacing floor")),
     ]

@@ -161,7 +161,7 @@ def assess(profile: SpeedProfile, x0, y0, time_headway: float, vehicle_length: f
         w.append("inf v_d = 0: the non-collision guarantee (item 2) does not hold")
     if dist > bound:
         w.append(f"the initial state is {dist:.4g} from the target curve, beyond the non-collision bound "
-                 f"{bound:.4g} (item 2): no collision is not guaranteed")
+                 f"{bound:.4g} (item 2): the theorem does not promise that no collision happens")
     if not options.standstill and floor > 0 and floor < length:
         w.append(f"item 2 keeps fronts {floor:.3g} m apart, less than the vehicle length {length:g} m: "
                  "bumpers may touch in SUMO even inside the bound (use spacing_policy = \"standstill\")")

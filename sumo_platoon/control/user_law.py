@@ -11,15 +11,20 @@ is ahead; the gains are arrays too), and the accelerations [m/s^2] and the activ
 ``(accel, mode)``.  The one :class:`~sumo_platoon.sumo.controller.PlatoonController` calls it
 where it would call the paper's law; the errors it logs stay the paper's e1 and e2.
 
-A name that cannot be imported, or a function that does not take those arguments, is a scenario
-error (:func:`import_law`); a result of the wrong shape or with a non-finite value stops the run
+The module is looked up on Python's path, then in the scenario's folder, then in the working folder:
+a law in a file next to the scenario imports by its file name.  A name that
+cannot be imported, or a function that does not take those arguments, is a scenario error
+(:func:`import_law`); a result of the wrong shape or with a non-finite value stops the run
 with one line naming the function (:class:`LawError`).
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
 import inspect
+import os
+import sys
 
 import numpy as np
 
@@ -33,13 +38,33 @@ class LawError(ValueError):
     """A user's law that cannot be used: not importable, wrong signature, or a bad result."""
 
 
+@contextlib.contextmanager
+def _importable(folders: tuple[str, ...]):
+    """``folders`` and the working folder on ``sys.path`` while a law's module is imported."""
+    added = [f for f in dict.fromkeys((*folders, os.getcwd())) if f not in sys.path]
+    sys.path.extend(added)
+    try:
+        yield
+    finally:
+        for f in added:
+            sys.path.remove(f)
+
+
 @functools.lru_cache(maxsize=None)
-def import_law(spec: str) -> "UserLaw":
-    """The law ``"package.module:function"``, imported once; :class:`LawError` says why it cannot be used."""
+def import_law(spec: str, folders: tuple[str, ...] = ()) -> "UserLaw":
+    """The law ``"package.module:function"``, imported once; :class:`LawError` says why it cannot be used.
+
+    ``folders`` (the scenario's folder) and then the working folder are searched after Python's own path.
+    """
     module_name, _, function_name = spec.partition(":")
     try:
-        module = importlib.import_module(module_name)
-    except Exception as exc:   # ImportError, or anything the module raises while it loads
+        with _importable(folders):
+            module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        where = ", ".join(dict.fromkeys((*folders, os.getcwd())))
+        raise LawError(f"cannot import {spec!r}: {type(exc).__name__}: {exc} (looked on Python's path and in "
+                       f"{where})") from None
+    except Exception as exc:   # anything the module raises while it loads
         raise LawError(f"cannot import {spec!r}: {type(exc).__name__}: {exc}") from None
     function = getattr(module, function_name, None)
     if not callable(function):

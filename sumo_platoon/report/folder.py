@@ -83,9 +83,9 @@ class RunFolder:
             return None
         unreached = int((table["verdict"] == verdicts.NOT_REACHED).sum())
         if unreached:
-            self.notes.append(("", f"{unreached} of {len(table)} detectors were not passed completely before the "
-                                   f"run ended at {_fmt(self.summary.get('time_reached'), '.1f')} s: they are "
-                                   "reported as not reached, not as failed."))
+            self.notes.append(("", f"Detectors: {verdicts.worst(table['verdict'])}; {unreached} of {len(table)} "
+                                   "not reached. The platoon had not passed them completely when the run ended at "
+                                   f"{_fmt(self.summary.get('time_reached'), '.1f')} s, so they are not judged."))
         return table
 
     # --- what the figures need ------------------------------------------------------------------------

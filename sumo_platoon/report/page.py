@@ -162,7 +162,8 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
         ("time headway T", _num(s.get("time_headway"), "g", "s")),
         ("step length", _num(s.get("step_length"), "g", "s")),
         ("simulated time", f"{_num(s.get('time_reached'), '.1f', 's')} of {_num(end, '.1f', 's')}"),
-        ("collisions (platoon)", f"{_e(s.get('collisions', '-'))} ({_e(s.get('platoon_collisions', '-'))})"),
+        ("collisions (pairs of vehicles SUMO reported)",
+         f"{_e(s.get('collisions', '-'))} ({_e(s.get('platoon_collisions', '-'))} with a platoon vehicle)"),
         ("follower headway min / max", f"{_num(s.get('headway_min'), '.4f')} / {_num(s.get('headway_max'), '.4f')} s"),
         ("max |v - v_d(x)|", _num(s.get("max_speed_error"), ".4f", "m/s")),
         (f"last vehicle ({_e(last.get('index', '?'))}): max |v - v_d|",
@@ -263,9 +264,10 @@ def _tables_html(run: RunFolder, level: int = 2) -> str:
 def _run_page(run_dir: Path) -> str:
     run = RunFolder(run_dir)
     source = run.scenario.get("_source")
-    model = run.scenario.get("controller", {}).get("model", "paper")
+    controller = run.scenario.get("controller", {})
+    law = run.summary.get("law") or controller.get("law") or controller.get("model", "paper")
     head = (f"<h1>Run report: {_e(run.dir.name)}</h1><p class=sub>"
-            f"{_e(Path(str(source)).name) + ', ' if source else ''}controller {_e(model)}, "
+            f"{_e(Path(str(source)).name) + ', ' if source else ''}law {_e(law)}, "
             f"{_e(run.summary.get('vehicles', '?'))} vehicles, T = {_num(run.summary.get('time_headway'), 'g', 's')}. "
             '<a href="#figures">figures</a> · <a href="#why">what the verdicts mean</a></p>')
     if figures_available():

@@ -288,6 +288,8 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError([f"{path}: {what} file not found"]) from None
+    except IsADirectoryError:
+        raise ScenarioError([f"{path}: is a folder, not a {what} file"]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError([f"{path}: cannot read {what} file ({exc})"]) from None
     try:
@@ -318,7 +320,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     problems = []
     if sc.controller.law:
         try:
-            import_law(sc.controller.law)
+            import_law(sc.controller.law, sc.law_folders)
         except LawError as exc:
             problems.append(f"{path}: [controller].law: {exc}")
     network = {}

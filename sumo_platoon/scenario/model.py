@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, is_dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -47,6 +48,16 @@ class Scenario:
         """True when the paper's law drives the platoons (not one of SUMO's models)."""
         return self.controller.model == "paper"
 
+    @property
+    def law_name(self) -> str:
+        """What drives the platoons: a user's law ``"module:function"``, ``"paper"`` or the SUMO model's name."""
+        return self.controller.law or self.controller.model
+
+    @property
+    def law_folders(self) -> tuple[str, ...]:
+        """Where ``[controller] law`` is also looked for: the scenario's folder (the working folder comes after)."""
+        return (str(Path(self.source).resolve().parent),) if self.source != "<scenario>" else ()
+
     def control_options(self, platoon: PlatoonTable | None = None) -> ControlOptions:
         """The law's settings for one platoon (default the first): ``[controller]``,
         ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index."""
@@ -70,7 +81,7 @@ class Scenario:
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
             seed=int(s.seed), compensation=s.compensation == "predictor", jerk_psd=float(s.jerk_psd),
-            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law) if c.law else None)
+            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law, self.law_folders) if c.law else None)
 
     def _v2v(self) -> V2VOptions | None:
         v = self.v2v

@@ -123,6 +123,8 @@ SUMMARY: dict[str, str | dict] = {
     "status": "completed, running (a run still going, or killed hard), interrupted, collision, vehicle_lost, "
               "sumo_error, plugin_error or error",
     "cause": "why the run stopped early, in one line; empty when it completed",
+    "law": "what drove the platoon: paper (the paper's law), a [controller] law as module:function, or the name "
+           "of SUMO's car-following model",
     "vehicles": "platoon vehicles", "steps": "SUMO steps run", "time_end": "steps * step length, s",
     "time_reached": "SUMO's time when the run stopped, s", "step_length": "s",
     "time_headway": "T of the first platoon, s",

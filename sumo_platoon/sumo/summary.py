@@ -33,7 +33,7 @@ def build_summary(run, status: str, cause: str) -> dict:
     first = p.platoons[0]
     pairs = {(c.collider, c.victim) for c in run.collisions}
     summary.update({
-        "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": run.steps,
+        "status": status, "cause": cause, "law": p.scenario.law_name, **run.end_fields(), "vehicles": len(per_vehicle), "steps": run.steps,
         "time_end": run.steps * dt, "time_reached": run.time_reached, "step_length": dt,
         "time_headway": float(first.config.time_headway),
         "collisions": len(pairs),

@@ -176,8 +176,10 @@ def cmd_compare(args) -> int:
     df = compare(Path(args.scenario), out, args.models, overrides_from_args(args),
                  log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)),
                  force=args.force)
-    print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'}")
-    print((out / "comparison.md").read_text(encoding="utf-8").split("\n\nColumns:")[0])
+    from .experiments.compare import terminal_table
+
+    print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'} (every column, and what each means)")
+    print(terminal_table(df))
     return EXIT_OK if (df["status"] == "completed").all() else EXIT_FAILED
 
 

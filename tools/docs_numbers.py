@@ -225,6 +225,41 @@ def part_compare(ctx: Ctx) -> None:
     write("krauss-validation.md", text_block(f"python tools/krauss_validation.py {S1} --out DIR", out))
 
 
+def part_plexe(ctx: Ctx) -> None:
+    """Why Plexe's cc enters the work zone too fast: its speeds at the zone, on the paper's and the tutorial's road."""
+    from doc_examples import blocks
+
+    from sumo_platoon.analysis.comparison import entry_speeds, zone_from_profile
+    from sumo_platoon.io.trajectories import read_trajectories
+
+    tutorial = ctx.runs / "plexe" / "tutorial-road"
+    shutil.rmtree(tutorial, ignore_errors=True)
+    tutorial.mkdir(parents=True)
+    for block in blocks((ROOT / "docs" / "tutorial.md").read_text(encoding="utf-8")):
+        if block.title:
+            (tutorial / block.title).write_text(block.code, encoding="utf-8")
+    rows = []
+    for road, scenario, name in (("the paper's (`workzone.toml`)", ROOT / S1, "paper-road"),
+                                 ("the tutorial's", tutorial / "workzone.toml", "tutorial-compare")):
+        out = ctx.runs / "plexe" / name
+        shutil.rmtree(out, ignore_errors=True)
+        ctx.sumo_platoon("compare", scenario, "--out", out, "--models", "paper", "cc", "--no-progress")
+        knots = pd.read_csv(out / "cc" / "profile.csv")
+        start, _, limit = zone_from_profile(knots["x"], knots["v_desired"])
+        cc = read_trajectories(out / "cc", ["index", "time", "x", "speed"])
+        inside = cc[(cc["x"] >= start) & (cc["speed"] <= limit + 0.1)].groupby("index")["x"].min() - start
+        table = pd.read_csv(out / "comparison.csv").set_index("model")["zone_entry_overspeed_mps"]
+        rows.append({"road": road, "approach": float(knots["v_desired"].iloc[0]), "zone": limit,
+                     "entry": entry_speeds(cc, start).max(), "cc": table["cc"], "paper": table["paper"],
+                     "metres": inside.max()})
+    write("plexe-entry.md", md_table(pd.DataFrame(rows), {
+        "road": ("road", None), "approach": ("approach limit [m/s]", "g"), "zone": ("zone limit [m/s]", "g"),
+        "entry": ("cc: fastest speed at the zone's start [m/s]", ".2f"),
+        "cc": ("cc: entry v - limit [m/s]", ".2f"),
+        "metres": ("cc: metres into the zone until within 0.1 m/s of the limit", ".0f"),
+        "paper": ("paper's law: entry v - limit [m/s]", ".2f")}))
+
+
 def part_roads(ctx: Ctx) -> None:
     """The real-road scenarios: closures, speed signs, SUMO's own highway network."""
     rows = []
@@ -434,6 +469,7 @@ PARTS = {
     "compare": (part_compare, ["compare-workzone.md", "compare-fair.md", "compare-perturbed.md",
                                "compare-end800.md", "equilibrium-gaps.md", "krauss-validation.md",
                                "img/compare-last-vehicle.png"]),
+    "plexe": (part_plexe, ["plexe-entry.md"]),
     "roads": (part_roads, ["real-roads.md"]),
     "theory": (part_theory, ["sliding-rate.md", "standstill.md", "continuum-band.md", "ramp-band.md"]),
     "studies": (part_studies, ["discretization.md", "realism.md", "perturbation.md", "perturbation-limits.md",

@@ -230,7 +230,45 @@ def _cell(value, digits) -> str:
         return str(value).replace("|", "/").replace("\n", " ")
     if isinstance(value, float) and math.isinf(value):
         return "inf"
-    return f"{float(value):.{digits}f}"
+    text = f"{float(value):.{digits}f}"
+    return text.lstrip("-") if float(text) == 0 else text   # a rounded zero has no sign
+
+
+#: The columns of compare's terminal table: (column, header, unit); the whole table is comparison.md.
+TERMINAL_COLUMNS = [
+    ("model", "model", ""), ("status", "status", ""), ("collisions", "collisions", ""),
+    ("headway_min_s", "h min", "[s]"), ("headway_max_s", "h max", "[s]"),
+    ("speed_error_max_mps", "max|v-v_d|", "[m/s]"), ("zone_entry_overspeed_mps", "entry-limit", "[m/s]"),
+    ("decel_max_mps2", "max decel", "[m/s^2]"), ("zone_flow_veh_h", "zone flow", "[veh/h]"),
+    ("fuel_g_per_km", "fuel", "[g/km]"),
+]
+
+
+def terminal_table(df: pd.DataFrame) -> str:
+    """The comparison's main columns, aligned for a terminal (under 100 columns); failed runs' causes below."""
+    digits = {c[0]: c[2] for c in COLUMNS}
+    cols = [c for c in TERMINAL_COLUMNS if c[0] in df.columns]
+    if "platoon" in df.columns and df["platoon"].nunique() > 1:
+        cols.insert(1, ("platoon", "platoon", ""))
+    cells = [[run_folder_name(str(r["model"])) if name == "model" else _short(r[name], digits[name])
+              for name, _, _ in cols] for _, r in df.iterrows()]
+    head = [[h for _, h, _ in cols], [u for _, _, u in cols]]
+    widths = [max(len(row[j]) for row in head + cells) for j in range(len(cols))]
+
+    def line(row):
+        return "  ".join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(row, widths))).rstrip()
+
+    lines = [line(r) for r in head + cells]
+    lines += [f"  {run_folder_name(str(r['model']))}: {r['cause']}" for _, r in df.iterrows()
+              if isinstance(r.get("cause"), str) and r["cause"]]
+    return "\n".join(lines)
+
+
+def _short(value, digits) -> str:
+    """A cell of the terminal table: the column's digits, none from 1000 on."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and abs(value) >= 1000:
+        digits = 0
+    return _cell(value, digits) or "-"
 
 
 def markdown_table(df: pd.DataFrame) -> str:

@@ -238,8 +238,8 @@ def _cell(value, digits) -> str:
 TERMINAL_COLUMNS = [
     ("model", "model", ""), ("status", "status", ""), ("collisions", "collisions", ""),
     ("headway_min_s", "h min", "[s]"), ("headway_max_s", "h max", "[s]"),
-    ("speed_error_max_mps", "max|v-v_d|", "[m/s]"), ("zone_entry_overspeed_mps", "entry-limit", "[m/s]"),
-    ("decel_max_mps2", "max decel", "[m/s^2]"), ("zone_flow_veh_h", "zone flow", "[veh/h]"),
+    ("speed_error_max_mps", "max|e1|", "[m/s]"), ("zone_entry_overspeed_mps", "entry-limit", "[m/s]"),
+    ("decel_max_mps2", "decel", "[m/s^2]"), ("zone_flow_veh_h", "zone flow", "[veh/h]"),
     ("fuel_g_per_km", "fuel", "[g/km]"),
 ]
 
@@ -259,6 +259,7 @@ def terminal_table(df: pd.DataFrame) -> str:
         return "  ".join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(row, widths))).rstrip()
 
     lines = [line(r) for r in head + cells]
+    lines.append("max|e1|: the largest |v - v_d(x)|; entry-limit: the speed entering the zone minus its limit")
     lines += [f"  {run_folder_name(str(r['model']))}: {r['cause']}" for _, r in df.iterrows()
               if isinstance(r.get("cause"), str) and r["cause"]]
     return "\n".join(lines)

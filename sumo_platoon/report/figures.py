@@ -21,22 +21,22 @@ from ..analysis import passage, verdicts
 from ..analysis.comparison import zone_from_profile
 from ..control.profile import SpeedProfile
 
-#: Okabe & Ito (2008), "Color Universal Design".
+#: Okabe & Ito (2008), "Color Universal Design" (their "reddish purple" looks pink, and is called so here).
 PALETTE = {"black": "#000000", "orange": "#E69F00", "sky": "#56B4E9", "green": "#009E73", "yellow": "#F0E442",
-           "blue": "#0072B2", "vermillion": "#D55E00", "purple": "#CC79A7", "grey": "#999999"}
+           "blue": "#0072B2", "vermillion": "#D55E00", "pink": "#CC79A7", "grey": "#999999"}
 VERDICT_COLOURS = {verdicts.HOLDS: PALETTE["blue"], verdicts.PREDICTED: PALETTE["orange"],
                    verdicts.FAILS: PALETTE["vermillion"], verdicts.NOT_REACHED: PALETTE["grey"]}
-MODEL_COLOURS = [PALETTE[c] for c in ("blue", "orange", "green", "vermillion", "purple", "sky", "black", "yellow")]
+MODEL_COLOURS = [PALETTE[c] for c in ("blue", "orange", "green", "vermillion", "pink", "sky", "black", "yellow")]
 #: Branches of the law as the trajectories' ``mode`` column names them, with what each means.
 BRANCHES = {
     "speed": (PALETTE["blue"], "speed branch: u = v v_d'(x) - e1"),
     "spacing": (PALETTE["orange"], "spacing branch: u = (e2 + v_ahead - v)/T"),
     "sumo": (PALETTE["grey"], "SUMO's own model drives"),
 }
-_SPARE_COLOURS = [PALETTE[c] for c in ("sky", "yellow", "black")]   # purple marks a switching bin
+_SPARE_COLOURS = [PALETTE[c] for c in ("sky", "yellow", "black")]   # pink marks a switching bin
 #: The paper's headway range in its Fig. 2b and 3b, at T = 1 s.
 PAPER_HEADWAY_RANGE = (0.98, 1.04)
-ZONE_COLOUR, RAMP_COLOUR = PALETTE["purple"], "#BBBBBB"
+ZONE_COLOUR, RAMP_COLOUR = PALETTE["pink"], "#BBBBBB"
 
 
 def _figure(width_in: float, height_in: float):
@@ -111,6 +111,12 @@ def _vehicle_colourbar(fig, ax, mappable, others):
     bar = fig.colorbar(mappable, ax=ax, pad=0.01, aspect=30)
     bar.set_ticks(range(len(others)), labels=[str(v) for v in others])
     bar.set_label("vehicle index (1 = leader)")
+
+
+def _curve_style(v: int, vehicles: list[int], colours: dict) -> dict:
+    """A vehicle's line: the last one black and wider, drawn under the others so that it hides none of them."""
+    last = v == vehicles[-1]
+    return {"color": colours[v], "lw": 1.8 if last else 0.9, "zorder": 2 if last else 3}
 
 
 def _vehicle_label(v: int, vehicles: list[int]) -> str | None:
@@ -196,9 +202,7 @@ def headway_figure(traj: pd.DataFrame, time_headway: float, profile: SpeedProfil
         d = d[d["headway"].notna()] if d is not None else None
         if d is None or d.empty:
             continue
-        last = v == vehicles[-1]
-        ax.plot(*thin(d["x"], d["headway"]), color=colours[v], lw=1.8 if last else 0.9, zorder=3 if last else 2,
-                label=_vehicle_label(v, vehicles))
+        ax.plot(*thin(d["x"], d["headway"]), label=_vehicle_label(v, vehicles), **_curve_style(v, vehicles, colours))
         shown.append(d["headway"].to_numpy(float))
     data = np.concatenate(shown) if shown else np.array([])
     lo, hi = _robust_limits(data, [lo_p * T, hi_p * T])
@@ -222,7 +226,7 @@ def _speed_zoom(zax, ramp, curves: dict, colours: dict, last: int, profile: Spee
         if near.empty:
             continue
         vd = near["v_desired"] if "v_desired" in near.columns else profile(near["x"].to_numpy(float))
-        zax.plot(*thin(near["x"], near["speed"] - vd, 600), color=colours[v], lw=1.4 if v == last else 0.8)
+        zax.plot(*thin(near["x"], near["speed"] - vd, 600), **_curve_style(v, [last], colours))
     zax.set_xlim(a - margin, b + margin)
     zax.set_title(f"ramp {a:.0f}-{b:.0f} m: {va:g} -> {vb:g} m/s", fontsize=9)
     zax.set_xlabel("route position x [m]", fontsize=8)
@@ -254,17 +258,14 @@ def speed_figure(traj: pd.DataFrame, profile: SpeedProfile, vehicles=None, max_r
     kx = profile.knots_x
     x_lo, x_hi = (float(traj["x"].min()), float(traj["x"].max())) if len(traj) else (kx[0], kx[-1])
     grid_x = np.union1d(np.linspace(x_lo, x_hi, 400), kx[(kx > x_lo) & (kx < x_hi)])
-    ax.plot(grid_x, profile(grid_x), color="0.6", lw=5, alpha=0.6, zorder=1, solid_capstyle="butt",
-            label="v_d(x), desired")
+    ax.plot(grid_x, profile(grid_x), color="0.25", lw=0.9, ls=(0, (4, 3)), zorder=4, label="v_d(x), desired")
     if not vehicles:
         ax.text(0.5, 0.5, "no vehicle logged", transform=ax.transAxes, ha="center")
         return fig
     colours, mappable, others = _vehicle_colours(vehicles)
     curves = {v: all_curves[v] for v in vehicles if v in all_curves}
     for v, d in curves.items():
-        last = v == vehicles[-1]
-        ax.plot(*thin(d["x"], d["speed"]), color=colours[v], lw=1.6 if last else 0.9, zorder=3 if last else 2,
-                label=_vehicle_label(v, vehicles))
+        ax.plot(*thin(d["x"], d["speed"]), label=_vehicle_label(v, vehicles), **_curve_style(v, vehicles, colours))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best", framealpha=0.9)
     _vehicle_colourbar(fig, ax, mappable, others)
@@ -368,18 +369,22 @@ def branch_figure(traj: pd.DataFrame, max_columns: int = 900, title: str | None 
     present = [str(m) for m in pd.unique(traj["mode"].astype(object).fillna("(none)"))]
     order = [b for b in BRANCHES if b in present] + sorted(b for b in present if b not in BRANCHES)
     colours = branch_colours(order)
-    grid, extent, width, mode = _branch_grid(traj, order, max_columns)
-    cmap = mpl.colors.ListedColormap([colours[b][0] for b in order] + [PALETTE["purple"]]).with_extremes(bad="white")
+    grid, extent, width, _ = _branch_grid(traj, order, max_columns)
+    cmap = mpl.colors.ListedColormap([colours[b][0] for b in order] + [PALETTE["pink"]]).with_extremes(bad="white")
     ax.imshow(np.ma.masked_invalid(grid), aspect="auto", interpolation="nearest", cmap=cmap,
               vmin=-0.5, vmax=len(order) + 0.5, extent=extent)
     ax.yaxis.get_major_locator().set_params(integer=True)
-    share = mode.value_counts(normalize=True)
-    handles = [Patch(color=colours[b][0], label=f"{colours[b][1]} ({100 * share[b]:.0f} % of samples)")
-               for b in order]
+    drawn = grid[np.isfinite(grid)]   # the legend's shares are those of the area drawn, as the eye sees them
+
+    def share(code):
+        return f"{100 * np.mean(drawn == code):.0f} %" if drawn.size else "0 %"
+
+    handles = [Patch(color=colours[b][0], label=f"{share(j)}: {colours[b][1]}") for j, b in enumerate(order)]
     if np.any(grid == len(order)):
-        handles.append(Patch(color=PALETTE["purple"], label=f"both within {width:.2g} s: the law switches every few "
-                                                            "steps (sliding on |e1| = |e2|)"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2), fontsize=8, frameon=False)
+        handles.append(Patch(color=PALETTE["pink"], label=f"{share(len(order))}: both branches within {width:.2g} s, "
+                                                          "the law switching every few steps (sliding on |e1| = |e2|)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=1, fontsize=8, frameon=False,
+               title="share of the vehicles' time on the road", title_fontsize=8)
     return fig
 
 

@@ -36,6 +36,7 @@ nav:
       - Sweeps and clusters: sweeps.md
       - Run folders you can trust: run-folders.md
       - Performance: performance.md
+      - Design decisions: design-decisions.md
       - Verdicts: verdicts.md
   - Theory and validation:
       - What the paper claims, what holds in SUMO: theory.md

@@ -33,6 +33,10 @@ sumo-platoon run a b c d e f g h i j k l m n o p
 
 --8<-- "docs/generated/some-table.md"
 
+<!-- bench:begin -->
+A sentence that a tool wrote.
+<!-- bench:end -->
+
 ![an image's alt text](img/x.png) After the image.
 
     indented code after a paragraph, not prose

@@ -7,9 +7,10 @@
 
 Prose is what is left of a page once its code blocks, tables, headings, admonition markers, HTML, snippet
 includes and link targets are taken out.  Generated pages (docs/generated/, the reference pages that
-tools/docs_reference.py writes) are not prose by hand, so they are not counted.  An inline code span counts as
-one word.  A sentence ends at a full stop, question mark or exclamation mark followed by a space, at the end of
-a paragraph, and at the end of a list item.
+tools/docs_reference.py writes) are not prose written by hand, so they are not counted.  Nor is a
+generated part of a page, between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` (tools/bench.py
+writes one).  An inline code span counts as one word.  A sentence ends at a full stop, question mark or
+exclamation mark followed by a space, at the end of a paragraph, and at the end of a list item.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ GENERATED = ("docs/generated/", "docs/reference/cli.md", "docs/reference/scenari
 ABBREVIATIONS = ("e.g.", "i.e.", "etc.", "vs.", "cf.", "Fig.", "Eq.", "eq.", "No.", "approx.", "resp.", "al.")
 
 _FENCE = re.compile(r"^\s*(```|~~~)")
+_GENERATED_PART = re.compile(r"<!-- (\S+):begin -->.*?<!-- \1:end -->", re.S)
 _LIST = re.compile(r"^\s*([-*+]|\d+[.)])\s+")
 _CODE_SPAN = re.compile(r"(`+)(.+?)\1")
 _IMAGE = re.compile(r"!\[[^\]]*\]\([^)]*\)")
@@ -57,6 +59,7 @@ def pages(root: Path = ROOT) -> list[Path]:
 
 def paragraphs(text: str) -> list[tuple[int, str]]:
     """The prose blocks of a Markdown page, each with its first line number (1-based)."""
+    text = _GENERATED_PART.sub(lambda m: "\n" * m.group(0).count("\n"), text)   # keep the line numbers
     blocks, current, start = [], [], 0
     in_fence, in_comment, in_list, after_blank = None, False, False, True
 

@@ -8,8 +8,8 @@ Parquet is the run folder's trajectory format; CSV is written on request
 (``[output] csv = true``, ``sumo-platoon run --csv``) or afterwards from the
 Parquet file (``sumo-platoon export RUN --csv``, :func:`export_csv`).  The
 writer builds its Arrow arrays straight from numpy buffers: pyarrow's own
-conversions of numpy arrays and lists import pandas (0.4-0.6 s, 40 MiB),
-which a default run does without.
+conversions of numpy arrays and lists import pandas, which a default run
+does without (docs/design-decisions.md).
 """
 from __future__ import annotations
 
@@ -49,11 +49,11 @@ OPTIONAL_COLUMNS = {
 _EMPTY_DTYPES = {"index": np.int64, "lane": np.int64, "vehicle": np.int64, "edge": np.int64, "mode": np.int8,
                  "estimate": np.int8}
 
-#: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
-#: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.
+#: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; larger
+#: groups cost peak memory and save little time.
 CHUNK_ROWS = 20_000
 #: Text columns whose values repeat (Parquet dictionary pages); the float columns are stored
-#: byte-stream-split instead, which compresses them 30 % better at the same speed.
+#: byte-stream-split instead, which compresses them better at the same speed.
 DICTIONARY_COLUMNS = ("vehicle", "mode", "edge")
 
 
@@ -285,7 +285,7 @@ def _arrow_labels(codes: np.ndarray, labels):
     """An Arrow string array of ``labels[codes]``, gathered in numpy.
 
     Arrow's own ``dictionary_decode`` would do the same, but its first call
-    loads pyarrow's compute kernels: 8 MiB of memory for a few lines of work.
+    loads pyarrow's compute kernels, several MiB of memory for a few lines of work.
     """
     import pyarrow as pa
 

@@ -77,8 +77,7 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
 
 
 def png_bytes(fig, dpi: int) -> bytes:
-    """A figure as a 256-colour PNG: a sixth of the bytes of matplotlib's RGBA file, no difference to see
-    (measured on a time-space diagram: 144 KB to 24 KB)."""
+    """A figure as a 256-colour PNG: far fewer bytes than matplotlib's RGBA file, no difference to see."""
     import io
 
     from PIL import Image

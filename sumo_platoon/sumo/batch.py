@@ -1,8 +1,7 @@
 """Several platoons stepped as one: one read, one pass of the law and one write per step for all of them.
 
 A run with a hundred platoons would otherwise pay each platoon's fixed cost
-every step (two dozen small array operations, a read and a write call): 40
-microseconds a platoon, more than SUMO's own work for fifty vehicles.
+every step (two dozen small array operations, a read and a write call).
 :class:`PlatoonBatch` steps the controllers of consecutive platoons that
 drive by the paper's law in platoon order together: their members are one
 array, v_d is evaluated once per distinct profile, the law is one pass of

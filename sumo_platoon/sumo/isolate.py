@@ -1,10 +1,9 @@
 """SUMO's part of a run in a forked process that the command supervises, so that signals act in every phase.
 
 libsumo runs SUMO inside the Python process, and a long call into it holds
-the interpreter: Python runs no signal handler until SUMO returns.  SUMO
-inserting a platoon of 20,000 vehicles in its first step took 14 s here, and
-the time grows with the square of the platoon (598 s were seen for 100,000).
-So once a run is prepared (network, route file: work that answers signals
+the interpreter: Python runs no signal handler until SUMO returns.  SUMO's
+first step inserts the platoon, in a time that grows with the square of a
+platoon on one lane (docs/performance.md measures it).  So once a run is prepared (network, route file: work that answers signals
 by itself), the command forks: the child starts SUMO, inserts, loops and
 writes the outputs; the parent only waits, and stays responsive.
 

@@ -1,19 +1,11 @@
 """The one module that talks to SUMO (libsumo or traci).
 
 Everything else in the package works on numpy arrays; this thin layer turns
-them into per-vehicle SUMO calls and back.  With libsumo, plain getters are
-cheaper than subscriptions, so reads are one getter per vehicle and
-variable, driven by ``map`` so that the per-vehicle loop runs in C.
-
-Measured with libsumo 1.28 on 1000 vehicles (microseconds per vehicle):
-``getSpeed``/``getDistance`` through ``map`` 0.30/0.36, a list comprehension
-0.29-0.33, ``setSpeed`` 0.33; ``vehicle.getAllSubscriptionResults`` 0.71 for
-two subscribed variables, and the subscriptions themselves make every
-``simulationStep`` 0.8 slower.  libsumo 1.28 has no batch getter over many
-vehicles.  Its ``vehicle.getSpeed`` etc. are Python wrappers around the
-compiled ``_libsumo.vehicle_getSpeed``: calling those directly saves another
-25-30 % per call, so the kernel does when the backend has them.
-``tools/bench.py`` measures the loop against this floor.
+them into per-vehicle SUMO calls and back.  Reads are one plain getter per
+vehicle and variable (no subscriptions), driven by ``map`` so that the
+per-vehicle loop runs in C, and with libsumo the compiled entry points
+(``_libsumo.vehicle_getSpeed``...) are called directly
+(:func:`hot_vehicle_calls`).  Why, and what it costs: docs/design-decisions.md.
 """
 from __future__ import annotations
 

@@ -504,6 +504,29 @@ def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
                      help="a SUMO configuration: override [network] sumocfg (its net, traffic, times, options)")
 
 
+def _add_checks(sub) -> None:
+    """``check`` and ``validate``: the theorem's table and the detectors' verdicts."""
+    check = add_command(sub, "check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)",
+                        description="Print the theorem's hypotheses and bounds for a scenario's initial state, "
+                                    "each with a verdict; with --run, a run's figures beside them.")
+    check.add_argument("scenario", help="scenario TOML file")
+    check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
+    check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
+    check.add_argument("--strict", action="store_true",
+                       help="exit 1 when a row of the theorem table or (with --run) a detector fails")
+    check.set_defaults(func=cmd_check)
+
+    val = add_command(sub, "validate", help="judge a run folder's detector readings against the target curve",
+                      description="Re-parse the detector outputs of a run folder, write detectors.csv, "
+                                  "passages.csv and validation.csv (with a verdict per detector), update "
+                                  "summary.json and print the table. Exit status 0, as for 'run'; with "
+                                  "--strict 1 when a detector fails.")
+    val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    val.add_argument("--strict", action="store_true", help=STRICT_HELP)
+    val.set_defaults(func=cmd_validate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sumo-platoon", formatter_class=_HelpFormatter,
@@ -541,26 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
-    check = add_command(sub, "check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)",
-                        description="Print the theorem's hypotheses and bounds for a scenario's initial state, "
-                                    "each with a verdict; with --run, a run's figures beside them.")
-    check.add_argument("scenario", help="scenario TOML file")
-    check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
-    check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
-    check.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
-    check.add_argument("--strict", action="store_true",
-                       help="exit 1 when a row of the theorem table or (with --run) a detector fails")
-    check.set_defaults(func=cmd_check)
-
-    val = add_command(sub, "validate", help="judge a run folder's detector readings against the target curve",
-                      description="Re-parse the detector outputs of a run folder, write detectors.csv, "
-                                     "passages.csv and validation.csv (with a verdict per detector), update "
-                                     "summary.json and print the table. Exit status 0, as for 'run'; with "
-                                     "--strict 1 when a detector fails.")
-    val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
-    val.add_argument("--strict", action="store_true", help=STRICT_HELP)
-    val.set_defaults(func=cmd_validate)
-
+    _add_checks(sub)
     _add_export(sub)
     rep = add_command(sub, "report", help="write report.html: one self-contained page of a run or compare folder")
     rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")

@@ -142,6 +142,9 @@ def test_validate_command_redoes_the_check(default_run, capsys):
 
 def test_validate_command_on_a_folder_without_detectors(tmp_path, capsys):
     assert main(["validate", str(tmp_path)]) == 2
+    assert f"{tmp_path}: not a run folder (no summary.json)" in capsys.readouterr().err
+    (tmp_path / "summary.json").write_text("{}")
+    assert main(["validate", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert str(tmp_path) in err and "detectors.json" in err
 

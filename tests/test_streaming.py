@@ -92,6 +92,9 @@ def test_parquet_is_the_default_and_csv_comes_on_request(tmp_path, write_scenari
     assert main(["export", str(tmp_path / "run"), "--csv"]) == 0
     assert (tmp_path / "run" / "trajectories.csv").read_bytes() == during
     assert main(["export", str(tmp_path / "nowhere"), "--csv"]) == 2
+    assert "nowhere: no such folder" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["export", str(tmp_path / "empty"), "--csv"]) == 2
     assert "no trajectories.parquet to export" in capsys.readouterr().err
     # without Parquet the trajectories are CSV
     csv_only = write_scenario({"simulation": {"end": 5.0}, "output": {"parquet": False}}, name="csv.toml")

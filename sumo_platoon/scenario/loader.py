@@ -141,7 +141,7 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     no_platoon = "platoon" not in raw and raw.get("platoons") in (None, [])
     platoons = [] if automation is not None and no_platoon else _check_platoons(raw, source, problems)
     if automation is not None:
-        _check_automation(automation, platoons, out, source, problems)
+        _check_automation(automation, set(raw["automation"]), platoons, out, source, problems)
     sizes = [p.get("vehicles") for p in platoons]
     n = max((v for v in sizes if isinstance(v, int)), default=None)  # indices count within each platoon
     _check_indices(out, n, source, problems)
@@ -173,10 +173,12 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source, **tables)
 
 
-def _check_automation(auto: dict, platoons: list[dict], out: dict, source: str, problems: list[str]) -> None:
-    """``vtypes`` or ``share``; ``flows`` with ``share``; no vType both automated and a platoon's; SUMO's law."""
+def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, source: str,
+                      problems: list[str]) -> None:
+    """Which vehicles (``vtypes``, ``flows``, ``share``); no vType both automated and a platoon's; the paper's law
+    on exact measurements."""
     where = f"{source}: [automation]"
-    if not auto.get("vtypes") and auto.get("share") is None and auto.get("flows") is None:
+    if not given & {"vtypes", "share", "flows"}:
         problems.append(f"{where}: say which vehicles the law drives: vtypes = [\"...\"], flows = [\"...\"] "
                         "and/or share = 0.3")
     ours = {"platoon_type"} | {f"{p.get('id')}_type" for p in platoons}
@@ -316,6 +318,8 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError([f"{path}: {what} file not found"]) from None
+    except IsADirectoryError:
+        raise ScenarioError([f"{path}: is a folder, not a {what} file"]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError([f"{path}: cannot read {what} file ({exc})"]) from None
     try:
@@ -346,7 +350,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     problems = []
     if sc.controller.law:
         try:
-            import_law(sc.controller.law)
+            import_law(sc.controller.law, sc.law_folders)
         except LawError as exc:
             problems.append(f"{path}: [controller].law: {exc}")
     network = {}

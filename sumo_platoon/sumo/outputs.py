@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..analysis.validation import VALIDATION_COLUMNS
+from ..analysis.validation import TRAFFIC_COLUMNS, VALIDATION_COLUMNS
 from ..io.trajectories import OPTIONAL_COLUMNS, TRAJECTORY_COLUMNS
 
 
@@ -70,6 +70,10 @@ RUN_FILES: tuple[RunFile, ...] = (
     RunFile("equilibrium.json", "[controller] initial_state = \"equilibrium\" with a SUMO model",
             "per platoon, the steady state it started on: gap, speed, drift, settled"),
     RunFile("plugin_error.txt", "a run hook raised an exception", "the hook's traceback"),
+    RunFile("platoons.csv", "[automation]", "every automated vehicle's enter, join, split, refused join and leave",
+            "platoons"),
+    RunFile("platoon_sizes.csv", "[automation]", "every platoon of two or more automated vehicles, each second",
+            "platoon_sizes"),
     RunFile("fcd.xml", "[output] fcd = \"platoon\" or \"all\"", "SUMO's own fcd-output (floating car data)"),
     RunFile("report.html", "after sumo-platoon report DIR",
             "one self-contained page: summary, verdicts, the theorem's table, the figures (docs/report.md)"),
@@ -104,6 +108,12 @@ COLUMNS: dict[str, dict[str, str]] = {
         "enter": "front reaches the loop, s", "leave": "rear leaves it, s", "speed": "m/s", "length": "m",
     },
     "validation": {**VALIDATION_COLUMNS, "platoon": "the platoon the row checks (its id)"},
+    "validation_traffic": dict(TRAFFIC_COLUMNS),
+    "platoons": {"time": "s", "platoon": "the platoon's id (an integer)", "vehicle": "SUMO vehicle id",
+                 "event": "enter (taken over), join, split, refused (a join the size cap refused) or leave",
+                 "reason": "closed up; cut-in, lane change, gap, routes, ahead left (a split); size cap; arrived, "
+                           "teleport, vanished (a leave)"},
+    "platoon_sizes": {"time": "s", "platoon": "the platoon's id", "size": "its vehicles then (2 or more)"},
     "limit_changes": {"time": "s", "lane": "SUMO lane id", "old": "limit before, m/s", "new": "limit after, m/s",
                       "lipschitz": "M of the rebuilt v_d, 1/s"},
     "profile_changes": {"platoon": "platoon id", "time": "when v_d was rebuilt, s", "x": "knot, m",
@@ -123,6 +133,8 @@ SUMMARY: dict[str, str | dict] = {
     "status": "completed, running (a run still going, or killed hard), interrupted, collision, vehicle_lost, "
               "sumo_error, plugin_error or error",
     "cause": "why the run stopped early, in one line; empty when it completed",
+    "law": "what drove the platoon: paper (the paper's law), a [controller] law as module:function, or the name "
+           "of SUMO's car-following model",
     "vehicles": "platoon vehicles", "steps": "SUMO steps run", "time_end": "steps * step length, s",
     "time_reached": "SUMO's time when the run stopped, s", "step_length": "s",
     "time_headway": "T of the first platoon, s",
@@ -185,6 +197,19 @@ SUMMARY: dict[str, str | dict] = {
     "equilibrium": "per platoon, the steady state a SUMO model started on (as equilibrium.json)",
     "safety_capped_steps": "member-steps in which the radar's safety cap lowered the command",
     "lane_closures": "SUMO's own closures of the platoon's lanes seen during the run (rerouters, setDisallowed)",
+    "automation": {
+        "vehicles": "vehicles the law drove", "human_vehicles": "departed vehicles left to SUMO's models",
+        "time_headway": "T inside platoons, s", "head_headway": "a head's time headway, s",
+        "max_size": "the size cap", "cut_ins": "splits because a vehicle not automated came in between",
+        "refused_joins": "joins the size cap refused", "joins": "joins", "splits": "splits",
+        "max_speed_over_limit": "largest speed above the limit of the lane driven, once at or below v_d, m/s",
+        "hardest_braking": "hardest braking applied, m/s^2",
+        "safety_capped_steps": "vehicle-steps the safety cap (min_gap, lane ends) lowered a command",
+        "catch_up_capped_steps": "vehicle-steps the catch-up cap (v_d + catch_up_speed) lowered a command",
+        "platoon_sizes": "platoon-seconds of each size of two or more",
+        "largest_platoon": "the largest platoon seen", "platoons_formed": "platoons of two or more",
+        "lifetime_median": "median time a platoon of two or more lived, s",
+    },
 }
 
 #: ``summary.json`` entries that only some runs write: name -> when.
@@ -194,4 +219,5 @@ CONDITIONAL_SUMMARY: dict[str, str] = {
     "limit_changes": "a limit changed", "lane_moves": "a lane move", "equilibrium": "initial_state = equilibrium",
     "safety_capped_steps": "leader = \"radar\" or safety_decel set",
     "lane_closures": "SUMO closed a lane of the route during the run",
+    "automation": "[automation]",
 }

@@ -38,7 +38,8 @@ def build_summary(run, status: str, cause: str) -> dict:
     first = p.reference
     pairs = {(c.collider, c.victim) for c in loop.collisions}
     summary.update({
-        "status": status, "cause": cause, **run.end_fields(), "vehicles": len(per_vehicle), "steps": loop.steps,
+        "status": status, "cause": cause, "law": run.scenario.law_name, **run.end_fields(), "vehicles": len(per_vehicle),
+        "steps": loop.steps,
         "time_end": loop.steps * dt, "time_reached": loop.time_reached, "step_length": dt,
         "time_headway": float(first.config.time_headway),
         "collisions": len(pairs),

@@ -416,8 +416,9 @@ class AutomationTable:
     route_lookahead: float = key(500.0, at_most(1e6), "m",
                                  "how far two routes must go on together for their vehicles to be in one platoon")
     lc_mode: int = key(1621, between(0, 4095), "", "SUMO's lane-change mode of the automated vehicles")
-    speed_mode: int = key(24, between(0, 63), "",
-                          "SUMO's speed mode of the automated vehicles (24: right of way and red lights kept)")
+    speed_mode: int = key(25, between(0, 63), "",
+                          "SUMO's speed mode of the automated vehicles (25: SUMO's safe speed, right of way and red "
+                          "lights kept; its acceleration limits off)")
     log: bool = key(True, None, "", "log the automated vehicles' trajectories")
 
 

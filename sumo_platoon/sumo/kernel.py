@@ -349,6 +349,14 @@ class SumoKernel:
                 self._types.add(type_id)
         self.sumo.vehicle.setType(vehicle, type_id)
 
+    def set_following(self, vehicle: str, tau: float, min_gap: float, speed_factor: float) -> None:
+        """A vehicle's own reaction time tau [s], minGap [m] and speed factor (SUMO's safe speed follows them,
+        and it never drives faster than its lane's limit times the speed factor)."""
+        v = self.sumo.vehicle
+        v.setTau(vehicle, float(tau))
+        v.setMinGap(vehicle, float(min_gap))
+        v.setSpeedFactor(vehicle, float(speed_factor))
+
     def teleports(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The vehicles whose teleport started, and ended, in the last step."""
         sim = self.sumo.simulation

@@ -19,7 +19,9 @@ taking a vehicle over or letting it go costs the same whatever the number of veh
    policy (a saturated spacing law bounds how fast a member closes a gap: the catch-up);
 4. **actuator**: the law's command saturated (``max_decel`` bounds the braking for a cut-in);
 5. **caps**: v_d + ``catch_up_speed`` (members that close a gap one behind the other would otherwise add their
-   margins up); the safety cap, which may brake harder to keep ``min_gap`` behind what is ahead;
+   margins up); the safety cap, which may brake harder to keep ``min_gap`` behind what is ahead; SUMO's own
+   safe speed (speed mode 25) still acts, with the vehicle's tau = one step and minGap = ``min_gap``: it binds
+   below the law's spacing only (a stop, a junction's foes, a red light, the end of a lane it must leave);
 6. **apply**: ``setSpeed`` for every vehicle.
 """
 from __future__ import annotations
@@ -61,7 +63,7 @@ class AutomationPolicy:
     split_distance: float = 150.0    # [m] a link splits beyond this gap
     max_size: int = 10               # vehicles in a platoon at most
     route_lookahead: float = 500.0   # [m] how far two routes must go on together for a link
-    speed_mode: int = 24             # SUMO's speed mode: right of way and red lights kept, the rest ours
+    speed_mode: int = 25             # SUMO's speed mode: its safe speed, right of way and red lights kept
     lc_mode: int = 1621              # SUMO's lane-change mode (its default)
 
 
@@ -118,8 +120,6 @@ class RouteProfiles:
         self.edges: list[tuple] = []                  # route key -> edges
         self.starts: list[np.ndarray] = []            # route key -> start [m] of each edge on the route coordinate
         self.ends: list[np.ndarray] = []              # route key -> end [m] of each edge
-        self.dead_ends: list[dict] = []               # route key -> {lane id: where it ends for this route [m]}
-        self.dead_lanes: set[str] = set()             # every lane that ends for some route
         self.keys: dict[tuple[int, int], int] = {}    # (route key, lane) -> profile key
         self._lanes: list[list[str]] = []             # profile key -> lane ids whose limits it is built from
         self._limits: list[list[float]] = []          # profile key -> those limits when it was built
@@ -135,13 +135,11 @@ class RouteProfiles:
             self.edges.append(edges)
             self.starts.append(start)
             self.ends.append(end)
-            dead = {}
-            for k, (e, nxt) in enumerate(zip(edges[:-1], edges[1:])):
-                connected = {c.from_lane for c in self.net.connections.get((e, nxt), [])}
-                dead |= {ln.id: float(end[k]) for ln in self.net.lanes[e] if ln.index not in connected}
-            self.dead_ends.append(dead)
-            self.dead_lanes |= set(dead)
         return key
+
+    def lowest_limit(self, route: int) -> float:
+        """[m/s] the lowest limit of any lane along a route (at least 1 m/s)."""
+        return max(min(ln.speed for e in self.edges[route] for ln in self.net.lanes[e]), 1.0)
 
     def profile(self, route: int, lane: int) -> int:
         """The profile key of lane index ``lane`` along route ``route`` (built the first time)."""
@@ -253,7 +251,6 @@ class Traffic:
         self.max_overspeed = 0.0       # [m/s] the largest speed above the limit of the lane driven
         self.capped_steps = 0          # vehicle-steps the safety cap lowered a command
         self.speed_capped_steps = 0    # vehicle-steps the catch-up cap (v_d + catch_up_speed) lowered one
-        self._dead = np.zeros(0, dtype=bool)   # by lane code: the lane ends for some route
         self.last_state: StepState | None = None
         self._next_sizes = 0.0
 
@@ -292,7 +289,12 @@ class Traffic:
         rows["route"][r] = route
         rows["depart_x"][r] = x - dist[0]
         rows["length"][r] = k.lengths([vid])[0]
-        rows["sumo_min_gap"][r] = k.min_gaps([vid])[0]
+        # SUMO's safe speed (speed mode bit 0) then binds only below the law's spacing: at a stop, at a junction,
+        # before a red light or a lane's end; and its lane limit times the speed factor leaves room for the
+        # catch-up (the law's own cap is v_d + catch_up_speed)
+        k.set_following(vid, self.step_length, self.policy.min_gap,
+                        1.0 + (self.policy.catch_up_speed + 1.0) / self.profiles.lowest_limit(route))
+        rows["sumo_min_gap"][r] = self.policy.min_gap
         lane = int(lane_id.rsplit("_", 1)[1]) if not lane_id.startswith(":") else 0
         rows["lane"][r] = lane
         rows["key"][r] = self.profiles.profile(route, lane)
@@ -398,7 +400,7 @@ class Traffic:
         bound = np.maximum(v_d + p.catch_up_speed, y - p.max_decel * dt)
         command, accel, over = cap_speeds(command, y, accel, bound, dt)
         self.speed_capped_steps += over
-        safe = np.fmin(stopping_speed(gap - p.min_gap, y_ahead, p.safety_decel, dt), self._lane_ends(x, codes))
+        safe = stopping_speed(gap - p.min_gap, y_ahead, p.safety_decel, dt)
         capped_command, accel, capped = cap_speeds(command, y, accel, safe, dt)
         self.capped_steps += capped
         self.kernel.set_speeds(self.id_list, capped_command)
@@ -431,10 +433,10 @@ class Traffic:
                     raise
                 self.leave(time, gone, "vanished")
                 continue
+            x = self.rows["depart_x"][:self.n] + dist
             self._follow_lanes(codes)
-            if self.profiles.watch(k):
-                pass   # the stack holds the rebuilt profiles
-            return self.rows["depart_x"][:self.n] + dist, y, codes, leaders, gap + self.rows["sumo_min_gap"][:self.n]
+            self.profiles.watch(k)   # the stack holds the profiles rebuilt after a limit changed
+            return x, y, codes, leaders, gap + self.rows["sumo_min_gap"][:self.n]
         return None
 
     def _follow_lanes(self, codes) -> None:
@@ -522,21 +524,6 @@ class Traffic:
             length[others] = self.kernel.lengths(ids)
             y_ahead[others] = self.kernel.speeds(ids)
         return x + gap + length, y_ahead
-
-    def _lane_ends(self, x, codes) -> np.ndarray:
-        """The speed [m/s] from which each vehicle on a lane that ends for its route stops ``min_gap`` before the
-        end (NaN elsewhere): SUMO's lane-change model takes it off that lane, the law would drive on."""
-        safe = np.full(x.size, np.nan)
-        names = self.kernel.lane_names
-        if len(self._dead) < len(names):   # lane codes seen for the first time
-            self._dead = np.concatenate((self._dead, [n in self.profiles.dead_lanes for n in names[len(self._dead):]]))
-        rows = np.flatnonzero(self._dead[codes])
-        p, route = self.policy, self.rows["route"]
-        for r in rows.tolist():
-            end = self.profiles.dead_ends[int(route[r])].get(names[codes[r]])
-            if end is not None:
-                safe[r] = stopping_speed(end - x[r] - p.min_gap, 0.0, p.safety_decel, self.step_length)
-        return safe
 
     def _watch_speed(self, y, v_d, codes) -> None:
         """The largest speed above the limit of the (normal) lane each vehicle is on, once the law has brought it

@@ -1,20 +1,15 @@
 """Bad scenario files: one clear line per problem, exit status 2, no traceback.
 
-The cases live in ``tools/bad_inputs.py``, which prints them as a table.
+The cases live in ``tests/bad_inputs.py``, which prints them as a table (``python tests/bad_inputs.py``).
 """
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from sumo_platoon.cli import main
 
-ROOT = Path(__file__).parents[1]
-_spec = importlib.util.spec_from_file_location("bad_inputs", ROOT / "tools" / "bad_inputs.py")
-bad_inputs = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bad_inputs)
+import bad_inputs
 
 
 @pytest.mark.parametrize("kind, change, expected", bad_inputs.CASES, ids=[c[0] for c in bad_inputs.CASES])

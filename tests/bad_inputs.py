@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Try many kinds of bad input and print the one-line error each gives.
 
-Usage: python tools/bad_inputs.py
+Usage: python tests/bad_inputs.py
 
 Each case is a variant of ``tests/data/short.toml`` (or raw text), or a
 command line (:class:`Cli`: bad arguments, a bad ``--out``, a bad sweep file,
@@ -23,7 +23,7 @@ from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from conftest import SHORT, apply_changes, dump_toml, scenario_dict  # noqa: E402
 

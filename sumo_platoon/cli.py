@@ -165,11 +165,11 @@ def cmd_check(args) -> int:
     from .scenario import ScenarioError, load_scenario
     from .sumo.prepare import prepare
 
-    sc = load_scenario(args.scenario, overrides_from_args(args))
+    sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
         g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
-                   sc.control_options(pp.config), sc.simulation.step_length).as_dict()
+                   sc.control_options(pp.config, law=False), sc.simulation.step_length).as_dict()
     observed, entries = None, None
     if args.run:
         path = Path(args.run) / "summary.json"

@@ -3,11 +3,28 @@
 Two parts of the controller lower the law's command to a safe speed: the
 collision-avoidance cap (behind whatever the radar sees) and a lane move
 waiting before a closed lane's end.  Both use :func:`stopping_speed` and
-:func:`cap_speeds`.
+:func:`cap_speeds`.  A user's law is bounded by what the vehicle can do
+(:func:`bound_accel`).
 """
 from __future__ import annotations
 
 import numpy as np
+
+#: [m/s^2] the accel, decel and emergencyDecel of the paper's vType (``sumo.models.paper_vtype``): the
+#: most a platoon vehicle may speed up or brake.  SUMO does not enforce them under speed mode 0, so a
+#: user's law is bounded by them (:class:`~.user_law.LawGuard`).
+VTYPE_ACCEL_LIMIT = 50.0
+
+
+def bound_accel(accel: np.ndarray, max_accel: float, max_decel: float):
+    """Accelerations [m/s^2] clipped to ``[-max_decel, max_accel]``, and how many were clipped.
+
+    The array itself when none is outside (no copy).
+    """
+    outside = (accel > max_accel) | (accel < -max_decel)
+    if not outside.any():
+        return accel, 0
+    return np.clip(accel, -max_decel, max_accel), int(outside.sum())
 
 
 def stopping_speed(gap, speed_ahead, decel: float, dt: float):

@@ -11,26 +11,44 @@ is ahead; the gains are arrays too), and the accelerations [m/s^2] and the activ
 ``(accel, mode)``.  The one :class:`~sumo_platoon.sumo.controller.PlatoonController` calls it
 where it would call the paper's law; the errors it logs stay the paper's e1 and e2.
 
-A name that cannot be imported, or a function that does not take those arguments, is a scenario
-error (:func:`import_law`); a result of the wrong shape or with a non-finite value stops the run
-with one line naming the function (:class:`LawError`).
+A name that cannot be imported (a module that raises, or calls ``sys.exit()``, while it loads), or
+a function that does not take those arguments, is a scenario error (:func:`import_law`).
+
+Each call runs inside one guard, :func:`call_law`.  The law gets read-only copies of the arrays, so
+an in-place slip such as ``e1 = y; e1 -= v_d`` fails in the law and cannot change the controller's
+state.  Whatever goes wrong becomes one :class:`LawError` naming the law: an exception (``SystemExit``
+and ``KeyboardInterrupt`` raised by the law included; a real SIGINT or SIGTERM is passed on), a
+result that is not ``(accel, mode)``, arrays of the wrong shape or dtype, a non-finite acceleration,
+modes other than 0 and 1.  :class:`LawGuard` then bounds the accelerations by what the vehicle can
+do (:func:`~.safety.bound_accel`) and counts the member-steps it clipped.
 """
 from __future__ import annotations
 
 import functools
 import importlib
 import inspect
+import signal
+import traceback
 
 import numpy as np
 
 from .law import SPACING, SPEED
+from .safety import VTYPE_ACCEL_LIMIT, bound_accel
 
 #: The arguments a law is called with, in order (the names of :func:`~.law.switched_feedback`).
 LAW_ARGUMENTS = ("x", "y", "v_d", "dv_d", "time_headway", "x_ahead", "y_ahead", "speed_gain", "spacing_gain")
 
 
 class LawError(ValueError):
-    """A user's law that cannot be used: not importable, wrong signature, or a bad result."""
+    """A user's law that cannot be used: not importable, wrong signature, or a bad result.
+
+    ``str(exc)`` is one line naming the law; ``report`` is what ``plugin_error.txt`` holds below that
+    line (the law's traceback, or the contract it broke).
+    """
+
+    def __init__(self, message: str, report: str | None = None):
+        super().__init__(message)
+        self.report = report if report is not None else CONTRACT + "\n"
 
 
 @functools.lru_cache(maxsize=None)
@@ -39,7 +57,7 @@ def import_law(spec: str) -> "UserLaw":
     module_name, _, function_name = spec.partition(":")
     try:
         module = importlib.import_module(module_name)
-    except Exception as exc:   # ImportError, or anything the module raises while it loads
+    except (Exception, SystemExit) as exc:   # ImportError, anything raised while it loads, sys.exit()
         raise LawError(f"cannot import {spec!r}: {type(exc).__name__}: {exc}") from None
     function = getattr(module, function_name, None)
     if not callable(function):
@@ -54,8 +72,16 @@ def import_law(spec: str) -> "UserLaw":
     return UserLaw(spec, function)
 
 
+#: What a law must return, as ``plugin_error.txt`` states it under a broken contract.
+CONTRACT = ("A law returns (accel, mode) or a Feedback: accel a float array of shape (n,), finite, in m/s^2; "
+            "mode an array of shape (n,) of 0 (speed) and 1 (spacing). Its inputs are read-only.")
+
+#: The arrays a law is called with (every argument but ``time_headway``).
+_ARRAYS = tuple(a for a in LAW_ARGUMENTS if a != "time_headway")
+
+
 class UserLaw:
-    """A user's law that checks what it returns: ``(accel, mode)`` of shape (n,), finite, modes 0 or 1."""
+    """A user's law by name: ``function`` with the signature of switched_feedback; calling it runs :func:`call_law`."""
 
     def __init__(self, name: str, function):
         self.name = name
@@ -65,40 +91,108 @@ class UserLaw:
         return f"UserLaw({self.name!r})"
 
     def __call__(self, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain):
-        """Accelerations [m/s^2] and branch codes (int8) for the members, checked."""
-        result = self.function(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead,
-                               speed_gain=speed_gain, spacing_gain=spacing_gain)
-        accel, mode = self._unpack(result)
-        return self._checked(accel, mode, np.shape(x)[0])
+        """Accelerations [m/s^2] and branch codes (int8) for the members, checked (no bound)."""
+        return call_law(self, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain)
 
-    def _unpack(self, result):
-        if hasattr(result, "accel") and hasattr(result, "mode"):
-            return result.accel, result.mode
-        try:
-            accel, mode = tuple(result)[:2]
-        except (TypeError, ValueError):
-            raise LawError(f"law {self.name} returned {type(result).__name__}, not (accel, mode) "
-                           "or a Feedback") from None
+
+def _read_only(a) -> np.ndarray:
+    """A copy of ``a`` that the law cannot write into (its own, so the law changes nothing of the controller's)."""
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+def _is_signal(exc: BaseException) -> bool:
+    """A KeyboardInterrupt that a real SIGINT or SIGTERM raised (not the law itself): it must stop the run.
+
+    The package's own handlers raise a subclass with ``signum``; Python's default SIGINT handler raises a
+    plain one, which may be the user's Ctrl-C.
+    """
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    return getattr(exc, "signum", None) is not None or signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def call_law(law: UserLaw, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain):
+    """The guard: ``law`` on read-only copies of the arrays; its ``(accel, mode)`` checked, or one :class:`LawError`.
+
+    Returns float accelerations [m/s^2] (a new array) and int8 branch codes, one per member.
+    """
+    n = int(np.shape(x)[0])
+    args = dict(zip(_ARRAYS, map(_read_only, (x, y, v_d, dv_d, x_ahead, y_ahead, speed_gain, spacing_gain))))
+    try:
+        result = law.function(args["x"], args["y"], args["v_d"], args["dv_d"], float(time_headway), args["x_ahead"],
+                              args["y_ahead"], speed_gain=args["speed_gain"], spacing_gain=args["spacing_gain"])
+        accel, mode = _unpack(law.name, result)
+        return _checked(law.name, accel, mode, n)
+    except LawError:
+        raise
+    except BaseException as exc:
+        if _is_signal(exc):
+            raise
+        raise LawError(f"law {law.name} raised {_described(exc)}",
+                       "".join(traceback.format_exception(exc))) from exc
+
+
+def _described(exc: BaseException) -> str:
+    """An exception in one line; a write into a read-only input says how to avoid it."""
+    text = f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__
+    if isinstance(exc, ValueError) and "read-only" in str(exc):
+        text += " (the law's inputs are read-only: copy one before changing it in place, e.g. e1 = y - v_d)"
+    return text
+
+
+def _unpack(name: str, result):
+    """``(accel, mode)`` of a Feedback-like result or of a tuple or list whose first two items they are."""
+    if hasattr(result, "accel") and hasattr(result, "mode"):
+        return result.accel, result.mode
+    if isinstance(result, (tuple, list)) and len(result) >= 2:
+        return result[0], result[1]
+    raise LawError(f"law {name} returned {type(result).__name__}, not (accel, mode) or a Feedback")
+
+
+def _checked(name: str, accel, mode, n: int):
+    accel, mode = np.asarray(accel), np.asarray(mode)
+    for what, arr, kinds, expected in (("accelerations", accel, "iuf", "real numbers"),
+                                       ("modes", mode, "biuf", "0 (speed) and 1 (spacing)")):
+        if arr.dtype.kind not in kinds:
+            raise LawError(f"law {name} returned {what} of dtype {arr.dtype}; expected {expected}")
+        if arr.shape != (n,):
+            raise LawError(f"law {name} returned {what} of shape {arr.shape} for {n} vehicle(s); expected ({n},)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        accel = accel.astype(float)   # a new array: the controller may change it, the law's stays as it was
+    bad = ~np.isfinite(accel)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise LawError(f"law {name} returned a non-finite acceleration ({accel[i]}) for member {i + 1} of {n}")
+    if not np.isin(mode, (SPEED, SPACING)).all():
+        raise LawError(f"law {name} returned modes {sorted(set(np.unique(mode).tolist()))}; "
+                       f"allowed {SPEED} (speed) and {SPACING} (spacing)")
+    return accel, mode.astype(np.int8)
+
+
+class LawGuard:
+    """One controller's user law: :func:`call_law`, then the accelerations bounded by what the vehicle can do.
+
+    The bound is ``[-max_decel, max_accel]`` with each limit the vType's
+    (:data:`~.safety.VTYPE_ACCEL_LIMIT`) or the ``[actuator]`` limit where
+    that is lower.  ``clipped`` counts the member-steps it clipped.
+    """
+
+    def __init__(self, law: UserLaw, max_accel: float = np.inf, max_decel: float = np.inf):
+        self.law = law
+        self.max_accel = min(VTYPE_ACCEL_LIMIT, float(max_accel))
+        self.max_decel = min(VTYPE_ACCEL_LIMIT, float(max_decel))
+        self.clipped = 0
+
+    @classmethod
+    def of(cls, options) -> "LawGuard | None":
+        """The guard of a :class:`~.options.ControlOptions`' law (None: the paper's law drives)."""
+        return None if options.law is None else cls(options.law, options.max_accel, options.max_decel)
+
+    def __call__(self, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain):
+        """Checked and bounded accelerations [m/s^2] and branch codes for the members."""
+        accel, mode = call_law(self.law, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain)
+        accel, clipped = bound_accel(accel, self.max_accel, self.max_decel)
+        self.clipped += clipped
         return accel, mode
-
-    def _checked(self, accel, mode, n: int):
-        try:
-            accel = np.asarray(accel, dtype=float)
-            mode = np.asarray(mode)
-        except (TypeError, ValueError) as exc:
-            raise LawError(f"law {self.name} returned values that are not numbers: {exc}") from None
-        for what, arr in (("accelerations", accel), ("modes", mode)):
-            if arr.shape != (n,):
-                raise LawError(f"law {self.name} returned {what} of shape {arr.shape} for {n} vehicle(s); "
-                               f"expected ({n},)")
-        bad = ~np.isfinite(accel)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise LawError(f"law {self.name} returned a non-finite acceleration ({accel[i]}) for member {i + 1} "
-                           f"of {n}")
-        if mode.dtype == bool:
-            mode = mode.astype(np.int8)
-        if not np.isin(mode, (SPEED, SPACING)).all():
-            raise LawError(f"law {self.name} returned modes {sorted(set(np.unique(mode).tolist()))}; "
-                           f"allowed {SPEED} (speed) and {SPACING} (spacing)")
-        return accel, mode.astype(np.int8, copy=False)

@@ -296,12 +296,13 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         raise ScenarioError([f"{path}: not valid TOML: {exc}"]) from None
 
 
-def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+def load_scenario(path: str | Path, overrides: dict | None = None, need_law: bool = True) -> Scenario:
     """Read, override (dotted keys such as ``simulation.end``) and validate a scenario file.
 
     File paths in ``[network]`` and ``[traffic]`` are made absolute relative to
     the scenario file (``sumo:`` paths inside eclipse-sumo) and checked for
-    existence.  The result's ``source`` is the file.
+    existence.  The result's ``source`` is the file.  ``need_law=False``
+    does not import ``[controller] law`` (``check``: the theorem is the paper's law's).
     """
     path = Path(path)
     raw = read_toml(path)
@@ -316,7 +317,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     layer_sumocfg(raw, path)
     sc = validate(raw, str(path))
     problems = []
-    if sc.controller.law:
+    if sc.controller.law and need_law:
         try:
             import_law(sc.controller.law)
         except LawError as exc:

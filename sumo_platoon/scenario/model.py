@@ -47,9 +47,12 @@ class Scenario:
         """True when the paper's law drives the platoons (not one of SUMO's models)."""
         return self.controller.model == "paper"
 
-    def control_options(self, platoon: PlatoonTable | None = None) -> ControlOptions:
+    def control_options(self, platoon: PlatoonTable | None = None, law: bool = True) -> ControlOptions:
         """The law's settings for one platoon (default the first): ``[controller]``,
-        ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index."""
+        ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index.
+
+        ``law=False`` leaves a user's law out (not imported): what reads a run folder needs only its settings.
+        """
         n = (platoon or self.platoon).vehicles
         c, a, s = self.controller, self.actuator, self.sensor
         per = {name: np.full(n, getattr(c, name), dtype=object) for name in LAW_KEYS}
@@ -70,7 +73,7 @@ class Scenario:
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
             seed=int(s.seed), compensation=s.compensation == "predictor", jerk_psd=float(s.jerk_psd),
-            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law) if c.law else None)
+            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law) if c.law and law else None)
 
     def _v2v(self) -> V2VOptions | None:
         v = self.v2v

@@ -37,6 +37,7 @@ from ..control.law import SPEED, SUMO_DRIVEN, Feedback, chain_feedback, decay_fl
 from ..control.options import Actuator, ControlOptions, Sensor
 from ..control.profile import BlendedProfile, ProfileError, SpeedProfile
 from ..control.safety import cap_speeds, stopping_speed
+from ..control.user_law import LawGuard
 from ..scenario.schema import PlatoonTable, ProfileTable
 from .closure import plan_moves
 from .kernel import SumoError, SumoKernel, step_listener
@@ -112,6 +113,7 @@ class PlatoonOutcome:
     capped_steps: int = 0                                 # member-steps the safety cap lowered a command
     lost: list = field(default_factory=list)              # (time [s], vehicle id) of members lost
     closures: list = field(default_factory=list)          # LaneClosure records: SUMO closed or opened a lane
+    law_clipped: int = 0                                  # member-steps a user's law was bounded (LawGuard)
 
 
 class _Empty(Exception):
@@ -365,6 +367,7 @@ class PlatoonController(_Platoon):
         self.take_collaborators(leader, geometry, limits, limit_change_time, lane_moves, closures)
         self.safety_decel = float(safety_decel)
         self.capped_steps = 0
+        self.law_guard = LawGuard.of(opt)   # a user's law runs inside it: checked, bounded, counted
         self.offset = opt.spacing_offset(float(np.max(self.vehicle_length)) if n else 0.0)
         self.actuator = Actuator(n, opt, self.step_length)
         self.sensor = Sensor(n, opt, self.step_length)
@@ -443,8 +446,8 @@ class PlatoonController(_Platoon):
                 x, y, x_ahead, y_ahead = self.predict(idx, x, y, x_ahead, y_ahead)
             v_d, dv_d = self.profile(x), self.profile.derivative(x)
         if opt.law is not None:   # the user's law, on what the sensor measured; the errors logged are the true ones
-            accel, mode = opt.law(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead, opt.speed_gain[idx],
-                                  opt.spacing_gain[idx])
+            accel, mode = self.law_guard(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead, opt.speed_gain[idx],
+                                         opt.spacing_gain[idx])
             return Feedback(accel, mode, e1_true, e2_true)
         fb = generalized_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
                                   opt.speed_law[idx], opt.speed_gain[idx], opt.speed_scale[idx],
@@ -513,7 +516,8 @@ class PlatoonController(_Platoon):
         """Limit changes, rebuilt profiles, lane moves, capped steps and lost members of the run so far."""
         w = self.limits
         return PlatoonOutcome(list(w.changes) if w else [], list(w.rebuilt) if w else [], list(self.lane_moves),
-                              self.capped_steps, list(self.lost), self.closure_records())
+                              self.capped_steps, list(self.lost), self.closure_records(),
+                              self.law_guard.clipped if self.law_guard else 0)
 
 
 class SumoDrivenController(_Platoon):

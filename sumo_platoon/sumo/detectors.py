@@ -425,7 +425,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
         mine = [d for d in detectors if d.lane in lanes]   # a platoon on another lane never passes
         if not mine:
             continue
-        offset = sc.control_options().spacing_offset(float(pl["vehicle_length"]))
+        offset = sc.control_options(law=False).spacing_offset(float(pl["vehicle_length"]))
         t = validate_detectors(
             mine, passages, intervals, initial, pl["ids"], pl["x0"], float(pl["time_headway"]),
             float(pl["vehicle_length"]), run_begin=begin + dt, run_end=run_end,

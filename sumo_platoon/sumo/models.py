@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ..control.safety import VTYPE_ACCEL_LIMIT
 from ..scenario.schema import PlatoonTable
 
 #: HBEFA 4.2 passenger car, petrol, Euro 4 (SUMO's default class since 1.23),
@@ -118,10 +119,12 @@ def paper_vtype(pl: PlatoonTable, max_speed: float = PAPER_MAX_SPEED) -> dict:
     """vType attributes for platoon vehicles under the paper's law.
 
     SUMO's car-following model is overridden by setSpeed every step; its
-    limits are set wide so that nothing of SUMO's clamps the command.
+    limits are set wide so that nothing of SUMO's clamps the command.  A
+    user's law is bounded by them (:data:`~sumo_platoon.control.safety.VTYPE_ACCEL_LIMIT`).
     """
-    return {"length": pl.vehicle_length, "minGap": 0.0, "accel": 50.0, "decel": 50.0,
-            "emergencyDecel": 50.0, "maxSpeed": max_speed, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
+    a = VTYPE_ACCEL_LIMIT
+    return {"length": pl.vehicle_length, "minGap": 0.0, "accel": a, "decel": a,
+            "emergencyDecel": a, "maxSpeed": max_speed, "speedFactor": 1.0, "speedDev": 0.0, "sigma": 0.0}
 
 
 def vtype_attributes(model: str, pl: PlatoonTable, action_step_length: float | None = None,

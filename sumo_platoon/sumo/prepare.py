@@ -71,7 +71,7 @@ def prepare_platoon(sc: Scenario, net: Network, pl: PlatoonTable, where: str = "
         profile.check_theorem(pl.time_headway)
     except ProfileError as exc:
         raise ScenarioError([f"{src}: [profile].ramp_length{where}: {exc}"]) from None
-    offset = sc.control_options(pl).spacing_offset(pl.vehicle_length)
+    offset = sc.control_options(pl, law=False).spacing_offset(pl.vehicle_length)
     x0, y0 = initial_state(profile, pl.vehicles, pl.time_headway, pl.leader_position, pl.speed,
                            pl.perturbations, offset)
     equilibrium = None

@@ -471,8 +471,9 @@ class Run:
         elif isinstance(exc, PluginError):
             self.end_as("failed", "plugin_error", f"at t = {t:.2f} s in {exc}")
             write_text(self.out_dir / "plugin_error.txt", "".join(traceback.format_exception(exc.exc)))
-        elif isinstance(exc, LawError):   # a user's law ([controller] law) broke its contract
+        elif isinstance(exc, LawError):   # a user's law ([controller] law) raised or broke its contract
             self.end_as("failed", "plugin_error", f"at t = {t:.2f} s: {exc}")
+            write_text(self.out_dir / "plugin_error.txt", f"at t = {t:.2f} s: {exc}\n\n{exc.report}")
         elif sumo_errors and isinstance(exc, sumo_errors):
             self.end_as("failed", "sumo_error", f"SUMO error at t = {t:.2f} s: {exc}" + self.sumo_reasons(exc))
         elif isinstance(exc, VehicleLost):

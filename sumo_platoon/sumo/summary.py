@@ -99,6 +99,9 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     capped = sum(o.capped_steps for o in outcomes)
     if capped:
         summary["safety_capped_steps"] = capped
+    clipped = sum(o.law_clipped for o in outcomes)
+    if clipped:
+        summary["law_clipped_steps"] = clipped
     closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
     if closures:
         summary["lane_closures"] = closures

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import comparison as cm
-from ..io.files import write_csv, write_text
+from ..io.files import write_csv, write_json, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.transaction import FolderTransaction
 from ..io.trajectories import read_trajectories
@@ -294,12 +294,26 @@ def _run_models(scenario: Path, models: list[str], out_dir: Path, overrides, log
         stop = as_interrupted(exc)
         with SignalNote():
             children.terminate()   # the running model writes its run folder as interrupted
-            for m in models[done:]:
+            for k, m in enumerate(models[done:]):
                 run_dir = out_dir / run_folder_name(m)
-                rows += rows_of_run(m, run_dir, "") if (run_dir / "summary.json").is_file() else \
-                    [failed_row(m, f"not run: the comparison was {stop.describe()}", "interrupted")]
+                if k == 0 and not (run_dir / "summary.json").is_file():   # stopped before its run began
+                    rows.append(interrupted_run_folder(run_dir, m, stop))
+                elif (run_dir / "summary.json").is_file():
+                    rows += rows_of_run(m, run_dir, "")
+                else:
+                    rows.append(failed_row(m, f"not run: the comparison was {stop.describe()}", "interrupted"))
             log(f"comparison {stop.describe()}")
     return rows
+
+
+def interrupted_run_folder(run_dir: Path, model: str, stop) -> dict:
+    """The run folder of a model whose process was stopped before its run began (it has a summary.json all the
+    same, as every model that started); its comparison row."""
+    cause = f"{stop.describe()} before the model's run began"
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    write_json(Path(run_dir) / "summary.json", {"status": "interrupted", "reason": stop.reason, "phase": "prepare",
+                                                "cause": cause, "steps": 0})
+    return failed_row(model, cause, "interrupted")
 
 
 def check_models(models: list[str], scenario: Path) -> None:

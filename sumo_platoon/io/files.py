@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import errno
+import hashlib
 import json
 import math
 import os
@@ -23,6 +24,8 @@ from .interrupts import handled_by
 
 #: errno values of a disk that is full: no space, a file-size limit (RLIMIT_FSIZE), a quota.
 DISK_FULL = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+#: errno values of a folder that may not be written: no permission, an immutable folder, a read-only mount.
+READ_ONLY = (errno.EACCES, errno.EPERM, errno.EROFS)
 
 
 class OutputError(OSError):
@@ -42,6 +45,11 @@ class OutputError(OSError):
     @property
     def disk_full(self) -> bool:
         return self.errno in DISK_FULL
+
+    @property
+    def read_only(self) -> bool:
+        """The folder may not be written (a mistake in what the command was asked, not a failure)."""
+        return self.errno in READ_ONLY
 
 
 def part_path(path: Path) -> Path:
@@ -67,8 +75,18 @@ def discard(path: Path) -> None:
         pass
 
 
-def _write_atomic(path: Path, write) -> None:
-    """``write(tmp)`` a part file, flush it, give it its name; on failure remove it (OutputError for I/O)."""
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, as hex."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def write_with(path: Path, write) -> None:
+    """The one atomic writer: ``write(tmp)`` writes a part file, which is flushed and renamed to ``path``.
+
+    On any failure or signal the part file is removed; an I/O error is an
+    :class:`OutputError` naming the file.
+    """
     path = Path(path)
     tmp = part_path(path)
     try:
@@ -102,7 +120,7 @@ def _clean(obj):
 def write_json(path: Path, data: dict) -> None:
     """Write JSON atomically (temporary file, flushed, then renamed)."""
     text = json.dumps(_clean(data), indent=2, sort_keys=False) + "\n"
-    _write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def write_csv(path: Path, table) -> None:
@@ -113,7 +131,7 @@ def write_csv(path: Path, table) -> None:
     quoted only where it holds a comma, a quote or a line break.
     """
     if hasattr(table, "to_csv"):
-        _write_atomic(path, lambda tmp: table.to_csv(tmp, index=False))
+        write_with(path, lambda tmp: table.to_csv(tmp, index=False))
         return
     columns = [(str(name), list(values)) for name, values in table.items()]
 
@@ -123,7 +141,7 @@ def write_csv(path: Path, table) -> None:
             out.writerow([name for name, _ in columns])
             out.writerows(zip(*[map(_cell, values) for _, values in columns]))
 
-    _write_atomic(path, write)
+    write_with(path, write)
 
 
 def _cell(value) -> str:
@@ -167,17 +185,17 @@ def _parse_column(cells: list[str]) -> np.ndarray:
 
 def write_text(path: Path, text: str) -> None:
     """Write text atomically."""
-    _write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def write_parquet(path: Path, df) -> None:
     """Write a DataFrame as Parquet atomically (needs pyarrow)."""
-    _write_atomic(path, lambda tmp: df.to_parquet(tmp, index=False))
+    write_with(path, lambda tmp: df.to_parquet(tmp, index=False))
 
 
 def write_bytes(path: Path, data: bytes) -> None:
     """Write bytes (a PNG) atomically."""
-    _write_atomic(path, lambda tmp: tmp.write_bytes(data))
+    write_with(path, lambda tmp: tmp.write_bytes(data))
 
 
 @contextlib.contextmanager

@@ -2,10 +2,15 @@
 
 Each reader takes the folder and a file name; a missing file raises
 :class:`MissingRunFile`, which names both, so a command can report it in one line.
+
+:func:`check_folder` is the one check a command makes of a folder it reads
+(``validate``, ``report``, ``plot``, ``export``, ``check --run``): one line
+per problem, :class:`FolderProblem`, before the command does anything.
 """
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 #: The files of a run folder read back by the report and the figures (README, "The run folder").
@@ -45,3 +50,132 @@ def read_table(run_dir, name: str):
     import pandas as pd
 
     return pd.read_csv(_path(run_dir, name))
+
+
+# --- the one check of a folder a command reads ------------------------------------------------------------
+#: The marker file of each kind of folder a command writes, as the reader tells them apart.
+MARKERS = {"run": SUMMARY, "compare": COMPARISON, "sweep": "sweep.json", "init": "scenario.toml"}
+#: What each kind is called in a message.
+KIND_NAMES = {"run": "run folder", "compare": "compare folder", "sweep": "sweep folder", "init": "scenario folder"}
+#: The statuses of sumo-platoon 0.2.0's summary.json, before ``failed`` with a ``reason`` (docs/run-folders.md).
+OLD_STATUSES = ("collision", "vehicle_lost", "sumo_error", "plugin_error", "error")
+#: The statuses a finished run of this version has.
+STATUSES = ("completed", "failed", "interrupted")
+
+
+class FolderProblem(Exception):
+    """A folder a command cannot read, or write into, as asked: ``problems`` has one line for each thing wrong."""
+
+    def __init__(self, problems):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+class Checked:
+    """A folder :func:`check_folder` accepted: its kind, its summary (a run folder) and notes worth a line."""
+
+    def __init__(self, path: Path, kind: str, summary: dict | None, notes: list[str]):
+        self.path, self.kind, self.summary, self.notes = path, kind, summary, notes
+
+
+def kind_of(folder: Path) -> str | None:
+    """run, compare, sweep or init (a scenario ``init`` wrote), by the marker file the folder holds; None: none."""
+    for kind, marker in MARKERS.items():
+        if (folder / marker).is_file():
+            return kind
+    return "sweep" if (folder / "cases").is_dir() else None
+
+
+def check_folder(folder, accept=("run",), needs: dict | None = None, writes: str = "") -> Checked:
+    """The one check of a folder a command reads: :class:`FolderProblem` with one line per problem, or :class:`Checked`.
+
+    ``accept``: the kinds the command reads (``run``, ``compare``); ``needs``: files it cannot do without,
+    each with what to do when it is missing; ``writes``: what it writes into the folder (a read-only folder
+    is then refused).  A run folder must hold a finished run of this version: not one a run is writing,
+    not the ``running`` summary of a run killed hard, not 0.2.0's statuses.  A run that failed or was
+    interrupted is read, with a note.
+    """
+    folder = Path(folder)
+    what = " or ".join(KIND_NAMES[k] for k in accept)
+    kind = _kind_accepted(folder, accept, what)
+    problems = _locked(folder)
+    summary = None
+    notes: list[str] = []
+    if kind == "run":
+        summary = _summary(folder, problems)
+        if summary is not None:
+            notes += _status_notes(folder, summary, problems)
+    for name, hint in (needs or {}).items():
+        if not (folder / name).is_file():
+            problems.append(f"{folder}: has no {name}" + (f"; {hint}" if hint else ""))
+    if writes and not os.access(folder, os.W_OK):
+        problems.append(f"{folder}: is read-only, and this command writes {writes} into it")
+    if problems:
+        raise FolderProblem(problems)
+    return Checked(folder, kind, summary, notes)
+
+
+def _kind_accepted(folder: Path, accept, what: str) -> str:
+    """The folder's kind, if the command reads it; else the one line that says what it is instead."""
+    if not folder.exists():
+        raise FolderProblem(f"{folder}: is a broken symbolic link" if folder.is_symlink() else f"{folder}: no such folder")
+    if not folder.is_dir():
+        raise FolderProblem(f"{folder}: is a file, not a {what}")
+    try:
+        entries = sorted(p.name for p in folder.iterdir())
+    except OSError as exc:
+        raise FolderProblem(f"{folder}: cannot be read ({exc.strerror})") from None
+    if not entries:
+        raise FolderProblem(f"{folder}: is an empty folder, not a {what} (no {SUMMARY})")
+    kind = kind_of(folder)
+    if kind in accept:
+        return kind
+    if kind == "compare":
+        inside = next((e for e in entries if (folder / e / SUMMARY).is_file()), "MODEL")
+        raise FolderProblem(f"{folder}: is a compare folder ({COMPARISON}), not a {what}: give one of its "
+                            f"models' folders, e.g. {folder / inside}")
+    if kind == "sweep":
+        cases = sorted(p.name for p in (folder / "cases").glob("*") if (p / SUMMARY).is_file())
+        raise FolderProblem(f"{folder}: is a sweep folder, not a {what}: give one of its cases, e.g. "
+                            f"{folder / 'cases' / (cases[0] if cases else 'CASE')}")
+    if kind == "init":
+        raise FolderProblem(f"{folder}: holds a scenario ({MARKERS['init']}) but no run: run it first, "
+                            f"sumo-platoon run {folder / MARKERS['init']} --out {folder / 'run'}")
+    raise FolderProblem(f"{folder}: is not a {what} (no {SUMMARY})")
+
+
+def _locked(folder: Path) -> list[str]:
+    """The line for a folder whose lock a live process holds (a run or ``validate`` is writing it)."""
+    from .transaction import lock_holder
+
+    holder = lock_holder(folder)
+    return [] if holder is None else [f"{folder}: a run (pid {holder}) is writing this folder; wait for it to end"]
+
+
+def _summary(folder: Path, problems: list[str]) -> dict | None:
+    try:
+        summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        problems.append(f"{folder / SUMMARY}: not readable as JSON ({exc}): not a run folder of this version")
+        return None
+    if not isinstance(summary, dict):
+        problems.append(f"{folder / SUMMARY}: not a JSON object: not a run folder of this version")
+        return None
+    return summary
+
+
+def _status_notes(folder: Path, summary: dict, problems: list[str]) -> list[str]:
+    """Problems with the run's status (running, an older version's), or the note for one that did not complete."""
+    status = summary.get("status")
+    if status == "running":
+        problems.append(f"{folder}: its {SUMMARY} says \"running\" (phase {summary.get('phase', '?')}) and no process "
+                        "is writing it: a run killed hard left it; run the scenario again")
+    elif status in OLD_STATUSES or status not in STATUSES:
+        problems.append(f"{folder}: its {SUMMARY} is from an older version (status {status!r}, sumo-platoon 0.2.0 or "
+                        "before): run the scenario again with this version")
+    elif status != "completed":
+        reached = summary.get("time_reached")
+        at = f" at t = {reached:.1f} s" if isinstance(reached, (int, float)) else ""
+        return [f"{folder}: the run {status} ({summary.get('reason') or '?'}){at}: {summary.get('cause') or ''}"
+                .rstrip(": ")]
+    return []

@@ -4,6 +4,11 @@ Trajectories are streamed in chunks; on an interrupted run what was logged so
 far is still closed and renamed.  :func:`read_trajectories` is the one way
 the package reads them back (Parquet when it is there, else CSV).
 
+Every trajectory file is checked when it is read: its SHA-256 against the one
+``summary.json`` records (``trajectory_sha256``), and each Parquet page against
+its CRC (the writer stores page checksums).  A file that fails either is a
+:class:`~sumo_platoon.io.run_folder.FolderProblem`, never wrong numbers.
+
 Parquet is the run folder's trajectory format; CSV is written on request
 (``[output] csv = true``, ``sumo-platoon run --csv``) or afterwards from the
 Parquet file (``sumo-platoon export RUN --csv``, :func:`export_csv`).  The
@@ -19,7 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import OutputError, discard, fsync_file, parquet_available, parquet_installed, part_path, signals_deferred
+from .files import OutputError, discard, file_sha256, fsync_file, parquet_available, parquet_installed, part_path, \
+    signals_deferred, write_with
+from .run_folder import SUMMARY, FolderProblem
 
 #: Columns of ``trajectories.parquet`` / ``.csv``, in order, with units.
 TRAJECTORY_COLUMNS = {
@@ -92,6 +99,7 @@ class TrajectoryWriter:
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
+        self.digests: dict[str, str] = {}   # SHA-256 of each file closed, by name (summary.json's trajectory_sha256)
         with _writing(self.csv_path.name):
             self._csv = open(self._csv_tmp, "wb") if self.csv else None
             if self._csv:
@@ -176,7 +184,7 @@ class TrajectoryWriter:
                     floats = [c for c in names if table.schema.field(c).type == "double"]
                     self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
                                                        use_dictionary=[c for c in DICTIONARY_COLUMNS if c in names],
-                                                       use_byte_stream_split=floats)
+                                                       use_byte_stream_split=floats, write_page_checksum=True)
                 self._pq_writer.write_table(table)
 
     def _write_pandas(self, cols: dict) -> None:
@@ -223,6 +231,7 @@ class TrajectoryWriter:
             for tmp, path in done:   # every file on disk before any gets its name
                 with _writing(path.name):
                     fsync_file(tmp)
+                    self.digests[path.name] = file_sha256(tmp)
             for tmp, path in done:
                 os.replace(tmp, path)
         except BaseException:
@@ -327,23 +336,86 @@ def trajectory_files(run_dir: Path) -> list[Path]:
     return [p for p in (run_dir / "trajectories.parquet", run_dir / "trajectories.csv") if p.is_file()]
 
 
+#: Files checked already in this process: (path, size, mtime) -> True.
+_VERIFIED: dict[tuple, bool] = {}
+
+
+def verify_trajectory_file(path: Path) -> None:
+    """A trajectory file that is what its run wrote, or :class:`FolderProblem` in one line.
+
+    Its SHA-256 must be the one its folder's ``summary.json`` records; a file the summary has no
+    record of (an older run, ``export``'s CSV) is checked by what can be: a Parquet file's footer.
+    """
+    path = Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key in _VERIFIED:
+        return
+    recorded = _recorded_digest(path)
+    if recorded is not None and file_sha256(path) != recorded:
+        raise FolderProblem(f"{path}: its bytes differ from the SHA-256 that {SUMMARY} records: the file was "
+                            "corrupted or cut short after the run; run the scenario again")
+    if recorded is None and path.suffix == ".parquet":
+        _parquet_file(path)
+    _VERIFIED[key] = True
+
+
+def _recorded_digest(path: Path) -> str | None:
+    import json
+
+    try:
+        summary = json.loads((path.parent / SUMMARY).read_text(encoding="utf-8"))
+        digest = summary.get("trajectory_sha256", {}).get(path.name)
+    except (OSError, ValueError, AttributeError):
+        return None
+    return digest if isinstance(digest, str) else None
+
+
+def _unreadable(path: Path, exc: Exception) -> FolderProblem:
+    return FolderProblem(f"{path}: cannot be read as Parquet ({str(exc).splitlines()[0]}): the file is corrupted or "
+                         "cut short; run the scenario again")
+
+
+def _parquet_file(path: Path):
+    """The Parquet file, with every page checked against its CRC as it is read."""
+    import pyarrow.parquet as papq
+
+    try:
+        return papq.ParquetFile(path, page_checksum_verification=True)
+    except (OSError, ValueError) as exc:   # ArrowInvalid is a ValueError, an ArrowIOError an OSError
+        raise _unreadable(path, exc) from None
+
+
+def _parquet_reading(path: Path, read):
+    """``read()``, with a page that fails its CRC (or is otherwise unreadable) as a FolderProblem."""
+    try:
+        return read()
+    except (OSError, ValueError) as exc:
+        raise _unreadable(path, exc) from None
+
+
 def read_trajectories(run_dir: Path, columns=None):
     """A run folder's trajectories as a DataFrame (``columns``: only those).
 
     Reads ``trajectories.parquet`` when it exists and pyarrow is installed,
-    else ``trajectories.csv``; FileNotFoundError when the folder has neither.
+    else ``trajectories.csv``; FileNotFoundError when the folder has neither;
+    :class:`FolderProblem` for a file that is not what the run wrote.
     """
     import pandas as pd
 
     files = trajectory_files(run_dir)
     if not files:
         raise FileNotFoundError(f"{run_dir}: no trajectories.parquet or trajectories.csv")
+    wanted = list(columns) if columns is not None else None
     if files[0].suffix == ".parquet" and parquet_available():
-        return pd.read_parquet(files[0], columns=list(columns) if columns is not None else None)
+        verify_trajectory_file(files[0])
+        return _parquet_reading(files[0], lambda: pd.read_parquet(files[0], columns=wanted,
+                                                                  page_checksum_verification=True))
     csv = Path(run_dir) / "trajectories.csv"
     if not csv.is_file():
         raise FileNotFoundError(f"{run_dir}: trajectories.parquet needs pyarrow, and there is no trajectories.csv")
-    return pd.read_csv(csv, usecols=list(columns) if columns is not None else None)
+    verify_trajectory_file(csv)
+    return pd.read_csv(csv, usecols=wanted)
 
 
 def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = CHUNK_ROWS):
@@ -355,15 +427,16 @@ def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = CHUNK_ROWS
     if not files:
         return
     if files[0].suffix == ".parquet" and parquet_available():
-        import pyarrow.parquet as papq
-
-        for batch in papq.ParquetFile(files[0]).iter_batches(batch_size=chunk_rows, columns=list(columns)):
+        verify_trajectory_file(files[0])
+        batches = _parquet_file(files[0]).iter_batches(batch_size=chunk_rows, columns=list(columns))
+        while (batch := _parquet_reading(files[0], lambda: next(batches, None))) is not None:
             yield {c: _numpy_of(batch.column(c)) for c in columns}
         return
     csv = Path(run_dir) / "trajectories.csv"
     if csv.is_file():
         import pandas as pd
 
+        verify_trajectory_file(csv)
         for chunk in pd.read_csv(csv, usecols=list(columns), chunksize=chunk_rows):
             yield {c: chunk[c].to_numpy() for c in columns}
 
@@ -372,22 +445,26 @@ def export_csv(run_dir: Path, path: Path | None = None) -> Path:
     """Write a run folder's ``trajectories.parquet`` as CSV (``path``: default ``trajectories.csv`` beside it).
 
     Row group by row group, so memory stays flat; the text is the one
-    ``[output] csv = true`` writes during the run.
+    ``[output] csv = true`` writes during the run.  Written through the
+    atomic writer (:func:`~sumo_platoon.io.files.write_with`): a failure,
+    a corrupted page or a signal leaves no part file and no CSV.
     """
     import pyarrow.csv as pacsv
-    import pyarrow.parquet as papq
 
     source = Path(run_dir) / "trajectories.parquet"
     if not source.is_file():
         raise FileNotFoundError(f"{run_dir}: no trajectories.parquet to export")
+    verify_trajectory_file(source)
     path = Path(path) if path is not None else source.with_suffix(".csv")
-    tmp = path.with_name(path.name + ".part")
-    parquet = papq.ParquetFile(source)
-    with open(tmp, "wb") as out:
-        out.write((",".join(parquet.schema_arrow.names) + "\n").encode())
-        with pacsv.CSVWriter(out, parquet.schema_arrow,
-                             write_options=pacsv.WriteOptions(include_header=False)) as writer:
-            for k in range(parquet.num_row_groups):
-                writer.write_table(parquet.read_row_group(k))
-    os.replace(tmp, path)
+    parquet = _parquet_file(source)
+    schema = parquet.schema_arrow
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as out:
+            out.write((",".join(schema.names) + "\n").encode())
+            with pacsv.CSVWriter(out, schema, write_options=pacsv.WriteOptions(include_header=False)) as writer:
+                for k in range(parquet.num_row_groups):
+                    writer.write_table(_parquet_reading(source, lambda: parquet.read_row_group(k)))
+
+    write_with(path, write)
     return path

@@ -95,14 +95,48 @@ class FolderLock:
         self.fd = None
 
 
+def lock_holder(target) -> str | None:
+    """The pid of the process that holds the lock of ``target`` (it is writing the folder); None: nobody.
+
+    Only looks: the lock file is not created, and is let go at once.
+    """
+    path = FolderLock(target_path(target)).path
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _read_pid(fd)
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 def target_path(path) -> Path:
     """The absolute folder a path names (a symbolic link is followed: the folder it points to is replaced)."""
     p = Path(os.path.abspath(os.path.expanduser(str(path))))
     return Path(os.path.realpath(p)) if p.is_symlink() else p
 
 
+def _holds_cwd(target: Path) -> bool:
+    """Whether ``target`` is the working folder or one of the folders above it."""
+    try:
+        here = Path(os.path.realpath(os.getcwd()))
+    except OSError:   # the working folder is gone already
+        return False
+    real = Path(os.path.realpath(target))
+    return real == here or real in here.parents
+
+
 def check_target(target: Path, *, force: bool, marker: str, what: str) -> None:
     """Raise :class:`RunFolderError` unless ``target`` may be written (see the module's rules)."""
+    if target.exists() and _holds_cwd(target):
+        raise RunFolderError(f"{target}: is the folder this command runs in, or holds it; the {what} would "
+                             "replace it under your shell: choose a new folder, e.g. --out run")
     if not target.exists():
         if target.is_symlink():
             raise RunFolderError(f"{target}: is a broken symbolic link; choose another --out")
@@ -184,6 +218,33 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _drop_leftovers(folder: Path) -> None:
+    """The locks and staging folders of transactions inside ``folder`` (a compare folder's model runs) that a
+    killed process left: a folder moved into place holds none."""
+    for p in folder.iterdir():
+        hidden = p.name.startswith(".")
+        if hidden and p.name.endswith(".lock") and p.is_file():
+            p.unlink()
+        elif hidden and (".staging-" in p.name or ".old-" in p.name) and p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def writable_folder(path, option: str) -> Path:
+    """The folder ``path`` of an option (``plot --out``), made if needed; :class:`RunFolderError` if it cannot be."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise RunFolderError(f"{option} {path}: is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+        why = f"{blocking} is a file" if blocking is not None else exc.strerror
+        raise RunFolderError(f"{option} {path}: cannot be created ({why})") from None
+    if not os.access(path, os.W_OK):
+        raise RunFolderError(f"{option} {path}: is read-only")
+    return path
+
+
 class FolderTransaction:
     """Write a folder in a staging folder beside it and move it into place at the end.
 
@@ -240,6 +301,7 @@ class FolderTransaction:
             return self.target
         for part in staging.rglob("*.part"):
             part.unlink()
+        _drop_leftovers(staging)
         fsync_tree(staging)
         if self.target.exists():
             if not _renameat2_exchange(staging, self.target):

@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 from ..io.files import signals_deferred, write_json
+from ..io.interrupts import SignalNote
 
 #: [s] how long an ended command waits for a child to write its interrupted run before killing it.
 GRACE_S = 15.0
@@ -61,6 +62,16 @@ class ChildProcesses:
     def done(self, proc: subprocess.Popen) -> None:
         with self._lock:
             self._running.discard(proc)
+
+    def stop(self, proc: subprocess.Popen, sig: int = signal.SIGTERM, grace: float = GRACE_S) -> None:
+        """End one child whose output nobody reads any more: ``sig`` (the command's own signal), its pipes
+        drained while it writes its run as interrupted, SIGKILL to its group after ``grace`` seconds."""
+        _signal_group(proc, sig, group=False)
+        try:
+            proc.communicate(timeout=grace)
+        except subprocess.TimeoutExpired:
+            _signal_group(proc, signal.SIGKILL, group=True)
+            proc.communicate()
 
     def terminate(self, grace: float = GRACE_S) -> None:
         """SIGTERM to every child still running; after ``grace`` seconds SIGKILL to the groups of those left."""
@@ -125,9 +136,13 @@ def run_child(spec: dict, spec_path: Path, children: ChildProcesses | None = Non
         proc = group.start([sys.executable, "-m", ENTRY, str(spec_path)], env=env, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
         stdout, stderr = proc.communicate()
-    except BaseException:
-        if children is None:
-            group.terminate()   # every child of the group, this one too (also when Popen was cut short)
+    except BaseException as exc:
+        with SignalNote():   # a second Ctrl-C must not cut this short: the child is ended before it leaves the set
+            if proc is not None:   # it writes its run folder as interrupted, by the signal the command got
+                group.stop(proc, getattr(exc, "signum", signal.SIGINT if isinstance(exc, KeyboardInterrupt)
+                                         else signal.SIGTERM))
+            if children is None:
+                group.terminate()   # every child of the group (also when Popen was cut short)
         raise
     finally:
         if proc is not None:

@@ -69,7 +69,9 @@ RUN_FILES: tuple[RunFile, ...] = (
             "the knots of every v_d rebuilt after a change", "profile_changes"),
     RunFile("equilibrium.json", "[controller] initial_state = \"equilibrium\" with a SUMO model",
             "per platoon, the steady state it started on: gap, speed, drift, settled"),
-    RunFile("plugin_error.txt", "a run hook raised an exception", "the hook's traceback"),
+    RunFile("plugin_error.txt", "a run hook or a user's law raised an exception or broke its contract",
+            "the hook's traceback; for a law, summary.json's cause (with the time), then its traceback or the "
+            "contract it broke"),
     RunFile("fcd.xml", "[output] fcd = \"platoon\" or \"all\"", "SUMO's own fcd-output (floating car data)"),
     RunFile("report.html", "after sumo-platoon report DIR",
             "one self-contained page: summary, verdicts, the theorem's table, the figures (docs/report.md)"),
@@ -141,6 +143,7 @@ SUMMARY: dict[str, str | dict] = {
     "sumo_warnings": "warnings in sumo.log",
     "sumo_command": "the SUMO command, paths inside the run folder relative to it",
     "trajectory_rows": "rows written to the trajectories",
+    "trajectory_sha256": "the SHA-256 of each trajectory file, by name: the commands that read it check it",
     "loop_seconds": "wall time of the stepping loop, s", "step_seconds": "loop_seconds per step, s",
     "loop_cpu_seconds": "CPU time of the stepping loop, s", "wall_seconds": "wall time of the whole run, s",
     "theorem": {
@@ -184,6 +187,8 @@ SUMMARY: dict[str, str | dict] = {
     "lane_moves": "every lane move: edge, lanes, time, leader position and speed, waits",
     "equilibrium": "per platoon, the steady state a SUMO model started on (as equilibrium.json)",
     "safety_capped_steps": "member-steps in which the radar's safety cap lowered the command",
+    "law_clipped_steps": "member-steps in which a user's law asked for more than the vehicle can do "
+                         "(bounded to the vType's accel and decel, or the [actuator] limits)",
     "lane_closures": "SUMO's own closures of the platoon's lanes seen during the run (rerouters, setDisallowed)",
 }
 
@@ -193,5 +198,6 @@ CONDITIONAL_SUMMARY: dict[str, str] = {
     "platoons": "several platoons", "theorem_platoons": "several platoons",
     "limit_changes": "a limit changed", "lane_moves": "a lane move", "equilibrium": "initial_state = equilibrium",
     "safety_capped_steps": "leader = \"radar\" or safety_decel set",
+    "law_clipped_steps": "[controller] law asked for more than the vehicle can do",
     "lane_closures": "SUMO closed a lane of the route during the run",
 }

@@ -45,6 +45,7 @@ def build_summary(run, status: str, cause: str) -> dict:
         "sumo_version": run.sumo_version, "package_version": __version__,
         "sumo_warnings": count_warnings(p.out_dir / "sumo.log"),
         "sumo_command": portable_command(run.cmd, p.out_dir), "trajectory_rows": run.log.writer.rows_written,
+        "trajectory_sha256": dict(run.log.writer.digests),
         "loop_seconds": run.t_loop, "step_seconds": run.t_loop / run.steps if run.steps else None,
         "loop_cpu_seconds": run.cpu_loop,
     })

@@ -157,7 +157,6 @@ def format_guarantees(g: dict, observed: dict | None = None) -> str:
 
 
 def cmd_check(args) -> int:
-    import json
     import tempfile
 
     from .analysis.verdicts import FAILS, theorem_verdicts
@@ -172,13 +171,12 @@ def cmd_check(args) -> int:
                    sc.control_options(pp.config, law=False), sc.simulation.step_length).as_dict()
     observed, entries = None, None
     if args.run:
-        path = Path(args.run) / "summary.json"
+        summary = _checked(args.run).summary
         try:
-            summary = json.loads(path.read_text(encoding="utf-8"))
             observed = summary["theorem"]["observed"]
-        except (OSError, ValueError, KeyError):
-            raise ScenarioError([f"{path}: not a run folder of this version (no summary.json with 'theorem')"]) \
-                from None
+        except (KeyError, TypeError):
+            raise ScenarioError([f"{Path(args.run) / 'summary.json'}: has no 'theorem' with the run's figures: "
+                                 "written by an older version; run the scenario again"]) from None
         entries = summary.get("validation")
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
@@ -222,11 +220,10 @@ def cmd_validate(args) -> int:
     from .sumo.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
-    needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
-    missing = [n for n in needed if not (run_dir / n).is_file()]
-    if missing:
-        raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
-                             "run it with [detectors] enabled = true"])
+    older = "not a run folder of this version"
+    _checked(run_dir, needs={"scenario.json": older, "profile.csv": older,
+                             LAYOUT_FILE: "the run had no detectors: run it with [detectors] enabled = true"},
+             writes="detectors.csv, passages.csv, validation.csv and summary.json")
     if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
         raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
                              "profile_changes.csv (written since the check follows v_d in time): re-run "
@@ -250,16 +247,25 @@ def cmd_validate(args) -> int:
     return _verdict_status(entries, args.strict)
 
 
-def _on_folder(folder, action) -> int:
-    """``action(folder)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
+def _checked(folder, accept=("run",), needs=None, writes: str = ""):
+    """The folder through the one reader (:func:`~sumo_platoon.io.run_folder.check_folder`); its notes on stderr."""
+    from .io.run_folder import check_folder
+
+    checked = check_folder(folder, accept, needs, writes)
+    for line in checked.notes:
+        print(f"note: {line}", file=sys.stderr)
+    return checked
+
+
+def _on_folder(folder, action, writes: str) -> int:
+    """``action(checked)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
     import json
 
     from .io.run_folder import MissingRunFile
 
+    checked = _checked(folder, ("run", "compare"), writes=writes)
     try:
-        if not Path(folder).is_dir():
-            raise MissingRunFile(folder, "such folder")
-        for path in action(folder):
+        for path in action(checked):
             print(path)
     except MissingRunFile as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -271,9 +277,9 @@ def _on_folder(folder, action) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report.page import write_report
+    from .report.page import REPORT_FILE, write_report
 
-    return _on_folder(args.folder, lambda d: [write_report(d)])
+    return _on_folder(args.folder, lambda c: [write_report(c.path)], writes=REPORT_FILE)
 
 
 def cmd_plot(args) -> int:
@@ -281,18 +287,35 @@ def cmd_plot(args) -> int:
 
     if not figures_available():
         return _usage_error("the figures need matplotlib: pip install -e '.[figures]'")
-    return _on_folder(args.folder, lambda d: write_figures(d, args.out, args.vehicles, args.bumper))
+    return _on_folder(args.folder, lambda c: write_figures(c.path, *_plot_options(args, c), args.bumper),
+                      writes="" if args.out else "its figures (PNG files)")
+
+
+def _plot_options(args, checked) -> tuple:
+    """``--out`` (made, if it can be) and ``--vehicles`` (vehicles the run has) of ``plot``, checked."""
+    from .io.transaction import RunFolderError, writable_folder
+
+    if checked.kind != "run" and (args.out or args.vehicles):
+        raise RunFolderError(f"{checked.path}: is a compare folder: --out and --vehicles apply to a run folder "
+                             "(a compare folder's figures go into each model's folder)")
+    if args.vehicles:
+        summary = checked.summary
+        most = max([int(p.get("vehicles") or 0) for p in (summary.get("platoons") or {}).values()]
+                   or [int(summary.get("vehicles") or 0)])
+        wrong = [v for v in args.vehicles if not 1 <= v <= most]
+        if wrong:
+            raise RunFolderError(f"--vehicles {','.join(map(str, wrong))}: {checked.path} has vehicles 1 to {most}")
+    return (writable_folder(args.out, "--out") if args.out else None), args.vehicles
 
 
 def cmd_export(args) -> int:
     from .io.trajectories import export_csv
-    from .scenario import ScenarioError
 
-    try:
-        path = export_csv(Path(args.run_dir))
-    except FileNotFoundError as exc:
-        raise ScenarioError([str(exc)]) from None
-    print(f"wrote {path}")
+    run_dir = Path(args.run_dir)
+    _checked(run_dir, needs={"trajectories.parquet": "the run wrote its trajectories as CSV only, or none "
+                                                     "([output] parquet = false, or vehicles = [])"},
+             writes="trajectories.csv")
+    print(f"wrote {export_csv(run_dir)}")
     return EXIT_OK
 
 
@@ -324,7 +347,7 @@ def version_text() -> str:
 
 
 def cmd_init(args) -> int:
-    from .io.files import write_text
+    from .io.files import signals_deferred, write_text
     from .scenario import ScenarioError
     from .scenario.starter import Section, StarterError, StarterRoad, parse_section, starter_files
 
@@ -336,16 +359,28 @@ def cmd_init(args) -> int:
         files = starter_files(road, _init_command(args))
     except StarterError as exc:
         raise ScenarioError([f"init: {exc}"]) from None
-    out = Path(args.dir)
+    out = _init_folder(Path(args.dir))
     clash = [n for n in files if (out / n).exists()]
     if clash and not args.force:
         raise ScenarioError([f"{out}: {', '.join(clash)} already there; --force overwrites"])
-    out.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        write_text(out / name, text)
+    with signals_deferred():   # the three files, or none: a signal waits until they are written
+        for name, text in files.items():
+            write_text(out / name, text)
     print(f"wrote {', '.join(str(out / n) for n in files)}")
     print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
     return EXIT_OK
+
+
+def _init_folder(out: Path) -> Path:
+    """The folder ``init`` writes into, made if needed: not a file, not a folder another command wrote."""
+    from .io.run_folder import KIND_NAMES, kind_of
+    from .io.transaction import RunFolderError, writable_folder
+
+    kind = kind_of(out) if out.is_dir() else None
+    if kind not in (None, "init"):
+        raise RunFolderError(f"{out}: holds a {KIND_NAMES[kind]}; init writes a scenario into a new folder, an "
+                             "empty one or one init wrote")
+    return writable_folder(out, "init")
 
 
 def _init_command(args) -> str:
@@ -532,9 +567,13 @@ def _run_command(args) -> int:
     from .sumo.detectors import DetectorOutputError
     from .sumo.kernel import SumoError
 
+    from .io.interrupts import as_interrupted, signals_raise
+    from .io.run_folder import FolderProblem
+
     try:
-        return args.func(args)
-    except ScenarioError as exc:
+        with signals_raise():   # SIGTERM as Ctrl-C: the part file of a write in progress is removed
+            return args.func(args)
+    except (ScenarioError, FolderProblem) as exc:
         if args.debug:
             raise
         for line in exc.problems:
@@ -548,10 +587,11 @@ def _run_command(args) -> int:
     except (SumoError, OutputError, DetectorOutputError) as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        read_only = isinstance(exc, OutputError) and exc.read_only   # what the command was asked: exit 2
+        print(f"error: {exc}" + (" (the folder is read-only)" if read_only else ""), file=sys.stderr)
+        return EXIT_USAGE if read_only else EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        print(as_interrupted(exc).describe(), file=sys.stderr)
         return EXIT_FAILED
 
 

@@ -142,8 +142,12 @@ def test_validate_command_redoes_the_check(default_run, capsys):
 
 def test_validate_command_on_a_folder_without_detectors(tmp_path, capsys):
     assert main(["validate", str(tmp_path)]) == 2
+    assert f"{tmp_path}: is an empty folder, not a run folder" in capsys.readouterr().err
+    for name, text in (("summary.json", '{"status": "completed"}'), ("scenario.json", "{}"), ("profile.csv", "x\n")):
+        (tmp_path / name).write_text(text)
+    assert main(["validate", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert str(tmp_path) in err and "detectors.json" in err
+    assert err.count("\n") == 1 and f"{tmp_path}: has no detectors.json; the run had no detectors" in err
 
 
 def test_detectors_can_be_turned_off(write_scenario, tmp_path):

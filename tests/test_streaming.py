@@ -92,11 +92,13 @@ def test_parquet_is_the_default_and_csv_comes_on_request(tmp_path, write_scenari
     assert main(["export", str(tmp_path / "run"), "--csv"]) == 0
     assert (tmp_path / "run" / "trajectories.csv").read_bytes() == during
     assert main(["export", str(tmp_path / "nowhere"), "--csv"]) == 2
-    assert "no trajectories.parquet to export" in capsys.readouterr().err
+    assert "nowhere: no such folder" in capsys.readouterr().err
     # without Parquet the trajectories are CSV
     csv_only = write_scenario({"simulation": {"end": 5.0}, "output": {"parquet": False}}, name="csv.toml")
     assert main(["run", str(csv_only), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
     assert [p.name for p in trajectory_files(tmp_path / "o")] == ["trajectories.csv"]
+    assert main(["export", str(tmp_path / "o"), "--csv"]) == 2
+    assert "o: has no trajectories.parquet; the run wrote its trajectories as CSV only" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("parquet", [True, False])

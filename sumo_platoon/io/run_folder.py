@@ -96,7 +96,7 @@ def check_folder(folder, accept=("run",), needs: dict | None = None, writes: str
     interrupted is read, with a note.
     """
     folder = Path(folder)
-    what = " or ".join(KIND_NAMES[k] for k in accept)
+    what = " or ".join(KIND_NAMES[k].split()[0] for k in accept) + " folder"
     kind = _kind_accepted(folder, accept, what)
     problems = _locked(folder)
     summary = None
@@ -174,8 +174,6 @@ def _status_notes(folder: Path, summary: dict, problems: list[str]) -> list[str]
         problems.append(f"{folder}: its {SUMMARY} is from an older version (status {status!r}, sumo-platoon 0.2.0 or "
                         "before): run the scenario again with this version")
     elif status != "completed":
-        reached = summary.get("time_reached")
-        at = f" at t = {reached:.1f} s" if isinstance(reached, (int, float)) else ""
-        return [f"{folder}: the run {status} ({summary.get('reason') or '?'}){at}: {summary.get('cause') or ''}"
-                .rstrip(": ")]
+        how = "was interrupted" if status == "interrupted" else "failed"
+        return [f"{folder}: the run {how} ({summary.get('reason') or '?'}): {summary.get('cause') or '?'}"]
     return []

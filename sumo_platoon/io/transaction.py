@@ -135,7 +135,7 @@ def _holds_cwd(target: Path) -> bool:
 def check_target(target: Path, *, force: bool, marker: str, what: str) -> None:
     """Raise :class:`RunFolderError` unless ``target`` may be written (see the module's rules)."""
     if target.exists() and _holds_cwd(target):
-        raise RunFolderError(f"{target}: is the folder this command runs in, or holds it; the {what} would "
+        raise RunFolderError(f"{target}: is the working folder, or one above it: the {what} would "
                              "replace it under your shell: choose a new folder, e.g. --out run")
     if not target.exists():
         if target.is_symlink():

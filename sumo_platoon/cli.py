@@ -164,6 +164,7 @@ def cmd_check(args) -> int:
     from .scenario import ScenarioError, load_scenario
     from .sumo.prepare import prepare
 
+    summary = _checked(args.run).summary if args.run else None   # the folder first: it is quick to check
     sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
@@ -171,12 +172,13 @@ def cmd_check(args) -> int:
                    sc.control_options(pp.config, law=False), sc.simulation.step_length).as_dict()
     observed, entries = None, None
     if args.run:
-        summary = _checked(args.run).summary
         try:
             observed = summary["theorem"]["observed"]
         except (KeyError, TypeError):
+            why = (f"the run ended ({summary.get('reason')}) before it had any" if summary.get("status") != "completed"
+                   else "written by an older version")
             raise ScenarioError([f"{Path(args.run) / 'summary.json'}: has no 'theorem' with the run's figures: "
-                                 "written by an older version; run the scenario again"]) from None
+                                 f"{why}"]) from None
         entries = summary.get("validation")
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
@@ -535,15 +537,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly."""
+    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly.
+
+    SIGTERM stops every command as Ctrl-C does, from its start: one line, exit status 1, and the part file
+    of a write in progress removed.
+    """
+    from .io.interrupts import as_interrupted, signals_raise
+
     try:
         try:
-            return _dispatch(argv)
+            with signals_raise():
+                return _dispatch(argv)
         finally:
             sys.stdout.flush()
     except BrokenPipeError:
         # Nobody reads stdout any more: point it at /dev/null so that the flush at exit does not fail again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        print(as_interrupted(exc).describe(), file=sys.stderr)
         return EXIT_FAILED
 
 
@@ -567,12 +579,10 @@ def _run_command(args) -> int:
     from .sumo.detectors import DetectorOutputError
     from .sumo.kernel import SumoError
 
-    from .io.interrupts import as_interrupted, signals_raise
     from .io.run_folder import FolderProblem
 
     try:
-        with signals_raise():   # SIGTERM as Ctrl-C: the part file of a write in progress is removed
-            return args.func(args)
+        return args.func(args)
     except (ScenarioError, FolderProblem) as exc:
         if args.debug:
             raise
@@ -590,9 +600,6 @@ def _run_command(args) -> int:
         read_only = isinstance(exc, OutputError) and exc.read_only   # what the command was asked: exit 2
         print(f"error: {exc}" + (" (the folder is read-only)" if read_only else ""), file=sys.stderr)
         return EXIT_USAGE if read_only else EXIT_FAILED
-    except KeyboardInterrupt as exc:
-        print(as_interrupted(exc).describe(), file=sys.stderr)
-        return EXIT_FAILED
 
 
 if __name__ == "__main__":

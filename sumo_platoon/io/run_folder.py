@@ -98,13 +98,10 @@ def check_folder(folder, accept=("run",), needs: dict | None = None, writes: str
     folder = Path(folder)
     what = " or ".join(KIND_NAMES[k].split()[0] for k in accept) + " folder"
     kind = _kind_accepted(folder, accept, what)
-    problems = _locked(folder)
-    summary = None
-    notes: list[str] = []
-    if kind == "run":
-        summary = _summary(folder, problems)
-        if summary is not None:
-            notes += _status_notes(folder, summary, problems)
+    _not_locked(folder)
+    summary = _summary(folder) if kind == "run" else None
+    notes = _status_notes(folder, summary) if kind == "run" else []
+    problems = []
     for name, hint in (needs or {}).items():
         if not (folder / name).is_file():
             problems.append(f"{folder}: has no {name}" + (f"; {hint}" if hint else ""))
@@ -144,36 +141,36 @@ def _kind_accepted(folder: Path, accept, what: str) -> str:
     raise FolderProblem(f"{folder}: is not a {what} (no {SUMMARY})")
 
 
-def _locked(folder: Path) -> list[str]:
-    """The line for a folder whose lock a live process holds (a run or ``validate`` is writing it)."""
+def _not_locked(folder: Path) -> None:
+    """Refuse a folder whose lock a live process holds (a run or ``validate`` is writing it)."""
     from .transaction import lock_holder
 
     holder = lock_holder(folder)
-    return [] if holder is None else [f"{folder}: a run (pid {holder}) is writing this folder; wait for it to end"]
+    if holder is not None:
+        raise FolderProblem(f"{folder}: a run (pid {holder}) is writing this folder; wait for it to end")
 
 
-def _summary(folder: Path, problems: list[str]) -> dict | None:
+def _summary(folder: Path) -> dict:
     try:
         summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
-        problems.append(f"{folder / SUMMARY}: not readable as JSON ({exc}): not a run folder of this version")
-        return None
+        raise FolderProblem(f"{folder / SUMMARY}: not readable as JSON ({exc}): not a run folder of this version") \
+            from None
     if not isinstance(summary, dict):
-        problems.append(f"{folder / SUMMARY}: not a JSON object: not a run folder of this version")
-        return None
+        raise FolderProblem(f"{folder / SUMMARY}: not a JSON object: not a run folder of this version")
     return summary
 
 
-def _status_notes(folder: Path, summary: dict, problems: list[str]) -> list[str]:
-    """Problems with the run's status (running, an older version's), or the note for one that did not complete."""
+def _status_notes(folder: Path, summary: dict) -> list[str]:
+    """Refuse a run still going or of an older version; the note for one that did not complete."""
     status = summary.get("status")
     if status == "running":
-        problems.append(f"{folder}: its {SUMMARY} says \"running\" (phase {summary.get('phase', '?')}) and no process "
-                        "is writing it: a run killed hard left it; run the scenario again")
-    elif status in OLD_STATUSES or status not in STATUSES:
-        problems.append(f"{folder}: its {SUMMARY} is from an older version (status {status!r}, sumo-platoon 0.2.0 or "
-                        "before): run the scenario again with this version")
-    elif status != "completed":
+        raise FolderProblem(f"{folder}: its {SUMMARY} says \"running\" (phase {summary.get('phase', '?')}) and no "
+                            "process is writing it: a run killed hard left it; run the scenario again")
+    if status in OLD_STATUSES or status not in STATUSES:
+        raise FolderProblem(f"{folder}: its {SUMMARY} is from an older version (status {status!r}, sumo-platoon "
+                            "0.2.0 or before): run the scenario again with this version")
+    if status != "completed":
         how = "was interrupted" if status == "interrupted" else "failed"
         return [f"{folder}: the run {how} ({summary.get('reason') or '?'}): {summary.get('cause') or '?'}"]
     return []

@@ -99,3 +99,15 @@ def one_run(folder: Path) -> dict:
     assert not list(folder.rglob("*.part")), list(folder.rglob("*.part"))
     assert staging_of(folder) is None and not (folder.parent / f".{folder.name}.lock").exists()
     return s
+
+
+def kill_tree(proc: subprocess.Popen) -> None:
+    """SIGKILL a command still running and every process below it (a test that failed leaves nothing behind)."""
+    if proc.poll() is not None:
+        return
+    for pid in descendants(proc.pid) | {proc.pid}:
+        try:
+            os.kill(pid, 9)
+        except ProcessLookupError:
+            pass
+    proc.wait()

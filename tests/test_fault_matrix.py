@@ -27,7 +27,7 @@ from typing import Callable
 import pytest
 
 from conftest import SHORT
-from processes import ROOT, alive, descendants
+from processes import ROOT, alive, descendants, kill_tree
 from sumo_platoon.cli import build_parser, main
 from sumo_platoon.io.transaction import FolderLock
 
@@ -318,8 +318,7 @@ def test_signal(name, sig, phase, sources, tmp_path):
         (tmp_path / "paused.go").touch()   # the paused process goes on, with the signal it got
         out, err = proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        kill_tree(proc)   # a cell that failed leaves nothing running
         if undo is not None:
             undo()
     assert proc.returncode == 1, f"{name} {sig.name} in {phase}: exit {proc.returncode}\n{out[-1500:]}\n{err[-1500:]}"

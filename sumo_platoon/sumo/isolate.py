@@ -13,9 +13,10 @@ writes the outputs; the parent only waits, and stays responsive.
   as interrupted, writing everything it has.
 - If the child has not answered within :data:`GRACE_S` seconds
   (:data:`INSERTION_GRACE_S` while SUMO starts and inserts: it is inside
-  SUMO), the parent kills the child's process group (SUMO-GUI or a traci
-  SUMO with it) and writes the summary itself: ``interrupted``, the phase the
-  child was in.
+  SUMO), or answered but is still inside the same step :data:`GRACE_S`
+  seconds later (a user's law that never returns), the parent kills the
+  child's process group (SUMO-GUI or a traci SUMO with it) and writes the
+  summary itself: ``interrupted``, the phase the child was in.
 - A child that dies without writing its final summary (SUMO crashed the
   process) gives ``failed`` with reason ``crashed``.
 
@@ -169,10 +170,17 @@ class Supervisor:
         """[s] how long an unanswered signal waits: short while SUMO starts and inserts, where nothing is lost."""
         return INSERTION_GRACE_S if self.phase == "insertion" else GRACE_S
 
+    @property
+    def stuck(self) -> bool:
+        """The child answered a signal but is still in a step :data:`GRACE_S` seconds later (a step that does not
+        end, such as a user's law that never returns): the run would never act on the signal."""
+        return (self.answered and self.phase in ("insertion", "loop")
+                and time.monotonic() - self.answered_at > GRACE_S)
+
     def _overdue(self) -> bool:
         now = time.monotonic()
         unanswered = self.signalled_at is not None and not self.answered and now - self.signalled_at > self.grace
-        return unanswered or (self.forced_at is not None and now - self.forced_at > GRACE_S)
+        return unanswered or self.stuck or (self.forced_at is not None and now - self.forced_at > GRACE_S)
 
     def wait(self, note: SignalNote) -> dict:
         """Wait for the child; return the run's summary (written by the child, or here if it could not)."""
@@ -214,7 +222,9 @@ class Supervisor:
         if self.killed or note.first is not None:
             stop = note.interrupted or Interrupted(signal.SIGTERM)
             how = (f"it went on {GRACE_S:g} s after a second signal and was killed" if self.forced_at is not None
-                   else f"the run's process did not answer within {self.grace:g} s (inside SUMO) and was killed")
+                   else f"the run's process answered but was still in one step {GRACE_S:g} s later, and was killed"
+                   if self.answered else
+                   f"the run's process did not answer within {self.grace:g} s (inside SUMO) and was killed")
             run.end_as("interrupted", stop.reason, f"{stop.describe()} during {run.phase_text()}; {how}")
         else:
             run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"

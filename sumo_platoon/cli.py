@@ -91,7 +91,7 @@ def _f(v, digits):
 
 def gui_options(args):
     """The sumo-gui options of ``run`` (None: headless); ``--delay``, ``--gui-settings``, ``--gui-keep`` imply ``--gui``."""
-    from .sumo.gui import GuiOptions
+    from .sumo.run.gui import GuiOptions
 
     if not (args.gui or args.delay is not None or args.gui_settings or args.gui_keep):
         return None
@@ -104,7 +104,7 @@ def gui_options(args):
 
 def cmd_run(args) -> int:
     from .scenario import load_scenario
-    from .sumo.gui import display_problem
+    from .sumo.run.gui import display_problem
     from .sumo.run import run_scenario, run_succeeded
 
     out = out_folder(args.out)
@@ -160,16 +160,14 @@ def cmd_check(args) -> int:
     import tempfile
 
     from .analysis.verdicts import FAILS, theorem_verdicts
-    from .control.theorem import assess
     from .scenario import ScenarioError, load_scenario
-    from .sumo.prepare import prepare
+    from .sumo.prepare import guarantees, prepare
 
     summary = _checked(args.run).summary if args.run else None   # the folder first: it is quick to check
     sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
-        g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
-                   sc.control_options(pp.config, law=False), sc.simulation.step_length).as_dict()
+        g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:
         try:

@@ -314,7 +314,8 @@ def test_signal(name, sig, phase, sources, tmp_path):
             time.sleep(0.01)
         kids = descendants(proc.pid)
         proc.send_signal(sig)
-        time.sleep(0.2)   # the signal on its way to the process that is paused (a run's own process, a model's)
+        # the signal on its way to the process that is paused: the command itself, or a run's or a model's process
+        time.sleep(0.02 if int(mark.read_text()) == proc.pid else 0.3)
         (tmp_path / "paused.go").touch()   # the paused process goes on, with the signal it got
         out, err = proc.communicate(timeout=120)
     finally:

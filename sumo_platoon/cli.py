@@ -374,7 +374,7 @@ def diff_pairs(a: Path, b: Path, tree: bool) -> list[tuple[Path, Path]]:
 
     for root in (a, b):
         if not root.is_dir():
-            raise ScenarioError([f"{root}: no such folder"])
+            raise ScenarioError([f"{root}: is a file, not a run folder" if root.exists() else f"{root}: no such folder"])
     runs = [(root / "summary.json").is_file() for root in (a, b)]
     if not tree and all(runs):
         return [(a, b)]
@@ -403,6 +403,9 @@ def cmd_diff(args) -> int:
     pairs = diff_pairs(a, b, args.tree)
     agree = 0
     for pa, pb in pairs:
+        for p in (pa, pb):   # each run folder through the one reader: not one a run writes, nor an older version's
+            if (p / "summary.json").is_file():
+                _checked(p)
         print(f"{pa} <> {pb}")
         only = "A" if not (pb / "summary.json").is_file() else "B" if not (pa / "summary.json").is_file() else ""
         try:

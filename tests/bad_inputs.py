@@ -21,11 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from conftest import SHORT, apply_changes, dump_toml, scenario_dict  # noqa: E402
+from conftest import SHORT, apply_changes, dump_toml, scenario_dict
 
 GARBAGE_NET = "<net><edge id='a'"
 

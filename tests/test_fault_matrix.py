@@ -48,7 +48,7 @@ OK = (0, None)
 class Command:
     """One row: ``argv(folder, sources)``, the outcome ``(exit, words of the error line)`` for each state
     (``default`` for the others), the function its work is in, the state its signal cells start from,
-    and the states whose cells are slow (a real run, or figures drawn)."""
+    the states whose cells are slow (a real run, or figures drawn) and the phases it has."""
 
     name: str
     argv: Callable
@@ -57,6 +57,7 @@ class Command:
     default: tuple | None = None
     signal_state: str = "completed"
     slow: tuple = ()
+    phases: tuple = tuple(PHASES)   # a command that writes no file has no write phase
 
     def outcome(self, state: str) -> tuple:
         return self.outcomes.get(state, self.default)
@@ -73,6 +74,7 @@ def _reading(what: str, **special) -> dict:
 
 
 SHA = (2, "its bytes differ from the SHA-256 that summary.json records")
+DIFFER = (1, None)   # diff: the two folders differ
 REPORTING = {"truncated": SHA, "corrupted": SHA, "compare": OK}
 
 COMMANDS = (
@@ -104,6 +106,14 @@ COMMANDS = (
     Command("export", lambda f, s: ["export", str(f), "--csv"],
             _reading("run folder", truncated=SHA, corrupted=SHA, crashed=(2, "has no trajectories.parquet")),
             "sumo_platoon.io.trajectories:export_csv"),
+    Command("diff", lambda f, s: ["diff", str(f), str(s["run"])],
+            _reading("run folder", empty=(2, "not a run folder (no summary.json), while"),
+                     compare=(2, "not a run folder (no summary.json), while"),
+                     sweep=(2, "not a run folder (no summary.json), while"),
+                     init=(2, "not a run folder (no summary.json), while"),
+                     interrupted=DIFFER, failed=DIFFER, crashed=DIFFER, truncated=SHA, corrupted=SHA,
+                     **{"read-only": OK}),
+            "sumo_platoon.analysis.run_diff:run_difference", phases=("start", "work")),
     Command("init", lambda f, s: ["init", str(f)],
             {"missing": OK, "empty": OK, "file": (2, "is a file, not a folder"),
              "compare": (2, "holds a compare folder"), "sweep": (2, "holds a sweep folder"),
@@ -287,7 +297,7 @@ def test_every_command_has_a_row():
 def signal_cells():
     for command in COMMANDS:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            for phase in PHASES:
+            for phase in command.phases:
                 yield pytest.param(command.name, sig, phase, id=f"{command.name}-{sig.name}-{phase}")
 
 

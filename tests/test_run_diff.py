@@ -103,6 +103,15 @@ def test_a_copy_of_a_run_is_identical(short_run, tmp_path, capsys):
     assert out.strip().endswith("identical")
 
 
+def _record_digest(run_dir):
+    """summary.json's SHA-256 of a trajectory file rewritten on purpose."""
+    from sumo_platoon.io.files import file_sha256
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    summary["trajectory_sha256"]["trajectories.parquet"] = file_sha256(run_dir / "trajectories.parquet")
+    (run_dir / "summary.json").write_text(json.dumps(summary))
+
+
 def test_one_perturbed_trajectory_number_exits_1_naming_column_and_vehicle(short_run, tmp_path, capsys):
     copy = tmp_path / "copy"
     shutil.copytree(short_run, copy)
@@ -110,6 +119,7 @@ def test_one_perturbed_trajectory_number_exits_1_naming_column_and_vehicle(short
     row = traj.index[(traj["vehicle"] == "platoon.4") & np.isclose(traj["time"], 30.0)][0]
     traj.loc[row, "speed"] += 1e-7
     traj.to_parquet(copy / "trajectories.parquet", index=False)
+    _record_digest(copy)   # as a run that wrote this file would: the readers check the file against it
     assert cli(["diff", str(short_run), str(copy)]) == 1
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if ln.strip().startswith("speed "))

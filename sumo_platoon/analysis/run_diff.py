@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-#: Summary entries that differ between two runs of the same scenario by nature (timings, paths, versions).
+#: Summary entries that differ between two runs of the same scenario by nature (timings, paths, versions), and
+#: the trajectory files' SHA-256 (the trajectories themselves are compared, number by number).
 VOLATILE = frozenset({"package_version", "sumo_version", "sumo_command", "wall_seconds", "loop_seconds",
-                      "step_seconds", "loop_cpu_seconds", "stages"})
+                      "step_seconds", "loop_cpu_seconds", "stages", "trajectory_sha256"})
 #: The tables compared, in order, each with the columns that name its rows.
 KEYS = {
     "trajectories": ("time", "vehicle"),

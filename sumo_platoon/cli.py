@@ -203,28 +203,27 @@ def format_guarantees(g: dict, observed: dict | None = None) -> str:
 
 
 def cmd_check(args) -> int:
-    import json
     import tempfile
 
     from .analysis.verdicts import FAILS, theorem_verdicts
     from .scenario import ScenarioError, load_scenario
     from .sumo.prepare import guarantees, prepare
 
-    sc = load_scenario(args.scenario, overrides_from_args(args))
+    summary = _checked(args.run).summary if args.run else None   # the folder first: it is quick to check
+    sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
+    _warn_law(sc)
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
         pp = prepare(sc, Path(tmp)).platoons[0]
         g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:
-        if folder_problem(Path(args.run)):
-            raise ScenarioError([f"--run {folder_problem(Path(args.run))}"])
-        path = Path(args.run) / "summary.json"
         try:
-            summary = json.loads(path.read_text(encoding="utf-8"))
             observed = summary["theorem"]["observed"]
-        except (OSError, ValueError, KeyError):
-            raise ScenarioError([f"{path}: not a run folder of this version (no summary.json with 'theorem')"]) \
-                from None
+        except (KeyError, TypeError):
+            why = (f"the run ended ({summary.get('reason')}) before it had any" if summary.get("status") != "completed"
+                   else "written by an older version")
+            raise ScenarioError([f"{Path(args.run) / 'summary.json'}: has no 'theorem' with the run's figures: "
+                                 f"{why}"]) from None
         entries = summary.get("validation")
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
@@ -232,6 +231,17 @@ def cmd_check(args) -> int:
         _print_validation(Path(args.run))
     failed = any(v is not None and v.state == FAILS for *_, v in theorem_verdicts(g, observed))
     return EXIT_FAILED if args.strict and failed else _verdict_status(entries, args.strict)
+
+
+def _warn_law(sc) -> None:
+    """``check`` needs no law (the theorem's table is the paper's law's), but says when ``run`` would refuse one."""
+    from .control.user_law import LawError, import_law
+
+    if sc.controller.law:
+        try:
+            import_law(sc.controller.law, sc.law_folders)
+        except LawError as exc:
+            print_error(f"{sc.source}: [controller].law: {exc}; run refuses this scenario", prefix="warning: ")
 
 
 def _print_validation(run_dir: Path):
@@ -274,13 +284,10 @@ def cmd_validate(args) -> int:
     from .sumo.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
-    needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
-    missing = [n for n in needed if not (run_dir / n).is_file()]
-    if folder_problem(run_dir) or "summary.json" in missing:
-        raise ScenarioError([folder_problem(run_dir) or f"{run_dir}: not a run folder (no summary.json)"])
-    if missing:
-        raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
-                             "run it with [detectors] enabled = true"])
+    older = "not a run folder of this version"
+    _checked(run_dir, needs={"scenario.json": older, "profile.csv": older,
+                             LAYOUT_FILE: "the run had no detectors: run it with [detectors] enabled = true"},
+             writes="detectors.csv, passages.csv, validation.csv and summary.json")
     if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
         raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
                              "profile_changes.csv (written since the check follows v_d in time): re-run "
@@ -304,24 +311,25 @@ def cmd_validate(args) -> int:
     return _verdict_status(entries, args.strict)
 
 
-def folder_problem(path: Path, what: str = "run folder") -> str | None:
-    """The first line of an error for a folder argument that is not a folder, or None."""
-    if not path.exists():
-        return f"{path}: no such folder"
-    return None if path.is_dir() else f"{path}: is a file, not a {what}"
+def _checked(folder, accept=("run",), needs=None, writes: str = ""):
+    """The folder through the one reader (:func:`~sumo_platoon.io.run_folder.check_folder`); its notes on stderr."""
+    from .io.run_folder import check_folder
+
+    checked = check_folder(folder, accept, needs, writes)
+    for line in checked.notes:
+        print(f"note: {line}", file=sys.stderr)
+    return checked
 
 
-def _on_folder(folder, action) -> int:
-    """``action(folder)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
+def _on_folder(folder, action, writes: str) -> int:
+    """``action(checked)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
     import json
 
     from .io.run_folder import MissingRunFile
 
+    checked = _checked(folder, ("run", "compare"), writes=writes)
     try:
-        if folder_problem(Path(folder), "run or compare folder"):
-            print_error(folder_problem(Path(folder), "run or compare folder"))
-            return EXIT_USAGE
-        for path in action(folder):
+        for path in action(checked):
             print(path)
     except MissingRunFile as exc:
         print_error(exc)
@@ -333,9 +341,9 @@ def _on_folder(folder, action) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report.page import write_report
+    from .report.page import REPORT_FILE, write_report
 
-    return _on_folder(args.folder, lambda d: [write_report(d)])
+    return _on_folder(args.folder, lambda c: [write_report(c.path)], writes=REPORT_FILE)
 
 
 def cmd_plot(args) -> int:
@@ -343,20 +351,35 @@ def cmd_plot(args) -> int:
 
     if not figures_available():
         return _usage_error("the figures need matplotlib: pip install -e '.[figures]'")
-    return _on_folder(args.folder, lambda d: write_figures(d, args.out, args.vehicles, args.bumper))
+    return _on_folder(args.folder, lambda c: write_figures(c.path, *_plot_options(args, c), args.bumper),
+                      writes="" if args.out else "its figures (PNG files)")
+
+
+def _plot_options(args, checked) -> tuple:
+    """``--out`` (made, if it can be) and ``--vehicles`` (vehicles the run has) of ``plot``, checked."""
+    from .io.transaction import RunFolderError, writable_folder
+
+    if checked.kind != "run" and (args.out or args.vehicles):
+        raise RunFolderError(f"{checked.path}: is a compare folder: --out and --vehicles apply to a run folder "
+                             "(a compare folder's figures go into each model's folder)")
+    if args.vehicles:
+        summary = checked.summary
+        most = max([int(p.get("vehicles") or 0) for p in (summary.get("platoons") or {}).values()]
+                   or [int(summary.get("vehicles") or 0)])
+        wrong = [v for v in args.vehicles if not 1 <= v <= most]
+        if wrong:
+            raise RunFolderError(f"--vehicles {','.join(map(str, wrong))}: {checked.path} has vehicles 1 to {most}")
+    return (writable_folder(args.out, "--out") if args.out else None), args.vehicles
 
 
 def cmd_export(args) -> int:
     from .io.trajectories import export_csv
-    from .scenario import ScenarioError
 
-    if folder_problem(Path(args.run_dir)):
-        raise ScenarioError([folder_problem(Path(args.run_dir))])
-    try:
-        path = export_csv(Path(args.run_dir))
-    except FileNotFoundError as exc:
-        raise ScenarioError([str(exc)]) from None
-    print(f"wrote {path}")
+    run_dir = Path(args.run_dir)
+    _checked(run_dir, needs={"trajectories.parquet": "the run wrote its trajectories as CSV only, or none "
+                                                     "([output] parquet = false, or vehicles = [])"},
+             writes="trajectories.csv")
+    print(f"wrote {export_csv(run_dir)}")
     return EXIT_OK
 
 
@@ -401,7 +424,7 @@ def diff_pairs(a: Path, b: Path, tree: bool) -> list[tuple[Path, Path]]:
 
     for root in (a, b):
         if not root.is_dir():
-            raise ScenarioError([f"{root}: no such folder"])
+            raise ScenarioError([f"{root}: is a file, not a run folder" if root.exists() else f"{root}: no such folder"])
     runs = [(root / "summary.json").is_file() for root in (a, b)]
     if not tree and all(runs):
         return [(a, b)]
@@ -430,6 +453,9 @@ def cmd_diff(args) -> int:
     pairs = diff_pairs(a, b, args.tree)
     agree = 0
     for pa, pb in pairs:
+        for p in (pa, pb):   # each run folder through the one reader: not one a run writes, nor an older version's
+            if (p / "summary.json").is_file():
+                _checked(p)
         print(f"{pa} <> {pb}")
         only = "A" if not (pb / "summary.json").is_file() else "B" if not (pa / "summary.json").is_file() else ""
         try:
@@ -458,7 +484,7 @@ def version_text() -> str:
 
 
 def cmd_init(args) -> int:
-    from .io.files import write_text
+    from .io.files import signals_deferred, write_text
     from .scenario import ScenarioError
     from .scenario.starter import Section, StarterError, StarterRoad, parse_section, starter_files
 
@@ -470,16 +496,28 @@ def cmd_init(args) -> int:
         files = starter_files(road, _init_command(args))
     except StarterError as exc:
         raise ScenarioError([f"init: {exc}"]) from None
-    out = Path(args.dir)
+    out = _init_folder(Path(args.dir))
     clash = [n for n in files if (out / n).exists()]
     if clash and not args.force:
         raise ScenarioError([f"{out}: {', '.join(clash)} already there; --force overwrites"])
-    out.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        write_text(out / name, text)
+    with signals_deferred():   # the three files, or none: a signal waits until they are written
+        for name, text in files.items():
+            write_text(out / name, text)
     print(f"wrote {', '.join(str(out / n) for n in files)}")
     print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
     return EXIT_OK
+
+
+def _init_folder(out: Path) -> Path:
+    """The folder ``init`` writes into, made if needed: not a file, not a folder another command wrote."""
+    from .io.run_folder import KIND_NAMES, kind_of
+    from .io.transaction import RunFolderError, writable_folder
+
+    kind = kind_of(out) if out.is_dir() else None
+    if kind not in (None, "init"):
+        raise RunFolderError(f"{out}: holds a {KIND_NAMES[kind]}; init writes a scenario into a new folder, an "
+                             "empty one or one init wrote")
+    return writable_folder(out, "init")
 
 
 def _init_command(args) -> str:
@@ -706,15 +744,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly."""
+    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly.
+
+    SIGTERM stops every command as Ctrl-C does, from its start: one line, exit status 1, and the part file
+    of a write in progress removed.
+    """
+    from .io.interrupts import as_interrupted, signals_raise
+
     try:
         try:
-            return _dispatch(argv)
+            with signals_raise():
+                return _dispatch(argv)
         finally:
             sys.stdout.flush()
     except BrokenPipeError:
         # Nobody reads stdout any more: point it at /dev/null so that the flush at exit does not fail again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        print(as_interrupted(exc).describe(), file=sys.stderr)
         return EXIT_FAILED
 
 
@@ -738,9 +786,11 @@ def _run_command(args) -> int:
     from .sumo.detectors import DetectorOutputError
     from .sumo.kernel import SumoError
 
+    from .io.run_folder import FolderProblem
+
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, FolderProblem) as exc:
         if args.debug:
             raise
         for line in exc.problems:
@@ -754,11 +804,9 @@ def _run_command(args) -> int:
     except (SumoError, OutputError, DetectorOutputError) as exc:
         if args.debug:
             raise
-        print_error(exc)
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_FAILED
+        read_only = isinstance(exc, OutputError) and exc.read_only   # what the command was asked: exit 2
+        print_error(f"{exc}" + (" (the folder is read-only)" if read_only else ""))
+        return EXIT_USAGE if read_only else EXIT_FAILED
 
 
 if __name__ == "__main__":

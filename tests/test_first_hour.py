@@ -51,9 +51,12 @@ def test_a_law_in_the_working_folder_imports(write_scenario, tmp_path, monkeypat
     scenario = _short_with_law(write_scenario, tmp_path, "law_in_working_folder", here)
     monkeypatch.chdir(here)
     assert main(["check", str(scenario)]) == 0
-    assert main(["check", str(scenario), "--set", 'controller.law="nowhere_at_all:gentle"']) == 2
+    # check needs no law (its table is the paper's law's), but warns that run would refuse this one
+    assert main(["check", str(scenario), "--set", 'controller.law="nowhere_at_all:gentle"']) == 0
     err = capsys.readouterr().err
+    assert err.startswith("warning: ") and "run refuses this scenario" in err
     assert "No module named 'nowhere_at_all'" in err and str(here) in err   # it says where it looked
+    assert main(["run", str(scenario), "--out", "r", "--set", 'controller.law="nowhere_at_all:gentle"']) == 2
 
 
 def test_the_summary_line_names_the_paper_law(write_scenario, tmp_path, capsys):
@@ -69,7 +72,7 @@ def test_a_folder_argument_that_is_missing_or_a_file_says_so(command, write_scen
     scenario = write_scenario()
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a-file.toml").write_text("x = 1\n")
-    prefix = "--run " if command[0] == "check" else ""
+    prefix = ""   # the one folder reader words it the same for every command
     for name, problem in (("nosuch", "no such folder"), ("a-file.toml", "is a file, not a run")):
         args = [a.format(x=name, scenario=scenario) for a in command]
         assert main(args) == 2

@@ -51,6 +51,7 @@ def build_summary(run, status: str, cause: str) -> dict:
         "sumo_version": run.sumo_version, "package_version": __version__,
         "sumo_warnings": count_warnings(p.out_dir / "sumo.log"),
         "sumo_command": portable_command(run.cmd, p.out_dir), "trajectory_rows": run.log.writer.rows_written,
+        "trajectory_sha256": dict(run.log.writer.digests),
         "loop_seconds": loop.t_loop, "step_seconds": loop.t_loop / loop.steps if loop.steps else None,
         "loop_cpu_seconds": loop.cpu_loop,
     })
@@ -93,6 +94,9 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     capped = sum(o.capped_steps for o in outcomes)
     if capped:
         summary["safety_capped_steps"] = capped
+    clipped = sum(o.law_clipped for o in outcomes)
+    if clipped:
+        summary["law_clipped_steps"] = clipped
     closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
     if closures:
         summary["lane_closures"] = closures

@@ -25,6 +25,7 @@ from ...control.delay import predictor_for
 from ...control.law import SUMO_DRIVEN, Feedback, chain_feedback, decay_flow, generalized_feedback, spacing_error, \
     step_exact_speeds, switched_feedback
 from ...control.options import Actuator, ControlOptions, Sensor
+from ...control.user_law import LawGuard
 from .leaders import PlatoonOrder, Radar
 from .state import headway_and_gap
 
@@ -126,6 +127,7 @@ class LawDriver:
         self.chain = paper and unit_gains and isinstance(self.leader, PlatoonOrder)
         # the law, chosen once
         self.law = (self._paper_unit if unit_gains else self._paper_gains) if paper else self._family
+        self.law_guard = LawGuard.of(opt)   # a user's law runs inside it: checked, bounded, counted
 
     @property
     def keeps_state(self) -> bool:
@@ -179,8 +181,8 @@ class LawDriver:
                 x, y, x_ahead, y_ahead = self.predict(idx, x, y, x_ahead, y_ahead)
             v_d, dv_d = profile(x), profile.derivative(x)
         if opt.law is not None:
-            accel, mode = opt.law(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead, opt.speed_gain[idx],
-                                  opt.spacing_gain[idx])
+            accel, mode = self.law_guard(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead, opt.speed_gain[idx],
+                                         opt.spacing_gain[idx])
             return Feedback(accel, mode, e1_true, e2_true)
         fb = generalized_feedback(x, y, v_d, dv_d, self.time_headway, x_ahead, y_ahead,
                                   opt.speed_law[idx], opt.speed_gain[idx], opt.speed_scale[idx],

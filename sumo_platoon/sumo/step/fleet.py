@@ -116,8 +116,9 @@ class Platoon:
     def outcome(self) -> PlatoonOutcome:
         """Limit changes, rebuilt profiles, lane moves, capped steps, lost members and closures so far."""
         changes, rebuilt, closures = self.road.records()
+        guard = getattr(self.driver, "law_guard", None)
         return PlatoonOutcome(changes, rebuilt, list(self.road.lane_moves), self.capped_steps, list(self.lost),
-                              closures)
+                              closures, guard.clipped if guard is not None else 0)
 
 
 class Fleet:

@@ -86,3 +86,4 @@ class PlatoonOutcome:
     capped_steps: int = 0                                 # member-steps the safety cap lowered a command
     lost: list = field(default_factory=list)              # (time [s], vehicle id) of members lost
     closures: list = field(default_factory=list)          # LaneClosure records: SUMO closed or opened a lane
+    law_clipped: int = 0                                  # member-steps a user's law was bounded (LawGuard)

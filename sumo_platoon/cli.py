@@ -207,7 +207,7 @@ def cmd_check(args) -> int:
 
     from .analysis.verdicts import FAILS, theorem_verdicts
     from .scenario import ScenarioError, load_scenario
-    from .sumo.prepare import guarantees, prepare
+    from .sumo.prepare.inputs import guarantees, prepare
 
     summary = _checked(args.run).summary if args.run else None   # the folder first: it is quick to check
     sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
@@ -281,7 +281,7 @@ def cmd_validate(args) -> int:
     from .io.files import write_json
     from .io.transaction import FolderLock, target_path
     from .scenario import ScenarioError
-    from .sumo.detectors import LAYOUT_FILE, validate_run
+    from .sumo.readouts.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
     older = "not a run folder of this version"
@@ -723,7 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="flow-density: also draw the standstill policy's q = (1 - k (s0 + L))/T for this s0 [m]")
     plot.set_defaults(func=cmd_plot)
 
-    from .sumo.models import ALL_MODELS
+    from .sumo.prepare.models import ALL_MODELS
 
     cmp_ = add_command(sub, "compare", help="run the paper's law and SUMO's car-following models on one scenario")
     cmp_.add_argument("scenario", help="scenario TOML file")
@@ -783,7 +783,7 @@ def _run_command(args) -> int:
     from .io.files import OutputError
     from .io.transaction import RunFolderError
     from .scenario import ScenarioError
-    from .sumo.detectors import DetectorOutputError
+    from .sumo.readouts.detectors import DetectorOutputError
     from .sumo.kernel import SumoError
 
     from .io.run_folder import FolderProblem

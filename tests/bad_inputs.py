@@ -314,7 +314,7 @@ def _no_lane_network(folder: Path) -> Path:
     """The short road's network with the lanes of edge 'zone' taken out."""
     import re
 
-    from sumo_platoon.sumo.network import build_network
+    from sumo_platoon.sumo.prepare.network import build_network
 
     data = scenario_dict()
     net = build_network(Path(data["network"]["nodes"]), Path(data["network"]["edges"]), folder / "built.net.xml")

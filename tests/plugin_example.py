@@ -13,7 +13,7 @@ import pandas as pd
 import traci
 from sumo_platoon import attach_platoon
 from sumo_platoon.io.trajectories import read_trajectories
-from sumo_platoon.sumo.network import sumo_binary
+from sumo_platoon.sumo.prepare.network import sumo_binary
 
 run = sys.argv[1]
 sc = json.load(open(f"{run}/scenario.json"))

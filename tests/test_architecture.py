@@ -137,7 +137,7 @@ def test_no_function_over_80_lines():
 
 def test_the_schema_and_sumo_name_the_same_models():
     from sumo_platoon.scenario.schema import MODELS
-    from sumo_platoon.sumo.models import ALL_MODELS, SUMO_MODELS
+    from sumo_platoon.sumo.prepare.models import ALL_MODELS, SUMO_MODELS
 
     assert list(MODELS) == ALL_MODELS == ["paper", *SUMO_MODELS]
 

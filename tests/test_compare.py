@@ -9,7 +9,7 @@ from conftest import SHORT
 from sumo_platoon.cli import main
 from sumo_platoon.experiments.compare import COLUMN_NAMES, compare, run_model
 from sumo_platoon.analysis.comparison import zone_from_profile
-from sumo_platoon.sumo.models import ALL_MODELS, SUMO_MODELS
+from sumo_platoon.sumo.prepare.models import ALL_MODELS, SUMO_MODELS
 from sumo_platoon.scenario import ScenarioError, load_scenario
 from sumo_platoon.io.trajectories import read_trajectories, trajectory_files
 

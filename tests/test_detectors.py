@@ -10,7 +10,7 @@ import pytest
 
 from conftest import dump_toml, scenario_dict
 from sumo_platoon.cli import main
-from sumo_platoon.sumo.network import Network, route_geometry
+from sumo_platoon.sumo.prepare.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
 from sumo_platoon.analysis.passage import linear_ramp_headway
@@ -176,7 +176,7 @@ def test_outputs_cut_short_still_validate(default_run, tmp_path):
     """A run that fails mid-way leaves unterminated XML: what is complete is used, nothing crashes."""
     import shutil
 
-    from sumo_platoon.sumo.detectors import validate_run
+    from sumo_platoon.sumo.readouts.detectors import validate_run
 
     out, _ = default_run
     cut = tmp_path / "cut"

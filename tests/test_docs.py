@@ -86,7 +86,7 @@ def short_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_run_folder_has_the_declared_files(short_run):
-    from sumo_platoon.sumo.outputs import ALWAYS, RUN_FILES
+    from sumo_platoon.sumo.readouts.contents import ALWAYS, RUN_FILES
 
     declared = {name.strip() for f in RUN_FILES for name in f.name.split(",")}
     present = {p.name for p in short_run.iterdir()}
@@ -97,7 +97,7 @@ def test_run_folder_has_the_declared_files(short_run):
 
 @pytest.mark.slow
 def test_run_folder_csv_columns_are_the_declared_ones(short_run):
-    from sumo_platoon.sumo.outputs import COLUMNS, CONDITIONAL_COLUMNS, RUN_FILES
+    from sumo_platoon.sumo.readouts.contents import COLUMNS, CONDITIONAL_COLUMNS, RUN_FILES
 
     checked = 0
     for f in RUN_FILES:
@@ -113,7 +113,7 @@ def test_run_folder_csv_columns_are_the_declared_ones(short_run):
 
 @pytest.mark.slow
 def test_summary_entries_are_the_declared_ones(short_run):
-    from sumo_platoon.sumo.outputs import CONDITIONAL_SUMMARY, SUMMARY
+    from sumo_platoon.sumo.readouts.contents import CONDITIONAL_SUMMARY, SUMMARY
 
     summary = json.loads((short_run / "summary.json").read_text())
     assert set(summary) <= set(SUMMARY), f"undeclared summary entries: {sorted(set(summary) - set(SUMMARY))}"

@@ -10,7 +10,7 @@ import pytest
 
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import PlatoonTable
-from sumo_platoon.sumo.equilibrium import measure_gap
+from sumo_platoon.sumo.prepare.equilibrium import measure_gap
 from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.analysis.validation import VdHistory
 from tests.conftest import dump_toml, scenario_dict

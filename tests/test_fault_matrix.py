@@ -93,7 +93,7 @@ COMMANDS = (
             {"missing": OK, "empty": OK, "sweep": OK, "file": (2, "exists and is a file, not a folder")},
             "sumo_platoon.sumo.run.loop:Loop.step", default=(2, "exists and is not a sweep folder"),
             signal_state="missing", slow=("missing", "empty", "sweep")),
-    Command("validate", lambda f, s: ["validate", str(f)], _reading("run folder"), "sumo_platoon.sumo.detectors:validate_run"),
+    Command("validate", lambda f, s: ["validate", str(f)], _reading("run folder"), "sumo_platoon.sumo.readouts.detectors:validate_run"),
     Command("check", lambda f, s: ["check", str(SHORT), "--run", str(f)],
             _reading("run folder", crashed=(2, "the run ended (crashed) before it had any"), **{"read-only": OK}),
             "sumo_platoon.control.theorem:assess"),

@@ -236,7 +236,7 @@ def test_reading_a_folder_never_needs_the_law(write_scenario, tmp_path, monkeypa
 
 @pytest.mark.slow
 def test_a_slow_law_still_stops_on_sigterm(write_scenario, tmp_path):
-    from sumo_platoon.sumo.isolate import GRACE_S
+    from sumo_platoon.sumo.process.isolate import GRACE_S
 
     path = write_scenario({"controller": {"law": "laws_for_tests:hangs_after_1s"}, "simulation": {"end": 60.0}})
     out = tmp_path / "run"

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sumo_platoon.sumo.network import Network, NetworkError, build_network, route_geometry
+from sumo_platoon.sumo.prepare.network import Network, NetworkError, build_network, route_geometry
 
 from conftest import DATA
 

@@ -9,7 +9,7 @@ import pytest
 from conftest import DATA
 from sumo_platoon import attach_platoon, write_platoon_routes
 from sumo_platoon.sumo.kernel import SumoError
-from sumo_platoon.sumo.network import build_network, sumo_binary
+from sumo_platoon.sumo.prepare.network import build_network, sumo_binary
 
 ROUTE = ["up", "zone", "down"]
 

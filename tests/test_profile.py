@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from sumo_platoon.sumo.network import Network, build_network, route_geometry
+from sumo_platoon.sumo.prepare.network import Network, build_network, route_geometry
 from sumo_platoon.control.profile import ProfileError, SpeedProfile
-from sumo_platoon.sumo.prepare import speed_profile
+from sumo_platoon.sumo.prepare.inputs import speed_profile
 
 ROOT = __import__("pathlib").Path(__file__).parents[1]
 

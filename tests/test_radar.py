@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sumo_platoon.sumo.network import build_network, sumo_binary
+from sumo_platoon.sumo.prepare.network import build_network, sumo_binary
 from sumo_platoon.sumo.plugin import attach_platoon
 
 DATA = Path(__file__).parent / "data"

@@ -89,7 +89,7 @@ def test_replica_reproduces_sumo(tmp_path):
 
     from sumo_platoon.cli import main
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.sumo.prepare import prepare
+    from sumo_platoon.sumo.prepare.inputs import prepare
 
     change = ["--set", "platoon.perturbations=[{vehicle = 3, dx = 5.0}]", "--set", "detectors.enabled=false"]
     assert main(["run", str(SHORT), "--out", str(tmp_path / "run"), "--no-progress", *change]) == 0

@@ -104,7 +104,7 @@ def test_ctrl_c_during_netconvert_leaves_a_summary(tmp_path):
 
 
 def test_sigterm_during_sumos_insertion_ends_the_run_there_within_the_grace(tmp_path):
-    from sumo_platoon.sumo.isolate import INSERTION_GRACE_S
+    from sumo_platoon.sumo.process.isolate import INSERTION_GRACE_S
 
     out = tmp_path / "run"
     proc = start(["run", str(long_road(tmp_path, 5000)), "--out", str(out), "--no-progress"])
@@ -121,7 +121,7 @@ def test_sigterm_during_sumos_insertion_ends_the_run_there_within_the_grace(tmp_
 
 
 def test_sigterm_while_sumo_inserts_for_long_kills_it_after_the_insertion_grace(tmp_path):
-    from sumo_platoon.sumo.isolate import INSERTION_GRACE_S
+    from sumo_platoon.sumo.process.isolate import INSERTION_GRACE_S
 
     out = tmp_path / "run"
     proc = start(["run", str(long_road(tmp_path, 30000)), "--out", str(out), "--no-progress"])
@@ -208,7 +208,7 @@ def test_a_second_signal_ends_a_run_that_hangs_after_answering_the_first(tmp_pat
     import subprocess
     import sys
 
-    from sumo_platoon.sumo.isolate import GRACE_S
+    from sumo_platoon.sumo.process.isolate import GRACE_S
 
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-c", SLOW_OUTPUTS, str(ROOT / "tests" / "data" / "short.toml"),

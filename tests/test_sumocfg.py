@@ -13,7 +13,7 @@ from conftest import DATA, dump_toml
 from sumo_platoon.cli import main
 from sumo_platoon.scenario import ScenarioError, load_scenario
 from sumo_platoon.scenario.sumocfg import parse_sumo_time, read_sumocfg
-from sumo_platoon.sumo.network import build_network, sumo_binary
+from sumo_platoon.sumo.prepare.network import build_network, sumo_binary
 from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]

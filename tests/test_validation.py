@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sumo_platoon.sumo.detectors import Detector
+from sumo_platoon.sumo.readouts.detectors import Detector
 from sumo_platoon.analysis.passage import linear_ramp_headway
 from sumo_platoon.analysis.validation import VdHistory, area_window, headway_flow, validate_detectors
 from sumo_platoon.control.profile import SpeedProfile
 from sumo_platoon.control.theorem import steady_density, steady_flow
-from sumo_platoon.sumo.command import merge_list_options
+from sumo_platoon.sumo.prepare.command import merge_list_options
 
 
 def test_paper_policy_gives_q_1_over_T_and_k_1_over_T_vd():

@@ -39,7 +39,7 @@ def test_setmaxspeed_through_the_plugin_rebuilds_v_d(tmp_path):
     """A user's own libsumo loop changes a lane limit; the attached platoon sees it."""
     import libsumo
 
-    from sumo_platoon.sumo.network import build_network, sumo_binary
+    from sumo_platoon.sumo.prepare.network import build_network, sumo_binary
     from sumo_platoon.sumo.plugin import attach_platoon
 
     net = build_network(DATA / "short.nod.xml", DATA / "short.edg.xml", tmp_path / "short.net.xml")

@@ -122,9 +122,9 @@ def cacc_routes(routes: Path, time_headway: float, length: float) -> str:
 # --- child measurements (each in its own process; the package is the tree on sys.path) --------------
 def _started(scenario: Path, out: Path, overrides=None):
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.sumo.command import sumo_command
+    from sumo_platoon.sumo.prepare.command import sumo_command
     from sumo_platoon.sumo.kernel import SumoKernel
-    from sumo_platoon.sumo.prepare import prepare
+    from sumo_platoon.sumo.prepare.inputs import prepare
 
     sc = load_scenario(scenario, overrides)
     p = prepare(sc, out)
@@ -197,9 +197,9 @@ def child_paper(scenario: Path, out: Path) -> dict:
 def child_cacc(scenario: Path, out: Path) -> dict:
     """The same scenario, route file and SUMO options, detectors off, the platoon driven by SUMO's CACC."""
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.sumo.command import sumo_command
+    from sumo_platoon.sumo.prepare.command import sumo_command
     from sumo_platoon.sumo.kernel import SumoKernel
-    from sumo_platoon.sumo.prepare import prepare
+    from sumo_platoon.sumo.prepare.inputs import prepare
 
     t0, c0 = time.perf_counter(), time.process_time()
     sc = load_scenario(scenario, {"detectors.enabled": False})

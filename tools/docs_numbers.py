@@ -221,7 +221,7 @@ def part_compare(ctx: Ctx) -> None:
 
 
 #: Krauss (``[controller] model = "krauss"``) checked against the paper's steady state and against its own:
-#: the standstill policy with s0 = SUMO's minGap (``sumo.models``), started on its own steady state.
+#: the standstill policy with s0 = SUMO's minGap (``sumo.prepare.models``), started on its own steady state.
 KRAUSS = {"paper": ['controller.model="krauss"'],
           "own": ['controller.model="krauss"', 'controller.initial_state="equilibrium"',
                   'controller.spacing_policy="standstill"', "controller.standstill_distance=2.5"]}

@@ -6,7 +6,7 @@
 
 - ``scenario.md`` from the scenario schema (``sumo_platoon.scenario.schema``: one dataclass per
   TOML table, each key's type, default, check, unit and meaning), grouped by table;
-- ``run-folder.md`` from ``sumo_platoon.sumo.outputs`` (the files, the ``summary.json`` entries)
+- ``run-folder.md`` from ``sumo_platoon.sumo.readouts.contents`` (the files, the ``summary.json`` entries)
   and the column tables declared beside the code that writes them;
 - ``cli.md`` from the argument parsers of ``sumo_platoon.cli``.
 
@@ -162,7 +162,7 @@ def summary_rows(entries: dict, conditional: dict, prefix: str = "") -> list[lis
 
 def run_folder_page() -> str:
     from sumo_platoon.experiments.compare import COLUMNS as COMPARISON_COLUMNS
-    from sumo_platoon.sumo.outputs import (COLUMNS, CONDITIONAL_COLUMNS, CONDITIONAL_SUMMARY, RUN_FILES,
+    from sumo_platoon.sumo.readouts.contents import (COLUMNS, CONDITIONAL_COLUMNS, CONDITIONAL_SUMMARY, RUN_FILES,
                                            SUMMARY)
 
     parts = [HEADER.format(source="sumo_platoon/sumo/outputs.py and the column tables it names"),

@@ -168,7 +168,7 @@ def validate_detectors(detectors, passages, intervals, v_desired: SpeedProfile,
 
     Parameters
     ----------
-    detectors : list of :class:`sumo_platoon.sumo.detectors.Detector`
+    detectors : list of :class:`sumo_platoon.sumo.readouts.detectors.Detector`
     passages : Table or DataFrame
         ``detector, vehicle, enter, leave, speed`` of the instant loops.
     intervals : Table or DataFrame

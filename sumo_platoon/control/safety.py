@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: [m/s^2] the accel, decel and emergencyDecel of the paper's vType (``sumo.models.paper_vtype``): the
+#: [m/s^2] the accel, decel and emergencyDecel of the paper's vType (``sumo.prepare.models.paper_vtype``): the
 #: most a platoon vehicle may speed up or brake.  SUMO does not enforce them under speed mode 0, so a
 #: user's law is bounded by them (:class:`~.user_law.LawGuard`).
 VTYPE_ACCEL_LIMIT = 50.0

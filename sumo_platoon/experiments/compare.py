@@ -3,14 +3,14 @@
 ``sumo-platoon compare SCENARIO --out DIR [--models ...]`` runs the scenario
 once per model (``[controller] model`` overridden), each run in its own
 process because libsumo allows one simulation per process
-(:mod:`sumo_platoon.sumo.child`), into ``DIR/<model>/``; then measures every
+(:mod:`sumo_platoon.sumo.process.child`), into ``DIR/<model>/``; then measures every
 run with the same pure functions of :mod:`sumo_platoon.analysis.comparison`
 and writes ``DIR/comparison.csv`` and ``DIR/comparison.md``.  A model whose run fails still gets its row, with the
 status and the reason.
 
 SUMO's emission device is on in these runs (``tripinfo.xml`` carries each
 vehicle's fuel and CO2 over the distance it drove); the emission class is
-:data:`sumo_platoon.sumo.models.EMISSION_CLASS` for every model.
+:data:`sumo_platoon.sumo.prepare.models.EMISSION_CLASS` for every model.
 """
 from __future__ import annotations
 
@@ -29,9 +29,9 @@ from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.transaction import FolderTransaction
 from ..io.trajectories import read_trajectories
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..sumo.child import ChildProcesses, run_child
-from ..sumo.detectors import LAYOUT_FILE, run_scenario_of
-from ..sumo.models import ALL_MODELS, EMISSION_CLASS
+from ..sumo.process.child import ChildProcesses, run_child
+from ..sumo.readouts.detectors import LAYOUT_FILE, run_scenario_of
+from ..sumo.prepare.models import ALL_MODELS, EMISSION_CLASS
 
 #: comparison.csv columns: (name, header in comparison.md, digits, meaning with unit).
 COLUMNS = [

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sumo.plugin import AttachedPlatoon, drive_platoon
-from ..sumo.prepare import prepare
+from ..sumo.prepare.inputs import prepare
 
 
 class ReplicaError(RuntimeError):

@@ -18,7 +18,7 @@ of its dotted keys::
 Every case is checked against the scenario schema before anything runs
 (a misspelt key or a value of the wrong type anywhere is exit status 2).
 Each case runs in its own Python process (one libsumo per process,
-:mod:`sumo_platoon.sumo.child`) and writes its run folder
+:mod:`sumo_platoon.sumo.process.child`) and writes its run folder
 ``DIR/cases/<case>/``.  A case's folder name is a hash of its overrides; its
 identity (:func:`case_identity`) also covers the contents of the base
 scenario and of the files the case's scenario names, so re-running the same
@@ -54,7 +54,7 @@ from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
 from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
-from ..sumo.child import ChildProcesses, result_path_of, run_child
+from ..sumo.process.child import ChildProcesses, result_path_of, run_child
 
 #: Run statuses that count as a finished case (not retried on a re-run).
 FINISHED = ("completed",)

@@ -177,7 +177,7 @@ time_window.rule = "[begin, end], begin < end"
 
 
 #: Who may drive a platoon: the paper's law, or one of SUMO's car-following models
-#: (:data:`sumo_platoon.sumo.models.SUMO_MODELS` has one entry for each name after "paper").
+#: (:data:`sumo_platoon.sumo.prepare.models.SUMO_MODELS` has one entry for each name after "paper").
 MODELS = ("paper", "krauss", "idm", "eidm", "acc", "cacc", "cc")
 
 

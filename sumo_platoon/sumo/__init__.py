@@ -1,23 +1,14 @@
-"""The SUMO layer: everything that runs a simulation.  :mod:`.kernel` is the only module that imports libsumo/traci.
+"""The SUMO layer: everything that runs a simulation, in rooms.  :mod:`.kernel` is the only module that imports
+libsumo/traci.
 
-- :mod:`.kernel`       start, step, batched reads and writes of vehicles (libsumo or traci)
-- :mod:`.network`      netconvert, and the route coordinate of a ``.net.xml``
-- :mod:`.models`       vehicle types: the paper's law, or one of SUMO's car-following models
-- :mod:`.routes`       the platoon's route file (exact insertion)
-- :mod:`.prepare`      network, profiles, initial states and route file before SUMO starts
-- :mod:`.controller`   the one platoon controller (and the read-only one for SUMO's models)
-- :mod:`.leaders`      who each member follows: the member ahead, or a radar
-- :mod:`.limits`       v_d rebuilt when a lane limit changes (speed signs, ``setMaxSpeed``)
-- :mod:`.closure`      the whole platoon leaving a closed lane
-- :mod:`.permissions`  lane closures SUMO makes during a run (rerouters, ``lane.setDisallowed``)
-- :mod:`.speed_signs`  variable speed signs checked before SUMO starts
-- :mod:`.detectors`    SUMO's E1/E2 detectors: placement, outputs, the run folder's validation
-- :mod:`.hooks`        extension points of a run (detectors, emissions, your own)
-- :mod:`.command`      SUMO's command line
-- :mod:`.sumocfg`      the command line with a ``.sumocfg``, ``[sumo] options`` and SUMO's fcd-output
-- :mod:`.gui`          sumo-gui: its options, the display check, members coloured by the law's branch
-- :mod:`.run`          the run loop: start, step, finish, and the summary
-- :mod:`.plugin`       ``attach_platoon``, ``write_platoon_routes``: the controller in your own simulation
-- :mod:`.child`        one run in a child process (one libsumo per process)
-- :mod:`.equilibrium`  each SUMO model's own steady-state gap, measured
+- :mod:`.kernel`    start, step, batched reads and writes of vehicles (libsumo or traci)
+- :mod:`.prepare`   before SUMO starts: the network, the route file, vehicle types, speed signs, the demand,
+                    SUMO's command line
+- :mod:`.step`      one step of every controlled vehicle: the fleet, its drivers and their laws, the roads and
+                    what changes them, automated vehicles in traffic
+- :mod:`.run`       a scenario run: its loop, its supervision (phases, signals, status), its outputs and summary,
+                    run hooks, sumo-gui
+- :mod:`.readouts`  what SUMO and the run leave in a run folder, read back: the detectors, the folder's contents
+- :mod:`.process`   runs in processes of their own: a child run, SUMO in a supervised fork
+- :mod:`.plugin`    ``attach_platoon``, ``write_platoon_routes``: the fleet in your own simulation
 """

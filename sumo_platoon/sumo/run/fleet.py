@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from ...control.law import DECAY_LAWS, LINEAR, SATURATED
 from ...scenario import Scenario
-from ..models import SUMO_MODELS
-from ..prepare import Prepared, PreparedPlatoon
+from ..prepare.models import SUMO_MODELS
+from ..prepare.inputs import Prepared, PreparedPlatoon
 from ..step.fleet import Fleet, Platoon
 from ..step.setup import law_policy, make_platoon, make_road, model_policy
 from ..step.traffic import AutomationPolicy, RouteProfiles, Selection, Traffic

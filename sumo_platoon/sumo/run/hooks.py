@@ -7,7 +7,7 @@ adds one.  Nothing registers itself by being imported.
 """
 from __future__ import annotations
 
-from ..detectors import OUTPUT_PRECISION, place_detectors, validate_run, write_detector_files
+from ..readouts.detectors import OUTPUT_PRECISION, place_detectors, validate_run, write_detector_files
 from ..kernel import SumoKernel
 
 

@@ -15,9 +15,9 @@ from ...analysis.metrics import RunningStats
 from ...analysis.table import Table
 from ...analysis.theorem import observed
 from ...io.files import write_csv
-from ..command import portable_command
+from ..prepare.command import portable_command
 from ..kernel import count_warnings
-from ..prepare import Prepared
+from ..prepare.inputs import Prepared
 
 
 def build_summary(run, status: str, cause: str) -> dict:

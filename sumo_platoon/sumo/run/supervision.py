@@ -23,12 +23,12 @@ from ...io.interrupts import SignalNote, as_interrupted, signals_raise
 from ...io.progress import Progress
 from ...io.transaction import FolderTransaction
 from ...scenario import Scenario
-from ..command import merge_list_options, relocated_command, sumo_command
-from ..detectors import DetectorOutputError
-from ..isolate import run_isolated
+from ..prepare.command import merge_list_options, relocated_command, sumo_command
+from ..readouts.detectors import DetectorOutputError
+from ..process.isolate import run_isolated
 from ..kernel import SumoError, SumoKernel, messages_to_log_only
-from ..prepare import guarantees, prepare
-from ..sumocfg import scenario_arguments
+from ..prepare.inputs import guarantees, prepare
+from ..prepare.sumocfg import scenario_arguments
 from ..step.fleet import Fleet
 from .fleet import make_fleet
 from .gui import GuiOptions
@@ -75,7 +75,7 @@ class Run:
         self.phase = self.ended_in = "prepare"
         self.status, self.reason, self.cause = "running", "", ""
         self.failure: BaseException | None = None
-        self.on_phase = self.on_signal = None   # callbacks of a supervising process (sumo.isolate)
+        self.on_phase = self.on_signal = None   # callbacks of a supervising process (sumo.process.isolate)
         self.gui = GuiOptions() if gui is True else (gui or None)
         self.backend = "traci" if self.gui else backend
         self.hooks = default_hooks() if hooks is None else list(hooks)
@@ -360,7 +360,7 @@ def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: st
     ``out_dir`` as it was; a folder that cannot be written raises
     :class:`~sumo_platoon.io.transaction.RunFolderError`.  ``isolate`` runs
     SUMO in a forked process that this one supervises
-    (:mod:`sumo_platoon.sumo.isolate`: signals act in every phase; the
+    (:mod:`sumo_platoon.sumo.process.isolate`: signals act in every phase; the
     hooks' objects then run in that process).
     """
     folder = FolderTransaction(out_dir, force=force)

@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ...control.safety import cap_speeds, stopping_speed
-from ..network import RouteGeometry
+from ..prepare.network import RouteGeometry
 
 #: [m] bumper gap left at a stop before the lane's end, and the least gap accepted in the target lane
 MIN_GAP = 2.0

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...control.profile import ProfileError, SpeedProfile
-from ..network import RouteGeometry
+from ..prepare.network import RouteGeometry
 
 
 @dataclass

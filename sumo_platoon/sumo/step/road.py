@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from ...control.profile import BlendedProfile, ProfileError, SpeedProfile
 from ..kernel import SumoError
-from ..network import RouteGeometry
+from ..prepare.network import RouteGeometry
 
 
 class Road:

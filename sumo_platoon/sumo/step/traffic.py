@@ -37,7 +37,7 @@ from ...control.law import Feedback, generalized_feedback
 from ...control.profile import ProfileError, ProfileStack, SpeedProfile
 from ...control.safety import cap_speeds, stopping_speed
 from ..kernel import SumoError
-from ..network import NetworkError, route_stretches
+from ..prepare.network import NetworkError, route_stretches
 from .state import StepState
 
 

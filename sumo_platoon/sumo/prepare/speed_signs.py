@@ -106,7 +106,7 @@ def check_sign_profiles(signs: list[SpeedSign], platoons, ramp_length: float, be
     mistake in the scenario.  The platoons' limits are those at ``begin``
     (a step back to the lane's own limit, speed -1, is taken as back to them).
     """
-    from ..control.profile import ProfileError, SpeedProfile
+    from ...control.profile import ProfileError, SpeedProfile
 
     problems = []
     for pp in platoons:

@@ -3,7 +3,7 @@
 Comparisons (one run per model), sweeps (one run per case, locally or on a
 Dask worker) and the equilibrium measurement all run scenarios this way.
 :func:`run_child` writes a spec file, starts ``python -m
-sumo_platoon.sumo.child_entry SPEC`` and waits; the child runs the scenario
+sumo_platoon.sumo.process.child_entry SPEC`` and waits; the child runs the scenario
 into the spec's run folder and writes ``result.json`` beside the spec.
 
 A spec is a dict with:
@@ -35,8 +35,8 @@ import threading
 import time
 from pathlib import Path
 
-from ..io.files import signals_deferred, write_json
-from ..io.interrupts import SignalNote
+from ...io.files import signals_deferred, write_json
+from ...io.interrupts import SignalNote
 
 #: [s] how long an ended command waits for a child to write its interrupted run before killing it.
 GRACE_S = 15.0
@@ -100,11 +100,11 @@ def _signal_group(proc: subprocess.Popen, sig: int, group: bool) -> None:
         pass
 
 #: The module the child process runs.
-ENTRY = "sumo_platoon.sumo.child_entry"
+ENTRY = "sumo_platoon.sumo.process.child_entry"
 
 
 def _package_root() -> str:
-    return str(Path(__file__).resolve().parents[2])
+    return str(Path(__file__).resolve().parents[3])   # the folder sumo_platoon is in
 
 
 def result_path_of(spec_path: Path) -> Path:

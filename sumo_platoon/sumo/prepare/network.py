@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.files import signals_deferred
+from ...io.files import signals_deferred
 
 
 class NetworkError(ValueError):

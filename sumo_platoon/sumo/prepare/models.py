@@ -32,8 +32,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..control.safety import VTYPE_ACCEL_LIMIT
-from ..scenario.schema import PlatoonTable
+from ...control.safety import VTYPE_ACCEL_LIMIT
+from ...scenario.schema import PlatoonTable
 
 #: HBEFA 4.2 passenger car, petrol, Euro 4 (SUMO's default class since 1.23),
 #: set explicitly on every platoon vehicle so fuel and CO2 are comparable.

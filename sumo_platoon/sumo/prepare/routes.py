@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
-from ..io.files import write_text
+from ...io.files import write_text
 from .models import vtype_attributes
 
 

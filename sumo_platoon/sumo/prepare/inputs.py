@@ -11,15 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.options import ControlOptions
-from ..control.profile import ProfileError, SpeedProfile
-from ..control.theorem import Guarantees, assess
-from ..control.target import PlacementError, check_fits, initial_state
-from ..scenario import PlatoonTable, Scenario, ScenarioError
-from ..scenario.schema import MAX_SPEED
-from ..scenario.sumocfg import read_sumocfg
-from .step.lane_moves import check_can_stop, plan_moves
-from .kernel import SumoError
+from ...control.options import ControlOptions
+from ...control.profile import ProfileError, SpeedProfile
+from ...control.theorem import Guarantees, assess
+from ...control.target import PlacementError, check_fits, initial_state
+from ...scenario import PlatoonTable, Scenario, ScenarioError
+from ...scenario.schema import MAX_SPEED
+from ...scenario.sumocfg import read_sumocfg
+from ..step.lane_moves import check_can_stop, plan_moves
+from ..kernel import SumoError
 from .network import Network, NetworkError, RouteGeometry, build_network, route_geometry
 from .routes import write_routes
 from .speed_signs import check_additional, check_sign_profiles, limits_at, read_speed_signs, top_sign_speed
@@ -52,7 +52,7 @@ class Prepared:
     #: the first platoon, or (a scenario of automated traffic only) the [route] as a platoon that is not
     #: inserted: where the detectors go, v_d along the route, the theorem's figures
     reference: PreparedPlatoon | None = None
-    demand: object = None            # the route files' vTypes, flows and routes (sumo.demand.Demand), with [automation]
+    demand: object = None            # the route files' vTypes, flows and routes (sumo.prepare.demand.Demand), with [automation]
 
 
 def theorem_options(sc: Scenario, pp: PreparedPlatoon) -> ControlOptions:
@@ -146,7 +146,7 @@ def check_apart(platoons: list[PreparedPlatoon]) -> list[str]:
 def top_speed(platoons: list[PreparedPlatoon], signs) -> float:
     """[m/s] the highest speed the scenario asks of its platoons: initial speeds, lane limits, speed signs.
 
-    The vTypes' maxSpeed follows it (:func:`~sumo_platoon.sumo.models.vtype_max_speed`).
+    The vTypes' maxSpeed follows it (:func:`~sumo_platoon.sumo.prepare.models.vtype_max_speed`).
     """
     return max(max(float(np.max(pp.y0)), float(np.max(pp.geometry.speed_limit)), pp.profile.v_max,
                    top_sign_speed(signs, pp.geometry.lane_ids)) for pp in platoons)
@@ -173,7 +173,7 @@ def read_network(sc: Scenario, out_dir: Path) -> tuple[Path, Network]:
 
 def readable_signs(additional_files) -> list:
     """The variable speed signs of the additional files that can be read (the others are reported by
-    :func:`~sumo_platoon.sumo.speed_signs.check_additional`)."""
+    :func:`~sumo_platoon.sumo.prepare.speed_signs.check_additional`)."""
     signs = []
     for path in additional_files:
         try:
@@ -224,7 +224,7 @@ def reference_table(sc: Scenario, net: Network) -> PlatoonTable:
     ``[automation] time_headway``."""
     from dataclasses import replace
 
-    from ..scenario.schema import PlatoonTable as Table
+    from ...scenario.schema import PlatoonTable as Table
 
     auto = sc.automation
     return replace(Table(), id="route", vehicles=1, time_headway=auto.time_headway, leader_position=10.0, lane=0,
@@ -234,7 +234,7 @@ def reference_table(sc: Scenario, net: Network) -> PlatoonTable:
 def check_demand(sc: Scenario, net: Network):
     """The route files' demand, with ``[automation]``'s vTypes and flows in it and a v_d on each route it names."""
     from .demand import automated_routes, check_automation, read_demand
-    from .step.traffic import RouteProfiles
+    from ..step.traffic import RouteProfiles
 
     try:
         demand = read_demand(sc.traffic.routes)

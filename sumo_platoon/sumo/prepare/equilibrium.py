@@ -8,7 +8,7 @@ behind a vehicle driving at v.  The paper's law keeps its start.
 
 The gap is measured, not derived: SUMO's implementations add step-length
 terms and limits to the textbook formulas, and Plexe's CC has its own law.
-:func:`measure_gap` runs, in a child process (:mod:`~sumo_platoon.sumo.child`), the
+:func:`measure_gap` runs, in a child process (:mod:`~sumo_platoon.sumo.process.child`), the
 model on a straight one-lane road whose limit is v (the desired speed of
 both vehicles is then v): two vehicles of the platoon's type and T, both at
 v, the follower ``minGap + T*v`` behind the leader's rear (Krauss's
@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.target import perturb
-from ..io.files import write_json
-from ..io.trajectories import read_trajectories
-from ..scenario import PlatoonTable
-from .child import run_child
+from ...control.target import perturb
+from ...io.files import write_json
+from ...io.trajectories import read_trajectories
+from ...scenario import PlatoonTable
+from ..process.child import run_child
 from .models import SUMO_MODELS
 
 #: Seconds the two-vehicle measurement runs; the gap at its end is used [s].

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..analysis.validation import TRAFFIC_COLUMNS, VALIDATION_COLUMNS
-from ..io.trajectories import OPTIONAL_COLUMNS, TRAJECTORY_COLUMNS
+from ...analysis.validation import TRAFFIC_COLUMNS, VALIDATION_COLUMNS
+from ...io.trajectories import OPTIONAL_COLUMNS, TRAJECTORY_COLUMNS
 
 
 @dataclass(frozen=True)

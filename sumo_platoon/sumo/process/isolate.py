@@ -33,8 +33,8 @@ import sys
 import time
 import traceback
 
-from ..io.files import OutputError, write_json
-from ..io.interrupts import Interrupted, SignalNote
+from ...io.files import OutputError, write_json
+from ...io.interrupts import Interrupted, SignalNote
 
 #: [s] how long the parent waits for the child to answer a signal before killing it.
 GRACE_S = 5.0

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..io.files import write_text
-from ..scenario.sumocfg import SumoConfig, read_sumocfg
+from ...io.files import write_text
+from ...scenario.sumocfg import SumoConfig, read_sumocfg
 
 #: The additional file that stands for "none" when a scenario leaves out a config's additional files
 #: (SUMO refuses an empty ``--additional-files``).

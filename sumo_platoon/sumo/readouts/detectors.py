@@ -31,13 +31,13 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..analysis.table import Table
-from ..analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
-from ..control.profile import SpeedProfile
-from ..io.files import write_csv, write_json, write_text
-from ..scenario import DetectorsTable, PlatoonTable, Scenario, ScenarioError, scenario_from_dict
-from ..scenario.schema import SUMO_TIME_STEP
-from .network import RouteGeometry
+from ...analysis.table import Table
+from ...analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
+from ...control.profile import SpeedProfile
+from ...io.files import write_csv, write_json, write_text
+from ...scenario import DetectorsTable, PlatoonTable, Scenario, ScenarioError, scenario_from_dict
+from ...scenario.schema import SUMO_TIME_STEP
+from ..prepare.network import RouteGeometry
 
 #: Files of a run folder written or read by this module.
 ADDITIONAL_FILE = "detectors.add.xml"
@@ -446,7 +446,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
 def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: dict, summary: dict | None = None):
     """The check of a run of automated traffic (:func:`~sumo_platoon.analysis.validation.validate_traffic`):
     each loop's passages inside platoons against 1/T, the rest not applicable."""
-    from ..analysis.validation import traffic_summary_entries, validate_traffic
+    from ...analysis.validation import traffic_summary_entries, validate_traffic
 
     reference = layout["reference"]
     intervals, passages = write_detector_tables(run_dir, detectors, float(reference["vehicle_length"]))
@@ -462,7 +462,7 @@ def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: d
 def passages_inside_platoons(run_dir: Path, passages: Table) -> np.ndarray:
     """For each loop passage: the vehicle crossed right behind the member it follows in its platoon (from the
     trajectories' ``platoon`` and ``index`` columns at the passage; False where they were not logged)."""
-    from ..io.trajectories import read_trajectories
+    from ...io.trajectories import read_trajectories
 
     passages = Table.of(passages)
     n = len(passages)

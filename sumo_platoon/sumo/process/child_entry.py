@@ -1,4 +1,4 @@
-"""The child side of :mod:`sumo_platoon.sumo.child`: ``python -m sumo_platoon.sumo.child_entry SPEC``."""
+"""The child side of :mod:`sumo_platoon.sumo.process.child`: ``python -m sumo_platoon.sumo.process.child_entry SPEC``."""
 from __future__ import annotations
 
 import json
@@ -6,17 +6,17 @@ import sys
 import traceback
 from pathlib import Path
 
-from ..io.files import write_json
-from ..io.interrupts import as_interrupted, file_size_limit_as_error, signals_raise
-from ..io.transaction import RunFolderError
-from ..scenario import ScenarioError, load_scenario, validate
+from ...io.files import write_json
+from ...io.interrupts import as_interrupted, file_size_limit_as_error, signals_raise
+from ...io.transaction import RunFolderError
+from ...scenario import ScenarioError, load_scenario, validate
 from .child import result_path_of
-from .run.hooks import default_hooks, hooks_by_name
-from .run import run_scenario, run_succeeded
+from ..run.hooks import default_hooks, hooks_by_name
+from ..run import run_scenario, run_succeeded
 
 
 def run_spec(spec: dict) -> tuple[int, dict]:
-    """Run one spec; its exit status and result (see :mod:`sumo_platoon.sumo.child`)."""
+    """Run one spec; its exit status and result (see :mod:`sumo_platoon.sumo.process.child`)."""
     try:
         with signals_raise():   # a signal before the run starts still gives a result
             if spec.get("scenario_data") is not None:

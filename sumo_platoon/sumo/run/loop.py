@@ -121,13 +121,21 @@ class Loop:
         return self.kernel.time() < self.end - 0.5 * self.dt
 
     def step(self) -> bool:
-        """One step of every platoon and of SUMO; False when the run must stop (empty, a collision that stops it)."""
-        kernel = self.kernel
+        """One step of every platoon and of SUMO; False when the run must stop (empty, a collision that stops it).
+
+        Three public stages, in order: the fleet's step, :meth:`record` and :meth:`advance` (a benchmark
+        times them one by one).
+        """
         st = self.fleet.step()   # members, read, road, law, actuator, caps, apply
         if st is None and self.traffic is None:
             return False
         if st is not None:
             self.record(st)
+        return self.advance(st)
+
+    def advance(self, st) -> bool:
+        """SUMO's step, then the hooks, the collisions and the progress bar; False when a collision stops the run."""
+        kernel = self.kernel
         kernel.step()
         self.steps += 1
         if self.stepping and st is not None:

@@ -66,27 +66,28 @@ def out_folder(value: str, option: str = "--out") -> Path:
     return Path(value)
 
 
-def format_summary(summary: dict) -> str:
-    """A short human-readable table of a run's summary."""
+def format_summary(summary) -> str:
+    """A short human-readable table of a run's :class:`~sumo_platoon.io.summary.Summary`."""
+    last = summary.last_vehicle or {}
     rows = [
-        ("status", summary.get("status")),
-        ("law", law_text(summary.get("law"))),
-        ("vehicles", summary.get("vehicles")),
-        ("steps", summary.get("steps")),
-        ("simulated time [s]", f"{summary.get('time_end', 0):.1f}"),
-        ("collisions (pairs of vehicles)", f"{summary.get('collisions')} "
-                                           f"({summary.get('platoon_collisions', '-')} with a platoon vehicle)"),
-        ("follower headway min [s]", _f(summary.get("headway_min"), 4)),
-        ("follower headway max [s]", _f(summary.get("headway_max"), 4)),
-        ("max |v - v_d| [m/s]", _f(summary.get("max_speed_error"), 4)),
-        ("last vehicle max |v - v_d| [m/s]", _f(summary.get("last_vehicle", {}).get("max_speed_error"), 4)),
-        ("last vehicle final headway [s]", _f(summary.get("last_vehicle", {}).get("headway_final"), 4)),
-        ("max |u| [m/s^2]", _f(summary.get("max_abs_accel"), 3)),
-        ("min gap [m]", _f(summary.get("min_gap"), 3)),
-        ("SUMO warnings (sumo.log)", summary.get("sumo_warnings")),
-        ("wall time [s]", _f(summary.get("wall_seconds"), 1)),
+        ("status", summary.status),
+        ("law", law_text(summary.law)),
+        ("vehicles", summary.vehicles),
+        ("steps", summary.steps),
+        ("simulated time [s]", f"{summary.time_end or 0:.1f}"),
+        ("collisions (pairs of vehicles)", f"{summary.collisions} "
+                                           f"({_or(summary.platoon_collisions)} with a platoon vehicle)"),
+        ("follower headway min [s]", _f(summary.headway_min, 4)),
+        ("follower headway max [s]", _f(summary.headway_max, 4)),
+        ("max |v - v_d| [m/s]", _f(summary.max_speed_error, 4)),
+        ("last vehicle max |v - v_d| [m/s]", _f(last.get("max_speed_error"), 4)),
+        ("last vehicle final headway [s]", _f(last.get("headway_final"), 4)),
+        ("max |u| [m/s^2]", _f(summary.max_abs_accel, 3)),
+        ("min gap [m]", _f(summary.min_gap, 3)),
+        ("SUMO warnings (sumo.log)", summary.sumo_warnings),
+        ("wall time [s]", _f(summary.wall_seconds, 1)),
     ]
-    auto = summary.get("automation")
+    auto = summary.automation
     if auto:
         at = [name for name, _ in rows].index("vehicles")
         rows[at:at + 1] = [("automated vehicles (humans)", f"{auto['vehicles']} ({auto['human_vehicles']})")]
@@ -97,12 +98,16 @@ def format_summary(summary: dict) -> str:
                  ("hardest braking [m/s^2]", _f(auto["hardest_braking"], 2))]
     width = max(len(r[0]) for r in rows)
     lines = [f"  {name:<{width}}  {value}" for name, value in rows]
-    if summary.get("cause"):
-        lines.append(f"  cause: {summary['cause']}")
-    until = summary.get("metrics_until")
+    if summary.cause:
+        lines.append(f"  cause: {summary.cause}")
+    until = summary.metrics_until
     if until:
         lines.append(f"  figures above: up to t = {until['time']:.2f} s ({until['reason']})")
     return "\n".join(lines)
+
+
+def _or(v, none: str = "-"):
+    return none if v is None else v
 
 
 def law_text(name: str | None) -> str:
@@ -151,7 +156,7 @@ def cmd_run(args) -> int:
         _print_validation(out)
     if not run_succeeded(summary):
         return EXIT_FAILED
-    return _verdict_status(summary.get("validation"), args.strict)
+    return _verdict_status(summary.validation, args.strict)
 
 
 def _verdict_status(entries: dict | None, strict: bool) -> int:
@@ -217,14 +222,13 @@ def cmd_check(args) -> int:
         g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:
-        try:
-            observed = summary["theorem"]["observed"]
-        except (KeyError, TypeError):
-            why = (f"the run ended ({summary.get('reason')}) before it had any" if summary.get("status") != "completed"
-                   else "written by an older version")
+        observed = (summary.theorem or {}).get("observed")
+        if observed is None:
+            why = (f"the run ended ({summary.reason}) before it had any" if summary.status != "completed"
+                   else "it had none")
             raise ScenarioError([f"{Path(args.run) / 'summary.json'}: has no 'theorem' with the run's figures: "
-                                 f"{why}"]) from None
-        entries = summary.get("validation")
+                                 f"{why}"])
+        entries = summary.validation
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
     if args.run and (Path(args.run) / "validation.csv").is_file():
@@ -278,16 +282,17 @@ def read_run_json(path: Path) -> dict:
 
 
 def cmd_validate(args) -> int:
-    from .io.files import write_json
+    from .io.summary import write_summary
     from .io.transaction import FolderLock, target_path
     from .scenario import ScenarioError
     from .sumo.readouts.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
     older = "not a run folder of this version"
-    _checked(run_dir, needs={"scenario.json": older, "profile.csv": older,
-                             LAYOUT_FILE: "the run had no detectors: run it with [detectors] enabled = true"},
-             writes="detectors.csv, passages.csv, validation.csv and summary.json")
+    checked = _checked(run_dir, needs={"scenario.json": older, "profile.csv": older,
+                                       LAYOUT_FILE: "the run had no detectors: run it with [detectors] enabled = "
+                                                    "true"},
+                       writes="detectors.csv, passages.csv, validation.csv and summary.json")
     if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
         raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
                              "profile_changes.csv (written since the check follows v_d in time): re-run "
@@ -295,7 +300,7 @@ def cmd_validate(args) -> int:
     lock = FolderLock(target_path(run_dir))   # no run may replace the folder while its files are rewritten
     lock.acquire()
     try:
-        summary = read_run_json(run_dir / "summary.json")
+        summary = checked.summary
         for name in ("scenario.json", LAYOUT_FILE):
             read_run_json(run_dir / name)
         try:
@@ -303,8 +308,8 @@ def cmd_validate(args) -> int:
         except (KeyError, TypeError, AttributeError) as exc:
             raise ScenarioError([f"{run_dir}: scenario.json or {LAYOUT_FILE} does not have this version's "
                                  f"layout ({type(exc).__name__}: {exc}): not a run folder of this version"]) from None
-        summary["validation"] = entries
-        write_json(run_dir / "summary.json", summary)
+        summary.validation = entries
+        write_summary(run_dir / "summary.json", summary)
     finally:
         lock.release()
     _print_validation(run_dir)
@@ -364,8 +369,8 @@ def _plot_options(args, checked) -> tuple:
                              "(a compare folder's figures go into each model's folder)")
     if args.vehicles:
         summary = checked.summary
-        most = max([int(p.get("vehicles") or 0) for p in (summary.get("platoons") or {}).values()]
-                   or [int(summary.get("vehicles") or 0)])
+        most = max([int(p.get("vehicles") or 0) for p in (summary.platoons or {}).values()]
+                   or [int(summary.vehicles or 0)])
         wrong = [v for v in args.vehicles if not 1 <= v <= most]
         if wrong:
             raise RunFolderError(f"--vehicles {','.join(map(str, wrong))}: {checked.path} has vehicles 1 to {most}")

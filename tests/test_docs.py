@@ -121,7 +121,9 @@ def test_summary_entries_are_the_declared_ones(short_run):
     assert unconditional <= set(summary), f"declared but not written: {sorted(unconditional - set(summary))}"
     for name, entries in SUMMARY.items():
         if isinstance(entries, dict) and name in summary:
-            assert set(summary[name]) == set(entries), f"summary.json {name}: {set(summary[name]) ^ set(entries)}"
+            assert set(summary[name]) <= set(entries), f"summary.json {name}: {set(summary[name]) - set(entries)}"
+            always = {k for k, doc in entries.items() if not doc.startswith("with [")}   # "with [automation]: ..."
+            assert always <= set(summary[name]), f"summary.json {name} lacks {always - set(summary[name])}"
 
 
 # --- the worked examples --------------------------------------------------------------------------------

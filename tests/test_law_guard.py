@@ -19,7 +19,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SHORT
 from processes import ROOT, kill_tree, one_run, running_phase, start, wait_until
 from sumo_platoon.cli import main
 from sumo_platoon.control.law import Feedback, switched_feedback

@@ -88,7 +88,6 @@ def update_links(link, leader_row, has_leader, gap, parts, *, join_distance: flo
         The links of this step, and what changed.
     """
     link = np.asarray(link, dtype=np.int64)
-    n = link.size
     ev = LinkEvents([], [], [], [])
     with np.errstate(invalid="ignore"):
         near_split = gap <= split_distance

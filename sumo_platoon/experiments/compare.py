@@ -24,7 +24,8 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import comparison as cm
-from ..io.files import write_csv, write_json, write_text
+from ..io.summary import Summary, read_summary, write_summary
+from ..io.files import write_csv, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.transaction import FolderTransaction
 from ..io.trajectories import read_trajectories
@@ -102,12 +103,10 @@ def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None 
 
 def rows_of_run(model: str, run_dir: Path, missing: str) -> list[dict]:
     """The comparison rows of a model's run folder (``missing``: the cause when there is none)."""
-    import json
-
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
         return [failed_row(model, missing)]
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    summary = read_summary(summary_path)
     try:
         return model_rows(model, run_dir, summary)
     except Exception as exc:  # a run that wrote nothing usable still gets a row
@@ -141,7 +140,7 @@ def emission_totals(tripinfo: Path, prefix: str = "") -> dict:
     return {"fuel_mg": fuel, "co2_mg": co2, "distance_m": dist, "trips": n}
 
 
-def model_rows(model: str, run_dir: Path, summary: dict) -> list[dict]:
+def model_rows(model: str, run_dir: Path, summary: Summary) -> list[dict]:
     """Every comparison metric of one finished run folder, one row per platoon."""
     sc = run_scenario_of(run_dir)
     traj = read_trajectories(run_dir)
@@ -180,7 +179,7 @@ def _platoon_table(table: pd.DataFrame | None, platoon: str):
     return table[table["platoon"] == platoon]
 
 
-def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detectors, emissions,
+def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: Summary, detectors, emissions,
                 string_ratio: bool) -> dict:
     """The comparison metrics of one platoon's trajectories."""
     zone_start, zone_end, zone_limit = cm.zone_from_profile(*knots)
@@ -194,7 +193,7 @@ def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detect
         fuel = cm.per_vehicle_km(emissions["fuel_mg"], emissions["distance_m"])
         co2 = cm.per_vehicle_km(emissions["co2_mg"], emissions["distance_m"])
     return {
-        "model": model, "platoon": pl.id, "status": summary.get("status"), "collisions": summary.get("collisions"),
+        "model": model, "platoon": pl.id, "status": summary.status, "collisions": summary.collisions,
         "headway_min_s": h_min, "headway_max_s": h_max, "ttc_min_s": cm.min_time_to_collision(traj),
         "speed_error_rms_mps": rms, "speed_error_max_mps": e_max,
         "zone_entry_overspeed_mps": cm.worst_entry_overspeed(traj, zone_start, zone_limit),
@@ -203,7 +202,7 @@ def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detect
         "zone_travel_time_std_s": float(tt.std(ddof=0)) if len(tt) else math.nan,
         "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / pl.time_headway,
         "string_stability_ratio": cm.string_stability_ratio(traj) if string_ratio else math.nan,
-        "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.get("cause") or "",
+        "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.cause or "",
     }
 
 
@@ -350,8 +349,8 @@ def interrupted_run_folder(run_dir: Path, model: str, stop) -> dict:
     same, as every model that started); its comparison row."""
     cause = f"{stop.describe()} before the model's run began"
     Path(run_dir).mkdir(parents=True, exist_ok=True)
-    write_json(Path(run_dir) / "summary.json", {"status": "interrupted", "reason": stop.reason, "phase": "prepare",
-                                                "cause": cause, "steps": 0})
+    write_summary(Path(run_dir) / "summary.json", Summary(status="interrupted", reason=stop.reason, phase="prepare",
+                                                          cause=cause, steps=0))
     return failed_row(model, cause, "interrupted")
 
 

@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..io.summary import SummaryError, read_summary
 from ..io.files import parquet_available, write_csv, write_json, write_parquet
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
@@ -240,14 +241,14 @@ def run_case(spec: dict, children: ChildProcesses | None = None) -> dict:
         result = run_child(spec, spec_path, children)
     except InterruptedError as exc:   # the sweep was stopping when this case came to start
         result = {"status": "interrupted", "reason": "not_run", "error": f"not run: {exc}"}
-    summary = {}
+    summary = None
     if result.get("reason") not in ("scenario_error", "crashed") or (out / "summary.json").is_file():
         try:
-            summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            summary = {}
-    if summary:
-        record = _record(spec, summary, "" if finished(summary) else summary.get("cause", summary["status"]))
+            summary = read_summary(out / "summary.json")
+        except SummaryError:
+            summary = None
+    if summary is not None and summary.status:
+        record = _record(spec, summary, "" if finished(summary) else (summary.cause or summary.status))
     else:
         record = _record(spec, {"status": result.get("status", "failed"), "reason": result.get("reason", "error")},
                          result.get("error") or "the case wrote no summary.json")

@@ -13,6 +13,8 @@ import json
 import os
 from pathlib import Path
 
+from .summary import Summary, SummaryError, read_summary
+
 #: The files of a run folder read back by the report and the figures (README, "The run folder").
 SUMMARY, SCENARIO, PROFILE = "summary.json", "scenario.json", "profile.csv"
 VALIDATION, INTERVALS, LAYOUT = "validation.csv", "detectors.csv", "detectors.json"
@@ -74,7 +76,7 @@ class FolderProblem(Exception):
 class Checked:
     """A folder :func:`check_folder` accepted: its kind, its summary (a run folder) and notes worth a line."""
 
-    def __init__(self, path: Path, kind: str, summary: dict | None, notes: list[str]):
+    def __init__(self, path: Path, kind: str, summary: Summary | None, notes: list[str]):
         self.path, self.kind, self.summary, self.notes = path, kind, summary, notes
 
 
@@ -150,27 +152,23 @@ def _not_locked(folder: Path) -> None:
         raise FolderProblem(f"{folder}: a run (pid {holder}) is writing this folder; wait for it to end")
 
 
-def _summary(folder: Path) -> dict:
+def _summary(folder: Path) -> Summary:
     try:
-        summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise FolderProblem(f"{folder / SUMMARY}: not readable as JSON ({exc}): not a run folder of this version") \
-            from None
-    if not isinstance(summary, dict):
-        raise FolderProblem(f"{folder / SUMMARY}: not a JSON object: not a run folder of this version")
-    return summary
+        return read_summary(folder / SUMMARY)
+    except SummaryError as exc:
+        raise FolderProblem(str(exc)) from None
 
 
-def _status_notes(folder: Path, summary: dict) -> list[str]:
+def _status_notes(folder: Path, summary: Summary) -> list[str]:
     """Refuse a run still going or of an older version; the note for one that did not complete."""
-    status = summary.get("status")
+    status = summary.status
     if status == "running":
-        raise FolderProblem(f"{folder}: its {SUMMARY} says \"running\" (phase {summary.get('phase', '?')}) and no "
+        raise FolderProblem(f"{folder}: its {SUMMARY} says \"running\" (phase {summary.phase or '?'}) and no "
                             "process is writing it: a run killed hard left it; run the scenario again")
     if status in OLD_STATUSES or status not in STATUSES:
         raise FolderProblem(f"{folder}: its {SUMMARY} is from an older version (status {status!r}, sumo-platoon "
                             "0.2.0 or before): run the scenario again with this version")
     if status != "completed":
         how = "was interrupted" if status == "interrupted" else "failed"
-        return [f"{folder}: the run {how} ({summary.get('reason') or '?'}): {summary.get('cause') or '?'}"]
+        return [f"{folder}: the run {how} ({summary.reason or '?'}): {summary.cause or '?'}"]
     return []

@@ -363,12 +363,11 @@ def verify_trajectory_file(path: Path) -> None:
 
 
 def _recorded_digest(path: Path) -> str | None:
-    import json
+    from .summary import SummaryError, read_summary
 
     try:
-        summary = json.loads((path.parent / SUMMARY).read_text(encoding="utf-8"))
-        digest = summary.get("trajectory_sha256", {}).get(path.name)
-    except (OSError, ValueError, AttributeError):
+        digest = (read_summary(path.parent / SUMMARY).trajectory_sha256 or {}).get(path.name)
+    except (SummaryError, AttributeError):
         return None
     return digest if isinstance(digest, str) else None
 

@@ -14,6 +14,7 @@ from ..analysis import passage, verdicts
 from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, step_tolerance
 from ..control.profile import SpeedProfile
 from ..io import run_folder as rf
+from ..io.summary import read_summary
 from ..io.trajectories import read_trajectories
 
 #: Trajectory columns the figures and the check of Lemma 1 use.
@@ -29,7 +30,8 @@ class RunFolder:
 
     def __init__(self, run_dir):
         self.dir = Path(run_dir)
-        self.summary = rf.read_json(self.dir, rf.SUMMARY)
+        self.summary = read_summary(self.dir / rf.SUMMARY) if rf.has(self.dir, rf.SUMMARY) else \
+            rf.read_json(self.dir, rf.SUMMARY)   # the reader's line, or MissingRunFile
         self.scenario = rf.read_json(self.dir, rf.SCENARIO) if rf.has(self.dir, rf.SCENARIO) else {}
         self.profile = None
         if rf.has(self.dir, rf.PROFILE):

@@ -27,8 +27,8 @@ def run_spec(spec: dict) -> tuple[int, dict]:
         summary = run_scenario(sc, Path(spec["out_dir"]), progress=False, hooks=hooks,
                                force=bool(spec.get("force")), isolate=True)
         code = 0 if run_succeeded(summary) else 1
-        return code, {"status": summary["status"], "reason": summary.get("reason", ""), "exit": code,
-                      "error": summary.get("cause") or ""}
+        return code, {"status": summary.status, "reason": summary.reason or "", "exit": code,
+                      "error": summary.cause or ""}
     except ScenarioError as exc:
         return 2, {"status": "failed", "reason": "scenario_error", "exit": 2, "error": "; ".join(exc.problems)}
     except RunFolderError as exc:

@@ -25,7 +25,6 @@ it on.  Off Linux the run goes on in this process.
 """
 from __future__ import annotations
 
-import json
 import os
 import select
 import signal
@@ -33,7 +32,8 @@ import sys
 import time
 import traceback
 
-from ...io.files import OutputError, write_json
+from ...io.files import OutputError
+from ...io.summary import Summary, SummaryError, read_summary, write_summary
 from ...io.interrupts import Interrupted, SignalNote
 
 #: [s] how long the parent waits for the child to answer a signal before killing it.
@@ -207,13 +207,13 @@ class Supervisor:
                 self.killed = True
                 return os.waitpid(self.pid, 0)[1]
 
-    def _summary(self, status: int, note: SignalNote) -> dict:
+    def _summary(self, status: int, note: SignalNote) -> Summary:
         path = self.run.out_dir / "summary.json"
         try:
-            summary = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            summary = {}
-        if summary.get("status") in ("completed", "failed", "interrupted"):
+            summary = read_summary(path)
+        except SummaryError:
+            summary = Summary()
+        if summary.status in ("completed", "failed", "interrupted"):
             return summary
         run = self.run
         run.phase = self.phase if self.phase in ("insertion", "loop", "outputs") else "insertion"
@@ -228,7 +228,7 @@ class Supervisor:
             run.end_as("failed", "crashed", f"the run's process {_death(status)} during {run.phase_text()}"
                        + run.sumo_reasons(""))
         summary = run.ending_summary(steps=None)   # how far the child got is not known here
-        write_json(path, summary)
+        write_summary(path, summary)
         return summary
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from ...analysis.validation import TRAFFIC_COLUMNS, VALIDATION_COLUMNS
 from ...io.trajectories import OPTIONAL_COLUMNS, TRAJECTORY_COLUMNS
+from ...io.summary import conditional, declared
 
 
 @dataclass(frozen=True)
@@ -130,100 +131,7 @@ CONDITIONAL_COLUMNS: dict[tuple[str, str], str] = {
 for _name, (_meaning, _when) in OPTIONAL_COLUMNS.items():
     COLUMNS["trajectories"][_name] = _meaning
 
-#: Entries of ``summary.json``: name -> meaning; a dict value is a nested object's entries.
-SUMMARY: dict[str, str | dict] = {
-    "status": "completed, running (a run still going, or killed hard), interrupted, collision, vehicle_lost, "
-              "sumo_error, plugin_error or error",
-    "cause": "why the run stopped early, in one line; empty when it completed",
-    "law": "what drove the platoon: paper (the paper's law), a [controller] law as module:function, or the name "
-           "of SUMO's car-following model",
-    "vehicles": "platoon vehicles", "steps": "SUMO steps run", "time_end": "steps * step length, s",
-    "time_reached": "SUMO's time when the run stopped, s", "step_length": "s",
-    "time_headway": "T of the first platoon, s",
-    "headway_min": "smallest follower time headway, s", "headway_max": "largest follower time headway, s",
-    "max_speed_error": "largest |v - v_d(x)| of any vehicle, m/s", "max_abs_accel": "largest |u| applied, m/s^2",
-    "min_gap": "smallest bumper-to-bumper gap, m",
-    "last_vehicle": {"index": "its index", "max_speed_error": "m/s", "headway_min": "s", "headway_max": "s",
-                     "headway_final": "s"},
-    "collisions": "distinct colliding pairs SUMO reported (any vehicles)",
-    "platoon_collisions": "of those, pairs with a platoon vehicle",
-    "collision_events": "the first 100 contacts: time, collider, victim, lane, position",
-    "faults": "the first 100 platoon vehicles lost before their route's end: time, vehicle",
-    "background_vehicles": "vehicles SUMO drove that were not in a platoon",
-    "profile_lipschitz": "M of v_d, 1/s", "profile_v_min": "inf v_d, m/s",
-    "sumo_version": "SUMO's version", "package_version": "sumo_platoon's version",
-    "sumo_warnings": "warnings in sumo.log",
-    "sumo_command": "the SUMO command, paths inside the run folder relative to it",
-    "trajectory_rows": "rows written to the trajectories",
-    "trajectory_sha256": "the SHA-256 of each trajectory file, by name: the commands that read it check it",
-    "loop_seconds": "wall time of the stepping loop, s", "step_seconds": "loop_seconds per step, s",
-    "loop_cpu_seconds": "CPU time of the stepping loop, s", "wall_seconds": "wall time of the whole run, s",
-    "theorem": {
-        "time_headway": "T, s", "lipschitz": "M, 1/s", "v_inf": "inf v_d, m/s", "v_sup": "sup v_d, m/s",
-        "distance": "distance of the initial state from the target curve",
-        "noncollision_bound": "the theorem's bound on that distance, T inf v_d / (max(2+T, 1+M)(1+T))",
-        "max_delta0": "max_i delta_i(t0), delta = max(|e1|, |e2|)",
-        "delta_bound": "the proof's sharper bound on max_delta0, T inf v_d / (1+T)",
-        "spacing_floor": "the smallest spacing (minus the policy's offset) Lemma 1 implies, m",
-        "control_bound": "the bound on |u| of eq. (18) and (20), m/s^2",
-        "spacing_offset": "vehicle length + s0 (standstill policy) or 0, m",
-        "contact_floor": "the spacing below which SUMO sees a contact, m",
-        "warnings": "guarantees that do not hold for this scenario",
-        "notes": "approximations that weaken them",
-        "observed": "the run's figures beside the bounds: max_abs_accel, control_bound, min_spacing, "
-                    "spacing_floor, collisions, max_delta, max_delta0, delta_grew",
-    },
-    "validation": {
-        "detectors": "rows checked",
-        "verdict": "fails if a detector fails; else not reached if none was judged; else predicted if one is; "
-                   "else holds (see verdicts.md)",
-        "passed": "the verdict is holds or predicted",
-        "failed": "the detectors whose verdict is fails", "predicted": "those whose verdict is predicted",
-        "not_reached": "those the platoon had not passed completely when the run ended",
-        "verdicts": "each detector's verdict",
-        "max_flow_target_error": "largest relative flow error against the target curve's prediction at a loop",
-        "max_flow_target_error_at": "that loop",
-        "max_density_target_error": "largest relative density error against the target curve's prediction",
-        "max_density_target_error_at": "that detector",
-        "max_flow_rel_error": "largest relative flow error against the paper's 1/T at a loop",
-        "max_flow_rel_error_at": "that loop",
-        "max_density_rel_error": "largest relative density error at an area detector",
-        "max_density_rel_error_at": "that detector",
-        "max_wardrop_rel_error": "largest relative error of q = k v at an area detector",
-        "max_wardrop_rel_error_at": "that detector",
-    },
-    "metrics_until": "after a platoon collision: the time and pair from which figures are frozen",
-    "platoons": "several platoons: the per-platoon figures",
-    "theorem_platoons": "several platoons: the theorem's figures of each",
-    "limit_changes": "the first 100 limit changes (as limit_changes.csv)",
-    "lane_moves": "every lane move: edge, lanes, time, leader position and speed, waits",
-    "equilibrium": "per platoon, the steady state a SUMO model started on (as equilibrium.json)",
-    "safety_capped_steps": "member-steps in which the radar's safety cap lowered the command",
-    "law_clipped_steps": "member-steps in which a user's law asked for more than the vehicle can do "
-                         "(bounded to the vType's accel and decel, or the [actuator] limits)",
-    "lane_closures": "SUMO's own closures of the platoon's lanes seen during the run (rerouters, setDisallowed)",
-    "automation": {
-        "vehicles": "vehicles the law drove", "human_vehicles": "departed vehicles left to SUMO's models",
-        "time_headway": "T inside platoons, s", "head_headway": "a head's time headway, s",
-        "max_size": "the size cap", "cut_ins": "splits because a vehicle not automated came in between",
-        "refused_joins": "joins the size cap refused", "joins": "joins", "splits": "splits",
-        "max_speed_over_limit": "largest speed above the limit of the lane driven, once at or below v_d, m/s",
-        "hardest_braking": "hardest braking applied, m/s^2",
-        "safety_capped_steps": "vehicle-steps the safety cap (min_gap, lane ends) lowered a command",
-        "catch_up_capped_steps": "vehicle-steps the catch-up cap (v_d + catch_up_speed) lowered a command",
-        "platoon_sizes": "platoon-seconds of each size of two or more",
-        "largest_platoon": "the largest platoon seen", "platoons_formed": "platoons of two or more",
-        "lifetime_median": "median time a platoon of two or more lived, s",
-    },
-}
-
-#: ``summary.json`` entries that only some runs write: name -> when.
-CONDITIONAL_SUMMARY: dict[str, str] = {
-    "validation": "[detectors] enabled = true", "metrics_until": "a platoon vehicle collided",
-    "platoons": "several platoons", "theorem_platoons": "several platoons",
-    "limit_changes": "a limit changed", "lane_moves": "a lane move", "equilibrium": "initial_state = equilibrium",
-    "safety_capped_steps": "leader = \"radar\" or safety_decel set",
-    "law_clipped_steps": "[controller] law asked for more than the vehicle can do",
-    "lane_closures": "SUMO closed a lane of the route during the run",
-    "automation": "[automation]",
-}
+#: Entries of ``summary.json``: name -> meaning (a dict value is a nested object's entries), and those only
+#: some runs write: name -> when.  Both come from the declarations of :class:`~sumo_platoon.io.summary.Summary`.
+SUMMARY: dict[str, str | dict] = declared()
+CONDITIONAL_SUMMARY: dict[str, str] = conditional()

@@ -35,6 +35,7 @@ from ...analysis.table import Table
 from ...analysis.validation import VALIDATION_COLUMNS, VdHistory, summary_entries, validate_detectors
 from ...control.profile import SpeedProfile
 from ...io.files import write_csv, write_json, write_text
+from ...io.summary import Summary, read_summary
 from ...scenario import DetectorsTable, PlatoonTable, Scenario, ScenarioError, scenario_from_dict
 from ...scenario.schema import SUMO_TIME_STEP
 from ..prepare.network import RouteGeometry
@@ -393,7 +394,7 @@ def run_scenario_of(run_dir: Path) -> Scenario:
     return scenario_from_dict(json.loads((Path(run_dir) / "scenario.json").read_text(encoding="utf-8")))
 
 
-def validate_run(run_dir: Path, summary: dict | None = None):
+def validate_run(run_dir: Path, summary: Summary | None = None):
     """Parse a run folder's detector outputs, check the steady state, write the tables.
 
     Writes ``detectors.csv``, ``passages.csv`` and ``validation.csv``; returns
@@ -405,7 +406,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     run_dir = Path(run_dir)
     sc = run_scenario_of(run_dir)
     if summary is None:
-        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+        summary = read_summary(run_dir / "summary.json")
     layout = json.loads((run_dir / LAYOUT_FILE).read_text(encoding="utf-8"))
     detectors = [Detector(**d) for d in layout["detectors"]]
     cfg = sc.detectors
@@ -415,8 +416,8 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     intervals, passages = write_detector_tables(run_dir, detectors, float(platoons[0]["vehicle_length"]))
     dt = float(sc.simulation.step_length)
     begin = float(sc.simulation.begin)
-    run_end = begin + float(summary.get("time_end", 0.0)) + dt
-    until = (summary.get("metrics_until") or {}).get("time")
+    run_end = begin + float(summary.time_end or 0.0) + dt
+    until = (summary.metrics_until or {}).get("time")
     if until is not None:   # after the first collision the readings mean nothing: the check stops there
         passages = passages.where(passages["enter"] <= until)
         intervals = intervals.where(intervals["end"] <= until + 1e-9)
@@ -443,7 +444,7 @@ def validate_run(run_dir: Path, summary: dict | None = None):
     return table, summary_entries(table)
 
 
-def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: dict, summary: dict | None = None):
+def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: dict, summary: Summary | None = None):
     """The check of a run of automated traffic (:func:`~sumo_platoon.analysis.validation.validate_traffic`):
     each loop's passages inside platoons against 1/T, the rest not applicable."""
     from ...analysis.validation import traffic_summary_entries, validate_traffic
@@ -452,7 +453,7 @@ def validate_traffic_run(run_dir: Path, sc: Scenario, detectors: list, layout: d
     intervals, passages = write_detector_tables(run_dir, detectors, float(reference["vehicle_length"]))
     inside = passages_inside_platoons(run_dir, passages)
     profile = SpeedProfile(np.asarray(reference["knots_x"]), np.asarray(reference["knots_v"]))
-    humans = ((summary or {}).get("automation") or {}).get("human_vehicles", 1)
+    humans = ((summary.automation if summary is not None else None) or {}).get("human_vehicles", 1)
     table = validate_traffic(detectors, passages, intervals, inside, float(sc.automation.time_headway),
                              lambda x: float(profile(x)), float(sc.detectors.flow_tolerance), mixed=humans > 0)
     write_csv(run_dir / "validation.csv", table)

@@ -46,7 +46,7 @@ class DetectorHook(RunHook):
 
     def after_run(self, p, summary: dict) -> None:
         if self.enabled:
-            summary["validation"] = validate_run(p.out_dir, summary)[1]
+            summary.validation = validate_run(p.out_dir, summary)[1]
 
 
 class EmissionsHook(RunHook):

@@ -15,12 +15,13 @@ from ...analysis.metrics import RunningStats
 from ...analysis.table import Table
 from ...analysis.theorem import observed
 from ...io.files import write_csv
+from ...io.summary import Summary
 from ..prepare.command import portable_command
 from ..kernel import count_warnings
 from ..prepare.inputs import Prepared
 
 
-def build_summary(run, status: str, cause: str) -> dict:
+def build_summary(run, status: str, cause: str) -> Summary:
     """The run's figures for ``summary.json``; writes ``vehicles.csv`` and the limit-change files."""
     p, loop = run.p, run.loop
     dt = float(run.scenario.simulation.step_length)
@@ -33,7 +34,7 @@ def build_summary(run, status: str, cause: str) -> dict:
                   for f, label in zip(frames, labels)]
     per_vehicle = Table.concat(frames)
     write_csv(p.out_dir / "vehicles.csv", per_vehicle)
-    summary = RunningStats.summary(per_vehicle) if len(per_vehicle) else {}
+    summary = Summary(**(RunningStats.summary(per_vehicle) if len(per_vehicle) else {}))
     members = {i for pp in p.platoons for i in pp.ids} | (traffic.ever if traffic is not None else set())
     first = p.reference
     pairs = {(c.collider, c.victim) for c in loop.collisions}
@@ -56,19 +57,19 @@ def build_summary(run, status: str, cause: str) -> dict:
         "loop_cpu_seconds": loop.cpu_loop,
     })
     if len(p.platoons) > 1:
-        summary["platoons"] = {pp.config.id: RunningStats.summary(f) | {
+        summary.platoons = {pp.config.id: RunningStats.summary(f) | {
             "vehicles": len(pp.ids), "time_headway": pp.config.time_headway} for f, pp in zip(frames, p.platoons)}
     if traffic is not None:
-        summary["automation"] = automation_figures(p.out_dir, traffic, frames[-1], loop, dt)
+        summary.automation = automation_figures(p.out_dir, traffic, frames[-1], loop, dt)
     if loop.until:
-        summary["metrics_until"] = {"time": loop.until["time"], "reason": loop.until["reason"],
+        summary.metrics_until = {"time": loop.until["time"], "reason": loop.until["reason"],
                                     "note": "per-vehicle figures, the theorem's observed figures and the detector "
                                             "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [pl.outcome() for pl in run.fleet.platoons])
     g = run.guarantees[0]
-    summary["theorem"] = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
+    summary.theorem = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:
-        summary["theorem_platoons"] = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
+        summary.theorem_platoons = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary
 
 
@@ -79,7 +80,7 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
         import pandas as pd
 
         write_csv(p.out_dir / "limit_changes.csv", pd.DataFrame([c.__dict__ for c in changes]))
-        summary["limit_changes"] = [c.__dict__ for c in changes[:100]]
+        summary.limit_changes = [c.__dict__ for c in changes[:100]]
         rebuilt = [{"platoon": pp.config.id, "time": t, "x": x, "v_desired": v}
                    for o, pp in zip(outcomes, p.platoons) for t, prof in o.profiles_rebuilt
                    for x, v in zip(prof.knots_x, prof.knots_v)]
@@ -88,18 +89,18 @@ def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
     moves = [m.record() | {"platoon": pp.config.id, "edge": pp.geometry.edges[m.edge_index]}
              for o, pp in zip(outcomes, p.platoons) for m in o.lane_moves]
     if moves:
-        summary["lane_moves"] = moves
+        summary.lane_moves = moves
     if any(pp.equilibrium for pp in p.platoons):
-        summary["equilibrium"] = {pp.config.id: pp.equilibrium for pp in p.platoons if pp.equilibrium}
+        summary.equilibrium = {pp.config.id: pp.equilibrium for pp in p.platoons if pp.equilibrium}
     capped = sum(o.capped_steps for o in outcomes)
     if capped:
-        summary["safety_capped_steps"] = capped
+        summary.safety_capped_steps = capped
     clipped = sum(o.law_clipped for o in outcomes)
     if clipped:
-        summary["law_clipped_steps"] = clipped
+        summary.law_clipped_steps = clipped
     closures = [c.__dict__ | {"platoon": pp.config.id} for o, pp in zip(outcomes, p.platoons) for c in o.closures]
     if closures:
-        summary["lane_closures"] = closures
+        summary.lane_closures = closures
 
 
 def automation_figures(out_dir, traffic, table, loop, dt: float) -> dict:

@@ -19,6 +19,7 @@ from pathlib import Path
 from ... import __version__
 from ...control.user_law import LawError
 from ...io.files import OutputError, write_csv, write_json, write_text
+from ...io.summary import Summary, write_summary
 from ...io.interrupts import SignalNote, as_interrupted, signals_raise
 from ...io.progress import Progress
 from ...io.transaction import FolderTransaction
@@ -90,7 +91,7 @@ class Run:
         self.log: TrajectoryLog | None = None
         self.loop: Loop | None = None
         self.sumo_version = "unknown"
-        self.summary: dict | None = None
+        self.summary: Summary | None = None
 
     # --- prepare -----------------------------------------------------------------------------------
     def start(self) -> None:
@@ -135,9 +136,9 @@ class Run:
         """
         self.phase = phase
         try:
-            write_json(self.out_dir / "summary.json", {"status": "running", "phase": phase, "detail": detail,
-                                                       "vehicles": sum(pl.vehicles for pl in self.scenario.platoons),
-                                                       "time_reached": 0.0})
+            write_summary(self.out_dir / "summary.json",
+                          Summary(status="running", phase=phase, detail=detail,
+                                  vehicles=sum(pl.vehicles for pl in self.scenario.platoons), time_reached=0.0))
         except OutputError:   # a full disk: the run finds out where it matters, and says so
             pass
         if self.on_phase is not None:
@@ -153,7 +154,7 @@ class Run:
         return PHASES.get(self.phase, self.phase)
 
     @staticmethod
-    def succeeded(summary: dict) -> bool:
+    def succeeded(summary: Summary) -> bool:
         """:func:`run_succeeded` (for the process that runs SUMO)."""
         return run_succeeded(summary)
 
@@ -180,7 +181,7 @@ class Run:
             self.end_as("failed", "output_error", str(exc))
         with SignalNote():
             self.summary = self.ending_summary()
-            write_json(self.out_dir / "summary.json", self.summary)
+            write_summary(self.out_dir / "summary.json", self.summary)
         return False
 
     def execute(self) -> None:
@@ -262,7 +263,7 @@ class Run:
             self.end_as("failed", "output_error", what)
         return self.finish(self.status, self.cause, note)
 
-    def ending_summary(self, steps: int | None = -1) -> dict:
+    def ending_summary(self, steps: int | None = -1) -> Summary:
         """The summary of a run that ended without its figures (in the preparation, or its process died;
         ``steps`` None: how far it got is not known here)."""
         if not (self.out_dir / "scenario.json").exists():
@@ -270,9 +271,9 @@ class Run:
         loop = self.loop
         if steps == -1:
             steps = loop.steps if loop is not None else 0
-        return {"status": self.status, "cause": self.cause, **self.end_fields(),
-                "vehicles": sum(pl.vehicles for pl in self.scenario.platoons), "steps": steps,
-                "time_reached": loop.time_reached if loop is not None else None, "package_version": __version__}
+        return Summary(status=self.status, cause=self.cause, **self.end_fields(),
+                       vehicles=sum(pl.vehicles for pl in self.scenario.platoons), steps=steps,
+                       time_reached=loop.time_reached if loop is not None else None, package_version=__version__)
 
     # --- the outputs -------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -310,7 +311,7 @@ class Run:
         if self.kernel.process is not None and self.kernel.process.poll() is None:
             self.kernel.process.terminate()
 
-    def finish(self, status: str, cause: str, note: SignalNote | None = None) -> dict:
+    def finish(self, status: str, cause: str, note: SignalNote | None = None) -> Summary:
         """Write vehicles.csv, the limit changes and summary.json; return the summary.
 
         With a signal noted in ``note`` the hooks' after-run work (the
@@ -324,7 +325,7 @@ class Run:
             summary = self.ending_summary()
         else:
             if self.keeps_window:   # SUMO ends its outputs when the window closes: nothing to read yet
-                summary["after_run"] = ("left out: sumo-gui stays open and SUMO ends its outputs when its window "
+                summary.after_run = ("left out: sumo-gui stays open and SUMO ends its outputs when its window "
                                         "closes; then sumo-platoon validate DIR checks the detectors")
             try:
                 if noted is None and self.reason != "output_error" and not self.keeps_window:   # readable files
@@ -336,14 +337,14 @@ class Run:
         if noted is not None:
             self.end_as("interrupted", noted.reason, f"{noted.describe()} during {PHASES['outputs']}")
         summary.update({"status": self.status, "cause": self.cause, **self.end_fields()})
-        summary["wall_seconds"] = wallclock.perf_counter() - self.t_wall
-        write_json(self.out_dir / "summary.json", summary)
+        summary.wall_seconds = wallclock.perf_counter() - self.t_wall
+        write_summary(self.out_dir / "summary.json", summary)
         return summary
 
 
 def run_scenario(sc: Scenario, out_dir: Path, progress: bool = True, backend: str = "libsumo",
-                 gui=False, hooks=None, *, force: bool = False, isolate: bool = False) -> dict:
-    """Run a checked scenario; write the run folder; return the summary dict.
+                 gui=False, hooks=None, *, force: bool = False, isolate: bool = False) -> Summary:
+    """Run a checked scenario; write the run folder; return its :class:`~sumo_platoon.io.summary.Summary`.
 
     ``gui`` (True or a :class:`~sumo_platoon.sumo.run.gui.GuiOptions`) runs sumo-gui through traci;
     with ``keep`` the call returns once the window is closed.  ``hooks`` are
@@ -393,10 +394,9 @@ def _move_into_place(folder: FolderTransaction, run: Run) -> None:
     run.out_dir = folder.target
 
 
-def run_succeeded(summary: dict) -> bool:
+def run_succeeded(summary: Summary) -> bool:
     """A run succeeded if it completed with no platoon collision and no fault."""
-    return (summary.get("status") == "completed" and not summary.get("platoon_collisions", summary.get("collisions"))
-            and not summary.get("faults"))
+    return summary.status == "completed" and not summary.platoon_collisions and not summary.faults
 
 
 def _raise_noted(note: SignalNote) -> None:

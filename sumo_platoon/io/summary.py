@@ -225,6 +225,6 @@ def read_summary(path: Path) -> Summary:
         raise SummaryError(f"{path}: not a JSON object: not a run folder of this version")
     version = data.get("package_version")
     if version is not None and version_of(version)[:2] < FIRST_VERSION:
-        raise SummaryError(f"{path}: written by sumo_platoon {version}, an older version: run the scenario again "
+        raise SummaryError(f"{path}: is from an older version (sumo_platoon {version}): run the scenario again "
                            "with this one")
     return Summary.from_dict(data)

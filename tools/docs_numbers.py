@@ -464,8 +464,9 @@ def part_report(ctx: Ctx) -> None:
 
 
 def part_architecture(ctx: Ctx) -> None:
-    """The architecture figure."""
+    """The architecture figure, and the code's size before and after issue 21's stepper."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
+    ctx.sh("tools/code_size.py", "--markdown", GENERATED / "code-size.md")
 
 
 #: name -> (function, the generated files it writes).
@@ -485,7 +486,7 @@ PARTS = {
     "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "bench": (part_bench, ["bench.md"]),
-    "architecture": (part_architecture, ["img/architecture.svg"]),
+    "architecture": (part_architecture, ["img/architecture.svg", "code-size.md"]),
 }
 
 

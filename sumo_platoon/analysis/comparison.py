@@ -87,7 +87,7 @@ def zone_from_profile(knots_x, knots_v) -> tuple[float, float, float]:
     """The work zone as (start [m], end [m], limit [m/s]): where v_d is at its minimum.
 
     A drop's ramp ends where the lower limit begins and a rise starts where it
-    ends (see :mod:`sumo_platoon.profile`), so the lowest plateau of v_d is
+    ends (see :mod:`sumo_platoon.control.profile`), so the lowest plateau of v_d is
     exactly the zone's extent.  Only the first lowest plateau is returned.
     """
     kx = np.asarray(knots_x, dtype=float)

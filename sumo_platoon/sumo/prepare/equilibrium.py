@@ -1,7 +1,7 @@
 """Each SUMO model's own steady-state gap, measured with a two-vehicle SUMO run.
 
 ``[controller] initial_state = "equilibrium"`` starts a platoon driven by one
-of SUMO's car-following models (:mod:`sumo_platoon.models`) on that model's
+of SUMO's car-following models (:mod:`sumo_platoon.sumo.prepare.models`) on that model's
 own steady state instead of the paper's target curve: every vehicle at the
 leader's initial speed v, each bumper gap equal to the gap the model holds
 behind a vehicle driving at v.  The paper's law keeps its start.

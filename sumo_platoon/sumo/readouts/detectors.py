@@ -2,7 +2,7 @@
 
 The scenario's ``[detectors]`` table says where induction loops (E1) and
 lane-area detectors (E2) go, by route position x [m] (the coordinate of
-:mod:`sumo_platoon.network`).  This module maps each position to a lane and a
+:mod:`sumo_platoon.sumo.prepare.network`).  This module maps each position to a lane and a
 lane position, writes the SUMO additional file into the run folder, and after
 the run parses SUMO's XML outputs into ``detectors.csv`` (one row per detector
 per aggregation interval) and ``passages.csv`` (one row per vehicle passing a
@@ -14,7 +14,7 @@ window's edge holds a fraction of a headway, which alone is worth 1% of the
 flow for a 100-vehicle platoon.  So every E1 gets an ``instantInductionLoop``
 twin at the same place (SUMO interpolates each enter/leave time inside the
 step), and every E2 gets two at its ends, from which
-:mod:`sumo_platoon.validation` finds the window in which the detector lies
+:mod:`sumo_platoon.analysis.validation` finds the window in which the detector lies
 wholly inside the platoon.
 
 :class:`~sumo_platoon.sumo.run.hooks.DetectorHook` plugs all of this into a

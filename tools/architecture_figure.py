@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
-"""Draw docs/img/architecture.svg: the package's layers and one step's data flow (needs matplotlib).
+"""Draw docs/img/architecture.svg: the package's layers, and one step of the fleet (needs matplotlib).
 
-    python tools/architecture_figure.py [--out docs/img/architecture.svg]
+    python tools/architecture_figure.py [--out docs/img/architecture.svg] [--png /tmp/architecture.png]
+
+Left: the layers, an arrow from a layer to one it imports.  Right: the stages of one ``Fleet.step()`` in order,
+the data each hands to the next, where a vehicle joins the fleet (green) and where it leaves (red).
 """
 from __future__ import annotations
 
@@ -10,80 +13,141 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+PURE, SUMO, OTHER = "#dbe9f6", "#fde2c4", "#e8e8e8"
+JOIN, LEAVE = "#2e7d32", "#c62828"
+
 #: (name, what it holds, column, row): the layers, drawn top (uses) to bottom (used).
 LAYERS = [
-    ("cli", "sumo-platoon init / run / check / validate / report / plot / compare / sweep", 0, 0),
-    ("experiments", "compare, sweep: many runs, one child process each", -0.5, 1),
+    ("cli", "sumo-platoon init / run / check / validate / report / plot / compare / sweep / diff", 0, 0),
+    ("experiments", "compare, sweep: many runs, one child process each;\nreplica (SUMO's update in numpy)", -0.5, 1),
     ("report", "figures, report.html,\nfrom a run folder's files", 1, 1.5),
-    ("sumo", "kernel (the only libsumo/traci import), controller,\nrun loop, detectors, plugin", -0.5, 2),
-    ("scenario", "schema, typed frozen tables", -1, 3),
-    ("analysis", "metrics, target-curve prediction,\nvalidation, verdicts", 0, 3),
-    ("io", "atomic files, trajectories, progress", 1, 3),
-    ("control", "law, options, v_d(x), target curve, theorem (pure numpy)", 0, 4),
+    ("sumo", "kernel (the only libsumo/traci import), plugin;\nprepare/  step/  run/  readouts/  process/", -0.5, 2),
+    ("scenario", "schema: typed,\nfrozen tables", -1, 3),
+    ("analysis", "metrics, predictions,\nvalidation, verdicts", 0, 3),
+    ("io", "atomic files, trajectories,\ntyped summary.json", 1, 3),
+    ("control", "law, options, delay, v_d(x), target curve, theorem, formation (pure numpy)", 0, 4),
 ]
 #: (from, to): "from" imports "to".
 USES = [("cli", "experiments"), ("cli", "report"), ("experiments", "sumo"), ("sumo", "scenario"), ("sumo", "analysis"),
         ("sumo", "io"), ("report", "analysis"), ("report", "io"), ("scenario", "control"), ("analysis", "control")]
-#: One controller step, in order.
-STEP = [("members", "arrived leave,\nvanished are lost"), ("read", "odometer, speed\nx = depart + odometer"),
-        ("compute", "v_d(x), who is ahead,\nswitched feedback, caps"), ("apply", "setSpeed(v + u dt)"),
-        ("log, SUMO step", "statistics, trajectories;\nSUMO steps: collisions, hooks")]
+
+#: One Fleet.step(), in order: (stage, what it does, what it hands on, colour).
+STAGES = [
+    ("members", "arrived leave, vanished are lost", "ids", SUMO),
+    ("read", "odometer, speed: one batched read", "x, v", SUMO),
+    ("road", "limits, closures, lane moves asked", "v_d, lane requests", SUMO),
+    ("law", "v_d(x); ahead, estimate, law", "u, branch, e1, e2", PURE),
+    ("feedforward", "+ dv_d/dt while v_d moves", "u", PURE),
+    ("actuator", "the actuator model", "v + u dt", PURE),
+    ("caps", "safety cap, lane moves' cap", "commands", PURE),
+    ("apply", "setSpeed, lane changes; drivers commit", "StepState", SUMO),
+]
+AFTER = ("Loop: record, advance", "statistics, log; SUMO steps; hooks, collisions")
+NEXT = "then the next step, from 1"
+
+#: (stage it enters or leaves at, text): where vehicles join and leave.
+JOINS = [
+    (0, "a scenario's platoon: SUMO inserts it,\nFleet.attach takes it over (before step 1)"),
+    (0, "[automation]: taken over at departure,\nthen linked into a platoon (formation)"),
+    (0, "a user's script:\nAttachedPlatoon.join (between steps)"),
+]
+LEAVES = [
+    (0, "arrived at the route's end: it leaves;\nvanished before it: lost (on_lost)"),
+    (0, "[automation]: arrived, teleport, vanished;\na split starts a platoon of its own"),
+    (1, "unknown to SUMO when read:\narrived or lost, by the same rule"),
+    (8, "released to SUMO's model:\nFleet.release (between steps)"),
+]
 
 
-def draw(out: Path) -> Path:
+def _box(ax, x, y, w, h, colour):
+    from matplotlib.patches import FancyBboxPatch
+
+    ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.004,rounding_size=0.015",
+                                fc=colour, ec="#444444"))
+
+
+def _arrow(ax, start, end, colour="#555555", lw=1.2, style="->", rad=0.0):
+    ax.annotate("", xy=end, xytext=start, arrowprops={"arrowstyle": style, "color": colour, "lw": lw,
+                                                      "shrinkA": 0, "shrinkB": 0,
+                                                      "connectionstyle": f"arc3,rad={rad}"})
+
+
+def draw_layers(ax) -> None:
+    pos = {}
+    for name, doc, col, row in LAYERS:
+        x, y = 0.5 + 0.33 * col, 0.9 - 0.19 * row
+        w = 0.56 if col == -0.5 else 0.31 if col or name == "analysis" else 0.9
+        pos[name] = (x, y)
+        colour = PURE if name in ("control", "analysis") else SUMO if name == "sumo" else OTHER
+        _box(ax, x, y, w, 0.12, colour)
+        ax.text(x, y + 0.028, name, ha="center", va="center", fontsize=11, weight="bold")
+        ax.text(x, y - 0.022, doc, ha="center", va="center", fontsize=7.4)
+    for a, b in USES:
+        (xa, ya), (xb, yb) = pos[a], pos[b]
+        _arrow(ax, (xa + (xb - xa) * 0.35, ya - 0.064), (xb, yb + 0.064))
+    ax.text(0.5, 0.02, "an arrow points from a layer to one it imports; nothing imports upwards\n"
+                       "blue: pure (no SUMO), orange: talks to SUMO", ha="center", fontsize=8, color="#333333")
+    ax.set_title("the layers of sumo_platoon", fontsize=12)
+
+
+def draw_step(bx) -> None:
+    x, w, h, top, gap = 0.5, 0.32, 0.072, 0.90, 0.093
+    ys = [top - k * gap for k in range(len(STAGES) + 1)]
+    for k, (name, doc, out, colour) in enumerate(STAGES):
+        y = ys[k]
+        _box(bx, x, y, w, h, colour)
+        bx.text(x, y + 0.015, f"{k + 1}. {name}", ha="center", va="center", fontsize=9.5, weight="bold")
+        bx.text(x, y - 0.018, doc, ha="center", va="center", fontsize=7)
+        _arrow(bx, (x, y - h / 2), (x, ys[k + 1] + h / 2))
+        bx.text(x + 0.01, (y + ys[k + 1]) / 2, out, ha="left", va="center", fontsize=6.8, color="#1f4e79",
+                style="italic")
+    y = ys[-1]
+    _box(bx, x, y, w, h, OTHER)
+    bx.text(x, y + 0.015, AFTER[0], ha="center", va="center", fontsize=9.5, weight="bold")
+    bx.text(x, y - 0.018, AFTER[1], ha="center", va="center", fontsize=7)
+    bx.text(x, y - h / 2 - 0.018, NEXT, ha="center", va="center", fontsize=7.5, color="#666666", style="italic")
+    _notes(bx, JOINS, ys, x - w / 2, x - w / 2 - 0.045, JOIN, "joins", into=True)
+    _notes(bx, LEAVES, ys, x + w / 2, x + w / 2 + 0.045, LEAVE, "leaves", into=False)
+    bx.text(0.5, 0.005, "Fleet.step() runs stages 1-8 over every controlled vehicle as one set of arrays;\n"
+                        "sumo-platoon run and a script's attach_platoon step the same fleet\n"
+                        "(orange: calls SUMO; in stage 4 a radar and SUMO's models read SUMO too)",
+            ha="center", fontsize=8, color="#333333")
+    bx.set_title("one step of the fleet", fontsize=12)
+
+
+def _notes(bx, notes, ys, edge, inner, colour, title, into: bool) -> None:
+    """Notes beside the stages (their inner edge at ``inner``), each with an arrow into (joins) or out of (leaves)
+    the stage it is at."""
+    align = "right" if into else "left"
+    bx.text(inner, 0.965, title, ha=align, va="center", fontsize=10, weight="bold", color=colour)
+    at_members = [j for j, (stage, _) in enumerate(notes) if stage == 0]
+    for j, (stage, text) in enumerate(notes):
+        y_note = 0.885 - j * 0.14 if stage != len(STAGES) else ys[stage]
+        bx.text(inner, y_note, text, ha=align, va="center", fontsize=7, color=colour, linespacing=1.15)
+        # several arrows at the members stage: spread over its height, in the order of the notes
+        y_stage = ys[stage] + (0.018 * (len(at_members) - 1) / 2 - 0.018 * j if stage == 0 else 0.0)
+        a, b = ((inner + 0.005, y_note), (edge, y_stage)) if into else ((edge, y_stage), (inner - 0.005, y_note))
+        _arrow(bx, a, b, colour=colour, lw=1.1)
+
+
+def draw(out: Path, png: Path | None = None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import FancyBboxPatch
 
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6.2), gridspec_kw={"width_ratios": [1.45, 1]})
-    pos = {}
-    for name, doc, col, row in LAYERS:
-        x, y = 0.5 + 0.33 * col, 0.9 - 0.19 * row
-        w = 0.55 if col == -0.5 else 0.3 if col or name == "analysis" else 0.86
-        pos[name] = (x, y, w)
-        color = "#dbe9f6" if name in ("control", "analysis") else "#fde2c4" if name == "sumo" else "#e8e8e8"
-        ax.add_patch(FancyBboxPatch((x - w / 2, y - 0.06), w, 0.12, boxstyle="round,pad=0.005,rounding_size=0.02",
-                                    fc=color, ec="#444444"))
-        ax.text(x, y + 0.022, name, ha="center", va="center", fontsize=11, weight="bold")
-        ax.text(x, y - 0.027, doc, ha="center", va="center", fontsize=7.2, wrap=True)
-    for a, b in USES:
-        xa, ya, _ = pos[a]
-        xb, yb, _ = pos[b]
-        ax.annotate("", xy=(xb, yb + 0.06), xytext=(xa + (xb - xa) * 0.35, ya - 0.06),
-                    arrowprops={"arrowstyle": "->", "color": "#555555", "lw": 1.2})
-    ax.text(0.5, 0.01, "an arrow points from a layer to one it imports; nothing imports upwards\n"
-                       "blue: pure (no SUMO), orange: talks to SUMO", ha="center", fontsize=8, color="#333333")
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
-    ax.axis("off")
-    ax.set_title("layers of sumo_platoon", fontsize=12)
-
-    n = len(STEP)
-    for k, (name, doc) in enumerate(STEP):
-        y = 0.88 - k * 0.19
-        color = "#fde2c4" if name in ("read", "apply", "log, SUMO step", "members") else "#dbe9f6"
-        bx.add_patch(FancyBboxPatch((0.2, y - 0.065), 0.6, 0.13, boxstyle="round,pad=0.005,rounding_size=0.02",
-                                    fc=color, ec="#444444"))
-        bx.text(0.5, y + 0.03, f"{k + 1}. {name}", ha="center", va="center", fontsize=11, weight="bold")
-        bx.text(0.5, y - 0.025, doc, ha="center", va="center", fontsize=8)
-        if k + 1 < n:
-            bx.annotate("", xy=(0.5, y - 0.19 + 0.065), xytext=(0.5, y - 0.065),
-                        arrowprops={"arrowstyle": "->", "color": "#555555", "lw": 1.2})
-    bx.annotate("", xy=(0.8, 0.88), xytext=(0.8, 0.88 - (n - 1) * 0.19),
-                arrowprops={"arrowstyle": "->", "color": "#888888", "lw": 1.0, "connectionstyle": "arc3,rad=0.35"})
-    bx.text(0.97, 0.5, "next step", rotation=90, va="center", fontsize=8, color="#666666")
-    bx.text(0.5, 0.01, "steps 1-4: PlatoonController.step(), one per platoon\n"
-                       "(the same call a user's script makes after attach_platoon)", ha="center", fontsize=8,
-            color="#333333")
-    bx.set_xlim(0, 1)
-    bx.set_ylim(0, 1)
-    bx.axis("off")
-    bx.set_title("one step of the loop", fontsize=12)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(15.5, 7.6), gridspec_kw={"width_ratios": [1.2, 1.25]})
+    for a in (ax, bx):
+        a.set_xlim(0, 1)
+        a.set_ylim(0, 1)
+        a.axis("off")
+    draw_layers(ax)
+    draw_step(bx)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, metadata={"Date": None})
+    if png is not None:
+        fig.savefig(png, dpi=110)
     plt.close(fig)
     return out
 
@@ -91,8 +155,9 @@ def draw(out: Path) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "architecture.svg")
+    ap.add_argument("--png", type=Path, help="also save a PNG copy here (to look at it)")
     args = ap.parse_args(argv)
-    print(draw(args.out))
+    print(draw(args.out, args.png))
     return 0
 
 

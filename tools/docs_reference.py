@@ -165,7 +165,8 @@ def run_folder_page() -> str:
     from sumo_platoon.sumo.readouts.contents import (COLUMNS, CONDITIONAL_COLUMNS, CONDITIONAL_SUMMARY, RUN_FILES,
                                            SUMMARY)
 
-    parts = [HEADER.format(source="sumo_platoon/sumo/outputs.py and the column tables it names"),
+    parts = [HEADER.format(source="sumo_platoon/sumo/readouts/contents.py, sumo_platoon/io/summary.py and the "
+                                  "column tables they name"),
              RUN_FOLDER_INTRO, "\n## Files\n\n"]
     parts.append(table(["file", "written", "content"],
                        [[f"`{f.name}`", f.when, f.content + (f" ([columns](#{f.columns}))"

@@ -90,7 +90,7 @@ def test_run_folder_has_the_declared_files(short_run):
 
     declared = {name.strip() for f in RUN_FILES for name in f.name.split(",")}
     present = {p.name for p in short_run.iterdir()}
-    assert present <= declared, f"files not in sumo_platoon/sumo/outputs.py: {sorted(present - declared)}"
+    assert present <= declared, f"files not in sumo_platoon/sumo/readouts/contents.py: {sorted(present - declared)}"
     always = {f.name for f in RUN_FILES if f.when == ALWAYS}
     assert always <= present, f"declared as always written, missing: {sorted(always - present)}"
 

@@ -1,4 +1,4 @@
-"""SUMO's own closures during a run (rerouter, setDisallowed), and SUMO's models on the paper's road.
+"""SUMO's own closures during a run (rerouter, setDisallowed), and SUMO's models on the paper's road."""
 from __future__ import annotations
 
 import json

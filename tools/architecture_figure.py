@@ -18,7 +18,7 @@ JOIN, LEAVE = "#2e7d32", "#c62828"
 
 #: (name, what it holds, column, row): the layers, drawn top (uses) to bottom (used).
 LAYERS = [
-    ("cli", "sumo-platoon init / run / check / validate / report / plot / compare / sweep / diff", 0, 0),
+    ("cli", "sumo-platoon init / run / check / validate / export / diff / report / plot / compare / sweep", 0, 0),
     ("experiments", "compare, sweep: many runs, one child process each;\nreplica (SUMO's update in numpy)", -0.5, 1),
     ("report", "figures, report.html,\nfrom a run folder's files", 1, 1.5),
     ("sumo", "kernel (the only libsumo/traci import), plugin;\nprepare/  step/  run/  readouts/  process/", -0.5, 2),

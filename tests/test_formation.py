@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sumo_platoon.analysis.formation import lifetimes, size_counts
+from sumo_platoon.analysis.formation import lifetimes, on_road, size_counts, size_groups, vehicles_by_size
 from sumo_platoon.control.formation import CUT_IN, GAP, JOIN, LANE_CHANGE, REFUSED, ROUTES, SIZE_CAP, SPLIT, chains, \
     update_links
 from sumo_platoon.control.profile import ProfileStack, SpeedProfile
@@ -92,3 +92,31 @@ def test_a_profile_stack_gives_each_row_its_own_profile_bit_for_bit():
     assert stack.evaluate(np.array([200.0]), np.array([kb]))[0].tolist() == [10.0]
     with pytest.raises(ValueError, match="does not fit"):
         ProfileStack(1000.0).add(a)
+
+
+def test_vehicles_by_size_counts_each_second_and_fills_the_seconds_without_a_platoon():
+    # t = 0: platoons of 2 and 3; t = 1: one of 3; t = 2: none (no row); t = 3: two of 2
+    time = [0.0, 0.0, 1.0, 3.0, 3.0]
+    size = [2, 3, 3, 2, 2]
+    grid, sizes, vehicles = vehicles_by_size(time, size)
+    assert grid.tolist() == [0.0, 1.0, 2.0, 3.0] and sizes.tolist() == [2, 3]
+    assert vehicles.tolist() == [[2, 3], [0, 3], [0, 0], [4, 0]]   # size x platoons of that size
+
+
+def test_two_records_on_one_second_of_the_grid_give_their_mean():
+    # the recording's phase moved (a step with no automated vehicle): 1.0 and 1.4 both round to 1
+    grid, _, vehicles = vehicles_by_size([0.0, 1.0, 1.4], [4, 4, 2])
+    assert grid.tolist() == [0.0, 1.0] and vehicles.tolist() == [[0, 4], [1, 2]]
+
+
+def test_on_road_counts_enters_less_leaves():
+    t = [0.5, 0.5, 1.0, 2.0, 2.5, 3.0]
+    event = ["enter", "enter", "join", "leave", "enter", "split"]
+    assert on_road(t, event, [0.0, 0.5, 1.0, 2.0, 3.0]).tolist() == [0, 2, 2, 1, 2]
+
+
+def test_size_groups_keep_each_size_until_there_are_too_many():
+    assert size_groups([2, 5, 3]) == [(2, 2), (3, 3), (5, 5)]
+    groups = size_groups(range(2, 41), most=5)
+    assert groups[0][0] == 2 and groups[-1][1] == 40 and len(groups) <= 5
+    assert all(b[0] == a[1] + 1 for a, b in zip(groups, groups[1:]))   # no size left out

@@ -15,6 +15,8 @@ from sumo_platoon.cli import main as cli
 
 from conftest import SHORT
 
+ROOT = Path(__file__).resolve().parents[1]
+
 pytest.importorskip("matplotlib")
 pytestmark = pytest.mark.slow
 
@@ -157,6 +159,52 @@ def test_flow_density_labels_do_not_overlap(short_run):
         for b in boxes[i + 1:]:
             assert not a.overlaps(b)
     assert ax.get_ylim()[0] > 0     # the y axis does not start at 0
+
+
+# --- automated vehicles in traffic ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def stream_run(tmp_path_factory):
+    """scenarios/workzone_stream.toml for 150 s: every vehicle automated, platoons forming from the start."""
+    out = tmp_path_factory.mktemp("stream")
+    assert cli(["run", str(ROOT / "scenarios" / "workzone_stream.toml"), "--out", str(out), "--no-progress",
+                "--end", "150"]) == 0
+    assert cli(["report", str(out)]) == 0
+    return out
+
+
+def test_an_automation_folder_shows_its_platoon_sizes_and_its_figures(stream_run):
+    from PIL import Image
+
+    page = (stream_run / "report.html").read_text(encoding="utf-8")
+    auto = json.loads((stream_run / "summary.json").read_text())["automation"]
+    assert auto["platoons_formed"] >= 2
+    row = re.search(r"platoons of two or more formed \(largest, cap\)</td><td class=num>([^<]+)<", page)
+    assert row and row.group(1) == f"{auto['platoons_formed']} ({auto['largest_platoon']}, cap {auto['max_size']})"
+    assert "joins / splits / cut-ins" in page and "hardest braking" in page
+    assert "Detectors: the flow inside platoons" in page and "passages inside platoons" in page
+    assert "the figures of one platoon (headway, speed, time-space, branch, Lemma 1) do not apply" in page
+    (png,) = images(page)    # the platoon sizes; the figures of one platoon do not apply
+    assert Image.open(io.BytesIO(png)).size[0] > 400
+    assert 'alt="platoon sizes over time"' in page
+
+
+def test_plot_of_an_automation_folder_draws_the_platoon_sizes(stream_run, tmp_path, capsys):
+    from sumo_platoon.analysis.formation import on_road, vehicles_by_size
+    from sumo_platoon.report import figures
+
+    assert cli(["plot", str(stream_run), "--out", str(tmp_path)]) == 0
+    assert [Path(p).name for p in capsys.readouterr().out.split()] == ["platoon_sizes.png"]
+    sizes = pd.read_csv(stream_run / "platoon_sizes.csv")
+    events = pd.read_csv(stream_run / "platoons.csv")
+    # no more vehicles in platoons than automated vehicles on the road, at any second
+    grid, _, vehicles = vehicles_by_size(sizes["time"], sizes["size"])
+    assert (vehicles.sum(axis=1) <= on_road(events["time"], events["event"], grid)).all()
+    ax = figures.platoon_sizes_figure(sizes, events, 10).axes[0]
+    assert len(ax.collections) == sizes["size"].nunique()      # one band per size seen
+    top = max(path.vertices[:, 1].max() for path in ax.collections[-1].get_paths())
+    assert top == pytest.approx(vehicles.sum(axis=1).max())      # the stack's top: all vehicles in platoons
+    (line,) = ax.lines
+    assert line.get_ydata().max() >= top
 
 
 # --- a compare folder ---------------------------------------------------------------------------------

@@ -17,6 +17,8 @@ from pathlib import Path
 SUMMARY, SCENARIO, PROFILE = "summary.json", "scenario.json", "profile.csv"
 VALIDATION, INTERVALS, LAYOUT = "validation.csv", "detectors.csv", "detectors.json"
 PROFILE_CHANGES = "profile_changes.csv"
+#: The platoons of automated traffic ([automation]): their events and their sizes each second.
+PLATOON_EVENTS, PLATOON_SIZES = "platoons.csv", "platoon_sizes.csv"
 #: The table of a ``sumo-platoon compare`` folder, one row per model.
 COMPARISON = "comparison.csv"
 

@@ -648,3 +648,63 @@ def models_flow_density_figure(validation_by_model: dict, time_headway: float, v
                 Line2D([], [], ls="", marker="o", color="0.3", mfc="white", label="hollow: not passed completely")]
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
     return fig
+
+
+# --- platoons that form and split (automated traffic) -----------------------------------------------
+def platoon_sizes_figure(sizes: pd.DataFrame, events: pd.DataFrame | None = None, max_size: int | None = None,
+                         bins: int = 300, title: str | None = None):
+    """The automated vehicles in platoons of each size against time, stacked, under those on the road.
+
+    Parameters
+    ----------
+    sizes : DataFrame
+        ``platoon_sizes.csv``: ``time`` [s], ``platoon``, ``size`` (every platoon of two or more, each second).
+    events : DataFrame, optional
+        ``platoons.csv``: ``time`` [s], ``event``; its enters and leaves give the line of the automated vehicles
+        on the road (the space between the line and the stack: vehicles driving alone).
+    max_size : int, optional
+        The size cap, named in the legend.
+    bins : int
+        At most this many time bins: a longer run is drawn as the mean over a few seconds.
+    """
+    import matplotlib as mpl
+    from matplotlib.lines import Line2D
+
+    from ..analysis.formation import on_road, size_groups, vehicles_by_size
+
+    fig, ax = _axes(9.0, 4.6, title or "Automated vehicles in platoons, by platoon size", "time [s]",
+                    "automated vehicles", "no platoon of two or more formed" if sizes.empty else None)
+    if sizes.empty:
+        return fig
+    grid, seen, vehicles = vehicles_by_size(sizes["time"], sizes["size"])
+    width = max(1, int(np.ceil(grid.size / bins)))
+    if width > 1:   # the mean over ``width`` seconds
+        starts = np.arange(0, grid.size, width)
+        vehicles = np.add.reduceat(vehicles, starts, axis=0) / np.diff(np.append(starts, grid.size))[:, None]
+        grid = grid[starts] + 0.5 * (width - 1)
+    groups = size_groups(seen)
+    cmap = mpl.colormaps["viridis"].resampled(max(len(groups), 2))
+    bottom, patches = np.zeros(grid.size), []
+    for j, (lo, hi) in enumerate(groups):
+        top = bottom + vehicles[:, (seen >= lo) & (seen <= hi)].sum(axis=1)
+        name = f"{lo}" if lo == hi else f"{lo}-{hi}"
+        patches.append(ax.fill_between(grid, bottom, top, step="mid", color=cmap(j), lw=0,
+                                       label=name + (" (the cap)" if hi == max_size else "")))
+        bottom = top
+    ax.margins(x=0)
+    ax.grid(alpha=0.3)
+    size_legend = ax.legend(handles=patches[::-1], fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                            frameon=False, title="platoon size" + (f", cap {max_size}" if max_size else ""),
+                            title_fontsize=8)
+    if events is not None and not events.empty:
+        span = np.arange(min(float(events["time"].min()), grid[0]), max(float(events["time"].max()), grid[-1]) + 1.0)
+        ax.plot(span, on_road(events["time"], events["event"], span), color=PALETTE["black"], lw=1.0,
+                drawstyle="steps-post")
+        ax.add_artist(size_legend)
+        ax.legend(handles=[Line2D([], [], color=PALETTE["black"], lw=1.0, label="automated vehicles on the road;\n"
+                                                                             "between it and the stack:\n"
+                                                                             "those driving alone")],
+                  fontsize=8, loc="lower left", bbox_to_anchor=(1.01, 0.0), frameon=False)
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("time [s]" + (f"; the stack is the mean over {width} s" if width > 1 else ""))
+    return fig

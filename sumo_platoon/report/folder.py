@@ -19,6 +19,11 @@ from ..io.trajectories import read_trajectories
 #: Trajectory columns the figures and the check of Lemma 1 use.
 FIGURE_COLUMNS = list(dict.fromkeys(["time", "index", "x", "speed", "headway", "mode", "v_desired", *DELTA_COLUMNS]))
 
+#: The note of a run whose only vehicles the law drove are automated vehicles in traffic.
+AUTOMATED_ONLY = ("The law drove automated vehicles in traffic, whose platoons form and split: the figures of one "
+                  "platoon (headway, speed, time-space, branch, Lemma 1) do not apply. The figure of platoon sizes "
+                  "shows how the platoons formed.")
+
 
 class RunFolder:
     """One run folder: summary, scenario, v_d, trajectories, validation and detector intervals, with notes.
@@ -40,6 +45,9 @@ class RunFolder:
         self.traj = self._trajectories()
         self.validation = self._validation()
         self.intervals = rf.read_table(self.dir, rf.INTERVALS) if rf.has(self.dir, rf.INTERVALS) else None
+        self.platoon_sizes = rf.read_table(self.dir, rf.PLATOON_SIZES) if rf.has(self.dir, rf.PLATOON_SIZES) else None
+        self.platoon_events = rf.read_table(self.dir, rf.PLATOON_EVENTS) if rf.has(self.dir, rf.PLATOON_EVENTS) \
+            else None
         self._per_vehicle = None
 
     # --- reading ---------------------------------------------------------------------------------
@@ -54,13 +62,23 @@ class RunFolder:
             self.notes.append(("bad", f"The run stopped early: status {s.get('status')}{cause}, at t = "
                                       f"{_fmt(s.get('time_reached'), '.1f')} s of {_fmt(end, '.1f')} s."))
 
+    @property
+    def automation(self) -> dict | None:
+        """summary.json's ``automation`` entry: the run drove automated vehicles in traffic (None: it did not)."""
+        return self.summary.get("automation")
+
     def _trajectories(self):
+        if self.automation and not self.scenario.get("platoons", True):
+            self.notes.append(("", AUTOMATED_ONLY))
+            return None
         try:
-            traj = read_trajectories(self.dir, FIGURE_COLUMNS)
+            traj = read_trajectories(self.dir, FIGURE_COLUMNS + (["platoon"] if self.automation else []))
         except (FileNotFoundError, ValueError, KeyError) as exc:
             self.notes.append(("", f"No trajectories to draw ({exc}): the headway, speed, time-space, branch and "
                                    "Lemma 1 figures need them."))
             return None
+        if self.automation:   # an automated vehicle's index is its place in a platoon that forms and splits
+            traj = traj[traj["platoon"] < 0].drop(columns="platoon").reset_index(drop=True)
         if traj.empty:
             self.notes.append(("", "No trajectories were logged ([output] vehicles = [] or no steps): the "
                                    "headway, speed, time-space, branch and Lemma 1 figures need them."))
@@ -92,6 +110,11 @@ class RunFolder:
     @property
     def time_headway(self) -> float:
         return float(self.summary.get("time_headway") or self.scenario.get("platoon", {}).get("time_headway"))
+
+    @property
+    def traffic_validation(self) -> bool:
+        """Whether validation.csv is that of automated traffic (the flow inside platoons at each loop)."""
+        return self.validation is not None and "inside" in self.validation.columns
 
     @property
     def law_drives(self) -> bool:

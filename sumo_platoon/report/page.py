@@ -180,6 +180,28 @@ def _summary_rows(s: dict, scenario: dict) -> list[tuple[str, str]]:
         ("trajectory rows logged", _e(s.get("trajectory_rows", "-"))),
         ("wall time", _num(s.get("wall_seconds"), ".1f", "s")),
         ("SUMO, package", f"{_e(s.get('sumo_version', '-'))}, {_e(s.get('package_version', '-'))}"),
+    ] + _automation_rows(s.get("automation"))
+
+
+def _automation_rows(a: dict | None) -> list[tuple[str, str]]:
+    """The summary's ``automation`` figures (automated vehicles in traffic); none for other runs."""
+    if not a:
+        return []
+    return [
+        ("automated vehicles (left to SUMO's models)", f"{_e(a.get('vehicles', '-'))} ({_e(a.get('human_vehicles', '-'))})"),
+        ("T inside platoons, a head's headway", f"{_num(a.get('time_headway'), 'g', 's')}, "
+                                                f"{_num(a.get('head_headway'), 'g', 's')}"),
+        ("platoons of two or more formed (largest, cap)", f"{_e(a.get('platoons_formed', '-'))} "
+                                                          f"({_e(a.get('largest_platoon', '-'))}, cap "
+                                                          f"{_e(a.get('max_size', '-'))})"),
+        ("a platoon's median lifetime", _num(a.get("lifetime_median"), ".0f", "s")),
+        ("joins / splits / cut-ins / joins the cap refused", " / ".join(_e(a.get(k, "-")) for k in
+                                                                         ("joins", "splits", "cut_ins",
+                                                                          "refused_joins"))),
+        ("largest speed above the lane's limit", _num(a.get("max_speed_over_limit"), ".2f", "m/s")),
+        ("hardest braking", _num(a.get("hardest_braking"), ".2f", "m/s^2")),
+        ("vehicle-steps the safety cap / the catch-up cap lowered a command",
+         f"{_e(a.get('safety_capped_steps', '-'))} / {_e(a.get('catch_up_capped_steps', '-'))}"),
     ]
 
 
@@ -199,6 +221,32 @@ def _validation_row(r, name: str) -> str:
             f"<td class=num>{_num(paper, '.5g')}</td><td class=num>{_num(100 * err_p, '+.2f', '%')}</td>"
             f"<td class=verdict>{_badge(r.verdict)} <span class=reason>{_e(r.reason)}</span>"
             f"{_why(_anchor(r.docs))}</td></tr>")
+
+
+def _traffic_row(r) -> str:
+    band = f"{_num(r.inside_headway_min, '.3f')}-{_num(r.inside_headway_max, '.3f')}" if r.inside else "-"
+    return (f"<tr><td>{_e(r.detector)}<br><small>{_e(r.kind)}</small></td><td class=num>{r.x:.0f}</td>"
+            f"<td class=num>{_e(int(r.vehicles))}</td><td class=num>{_num(r.flow, '.0f', 'veh/h')}</td>"
+            f"<td class=num>{_num(r.density, '.2f', 'veh/km')}</td><td class=num>{_e(int(r.inside))}</td>"
+            f"<td class=num>{band}</td><td class=num>{_num(r.inside_flow, '.5g', 'veh/h')}</td>"
+            f"<td class=num>{_num(r.flow_pred, '.5g')}</td><td class=num>{_num(100 * r.inside_flow_err, '+.2f', '%')}</td>"
+            f"<td class=verdict>{_badge(r.verdict)} <span class=reason>{_e(r.reason)}</span>"
+            f"{_why(_anchor(r.docs))}</td></tr>")
+
+
+def _traffic_validation_html(v: pd.DataFrame, scenario: dict) -> str:
+    """validation.csv of automated traffic: the demand each detector counts, and the flow inside platoons."""
+    counts = v["verdict"].value_counts()
+    said = ", ".join(f"{counts[s]} {s}" for s in verdicts.STATES if s in counts)
+    tolerance = 100 * float(scenario.get("detectors", {}).get("flow_tolerance", 0.01))
+    head = ("<tr><th>detector</th><th>x [m]</th><th>vehicles</th><th>flow (the demand)</th><th>density</th>"
+            "<th>passages inside platoons</th><th>their headways [s]</th><th>flow inside platoons</th>"
+            "<th>paper (1/T)</th><th>error</th><th class=verdict>verdict</th></tr>")
+    body = "".join(_traffic_row(r) for r in v.itertuples())
+    return (f"<p>{len(v)} detectors: {_e(said)}. Automated traffic is a stream, not one platoon: a loop is judged "
+            "on its passages inside platoons (a vehicle right behind the member it follows) against the paper's "
+            f"1/T, with the flow tolerance of [detectors] ({tolerance:g} %).</p>"
+            f'<div class=scroll><table><thead>{head}</thead><tbody>{body}</tbody></table></div>')
 
 
 def _validation_html(v: pd.DataFrame, scenario: dict) -> str:
@@ -255,9 +303,11 @@ def _notes_html(run: RunFolder) -> str:
 
 def _tables_html(run: RunFolder, level: int = 2) -> str:
     h = f"h{level}"
+    traffic = run.traffic_validation
     parts = [f"<{h}>Summary</{h}>", _kv_table(_summary_rows(run.summary, run.scenario)),
-             f"<{h}>Detectors: measured against the target curve</{h}>"]
-    parts.append(_validation_html(run.validation, run.scenario) if run.validation is not None
+             f"<{h}>Detectors: {'the flow inside platoons' if traffic else 'measured against the target curve'}</{h}>"]
+    shown = _traffic_validation_html if traffic else _validation_html
+    parts.append(shown(run.validation, run.scenario) if run.validation is not None
                  else "<p>No verdicts for this folder's detectors (see the notes above).</p>")
     parts.append(f"<{h}>The theorem's hypotheses and guarantees</{h}>")
     theorem = run.summary.get("theorem")

@@ -30,7 +30,8 @@ def figures_available() -> bool:
 
 def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float | None = None,
                  small: bool = False) -> dict[str, Drawing]:
-    """The figures a run folder can show, by file stem: headway, speed, time_space, branch, lemma_1, flow_density.
+    """The figures a run folder can show, by file stem: headway, speed, time_space, branch, lemma_1, flow_density,
+    platoon_sizes (automated traffic).
 
     ``tag`` starts every title (a model's name on a compare page); ``vehicles`` replaces the paper's
     10, 20, ..., 100; ``standstill`` (s0 [m]) adds the standstill policy's line to the flow-density diagram;
@@ -65,7 +66,7 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
                                      "Lemma 1 vehicle by vehicle",
                                      "Each vehicle's first and largest delta = max(|e1|, |e2|): Lemma 1 says the "
                                      "second is never above the first.")
-    if run.validation is not None and prof is not None:
+    if run.validation is not None and prof is not None and not run.traffic_validation:
         out["flow_density"] = Drawing(lambda: figures.flow_density_figure(run.validation, run.intervals, T,
                                                                           run.v_range(), bumper,
                                                                           title=f"{tag}flow against density at "
@@ -73,6 +74,15 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
                                       "flow-density diagram",
                                       "Each detector's reading, coloured by its verdict, beside Gamma*'s prediction "
                                       "there.")
+    if run.platoon_sizes is not None:
+        cap = (run.automation or {}).get("max_size")
+        out["platoon_sizes"] = Drawing(lambda: figures.platoon_sizes_figure(run.platoon_sizes, run.platoon_events, cap,
+                                                                            title=f"{tag}automated vehicles in "
+                                                                                  "platoons, by platoon size"),
+                                       "platoon sizes over time",
+                                       "The automated vehicles in platoons of each size, stacked, each second "
+                                       "(platoon_sizes.csv); the line counts every automated vehicle on the road "
+                                       "(platoons.csv).")
     return out
 
 

@@ -371,6 +371,15 @@ def part_delay(ctx: Ctx) -> None:
            GENERATED / "delay-map.md", *workers)
 
 
+def part_automation(ctx: Ctx) -> None:
+    """Automated vehicles in traffic: the stream, mixed traffic over shares and seeds, formation, A10KW."""
+    out = ctx.runs / "automation"
+    shutil.rmtree(out, ignore_errors=True)   # a sweep keeps the cases it ran before, whatever the code then was
+    workers = ["--workers", str(ctx.workers)] if ctx.workers else []
+    ctx.sh("studies/automation_study.py", "--out", out, "--markdown-dir", GENERATED, "--figure",
+           IMG / "automation-sizes.png", *workers)
+
+
 def part_bench(ctx: Ctx) -> None:
     """Speed and scale: tools/bench.py (for the performance page)."""
     out = ctx.sh("tools/bench.py", "--json", ctx.runs / "bench.json")
@@ -484,6 +493,8 @@ PARTS = {
     "tutorial": (part_tutorial, ["tutorial-*.md"]),
     "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
+    "automation": (part_automation, ["automation-stream.md", "automation-mixed.md", "automation-formation.md",
+                                     "automation-a10kw.md", "img/automation-sizes.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),
 }
@@ -540,7 +551,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated parts (default: all): " + ", ".join(PARTS))
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "docs", help="where the runs go (default runs/docs)")
-    ap.add_argument("--workers", type=int, help="parallel cases for the sweeps of the delay part")
+    ap.add_argument("--workers", type=int, help="parallel cases for the sweeps of the delay and automation parts")
     ap.add_argument("--list", action="store_true", help="list the parts and exit")
     args = ap.parse_args(argv)
     if args.list:

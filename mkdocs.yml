@@ -29,6 +29,7 @@ nav:
       - The controller's settings: controller.md
       - Detectors and the steady-state check: detectors.md
       - Real roads: real-roads.md
+      - Automated vehicles in traffic: automation.md
       - Any SUMO scenario, sumo-gui, your own law: sumo-integration.md
       - The controller in your own simulation: plugin-guide.md
       - Delays, estimation and V2V: delay.md

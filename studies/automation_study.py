@@ -2,7 +2,7 @@
 """Automated vehicles in real traffic ([automation], issue 22), measured: a stream, mixed traffic, formation, A10KW.
 
     python studies/automation_study.py --out runs/automation [--workers N] [--seeds 10] \\
-        [--parts stream,mixed,formation,a10kw] [--markdown-dir docs/generated] [--figure docs/img/x.png]
+        [--parts stream,mixed,formation,theorem,a10kw] [--markdown-dir docs/generated] [--figure docs/img/x.png]
 
 - **stream**: scenarios/workzone_stream.toml (every car automated, 1800 veh/h on the paper's road): per loop
   the passages inside platoons, their headways in units of T, and the flow inside platoons against 1/T.
@@ -12,6 +12,9 @@
   the lane's limit, SUMO's warnings.
 - **formation**: the same runs' platoon sizes (platoon-seconds per size, ``platoon_sizes.csv``) and lifetimes
   (:func:`sumo_platoon.analysis.formation.lifetimes`), and the size cap.
+- **theorem**: the stream's and the mixed runs' spacing errors e2 where the theorem's hypotheses are left: at
+  a join (item 2's non-collision bound is about the initial state), right after a cut-in, and the member-steps
+  within the saturated spacing law's linear region.
 - **a10kw**: scenarios/a10kw_automation.toml (SUMO's A10KW with 30 % of its cars automated).
 
 Each scenario's runs are one sweep (``studies/_study.py`` ``run_variants``: separate processes, ``--workers``
@@ -35,7 +38,7 @@ STREAM = ROOT / "scenarios" / "workzone_stream.toml"
 MIXED = ROOT / "scenarios" / "motorway_mixed.toml"
 A10KW = ROOT / "scenarios" / "a10kw_automation.toml"
 SHARES = (0.0, 0.1, 0.3, 0.5, 1.0)
-PARTS = ("stream", "mixed", "formation", "a10kw")
+PARTS = ("stream", "mixed", "formation", "theorem", "a10kw")
 #: The run of the mixed traffic whose platoon sizes ``--figure`` draws.
 FIGURE_RUN = (0.3, 1)
 
@@ -78,6 +81,60 @@ def formation_of(run_dir: Path) -> dict:
     return {"sizes": {int(k): int(v) for k, v in counts.items()}, "lifetimes": life["lifetime"],
             "largest_seen": int(sizes["size"].max()) if len(sizes) else 1,
             "vehicle_seconds": total, "vehicle_seconds_in_platoons": float(vehicles.sum())}
+
+
+def theorem_figures(run_dir: Path) -> dict:
+    """How far one run's automated vehicles were from the theorem's hypotheses: the spacing error
+    e2 = x_ahead - x - T*v [m] of a vehicle when it joined a platoon and right after a cut-in (against the
+    members' T), and the member-steps whose |e2| was within e0 = catch_up_speed/k, where the saturated spacing
+    law is the paper's linear one."""
+    from sumo_platoon.io.trajectories import read_trajectories
+
+    s = summary_of(run_dir)
+    a, th = s["automation"], s["theorem"]
+    sc = json.loads((Path(run_dir) / "scenario.json").read_text(encoding="utf-8"))
+    e0 = float(sc["automation"]["catch_up_speed"]) / float(sc["controller"]["spacing_gain"])
+    T, head_T = float(a["time_headway"]), float(a["head_headway"])
+    traj = read_trajectories(run_dir, ["time", "vehicle", "index", "speed", "e2"])
+    traj["time"] = traj["time"].round(6)
+    events = pd.read_csv(Path(run_dir) / "platoons.csv")
+    events["time"] = events["time"].round(6)
+
+    def at(rows):
+        return rows[["time", "vehicle"]].merge(traj, on=["time", "vehicle"], how="left")
+
+    joined = at(events[events["event"] == "join"])
+    cut = at(events[events["reason"] == "cut-in"])
+    # a head's e2 is against head_headway, NaN when it is farther than that (then e2 against T is above T*v)
+    cut_e2 = cut["e2"] + (head_T - T) * cut["speed"]
+    members = traj[traj["index"] > 1]["e2"].abs()
+    return {"lipschitz": float(th["lipschitz"]), "T": T, "bound": float(th["noncollision_bound"]), "e0": e0,
+            "join_e2": joined["e2"].to_numpy(float), "cut_in_e2": cut_e2.to_numpy(float),
+            "member_steps": int(members.size), "linear_steps": int((members <= e0).sum())}
+
+
+def theorem_table(groups: dict) -> pd.DataFrame:
+    """One row per group (a scenario, a share) from its runs' :func:`theorem_figures`, pooled."""
+    out = []
+    for name, runs in groups.items():
+        joins = np.concatenate([r["join_e2"] for r in runs])
+        cuts = np.concatenate([r["cut_in_e2"] for r in runs])
+        near = cuts[np.isfinite(cuts)]
+        bound = min(r["bound"] for r in runs)
+        steps = sum(r["member_steps"] for r in runs)
+        out.append({"runs": name, "M": max(r["lipschitz"] for r in runs), "inv_T": 1 / runs[0]["T"], "bound": bound,
+                    "e0": runs[0]["e0"], "joins": joins.size,
+                    "join_median": np.median(joins) if joins.size else np.nan,
+                    "join_min": joins.min() if joins.size else np.nan,
+                    "join_max": joins.max() if joins.size else np.nan,
+                    "joins_beyond": float(np.mean(np.abs(joins) > bound)) if joins.size else np.nan,
+                    # a NaN is a head farther than its own headway: e2 against T above (head_T - T)*v > 0
+                    "cut_ins": cuts.size, "cut_in_median": np.median(np.nan_to_num(cuts, nan=np.inf))
+                    if cuts.size else np.nan,
+                    "cut_in_min": near.min() if near.size else np.nan,
+                    "cut_ins_beyond": float((near < -bound).sum() / cuts.size) if cuts.size else np.nan,
+                    "linear": sum(r["linear_steps"] for r in runs) / steps if steps else np.nan})
+    return pd.DataFrame(out)
 
 
 # --- the tables --------------------------------------------------------------------------------------
@@ -180,6 +237,20 @@ def formation_markdown(t: pd.DataFrame) -> str:
             + a + "\nLifetimes of the platoons (from the first to the last second with two or more members):\n\n" + b)
 
 
+def theorem_markdown(t: pd.DataFrame) -> str:
+    def pct(v):
+        return _cell(100 * v, ".0f") + " %"
+
+    rows = [[str(r.runs), f"{r.M:.3g} ({r.inv_T:g})", f"{r.bound:.2f}", str(r.joins),
+             f"{_cell(r.join_median, '.1f')} ({_cell(r.join_min, '.1f')}, {_cell(r.join_max, '.1f')})",
+             pct(r.joins_beyond), str(r.cut_ins), f"{_cell(r.cut_in_median, '.1f')} ({_cell(r.cut_in_min, '.1f')})",
+             pct(r.cut_ins_beyond), f"{pct(r.linear)} (e0 = {r.e0:g} m)"] for r in t.itertuples()]
+    return _markdown(["runs", "M [1/s] (1/T)", "item 2's bound [m]", "joins",
+                      "e2 at a join [m]: median (min, max)", "joins beyond the bound", "cut-ins",
+                      "e2 after a cut-in [m]: median (min)", "cut-ins beyond the bound",
+                      "member-steps with \\|e2\\| <= e0"], rows)
+
+
 def a10kw_markdown(fig: dict) -> str:
     rows = [("status", fig["status"]), ("vehicles automated / left to SUMO", f"{fig['automated']} / {fig['human']}"),
             ("collisions, any vehicle (collisions.xml entries)", f"{fig['collisions']} ({fig['collision_entries']})"),
@@ -236,6 +307,17 @@ def formation_part(runs: dict, out: Path) -> str:
     return formation_markdown(table)
 
 
+def theorem_part(runs: dict, out: Path, workers) -> str:
+    stream = only(run_variants(STREAM, [{}], out, "stream", workers), "stream")
+    groups = {"stream": [theorem_figures(stream)]}
+    for (share, _), f in sorted(runs.items()):
+        if share > 0:
+            groups.setdefault(f"mixed, share {share:g}", []).append(theorem_figures(f))
+    table = theorem_table(groups)
+    table.to_csv(out / "automation-theorem.csv", index=False)
+    return theorem_markdown(table)
+
+
 def a10kw_part(out: Path, workers) -> str:
     run = only(run_variants(A10KW, [{}], out, "a10kw", workers), "a10kw")
     fig = run_figures(run)
@@ -258,9 +340,11 @@ def main(argv=None) -> int:
         ap.error(f"unknown part(s) {', '.join(unknown)}; known: {', '.join(PARTS)}")
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    runs = mixed_runs(out, args.seeds, args.workers) if {"mixed", "formation"} & set(parts) or args.figure else {}
+    runs = mixed_runs(out, args.seeds, args.workers) if {"mixed", "formation", "theorem"} & set(parts) or args.figure \
+        else {}
     make = {"stream": lambda: stream_part(out, args.workers), "mixed": lambda: mixed_part(runs, out, args.seeds),
-            "formation": lambda: formation_part(runs, out), "a10kw": lambda: a10kw_part(out, args.workers)}
+            "formation": lambda: formation_part(runs, out), "theorem": lambda: theorem_part(runs, out, args.workers),
+            "a10kw": lambda: a10kw_part(out, args.workers)}
     for part in parts:
         text = make[part]()
         for folder in [out] + ([args.markdown_dir] if args.markdown_dir else []):

@@ -213,7 +213,7 @@ def cmd_check(args) -> int:
     sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
     _warn_law(sc)
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
-        pp = prepare(sc, Path(tmp)).platoons[0]
+        pp = prepare(sc, Path(tmp)).reference   # the first platoon, or [route] for automated traffic alone
         g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:

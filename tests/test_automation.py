@@ -129,3 +129,9 @@ def test_a_route_that_gives_no_v_d_is_refused_before_sumo_starts(tmp_path, capsy
     assert main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("error:") == 1 and "is not below 1/T" in err
+
+
+def test_check_of_automated_traffic_gives_the_theorem_for_its_route(capsys):
+    assert main(["check", str(MIXED)]) == 0
+    out = capsys.readouterr().out
+    assert "Lipschitz M [1/s] < 1/T" in out and "dist(initial state, Gamma*) <= bound (item 2)" in out

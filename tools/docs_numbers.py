@@ -494,7 +494,7 @@ PARTS = {
     "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "automation": (part_automation, ["automation-stream.md", "automation-mixed.md", "automation-formation.md",
-                                     "automation-a10kw.md", "img/automation-sizes.png"]),
+                                     "automation-theorem.md", "automation-a10kw.md", "img/automation-sizes.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg"]),
 }

@@ -188,7 +188,8 @@ def _automation_rows(a: dict | None) -> list[tuple[str, str]]:
     if not a:
         return []
     return [
-        ("automated vehicles (left to SUMO's models)", f"{_e(a.get('vehicles', '-'))} ({_e(a.get('human_vehicles', '-'))})"),
+        ("automated vehicles (left to SUMO's models)",
+         f"{_e(a.get('vehicles', '-'))} ({_e(a.get('human_vehicles', '-'))})"),
         ("T inside platoons, a head's headway", f"{_num(a.get('time_headway'), 'g', 's')}, "
                                                 f"{_num(a.get('head_headway'), 'g', 's')}"),
         ("platoons of two or more formed (largest, cap)", f"{_e(a.get('platoons_formed', '-'))} "
@@ -229,7 +230,8 @@ def _traffic_row(r) -> str:
             f"<td class=num>{_e(int(r.vehicles))}</td><td class=num>{_num(r.flow, '.0f', 'veh/h')}</td>"
             f"<td class=num>{_num(r.density, '.2f', 'veh/km')}</td><td class=num>{_e(int(r.inside))}</td>"
             f"<td class=num>{band}</td><td class=num>{_num(r.inside_flow, '.5g', 'veh/h')}</td>"
-            f"<td class=num>{_num(r.flow_pred, '.5g')}</td><td class=num>{_num(100 * r.inside_flow_err, '+.2f', '%')}</td>"
+            f"<td class=num>{_num(r.flow_pred, '.5g')}</td>"
+            f"<td class=num>{_num(100 * r.inside_flow_err, '+.2f', '%')}</td>"
             f"<td class=verdict>{_badge(r.verdict)} <span class=reason>{_e(r.reason)}</span>"
             f"{_why(_anchor(r.docs))}</td></tr>")
 

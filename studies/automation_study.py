@@ -129,8 +129,8 @@ def theorem_table(groups: dict) -> pd.DataFrame:
                     "join_max": joins.max() if joins.size else np.nan,
                     "joins_beyond": float(np.mean(np.abs(joins) > bound)) if joins.size else np.nan,
                     # a NaN is a head farther than its own headway: e2 against T above (head_T - T)*v > 0
-                    "cut_ins": cuts.size, "cut_in_median": np.median(np.nan_to_num(cuts, nan=np.inf))
-                    if cuts.size else np.nan,
+                    "cut_ins": cuts.size, "cut_ins_near": float(near.size / cuts.size) if cuts.size else np.nan,
+                    "cut_in_median": np.median(near) if near.size else np.nan,
                     "cut_in_min": near.min() if near.size else np.nan,
                     "cut_ins_beyond": float((near < -bound).sum() / cuts.size) if cuts.size else np.nan,
                     "linear": sum(r["linear_steps"] for r in runs) / steps if steps else np.nan})
@@ -243,11 +243,13 @@ def theorem_markdown(t: pd.DataFrame) -> str:
 
     rows = [[str(r.runs), f"{r.M:.3g} ({r.inv_T:g})", f"{r.bound:.2f}", str(r.joins),
              f"{_cell(r.join_median, '.1f')} ({_cell(r.join_min, '.1f')}, {_cell(r.join_max, '.1f')})",
-             pct(r.joins_beyond), str(r.cut_ins), f"{_cell(r.cut_in_median, '.1f')} ({_cell(r.cut_in_min, '.1f')})",
+             pct(r.joins_beyond), str(r.cut_ins), pct(r.cut_ins_near),
+             f"{_cell(r.cut_in_median, '.1f')} ({_cell(r.cut_in_min, '.1f')})",
              pct(r.cut_ins_beyond), f"{pct(r.linear)} (e0 = {r.e0:g} m)"] for r in t.itertuples()]
     return _markdown(["runs", "M [1/s] (1/T)", "item 2's bound [m]", "joins",
                       "e2 at a join [m]: median (min, max)", "joins beyond the bound", "cut-ins",
-                      "e2 after a cut-in [m]: median (min)", "cut-ins beyond the bound",
+                      "of them closer than the head's headway", "their e2 [m]: median (min)",
+                      "cut-ins beyond the bound",
                       "member-steps with \\|e2\\| <= e0"], rows)
 
 

@@ -225,7 +225,8 @@ def _validation_row(r, name: str) -> str:
 
 
 def _traffic_row(r) -> str:
-    band = f"{_num(r.inside_headway_min, '.3f')}-{_num(r.inside_headway_max, '.3f')}" if r.inside else "-"
+    # one passage inside a platoon gives no headway yet
+    band = f"{r.inside_headway_min:.3f}-{r.inside_headway_max:.3f}" if _finite(r.inside_headway_min) else "-"
     return (f"<tr><td>{_e(r.detector)}<br><small>{_e(r.kind)}</small></td><td class=num>{r.x:.0f}</td>"
             f"<td class=num>{_e(int(r.vehicles))}</td><td class=num>{_num(r.flow, '.0f', 'veh/h')}</td>"
             f"<td class=num>{_num(r.density, '.2f', 'veh/km')}</td><td class=num>{_e(int(r.inside))}</td>"

@@ -80,9 +80,9 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
                                                                             title=f"{tag}automated vehicles in "
                                                                                   "platoons, by platoon size"),
                                        "platoon sizes over time",
-                                       "The automated vehicles in platoons of each size, stacked, each second "
-                                       "(platoon_sizes.csv); the line counts every automated vehicle on the road "
-                                       "(platoons.csv).")
+                                       "The automated vehicles in platoons of each size, stacked, from the "
+                                       "sizes recorded each second (platoon_sizes.csv); the line counts every "
+                                       "automated vehicle on the road (platoons.csv).")
     return out
 
 

@@ -29,6 +29,7 @@ nav:
       - The controller's settings: controller.md
       - Detectors and the steady-state check: detectors.md
       - Real roads: real-roads.md
+      - Automated vehicles in traffic: automation.md
       - Any SUMO scenario, sumo-gui, your own law: sumo-integration.md
       - The controller in your own simulation: plugin-guide.md
       - Delays, estimation and V2V: delay.md
@@ -37,6 +38,7 @@ nav:
       - Sweeps and clusters: sweeps.md
       - Run folders you can trust: run-folders.md
       - Performance: performance.md
+      - Design decisions: design-decisions.md
       - Verdicts: verdicts.md
   - Theory and validation:
       - What the paper claims, what holds in SUMO: theory.md

@@ -42,8 +42,17 @@ def overrides_from_args(args) -> dict:
 
 
 def _usage_error(msg: str) -> int:
-    print(f"sumo-platoon: error: {msg}", file=sys.stderr)
+    print_error(msg, "sumo-platoon: error: ")
     return EXIT_USAGE
+
+
+def print_error(msg, prefix: str = "error: ") -> None:
+    """One error line on stderr, with paths inside the working folder shown relative to it (as typed)."""
+    here = os.getcwd()
+    text = str(msg)
+    if here != os.sep:
+        text = text.replace(here + os.sep, "")
+    print(prefix + text, file=sys.stderr)
 
 
 def out_folder(value: str, option: str = "--out") -> Path:
@@ -57,32 +66,59 @@ def out_folder(value: str, option: str = "--out") -> Path:
     return Path(value)
 
 
-def format_summary(summary: dict) -> str:
-    """A short human-readable table of a run's summary."""
+def format_summary(summary) -> str:
+    """A short human-readable table of a run's :class:`~sumo_platoon.io.summary.Summary`."""
+    last = summary.last_vehicle or {}
     rows = [
-        ("status", summary.get("status")),
-        ("vehicles", summary.get("vehicles")),
-        ("steps", summary.get("steps")),
-        ("simulated time [s]", f"{summary.get('time_end', 0):.1f}"),
-        ("collisions", summary.get("collisions")),
-        ("follower headway min [s]", _f(summary.get("headway_min"), 4)),
-        ("follower headway max [s]", _f(summary.get("headway_max"), 4)),
-        ("max |v - v_d| [m/s]", _f(summary.get("max_speed_error"), 4)),
-        ("last vehicle max |v - v_d| [m/s]", _f(summary.get("last_vehicle", {}).get("max_speed_error"), 4)),
-        ("last vehicle final headway [s]", _f(summary.get("last_vehicle", {}).get("headway_final"), 4)),
-        ("max |u| [m/s^2]", _f(summary.get("max_abs_accel"), 3)),
-        ("min gap [m]", _f(summary.get("min_gap"), 3)),
-        ("SUMO warnings (sumo.log)", summary.get("sumo_warnings")),
-        ("wall time [s]", _f(summary.get("wall_seconds"), 1)),
+        ("status", summary.status),
+        ("law", law_text(summary.law)),
+        ("vehicles", summary.vehicles),
+        ("steps", summary.steps),
+        ("simulated time [s]", f"{summary.time_end or 0:.1f}"),
+        ("collisions (pairs of vehicles)", f"{summary.collisions} "
+                                           f"({_or(summary.platoon_collisions)} with a platoon vehicle)"),
+        ("follower headway min [s]", _f(summary.headway_min, 4)),
+        ("follower headway max [s]", _f(summary.headway_max, 4)),
+        ("max |v - v_d| [m/s]", _f(summary.max_speed_error, 4)),
+        ("last vehicle max |v - v_d| [m/s]", _f(last.get("max_speed_error"), 4)),
+        ("last vehicle final headway [s]", _f(last.get("headway_final"), 4)),
+        ("max |u| [m/s^2]", _f(summary.max_abs_accel, 3)),
+        ("min gap [m]", _f(summary.min_gap, 3)),
+        ("SUMO warnings (sumo.log)", summary.sumo_warnings),
+        ("wall time [s]", _f(summary.wall_seconds, 1)),
     ]
+    auto = summary.automation
+    if auto:
+        at = [name for name, _ in rows].index("vehicles")
+        rows[at:at + 1] = [("automated vehicles (humans)", f"{auto['vehicles']} ({auto['human_vehicles']})")]
+        rows += [("platoons formed (largest)", f"{auto['platoons_formed']} ({auto['largest_platoon']}, cap "
+                                               f"{auto['max_size']})"),
+                 ("joins / splits / cut-ins", f"{auto['joins']} / {auto['splits']} / {auto['cut_ins']}"),
+                 ("largest speed over the limit [m/s]", _f(auto["max_speed_over_limit"], 2)),
+                 ("hardest braking [m/s^2]", _f(auto["hardest_braking"], 2))]
     width = max(len(r[0]) for r in rows)
     lines = [f"  {name:<{width}}  {value}" for name, value in rows]
-    if summary.get("cause"):
-        lines.append(f"  cause: {summary['cause']}")
-    until = summary.get("metrics_until")
+    if summary.cause:
+        lines.append(f"  cause: {summary.cause}")
+    until = summary.metrics_until
     if until:
         lines.append(f"  figures above: up to t = {until['time']:.2f} s ({until['reason']})")
     return "\n".join(lines)
+
+
+def _or(v, none: str = "-"):
+    return none if v is None else v
+
+
+def law_text(name: str | None) -> str:
+    """What drove a run, in words: the paper's law, a user's law or one of SUMO's models."""
+    from .scenario.schema import MODELS
+
+    if name is None:
+        return "-"   # a summary.json of an older version
+    if name == "paper":
+        return "paper (the paper's switched feedback)"
+    return f"{name} (SUMO's car-following model)" if name in MODELS else f"{name} ([controller] law)"
 
 
 def _f(v, digits):
@@ -91,7 +127,7 @@ def _f(v, digits):
 
 def gui_options(args):
     """The sumo-gui options of ``run`` (None: headless); ``--delay``, ``--gui-settings``, ``--gui-keep`` imply ``--gui``."""
-    from .sumo.gui import GuiOptions
+    from .sumo.run.gui import GuiOptions
 
     if not (args.gui or args.delay is not None or args.gui_settings or args.gui_keep):
         return None
@@ -104,7 +140,7 @@ def gui_options(args):
 
 def cmd_run(args) -> int:
     from .scenario import load_scenario
-    from .sumo.gui import display_problem
+    from .sumo.run.gui import display_problem
     from .sumo.run import run_scenario, run_succeeded
 
     out = out_folder(args.out)
@@ -120,7 +156,7 @@ def cmd_run(args) -> int:
         _print_validation(out)
     if not run_succeeded(summary):
         return EXIT_FAILED
-    return _verdict_status(summary.get("validation"), args.strict)
+    return _verdict_status(summary.validation, args.strict)
 
 
 def _verdict_status(entries: dict | None, strict: bool) -> int:
@@ -129,9 +165,22 @@ def _verdict_status(entries: dict | None, strict: bool) -> int:
 
     if not entries or "verdict" not in entries:   # no detectors, or a summary from before the verdicts
         return EXIT_OK
-    print(f"detectors: {entries['verdict']}" + (f" (fails: {', '.join(entries['failed'])})"
-                                                 if entries["failed"] else ""))
+    print(verdict_line(entries))
     return EXIT_FAILED if strict and entries["verdict"] == FAILS else EXIT_OK
+
+
+def verdict_line(entries: dict) -> str:
+    """``detectors: holds; 2 of 8 not reached (e1_downstream, e2_downstream)``: the worst verdict, then the others."""
+    from .analysis.verdicts import FAILS, NOT_REACHED, PREDICTED
+
+    n = entries.get("detectors", "?")
+    parts = [entries["verdict"]]
+    for state, key in ((FAILS, "failed"), (PREDICTED, "predicted"), (NOT_REACHED, "not_reached")):
+        names = entries.get(key) or []
+        if names:
+            shown = ", ".join(names[:4]) + (f", ... {len(names) - 4} more" if len(names) > 4 else "")
+            parts.append(f"{len(names)} of {n} {state} ({shown})")
+    return "detectors: " + "; ".join(parts)
 
 
 def cmd_compare(args) -> int:
@@ -141,8 +190,10 @@ def cmd_compare(args) -> int:
     df = compare(Path(args.scenario), out, args.models, overrides_from_args(args),
                  log=(lambda msg: None) if args.no_progress else (lambda msg: print(msg, file=sys.stderr)),
                  force=args.force)
-    print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'}")
-    print((out / "comparison.md").read_text(encoding="utf-8").split("\n\nColumns:")[0])
+    from .experiments.compare import terminal_table
+
+    print(f"comparison: {out / 'comparison.csv'}, {out / 'comparison.md'} (every column, and what each means)")
+    print(terminal_table(df))
     return EXIT_OK if (df["status"] == "completed").all() else EXIT_FAILED
 
 
@@ -157,35 +208,44 @@ def format_guarantees(g: dict, observed: dict | None = None) -> str:
 
 
 def cmd_check(args) -> int:
-    import json
     import tempfile
 
     from .analysis.verdicts import FAILS, theorem_verdicts
-    from .control.theorem import assess
     from .scenario import ScenarioError, load_scenario
-    from .sumo.prepare import prepare
+    from .sumo.prepare.inputs import guarantees, prepare
 
-    sc = load_scenario(args.scenario, overrides_from_args(args))
+    summary = _checked(args.run).summary if args.run else None   # the folder first: it is quick to check
+    sc = load_scenario(args.scenario, overrides_from_args(args), need_law=False)   # the theorem is the paper's law's
+    _warn_law(sc)
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-check-") as tmp:
-        pp = prepare(sc, Path(tmp)).platoons[0]
-        g = assess(pp.profile, pp.x0, pp.y0, pp.config.time_headway, pp.config.vehicle_length,
-                   sc.control_options(pp.config), sc.simulation.step_length).as_dict()
+        pp = prepare(sc, Path(tmp)).reference   # the first platoon, or [route] for automated traffic alone
+        g = guarantees(sc, pp).as_dict()   # the run's own computation (its summary's "theorem")
     observed, entries = None, None
     if args.run:
-        path = Path(args.run) / "summary.json"
-        try:
-            summary = json.loads(path.read_text(encoding="utf-8"))
-            observed = summary["theorem"]["observed"]
-        except (OSError, ValueError, KeyError):
-            raise ScenarioError([f"{path}: not a run folder of this version (no summary.json with 'theorem')"]) \
-                from None
-        entries = summary.get("validation")
+        observed = (summary.theorem or {}).get("observed")
+        if observed is None:
+            why = (f"the run ended ({summary.reason}) before it had any" if summary.status != "completed"
+                   else "it had none")
+            raise ScenarioError([f"{Path(args.run) / 'summary.json'}: has no 'theorem' with the run's figures: "
+                                 f"{why}"])
+        entries = summary.validation
     print(f"scenario: {args.scenario}")
     print(format_guarantees(g, observed))
     if args.run and (Path(args.run) / "validation.csv").is_file():
         _print_validation(Path(args.run))
     failed = any(v is not None and v.state == FAILS for *_, v in theorem_verdicts(g, observed))
     return EXIT_FAILED if args.strict and failed else _verdict_status(entries, args.strict)
+
+
+def _warn_law(sc) -> None:
+    """``check`` needs no law (the theorem's table is the paper's law's), but says when ``run`` would refuse one."""
+    from .control.user_law import LawError, import_law
+
+    if sc.controller.law:
+        try:
+            import_law(sc.controller.law, sc.law_folders)
+        except LawError as exc:
+            print_error(f"{sc.source}: [controller].law: {exc}; run refuses this scenario", prefix="warning: ")
 
 
 def _print_validation(run_dir: Path):
@@ -195,6 +255,12 @@ def _print_validation(run_dir: Path):
     table = read_csv_columns(run_dir / "validation.csv")
     if "verdict" not in table:
         print(f"validation.csv predates the verdicts: sumo-platoon validate {run_dir}")
+        return
+    if "inside" in table:   # automated traffic
+        from .analysis.validation import format_traffic_table
+
+        print("detectors: the demand they count, and the flow inside platoons against 1/T (validation.csv):")
+        print(format_traffic_table(table))
         return
     print("detectors against the target curve Gamma* at their place, beside the paper's 1/T (validation.csv):")
     print(format_table(table))
@@ -216,17 +282,17 @@ def read_run_json(path: Path) -> dict:
 
 
 def cmd_validate(args) -> int:
-    from .io.files import write_json
+    from .io.summary import write_summary
     from .io.transaction import FolderLock, target_path
     from .scenario import ScenarioError
-    from .sumo.detectors import LAYOUT_FILE, validate_run
+    from .sumo.readouts.detectors import LAYOUT_FILE, validate_run
 
     run_dir = Path(args.run_dir)
-    needed = ["scenario.json", "summary.json", "profile.csv", LAYOUT_FILE]
-    missing = [n for n in needed if not (run_dir / n).is_file()]
-    if missing:
-        raise ScenarioError([f"{run_dir}: not a run folder with detectors (missing {', '.join(missing)}); "
-                             "run it with [detectors] enabled = true"])
+    older = "not a run folder of this version"
+    checked = _checked(run_dir, needs={"scenario.json": older, "profile.csv": older,
+                                       LAYOUT_FILE: "the run had no detectors: run it with [detectors] enabled = "
+                                                    "true"},
+                       writes="detectors.csv, passages.csv, validation.csv and summary.json")
     if (run_dir / "limit_changes.csv").is_file() and not (run_dir / "profile_changes.csv").is_file():
         raise ScenarioError([f"{run_dir}: the speed limits changed during this run but it has no "
                              "profile_changes.csv (written since the check follows v_d in time): re-run "
@@ -234,7 +300,7 @@ def cmd_validate(args) -> int:
     lock = FolderLock(target_path(run_dir))   # no run may replace the folder while its files are rewritten
     lock.acquire()
     try:
-        summary = read_run_json(run_dir / "summary.json")
+        summary = checked.summary
         for name in ("scenario.json", LAYOUT_FILE):
             read_run_json(run_dir / name)
         try:
@@ -242,38 +308,47 @@ def cmd_validate(args) -> int:
         except (KeyError, TypeError, AttributeError) as exc:
             raise ScenarioError([f"{run_dir}: scenario.json or {LAYOUT_FILE} does not have this version's "
                                  f"layout ({type(exc).__name__}: {exc}): not a run folder of this version"]) from None
-        summary["validation"] = entries
-        write_json(run_dir / "summary.json", summary)
+        summary.validation = entries
+        write_summary(run_dir / "summary.json", summary)
     finally:
         lock.release()
     _print_validation(run_dir)
     return _verdict_status(entries, args.strict)
 
 
-def _on_folder(folder, action) -> int:
-    """``action(folder)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
+def _checked(folder, accept=("run",), needs=None, writes: str = ""):
+    """The folder through the one reader (:func:`~sumo_platoon.io.run_folder.check_folder`); its notes on stderr."""
+    from .io.run_folder import check_folder
+
+    checked = check_folder(folder, accept, needs, writes)
+    for line in checked.notes:
+        print(f"note: {line}", file=sys.stderr)
+    return checked
+
+
+def _on_folder(folder, action, writes: str) -> int:
+    """``action(checked)`` on a run or compare folder; one line and exit 2 for a folder that is not one."""
     import json
 
     from .io.run_folder import MissingRunFile
 
+    checked = _checked(folder, ("run", "compare"), writes=writes)
     try:
-        if not Path(folder).is_dir():
-            raise MissingRunFile(folder, "such folder")
-        for path in action(folder):
+        for path in action(checked):
             print(path)
     except MissingRunFile as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(exc)
         return EXIT_USAGE
     except json.JSONDecodeError as exc:
-        print(f"error: {folder}: a JSON file of the folder is not readable ({exc})", file=sys.stderr)
+        print_error(f"{folder}: a JSON file of the folder is not readable ({exc})")
         return EXIT_USAGE
     return EXIT_OK
 
 
 def cmd_report(args) -> int:
-    from .report.page import write_report
+    from .report.page import REPORT_FILE, write_report
 
-    return _on_folder(args.folder, lambda d: [write_report(d)])
+    return _on_folder(args.folder, lambda c: [write_report(c.path)], writes=REPORT_FILE)
 
 
 def cmd_plot(args) -> int:
@@ -281,18 +356,35 @@ def cmd_plot(args) -> int:
 
     if not figures_available():
         return _usage_error("the figures need matplotlib: pip install -e '.[figures]'")
-    return _on_folder(args.folder, lambda d: write_figures(d, args.out, args.vehicles, args.bumper))
+    return _on_folder(args.folder, lambda c: write_figures(c.path, *_plot_options(args, c), args.bumper),
+                      writes="" if args.out else "its figures (PNG files)")
+
+
+def _plot_options(args, checked) -> tuple:
+    """``--out`` (made, if it can be) and ``--vehicles`` (vehicles the run has) of ``plot``, checked."""
+    from .io.transaction import RunFolderError, writable_folder
+
+    if checked.kind != "run" and (args.out or args.vehicles):
+        raise RunFolderError(f"{checked.path}: is a compare folder: --out and --vehicles apply to a run folder "
+                             "(a compare folder's figures go into each model's folder)")
+    if args.vehicles:
+        summary = checked.summary
+        most = max([int(p.get("vehicles") or 0) for p in (summary.platoons or {}).values()]
+                   or [int(summary.vehicles or 0)])
+        wrong = [v for v in args.vehicles if not 1 <= v <= most]
+        if wrong:
+            raise RunFolderError(f"--vehicles {','.join(map(str, wrong))}: {checked.path} has vehicles 1 to {most}")
+    return (writable_folder(args.out, "--out") if args.out else None), args.vehicles
 
 
 def cmd_export(args) -> int:
     from .io.trajectories import export_csv
-    from .scenario import ScenarioError
 
-    try:
-        path = export_csv(Path(args.run_dir))
-    except FileNotFoundError as exc:
-        raise ScenarioError([str(exc)]) from None
-    print(f"wrote {path}")
+    run_dir = Path(args.run_dir)
+    _checked(run_dir, needs={"trajectories.parquet": "the run wrote its trajectories as CSV only, or none "
+                                                     "([output] parquet = false, or vehicles = [])"},
+             writes="trajectories.csv")
+    print(f"wrote {export_csv(run_dir)}")
     return EXIT_OK
 
 
@@ -342,14 +434,6 @@ def _capacity_page(out: Path):
     return write_capacity_page(out) if figures_available() else None
 
 
-def add_sweep_parser(sub) -> None:
-    sw = sub.add_parser("sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
-    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
-    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
-    _add_executor_arguments(sw)
-    sw.set_defaults(func=cmd_sweep)
-
-
 def _add_executor_arguments(parser) -> None:
     """``--workers``, ``--scheduler`` and ``--no-progress`` of the commands that run many cases."""
     parser.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
@@ -358,7 +442,7 @@ def _add_executor_arguments(parser) -> None:
 
 
 def add_capacity_parser(sub) -> None:
-    cap = sub.add_parser("capacity", help="a work zone's capacity at every share of automated vehicles",
+    cap = add_command(sub, "capacity", help="a work zone's capacity at every share of automated vehicles",
                          description="Run a capacity study (STUDY.toml): every controller at every share and seed "
                                      "on a lane-drop road, SUMO's own detectors measuring the breakdown flow, the "
                                      "queue discharge, travel time and delay, the queue, TTC conflicts, fuel and "
@@ -397,7 +481,7 @@ CALIBRATION_COLUMNS = ("point", "vtype", "seeds", "discharge_vphpl", "discharge_
 
 
 def add_calibrate_parser(sub) -> None:
-    cal = sub.add_parser("calibrate", help="search the human drivers' vType for a queue discharge in the field range",
+    cal = add_command(sub, "calibrate", help="search the human drivers' vType for a queue discharge in the field range",
                          description="Run a capacity study's road with human drivers only, for SUMO's defaults and "
                                      "for every combination of [calibrate.grid] (vType attributes on top of "
                                      "[human]), and write DIR/calibration.csv: the queue discharge of each point "
@@ -407,6 +491,79 @@ def add_calibrate_parser(sub) -> None:
     cal.add_argument("--out", required=True, help="calibration folder (a new one, or one to go on with)")
     _add_executor_arguments(cal)
     cal.set_defaults(func=cmd_calibrate)
+
+
+def read_run(run_dir: Path) -> dict:
+    """The tables of a run folder that ``diff`` compares (only those it has), read through :mod:`.io`."""
+    from .analysis.run_diff import KEYS
+    from .io.run_folder import SUMMARY, has, read_json, read_table
+    from .io.trajectories import read_trajectories, trajectory_files
+
+    tables = {"summary": read_json(run_dir, SUMMARY)}
+    if trajectory_files(run_dir):
+        tables["trajectories"] = read_trajectories(run_dir)
+    for name in KEYS:
+        if name.endswith(".csv") and has(run_dir, name):
+            tables[name] = read_table(run_dir, name)
+    return tables
+
+
+def run_folders_below(root: Path) -> list[Path]:
+    """The run folders (those with a summary.json) below ``root``, as paths relative to it."""
+    return sorted(p.parent.relative_to(root) for p in root.rglob("summary.json"))
+
+
+def diff_pairs(a: Path, b: Path, tree: bool) -> list[tuple[Path, Path]]:
+    """The pairs of run folders ``diff`` compares: A and B, or with ``tree`` (or two folders that are not run
+    folders themselves, such as compare or sweep folders) every run folder below either, paired by name."""
+    from .scenario import ScenarioError
+
+    for root in (a, b):
+        if not root.is_dir():
+            raise ScenarioError([f"{root}: is a file, not a run folder" if root.exists() else f"{root}: no such folder"])
+    runs = [(root / "summary.json").is_file() for root in (a, b)]
+    if not tree and all(runs):
+        return [(a, b)]
+    if not tree and any(runs):
+        other = b if runs[0] else a
+        raise ScenarioError([f"{other}: not a run folder (no summary.json), while {a if runs[0] else b} is one"])
+    below = {}
+    for root in (a, b):
+        below[root] = run_folders_below(root)
+        if not below[root]:
+            raise ScenarioError([f"{root}: not a run folder (no summary.json) and no run folder below it"])
+    names = sorted(set(below[a]) | set(below[b]))
+    return [(a / n, b / n) for n in names]
+
+
+def cmd_diff(args) -> int:
+    import json
+
+    from .analysis.run_diff import TableDifference, format_run_difference, run_difference
+    from .io.run_folder import MissingRunFile
+    from .scenario import ScenarioError
+
+    if not args.tol >= 0:
+        return _usage_error(f"--tol {args.tol}: must be >= 0")
+    a, b = Path(args.run_a), Path(args.run_b)
+    pairs = diff_pairs(a, b, args.tree)
+    agree = 0
+    for pa, pb in pairs:
+        for p in (pa, pb):   # each run folder through the one reader: not one a run writes, nor an older version's
+            if (p / "summary.json").is_file():
+                _checked(p)
+        print(f"{pa} <> {pb}")
+        only = "A" if not (pb / "summary.json").is_file() else "B" if not (pa / "summary.json").is_file() else ""
+        try:
+            diffs = [TableDifference("run folder", (0, 0), problems=(f"only in {only}",))] if only \
+                else run_difference(read_run(pa), read_run(pb))
+        except (MissingRunFile, json.JSONDecodeError) as exc:
+            raise ScenarioError([f"{pa} or {pb}: not readable as a run folder ({exc})"]) from None
+        print(format_run_difference(diffs, args.tol))
+        agree += not any(d.beyond(args.tol) for d in diffs)
+    if len(pairs) > 1:
+        print(f"{agree} of {len(pairs)} run folders agree to {args.tol:g}")
+    return EXIT_OK if agree == len(pairs) else EXIT_FAILED
 
 
 def version_text() -> str:
@@ -436,8 +593,7 @@ def cmd_init(args) -> int:
         files = starter_files(road, _init_command(args))
     except StarterError as exc:
         raise ScenarioError([f"init: {exc}"]) from None
-    out = Path(args.dir)
-    _write_init_files(out, files, args.force)
+    out = _write_init_files(Path(args.dir), files, args.force)
     print(f"next: sumo-platoon run {out / 'scenario.toml'} --out {out / 'run'}")
     return EXIT_OK
 
@@ -470,17 +626,32 @@ def _init_lane_drop(args) -> int:
     return EXIT_OK
 
 
-def _write_init_files(out: Path, files: dict, force: bool) -> None:
-    from .io.files import write_text
+def _write_init_files(out: Path, files: dict, force: bool) -> Path:
+    """Write ``files`` into ``out`` (see :func:`_init_folder`), all or none; returns the folder."""
+    from .io.files import signals_deferred, write_text
     from .scenario import ScenarioError
 
+    out = _init_folder(out)
     clash = [n for n in files if (out / n).exists()]
     if clash and not force:
         raise ScenarioError([f"{out}: {', '.join(clash)} already there; --force overwrites"])
-    out.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        write_text(out / name, text)
+    with signals_deferred():   # the three files, or none: a signal waits until they are written
+        for name, text in files.items():
+            write_text(out / name, text)
     print(f"wrote {', '.join(str(out / n) for n in files)}")
+    return out
+
+
+def _init_folder(out: Path) -> Path:
+    """The folder ``init`` writes into, made if needed: not a file, not a folder another command wrote."""
+    from .io.run_folder import KIND_NAMES, kind_of
+    from .io.transaction import RunFolderError, writable_folder
+
+    kind = kind_of(out) if out.is_dir() else None
+    if kind not in (None, "init"):
+        raise RunFolderError(f"{out}: holds a {KIND_NAMES[kind]}; init writes a scenario into a new folder, an "
+                             "empty one or one init wrote")
+    return writable_folder(out, "init")
 
 
 def _init_command(args) -> str:
@@ -501,8 +672,8 @@ def _init_command(args) -> str:
 
 
 def add_init_parser(sub) -> None:
-    ini = sub.add_parser(
-        "init", help="write a road (nodes, edges) and a scenario that runs as written",
+    ini = add_command(
+        sub, "init", help="write a road (nodes, edges) and a scenario that runs as written",
         description="Write DIR/road.nod.xml, DIR/road.edg.xml and DIR/scenario.toml: a straight road of "
                     "sections with their own speed limits, and a platoon that starts on the target curve of "
                     "the first section. leader_position, the first section's length, the ramp length and the "
@@ -532,6 +703,45 @@ def add_init_parser(sub) -> None:
 
 
 STRICT_HELP = "exit 1 when a detector's verdict is 'fails' (not for 'predicted' or 'not reached')"
+SET_HELP = ("override a scenario key by its dotted name; VALUE is TOML (a bare word is a string), "
+            "e.g. platoon.vehicles=10 or 'platoon.perturbations=[{vehicle = 3, dx = 5.0}]' (repeatable)")
+#: The reference page of the commands, in the repository (``mkdocs serve`` shows the site).
+REFERENCE = "docs/reference/cli.md"
+#: One example per command, shown at the end of its ``--help`` and on the reference page.
+EXAMPLES = {
+    "init": "sumo-platoon init myroad --limits 25:1600 15:1000 25:1400 --vehicles 12",
+    "run": "sumo-platoon run scenarios/workzone.toml --out runs/workzone",
+    "sweep": "sumo-platoon sweep headways.toml --out runs/headways --workers 2",
+    "check": "sumo-platoon check scenarios/workzone.toml --run runs/workzone",
+    "validate": "sumo-platoon validate runs/workzone --strict",
+    "export": "sumo-platoon export runs/workzone --csv",
+    "report": "sumo-platoon report runs/workzone",
+    "plot": "sumo-platoon plot runs/workzone --vehicles 10,50,100",
+    "compare": "sumo-platoon compare scenarios/workzone.toml --out runs/compare --models paper krauss cacc",
+    "diff": "sumo-platoon diff runs/before runs/after --tol 1e-9",
+    "capacity": "sumo-platoon capacity scenarios/capacity/drop_2to1.toml --out runs/capacity_2to1 --workers 2",
+    "calibrate": "sumo-platoon calibrate scenarios/capacity/drop_2to1.toml --out runs/calibrate_2to1",
+}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, except that a text with line breaks (an epilog) keeps them."""
+
+    def _fill_text(self, text, width, indent):
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def command_epilog(name: str) -> str:
+    """The end of a command's ``--help``: its example and its reference page."""
+    return f"example:\n  {EXAMPLES[name]}\n\nreference: {REFERENCE}#sumo-platoon-{name}"
+
+
+def add_command(sub, name: str, help: str, description: str | None = None) -> argparse.ArgumentParser:
+    """A subcommand's parser, with its example and reference link at the end of its ``--help``."""
+    return sub.add_parser(name, help=help, description=description or help[0].upper() + help[1:] + ".",
+                          epilog=command_epilog(name), formatter_class=_HelpFormatter)
 
 
 def _indices(text: str) -> list[int]:
@@ -542,12 +752,40 @@ def _indices(text: str) -> list[int]:
 
 
 def _add_export(sub) -> None:
-    exp = sub.add_parser("export", help="write a run folder's trajectories in another format",
-                         description="Write trajectories.csv from a run folder's trajectories.parquet "
-                                     "(the same text [output] csv = true writes during the run).")
+    exp = add_command(sub, "export", help="write a run folder's trajectories in another format",
+                      description="Write trajectories.csv from a run folder's trajectories.parquet "
+                                  "(the same text [output] csv = true writes during the run).")
     exp.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
     exp.add_argument("--csv", action="store_true", required=True, help="write trajectories.csv")
     exp.set_defaults(func=cmd_export)
+
+
+def _add_sweep(sub) -> None:
+    sw = add_command(sub, "sweep", help="run the cases of a sweep file, locally or on a Dask cluster")
+    sw.add_argument("sweep", help="sweep TOML file (base scenario + [grid] / [[cases]] of dotted keys)")
+    sw.add_argument("--out", required=True, help="sweep folder: cases/<case>/ run folders and sweep.parquet")
+    sw.add_argument("--workers", type=int, help="cases run at once on this machine (default: its cores)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
+
+
+def _add_diff(sub) -> None:
+    dif = add_command(sub, "diff", help="compare two run folders: the largest differences per column and vehicle",
+                      description="Compare two run folders: trajectories, vehicles.csv, validation.csv, "
+                                     "passages.csv, detectors.csv and the summary's figures (timings, paths and "
+                                     "versions left out). Prints the largest differences per column and per "
+                                     "vehicle. Exit status 0 when they agree to --tol, 1 when they differ beyond "
+                                     "it, 2 when a folder is missing or not a run folder. Two folders that are "
+                                     "not run folders themselves (compare, sweep folders) are compared run "
+                                     "folder by run folder, as with --tree.")
+    dif.add_argument("run_a", metavar="RUN_A", help="a run folder (with --tree: a folder of run folders)")
+    dif.add_argument("run_b", metavar="RUN_B", help="the run folder to compare with it")
+    dif.add_argument("--tol", type=float, default=0.0, metavar="X",
+                     help="largest |difference| that still counts as the same (default 0: identical)")
+    dif.add_argument("--tree", action="store_true",
+                     help="compare every run folder below RUN_A and RUN_B, paired by their path below them")
+    dif.set_defaults(func=cmd_diff)
 
 
 def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
@@ -563,21 +801,50 @@ def add_sumo_arguments(run: argparse.ArgumentParser) -> None:
                      help="a SUMO configuration: override [network] sumocfg (its net, traffic, times, options)")
 
 
+def _add_checks(sub) -> None:
+    """``check`` and ``validate``: the theorem's table and the detectors' verdicts."""
+    check = add_command(sub, "check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)",
+                        description="Print the theorem's hypotheses and bounds for a scenario's initial state, "
+                                    "each with a verdict; with --run, a run's figures beside them.")
+    check.add_argument("scenario", help="scenario TOML file")
+    check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
+    check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
+    check.add_argument("--strict", action="store_true",
+                       help="exit 1 when a row of the theorem table or (with --run) a detector fails")
+    check.set_defaults(func=cmd_check)
+
+    val = add_command(sub, "validate", help="judge a run folder's detector readings against the target curve",
+                      description="Re-parse the detector outputs of a run folder, write detectors.csv, "
+                                  "passages.csv and validation.csv (with a verdict per detector), update "
+                                  "summary.json and print the table. Exit status 0, as for 'run'; with "
+                                  "--strict 1 when a detector fails.")
+    val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
+    val.add_argument("--strict", action="store_true", help=STRICT_HELP)
+    val.set_defaults(func=cmd_validate)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sumo-platoon", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="sumo-platoon", formatter_class=_HelpFormatter,
+        description="Drive platoons through SUMO with the paper's switched feedback, and check the paper's "
+                    "promises against what SUMO measures.",
+        epilog="example (the paper's work zone, then its report page):\n"
+               f"  {EXAMPLES['run']}\n  {EXAMPLES['report']}\n\n"
+               "sumo-platoon COMMAND --help shows a command's options and an example.\n"
+               f"docs: docs/getting-started.md; every command: {REFERENCE}")
     parser.add_argument("--version", action="version", version=version_text())
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
     add_init_parser(sub)
 
-    run = sub.add_parser("run", help="run a scenario headless and write its run folder")
+    run = add_command(sub, "run", help="run a scenario headless and write its run folder")
     run.add_argument("scenario", help="scenario TOML file")
     run.add_argument("--out", required=True, help="run folder to write (a new folder)")
     run.add_argument("--force", action="store_true", help="replace an existing run folder --out whole")
     run.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     run.add_argument("--end", type=float, help="override [simulation] end [s]")
-    run.add_argument("--set", action="append", metavar="KEY=VALUE",
-                     help="override any scenario key by its dotted name, e.g. platoon.vehicles=10")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--csv", action="store_true",
                      help="also write trajectories.csv (as [output] csv = true; Parquet is the default format)")
@@ -587,33 +854,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--strict", action="store_true", help=STRICT_HELP)
     run.set_defaults(func=cmd_run)
 
-    add_sweep_parser(sub)
+    _add_sweep(sub)
     add_capacity_parser(sub)
     add_calibrate_parser(sub)
-    check = sub.add_parser("check", help="the theorem's hypotheses and bounds for a scenario (and a run's figures)")
-    check.add_argument("scenario", help="scenario TOML file")
-    check.add_argument("--run", help="a run folder of this scenario: show its observed figures beside the bounds")
-    check.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
-    check.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
-    check.add_argument("--strict", action="store_true",
-                       help="exit 1 when a row of the theorem table or (with --run) a detector fails")
-    check.set_defaults(func=cmd_check)
-
-    val = sub.add_parser("validate", help="judge a run folder's detector readings against the target curve",
-                         description="Re-parse the detector outputs of a run folder, write detectors.csv, "
-                                     "passages.csv and validation.csv (with a verdict per detector), update "
-                                     "summary.json and print the table. Exit status 0, as for 'run'; with "
-                                     "--strict 1 when a detector fails.")
-    val.add_argument("run_dir", metavar="DIR", help="run folder written by 'sumo-platoon run'")
-    val.add_argument("--strict", action="store_true", help=STRICT_HELP)
-    val.set_defaults(func=cmd_validate)
-
+    _add_checks(sub)
     _add_export(sub)
-    rep = sub.add_parser("report", help="write report.html: one self-contained page of a run or compare folder")
+    _add_diff(sub)
+    rep = add_command(sub, "report", help="write report.html: one self-contained page of a run or compare folder")
     rep.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     rep.set_defaults(func=cmd_report)
 
-    plot = sub.add_parser("plot", help="write a run folder's figures as PNG (a compare folder: every model's)")
+    plot = add_command(sub, "plot", help="write a run folder's figures as PNG (a compare folder: every model's)")
     plot.add_argument("folder", metavar="DIR", help="a run folder (sumo-platoon run) or a compare folder (compare)")
     plot.add_argument("--out", help="write the figures here instead of into the run folder")
     plot.add_argument("--vehicles", type=_indices, help="comma-separated vehicle indices (default 10, 20, ...)")
@@ -621,9 +872,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="flow-density: also draw the standstill policy's q = (1 - k (s0 + L))/T for this s0 [m]")
     plot.set_defaults(func=cmd_plot)
 
-    from .sumo.models import ALL_MODELS
+    from .sumo.prepare.models import ALL_MODELS
 
-    cmp_ = sub.add_parser("compare", help="run the paper's law and SUMO's car-following models on one scenario")
+    cmp_ = add_command(sub, "compare", help="run the paper's law and SUMO's car-following models on one scenario")
     cmp_.add_argument("scenario", help="scenario TOML file")
     cmp_.add_argument("--out", required=True, help="folder for the run folders, comparison.csv and comparison.md")
     cmp_.add_argument("--force", action="store_true", help="replace an existing comparison folder --out whole")
@@ -631,7 +882,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="models to run (default: all): " + ", ".join(ALL_MODELS))
     cmp_.add_argument("--step-length", type=float, help="override [simulation] step_length [s]")
     cmp_.add_argument("--end", type=float, help="override [simulation] end [s]")
-    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any scenario key")
+    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     cmp_.add_argument("--start", choices=["shared", "equilibrium"],
                       help="override [controller] initial_state: SUMO models start from the paper's initial "
                            "state (shared) or on their own steady-state gap (equilibrium)")
@@ -642,15 +893,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly."""
+    """The command: its exit status.  A reader that goes away (``sumo-platoon --help | head``) ends it quietly.
+
+    SIGTERM stops every command as Ctrl-C does, from its start: one line, exit status 1, and the part file
+    of a write in progress removed.
+    """
+    from .io.interrupts import as_interrupted, signals_raise
+
     try:
         try:
-            return _dispatch(argv)
+            with signals_raise():
+                return _dispatch(argv)
         finally:
             sys.stdout.flush()
     except BrokenPipeError:
         # Nobody reads stdout any more: point it at /dev/null so that the flush at exit does not fail again.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        print(as_interrupted(exc).describe(), file=sys.stderr)
         return EXIT_FAILED
 
 
@@ -671,30 +932,30 @@ def _run_command(args) -> int:
     from .io.files import OutputError
     from .io.transaction import RunFolderError
     from .scenario import ScenarioError
-    from .sumo.detectors import DetectorOutputError
+    from .sumo.readouts.detectors import DetectorOutputError
     from .sumo.kernel import SumoError
+
+    from .io.run_folder import FolderProblem
 
     try:
         return args.func(args)
-    except ScenarioError as exc:
+    except (ScenarioError, FolderProblem) as exc:
         if args.debug:
             raise
         for line in exc.problems:
-            print(f"error: {line}", file=sys.stderr)
+            print_error(line)
         return EXIT_USAGE
     except RunFolderError as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print_error(exc)
         return EXIT_USAGE
     except (SumoError, OutputError, DetectorOutputError) as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_FAILED
+        read_only = isinstance(exc, OutputError) and exc.read_only   # what the command was asked: exit 2
+        print_error(f"{exc}" + (" (the folder is read-only)" if read_only else ""))
+        return EXIT_USAGE if read_only else EXIT_FAILED
 
 
 if __name__ == "__main__":

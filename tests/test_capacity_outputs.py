@@ -6,10 +6,10 @@ import math
 import pytest
 
 from sumo_platoon.scenario.study import MeasuresTable
-from sumo_platoon.sumo.capacity_inputs import Closure, Mix, piece_rates, vtypes_xml
-from sumo_platoon.sumo.capacity_outputs import (case_measures, read_conflicts, read_edge_sums, read_intervals,
+from sumo_platoon.sumo.prepare.capacity import Closure, Mix, piece_rates, vtypes_xml
+from sumo_platoon.sumo.readouts.capacity import (case_measures, read_conflicts, read_edge_sums, read_intervals,
                                                 read_log_counts, read_trips)
-from sumo_platoon.sumo.detectors import DetectorOutputError
+from sumo_platoon.sumo.readouts.detectors import DetectorOutputError
 
 CLOSURE = Closure(("approach", "zone"), "zone", 2, 1, (("closure_0", "zone_0", 100.0),),
                   (("queue_0", ("approach_0",), 0.0, 500.0, 500.0), ("queue_1", ("approach_1",), 0.0, 500.0, 500.0)))

@@ -21,7 +21,7 @@ from processes import alive, command_name, descendants, start, wait_until
 from sumo_platoon.analysis.capacity import student_t_quantile
 from sumo_platoon.cli import main
 from sumo_platoon.experiments.capacity import MEASURES
-from sumo_platoon.sumo.network import sumo_binary
+from sumo_platoon.sumo.prepare.network import sumo_binary
 
 CASES = ["cacc-1.00-seed1", "cacc-1.00-seed2", "human-0.00-seed1", "human-0.00-seed2"]
 #: Columns that measure the machine, not the run.

@@ -113,7 +113,7 @@ def test_calibration_points_are_sumo_defaults_then_every_grid_combination(tmp_pa
 
 def test_a_sumocfg_base_lends_its_network_and_additional_files(tmp_path):
     from sumo_platoon.experiments.capacity import case_specs
-    from sumo_platoon.sumo.network import build_network
+    from sumo_platoon.sumo.prepare.network import build_network
 
     road = write_study(tmp_path / "road")
     (tmp_path / "cfg").mkdir()

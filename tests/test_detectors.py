@@ -10,7 +10,7 @@ import pytest
 
 from conftest import dump_toml, scenario_dict
 from sumo_platoon.cli import main
-from sumo_platoon.sumo.network import Network, route_geometry
+from sumo_platoon.sumo.prepare.network import Network, route_geometry
 from sumo_platoon.scenario import load_scenario
 from sumo_platoon.sumo.run import run_scenario
 from sumo_platoon.analysis.passage import linear_ramp_headway
@@ -142,8 +142,12 @@ def test_validate_command_redoes_the_check(default_run, capsys):
 
 def test_validate_command_on_a_folder_without_detectors(tmp_path, capsys):
     assert main(["validate", str(tmp_path)]) == 2
+    assert f"{tmp_path}: is an empty folder, not a run folder" in capsys.readouterr().err
+    for name, text in (("summary.json", '{"status": "completed"}'), ("scenario.json", "{}"), ("profile.csv", "x\n")):
+        (tmp_path / name).write_text(text)
+    assert main(["validate", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert str(tmp_path) in err and "detectors.json" in err
+    assert err.count("\n") == 1 and f"{tmp_path}: has no detectors.json; the run had no detectors" in err
 
 
 def test_detectors_can_be_turned_off(write_scenario, tmp_path):
@@ -172,7 +176,7 @@ def test_outputs_cut_short_still_validate(default_run, tmp_path):
     """A run that fails mid-way leaves unterminated XML: what is complete is used, nothing crashes."""
     import shutil
 
-    from sumo_platoon.sumo.detectors import validate_run
+    from sumo_platoon.sumo.readouts.detectors import validate_run
 
     out, _ = default_run
     cut = tmp_path / "cut"

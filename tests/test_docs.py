@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import doc_examples
 from conftest import SHORT
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +28,6 @@ def tool(name: str):
 
 
 docs_reference = tool("docs_reference")
-doc_examples = tool("doc_examples")
 
 
 @pytest.mark.parametrize("page", sorted(docs_reference.PAGES))
@@ -86,18 +86,18 @@ def short_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_run_folder_has_the_declared_files(short_run):
-    from sumo_platoon.sumo.outputs import ALWAYS, RUN_FILES
+    from sumo_platoon.sumo.readouts.contents import ALWAYS, RUN_FILES
 
     declared = {name.strip() for f in RUN_FILES for name in f.name.split(",")}
     present = {p.name for p in short_run.iterdir()}
-    assert present <= declared, f"files not in sumo_platoon/sumo/outputs.py: {sorted(present - declared)}"
+    assert present <= declared, f"files not in sumo_platoon/sumo/readouts/contents.py: {sorted(present - declared)}"
     always = {f.name for f in RUN_FILES if f.when == ALWAYS}
     assert always <= present, f"declared as always written, missing: {sorted(always - present)}"
 
 
 @pytest.mark.slow
 def test_run_folder_csv_columns_are_the_declared_ones(short_run):
-    from sumo_platoon.sumo.outputs import COLUMNS, CONDITIONAL_COLUMNS, RUN_FILES
+    from sumo_platoon.sumo.readouts.contents import COLUMNS, CONDITIONAL_COLUMNS, RUN_FILES
 
     checked = 0
     for f in RUN_FILES:
@@ -113,7 +113,7 @@ def test_run_folder_csv_columns_are_the_declared_ones(short_run):
 
 @pytest.mark.slow
 def test_summary_entries_are_the_declared_ones(short_run):
-    from sumo_platoon.sumo.outputs import CONDITIONAL_SUMMARY, SUMMARY
+    from sumo_platoon.sumo.readouts.contents import CONDITIONAL_SUMMARY, SUMMARY
 
     summary = json.loads((short_run / "summary.json").read_text())
     assert set(summary) <= set(SUMMARY), f"undeclared summary entries: {sorted(set(summary) - set(SUMMARY))}"
@@ -121,7 +121,9 @@ def test_summary_entries_are_the_declared_ones(short_run):
     assert unconditional <= set(summary), f"declared but not written: {sorted(unconditional - set(summary))}"
     for name, entries in SUMMARY.items():
         if isinstance(entries, dict) and name in summary:
-            assert set(summary[name]) == set(entries), f"summary.json {name}: {set(summary[name]) ^ set(entries)}"
+            assert set(summary[name]) <= set(entries), f"summary.json {name}: {set(summary[name]) - set(entries)}"
+            always = {k for k, doc in entries.items() if not doc.startswith("with [")}   # "with [automation]: ..."
+            assert always <= set(summary[name]), f"summary.json {name} lacks {always - set(summary[name])}"
 
 
 # --- the worked examples --------------------------------------------------------------------------------
@@ -170,7 +172,6 @@ def test_readme_main_job_without_the_install(tmp_path):
     steps = [s.strip() for s in line.split("&&") if " -m venv " not in s and "pip install" not in s]
     repo = tmp_path / "repo"
     shutil.copytree(ROOT / "scenarios", repo / "scenarios")
-    shutil.copytree(ROOT / "tools", repo / "tools")
     shutil.copytree(ROOT / "sumo_platoon", repo / "sumo_platoon")
     bin_dir = str(Path(sys.executable).parent)
     for step in steps:

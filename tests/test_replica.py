@@ -11,7 +11,7 @@ import pytest
 
 from replica import ReplicaKernel, drive, replica_platoon
 from sumo_platoon.control import SPACING, SpeedProfile, delta
-from sumo_platoon.sumo.controller import PlatoonController
+from sumo_platoon.sumo.plugin import drive_platoon
 from sumo_platoon.io.trajectories import read_trajectories
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,13 +72,13 @@ def test_a_vanished_member_is_lost_and_the_one_behind_follows_the_next():
 
 
 def test_the_controller_layer_runs_without_sumo():
-    code = ("import sys; sys.path.insert(0, 'tests'); import replica, numpy as np;"
+    code = ("import sys, replica, numpy as np;"
             "from sumo_platoon.control import SpeedProfile;"
             "k, c = replica.replica_platoon(SpeedProfile.constant(20.0), 4, 1.0, 0.1, 100.0);"
             "replica.drive(k, c, 5);"
             "bad = [m for m in ('libsumo', 'traci', 'sumolib') if m in sys.modules];"
             "print(bad); sys.exit(1 if bad else 0)")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT / "tests", capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
@@ -89,7 +89,7 @@ def test_replica_reproduces_sumo(tmp_path):
 
     from sumo_platoon.cli import main
     from sumo_platoon.scenario import load_scenario
-    from sumo_platoon.sumo.prepare import prepare
+    from sumo_platoon.sumo.prepare.inputs import prepare
 
     change = ["--set", "platoon.perturbations=[{vehicle = 3, dx = 5.0}]", "--set", "detectors.enabled=false"]
     assert main(["run", str(SHORT), "--out", str(tmp_path / "run"), "--no-progress", *change]) == 0
@@ -98,8 +98,8 @@ def test_replica_reproduces_sumo(tmp_path):
     dt = sc.simulation.step_length
     kernel = ReplicaKernel(pp.ids, pp.depart_x, pp.y0, dt)
     kernel.dist[:] = pp.x0 - pp.depart_x
-    ctl = PlatoonController(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.depart_x,
-                            pp.config.vehicle_length)
+    ctl = drive_platoon(kernel, pp.ids, pp.profile, pp.config.time_headway, dt, pp.depart_x,
+                        pp.config.vehicle_length)
     states = drive(kernel, ctl, int(round(sc.simulation.end / dt)) - 1)
     mine = pd.concat(pd.DataFrame({"time": round(st.time + dt, 6), "vehicle": st.ids, "x": st.x, "speed": st.speed})
                      for st in states)

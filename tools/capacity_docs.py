@@ -23,10 +23,9 @@ from pathlib import Path
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from sumo_platoon.scenario.schema import keys_of  # noqa: E402
-from sumo_platoon.scenario.study import (BaseTable, CalibrateTable, DemandTable, MeasuresTable,  # noqa: E402
+from sumo_platoon.scenario.schema import keys_of
+from sumo_platoon.scenario.study import (BaseTable, CalibrateTable, DemandTable, MeasuresTable,
                                          StudyTable)
 
 GENERATED, IMG = ROOT / "docs" / "generated", ROOT / "docs" / "img"

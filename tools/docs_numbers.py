@@ -6,7 +6,7 @@
     python tools/docs_numbers.py --list               # the parts, what they run and the files they write
 
 Each part runs scenarios and tools of this repository (``sumo-platoon run``, ``check``, ``compare``, the
-studies in ``tools/``) into ``--runs`` (default ``runs/docs``), then writes Markdown tables into
+studies in ``studies/``) into ``--runs`` (default ``runs/docs``), then writes Markdown tables into
 ``docs/generated/`` and figures into ``docs/img/``; the pages include the tables with
 ``--8<-- "docs/generated/NAME.md"``.  ``docs/generated/provenance.md`` records, for every part, when and
 on what machine it last ran, how long it took and the commands.  Nothing in the docs is typed by hand
@@ -33,8 +33,6 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
 
 GENERATED = ROOT / "docs" / "generated"
 IMG = ROOT / "docs" / "img"
@@ -132,7 +130,7 @@ def part_paper(ctx: Ctx) -> None:
     printed = ctx.last_output.replace(str(s1), "runs/workzone")
     write("workzone-run.md", f"```text\n$ sumo-platoon run {S1} --out runs/workzone\n{printed.rstrip()}\n```")
     s2 = ctx.run(S2, "paper/workzone_perturbed")
-    ctx.sh("tools/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
+    ctx.sh("studies/paper_check.py", s1, s2, "--markdown", GENERATED / "paper-experiment.md",
            "--names", "scenario 1 (on the target curve)", "scenario 2 (vehicle 3 moved 10 m)")
     checks = []
     for scenario, run, name in ((S1, s1, "scenario 1"), (S2, s2, "scenario 2")):
@@ -146,7 +144,7 @@ def part_paper(ctx: Ctx) -> None:
     for src, dst in (("speed.png", "workzone-speed.png"), ("headway.png", "workzone-headway.png"),
                      ("flow_density.png", "workzone-flow-density.png")):
         figure(tmp / src, dst)
-    ctx.sh("tools/string_stability.py", s2, "--baseline", s1)
+    ctx.sh("studies/string_stability.py", s2, "--baseline", s1)
     string_stability_table(s2 / "string_stability.csv")
 
 
@@ -219,10 +217,56 @@ def part_compare(ctx: Ctx) -> None:
         "settled": ("settled", lambda s: "yes" if s else "no")}))
     ctx.sumo_platoon("plot", ctx.runs / "compare-workzone")
     figure(ctx.runs / "compare-workzone" / "last_vehicle.png", "compare-last-vehicle.png")
-    krauss = ctx.runs / "krauss"
-    shutil.rmtree(krauss, ignore_errors=True)
-    out = ctx.sh("tools/krauss_validation.py", S1, "--out", krauss, ok=(0, 1))
-    write("krauss-validation.md", text_block(f"python tools/krauss_validation.py {S1} --out DIR", out))
+    krauss_validation(ctx)
+
+
+#: Krauss (``[controller] model = "krauss"``) checked against the paper's steady state and against its own:
+#: the standstill policy with s0 = SUMO's minGap (``sumo.prepare.models``), started on its own steady state.
+KRAUSS = {"paper": ['controller.model="krauss"'],
+          "own": ['controller.model="krauss"', 'controller.initial_state="equilibrium"',
+                  'controller.spacing_policy="standstill"', "controller.standstill_distance=2.5"]}
+
+
+def krauss_validation(ctx: Ctx) -> None:
+    """The detector check of the platoon driven by SUMO's Krauss model, against both predictions."""
+    blocks = []
+    for name, sets in KRAUSS.items():
+        ctx.run(S1, f"krauss/{name}", *sets)
+        table = ctx.last_output[ctx.last_output.index("detectors against"):]
+        command = f"sumo-platoon run {S1} --out DIR " + " ".join(f"--set '{s}'" for s in sets)
+        blocks.append(text_block(command, table))
+    write("krauss-validation.md", "\n".join(blocks))
+
+
+def part_plexe(ctx: Ctx) -> None:
+    """Why Plexe's cc enters the work zone too fast: its speeds at the zone, on the paper's and the tutorial's road."""
+    from sumo_platoon.analysis.comparison import entry_speeds, zone_from_profile
+    from sumo_platoon.io.trajectories import read_trajectories
+
+    tutorial = ctx.runs / "plexe" / "tutorial-road"
+    shutil.rmtree(tutorial, ignore_errors=True)
+    tutorial.mkdir(parents=True)
+    ctx.sh("tests/doc_examples.py", "docs/tutorial.md", "--dir", tutorial)   # the tutorial's files, as written
+    rows = []
+    for road, scenario, name in (("the paper's (`workzone.toml`)", ROOT / S1, "paper-road"),
+                                 ("the tutorial's", tutorial / "workzone.toml", "tutorial-compare")):
+        out = ctx.runs / "plexe" / name
+        shutil.rmtree(out, ignore_errors=True)
+        ctx.sumo_platoon("compare", scenario, "--out", out, "--models", "paper", "cc", "--no-progress")
+        knots = pd.read_csv(out / "cc" / "profile.csv")
+        start, _, limit = zone_from_profile(knots["x"], knots["v_desired"])
+        cc = read_trajectories(out / "cc", ["index", "time", "x", "speed"])
+        inside = cc[(cc["x"] >= start) & (cc["speed"] <= limit + 0.1)].groupby("index")["x"].min() - start
+        table = pd.read_csv(out / "comparison.csv").set_index("model")["zone_entry_overspeed_mps"]
+        rows.append({"road": road, "approach": float(knots["v_desired"].iloc[0]), "zone": limit,
+                     "entry": entry_speeds(cc, start).max(), "cc": table["cc"], "paper": table["paper"],
+                     "metres": inside.max()})
+    write("plexe-entry.md", md_table(pd.DataFrame(rows), {
+        "road": ("road", None), "approach": ("approach limit [m/s]", "g"), "zone": ("zone limit [m/s]", "g"),
+        "entry": ("cc: fastest speed at the zone's start [m/s]", ".2f"),
+        "cc": ("cc: entry v - limit [m/s]", ".2f"),
+        "metres": ("cc: metres into the zone until within 0.1 m/s of the limit", ".0f"),
+        "paper": ("paper's law: entry v - limit [m/s]", ".2f")}))
 
 
 def part_roads(ctx: Ctx) -> None:
@@ -253,7 +297,7 @@ def part_roads(ctx: Ctx) -> None:
 
 def part_theory(ctx: Ctx) -> None:
     """What holds of the theorem in SUMO: the sliding rate, the standstill policy, the continuous limit."""
-    out = ctx.sh("tools/sliding_rate.py", "--out", ctx.runs / "sliding")
+    out = ctx.sh("studies/sliding_rate.py", "--out", ctx.runs / "sliding")
     write("sliding-rate.md", md_table(whitespace_table(out), {
         "T_s": ("T [s]", None), "gain": ("k", None), "update": ("update", None),
         "first_step": ("first step delta(dt)/delta(0)", None), "exp(-k*dt)": ("exp(-k dt)", None),
@@ -272,17 +316,17 @@ def part_theory(ctx: Ctx) -> None:
     columns = {"ramp_m": ("ramp [m]", None), "M_per_s": ("M [1/s]", None), "dt_s": ("dt [s]", None),
                "headway_min_s": ("headway min [s]", None), "headway_max_s": ("headway max [s]", None),
                "half_width_pct": ("half-width [% of T]", None), "max_speed_error_mps": ("max \\|v - v_d\\| [m/s]", None)}
-    out = ctx.sh("tools/continuum_band.py")
+    out = ctx.sh("studies/continuum_band.py")
     write("continuum-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items()
                                                                 if k not in ("ramp_m", "M_per_s")}))
-    out = ctx.sh("tools/continuum_band.py", "--steps", "0.1", "--vehicles", "30", "--ramps", "500", "1000",
+    out = ctx.sh("studies/continuum_band.py", "--steps", "0.1", "--vehicles", "30", "--ramps", "500", "1000",
                  "1500", "2000")
     write("ramp-band.md", md_table(whitespace_table(out), {k: v for k, v in columns.items() if k != "dt_s"}))
 
 
 def part_studies(ctx: Ctx) -> None:
     """The controller's settings measured: step length x update x gains, realism, perturbations, laws."""
-    ctx.sh("tools/discretization_study.py", "--out", ctx.runs / "disc")
+    ctx.sh("studies/discretization_study.py", "--out", ctx.runs / "disc")
     d = pd.read_csv(ctx.runs / "disc" / "discretization_study.csv")
     d["s1_band"] = [band(a, b) for a, b in zip(d["s1_headway_min"], d["s1_headway_max"])]
     write("discretization.md", md_table(d, {
@@ -291,7 +335,7 @@ def part_studies(ctx: Ctx) -> None:
         "s2_collisions": ("S2 contacts", "d"), "s2_worst_ratio": ("S2 worst delta/envelope", ".3g"),
         "s2_first_step": ("S2 first step", ".4f"), "exp_minus_k_dt": ("exp(-k dt)", ".4f"),
         "s2_max_abs_accel": ("S2 max \\|u\\| [m/s^2]", ".3g")}))
-    ctx.sh("tools/realism_study.py", "--out", ctx.runs / "realism")
+    ctx.sh("studies/realism_study.py", "--out", ctx.runs / "realism")
     r = pd.read_csv(ctx.runs / "realism" / "realism_study.csv")
     s1, s2 = r[r["scenario"] == "s1"].set_index("config"), r[r["scenario"] == "s2"].set_index("config")
     rows = pd.DataFrame({"config": s1.index, "band": [band(a, b) for a, b in zip(s1["headway_min"],
@@ -308,23 +352,32 @@ def part_studies(ctx: Ctx) -> None:
         "ratio": ("S2 worst ratio", ".3g"), "contacts": ("contacts S1 / S2", None)}))
     for label, extra in (("perturbation", []), ("perturbation-limits",
                                                 ["--set", "actuator.max_accel=2.5", "--set", "actuator.max_decel=6.0"])):
-        out = ctx.sh("tools/perturbation_sweep.py", "--out", ctx.runs / label, *extra)
+        out = ctx.sh("studies/perturbation_sweep.py", "--out", ctx.runs / label, *extra)
         firsts = [ln for ln in out.splitlines() if ln.startswith(("dx3", "dv3", "dv2_dx3", "inside the bound"))]
-        write(f"{label}.md", text_block("python tools/perturbation_sweep.py --out DIR " + " ".join(extra),
+        write(f"{label}.md", text_block("python studies/perturbation_sweep.py --out DIR " + " ".join(extra),
                                         "\n".join(firsts)))
-    out = ctx.sh("tools/headway_search.py")
+    out = ctx.sh("studies/headway_search.py")
     lines = out.strip().splitlines()
-    write("headway-search.md", text_block("python tools/headway_search.py", "\n".join(
+    write("headway-search.md", text_block("python studies/headway_search.py", "\n".join(
         lines[:5] + [f"... ({len(lines) - 6} more settings) ..."] + lines[-1:])))
 
 
 def part_delay(ctx: Ctx) -> None:
-    """Delays, estimation and V2V: the delay study and the safety map (tools of issue 16)."""
+    """Delays, estimation and V2V: the delay study and the safety map (studies of issue 16)."""
     workers = ["--workers", str(ctx.workers)] if ctx.workers else []
-    ctx.sh("tools/delay_study.py", "--out", ctx.runs / "delay_study", "--markdown", GENERATED / "delay-study.md",
+    ctx.sh("studies/delay_study.py", "--out", ctx.runs / "delay_study", "--markdown", GENERATED / "delay-study.md",
            *workers)
-    ctx.sh("tools/delay_map.py", "--out", ctx.runs / "delay_map", "--figure", IMG / "delay-map.png", "--markdown",
+    ctx.sh("studies/delay_map.py", "--out", ctx.runs / "delay_map", "--figure", IMG / "delay-map.png", "--markdown",
            GENERATED / "delay-map.md", *workers)
+
+
+def part_automation(ctx: Ctx) -> None:
+    """Automated vehicles in traffic: the stream, mixed traffic over shares and seeds, formation, A10KW."""
+    out = ctx.runs / "automation"
+    shutil.rmtree(out, ignore_errors=True)   # a sweep keeps the cases it ran before, whatever the code then was
+    workers = ["--workers", str(ctx.workers)] if ctx.workers else []
+    ctx.sh("studies/automation_study.py", "--out", out, "--markdown-dir", GENERATED, "--figure",
+           IMG / "automation-sizes.png", *workers)
 
 
 def part_bench(ctx: Ctx) -> None:
@@ -388,12 +441,9 @@ def part_integration(ctx: Ctx) -> None:
 
 def part_tutorial(ctx: Ctx) -> None:
     """The tutorial's commands, run as written; their outputs go under each command of the page."""
-    from doc_examples import run_example
-
     folder = ctx.runs / "tutorial"
     shutil.rmtree(folder, ignore_errors=True)
-    ctx.commands.append("python tools/doc_examples.py docs/tutorial.md --dir DIR --outputs")
-    run_example(ROOT / "docs" / "tutorial.md", folder, outputs=True)
+    ctx.sh("tests/doc_examples.py", "docs/tutorial.md", "--dir", folder, "--outputs")
 
 
 def part_report(ctx: Ctx) -> None:
@@ -427,12 +477,13 @@ def part_capacity(ctx: Ctx) -> None:
     in runs/capacity_* are kept), the issue's plain-SUMO lane drop again."""
     workers = ["--workers", str(ctx.workers or 2)]
     ctx.sh("tools/capacity_docs.py", "--run", *workers)
-    ctx.sh("tools/capacity_why.py", "--out", ctx.runs / "capacity_why", "--docs", *workers)
+    ctx.sh("studies/capacity_why.py", "--out", ctx.runs / "capacity_why", "--docs", *workers)
 
 
 def part_architecture(ctx: Ctx) -> None:
-    """The architecture figure."""
+    """The architecture figure, and the code's size before and after issue 21's stepper."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
+    ctx.sh("tools/code_size.py", "--markdown", GENERATED / "code-size.md")
 
 
 #: name -> (function, the generated files it writes).
@@ -442,6 +493,7 @@ PARTS = {
     "compare": (part_compare, ["compare-workzone.md", "compare-fair.md", "compare-perturbed.md",
                                "compare-end800.md", "equilibrium-gaps.md", "krauss-validation.md",
                                "img/compare-last-vehicle.png"]),
+    "plexe": (part_plexe, ["plexe-entry.md"]),
     "roads": (part_roads, ["real-roads.md"]),
     "theory": (part_theory, ["sliding-rate.md", "standstill.md", "continuum-band.md", "ramp-band.md"]),
     "studies": (part_studies, ["discretization.md", "realism.md", "perturbation.md", "perturbation-limits.md",
@@ -450,8 +502,10 @@ PARTS = {
     "tutorial": (part_tutorial, ["tutorial-*.md"]),
     "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
+    "automation": (part_automation, ["automation-stream.md", "automation-mixed.md", "automation-formation.md",
+                                     "automation-theorem.md", "automation-a10kw.md", "img/automation-sizes.png"]),
     "bench": (part_bench, ["bench.md"]),
-    "architecture": (part_architecture, ["img/architecture.svg"]),
+    "architecture": (part_architecture, ["img/architecture.svg", "code-size.md"]),
     "capacity": (part_capacity, ["capacity-*.md", "img/capacity-*.png"]),
 }
 
@@ -490,6 +544,11 @@ def record(name: str, started: datetime.datetime, seconds: float, where: str, co
     known[name] = {"date": started.strftime("%Y-%m-%d %H:%M UTC"), "seconds": round(seconds), "machine": where,
                    "commit": git_commit(), "commands": commands, "files": PARTS[name][1]}
     path.write_text(json.dumps(known, indent=2) + "\n")
+    render_provenance(known)
+
+
+def render_provenance(known: dict) -> None:
+    """Write provenance.md from the records of provenance.json."""
     lines = ["| part | files | last run | took | code | machine |", "|---|---|---|---|---|---|"]
     for part in PARTS:
         if part in known:
@@ -507,7 +566,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated parts (default: all): " + ", ".join(PARTS))
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "docs", help="where the runs go (default runs/docs)")
-    ap.add_argument("--workers", type=int, help="parallel cases for the sweeps of the delay part")
+    ap.add_argument("--workers", type=int, help="parallel cases for the sweeps of the delay and automation parts")
     ap.add_argument("--list", action="store_true", help="list the parts and exit")
     args = ap.parse_args(argv)
     if args.list:

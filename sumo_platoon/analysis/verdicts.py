@@ -6,6 +6,8 @@ Pure functions.  A verdict is one of
 * ``predicted``: it misses, in a way the theory predicts at this place (the reason says which way);
 * ``fails``: it misses and the theory gives no reason for it here;
 * ``not reached``: the platoon had not passed the detector completely when the run ended;
+* ``not applicable``: the theory predicts nothing here (automated vehicles in mixed traffic: q = 1/T holds
+  inside platoons only, and a loop counts the demand);
 
 and for the theorem table also ``not met`` (a hypothesis of the theorem does not hold, so the guarantee
 that needs it is not given) and ``no data`` (the run did not record the figure).  Each verdict carries a
@@ -21,8 +23,9 @@ from .passage import Prediction
 
 HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_MET, NO_DATA = "holds", "predicted", "fails", "not reached", "not met", \
     "no data"
+NOT_APPLICABLE = "not applicable"
 #: Every state, in the order a table sorts them.
-STATES = (HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_MET, NO_DATA)
+STATES = (HOLDS, PREDICTED, FAILS, NOT_REACHED, NOT_APPLICABLE, NOT_MET, NO_DATA)
 #: The sections of docs/verdicts.md a reason links to: anchor (GitHub's slug of the heading) -> heading.
 SECTIONS = {
     "holds": "Holds",
@@ -32,6 +35,7 @@ SECTIONS = {
     "predicted-below-the-spacing-floor": "Predicted below the spacing floor",
     "fails": "Fails",
     "not-reached": "Not reached",
+    "not-applicable": "Not applicable",
     "not-met": "Not met",
     "no-data": "No data",
 }
@@ -52,10 +56,13 @@ class Verdict(NamedTuple):
 
 
 def worst(states) -> str:
-    """One verdict for many: fails if any fails; else not reached if none was judged; else predicted or holds."""
+    """One verdict for many: fails if any fails; else not reached (not applicable, if every one is) if none was
+    judged; else predicted or holds."""
     s = set(states)
     if FAILS in s:
         return FAILS
+    if s and s <= {NOT_APPLICABLE}:
+        return NOT_APPLICABLE
     if not s & {HOLDS, PREDICTED}:
         return NOT_REACHED
     return PREDICTED if PREDICTED in s else HOLDS
@@ -155,19 +162,22 @@ def detector_verdict(kind: str, measured: float, prediction: Prediction, toleran
 TheoremRow = tuple[str, str, str, "Verdict | None"]
 
 
+_NO_COLLISION = "that no collision happens (item 2)"
+
+
 def _hypothesis(ok: bool, guarantee: str) -> Verdict:
     return (Verdict(HOLDS, "hypothesis of the theorem holds", "holds") if ok
-            else Verdict(NOT_MET, f"hypothesis not met: {guarantee} is not guaranteed", "not-met"))
+            else Verdict(NOT_MET, f"hypothesis not met: the theorem does not promise {guarantee}", "not-met"))
 
 
 def hypothesis_rows(g: Mapping) -> list[TheoremRow]:
     """The theorem's four hypotheses for a scenario (``Guarantees.as_dict()``)."""
     T, M = float(g["time_headway"]), float(g["lipschitz"])
     return [
-        ("Lipschitz M [1/s] < 1/T", f"{1 / T:.4g}", f"{M:.4g}", _hypothesis(M < 1 / T, "no item of the theorem")),
-        ("inf v_d [m/s] > 0", "0", f"{g['v_inf']:.4g}", _hypothesis(g["v_inf"] > 0, "no collision (item 2)")),
+        ("Lipschitz M [1/s] < 1/T", f"{1 / T:.4g}", f"{M:.4g}", _hypothesis(M < 1 / T, "any of its items")),
+        ("inf v_d [m/s] > 0", "0", f"{g['v_inf']:.4g}", _hypothesis(g["v_inf"] > 0, _NO_COLLISION)),
         ("dist(initial state, Gamma*) <= bound (item 2)", f"{g['noncollision_bound']:.4g}", f"{g['distance']:.4g}",
-         _hypothesis(g["distance"] <= g["noncollision_bound"], "no collision (item 2)")),
+         _hypothesis(g["distance"] <= g["noncollision_bound"], _NO_COLLISION)),
         ("max delta_i(t0) < (s0 + T inf v_d)/(1 + T)", f"{g['delta_bound']:.4g}", f"{g['max_delta0']:.4g}",
          _hypothesis(g["max_delta0"] < g["delta_bound"], "the spacing floor")),
     ]

@@ -44,12 +44,12 @@ from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError
 from ..scenario.study import HUMAN, MeasuresTable, Study, controller_kind, load_study
 from ..scenario.sumocfg import SumoConfigError, read_sumocfg
-from ..sumo.capacity_inputs import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, Closure, ClosureError,
+from ..sumo.prepare.capacity import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, Closure, ClosureError,
                                     Mix, check_demand, controller_vtype, demand_xml, detectors_xml, find_closure,
                                     place_detectors, read_network, sumocfg_xml, vtype_id)
-from ..sumo.capacity_outputs import case_measures
-from ..sumo.child import ChildProcesses
-from ..sumo.network import NetworkError, build_network, sumo_binary, tool_errors
+from ..sumo.readouts.capacity import case_measures
+from ..sumo.process.child import ChildProcesses
+from ..sumo.prepare.network import NetworkError, build_network, sumo_binary, tool_errors
 from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
@@ -71,7 +71,7 @@ def automation_runner():
     the case's SUMO inputs: ``case.sumocfg``, the detectors, and the demand, in which the share of
     vehicles to automate already has its own vType (``spec["vtype_id"]``, in a ``vTypeDistribution``
     with the human drivers').  It must leave SUMO's outputs (the files ``case.sumocfg`` names) in that
-    folder, for :func:`sumo_platoon.sumo.capacity_outputs.case_measures`: for example by writing a
+    folder, for :func:`sumo_platoon.sumo.readouts.capacity.case_measures`: for example by writing a
     scenario whose ``[network] sumocfg`` is ``case.sumocfg`` and whose ``[automation]`` table (issue 22)
     takes over the vehicles of that vType (``vtypes = [spec["vtype_id"]]``) with the law's options, and
     running it with ``sumo-platoon run`` through :func:`run_command`.

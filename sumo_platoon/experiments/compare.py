@@ -3,14 +3,14 @@
 ``sumo-platoon compare SCENARIO --out DIR [--models ...]`` runs the scenario
 once per model (``[controller] model`` overridden), each run in its own
 process because libsumo allows one simulation per process
-(:mod:`sumo_platoon.sumo.child`), into ``DIR/<model>/``; then measures every
+(:mod:`sumo_platoon.sumo.process.child`), into ``DIR/<model>/``; then measures every
 run with the same pure functions of :mod:`sumo_platoon.analysis.comparison`
 and writes ``DIR/comparison.csv`` and ``DIR/comparison.md``.  A model whose run fails still gets its row, with the
 status and the reason.
 
 SUMO's emission device is on in these runs (``tripinfo.xml`` carries each
 vehicle's fuel and CO2 over the distance it drove); the emission class is
-:data:`sumo_platoon.sumo.models.EMISSION_CLASS` for every model.
+:data:`sumo_platoon.sumo.prepare.models.EMISSION_CLASS` for every model.
 """
 from __future__ import annotations
 
@@ -24,14 +24,15 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import comparison as cm
+from ..io.summary import Summary, read_summary, write_summary
 from ..io.files import write_csv, write_text
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.transaction import FolderTransaction
 from ..io.trajectories import read_trajectories
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..sumo.child import ChildProcesses, run_child
-from ..sumo.detectors import LAYOUT_FILE, run_scenario_of
-from ..sumo.models import ALL_MODELS, EMISSION_CLASS
+from ..sumo.process.child import ChildProcesses, run_child
+from ..sumo.readouts.detectors import LAYOUT_FILE, run_scenario_of
+from ..sumo.prepare.models import ALL_MODELS, EMISSION_CLASS
 
 #: comparison.csv columns: (name, header in comparison.md, digits, meaning with unit).
 COLUMNS = [
@@ -102,12 +103,10 @@ def run_model(scenario: Path, model: str, run_dir: Path, overrides: dict | None 
 
 def rows_of_run(model: str, run_dir: Path, missing: str) -> list[dict]:
     """The comparison rows of a model's run folder (``missing``: the cause when there is none)."""
-    import json
-
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
         return [failed_row(model, missing)]
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    summary = read_summary(summary_path)
     try:
         return model_rows(model, run_dir, summary)
     except Exception as exc:  # a run that wrote nothing usable still gets a row
@@ -141,7 +140,7 @@ def emission_totals(tripinfo: Path, prefix: str = "") -> dict:
     return {"fuel_mg": fuel, "co2_mg": co2, "distance_m": dist, "trips": n}
 
 
-def model_rows(model: str, run_dir: Path, summary: dict) -> list[dict]:
+def model_rows(model: str, run_dir: Path, summary: Summary) -> list[dict]:
     """Every comparison metric of one finished run folder, one row per platoon."""
     sc = run_scenario_of(run_dir)
     traj = read_trajectories(run_dir)
@@ -180,7 +179,7 @@ def _platoon_table(table: pd.DataFrame | None, platoon: str):
     return table[table["platoon"] == platoon]
 
 
-def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detectors, emissions,
+def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: Summary, detectors, emissions,
                 string_ratio: bool) -> dict:
     """The comparison metrics of one platoon's trajectories."""
     zone_start, zone_end, zone_limit = cm.zone_from_profile(*knots)
@@ -194,7 +193,7 @@ def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detect
         fuel = cm.per_vehicle_km(emissions["fuel_mg"], emissions["distance_m"])
         co2 = cm.per_vehicle_km(emissions["co2_mg"], emissions["distance_m"])
     return {
-        "model": model, "platoon": pl.id, "status": summary.get("status"), "collisions": summary.get("collisions"),
+        "model": model, "platoon": pl.id, "status": summary.status, "collisions": summary.collisions,
         "headway_min_s": h_min, "headway_max_s": h_max, "ttc_min_s": cm.min_time_to_collision(traj),
         "speed_error_rms_mps": rms, "speed_error_max_mps": e_max,
         "zone_entry_overspeed_mps": cm.worst_entry_overspeed(traj, zone_start, zone_limit),
@@ -203,7 +202,7 @@ def platoon_row(model: str, pl, traj: pd.DataFrame, knots, summary: dict, detect
         "zone_travel_time_std_s": float(tt.std(ddof=0)) if len(tt) else math.nan,
         "zone_vehicles": int(len(tt)), "zone_flow_veh_h": flow, "target_flow_veh_h": 3600.0 / pl.time_headway,
         "string_stability_ratio": cm.string_stability_ratio(traj) if string_ratio else math.nan,
-        "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.get("cause") or "",
+        "fuel_g_per_km": fuel, "co2_g_per_km": co2, "cause": summary.cause or "",
     }
 
 
@@ -230,7 +229,46 @@ def _cell(value, digits) -> str:
         return str(value).replace("|", "/").replace("\n", " ")
     if isinstance(value, float) and math.isinf(value):
         return "inf"
-    return f"{float(value):.{digits}f}"
+    text = f"{float(value):.{digits}f}"
+    return text.lstrip("-") if float(text) == 0 else text   # a rounded zero has no sign
+
+
+#: The columns of compare's terminal table: (column, header, unit); the whole table is comparison.md.
+TERMINAL_COLUMNS = [
+    ("model", "model", ""), ("status", "status", ""), ("collisions", "collisions", ""),
+    ("headway_min_s", "h min", "[s]"), ("headway_max_s", "h max", "[s]"),
+    ("speed_error_max_mps", "max|e1|", "[m/s]"), ("zone_entry_overspeed_mps", "entry-limit", "[m/s]"),
+    ("decel_max_mps2", "decel", "[m/s^2]"), ("zone_flow_veh_h", "zone flow", "[veh/h]"),
+    ("fuel_g_per_km", "fuel", "[g/km]"),
+]
+
+
+def terminal_table(df: pd.DataFrame) -> str:
+    """The comparison's main columns, aligned for a terminal (under 100 columns); failed runs' causes below."""
+    digits = {c[0]: c[2] for c in COLUMNS}
+    cols = [c for c in TERMINAL_COLUMNS if c[0] in df.columns]
+    if "platoon" in df.columns and df["platoon"].nunique() > 1:
+        cols.insert(1, ("platoon", "platoon", ""))
+    cells = [[run_folder_name(str(r["model"])) if name == "model" else _short(r[name], digits[name])
+              for name, _, _ in cols] for _, r in df.iterrows()]
+    head = [[h for _, h, _ in cols], [u for _, _, u in cols]]
+    widths = [max(len(row[j]) for row in head + cells) for j in range(len(cols))]
+
+    def line(row):
+        return "  ".join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(row, widths))).rstrip()
+
+    lines = [line(r) for r in head + cells]
+    lines.append("max|e1|: the largest |v - v_d(x)|; entry-limit: the speed entering the zone minus its limit")
+    lines += [f"  {run_folder_name(str(r['model']))}: {r['cause']}" for _, r in df.iterrows()
+              if isinstance(r.get("cause"), str) and r["cause"]]
+    return "\n".join(lines)
+
+
+def _short(value, digits) -> str:
+    """A cell of the terminal table: the column's digits, none from 1000 on."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and abs(value) >= 1000:
+        digits = 0
+    return _cell(value, digits) or "-"
 
 
 def markdown_table(df: pd.DataFrame) -> str:
@@ -294,12 +332,26 @@ def _run_models(scenario: Path, models: list[str], out_dir: Path, overrides, log
         stop = as_interrupted(exc)
         with SignalNote():
             children.terminate()   # the running model writes its run folder as interrupted
-            for m in models[done:]:
+            for k, m in enumerate(models[done:]):
                 run_dir = out_dir / run_folder_name(m)
-                rows += rows_of_run(m, run_dir, "") if (run_dir / "summary.json").is_file() else \
-                    [failed_row(m, f"not run: the comparison was {stop.describe()}", "interrupted")]
+                if k == 0 and not (run_dir / "summary.json").is_file():   # stopped before its run began
+                    rows.append(interrupted_run_folder(run_dir, m, stop))
+                elif (run_dir / "summary.json").is_file():
+                    rows += rows_of_run(m, run_dir, "")
+                else:
+                    rows.append(failed_row(m, f"not run: the comparison was {stop.describe()}", "interrupted"))
             log(f"comparison {stop.describe()}")
     return rows
+
+
+def interrupted_run_folder(run_dir: Path, model: str, stop) -> dict:
+    """The run folder of a model whose process was stopped before its run began (it has a summary.json all the
+    same, as every model that started); its comparison row."""
+    cause = f"{stop.describe()} before the model's run began"
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    write_summary(Path(run_dir) / "summary.json", Summary(status="interrupted", reason=stop.reason, phase="prepare",
+                                                          cause=cause, steps=0))
+    return failed_row(model, cause, "interrupted")
 
 
 def check_models(models: list[str], scenario: Path) -> None:

@@ -18,7 +18,7 @@ of its dotted keys::
 Every case is checked against the scenario schema before anything runs
 (a misspelt key or a value of the wrong type anywhere is exit status 2).
 Each case runs in its own Python process (one libsumo per process,
-:mod:`sumo_platoon.sumo.child`) and writes its run folder
+:mod:`sumo_platoon.sumo.process.child`) and writes its run folder
 ``DIR/cases/<case>/``.  A case's folder name is a hash of its overrides; its
 identity (:func:`case_identity`) also covers the contents of the base
 scenario and of the files the case's scenario names, so re-running the same
@@ -50,12 +50,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..io.summary import SummaryError, read_summary
 from ..io.files import parquet_available, write_csv, write_json, write_parquet
 from ..io.interrupts import SignalNote, as_interrupted, signals_raise
 from ..io.progress import Progress
 from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
-from ..sumo.child import ChildProcesses, result_path_of, run_child
+from ..sumo.process.child import ChildProcesses, result_path_of, run_child
 
 #: Run statuses that count as a finished case (not retried on a re-run).
 FINISHED = ("completed",)
@@ -241,14 +242,14 @@ def run_case(spec: dict, children: ChildProcesses | None = None) -> dict:
         result = run_child(spec, spec_path, children)
     except InterruptedError as exc:   # the sweep was stopping when this case came to start
         result = {"status": "interrupted", "reason": "not_run", "error": f"not run: {exc}"}
-    summary = {}
+    summary = None
     if result.get("reason") not in ("scenario_error", "crashed") or (out / "summary.json").is_file():
         try:
-            summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            summary = {}
-    if summary:
-        record = _record(spec, summary, "" if finished(summary) else summary.get("cause", summary["status"]))
+            summary = read_summary(out / "summary.json")
+        except SummaryError:
+            summary = None
+    if summary is not None and summary.status:
+        record = _record(spec, summary, "" if finished(summary) else (summary.cause or summary.status))
     else:
         record = _record(spec, {"status": result.get("status", "failed"), "reason": result.get("reason", "error")},
                          result.get("error") or "the case wrote no summary.json")

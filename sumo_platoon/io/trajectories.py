@@ -4,12 +4,17 @@ Trajectories are streamed in chunks; on an interrupted run what was logged so
 far is still closed and renamed.  :func:`read_trajectories` is the one way
 the package reads them back (Parquet when it is there, else CSV).
 
+Every trajectory file is checked when it is read: its SHA-256 against the one
+``summary.json`` records (``trajectory_sha256``), and each Parquet page against
+its CRC (the writer stores page checksums).  A file that fails either is a
+:class:`~sumo_platoon.io.run_folder.FolderProblem`, never wrong numbers.
+
 Parquet is the run folder's trajectory format; CSV is written on request
 (``[output] csv = true``, ``sumo-platoon run --csv``) or afterwards from the
 Parquet file (``sumo-platoon export RUN --csv``, :func:`export_csv`).  The
 writer builds its Arrow arrays straight from numpy buffers: pyarrow's own
-conversions of numpy arrays and lists import pandas (0.4-0.6 s, 40 MiB),
-which a default run does without.
+conversions of numpy arrays and lists import pandas, which a default run
+does without (docs/design-decisions.md).
 """
 from __future__ import annotations
 
@@ -19,7 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import OutputError, discard, fsync_file, parquet_available, parquet_installed, part_path, signals_deferred
+from .files import OutputError, discard, file_sha256, fsync_file, parquet_available, parquet_installed, part_path, \
+    signals_deferred, write_with
+from .run_folder import SUMMARY, FolderProblem
 
 #: Columns of ``trajectories.parquet`` / ``.csv``, in order, with units.
 TRAJECTORY_COLUMNS = {
@@ -43,17 +50,19 @@ TRAJECTORY_COLUMNS = {
 OPTIONAL_COLUMNS = {
     "estimate": ('what the law\'s view of the vehicle ahead rests on: "radar" (the filter) or "v2v" (received '
                  'commands), "none" for the leader', "[sensor] compensation = \"predictor\""),
+    "platoon": ("the platoon an automated vehicle is in (an integer id; -1 for a scenario platoon's member); its "
+                "index is its place in it", "[automation]"),
 }
 
 #: The integer columns (codes included) of an empty log; the others are floats.
 _EMPTY_DTYPES = {"index": np.int64, "lane": np.int64, "vehicle": np.int64, "edge": np.int64, "mode": np.int8,
-                 "estimate": np.int8}
+                 "estimate": np.int8, "platoon": np.int64}
 
-#: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; 50 000 would
-#: cost 14 MiB more peak memory and save 0.03 s of the paper scenario.
+#: Rows buffered before a chunk is written (one Parquet row group): about 2 MB of arrays; larger
+#: groups cost peak memory and save little time.
 CHUNK_ROWS = 20_000
 #: Text columns whose values repeat (Parquet dictionary pages); the float columns are stored
-#: byte-stream-split instead, which compresses them 30 % better at the same speed.
+#: byte-stream-split instead, which compresses them better at the same speed.
 DICTIONARY_COLUMNS = ("vehicle", "mode", "edge")
 
 
@@ -92,6 +101,7 @@ class TrajectoryWriter:
         self._buf: list[dict] = []
         self._rows_buffered = 0
         self.rows_written = 0
+        self.digests: dict[str, str] = {}   # SHA-256 of each file closed, by name (summary.json's trajectory_sha256)
         with _writing(self.csv_path.name):
             self._csv = open(self._csv_tmp, "wb") if self.csv else None
             if self._csv:
@@ -176,7 +186,7 @@ class TrajectoryWriter:
                     floats = [c for c in names if table.schema.field(c).type == "double"]
                     self._pq_writer = pq.ParquetWriter(self._pq_tmp, table.schema,
                                                        use_dictionary=[c for c in DICTIONARY_COLUMNS if c in names],
-                                                       use_byte_stream_split=floats)
+                                                       use_byte_stream_split=floats, write_page_checksum=True)
                 self._pq_writer.write_table(table)
 
     def _write_pandas(self, cols: dict) -> None:
@@ -223,6 +233,7 @@ class TrajectoryWriter:
             for tmp, path in done:   # every file on disk before any gets its name
                 with _writing(path.name):
                     fsync_file(tmp)
+                    self.digests[path.name] = file_sha256(tmp)
             for tmp, path in done:
                 os.replace(tmp, path)
         except BaseException:
@@ -285,7 +296,7 @@ def _arrow_labels(codes: np.ndarray, labels):
     """An Arrow string array of ``labels[codes]``, gathered in numpy.
 
     Arrow's own ``dictionary_decode`` would do the same, but its first call
-    loads pyarrow's compute kernels: 8 MiB of memory for a few lines of work.
+    loads pyarrow's compute kernels, several MiB of memory for a few lines of work.
     """
     import pyarrow as pa
 
@@ -327,23 +338,85 @@ def trajectory_files(run_dir: Path) -> list[Path]:
     return [p for p in (run_dir / "trajectories.parquet", run_dir / "trajectories.csv") if p.is_file()]
 
 
+#: Files checked already in this process: (path, size, mtime) -> True.
+_VERIFIED: dict[tuple, bool] = {}
+
+
+def verify_trajectory_file(path: Path) -> None:
+    """A trajectory file that is what its run wrote, or :class:`FolderProblem` in one line.
+
+    Its SHA-256 must be the one its folder's ``summary.json`` records; a file the summary has no
+    record of (an older run, ``export``'s CSV) is checked by what can be: a Parquet file's footer.
+    """
+    path = Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key in _VERIFIED:
+        return
+    recorded = _recorded_digest(path)
+    if recorded is not None and file_sha256(path) != recorded:
+        raise FolderProblem(f"{path}: its bytes differ from the SHA-256 that {SUMMARY} records: the file was "
+                            "corrupted or cut short after the run; run the scenario again")
+    if recorded is None and path.suffix == ".parquet":
+        _parquet_file(path)
+    _VERIFIED[key] = True
+
+
+def _recorded_digest(path: Path) -> str | None:
+    from .summary import SummaryError, read_summary
+
+    try:
+        digest = (read_summary(path.parent / SUMMARY).trajectory_sha256 or {}).get(path.name)
+    except (SummaryError, AttributeError):
+        return None
+    return digest if isinstance(digest, str) else None
+
+
+def _unreadable(path: Path, exc: Exception) -> FolderProblem:
+    return FolderProblem(f"{path}: cannot be read as Parquet ({str(exc).splitlines()[0]}): the file is corrupted or "
+                         "cut short; run the scenario again")
+
+
+def _parquet_file(path: Path):
+    """The Parquet file, with every page checked against its CRC as it is read."""
+    import pyarrow.parquet as papq
+
+    try:
+        return papq.ParquetFile(path, page_checksum_verification=True)
+    except (OSError, ValueError) as exc:   # ArrowInvalid is a ValueError, an ArrowIOError an OSError
+        raise _unreadable(path, exc) from None
+
+
+def _parquet_reading(path: Path, read):
+    """``read()``, with a page that fails its CRC (or is otherwise unreadable) as a FolderProblem."""
+    try:
+        return read()
+    except (OSError, ValueError) as exc:
+        raise _unreadable(path, exc) from None
+
+
 def read_trajectories(run_dir: Path, columns=None):
     """A run folder's trajectories as a DataFrame (``columns``: only those).
 
     Reads ``trajectories.parquet`` when it exists and pyarrow is installed,
-    else ``trajectories.csv``; FileNotFoundError when the folder has neither.
+    else ``trajectories.csv``; FileNotFoundError when the folder has neither;
+    :class:`FolderProblem` for a file that is not what the run wrote.
     """
     import pandas as pd
 
     files = trajectory_files(run_dir)
     if not files:
         raise FileNotFoundError(f"{run_dir}: no trajectories.parquet or trajectories.csv")
+    wanted = list(columns) if columns is not None else None
     if files[0].suffix == ".parquet" and parquet_available():
-        return pd.read_parquet(files[0], columns=list(columns) if columns is not None else None)
+        verify_trajectory_file(files[0])
+        return _parquet_reading(files[0], lambda: pd.read_parquet(files[0], columns=wanted,
+                                                                  page_checksum_verification=True))
     csv = Path(run_dir) / "trajectories.csv"
     if not csv.is_file():
         raise FileNotFoundError(f"{run_dir}: trajectories.parquet needs pyarrow, and there is no trajectories.csv")
-    return pd.read_csv(csv, usecols=list(columns) if columns is not None else None)
+    verify_trajectory_file(csv)
+    return pd.read_csv(csv, usecols=wanted)
 
 
 def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = CHUNK_ROWS):
@@ -355,15 +428,16 @@ def iter_trajectory_columns(run_dir: Path, columns, chunk_rows: int = CHUNK_ROWS
     if not files:
         return
     if files[0].suffix == ".parquet" and parquet_available():
-        import pyarrow.parquet as papq
-
-        for batch in papq.ParquetFile(files[0]).iter_batches(batch_size=chunk_rows, columns=list(columns)):
+        verify_trajectory_file(files[0])
+        batches = _parquet_file(files[0]).iter_batches(batch_size=chunk_rows, columns=list(columns))
+        while (batch := _parquet_reading(files[0], lambda: next(batches, None))) is not None:
             yield {c: _numpy_of(batch.column(c)) for c in columns}
         return
     csv = Path(run_dir) / "trajectories.csv"
     if csv.is_file():
         import pandas as pd
 
+        verify_trajectory_file(csv)
         for chunk in pd.read_csv(csv, usecols=list(columns), chunksize=chunk_rows):
             yield {c: chunk[c].to_numpy() for c in columns}
 
@@ -372,22 +446,26 @@ def export_csv(run_dir: Path, path: Path | None = None) -> Path:
     """Write a run folder's ``trajectories.parquet`` as CSV (``path``: default ``trajectories.csv`` beside it).
 
     Row group by row group, so memory stays flat; the text is the one
-    ``[output] csv = true`` writes during the run.
+    ``[output] csv = true`` writes during the run.  Written through the
+    atomic writer (:func:`~sumo_platoon.io.files.write_with`): a failure,
+    a corrupted page or a signal leaves no part file and no CSV.
     """
     import pyarrow.csv as pacsv
-    import pyarrow.parquet as papq
 
     source = Path(run_dir) / "trajectories.parquet"
     if not source.is_file():
         raise FileNotFoundError(f"{run_dir}: no trajectories.parquet to export")
+    verify_trajectory_file(source)
     path = Path(path) if path is not None else source.with_suffix(".csv")
-    tmp = path.with_name(path.name + ".part")
-    parquet = papq.ParquetFile(source)
-    with open(tmp, "wb") as out:
-        out.write((",".join(parquet.schema_arrow.names) + "\n").encode())
-        with pacsv.CSVWriter(out, parquet.schema_arrow,
-                             write_options=pacsv.WriteOptions(include_header=False)) as writer:
-            for k in range(parquet.num_row_groups):
-                writer.write_table(parquet.read_row_group(k))
-    os.replace(tmp, path)
+    parquet = _parquet_file(source)
+    schema = parquet.schema_arrow
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as out:
+            out.write((",".join(schema.names) + "\n").encode())
+            with pacsv.CSVWriter(out, schema, write_options=pacsv.WriteOptions(include_header=False)) as writer:
+                for k in range(parquet.num_row_groups):
+                    writer.write_table(_parquet_reading(source, lambda: parquet.read_row_group(k)))
+
+    write_with(path, write)
     return path

@@ -14,10 +14,16 @@ from ..analysis import passage, verdicts
 from ..analysis.theorem import DELTA_COLUMNS, delta_by_vehicle, step_tolerance
 from ..control.profile import SpeedProfile
 from ..io import run_folder as rf
+from ..io.summary import read_summary
 from ..io.trajectories import read_trajectories
 
 #: Trajectory columns the figures and the check of Lemma 1 use.
 FIGURE_COLUMNS = list(dict.fromkeys(["time", "index", "x", "speed", "headway", "mode", "v_desired", *DELTA_COLUMNS]))
+
+#: The note of a run whose only vehicles the law drove are automated vehicles in traffic.
+AUTOMATED_ONLY = ("The law drove automated vehicles in traffic, whose platoons form and split: the figures of one "
+                  "platoon (headway, speed, time-space, branch, Lemma 1) do not apply. The figure of platoon sizes "
+                  "shows how the platoons formed.")
 
 
 class RunFolder:
@@ -29,7 +35,8 @@ class RunFolder:
 
     def __init__(self, run_dir):
         self.dir = Path(run_dir)
-        self.summary = rf.read_json(self.dir, rf.SUMMARY)
+        self.summary = read_summary(self.dir / rf.SUMMARY) if rf.has(self.dir, rf.SUMMARY) else \
+            rf.read_json(self.dir, rf.SUMMARY)   # the reader's line, or MissingRunFile
         self.scenario = rf.read_json(self.dir, rf.SCENARIO) if rf.has(self.dir, rf.SCENARIO) else {}
         self.profile = None
         if rf.has(self.dir, rf.PROFILE):
@@ -40,6 +47,9 @@ class RunFolder:
         self.traj = self._trajectories()
         self.validation = self._validation()
         self.intervals = rf.read_table(self.dir, rf.INTERVALS) if rf.has(self.dir, rf.INTERVALS) else None
+        self.platoon_sizes = rf.read_table(self.dir, rf.PLATOON_SIZES) if rf.has(self.dir, rf.PLATOON_SIZES) else None
+        self.platoon_events = rf.read_table(self.dir, rf.PLATOON_EVENTS) if rf.has(self.dir, rf.PLATOON_EVENTS) \
+            else None
         self._per_vehicle = None
 
     # --- reading ---------------------------------------------------------------------------------
@@ -54,13 +64,23 @@ class RunFolder:
             self.notes.append(("bad", f"The run stopped early: status {s.get('status')}{cause}, at t = "
                                       f"{_fmt(s.get('time_reached'), '.1f')} s of {_fmt(end, '.1f')} s."))
 
+    @property
+    def automation(self) -> dict | None:
+        """summary.json's ``automation`` entry: the run drove automated vehicles in traffic (None: it did not)."""
+        return self.summary.get("automation")
+
     def _trajectories(self):
+        if self.automation and not self.scenario.get("platoons", True):
+            self.notes.append(("", AUTOMATED_ONLY))
+            return None
         try:
-            traj = read_trajectories(self.dir, FIGURE_COLUMNS)
+            traj = read_trajectories(self.dir, FIGURE_COLUMNS + (["platoon"] if self.automation else []))
         except (FileNotFoundError, ValueError, KeyError) as exc:
             self.notes.append(("", f"No trajectories to draw ({exc}): the headway, speed, time-space, branch and "
                                    "Lemma 1 figures need them."))
             return None
+        if self.automation:   # an automated vehicle's index is its place in a platoon that forms and splits
+            traj = traj[traj["platoon"] < 0].drop(columns="platoon").reset_index(drop=True)
         if traj.empty:
             self.notes.append(("", "No trajectories were logged ([output] vehicles = [] or no steps): the "
                                    "headway, speed, time-space, branch and Lemma 1 figures need them."))
@@ -83,15 +103,20 @@ class RunFolder:
             return None
         unreached = int((table["verdict"] == verdicts.NOT_REACHED).sum())
         if unreached:
-            self.notes.append(("", f"{unreached} of {len(table)} detectors were not passed completely before the "
-                                   f"run ended at {_fmt(self.summary.get('time_reached'), '.1f')} s: they are "
-                                   "reported as not reached, not as failed."))
+            self.notes.append(("", f"Detectors: {verdicts.worst(table['verdict'])}; {unreached} of {len(table)} "
+                                   "not reached. The platoon had not passed them completely when the run ended at "
+                                   f"{_fmt(self.summary.get('time_reached'), '.1f')} s, so they are not judged."))
         return table
 
     # --- what the figures need ------------------------------------------------------------------------
     @property
     def time_headway(self) -> float:
         return float(self.summary.get("time_headway") or self.scenario.get("platoon", {}).get("time_headway"))
+
+    @property
+    def traffic_validation(self) -> bool:
+        """Whether validation.csv is that of automated traffic (the flow inside platoons at each loop)."""
+        return self.validation is not None and "inside" in self.validation.columns
 
     @property
     def law_drives(self) -> bool:

@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, is_dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ..control.law import DECAY_LAWS
 from ..control.options import LAW_KEYS, ControlOptions, V2VOptions
 from ..control.user_law import import_law
-from .schema import (ActuatorTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable, PlatoonTable,
-                     ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable, V2VTable)
+from .schema import (ActuatorTable, AutomationTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable,
+                     PlatoonTable, ProfileTable, RouteTable, SensorTable, SimulationTable, SumoTable, TrafficTable,
+                     V2VTable)
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,7 @@ class Scenario:
     detectors: DetectorsTable
     sumo: SumoTable = SumoTable()
     source: str = "<scenario>"
+    automation: AutomationTable | None = None   # None: the law drives the scenario's platoons only
 
     @property
     def platoon(self) -> PlatoonTable:
@@ -47,9 +50,22 @@ class Scenario:
         """True when the paper's law drives the platoons (not one of SUMO's models)."""
         return self.controller.model == "paper"
 
-    def control_options(self, platoon: PlatoonTable | None = None) -> ControlOptions:
+    @property
+    def law_name(self) -> str:
+        """What drives the platoons: a user's law ``"module:function"``, ``"paper"`` or the SUMO model's name."""
+        return self.controller.law or self.controller.model
+
+    @property
+    def law_folders(self) -> tuple[str, ...]:
+        """Where ``[controller] law`` is also looked for: the scenario's folder (the working folder comes after)."""
+        return (str(Path(self.source).resolve().parent),) if self.source != "<scenario>" else ()
+
+    def control_options(self, platoon: PlatoonTable | None = None, law: bool = True) -> ControlOptions:
         """The law's settings for one platoon (default the first): ``[controller]``,
-        ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index."""
+        ``[actuator]`` and ``[sensor]`` apply to every platoon, per-vehicle overrides by index.
+
+        ``law=False`` leaves a user's law out (not imported): what reads a run folder needs only its settings.
+        """
         n = (platoon or self.platoon).vehicles
         c, a, s = self.controller, self.actuator, self.sensor
         per = {name: np.full(n, getattr(c, name), dtype=object) for name in LAW_KEYS}
@@ -70,7 +86,8 @@ class Scenario:
             max_accel=_limit(a.max_accel), max_decel=_limit(a.max_decel), lag=float(a.lag),
             gap_noise=float(s.gap_noise), speed_noise=float(s.speed_noise), delay=float(s.delay),
             seed=int(s.seed), compensation=s.compensation == "predictor", jerk_psd=float(s.jerk_psd),
-            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(), law=import_law(c.law) if c.law else None)
+            model_accel_psd=float(s.model_accel_psd), v2v=self._v2v(),
+            law=import_law(c.law, self.law_folders) if c.law and law else None)
 
     def _v2v(self) -> V2VOptions | None:
         v = self.v2v
@@ -82,7 +99,8 @@ class Scenario:
         """The resolved scenario as plain data (``scenario.json`` in a run folder)."""
         out = {f.name: plain(getattr(self, f.name)) for f in fields(self)
                if f.name not in ("platoons", "source")}
-        out["platoon"] = plain(self.platoon)
+        if self.platoons:
+            out["platoon"] = plain(self.platoon)
         out["platoons"] = [plain(p) for p in self.platoons]
         out["_source"] = self.source
         return out

@@ -1,0 +1,136 @@
+"""Automated vehicles in traffic ([automation]): SUMO itself at share 0, the paper's flow inside platoons of a
+stream, mixed traffic without a collision, and bad input refused before SUMO starts."""
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import subprocess
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sumo_platoon.cli import main
+from sumo_platoon.io.trajectories import read_trajectories
+
+ROOT = Path(__file__).resolve().parents[1]
+STREAM = ROOT / "scenarios" / "workzone_stream.toml"
+MIXED = ROOT / "scenarios" / "motorway_mixed.toml"
+
+
+def run(scenario: Path, out: Path, *sets: str) -> dict:
+    args = ["run", str(scenario), "--out", str(out), "--no-progress", "--force"]
+    for s in sets:
+        args += ["--set", s]
+    assert main(args) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+def fcd_body(path: Path) -> bytes:
+    """An fcd-output without its header (the configuration it names differs between libsumo and sumo)."""
+    text = path.read_bytes()
+    return text[text.index(b"<timestep"):]
+
+
+def test_at_share_0_every_vehicle_drives_exactly_as_in_plain_sumo(tmp_path):
+    out = tmp_path / "share0"
+    s = run(MIXED, out, "automation.share=0", 'output.fcd="all"', "simulation.end=120.0", "detectors.enabled=false")
+    assert s["automation"]["vehicles"] == 0 and s["automation"]["human_vehicles"] > 100
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    cmd = shlex.split((out / "sumo_command.txt").read_text())
+    for opt in ("--fcd-output", "--tripinfo-output", "--collision-output", "--log"):
+        cmd[cmd.index(opt) + 1] = str(plain / Path(cmd[cmd.index(opt) + 1]).name)
+    subprocess.run(cmd, check=True, capture_output=True, cwd=out)
+    assert fcd_body(out / "fcd.xml") == fcd_body(plain / "fcd.xml")
+
+
+@pytest.mark.slow
+def test_a_stream_of_automated_vehicles_keeps_the_papers_flow_inside_its_platoons(tmp_path):
+    """1800 veh/h on the paper's road: inside platoons the zone's loop sees headways within [0.98, 1.04] T and
+    q = 1/T within 2 %."""
+    s = run(STREAM, tmp_path / "stream", "simulation.end=700.0")
+    auto = s["automation"]
+    assert s["collisions"] == 0 and auto["human_vehicles"] == 0
+    assert auto["largest_platoon"] <= auto["max_size"] == 10 and auto["platoons_formed"] >= 10
+    v = pd.read_csv(tmp_path / "stream" / "validation.csv").set_index("detector")
+    zone = v.loc["zone"]
+    assert zone["inside"] >= 100
+    assert 0.98 <= zone["inside_headway_min"] and zone["inside_headway_max"] <= 1.04
+    assert abs(zone["inside_flow_err"]) <= 0.02 and zone["verdict"] == "holds"
+    assert v.loc["zone_area", "verdict"] == "not applicable"
+    assert auto["max_speed_over_limit"] <= 2.0 + 0.05        # the catch-up cap: v_d + 2 m/s
+
+
+@pytest.mark.slow
+def test_mixed_traffic_through_a_lane_closure_has_no_collision(tmp_path):
+    s = run(MIXED, tmp_path / "mixed", "automation.share=0.5", "simulation.end=400.0")
+    auto = s["automation"]
+    assert s["status"] == "completed" and s["collisions"] == 0 and s["sumo_warnings"] == 0
+    assert auto["vehicles"] > 50 and auto["human_vehicles"] > 50
+    assert auto["largest_platoon"] <= 10
+    assert auto["hardest_braking"] <= 4.5 + 1e-6            # the safety cap's braking at most
+    assert auto["max_speed_over_limit"] <= 2.0 + 0.1
+    events = pd.read_csv(tmp_path / "mixed" / "platoons.csv")
+    assert set(events["event"]) <= {"enter", "join", "split", "refused", "leave"}
+    assert (events["event"] == "enter").sum() == auto["vehicles"]
+    assert (events["reason"] == "cut-in").sum() == auto["cut_ins"]
+    v = pd.read_csv(tmp_path / "mixed" / "validation.csv")
+    assert set(v["verdict"]) == {"not applicable"}            # mixed traffic: reported, not judged
+    traj = read_trajectories(tmp_path / "mixed", ["vehicle", "platoon", "index"])
+    assert traj["platoon"].min() >= 1 and traj["index"].max() <= 10
+
+
+def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+MOTORWAY = f"""
+[simulation]
+end = 20.0
+[network]
+nodes = "{ROOT / 'scenarios/networks/motorway3.nod.xml'}"
+edges = "{ROOT / 'scenarios/networks/motorway3_closure.edg.xml'}"
+[route]
+edges = ["approach", "zone", "exit"]
+[traffic]
+routes = ["{ROOT / 'scenarios/traffic/motorway3_demand.rou.xml'}"]
+"""
+
+
+@pytest.mark.parametrize("table, message", [
+    ('vtypes = ["bus"]', r"\[automation\]\.vtypes: no vType 'bus' in the scenario's route files \(they define car, truck\)"),
+    ('flows = ["lorries"]', r"\[automation\]\.flows: no flow 'lorries' in the scenario's route files \(flows: cars, trucks\)"),
+    ("share = 1.5", r"\[automation\]\.share: must be between 0.0 and 1.0, got 1.5"),
+    ("seed = 3", r"\[automation\]: say which vehicles the law drives"),
+])
+def test_bad_automation_input_is_one_line_and_exit_2(tmp_path, capsys, table, message):
+    path = write(tmp_path, MOTORWAY + "[automation]\n" + table + "\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and re.search(message, err[0]), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_platoons_vtype_cannot_be_automated_too(tmp_path, capsys):
+    text = MOTORWAY + ('[automation]\nvtypes = ["platoon_type"]\n[platoon]\nvehicles = 3\ntime_headway = 1.0\n'
+                       'leader_position = 100.0\nlane = 1\n')
+    assert main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
+    assert "'platoon_type' is a platoon's vType" in capsys.readouterr().err
+
+
+def test_a_route_that_gives_no_v_d_is_refused_before_sumo_starts(tmp_path, capsys):
+    # a 10 m ramp for a drop of 11 m/s: M = 1.1 1/s, not below 1/T
+    text = MOTORWAY + '[automation]\nvtypes = ["car"]\n[profile]\nramp_length = 10.0\n'
+    assert main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "is not below 1/T" in err
+
+
+def test_check_of_automated_traffic_gives_the_theorem_for_its_route(capsys):
+    assert main(["check", str(MIXED)]) == 0
+    out = capsys.readouterr().out
+    assert "Lipschitz M [1/s] < 1/T" in out and "dist(initial state, Gamma*) <= bound (item 2)" in out

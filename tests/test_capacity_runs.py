@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -175,3 +176,58 @@ def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_s
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+@pytest.fixture(scope="module")
+def law_study(tmp_path_factory):
+    """The small study with the paper's law driving half of the vehicles (2 seeds), run here on 2 workers."""
+    tmp = tmp_path_factory.mktemp("capacity_law")
+    path = write_study(tmp / "road", controllers='["human", "paper"]', shares="[0.0, 0.5]")
+    out = tmp / "study"
+    assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    return path, out
+
+
+def test_the_paper_s_law_drives_its_share_and_sumo_s_own_outputs_stay_in_the_case(law_study):
+    from sumo_platoon.io.summary import read_summary
+
+    _, out = law_study
+    cases = _cases(out).set_index("case")
+    law = cases.loc[["paper-0.50-seed1", "paper-0.50-seed2"]]
+    assert (law["status"] == "completed").all() and (law["queue_intervals"] >= 3).all()
+    assert law["discharge_vphpl"].between(300, 3600).all() and (law["fuel_g_per_vkm"] > 0).all()
+    for name in law.index:
+        case = out / "cases" / name
+        for f in ("e1.xml", "e2.xml", "ssm.xml", "emissions.xml", "edgedata.xml", "tripinfo.xml", "sumo.log"):
+            assert (case / f).stat().st_size > 200, f   # what case.sumocfg names, written where it says
+        summary = read_summary(case / "run" / "summary.json")
+        assert summary["status"] == "completed"
+        types = [t.split("@")[0] for t in re.findall(r'vType="([^"]+)"', (case / "tripinfo.xml").read_text())]
+        # the law drove exactly the vehicles of the controller's vType: about half of them at share 0.5
+        assert types.count("paper") == summary["automation"]["vehicles"]
+        assert types.count("human") == summary["automation"]["human_vehicles"]
+        assert 0.35 < types.count("paper") / len(types) < 0.65
+        command = (case / "run" / "sumo_command.txt").read_text()
+        assert "--collision.action warn" in command and "--time-to-teleport -1" in command
+        assert cases.loc[name, "collisions"] == summary["collisions"] == 0
+    points = pd.read_csv(out / "capacity.csv")
+    assert list(points["controller"]) == ["human", "paper", "paper"] and list(points["share"]) == [0.0, 0.0, 0.5]
+
+
+def test_a_law_case_whose_run_fails_is_failed_with_its_cause_in_one_line(law_study, tmp_path):
+    from sumo_platoon.experiments.capacity import DETECTORS, case_specs, plan_study, run_capacity_case
+    from sumo_platoon.scenario.study import load_study
+
+    path, _ = law_study
+    plan = plan_study(load_study(path))
+    spec = next(s for s in case_specs(plan, tmp_path, points=[("paper", 0.5)], seeds=[1]))
+    (tmp_path / "inputs").mkdir()
+    (tmp_path / "inputs" / "network.net.xml").write_bytes(plan.net_xml)   # where the study puts it
+    # a loop on a lane the network does not have: the run's checks pass, SUMO refuses it as it loads
+    spec["files"][DETECTORS] = spec["files"][DETECTORS].replace('lane="zone_0"', 'lane="nowhere_0"', 1)
+    record = run_capacity_case(spec)
+    assert record["status"] == "failed" and record["measures"] == {}
+    assert record["error"].startswith("sumo-platoon run exited with status") and "\n" not in record["error"]
+    assert "sumo_error" in record["error"] and "nowhere_0" in record["error"]
+    assert "Traceback" not in record["error"]
+    assert (tmp_path / "cases" / spec["case"] / "run" / "summary.json").is_file()   # kept, to see why

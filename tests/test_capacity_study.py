@@ -23,8 +23,12 @@ def _one_error(capsys, *words) -> str:
     ({"controllers": '["human", "cac"]'}, ["[study].controllers[1]", "unknown controller 'cac'", "cacc"]),
     ({"shares": "[0.0, 1.5]"}, ["[study].shares", "between 0 and 1", "1.5"]),
     ({"seeds": 1}, ["[study].seeds", ">= 2"]),
-    ({"controllers": '["paper"]'}, ["[study].controllers[0]", "'paper'", "[automation]", "not yet available"]),
-    ({"controllers": '["mylaws.strict:law"]'}, ["[study].controllers[0]", "[automation]"]),
+    ({"controllers": '["paper"]', "extra": "[paper]\ntime_headway = -1.0\n"}, ["[paper].time_headway"]),
+    ({"controllers": '["paper"]', "extra": "[paper]\nheadway = 1.0\n"}, ["[paper].headway", "unknown"]),
+    ({"controllers": '["paper"]', "extra": "[paper]\nshare = 0.3\n"}, ["[paper].share", "set by the study"]),
+    ({"controllers": '["paper"]', "extra": "[paper.controller]\nspeed_law = \"fast\"\n"},
+     ["[paper.controller].speed_law"]),
+    ({"controllers": '["mylaws.strict:law"]'}, ["[study].controllers[0]", "user's law", "[automation]"]),
 ])
 def test_a_mistake_in_the_study_is_one_line_before_anything_runs(tmp_path, capsys, change, words):
     path = write_study(tmp_path / "road", **change)

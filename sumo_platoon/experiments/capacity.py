@@ -10,8 +10,10 @@ replays it; SUMO's outputs beside them; ``measures.json`` and ``record.json``.
   controller's curve (a vTypeDistribution with a share of 0 drives nobody).
 - SUMO's models at a share are a ``vTypeDistribution`` of the human vType and
   the model's: plain SUMO, run as ``sumo -c`` in a child process.
-- The paper's law and a user's law at a share need a run's ``[automation]``
-  table: :func:`automation_runner` is the one place where they plug in.
+- The paper's law at a share is a run of ours (``sumo-platoon run``) on the
+  case's own ``case.sumocfg``, whose ``[automation]`` table hands the
+  controller's vType to the law (:func:`run_law`).  A user's law is refused
+  before anything runs: ``[automation]`` drives with the paper's law only.
 
 The cases go through the sweep's executor
 (:func:`sumo_platoon.experiments.sweep.execute_cases`): here ``--workers`` at a
@@ -31,6 +33,7 @@ import secrets
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 import time as wallclock
 from dataclasses import asdict, dataclass, field
@@ -39,17 +42,19 @@ from pathlib import Path
 import pandas as pd
 
 from ..analysis.capacity import mean_interval
-from ..io.files import write_csv, write_json
+from ..io.files import write_csv, write_json, write_text
+from ..io.summary import SummaryError, read_summary
 from ..io.transaction import FolderLock, RunFolderError, target_path
 from ..scenario import ScenarioError
-from ..scenario.study import HUMAN, MeasuresTable, Study, controller_kind, load_study
+from ..scenario.loader import validate
+from ..scenario.study import HUMAN, PAPER, MeasuresTable, Study, controller_kind, load_study
 from ..scenario.sumocfg import SumoConfigError, read_sumocfg
-from ..sumo.prepare.capacity import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, Closure, ClosureError,
-                                    Mix, check_demand, controller_vtype, demand_xml, detectors_xml, find_closure,
-                                    place_detectors, read_network, sumocfg_xml, vtype_id)
-from ..sumo.readouts.capacity import case_measures
-from ..sumo.process.child import ChildProcesses
+from ..sumo.prepare.capacity import (CONFIG, DEMAND, DETECTORS, LAYOUT_FILE, LOG_FILE, NET, TRIPS_FILE, Closure,
+                                     ClosureError, Mix, check_demand, controller_vtype, demand_xml, detectors_xml,
+                                     find_closure, place_detectors, read_network, sumocfg_xml, vtype_id)
 from ..sumo.prepare.network import NetworkError, build_network, sumo_binary, tool_errors
+from ..sumo.process.child import ChildProcesses
+from ..sumo.readouts.capacity import case_measures
 from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
@@ -61,29 +66,87 @@ RECORD_KEYS = ("index", "case", "controller", "share", "seed", "kind", "identity
 POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
 
 
-# --- the seam for the paper's law and a user's law ----------------------------------------------
-def automation_runner():
-    """The function that runs one case whose automated share the paper's law or a user's law drives.
+# --- the paper's law: a run of ours on the case's own config ---------------------------------------
+#: The scenario of a law case, and its run folder, inside the case folder.
+LAW_SCENARIO, LAW_RUN = "scenario.toml", "run"
+#: What the run writes into its own folder that the measures read from the case folder (same names).
+LAW_OUTPUTS = (TRIPS_FILE, LOG_FILE)
+#: Sub-tables of ``[paper]`` that become the scenario's own tables; every other key is an ``[automation]`` key.
+PAPER_TABLES = ("controller", "profile")
+#: ``[automation]`` keys the study sets itself for each case.
+PAPER_OWNED = ("vtypes", "flows", "share", "seed", "vtype", "log")
+USER_LAW_REFUSED = ("a user's law cannot drive a share yet: the [automation] vehicles are driven by the "
+                    "paper's law only (its options: [paper], [paper.controller]); a user's law drives a "
+                    "[platoon] of a run (docs/plugin-guide.md)")
 
-    It is called as ``runner(spec, folder, children) -> (exit status, CPU seconds)`` with the case's spec
-    (``spec["controller"]`` is ``"paper"`` or ``"package.module:function"``, ``spec["share"]``,
-    ``spec["seed"]``, ``spec["paper"]`` the study's ``[paper]`` options) in a folder that already holds
-    the case's SUMO inputs: ``case.sumocfg``, the detectors, and the demand, in which the share of
-    vehicles to automate already has its own vType (``spec["vtype_id"]``, in a ``vTypeDistribution``
-    with the human drivers').  It must leave SUMO's outputs (the files ``case.sumocfg`` names) in that
-    folder, for :func:`sumo_platoon.sumo.readouts.capacity.case_measures`: for example by writing a
-    scenario whose ``[network] sumocfg`` is ``case.sumocfg`` and whose ``[automation]`` table (issue 22)
-    takes over the vehicles of that vType (``vtypes = [spec["vtype_id"]]``) with the law's options, and
-    running it with ``sumo-platoon run`` through :func:`run_command`.
 
-    Until ``[automation]`` exists this returns None, and a study that names ``paper`` or a user's
-    law is refused before anything runs.
+def law_scenario(spec: dict) -> dict:
+    """The scenario of a case the paper's law drives: the case's own ``case.sumocfg`` (its network, demand,
+    detectors, SSM and seed), the vehicles of the controller's vType handed to the law by ``[automation]``
+    with the study's ``[paper]`` options, no trajectories and no detectors of ours (SUMO's own are the
+    case's)."""
+    paper = dict(spec["paper"])
+    tables = {name: paper.pop(name) for name in PAPER_TABLES if isinstance(paper.get(name), dict)}
+    automation = {"vtypes": [spec["vtype_id"]], "seed": int(spec["seed"]), "log": False} | paper
+    return {"simulation": dict(spec["simulation"]), "network": {"sumocfg": CONFIG}, "route": {"edges": list(spec["closure"]["route"])},
+            "automation": automation, "detectors": {"enabled": False}, **tables}
+
+
+def toml_text(tables: dict) -> str:
+    """Tables of numbers, strings, booleans and lists of them as TOML (JSON's literals are TOML's)."""
+    lines = ["# A case of a capacity study driven by the paper's law (sumo-platoon capacity)."]
+    for name, table in tables.items():
+        lines += ["", f"[{name}]"] + [f"{k} = {json.dumps(v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"
+
+
+def check_paper_options(study: Study) -> list[str]:
+    """The study's ``[paper]`` table checked as the scenario of a law case checks it (one line per problem)."""
+    owned = [k for k in PAPER_OWNED if k in study.paper]
+    if owned:
+        return [f"{study.source}: [paper].{k}: set by the study for each case (the controller's vType, the "
+                "case's seed), not in [paper]" for k in owned]
+    spec = {"paper": study.paper, "vtype_id": "paper", "seed": 1, "closure": {"route": ["a"]},
+            "simulation": {"step_length": study.study.step_length, "end": study.end, "seed": 1}}
+    raw = law_scenario(spec) | {"network": {"net": "network.net.xml"}}
+    try:
+        validate(raw, str(study.source))
+    except ScenarioError as exc:
+        return [line.replace("[automation]", "[paper]").replace("[controller]", "[paper.controller]")
+                .replace("[profile]", "[paper.profile]") for line in exc.problems]
+    return []
+
+
+def run_law(spec: dict, folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
+    """A law case: ``sumo-platoon run scenario.toml --out run`` in its folder, in a child process.
+
+    SUMO resolves the files ``case.sumocfg`` names against its folder, so the
+    detectors, the SSM device and the emission meandata write into the case
+    folder, as in a plain SUMO case.  The run owns tripinfo and SUMO's log
+    (collisions are reported, never teleported away: ``--collision.action
+    warn``); they are copied beside them for the measures.
     """
-    return None
+    write_text(folder / LAW_SCENARIO, toml_text(law_scenario(spec)))
+    code, cpu = run_command([sys.executable, "-m", "sumo_platoon", "run", LAW_SCENARIO, "--out", LAW_RUN,
+                             "--no-progress"], folder, children)
+    for name in LAW_OUTPUTS:
+        if (folder / LAW_RUN / name).is_file():
+            shutil.copyfile(folder / LAW_RUN / name, folder / name)
+    return code, cpu
 
 
-AUTOMATION_MISSING = ("needs a run's [automation] table (issue 22: any share of a scenario driven by the law), "
-                      "not yet available; the SUMO models (human, cacc, acc, idm, eidm, krauss) run now")
+def law_cause(folder: Path) -> str | None:
+    """Why a law case's run did not complete, from its ``summary.json`` (None: no summary)."""
+    try:
+        summary = read_summary(folder / LAW_RUN / "summary.json")
+    except SummaryError:
+        return None
+    return f"{summary.get('reason') or summary.get('status')}: {summary.get('cause') or ''}".strip()
+
+
+def automation_runner():
+    """The function that runs a case whose automated share the paper's law drives: :func:`run_law`."""
+    return run_law
 
 
 def run_command(cmd: list[str], folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
@@ -149,9 +212,11 @@ def _base_network(study: Study, tmp: Path) -> tuple[Path, dict]:
 def plan_study(study: Study) -> Plan:
     """The study's road and closure (netconvert runs in a temporary folder); problems as :class:`ScenarioError`."""
     src = str(study.source)
-    problems = [f"{src}: [study].controllers[{j}]: {name!r} {AUTOMATION_MISSING}"
+    problems = [f"{src}: [study].controllers[{j}]: {name!r}: {USER_LAW_REFUSED}"
                 for j, name in enumerate(study.study.controllers)
-                if controller_kind(name) == "automation" and automation_runner() is None]
+                if controller_kind(name) == "automation" and name != PAPER]
+    if PAPER in study.study.controllers:
+        problems += check_paper_options(study)
     if problems:
         raise ScenarioError(problems)
     with tempfile.TemporaryDirectory(prefix="sumo-platoon-capacity-") as tmp:
@@ -207,7 +272,8 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
                     "kind": kind, "out_dir": str(out_dir / "cases" / name), "files": files,
                     "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
                     "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
-                    "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller)}
+                    "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller),
+                    "simulation": {"step_length": st.study.step_length, "end": st.end, "seed": seed}}
             # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
             ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "paper")}
             spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]
@@ -240,10 +306,14 @@ def _write_inputs(spec: dict, folder: Path) -> None:
         shutil.copyfile(src, folder / name)
 
 
-def _failure(folder: Path, code: int) -> tuple[str, str]:
-    """Status and error of a SUMO that did not end well, from its log."""
+def _failure(folder: Path, code: int, kind: str = "sumo") -> tuple[str, str]:
+    """Status and error of a SUMO (or a law case's run) that did not end well, from its log (or summary)."""
+    who = "SUMO" if kind == "sumo" else "sumo-platoon run"
     if code < 0:
-        return "interrupted", f"SUMO was ended by signal {-code}"
+        return "interrupted", f"{who} was ended by signal {-code}"
+    cause = law_cause(folder) if kind != "sumo" else None
+    if cause is not None:
+        return "failed", f"{who} exited with status {code}: {cause}"
     try:
         text = (folder / LOG_FILE).read_text(encoding="utf-8", errors="replace")
     except OSError:
@@ -253,7 +323,7 @@ def _failure(folder: Path, code: int) -> tuple[str, str]:
             text = (folder / "sumo.out").read_text(encoding="utf-8", errors="replace")
         except OSError:
             text = ""
-    return "failed", f"SUMO exited with status {code}: {tool_errors(text)}"
+    return "failed", f"{who} exited with status {code}: {tool_errors(text)}"
 
 
 def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dict:
@@ -275,7 +345,7 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
             record |= {"status": "completed", "error": ""}
             _measure(spec, folder, record)
         else:
-            record["status"], record["error"] = _failure(folder, code)
+            record["status"], record["error"] = _failure(folder, code, spec["kind"])
     except InterruptedError as exc:   # the study was stopping when this case came to start
         record |= {"status": "interrupted", "error": f"not run: {exc}"}
     except Exception as exc:   # the record must say why, whatever happened

@@ -82,7 +82,7 @@ def capacity_figure(points: pd.DataFrame, closure: dict | None = None, time_head
     ax.plot([s for s, _ in liu], [q for _, q in liu], "x", color=PALETTE["black"], ms=8, mew=2,
             label="Liu et al. 2018 (CACC, open motorway)")
     if time_headway:
-        ax.axhline(3600.0 / time_headway, color=PALETTE["purple"], ls="-.", lw=1.2,
+        ax.axhline(3600.0 / time_headway, color=PALETTE["pink"], ls="-.", lw=1.2,
                    label=f"the paper's 1/T (T = {time_headway:g} s)")
     _curves(ax, points, "discharge_vphpl")
     ax.set_xlim(-0.03, 1.03)

@@ -165,7 +165,8 @@ class Fleet:
         live = [p for p in self.platoons if p.slots.size]
         self._live = live
         self._id_list = [i for p in live for i in p.ids[p.slots].tolist()]
-        if not live:
+        if not live:   # no platoon left (or none: [automation] alone): nobody of theirs can leave
+            self._ids = np.empty(0, dtype=object)
             return
         sizes = [p.slots.size for p in live]
         self._bounds = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)

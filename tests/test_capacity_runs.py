@@ -188,6 +188,7 @@ def law_study(tmp_path_factory):
     return path, out
 
 
+@pytest.mark.slow
 def test_the_paper_s_law_drives_its_share_and_sumo_s_own_outputs_stay_in_the_case(law_study):
     from sumo_platoon.io.summary import read_summary
 
@@ -214,6 +215,7 @@ def test_the_paper_s_law_drives_its_share_and_sumo_s_own_outputs_stay_in_the_cas
     assert list(points["controller"]) == ["human", "paper", "paper"] and list(points["share"]) == [0.0, 0.0, 0.5]
 
 
+@pytest.mark.slow
 def test_a_law_case_whose_run_fails_is_failed_with_its_cause_in_one_line(law_study, tmp_path):
     from sumo_platoon.experiments.capacity import DETECTORS, case_specs, plan_study, run_capacity_case
     from sumo_platoon.scenario.study import load_study

@@ -26,6 +26,7 @@ from typing import Callable
 
 import pytest
 
+from capacity_study import write_study
 from conftest import SHORT
 from processes import ROOT, alive, descendants, kill_tree
 from sumo_platoon.cli import build_parser, main
@@ -114,6 +115,11 @@ COMMANDS = (
                      interrupted=DIFFER, failed=DIFFER, crashed=DIFFER, truncated=SHA, corrupted=SHA,
                      **{"read-only": OK}),
             "sumo_platoon.analysis.run_diff:run_difference", phases=("start", "work")),
+    *(Command(name, lambda f, s, name=name: [name, str(s["study_file"]), "--out", str(f), "--workers", "1",
+                                             "--no-progress"],
+              {"missing": OK, "empty": OK, "file": (2, "exists and is a file, not a folder")},
+              "sumo_platoon.experiments.capacity:run_command", default=(2, "exists and is not a capacity study folder"),
+              signal_state="missing", slow=("missing", "empty")) for name in ("capacity", "calibrate")),
     Command("init", lambda f, s: ["init", str(f)],
             {"missing": OK, "empty": OK, "file": (2, "is a file, not a folder"),
              "compare": (2, "holds a compare folder"), "sweep": (2, "holds a sweep folder"),
@@ -138,7 +144,19 @@ def sources(tmp_path_factory):
     assert main(["sweep", str(sweep_file), "--out", str(base / "sweep"), "--workers", "1", *quiet]) == 0
     assert main(["init", str(base / "init")]) == 0
     return {"run": base / "run", "compare": base / "compare", "sweep": base / "sweep", "init": base / "init",
-            "sweep_file": sweep_file}
+            "sweep_file": sweep_file, "study_file": tiny_study(base / "study")}
+
+
+def tiny_study(folder: Path) -> Path:
+    """A capacity study of two short cases of human drivers (4 minutes, a queue), with a calibration grid of one
+    point: capacity and calibrate run it in seconds."""
+    path = write_study(folder, controllers='["human"]', shares="[0.0]", extra=TINY_CALIBRATION)
+    text = path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 60.0, 240.0]")
+    path.write_text(text.replace("flows = [1200.0, 3200.0, 3200.0]", "flows = [2400.0, 3600.0, 3600.0]"))
+    return path
+
+
+TINY_CALIBRATION = "\n[calibrate]\nseeds = 2\nband = [0.0, 100000.0]\n\n[calibrate.grid]\ntau = [1.0]\n"
 
 
 def _edit_summary(folder: Path, change: dict, drop=()) -> None:

@@ -271,7 +271,8 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
             spec = {"index": len(specs), "case": name, "controller": controller, "share": share, "seed": seed,
                     "kind": kind, "out_dir": str(out_dir / "cases" / name), "files": files,
                     "copy": {NET: str(out_dir / INPUTS / NET)} | {n: str(p) for n, p in plan.additional.items()},
-                    "closure": plan.closure.as_dict(), "measures": asdict(m), "paper": st.paper,
+                    "closure": plan.closure.as_dict(), "measures": asdict(m),
+                    "paper": st.paper if kind == "automation" else {},   # the law's options: its cases only
                     "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller),
                     "simulation": {"step_length": st.study.step_length, "end": st.end, "seed": seed}}
             # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
@@ -500,8 +501,24 @@ class StudyTables:
 
 # --- the command ---------------------------------------------------------------------------------
 def check_study_folder(out_dir: Path) -> None:
-    """A study writes into a new folder, an empty one or a study folder (it goes on where it stopped)."""
+    """A study writes into a new folder, an empty one or a study folder (it goes on where it stopped); a sweep
+    folder, whose ``cases`` would do for a sweep, is not one."""
     check_sweep_folder(out_dir, STUDY_JSON, "capacity study folder")
+    if out_dir.is_dir() and not (out_dir / STUDY_JSON).exists() and {p.name for p in out_dir.iterdir()} - {INPUTS}:
+        raise RunFolderError(f"{out_dir}: exists and is not a capacity study folder (no {STUDY_JSON}); "
+                             "choose another --out")
+
+
+def coarseness(share: float) -> int:
+    """The smallest q with share * q whole (0 and 1: 1, 0.5: 2, 0.25: 4, 0.2: 5, 0.1: 10...; 1000 at most).
+
+    The cases run coarse to fine, in this order: a study stopped early holds every seed of the shares of the
+    coarser grids (0, 1, then 0.5, then 0.25 and 0.75...), whole curves at fewer shares.
+    """
+    for q in range(1, 1000):
+        if abs(share * q - round(share * q)) < 1e-6:
+            return q
+    return 1000
 
 
 def _cluster_threads(client) -> int:
@@ -537,6 +554,7 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
             else:
                 todo.append(spec)
         tables.skipped = len(specs) - len(todo)
+        todo.sort(key=lambda spec: (coarseness(spec["share"]), spec["index"]))
         tables.kept = set(tables.records)
         tables.write()
         execute_cases(todo, tables.add, run_capacity_case, workers, client, bar, crashed_record, tables.interrupt)

@@ -135,7 +135,7 @@ times = [0.0, 900.0, 2700.0, 3000.0]
 flows = [{_num(low)}, {_num(peak)}, {_num(peak)}, {_num(low)}]
 
 [study]
-controllers = ["human", "cacc", "acc"]
+controllers = ["human", "cacc", "acc", "paper"]
 shares = [0.0, 0.25, 0.5, 0.75, 1.0]
 seeds = 5
 """

@@ -36,6 +36,14 @@ def test_breakdown_flow_and_queue_discharge_by_hand():
     assert (two.breakdown_flow, two.discharge_rate) == pytest.approx((730.0, 636.0))
 
 
+def test_the_peak_flow_is_the_highest_sustained_queue_or_not():
+    q = cap.flows_vph(COUNTS, BEGIN, END)   # 1200 1320 1440 1500 1440 | 1380 1200 1260 1320 1200
+    # from the first full interval (1) on, the 3-interval means: 1420, 1460, 1440, 1340, ...: the highest, 1460
+    assert cap.peak_flow(q, lanes=1, sustain=3) == pytest.approx((1440 + 1500 + 1440) / 3)
+    assert cap.peak_flow(q, lanes=2, sustain=3) == pytest.approx(730.0)
+    assert np.isnan(cap.peak_flow([0.0, 900.0], lanes=1, sustain=3))   # fewer full intervals than the window
+
+
 def test_a_queue_that_clears_and_comes_back_counts_only_where_it_is():
     # the first vehicles reach the loop in interval 1 (600 veh/h): intervals 0 and 1 are the road filling up
     q = np.array([0, 600, 1000, 1800, 1600, 1400, 1500, 1700, 1300.0])

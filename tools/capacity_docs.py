@@ -50,11 +50,14 @@ def _with_interval(row, m: str) -> str:
 
 def capacity_table(points: pd.DataFrame) -> str:
     """The queue discharge and breakdown flow per controller and share, with their 95 % intervals."""
-    lines = ["| controller | share | seeds | queue discharge [veh/h/lane] (95 % interval) "
-             "| breakdown flow [veh/h/lane] (95 % interval) |", "|---|---|---|---|---|"]
+    lines = ["| controller | share | seeds | seeds with a queue | queue discharge [veh/h/lane] (95 % interval) "
+             "| breakdown flow [veh/h/lane] (95 % interval) | peak flow [veh/h/lane] (95 % interval) |",
+             "|---|---|---|---|---|---|---|"]
     for _, r in points.iterrows():
-        lines.append(f"| {r['controller']} | {r['share']:.1f} | {int(r['seeds'])} | "
-                     f"{_with_interval(r, 'discharge_vphpl')} | {_with_interval(r, 'breakdown_vphpl')} |")
+        queued = _f(r.get("queued_seeds", math.nan), ".0f")
+        lines.append(f"| {r['controller']} | {r['share']:.1f} | {int(r['seeds'])} | {queued} | "
+                     f"{_with_interval(r, 'discharge_vphpl')} | {_with_interval(r, 'breakdown_vphpl')} | "
+                     f"{_with_interval(r, 'peak_flow_vphpl')} |")
     return "\n".join(lines) + "\n"
 
 

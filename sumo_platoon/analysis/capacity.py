@@ -106,6 +106,13 @@ def discharge(flow_vph, queue, lanes: int, begin_s, sustain: int = 5, persist: i
                      float(np.asarray(begin_s, dtype=float)[k]), int(len(during)), int(q.sum()))
 
 
+def peak_flow(flow_vph, lanes: int, sustain: int = 5) -> float:
+    """[veh/h/lane] the highest flow past the closure sustained over ``sustain`` intervals, queue or not, from the
+    first full interval on.  Without a queue it is a lower bound of the capacity: the closure carried it."""
+    flow = np.asarray(flow_vph, dtype=float) / lanes
+    return highest_sustained(flow[first_full_interval(flow):], sustain)
+
+
 def first_full_interval(flow) -> int:
     """The first interval after the one in which the first vehicle reached the loops (the road filling up
     before it is no flow the road could carry)."""

@@ -58,7 +58,7 @@ from ..sumo.readouts.capacity import case_measures
 from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
-MEASURES = ("discharge_vphpl", "breakdown_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
+MEASURES = ("discharge_vphpl", "breakdown_vphpl", "peak_flow_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
             "conflicts", "collisions", "fuel_g_per_vkm", "co2_g_per_vkm")
 RECORD, MEASURES_FILE, STUDY_JSON = "record.json", "measures.json", "study.json"
 #: What a case's record copies from its spec (``point``: a calibration's grid point).
@@ -363,9 +363,10 @@ def _measure(spec: dict, folder: Path, record: dict) -> None:
 
 
 def measured_again(spec: dict, record: dict) -> dict:
-    """A finished case's record, its measures taken again from its outputs if the study's thresholds changed."""
-    if record.get("measured_with") == spec["measures"]:
-        return record
+    """A finished case's record, its measures taken again from its outputs if the study's thresholds changed
+    (or a measure is new)."""
+    if record.get("measured_with") == spec["measures"] and set(MEASURES) <= set(record.get("measures", {})):
+        return record   # a measure added since the case ran is taken from its outputs too
     out = Path(spec["out_dir"])
     record = dict(record)
     _measure(spec, out, record)
@@ -431,6 +432,8 @@ def points_frame(records: list[dict], study: Study) -> pd.DataFrame:
             for m in MEASURES:
                 iv = mean_interval([r["measures"].get(m, float("nan")) for r in got], study.study.level)
                 row |= {m: iv.mean, f"{m}_low": iv.low, f"{m}_high": iv.high}
+                if m == "discharge_vphpl":   # the seeds in which a queue formed: the others have no discharge
+                    row["queued_seeds"] = iv.n
             rows.append(row)
     return pd.DataFrame(rows)
 

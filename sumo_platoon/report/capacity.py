@@ -37,6 +37,7 @@ ANCHORS = {
 MEASURE_NAMES = {
     "discharge_vphpl": ("queue discharge (capacity)", "veh/h/lane"),
     "breakdown_vphpl": ("breakdown flow", "veh/h/lane"),
+    "peak_flow_vphpl": ("peak flow past the closure", "veh/h/lane"),
     "travel_time_s": ("travel time", "s"),
     "delay_s": ("delay", "s"),
     "max_queue_m": ("largest queue", "m"),
@@ -69,6 +70,22 @@ def _curves(ax, points: pd.DataFrame, measure: str) -> None:
                         lw=0)
 
 
+def _unqueued(ax, points: pd.DataFrame) -> None:
+    """Open markers at the peak flow where no seed formed a queue: the closure carried the demand, so its
+    capacity is at least that (no discharge to measure)."""
+    if "peak_flow_vphpl" not in points or "queued_seeds" not in points:
+        return
+    labelled = False
+    for j, (_, rows) in enumerate(points.groupby("controller", sort=False)):
+        free = rows[(rows["queued_seeds"] == 0) & rows["peak_flow_vphpl"].notna()]
+        if free.empty:
+            continue
+        ax.plot(free["share"], free["peak_flow_vphpl"], "^", mfc="none", mew=1.5,
+                color=MODEL_COLOURS[j % len(MODEL_COLOURS)], ms=8,
+                label=None if labelled else "no queue formed: peak flow (capacity at least this)")
+        labelled = True
+
+
 def capacity_figure(points: pd.DataFrame, closure: dict | None = None, time_headway: float | None = None):
     """Queue discharge against share, a band per controller, with the anchors."""
     fig = _figure(7.6, 4.8)
@@ -85,6 +102,7 @@ def capacity_figure(points: pd.DataFrame, closure: dict | None = None, time_head
         ax.axhline(3600.0 / time_headway, color=PALETTE["pink"], ls="-.", lw=1.2,
                    label=f"the paper's 1/T (T = {time_headway:g} s)")
     _curves(ax, points, "discharge_vphpl")
+    _unqueued(ax, points)
     ax.set_xlim(-0.03, 1.03)
     ax.set_xlabel("share of vehicles the controller drives")
     ax.set_ylabel("queue discharge [veh/h/lane]")

@@ -132,12 +132,12 @@ def case_measures(folder: Path, c: Closure, m: MeasuresTable) -> dict:
     mean_jam, max_jam = queue_jams(folder, c)
     n = min(len(counts), mean_jam.shape[1])
     queue = cap.queue_present(mean_jam[:, :n], m.queue_length)
-    d = cap.discharge(cap.flows_vph(counts[:n], begin[:n], end[:n]), queue, c.lanes_in, begin[:n],
-                      m.sustain, m.persist)
+    flow = cap.flows_vph(counts[:n], begin[:n], end[:n])
+    d = cap.discharge(flow, queue, c.lanes_in, begin[:n], m.sustain, m.persist)
     tr = read_trips(folder / TRIPS_FILE)
     t = cap.trips(tr["duration"], tr["timeLoss"], tr["departDelay"], tr["arrived"])
     out = {"discharge_vphpl": d.discharge_rate, "breakdown_vphpl": d.breakdown_flow,
-           "breakdown_time_s": d.breakdown_time, "discharge_intervals": d.discharge_intervals,
+           "peak_flow_vphpl": cap.peak_flow(flow, c.lanes_in, m.sustain), "breakdown_time_s": d.breakdown_time, "discharge_intervals": d.discharge_intervals,
            "queue_intervals": d.queue_intervals, "max_queue_m": cap.largest_queue(max_jam),
            "travel_time_s": t.travel_time, "delay_s": t.delay, "vehicles_arrived": t.vehicles}
     if m.ssm:

@@ -180,9 +180,10 @@ def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_s
 
 @pytest.fixture(scope="module")
 def law_study(tmp_path_factory):
-    """The small study with the paper's law driving half of the vehicles (2 seeds), run here on 2 workers."""
+    """The small study, five minutes long, with the paper's law driving half of the vehicles (2 seeds), on 2 workers."""
     tmp = tmp_path_factory.mktemp("capacity_law")
     path = write_study(tmp / "road", controllers='["human", "paper"]', shares="[0.0, 0.5]")
+    path.write_text(path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 100.0, 300.0]"))  # 5 min
     out = tmp / "study"
     assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     return path, out

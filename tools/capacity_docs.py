@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """The tables and figures of docs/capacity.md, from capacity study folders (and, with --run, the studies).
 
-    python tools/capacity_docs.py                  # from runs/capacity_2to1, runs/capacity_3to2, runs/calibrate_2to1
+    python tools/capacity_docs.py                  # from runs/capacity_2to1(_law), runs/capacity_3to2, runs/calibrate_2to1
     python tools/capacity_docs.py --run            # run the calibration and both studies first (hours on 2 cores)
     python tools/capacity_docs.py --run --scheduler tcp://HOST:8786   # the studies on a Dask cluster
 
-Writes docs/generated/capacity-{2to1,3to2}.md (the queue discharge and breakdown flow with their intervals,
-then the other measures), capacity-{2to1,3to2}-cost.md (cases, workers, wall and CPU time, efficiency),
+Writes docs/generated/capacity-{2to1,2to1_law,3to2}.md (the queue discharge and breakdown flow with their intervals,
+then the other measures), capacity-{2to1,2to1_law,3to2}-cost.md (cases, workers, wall and CPU time, efficiency),
 capacity-calibration.md, capacity-keys.md (the study file's keys, from the schema) and
-docs/img/capacity-{2to1,3to2}.png (the main figure).
+docs/img/capacity-{2to1,2to1_law,3to2}.png (the main figure).
 """
 from __future__ import annotations
 
@@ -30,7 +30,8 @@ from sumo_platoon.scenario.study import (BaseTable, CalibrateTable, DemandTable,
 
 GENERATED, IMG = ROOT / "docs" / "generated", ROOT / "docs" / "img"
 RUNS = ROOT / "runs"
-STUDIES = {"2to1": "scenarios/capacity/drop_2to1.toml", "3to2": "scenarios/capacity/drop_3to2.toml"}
+STUDIES = {"2to1": "scenarios/capacity/drop_2to1.toml", "2to1_law": "scenarios/capacity/drop_2to1_law.toml",
+           "3to2": "scenarios/capacity/drop_3to2.toml"}
 CALIBRATION = ("2to1", "scenarios/capacity/drop_2to1.toml")
 OTHER = [("travel_time_s", "travel time [s]", ".0f"), ("delay_s", "delay [s]", ".0f"),
          ("max_queue_m", "largest queue [m]", ".0f"), ("min_ttc_s", "smallest TTC [s]", ".2f"),

@@ -2,7 +2,7 @@
 """The tables and figures of docs/capacity.md, from capacity study folders (and, with --run, the studies).
 
     python tools/capacity_docs.py                  # from runs/capacity_2to1(_law), runs/capacity_3to2, runs/calibrate_2to1
-    python tools/capacity_docs.py --run            # run the calibration and both studies first (hours on 2 cores)
+    python tools/capacity_docs.py --run            # run the calibration and the studies first (hours on 2 cores)
     python tools/capacity_docs.py --run --scheduler tcp://HOST:8786   # the studies on a Dask cluster
 
 Writes docs/generated/capacity-{2to1,2to1_law,3to2}.md (the queue discharge and breakdown flow with their intervals,
@@ -167,10 +167,14 @@ def write_docs() -> list[Path]:
                     put(name, note)
             continue
         points = pd.read_csv(folder / "capacity.csv")
-        put(f"capacity-{tag}.md", capacity_table(points))
+        study = json.loads((folder / "study.json").read_text())
+        figure = f"![Queue discharge against share: {STUDIES[tag]}](img/capacity-{tag}.png)\n\n" \
+            if (folder / "capacity.png").is_file() else ""
+        stopped = "" if study["done"] >= study["cases"] else \
+            f"*The study stopped after {study['done']} of its {study['cases']} cases: the points have fewer seeds.*\n\n"
+        put(f"capacity-{tag}.md", figure + stopped + capacity_table(points))
         put(f"capacity-{tag}-measures.md", measures_table(points))
-        put(f"capacity-{tag}-cost.md", cost_table(json.loads((folder / "study.json").read_text()),
-                                                  pd.read_csv(folder / "cases.csv")))
+        put(f"capacity-{tag}-cost.md", cost_table(study, pd.read_csv(folder / "cases.csv")))
         if (folder / "capacity.png").is_file():
             shutil.copyfile(folder / "capacity.png", IMG / f"capacity-{tag}.png")
             written.append(IMG / f"capacity-{tag}.png")

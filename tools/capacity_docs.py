@@ -44,6 +44,8 @@ def _f(v, fmt: str) -> str:
 
 
 def _with_interval(row, m: str) -> str:
+    if m not in row:   # a table from before the measure existed
+        return "-"
     lo, hi = row[f"{m}_low"], row[f"{m}_high"]
     band = f" ({_f(lo, ',.0f')}-{_f(hi, ',.0f')})" if not math.isnan(lo) else ""
     return f"{_f(row[m], ',.0f')}{band}"

@@ -55,10 +55,19 @@ def hcm_anchor(closure: dict | None) -> float | None:
     return ANCHORS["hcm"].get((int(closure.get("lanes_before", 0)), int(closure.get("lanes_in", 0))))
 
 
+#: Each controller's colour, the same on every study's figures (others: the palette in the study's order).
+CONTROLLER_COLOURS = {"human": PALETTE["blue"], "cacc": PALETTE["orange"], "acc": PALETTE["green"],
+                      "paper": PALETTE["vermillion"]}
+
+
+def _colour(name: str, j: int) -> str:
+    return CONTROLLER_COLOURS.get(name, MODEL_COLOURS[j % len(MODEL_COLOURS)])
+
+
 def _curves(ax, points: pd.DataFrame, measure: str) -> None:
     for j, (name, rows) in enumerate(points.groupby("controller", sort=False)):
         rows = rows.sort_values("share")
-        colour = MODEL_COLOURS[j % len(MODEL_COLOURS)]
+        colour = _colour(name, j)
         if len(rows) == 1:   # the human drivers: share 0 only, a level across the shares
             r = rows.iloc[0]
             ax.axhline(r[measure], color=colour, lw=1.6, ls="--", label=f"{name} (share 0)")
@@ -76,12 +85,12 @@ def _unqueued(ax, points: pd.DataFrame) -> None:
     if "peak_flow_vphpl" not in points or "queued_seeds" not in points:
         return
     labelled = False
-    for j, (_, rows) in enumerate(points.groupby("controller", sort=False)):
+    for j, (name, rows) in enumerate(points.groupby("controller", sort=False)):
         free = rows[(rows["queued_seeds"] == 0) & rows["peak_flow_vphpl"].notna()]
         if free.empty:
             continue
         ax.plot(free["share"], free["peak_flow_vphpl"], "^", mfc="none", mew=1.5,
-                color=MODEL_COLOURS[j % len(MODEL_COLOURS)], ms=8,
+                color=_colour(name, j), ms=8,
                 label=None if labelled else "no queue formed: peak flow (capacity at least this)")
         labelled = True
 

@@ -198,3 +198,33 @@ def test_vehicles_join_and_leave_a_platoon_at_any_step(nets, tmp_path):
     assert abs(joined.headway[3] - 1.0) < 0.01          # the newcomer closed up to T behind p.3
     assert state.ids.tolist() == ["p.1", "p.3", "late"] and released_mode == 31
     assert platoon.lost == []
+
+
+def test_a_refused_join_leaves_the_platoon_as_it_was(nets, tmp_path):
+    """An actuator with a lag keeps state per member: the join is refused, and the platoon still steps."""
+    import libsumo
+
+    from dataclasses import replace
+
+    from sumo_platoon.control.options import ControlOptions
+
+    routes = tmp_path / "p.rou.xml"
+    ids = write_platoon_routes(routes, nets["one"], ROUTE, 3, 1.0, 800.0, id="p")
+    text = routes.read_text().replace("</routes>", '    <vehicle id="late" depart="0" departPos="742" departSpeed="20" '
+                                      'departLane="0" insertionChecks="none"><route edges="up zone down"/></vehicle>\n</routes>')
+    routes.write_text(text)
+    start(libsumo, nets["one"], routes)
+    try:
+        platoon = attach_platoon(libsumo, ids, 1.0, options=replace(ControlOptions.paper(3), lag=0.5))
+        platoon.step()
+        libsumo.simulationStep()
+        with pytest.raises(ValueError, match="cannot join"):
+            platoon.join("late")
+        state = platoon.step()
+        libsumo.simulationStep()
+        platoon.release(["p.2"])                        # a member leaves after the refused join
+        after = platoon.step()
+    finally:
+        libsumo.close()
+    assert state.ids.tolist() == ids and len(state.x) == len(state.speed) == 3
+    assert after.ids.tolist() == ["p.1", "p.3"]

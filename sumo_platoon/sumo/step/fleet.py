@@ -103,8 +103,9 @@ class Platoon:
     def join(self, vehicle: str, depart_x: float, length: float) -> None:
         """A vehicle of the simulation taken over at the platoon's tail (its depart point ``depart_x`` [m] on the
         platoon's route coordinate, its length [m]); the fleet's arrays are formed again."""
-        self.ids = np.append(self.ids, np.array([str(vehicle)], dtype=object))
-        self.driver.grow(self.ids)
+        ids = np.append(self.ids, np.array([str(vehicle)], dtype=object))
+        self.driver.grow(ids)  # may refuse: then the platoon is left as it was
+        self.ids = ids
         self.depart_x = np.append(self.depart_x, float(depart_x))
         self.lengths = np.append(self.lengths, float(length))
         self.active = np.append(self.active, True)

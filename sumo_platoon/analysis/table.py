@@ -79,7 +79,7 @@ def isin(values, members) -> np.ndarray:
     """``np.isin`` for the few hundred values of a run's tables, by a set: numpy's first ``isin``
     imports ``numpy.ma`` (50 ms)."""
     members = set(members)
-    return np.fromiter((v in members for v in values), bool, len(values))
+    return np.fromiter(map(members.__contains__, values), bool, len(values))
 
 
 def _column(values: list) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import operator
 import os
 import sys
 from collections import deque
@@ -59,7 +60,8 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 
 #: The per-vehicle calls of the hot path.
-_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex")
+_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
+              "getLength")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -74,6 +76,9 @@ def hot_vehicle_calls(backend) -> SimpleNamespace:
         fast = getattr(compiled, f"vehicle_{name}", None) if compiled is not None else None
         calls[name] = fast if callable(fast) else getattr(backend.vehicle, name)
     return SimpleNamespace(**calls)
+
+
+_first, _second = operator.itemgetter(0), operator.itemgetter(1)
 
 
 class SumoKernel:
@@ -319,10 +324,20 @@ class SumoKernel:
     def leader_gaps(self, ids, sensor_range: float) -> tuple[list, np.ndarray]:
         """SUMO's vehicle ahead of each vehicle within ``sensor_range`` [m] and the gap to it from the ego's
         front plus its minGap [m] (SUMO's own measure): id ``""`` and gap NaN where there is none."""
-        hits = list(map(self.sumo.vehicle.getLeader, ids, itertools.repeat(float(sensor_range), len(ids))))
-        leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
-        gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, len(ids))
-        return leaders, gaps
+        n = len(ids)
+        hits = list(map(self.hot.getLeader, ids, itertools.repeat(float(sensor_range), n)))
+        if None in hits:   # traci's getLeader says None for no leader; libsumo's compiled call ("", -1)
+            leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
+            gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, n)
+            return leaders, gaps
+        leaders = list(map(_first, hits))
+        dist = np.fromiter(map(_second, hits), float, n)
+        beyond = ~(dist <= sensor_range)
+        if beyond.any():   # SUMO may report a leader further than asked
+            for j in np.flatnonzero(beyond).tolist():
+                leaders[j] = ""
+        seen = np.fromiter(map(bool, leaders), bool, n)
+        return leaders, np.where(seen, dist, np.nan)
 
     def type_ids(self, ids) -> list[str]:
         """Each vehicle's vType id."""
@@ -334,7 +349,7 @@ class SumoKernel:
 
     def route_ids(self, ids) -> list[str]:
         """Each vehicle's route id (a rerouter or ``setRoute`` gives it a new one)."""
-        return [self.sumo.vehicle.getRouteID(i) for i in ids]
+        return list(map(self.hot.getRouteID, ids))
 
     def route_indices(self, ids) -> np.ndarray:
         """The index of each vehicle's current edge in its route."""

@@ -144,7 +144,9 @@ class LawDriver:
             raise ValueError("a vehicle cannot join a platoon whose actuator, sensor or predictor models keep "
                              "state per member")
         n = len(ids)
-        self.options = self.options.resized(n)
+        room = np.size(self.options.speed_gain)
+        if n > room:   # room for twice as many: the settings of the places beyond are the last vehicle's either way
+            self.options = self.options.resized(max(n, 2 * room))
         if isinstance(self.leader, Radar):
             self.leader.members = np.asarray(ids, dtype=object)
 

@@ -30,6 +30,9 @@ from .drivers import ChainPass, LawOut
 from .state import PlatoonOutcome, StepState
 
 
+_TRUE = np.ones(1, dtype=bool)
+
+
 class _Empty(Exception):
     """Every member has left the simulation (found while reading)."""
 
@@ -70,6 +73,9 @@ class Platoon:
         self.first_number = 0   # the fleet's number of the first member, minus 1
         self.fleet: Fleet | None = None
         self._slots = np.arange(self.ids.size)
+        self._where: dict[str, list[int]] = {}   # each id's places in ids (a vehicle may join again)
+        for k, vid in enumerate(self.ids.tolist()):
+            self._where.setdefault(vid, []).append(k)
 
     @property
     def slots(self) -> np.ndarray:
@@ -93,25 +99,29 @@ class Platoon:
 
     def drop(self, gone) -> bool:
         """Remove vehicles that left the simulation (arrived, removed or released); True if any was a member."""
-        hit = isin(self.ids, list(gone)) & self.active
-        if not hit.any():
+        where, active = self._where, self.active
+        hit = [k for vid in gone for k in where.get(vid, ()) if active[k]]
+        if not hit:
             return False
-        self.active &= ~hit
-        self._slots = np.flatnonzero(self.active)
+        active[hit] = False
+        self._slots = np.flatnonzero(active)
         return True
 
     def join(self, vehicle: str, depart_x: float, length: float) -> None:
         """A vehicle of the simulation taken over at the platoon's tail (its depart point ``depart_x`` [m] on the
         platoon's route coordinate, its length [m]); the fleet's arrays are formed again."""
-        self.ids = np.append(self.ids, np.array([str(vehicle)], dtype=object))
+        vehicle = str(vehicle)
+        k = self.ids.size
+        self._where.setdefault(vehicle, []).append(k)
+        self.ids = np.concatenate((self.ids, np.array([vehicle], dtype=object)))
         self.driver.grow(self.ids)
-        self.depart_x = np.append(self.depart_x, float(depart_x))
-        self.lengths = np.append(self.lengths, float(length))
-        self.active = np.append(self.active, True)
-        self._slots = np.flatnonzero(self.active)
+        self.depart_x = np.concatenate((self.depart_x, [float(depart_x)]))
+        self.lengths = np.concatenate((self.lengths, [float(length)]))
+        self.active = np.concatenate((self.active, _TRUE))
+        self._slots = np.concatenate((self._slots, [k]))   # flatnonzero(active): the new place is the last
         if self.fleet is not None:
-            self.driver.attach(self.fleet.kernel, [str(vehicle)])
-            self.fleet.form()
+            self.driver.attach(self.fleet.kernel, [vehicle])
+            self.fleet.changed()
 
     def outcome(self) -> PlatoonOutcome:
         """Limit changes, rebuilt profiles, lane moves, capped steps, lost members and closures so far."""
@@ -157,13 +167,28 @@ class Fleet:
         self._live: list = []
         self._id_list: list = []
         self._last_platoons: dict = {}
+        self._stale = False       # members joined or left since the arrays were formed (formed when next needed)
+        self._polled_for: tuple = ()   # the live platoons the limit polls were formed for
         self.form()
 
     # --- the members as arrays ---------------------------------------------------------------------
+    def changed(self) -> None:
+        """Members joined or left between two steps: the arrays are formed again when next needed (once, however
+        many changed)."""
+        self._stale = True
+
+    def _formed(self) -> None:
+        if self._stale:
+            self.form()
+
     def form(self) -> None:
         """The fleet's arrays (again after members left or joined, or a road changed)."""
+        self._stale = False
         live = [p for p in self.platoons if p.slots.size]
         self._live = live
+        if len(live) == 1:
+            self._form_one(live[0])
+            return
         self._id_list = [i for p in live for i in p.ids[p.slots].tolist()]
         if not live:
             return
@@ -189,6 +214,46 @@ class Fleet:
         self._passes = self._form_passes(live)
         self._form_profiles()
         self._form_limit_polls()
+        self._polled_for = tuple(live)
+
+    def _form_one(self, p: Platoon) -> None:
+        """:meth:`form` for a fleet with one platoon driving (the same arrays, in fewer operations): a platoon whose
+        members change every step pays this once a step."""
+        slots = p.slots
+        ids = p.ids[slots]
+        n = ids.size
+        self._id_list = ids.tolist()
+        self._bounds = np.array([0, n], dtype=np.int64)
+        rows = slice(0, n)
+        self._rows = [rows]
+        self._ids = ids
+        self._index = slots + 1
+        self._number = self._index + p.first_number
+        self._depart_x = p.depart_x[slots]
+        length_ahead = np.empty(n)
+        length_ahead[0] = 0.0
+        length_ahead[1:] = p.lengths[slots[:-1]]
+        self._length_ahead = length_ahead
+        driver, road = p.driver, p.road
+        self._commanded = driver.commands
+        first, last = int(self._number[0]), int(self._number[-1])
+        self.number_span = slice(first - 1, last) if last - first + 1 == n else self._number - 1
+        pair = [(p, rows)]
+        self._actuated = pair if driver.actuator is not None else []
+        self._capping = pair if driver.commands and (driver.safety_decel > 0 or road.lane_moves) else []
+        self._observed = [] if driver.commands else pair
+        self._committing = pair if driver.keeps_state else []
+        self._following = pair if road.watches else []
+        if self.merge and driver.chain:
+            self._passes = [(ChainPass(np.zeros(1, dtype=np.int64), driver.time_headway, length_ahead,
+                                       driver.safety_decel > 0), rows, [p])]
+        else:
+            self._passes = [(driver, rows, [p])]
+        self._profiles = [(road.profile, slice(None))]
+        self._feedforward = [(road, rows)] if road.blending else []
+        if self._polled_for != (p,):   # the limit polls depend on the platoons driving, not on their members
+            self._form_limit_polls()
+            self._polled_for = (p,)
 
     def _form_passes(self, live) -> list:
         """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
@@ -244,6 +309,7 @@ class Fleet:
     @property
     def members(self) -> np.ndarray:
         """Ids still driving, platoon after platoon, then the automated vehicles in traffic."""
+        self._formed()
         mine = self._ids if self._id_list else np.empty(0, dtype=object)
         if self.traffic is not None and self.traffic.n:
             return np.concatenate((mine, self.traffic.rows["ids"][:self.traffic.n]))
@@ -251,6 +317,7 @@ class Fleet:
 
     def attach(self) -> None:
         """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept)."""
+        self._formed()
         for p in self._live:
             p.driver.attach(self.kernel, p.members)
 
@@ -268,6 +335,7 @@ class Fleet:
     def step(self) -> StepState | None:
         """Members, read, road, law, actuator, caps, apply for the current SUMO time; None when nothing is driven
         (once every platoon is empty, and with traffic, while no automated vehicle drives)."""
+        self._formed()
         if self.traffic is None:
             if not self._id_list:
                 self.last_state = None
@@ -352,7 +420,10 @@ class Fleet:
         SUMO lists a vehicle removed from outside (``vehicle.remove``) among the arrived ones; a real
         arrival had its front within two steps (plus 1 m) of the route's end at the last step.
         """
+        self._formed()
         gone = list(gone)
+        if not self._id_list:
+            return
         hit = isin(self._ids, gone)
         if not hit.any():
             return
@@ -379,7 +450,7 @@ class Fleet:
         ids = [str(i) for i in ids]
         self.kernel.release(ids)
         if any([p.drop(ids) for p in self.platoons]):
-            self.form()
+            self.changed()
 
     def follow_roads(self, time: float, x, y) -> list:
         """The road stage: limits polled, closures and lane moves asked; the lane-change requests to send."""

@@ -253,6 +253,7 @@ class Traffic:
         self.speed_capped_steps = 0    # vehicle-steps the catch-up cap (v_d + catch_up_speed) lowered one
         self.last_state: StepState | None = None
         self._next_sizes = 0.0
+        self._normal = np.zeros(0, dtype=bool)   # by lane code: a normal lane (not a junction's, not none)
 
     def row(self, name: str) -> np.ndarray:
         """One of the row arrays (:data:`_ROWS`), for the vehicles present."""
@@ -382,7 +383,7 @@ class Traffic:
         x, y, codes, leaders, gap = read
         n, p, rows = self.n, self.policy, self.rows
         lead = np.fromiter(map(self.slot.get, leaders, itertools.repeat(-1)), np.int64, n)
-        link = self._platoons(time, x, lead, gap)
+        link, head, place = self._platoons(time, x, lead, gap)
         x_ahead, y_ahead = self._ahead(leaders, lead, x, y, gap)
         T = np.where(link >= 0, p.time_headway, p.head_headway)
         with np.errstate(invalid="ignore"):
@@ -405,7 +406,6 @@ class Traffic:
         self.capped_steps += capped
         self.kernel.set_speeds(self.id_list, capped_command)
         self._watch_speed(y, v_d, codes)
-        _, place = chains(link)
         with np.errstate(divide="ignore", invalid="ignore"):
             headway = np.where(link >= 0, (x_ahead - x) / y, np.nan)
         member_gap = np.where(link >= 0, gap, np.nan)
@@ -414,7 +414,7 @@ class Traffic:
                                     headway, member_gap, None, capped_command < command if capped else None,
                                     rows["number"][:n].copy(), lane_codes=codes,
                                     platoon=rows["platoon"][:n].copy())
-        self._record_sizes(time, link)
+        self._record_sizes(time, link, head)
         return self.last_state
 
     def _read(self, time: float):
@@ -477,8 +477,9 @@ class Traffic:
         rows["key"][r] = self.profiles.profile(route, max(int(rows["lane"][r]), 0))
         self.route_ids[r] = route_id
 
-    def _platoons(self, time: float, x, lead, gap) -> np.ndarray:
-        """This step's links (joins, splits, refused joins), recorded; each row's platoon id follows its head."""
+    def _platoons(self, time: float, x, lead, gap):
+        """This step's links (joins, splits, refused joins), recorded; each row's platoon id follows its head.
+        Returns the links, and each row's head and place in its platoon (:func:`chains` of the links)."""
         p, rows, n = self.policy, self.rows, self.n
         parts = np.zeros(n, dtype=bool)
         route = rows["route"][:n]
@@ -505,12 +506,12 @@ class Traffic:
                 if not rows["refused"][r]:   # once, not every step the cap refuses it
                     self.events.rows.append((time, int(platoon[other_row]), vid, REFUSED, reason))
                     self.events.refused += 1
+        head, place = chains(link)
         if ev.rows:
-            head, _ = chains(link)
             platoon[:n] = platoon[head]
         rows["refused"][:n] = refused
         rows["link"][:n] = link
-        return link
+        return link, head, place
 
     def _ahead(self, leaders, lead, x, y, gap):
         """Position [m] (on each row's own coordinate) and speed [m/s] of the vehicle ahead; NaN: none."""
@@ -538,18 +539,25 @@ class Traffic:
         if not fast.size:
             return
         names = self.kernel.lane_names
-        lanes = [names[c] for c in codes[fast].tolist()]
-        normal = [i for i, ln in enumerate(lanes) if ln and not ln.startswith(":")]
-        if normal:
-            over = y[fast[normal]] - self.kernel.lane_max_speeds([lanes[i] for i in normal])
+        if len(self._normal) < len(names):   # lane codes seen for the first time: normal lanes or junctions
+            self._normal = np.array([bool(ln) and not ln.startswith(":") for ln in names])
+        at = codes[fast]
+        normal = self._normal[at]
+        if normal.any():
+            at = at[normal]
+            lanes = np.zeros(len(names), dtype=bool)
+            lanes[at] = True
+            asked = np.flatnonzero(lanes)   # each lane's limit read once
+            limit = np.zeros(len(names))
+            limit[asked] = self.kernel.lane_max_speeds([names[c] for c in asked.tolist()])
+            over = y[fast[normal]] - limit[at]
             self.max_overspeed = max(self.max_overspeed, float(over.max()))
 
-    def _record_sizes(self, time: float, link) -> None:
-        """Every second: the size of every platoon of two or more."""
+    def _record_sizes(self, time: float, link, head) -> None:
+        """Every second: the size of every platoon of two or more (``head``: each row's head)."""
         if time + 1e-9 < self._next_sizes:
             return
         self._next_sizes = time + 1.0
-        head, _ = chains(link)
         size = np.bincount(head, minlength=self.n)
         heads = np.flatnonzero((link < 0) & (size >= 2))
         platoon = self.rows["platoon"]

@@ -960,7 +960,9 @@ def part_whole(rep: Report, versions: list, work: Path, repeat: int) -> Path:
 # --- where the wall time goes: the scheduler's and the system calls' record of one run -------------
 def _perf_sched(cmd: list, work: Path, env=None, cwd=None) -> dict | None:
     """``cmd`` run once while ``perf sched record`` records the machine's scheduler: for each process of the
-    command (the command and what it forks), the seconds on a CPU, waiting for one, and blocked."""
+    command (the command and what it forks) and each of their threads, the seconds on a CPU, waiting for one
+    (runnable: preempted, or woken and not yet running), blocked on the disk, and asleep (a child, a pipe, a
+    timer)."""
     if shutil.which("perf") is None:
         return None
     data = work / "sched.data"
@@ -981,22 +983,43 @@ def _perf_sched(cmd: list, work: Path, env=None, cwd=None) -> dict | None:
     for m in re.finditer(r"sched_process_fork:.*?pid=(\d+).*?child_pid=(\d+)", forks):
         if int(m.group(1)) in tree:
             tree.add(int(m.group(2)))
-    hist = subprocess.run(["perf", "sched", "timehist", "-i", str(data)], capture_output=True, text=True).stdout
-    per: dict = {}
-    for line in hist.splitlines():
-        m = re.match(r"\s*[\d.]+\s+\[\d+\]\s+(.+?)\[(\d+)(?:/(\d+))?\]\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)", line)
-        if not m:
-            continue
-        tid, pid = int(m.group(2)), int(m.group(3) or m.group(2))
-        if pid not in tree and tid not in tree:
-            continue
-        name = m.group(1).strip()
-        key = "main" if pid == proc.pid and tid == proc.pid else name if pid != proc.pid else f"{name} thread"
-        figures = per.setdefault(key, [0.0, 0.0, 0.0])
-        for j, g in enumerate((6, 5, 4)):   # run time, sch delay, wait time [ms]
-            figures[j] += float(m.group(g)) / 1e3
+    hist = subprocess.run(["perf", "sched", "timehist", "-i", str(data), "--state"], capture_output=True,
+                          text=True).stdout
     data.unlink(missing_ok=True)
-    return {"wall": wall, "processes": per}
+    return {"wall": wall, "processes": _sched_figures(hist, tree, proc.pid)}
+
+
+def _sched_figures(hist: str, tree: set, root: int) -> dict:
+    """Per process and thread of ``tree`` (``perf sched timehist --state`` lines): seconds on a CPU, runnable,
+    blocked on the disk, asleep.  A line's wait is the time since the task last left a CPU, in the state it left
+    in (R: preempted, D: the disk, S: asleep)."""
+    line_re = re.compile(r"\s*[\d.]+\s+\[\d+\]\s+(.+?)\[(\d+)(?:/(\d+))?\]\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)"
+                         r"\s+(\S+)")
+    lines = []
+    for line in hist.splitlines():
+        m = line_re.match(line)
+        if m and (int(m.group(3) or m.group(2)) in tree or int(m.group(2)) in tree):
+            lines.append(m)
+    names = {}   # pid -> what the process is
+    for m in lines:
+        tid, pid, name = int(m.group(2)), int(m.group(3) or m.group(2)), m.group(1).strip()
+        if tid == pid:
+            names[pid] = "main" if pid == root else "the supervised fork" if name.startswith("python") else name
+    per: dict = {}
+    left: dict = {}   # tid -> the state it last left a CPU in
+    for m in lines:
+        tid, pid, name = int(m.group(2)), int(m.group(3) or m.group(2)), m.group(1).strip()
+        wait, delay, run = (float(m.group(k)) / 1e3 for k in (4, 5, 6))
+        who = names.get(pid, name)
+        key = who if tid == pid else f"{who}: thread {name}"
+        figures = per.setdefault(key, {"cpu": 0.0, "runnable": 0.0, "disk": 0.0, "asleep": 0.0})
+        before = left.get(tid, "S")
+        figures["cpu"] += run
+        figures["runnable"] += delay + (wait if before.startswith("R") else 0.0)
+        figures["disk"] += wait if before.startswith("D") else 0.0
+        figures["asleep"] += wait if not before.startswith(("R", "D")) else 0.0
+        left[tid] = m.group(7)
+    return per
 
 
 def _strace(cmd: list, work: Path, env=None, cwd=None) -> dict | None:
@@ -1012,6 +1035,7 @@ def _strace(cmd: list, work: Path, env=None, cwd=None) -> dict | None:
     wall = time.perf_counter() - t0
     fsync: dict = {}
     born, exited, execs, reaped = {}, {}, {}, {}
+    owner: dict = {}   # a thread -> the process it belongs to
     root = first = None
     pending = {}   # pid -> (time, text) of a call that another process's line interrupted
     for line in log.read_text().splitlines():
@@ -1035,16 +1059,21 @@ def _strace(cmd: list, work: Path, env=None, cwd=None) -> dict | None:
         result = re.search(r"\)\s+=\s+(\d+)", rest)
         result = int(result.group(1)) if result else 0
         if rest.startswith(("fsync", "fdatasync")):
-            fsync.setdefault(pid, [0, 0.0])
-            fsync[pid][0] += 1
-            fsync[pid][1] += took
+            who = owner.get(pid, pid)
+            f = fsync.setdefault(who, [0, 0.0, t, t])
+            f[0] += 1
+            f[1] += took
+            f[2], f[3] = min(f[2], t), max(f[3], t + took)
         elif rest.startswith("execve") and pid != root:
             execs[pid] = re.search(r'execve\("([^"]+)"', rest).group(1).rsplit("/", 1)[-1]
-        elif rest.startswith(("clone", "fork", "vfork")) and "CLONE_THREAD" not in rest and result:
-            born[result] = t
+        elif rest.startswith(("clone", "fork", "vfork")) and result:
+            if "CLONE_THREAD" in rest:
+                owner[result] = owner.get(pid, pid)
+            else:
+                born[result] = t
         elif rest.startswith("wait4") and result:
             reaped[result] = t + took
-    kids = [pid for pid in born if pid in exited]
+    kids = [pid for pid in born if pid in exited and pid not in owner]
     return {"wall": wall, "fsync": fsync, "born": born, "exited": exited, "execs": execs, "reaped": reaped,
             "root": root, "children": kids, "first": first}
 
@@ -1064,41 +1093,48 @@ def part_breakdown(rep: Report, versions: list, work: Path, whole: dict | None) 
     for label, sched in (("sumo-platoon run", ours), ("plain sumo, CACC + --fcd-output", theirs)):
         if sched is None:
             continue
-        for name, (run_s, delay, wait) in sorted(sched["processes"].items(), key=lambda kv: -kv[1][0]):
-            rows.append([label, name, f"{run_s:.2f}", f"{delay:.2f}", f"{wait:.2f}"])
-        rows.append([label, "wall time of the whole command", f"{sched['wall']:.2f}", "", ""])
+        for name, f in sorted(sched["processes"].items(), key=lambda kv: -kv[1]["cpu"]):
+            if f["cpu"] >= 0.005:
+                rows.append([label, name] + [f"{f[k]:.2f}" for k in ("cpu", "runnable", "disk", "asleep")])
+        rows.append([label, "wall time of the whole command", f"{sched['wall']:.2f}", "", "", ""])
     if rows:
         rep.table("Where the wall time goes (perf sched, one run each): every process and thread of the command",
-                  ["command", "process", "on a CPU [s]", "waiting for a CPU [s]", "blocked [s]"], rows,
+                  ["command", "process", "on a CPU [s]", "waiting for a CPU [s]", "blocked on the disk [s]",
+                   "asleep [s]"], rows,
                   "Waiting for a CPU is time a process could have run while the machine's other processes held both "
-                  "cores.  Blocked is time it waited for something: a file written to disk (fsync), a child process "
-                  "(the main process waits for netconvert and for the supervised fork, which does the run), a "
-                  "pipe.  A process's three figures add up to its lifetime.")
-    shutil.rmtree(out, ignore_errors=True)
-    trace = _strace(run_command(after, WORKZONE, out), work, after.env(), after.path)
-    if trace is not None:
-        rep.table("Where the wall time goes (strace, one run): the blocking system calls on the run's path",
-                  ["what", "count", "wall [s]"], _strace_rows(trace),
+                  "cores (preempted, or woken and not yet running).  Blocked on the disk: a file flushed (fsync) or "
+                  "read.  Asleep: waiting for a child (the main process waits for netconvert and for the supervised "
+                  "fork, which does the run), a pipe or a timer.  A process's figures add up to its lifetime.")
+    traces, rows = {}, []
+    for v in versions:
+        shutil.rmtree(out, ignore_errors=True)
+        traces[v.name] = _strace(run_command(v, WORKZONE, out), work, v.env(), v.path)
+        if traces[v.name] is not None:
+            rows += [[v.name] + r for r in _strace_rows(traces[v.name])]
+    if rows:
+        rep.table("Where the wall time goes (strace, one run of each version): the blocking system calls on the "
+                  "run's path", ["version", "what", "count", "wall [s]"], rows,
                   "strace stops the process at these calls only (--seccomp-bpf), so the run keeps its pace.  The "
-                  "supervised fork runs SUMO; the main process waits for it in a poll of 0.1 s and sees its end "
-                  "with a delay.")
-    rep.data["breakdown"] = {"sched": {"ours": ours, "sumo": theirs}, "strace": trace}
+                  "supervised fork runs SUMO, the loop and the outputs; the main process commits the folder (every "
+                  "file flushed at once) after it.  The fsyncs' seconds add up those of calls made at the same time.")
+    rep.data["breakdown"] = {"sched": {"ours": ours, "sumo": theirs}, "strace": traces}
 
 
 def _strace_rows(trace: dict) -> list:
     root = trace["root"]
     names = trace["execs"]
     rows = []
-    for pid, (count, seconds) in sorted(trace["fsync"].items()):
+    for pid, (count, seconds, first, last) in sorted(trace["fsync"].items()):
         who = "the main process" if pid == root else names.get(pid, "the supervised fork")
-        rows.append([f"fsync in {who}", str(count), f"{seconds:.3f}"])
+        rows.append([f"fsync in {who}: the calls' own time, added up", str(count), f"{seconds:.3f}"])
+        rows.append([f"fsync in {who}: from the first call to the end of the last", "", f"{last - first:.3f}"])
     for pid in trace["children"]:
         who = names.get(pid, "the supervised fork")
         life = trace["exited"][pid] - trace["born"][pid]
         rows.append([f"{who}: from its fork to its exit", "1", f"{life:.3f}"])
         if pid in trace["reaped"]:
             rows.append([f"{who}: from its exit until the main process has seen it end", "1",
-                         f"{trace['reaped'][pid] - trace['exited'][pid]:.3f}"])
+                         f"{max(0.0, trace['reaped'][pid] - trace['exited'][pid]):.3f}"])
     kids = trace["children"]
     if kids and root in trace["exited"]:
         first_fork = min(trace["born"][p] for p in kids)

@@ -25,7 +25,12 @@ class RunningStats:
     #: Floats a block holds (4 per vehicle and step): about 2 MiB.
     BLOCK_FLOATS = 2 ** 18
 
+    #: Each per-vehicle figure and the value it starts from.
+    _FILLS = (("headway_min", np.inf), ("headway_max", -np.inf), ("speed_error_max", 0.0), ("accel_abs_max", 0.0),
+              ("accel_min", np.inf), ("gap_min", np.inf), ("headway_last", np.nan))
+
     def __init__(self, n: int, block: int | None = None):
+        self.n = n   # vehicles (the arrays may have room for more: see grow)
         self.headway_min = np.full(n, np.inf)
         self.headway_max = np.full(n, -np.inf)
         self.speed_error_max = np.zeros(n)
@@ -40,18 +45,21 @@ class RunningStats:
         self._key: slice | None = None
 
     def grow(self, n: int) -> None:
-        """Room for n vehicles (vehicles taken over during a run); the figures so far are kept."""
-        old = self.headway_min.size
-        if n <= old:
+        """Room for n vehicles (vehicles taken over during a run); the figures so far are kept.
+
+        The arrays grow by doubling, so that a vehicle taken over costs the same however many came before it.
+        """
+        if n <= self.n:
             return
-        self.fold()
-        more = n - old
-        for name, fill in (("headway_min", np.inf), ("headway_max", -np.inf), ("speed_error_max", 0.0),
-                           ("accel_abs_max", 0.0), ("accel_min", np.inf), ("gap_min", np.inf),
-                           ("headway_last", np.nan)):
-            setattr(self, name, np.concatenate((getattr(self, name), np.full(more, fill))))
-        self.samples = np.concatenate((self.samples, np.zeros(more, dtype=np.int64)))
-        self._buf = np.empty((self.block, 4, n))
+        room = self.headway_min.size
+        if n > room:
+            self.fold()
+            more = max(n, 2 * room) - room
+            for name, fill in self._FILLS:
+                setattr(self, name, np.concatenate((getattr(self, name), np.full(more, fill))))
+            self.samples = np.concatenate((self.samples, np.zeros(more, dtype=np.int64)))
+            self._buf = np.empty((self.block, 4, room + more))
+        self.n = n
 
     def update(self, idx, headway, speed_error, accel, gap) -> None:
         """Fold one step in; ``idx`` are the rows' 0-based platoon indices, sorted and distinct.
@@ -115,13 +123,14 @@ class RunningStats:
         def nan_inf(a):
             return np.where(np.isfinite(a), a, np.nan)
 
+        n = self.n
         # copies: a table taken at the first collision must not move on with the run
         return Table({
             "vehicle": np.array(list(ids), dtype=object), "index": np.arange(1, len(ids) + 1),
-            "headway_min": nan_inf(self.headway_min), "headway_max": nan_inf(self.headway_max),
-            "headway_final": self.headway_last.copy(), "max_speed_error": self.speed_error_max.copy(),
-            "max_abs_accel": self.accel_abs_max.copy(), "min_accel": nan_inf(self.accel_min),
-            "min_gap": nan_inf(self.gap_min), "steps": self.samples.copy(),
+            "headway_min": nan_inf(self.headway_min[:n]), "headway_max": nan_inf(self.headway_max[:n]),
+            "headway_final": self.headway_last[:n].copy(), "max_speed_error": self.speed_error_max[:n].copy(),
+            "max_abs_accel": self.accel_abs_max[:n].copy(), "min_accel": nan_inf(self.accel_min[:n]),
+            "min_gap": nan_inf(self.gap_min[:n]), "steps": self.samples[:n].copy(),
         })
 
     def frame(self, ids):

@@ -116,10 +116,11 @@ def _joins(new, want, leader_row, max_size: int, ev: LinkEvents):
     """Link the heads ``want`` to the vehicle ahead of each, in row order, within the size cap."""
     taken = np.zeros(new.size, dtype=bool)
     taken[new[new >= 0]] = True
-    head, _ = chains(new)
-    size = np.bincount(head, minlength=new.size)
-    for i in want.tolist():
-        ahead = int(leader_row[i])
+    head_array, _ = chains(new)
+    size = np.bincount(head_array, minlength=new.size).tolist()
+    # Python lists in the loop: one element at a time, they are read faster than numpy arrays
+    taken, head, leader_row = taken.tolist(), head_array.tolist(), leader_row[want].tolist()
+    for i, ahead in zip(want.tolist(), leader_row):
         if taken[ahead] or ahead == i or head[ahead] == head[i]:
             continue
         if size[head[ahead]] + size[head[i]] > max_size:
@@ -128,7 +129,7 @@ def _joins(new, want, leader_row, max_size: int, ev: LinkEvents):
         new[i] = ahead
         taken[ahead] = True
         size[head[ahead]] += size[head[i]]
-        moved = head == head[i]
-        head[moved] = head[ahead]
+        head_array[head_array == head[i]] = head[ahead]
+        head = head_array.tolist()
         ev.rows.append(i), ev.events.append(JOIN), ev.reasons.append("closed up"), ev.others.append(ahead)
     return new

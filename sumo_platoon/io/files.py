@@ -58,8 +58,26 @@ def part_path(path: Path) -> Path:
     return path.with_name(f"{path.name}.{os.getpid()}.part")
 
 
+#: Folders whose every file is flushed to disk when they are committed (the staging folders of
+#: :class:`~sumo_platoon.io.transaction.FolderTransaction`): a file written in one is flushed then, with all the
+#: others at once, not one by one as it is written.  A staging folder that never gets committed is thrown away,
+#: so flushing its files earlier would keep nothing more.
+_FLUSHED_AT_COMMIT: set[str] = set()
+
+
+def flushed_at_commit(folder: Path, yes: bool = True) -> None:
+    """Say (or unsay, ``yes=False``) that every file below ``folder`` will be flushed to disk by its commit."""
+    key = os.path.abspath(folder) + os.sep
+    if yes:
+        _FLUSHED_AT_COMMIT.add(key)
+    else:
+        _FLUSHED_AT_COMMIT.discard(key)
+
+
 def fsync_file(path: Path) -> None:
-    """Flush one file's data to disk."""
+    """Flush one file's data to disk (inside a staging folder: when the folder is committed)."""
+    if _FLUSHED_AT_COMMIT and os.path.abspath(path).startswith(tuple(_FLUSHED_AT_COMMIT)):
+        return
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)

@@ -121,6 +121,8 @@ class TrajectoryWriter:
             self.flush()
 
     def _column(self, name: str) -> np.ndarray:
+        if len(self._buf) == 1:   # one chunk appended (a run's log assembles its chunks whole): no copy
+            return np.asarray(self._buf[0][name])
         return np.concatenate([np.asarray(b[name]) for b in self._buf])
 
     def flush(self) -> None:

@@ -31,7 +31,10 @@ import fcntl
 import os
 import secrets
 import shutil
+import threading
 from pathlib import Path
+
+from .files import flushed_at_commit
 
 
 class RunFolderError(Exception):
@@ -193,18 +196,53 @@ def _new_folder(parent: Path, prefix: str) -> Path:
 
 
 def fsync_tree(root: Path) -> None:
-    """Flush every file and folder below ``root`` (``root`` included) to disk."""
-    for folder, dirs, files in os.walk(root):
-        for name in files:
-            path = os.path.join(folder, name)
-            if os.path.islink(path):
-                continue
-            fd = os.open(path, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+    """Flush every file and folder below ``root`` (``root`` included) to disk.
+
+    The files are flushed all at once (one thread each, up to :data:`FLUSHERS`): the file system then writes
+    them out together, where one after the other each would wait for the disk.
+    """
+    folders, files = [], []
+    for folder, dirs, names in os.walk(root):
+        folders.append(folder)
+        files += [p for p in (os.path.join(folder, name) for name in names) if not os.path.islink(p)]
+    _fsync_all(files)
+    for folder in folders:
         fsync_dir(Path(folder))
+
+
+#: Threads that flush a folder's files to disk at once.
+FLUSHERS = 16
+
+
+def _fsync_all(paths: list[str]) -> None:
+    """``fsync`` every file of ``paths``, several at a time; the first error is raised once all are done."""
+    todo, errors = list(reversed(paths)), []
+
+    def flush() -> None:
+        while True:
+            try:
+                path = todo.pop()
+            except IndexError:
+                return
+            try:
+                fd = os.open(path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+            except OSError as exc:
+                errors.append(exc)
+
+    if len(paths) < 2:
+        flush()
+    else:
+        threads = [threading.Thread(target=flush, daemon=True) for _ in range(min(FLUSHERS, len(paths)))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    if errors:
+        raise errors[0]
 
 
 def fsync_dir(path: Path) -> None:
@@ -274,6 +312,7 @@ class FolderTransaction:
             check_target(self.target, force=self.force, marker=self.marker, what=self.what)  # now under the lock
             self._recover()
             self.staging = _new_folder(parent, f".{self.target.name}.staging-")
+            flushed_at_commit(self.staging)   # its files are flushed to disk by commit(), all at once
         except OSError as exc:
             self.lock.release()
             raise RunFolderError(f"{self.target}: cannot write beside it ({exc.strerror})") from None
@@ -313,6 +352,7 @@ class FolderTransaction:
         else:
             os.rename(staging, self.target)
         fsync_dir(self.target.parent)
+        flushed_at_commit(self.staging, False)
         self.staging = None
         return self.target
 
@@ -320,6 +360,7 @@ class FolderTransaction:
         """Throw the staging folder away; the target stays as it was."""
         if self.staging is not None:
             shutil.rmtree(self.staging, ignore_errors=True)
+            flushed_at_commit(self.staging, False)
             self.staging = None
 
     def release(self) -> None:

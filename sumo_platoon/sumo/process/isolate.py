@@ -189,10 +189,19 @@ class Supervisor:
 
     def _wait_loop(self) -> int:
         open_pipe = True
+        ended = _pidfd(self.pid)   # readable once the child has ended: its end is seen at once, not at a poll
+        try:
+            return self._waiting(ended, open_pipe)
+        finally:
+            if ended is not None:
+                os.close(ended)
+
+    def _waiting(self, ended: int | None, open_pipe: bool) -> int:
         while True:
-            if open_pipe:
-                ready, _, _ = select.select([self.pipe], [], [], 0.1)
-                if ready:
+            watched = ([self.pipe] if open_pipe else []) + ([ended] if ended is not None else [])
+            if watched:
+                ready, _, _ = select.select(watched, [], [], 0.1)
+                if open_pipe and self.pipe in ready:
                     open_pipe = self._read()
             else:
                 time.sleep(0.05)
@@ -230,6 +239,14 @@ class Supervisor:
         summary = run.ending_summary(steps=None)   # how far the child got is not known here
         write_json(path, summary)
         return summary
+
+
+def _pidfd(pid: int) -> int | None:
+    """A file descriptor that becomes readable when process ``pid`` ends (Linux 5.3), or None."""
+    try:
+        return os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        return None
 
 
 def _death(status: int) -> str:

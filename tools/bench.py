@@ -554,6 +554,7 @@ def child_takeover(scenario: Path, out: Path) -> dict:
         departed = loop.kernel.departed_ids()
         traffic = loop.traffic
         if len(departed) == 1 and traffic.n:   # a newcomer: the fleet's own step then finds it taken over
+            _evict_caches()
             c0 = time.process_time()
             traffic.depart(loop.kernel.time(), departed)
             taken.append(time.process_time() - c0)
@@ -564,6 +565,19 @@ def child_takeover(scenario: Path, out: Path) -> dict:
     with SignalNote() as note:
         summary = run.conclude(note)
     return {"takeover_cpu_seconds": taken, "fleet": fleet_sizes, "status": summary["status"]}
+
+
+_EVICT: list = []
+
+
+def _evict_caches() -> None:
+    """Read 64 MiB: whatever the CPU's caches held is gone, so that a take-over starts as cold with 100 vehicles
+    on the road as with 5000 (SUMO's step over thousands of vehicles would leave them cold only there)."""
+    import numpy as np
+
+    if not _EVICT:
+        _EVICT.append(np.ones(8 << 20))
+    _EVICT[0].sum()
 
 
 def child_takeover_floor(scenario: Path, out: Path) -> dict:
@@ -582,6 +596,8 @@ def child_takeover_floor(scenario: Path, out: Path) -> dict:
     while kernel.time() < end - 0.05:
         departed = sim.getDepartedIDList()
         for vid in departed:
+            if len(departed) == 1 and ids:
+                _evict_caches()
             c0 = time.process_time()
             own = v.getTypeID(vid)
             if own not in copied:
@@ -1350,14 +1366,14 @@ def part_takeover(rep: Report, versions: list, work: Path, sizes, newcomers: int
                f"/ with {sizes[0]:,}", "beyond the floor [us]", f"beyond / with {sizes[0]:,}"], rows,
               "Ours: Traffic.depart with the one departed vehicle (its type switched, its route's v_d found, SUMO's "
               "modes set, a row of the arrays taken), timed within the run.  The floor: the libsumo calls such a "
-              "take-over makes, in a loop of libsumo alone that reads and sets every vehicle each step.  Each "
-              "repetition's figure is the median of its take-overs." + missing_note(res, versions))
+              "take-over makes, in a loop of libsumo alone that reads and sets every vehicle each step.  Before each "
+              "take-over timed, 64 MiB are read so that the CPU's caches are as cold with 100 vehicles as with 5000.  "
+              "Each repetition's figure is the median of its take-overs." + missing_note(res, versions))
     rep.data["takeover"] = per
     big, small = f"after {sizes[-1]}", f"after {sizes[0]}"
     bb, bs = f"before {sizes[-1]}", f"before {sizes[0]}"
-    rep.ratio_goal(f"take-over with {sizes[-1]:,} vehicles driving / with {sizes[0]:,}: ours beyond the libsumo "
-                   "floor (CPU per vehicle: constant)", 1.2, ratios(beyond[big], beyond[small]),
-                   ratios(beyond[bb], beyond[bs]) if bb in beyond else None)
+    rep.ratio_goal(f"take-over with {sizes[-1]:,} vehicles driving / with {sizes[0]:,} (CPU per vehicle: constant)",
+                   1.2, ratios(per[big], per[small]), ratios(per[bb], per[bs]) if bb in per else None)
 
 
 def part_startup(rep: Report, versions: list, work: Path, repeat: int, ref: Path) -> None:

@@ -61,7 +61,7 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 #: The per-vehicle calls of the hot path.
 _HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
-              "getLength")
+              "getLength", "getLanePosition", "getRouteIndex", "getTypeID")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -292,8 +292,8 @@ class SumoKernel:
 
     def lane_positions(self, ids) -> tuple[list[str], np.ndarray]:
         """Lane id and lane position [m] of each vehicle."""
-        v = self.sumo.vehicle
-        return [v.getLaneID(i) for i in ids], np.fromiter((v.getLanePosition(i) for i in ids), float, len(ids))
+        hot = self.hot
+        return list(map(hot.getLaneID, ids)), np.fromiter(map(hot.getLanePosition, ids), float, len(ids))
 
     def routes(self, ids) -> list[tuple[str, ...]]:
         """Each vehicle's route (edge ids)."""
@@ -301,7 +301,7 @@ class SumoKernel:
 
     def lengths(self, ids) -> np.ndarray:
         """Vehicle lengths [m]."""
-        return np.fromiter((self.sumo.vehicle.getLength(i) for i in ids), float, len(ids))
+        return np.fromiter(map(self.hot.getLength, ids), float, len(ids))
 
     def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
         """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
@@ -341,7 +341,7 @@ class SumoKernel:
 
     def type_ids(self, ids) -> list[str]:
         """Each vehicle's vType id."""
-        return [self.sumo.vehicle.getTypeID(i) for i in ids]
+        return list(map(self.hot.getTypeID, ids))
 
     def min_gaps(self, ids) -> np.ndarray:
         """Each vehicle's minGap [m] (SUMO measures the gap to the leader from the front plus it)."""
@@ -353,7 +353,7 @@ class SumoKernel:
 
     def route_indices(self, ids) -> np.ndarray:
         """The index of each vehicle's current edge in its route."""
-        return np.fromiter((self.sumo.vehicle.getRouteIndex(i) for i in ids), np.int64, len(ids))
+        return np.fromiter(map(self.hot.getRouteIndex, ids), np.int64, len(ids))
 
     def switch_type(self, vehicle: str, type_id: str, from_type: str | None = None) -> None:
         """Give a vehicle the vType ``type_id``; with ``from_type``, a copy of that type made the first time."""
@@ -379,7 +379,7 @@ class SumoKernel:
 
     def speeds(self, ids) -> np.ndarray:
         """Speed [m/s] of arbitrary vehicles (not necessarily subscribed)."""
-        return np.fromiter((self.sumo.vehicle.getSpeed(i) for i in ids), float, len(ids))
+        return np.fromiter(map(self.hot.getSpeed, ids), float, len(ids))
 
     def lane_max_speeds(self, lane_ids) -> np.ndarray:
         """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""

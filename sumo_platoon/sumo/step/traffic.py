@@ -124,6 +124,7 @@ class RouteProfiles:
         self._lanes: list[list[str]] = []             # profile key -> lane ids whose limits it is built from
         self._limits: list[list[float]] = []          # profile key -> those limits when it was built
         self._polled: list[str] = []
+        self._lowest: dict[int, float] = {}           # route key -> its lowest limit in the network
 
     def route(self, edges) -> int:
         """The key of a route (its stretches computed once)."""
@@ -138,8 +139,12 @@ class RouteProfiles:
         return key
 
     def lowest_limit(self, route: int) -> float:
-        """[m/s] the lowest limit of any lane along a route (at least 1 m/s)."""
-        return max(min(ln.speed for e in self.edges[route] for ln in self.net.lanes[e]), 1.0)
+        """[m/s] the lowest limit of any lane along a route (at least 1 m/s), from the network."""
+        found = self._lowest.get(route)
+        if found is None:
+            found = self._lowest[route] = max(min(ln.speed for e in self.edges[route] for ln in self.net.lanes[e]),
+                                              1.0)
+        return found
 
     def profile(self, route: int, lane: int) -> int:
         """The profile key of lane index ``lane`` along route ``route`` (built the first time)."""

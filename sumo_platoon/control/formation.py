@@ -54,7 +54,7 @@ def chains(link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     d = (~root).astype(np.int64)
     while True:
         q = p[p]
-        if np.array_equal(q, p):
+        if (q == p).all():
             break
         d = d + d[p]   # a head has d = 0: adding it changes nothing
         p = q

@@ -303,16 +303,18 @@ def _arrow_labels(codes: np.ndarray, labels):
     import pyarrow as pa
 
     words = [str(v).encode() for v in labels]
-    text = np.frombuffer(b"".join(words), dtype=np.uint8)
     sizes = np.array([len(w) for w in words], dtype=np.int64)
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    # each label's bytes in a row of a table as wide as the longest: the rows' labels are gathered whole, then
+    # the padding dropped
+    table = np.zeros((len(words), int(sizes.max()) if len(words) else 1), dtype=np.uint8)
+    for k, w in enumerate(words):
+        table[k, :len(w)] = np.frombuffer(w, dtype=np.uint8)
     lengths = sizes[codes]
     offsets = np.zeros(len(codes) + 1, dtype=np.int64)
     np.cumsum(lengths, out=offsets[1:])
-    # the byte positions of every row's label: its label's start plus 0, 1, ... within it
-    gather = np.repeat(starts[codes] - offsets[:-1], lengths) + np.arange(offsets[-1])
+    data = table[codes][np.arange(table.shape[1]) < lengths[:, None]]
     return pa.Array.from_buffers(pa.string(), len(codes),
-                                 [None, pa.py_buffer(offsets.astype(np.int32)), pa.py_buffer(text[gather])])
+                                 [None, pa.py_buffer(offsets.astype(np.int32)), pa.py_buffer(data)])
 
 
 def _numpy_of(array) -> np.ndarray:

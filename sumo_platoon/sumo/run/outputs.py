@@ -7,6 +7,7 @@ keeps Lemma 1's figures of the rows written (:class:`~sumo_platoon.analysis.theo
 """
 from __future__ import annotations
 
+from operator import attrgetter
 from pathlib import Path
 
 import numpy as np
@@ -125,18 +126,22 @@ class TrajectoryLog:
 def assemble(steps, kernel, estimate: bool = False, platoon: bool = False) -> dict:
     """The trajectory columns of logged steps ``(state, rows, lane codes)``, ``vehicle`` and ``edge`` as the
     writer's codes (``number - 1``, and the kernel's lane codes); ``rows`` None: every vehicle of the state."""
+    every = all(rows is None for _, rows, _ in steps)
+
     def column(get):
+        if every:   # each step's whole arrays (attrgetter: no Python call per step)
+            return np.concatenate(list(map(get, [st for st, _, _ in steps])))
         return np.concatenate([get(st) if rows is None else get(st)[rows] for st, rows, _ in steps])
 
     counts = [codes.size for _, _, codes in steps]
     edge = np.concatenate([codes for _, _, codes in steps])
     cols = {"time": np.repeat([st.time for st, _, _ in steps], counts),
-            "vehicle": column(lambda st: st.position) - 1, "index": column(lambda st: st.index),
-            "x": column(lambda st: st.x), "speed": column(lambda st: st.speed),
-            "accel": column(lambda st: st.feedback.accel), "mode": column(lambda st: st.feedback.mode),
-            "e1": column(lambda st: st.feedback.speed_error), "e2": column(lambda st: st.feedback.spacing_error),
-            "v_desired": column(lambda st: st.v_desired), "headway": column(lambda st: st.headway),
-            "gap": column(lambda st: st.gap)}
+            "vehicle": column(attrgetter("position")) - 1, "index": column(attrgetter("index")),
+            "x": column(attrgetter("x")), "speed": column(attrgetter("speed")),
+            "accel": column(attrgetter("feedback.accel")), "mode": column(attrgetter("feedback.mode")),
+            "e1": column(attrgetter("feedback.speed_error")), "e2": column(attrgetter("feedback.spacing_error")),
+            "v_desired": column(attrgetter("v_desired")), "headway": column(attrgetter("headway")),
+            "gap": column(attrgetter("gap"))}
     if estimate:
         cols["estimate"] = column(lambda st: st.estimate if st.estimate is not None
                                   else np.zeros(st.ids.size, dtype=np.int8))

@@ -10,7 +10,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = sorted(p for p in (ROOT / "studies").glob("*.py") if not p.name.startswith("_"))
 #: Files that still patch sys.path, each with who changes it: drop a file from here once it is done.
-PENDING = {"tools/bench.py": "issue 21: the bench's rewrite"}
+PENDING: dict[str, str] = {}
 
 
 def python_files(*folders: str) -> list[Path]:

@@ -669,8 +669,11 @@ def child_setup(scenario: Path, out: Path) -> dict:
     marks = {}
     run.loop.insert(run.cmd, lambda phase, detail="": marks.setdefault("loaded", time.perf_counter()))
     t2 = time.perf_counter()
+    run.fleet.attach()   # the take-over once more (the same modes again): what the insertion's took
+    ours_after = time.perf_counter() - t2
     run.kernel.close()
-    return {"ours_before": t1 - t0, "sumo_load": marks["loaded"] - t1, "sumo_insert": t2 - marks["loaded"],
+    return {"ours_before": t1 - t0, "sumo_load": marks["loaded"] - t1,
+            "sumo_insert": t2 - marks["loaded"] - ours_after, "ours_after": ours_after,
             "vehicles": sum(len(pp.ids) for pp in run.p.platoons)}
 
 
@@ -1452,6 +1455,92 @@ def part_many(rep: Report, versions: list, work: Path, steps: int, repeat: int, 
                    ratios(cpu["after"], cpu["floor"]), ratios(cpu["before"], cpu["floor"]) if "before" in cpu else None)
 
 
+def part_setup(rep: Report, versions: list, work: Path, sizes) -> None:
+    """Set-up time by platoon size, ours and SUMO's; then SIGTERM at several moments of the largest one."""
+    rows, data = [], {}
+    scenarios = {}
+    for n in sizes:
+        folder = work / f"setup{n}"
+        folder.mkdir()
+        scenarios[n] = long_platoon(folder, n, 2, full_log=False)
+        for v in versions:
+            res = child("setup", scenarios[n], folder / f"run-{v.name}", version=v)
+            shutil.rmtree(folder / f"run-{v.name}", ignore_errors=True)
+            if "missing" in res:   # a version without the run's public methods
+                continue
+            ours = res["ours_before"] + res["ours_after"]
+            data[(v.name, n)] = res
+            rows.append([v.name, f"{n:,}", f"{ours:.2f}", f"{ours / n * 1e6:.0f}", f"{res['sumo_load']:.2f}",
+                         f"{res['sumo_insert']:.2f}", f"{res['sumo_insert'] / n ** 2 * 1e9:.1f}"])
+    rep.table("Set-up by platoon size (one lane; from the prepared scenario to the first control step)",
+              ["version", "vehicles", "ours [s]", "ours per vehicle [us]", "SUMO loading [s]",
+               "SUMO's insertion [s]", "insertion / n^2 [ns]"], rows,
+              "SUMO inserts each vehicle after scanning every vehicle already on its lane "
+              "(MSLane::getFollowersOnConsecutive), so its first step grows with the square of a platoon on one "
+              "lane; ours is the preparation in Python before SUMO's part, and the take-over after it (timed by "
+              "doing it once more: Fleet.attach sets the same modes again).")
+    rep.data["setup"] = {f"{k[0]} {k[1]}": v for k, v in data.items()}
+    big = max(sizes)
+    per = [(data[("after", n)]["ours_before"] + data[("after", n)]["ours_after"]) / n for n in sizes]
+    # linear: the largest platoon costs us no more per vehicle than the cheapest size did (fixed costs aside)
+    linear = per[-1] <= 1.5 * min(per)
+    rep.goal(f"our set-up linear up to {big:,} vehicles (per-vehicle cost of the largest within 1.5x of the "
+             "lowest); SUMO's share in its table", "linear, SUMO's share measured", "-",
+             f"{per[-1] * 1e6:.0f} us/vehicle at {big:,} (lowest {min(per) * 1e6:.0f})", linear)
+    part_sigterm(rep, versions, work, scenarios[big], data[("after", big)])
+
+
+def _setup_phase(out: Path) -> str:
+    """The phase a run into ``out`` is in: its staging folder's summary says it (older versions: sumo.log in ``out``)."""
+    for staging in out.parent.glob(f".{out.name}.staging-*"):
+        try:
+            return json.loads((staging / "summary.json").read_text()).get("phase", "preparing")
+        except (OSError, ValueError):
+            return "preparing"
+    return "SUMO's set-up" if (out / "sumo.log").exists() else "preparing"
+
+
+def part_sigterm(rep: Report, versions: list, work: Path, scenario: Path, setup: dict) -> None:
+    """SIGTERM sent during a big set-up: how long until the process has ended."""
+    import signal
+
+    span = setup["ours_before"] + setup["sumo_load"] + setup["sumo_insert"] + setup["ours_after"]
+    # after about a second of interpreter and imports: halfway through our preparation, then three moments of
+    # SUMO's loading and insertion
+    sumo = setup["sumo_load"] + setup["sumo_insert"]
+    moments = [0.5 * setup["ours_before"]] + [setup["ours_before"] + f * sumo for f in (0.1, 0.5, 0.9)]
+    rows, worst = [], {}
+    for v in versions:
+        for moment in moments:
+            out = work / f"sigterm-{v.name}"
+            shutil.rmtree(out, ignore_errors=True)
+            proc = subprocess.Popen(run_command(v, scenario, out), env=v.env(), cwd=v.path,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            time.sleep(1.0 + moment)
+            phase = _setup_phase(out)
+            t0 = time.perf_counter()
+            proc.send_signal(signal.SIGTERM)
+            try:
+                code = proc.wait(timeout=600)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+            latency = time.perf_counter() - t0
+            status = json.loads((out / "summary.json").read_text()).get("status") \
+                if (out / "summary.json").is_file() else "-"
+            worst[v.name] = max(worst.get(v.name, 0.0), latency)
+            rows.append([v.name, f"{1.0 + moment:.1f} s", phase, f"{latency:.2f}", str(code), status])
+    rep.table(f"SIGTERM during the set-up of {setup['vehicles']:,} vehicles (about {span:.0f} s)",
+              ["version", "sent at", "phase", "until the process ended [s]", "exit status", "summary status"], rows,
+              "The phase is what the run folder said when the signal was sent (the staging folder's summary.json, "
+              "or sumo.log for a version without one).  While SUMO itself loads and inserts (single calls that "
+              "hold the interpreter) the command kills the run's process after a short grace and writes the "
+              "summary; while the run is prepared in Python the run stops by itself.  Either way the summary "
+              "status should be interrupted.")
+    rep.goal("SIGTERM during a big set-up [s]", "<= 1", f"{worst['before']:.2f}" if "before" in worst else "-",
+             f"{worst['after']:.2f}", worst["after"] <= 1.0)
+
+
 def part_sweep(rep: Report, versions: list, work: Path) -> None:
     """A 16-case sweep of the paper scenario (60 s each), 2 workers against 1 (the working tree only)."""
     sweep = work / "sweep.toml"
@@ -1467,8 +1556,9 @@ def part_sweep(rep: Report, versions: list, work: Path) -> None:
 
 
 # --- main ------------------------------------------------------------------------------------------
-PARTS = ("whole", "breakdown", "stages", "step", "logged", "membership", "traffic", "takeover", "startup", "memory")
-MORE = ("many", "sweep")
+PARTS = ("whole", "breakdown", "stages", "step", "logged", "membership", "traffic", "takeover", "startup", "memory",
+         "many", "setup")
+MORE = ("sweep",)
 
 
 def versions_of(baseline: str, work: Path) -> list[Version]:
@@ -1514,6 +1604,8 @@ def run_parts(rep: Report, parts: set, versions: list, work: Path, repeat: int, 
         part_memory(rep, versions, work, 300 if quick else 900, ref)
     if "many" in parts:
         part_many(rep, versions, work, 30 if quick else 100, repeat)
+    if "setup" in parts:
+        part_setup(rep, versions, work, [1000, 5000, 10000] if quick else [1000, 5000, 10000, 20000])
     if "sweep" in parts:
         part_sweep(rep, versions, work)
 

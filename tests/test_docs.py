@@ -90,7 +90,7 @@ def test_run_folder_has_the_declared_files(short_run):
 
     declared = {name.strip() for f in RUN_FILES for name in f.name.split(",")}
     present = {p.name for p in short_run.iterdir()}
-    assert present <= declared, f"files not in sumo_platoon/sumo/outputs.py: {sorted(present - declared)}"
+    assert present <= declared, f"files not in sumo_platoon/sumo/readouts/contents.py: {sorted(present - declared)}"
     always = {f.name for f in RUN_FILES if f.when == ALWAYS}
     assert always <= present, f"declared as always written, missing: {sorted(always - present)}"
 
@@ -121,7 +121,9 @@ def test_summary_entries_are_the_declared_ones(short_run):
     assert unconditional <= set(summary), f"declared but not written: {sorted(unconditional - set(summary))}"
     for name, entries in SUMMARY.items():
         if isinstance(entries, dict) and name in summary:
-            assert set(summary[name]) == set(entries), f"summary.json {name}: {set(summary[name]) ^ set(entries)}"
+            assert set(summary[name]) <= set(entries), f"summary.json {name}: {set(summary[name]) - set(entries)}"
+            always = {k for k, doc in entries.items() if not doc.startswith("with [")}   # "with [automation]: ..."
+            assert always <= set(summary[name]), f"summary.json {name} lacks {always - set(summary[name])}"
 
 
 # --- the worked examples --------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import operator
 import os
 import sys
 from collections import deque
@@ -59,7 +60,8 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 
 #: The per-vehicle calls of the hot path.
-_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex")
+_HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
+              "getLength", "getLanePosition", "getRouteIndex", "getTypeID")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -74,6 +76,9 @@ def hot_vehicle_calls(backend) -> SimpleNamespace:
         fast = getattr(compiled, f"vehicle_{name}", None) if compiled is not None else None
         calls[name] = fast if callable(fast) else getattr(backend.vehicle, name)
     return SimpleNamespace(**calls)
+
+
+_first, _second = operator.itemgetter(0), operator.itemgetter(1)
 
 
 class SumoKernel:
@@ -287,8 +292,8 @@ class SumoKernel:
 
     def lane_positions(self, ids) -> tuple[list[str], np.ndarray]:
         """Lane id and lane position [m] of each vehicle."""
-        v = self.sumo.vehicle
-        return [v.getLaneID(i) for i in ids], np.fromiter((v.getLanePosition(i) for i in ids), float, len(ids))
+        hot = self.hot
+        return list(map(hot.getLaneID, ids)), np.fromiter(map(hot.getLanePosition, ids), float, len(ids))
 
     def routes(self, ids) -> list[tuple[str, ...]]:
         """Each vehicle's route (edge ids)."""
@@ -296,7 +301,7 @@ class SumoKernel:
 
     def lengths(self, ids) -> np.ndarray:
         """Vehicle lengths [m]."""
-        return np.fromiter((self.sumo.vehicle.getLength(i) for i in ids), float, len(ids))
+        return np.fromiter(map(self.hot.getLength, ids), float, len(ids))
 
     def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
         """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
@@ -319,14 +324,24 @@ class SumoKernel:
     def leader_gaps(self, ids, sensor_range: float) -> tuple[list, np.ndarray]:
         """SUMO's vehicle ahead of each vehicle within ``sensor_range`` [m] and the gap to it from the ego's
         front plus its minGap [m] (SUMO's own measure): id ``""`` and gap NaN where there is none."""
-        hits = list(map(self.sumo.vehicle.getLeader, ids, itertools.repeat(float(sensor_range), len(ids))))
-        leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
-        gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, len(ids))
-        return leaders, gaps
+        n = len(ids)
+        hits = list(map(self.hot.getLeader, ids, itertools.repeat(float(sensor_range), n)))
+        if None in hits:   # traci's getLeader says None for no leader; libsumo's compiled call ("", -1)
+            leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
+            gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, n)
+            return leaders, gaps
+        leaders = list(map(_first, hits))
+        dist = np.fromiter(map(_second, hits), float, n)
+        beyond = ~(dist <= sensor_range)
+        if beyond.any():   # SUMO may report a leader further than asked
+            for j in np.flatnonzero(beyond).tolist():
+                leaders[j] = ""
+        seen = np.fromiter(map(bool, leaders), bool, n)
+        return leaders, np.where(seen, dist, np.nan)
 
     def type_ids(self, ids) -> list[str]:
         """Each vehicle's vType id."""
-        return [self.sumo.vehicle.getTypeID(i) for i in ids]
+        return list(map(self.hot.getTypeID, ids))
 
     def min_gaps(self, ids) -> np.ndarray:
         """Each vehicle's minGap [m] (SUMO measures the gap to the leader from the front plus it)."""
@@ -334,11 +349,11 @@ class SumoKernel:
 
     def route_ids(self, ids) -> list[str]:
         """Each vehicle's route id (a rerouter or ``setRoute`` gives it a new one)."""
-        return [self.sumo.vehicle.getRouteID(i) for i in ids]
+        return list(map(self.hot.getRouteID, ids))
 
     def route_indices(self, ids) -> np.ndarray:
         """The index of each vehicle's current edge in its route."""
-        return np.fromiter((self.sumo.vehicle.getRouteIndex(i) for i in ids), np.int64, len(ids))
+        return np.fromiter(map(self.hot.getRouteIndex, ids), np.int64, len(ids))
 
     def switch_type(self, vehicle: str, type_id: str, from_type: str | None = None) -> None:
         """Give a vehicle the vType ``type_id``; with ``from_type``, a copy of that type made the first time."""
@@ -364,7 +379,7 @@ class SumoKernel:
 
     def speeds(self, ids) -> np.ndarray:
         """Speed [m/s] of arbitrary vehicles (not necessarily subscribed)."""
-        return np.fromiter((self.sumo.vehicle.getSpeed(i) for i in ids), float, len(ids))
+        return np.fromiter(map(self.hot.getSpeed, ids), float, len(ids))
 
     def lane_max_speeds(self, lane_ids) -> np.ndarray:
         """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""

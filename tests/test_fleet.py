@@ -53,7 +53,7 @@ def _run(path: Path, out: Path, merge: bool) -> dict:
     sc = load_scenario(path)
     run = simulation.Run(sc, out, progress=False, hooks=[*default_hooks(), RemoveOne()], merge=merge)
     run.start()
-    kinds = [type(d).__name__ for d, _, _ in run.fleet._passes]
+    kinds = [type(d).__name__ for d, _, _ in run.fleet.layout.passes]
     run.execute()
     with SignalNote() as note:
         summary = run.conclude(note)
@@ -84,7 +84,7 @@ def test_state_of_a_platoon_is_its_part_of_the_fleet(tmp_path):
     run.start()
     run.loop.insert(run.cmd, lambda *a: None)
     run.loop.step()
-    assert isinstance(run.fleet._passes[0][0], ChainPass)
+    assert isinstance(run.fleet.layout.passes[0][0], ChainPass)
     whole = run.fleet.last_state
     second = run.fleet.state_of(run.fleet.platoons[1])
     assert list(second.ids) == [f"b.{i}" for i in range(1, 5)]

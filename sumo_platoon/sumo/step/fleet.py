@@ -27,6 +27,7 @@ from ...control.law import SPEED, Feedback
 from ...control.safety import cap_speeds, stopping_speed
 from ..kernel import step_listener
 from .drivers import ChainPass, LawOut
+from .layout import Layout
 from .state import PlatoonOutcome, StepState
 
 
@@ -165,11 +166,8 @@ class Fleet:
         if traffic is not None:
             traffic.names = self.names
         self._listener = None
-        self._live: list = []
-        self._id_list: list = []
-        self._last_platoons: dict = {}
         self._stale = False       # members joined or left since the arrays were formed (formed when next needed)
-        self._polled_for: tuple = ()   # the live platoons the limit polls were formed for
+        self.layout: Layout | None = None
         self.form()
 
     # --- the members as arrays ---------------------------------------------------------------------
@@ -185,133 +183,18 @@ class Fleet:
     def form(self) -> None:
         """The fleet's arrays (again after members left or joined, or a road changed)."""
         self._stale = False
-        live = [p for p in self.platoons if p.slots.size]
-        self._live = live
-        if len(live) == 1:
-            self._form_one(live[0])
-            return
-        self._id_list = [i for p in live for i in p.ids[p.slots].tolist()]
-        if not live:
-            return
-        sizes = [p.slots.size for p in live]
-        self._bounds = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
-        self._rows = [slice(int(a), int(b)) for a, b in zip(self._bounds[:-1], self._bounds[1:])]
-        self._ids = np.concatenate([p.ids[p.slots] for p in live])
-        self._index = np.concatenate([p.slots + 1 for p in live])
-        self._number = np.concatenate([p.slots + 1 + p.first_number for p in live])
-        self._depart_x = np.concatenate([p.depart_x[p.slots] for p in live])
-        self._length_ahead = np.concatenate([np.concatenate(([0.0], p.member_lengths[:-1])) for p in live])
-        self._commanded = all(p.driver.commands for p in live)
-        first, last = int(self._number[0]), int(self._number[-1])
-        # where the rows' statistics go: one slice while the numbers are consecutive
-        self.number_span = slice(first - 1, last) if last - first + 1 == self._number.size else self._number - 1
-        pairs = list(zip(live, self._rows))
-        self._actuated = [(p, r) for p, r in pairs if p.driver.actuator is not None]
-        self._capping = [(p, r) for p, r in pairs if p.driver.commands
-                         and (p.driver.safety_decel > 0 or p.road.lane_moves)]
-        self._observed = [(p, r) for p, r in pairs if not p.driver.commands]
-        self._committing = [(p, r) for p, r in pairs if p.driver.keeps_state]
-        self._following = [(p, r) for p, r in pairs if p.road.watches]
-        self._passes = self._form_passes(live)
-        self._form_profiles()
-        self._form_limit_polls()
-        self._polled_for = tuple(live)
+        self.layout = Layout(self.platoons, self.merge, self.layout)
 
-    def _form_one(self, p: Platoon) -> None:
-        """:meth:`form` for a fleet with one platoon driving (the same arrays, in fewer operations): a platoon whose
-        members change every step pays this once a step."""
-        slots = p.slots
-        ids = p.ids[slots]
-        n = ids.size
-        self._id_list = ids.tolist()
-        self._bounds = np.array([0, n], dtype=np.int64)
-        rows = slice(0, n)
-        self._rows = [rows]
-        self._ids = ids
-        self._index = slots + 1
-        self._number = self._index + p.first_number
-        self._depart_x = p.depart_x[slots]
-        length_ahead = np.empty(n)
-        length_ahead[0] = 0.0
-        length_ahead[1:] = p.lengths[slots[:-1]]
-        self._length_ahead = length_ahead
-        driver, road = p.driver, p.road
-        self._commanded = driver.commands
-        first, last = int(self._number[0]), int(self._number[-1])
-        self.number_span = slice(first - 1, last) if last - first + 1 == n else self._number - 1
-        pair = [(p, rows)]
-        self._actuated = pair if driver.actuator is not None else []
-        self._capping = pair if driver.commands and (driver.safety_decel > 0 or road.lane_moves) else []
-        self._observed = [] if driver.commands else pair
-        self._committing = pair if driver.keeps_state else []
-        self._following = pair if road.watches else []
-        if self.merge and driver.chain:
-            self._passes = [(ChainPass(np.zeros(1, dtype=np.int64), driver.time_headway, length_ahead,
-                                       driver.safety_decel > 0), rows, [p])]
-        else:
-            self._passes = [(driver, rows, [p])]
-        self._profiles = [(road.profile, slice(None))]
-        self._feedforward = [(road, rows)] if road.blending else []
-        if self._polled_for != (p,):   # the limit polls depend on the platoons driving, not on their members
-            self._form_limit_polls()
-            self._polled_for = (p,)
-
-    def _form_passes(self, live) -> list:
-        """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
-        runs: list[list] = []
-        for k, p in enumerate(live):
-            if self.merge and p.driver.chain and runs and live[runs[-1][0]].driver.chain:
-                runs[-1].append(k)
-            else:
-                runs.append([k])
-        out = []
-        for run in runs:
-            first, last = run[0], run[-1]
-            rows = slice(int(self._bounds[first]), int(self._bounds[last + 1]))
-            platoons = [live[k] for k in run]
-            if self.merge and platoons[0].driver.chain:
-                leaders = self._bounds[run] - self._bounds[first]
-                headways = {p.driver.time_headway for p in platoons}
-                T = headways.pop() if len(headways) == 1 else \
-                    np.repeat([p.driver.time_headway for p in platoons], [p.slots.size for p in platoons])
-                speed_ahead = any(p.driver.safety_decel > 0 for p in platoons)
-                out.append((ChainPass(leaders, T, self._length_ahead[rows], speed_ahead), rows, platoons))
-            else:
-                out.append((platoons[0].driver, rows, platoons))
-        return out
-
-    def _form_profiles(self) -> None:
-        """(profile, rows) for each set of platoons whose profiles are equal (one v_d evaluation each)."""
-        groups: list[tuple] = []
-        for p, rows in zip(self._live, self._rows):
-            prof = p.road.profile
-            r = np.arange(rows.start, rows.stop)
-            for j, (q, qr) in enumerate(groups):
-                if q is prof or (hasattr(q, "knots_x") and hasattr(prof, "knots_x")
-                                 and np.array_equal(q.knots_x, prof.knots_x)
-                                 and np.array_equal(q.knots_v, prof.knots_v)):
-                    groups[j] = (q, np.concatenate((qr, r)))
-                    break
-            else:
-                groups.append((prof, r))
-        if len(groups) == 1:
-            groups = [(groups[0][0], slice(None))]
-        self._profiles = groups
-        self._feedforward = [(p.road, rows) for p, rows in zip(self._live, self._rows) if p.road.blending]
-
-    def _form_limit_polls(self) -> None:
-        """Platoons on the same lanes read one poll of their limits: [lanes, roads, last poll] per set."""
-        groups: dict[tuple, list] = {}
-        for p in self._live:
-            if p.road.limits is not None:
-                groups.setdefault(tuple(p.road.geometry.lane_ids), []).append(p.road)
-        self._limit_polls = [[list(lanes), roads, None] for lanes, roads in groups.items()]
+    @property
+    def number_span(self):
+        """Where the rows of the last step go in the fleet's statistics: a slice, or the rows' numbers - 1."""
+        return self.layout.number_span
 
     @property
     def members(self) -> np.ndarray:
         """Ids still driving, platoon after platoon, then the automated vehicles in traffic."""
         self._formed()
-        mine = self._ids if self._id_list else np.empty(0, dtype=object)
+        mine = self.layout.ids if self.layout.id_list else np.empty(0, dtype=object)
         if self.traffic is not None and self.traffic.n:
             return np.concatenate((mine, self.traffic.rows["ids"][:self.traffic.n]))
         return mine
@@ -319,7 +202,7 @@ class Fleet:
     def attach(self) -> None:
         """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept)."""
         self._formed()
-        for p in self._live:
+        for p in self.layout.live:
             p.driver.attach(self.kernel, p.members)
 
     def state_of(self, platoon: Platoon) -> StepState | None:
@@ -338,13 +221,13 @@ class Fleet:
         (once every platoon is empty, and with traffic, while no automated vehicle drives)."""
         self._formed()
         if self.traffic is None:
-            if not self._id_list:
+            if not self.layout.id_list:
                 self.last_state = None
                 return None
             return self._step_platoons(self.kernel.time())
         time = self.kernel.time()
         self._traffic_comes_and_goes(time)
-        mine = self._step_platoons(time) if self._id_list else None
+        mine = self._step_platoons(time) if self.layout.id_list else None
         theirs = self.traffic.step(time)
         self.parts = (mine, theirs)
         self.last_state = mine if theirs is None else theirs if mine is None else _concatenated(mine, theirs)
@@ -384,8 +267,9 @@ class Fleet:
         command = self.actuate(y, fb.accel)
         command, fb, capped = self.cap(x, y, command, fb, out)
         self.apply(command, y, fb.accel, requests)
-        self.last_state = StepState(time, self._ids, self._index, x, y, v_d, fb, command, out.headway,
-                                    out.gap, out.estimate, capped, self._number, self._bounds, tuple(self._live))
+        lay = self.layout
+        self.last_state = StepState(time, lay.ids, lay.index, x, y, v_d, fb, command, out.headway, out.gap,
+                                    out.estimate, capped, lay.number, lay.bounds, tuple(lay.live))
         self.parts = (self.last_state, None)
         return self.last_state
 
@@ -395,18 +279,18 @@ class Fleet:
         Members SUMO no longer knows (a script that stepped SUMO more than once since the last step)
         arrived or were lost, by the same rule as :meth:`leave`; raises ``_Empty`` once none is left.
         """
-        while self._id_list:
+        while self.layout.id_list:
             try:
-                dist, y = self.kernel.read_motion(self._id_list)
-                return self._depart_x + dist, y
+                dist, y = self.kernel.read_motion(self.layout.id_list)
+                return self.layout.depart_x + dist, y
             except self.kernel.errors:
                 present = set(self.kernel.vehicle_ids())
-                gone = [i for i in self._id_list if i not in present]
+                gone = [i for i in self.layout.id_list if i not in present]
                 if not gone:
                     raise
                 time = self.kernel.time()
                 if self.last_state is None:   # never seen driving: nothing says it arrived
-                    for p in self._live:
+                    for p in self.layout.live:
                         mine = [str(v) for v in p.members if v in set(gone)]
                         if mine:
                             self._lose(p, mine, time)
@@ -423,12 +307,12 @@ class Fleet:
         """
         self._formed()
         gone = list(gone)
-        if not self._id_list:
+        if not self.layout.id_list:
             return
-        hit = isin(self._ids, gone)
+        hit = isin(self.layout.ids, gone)
         if not hit.any():
             return
-        for p, rows in zip(self._live, self._rows):
+        for p, rows in zip(self.layout.live, self.layout.rows):
             if not hit[rows].any():
                 continue
             was = self.state_of(p)
@@ -456,7 +340,7 @@ class Fleet:
     def follow_roads(self, time: float, x, y) -> list:
         """The road stage: limits polled, closures and lane moves asked; the lane-change requests to send."""
         changed = replanned = False
-        for poll in self._limit_polls:
+        for poll in self.layout.limit_polls:
             lanes, roads, last = poll
             limits = self.kernel.lane_limits(lanes)
             if limits != last:
@@ -468,47 +352,47 @@ class Fleet:
                     if road.blending:
                         changed |= road.watch_limits(time, limits)
         requests: list = []
-        for p, rows in self._following:
+        for p, rows in self.layout.following:
             was = self.state_of(p)
             last = None if was is None else (was.x, was.speed)
-            new_lanes, asked = p.road.follow(self.kernel, time, self._ids[rows], x[rows], y[rows],
+            new_lanes, asked = p.road.follow(self.kernel, time, self.layout.ids[rows], x[rows], y[rows],
                                              p.member_lengths, self.step_length, last)
             replanned |= new_lanes
             requests += asked
         if changed or replanned:
-            self._form_profiles()
+            self.layout.group_profiles()
         if replanned:
-            self._form_limit_polls()
+            self.layout.group_limit_polls()
         return requests
 
     def compute(self, x, y, v_d, dv_d) -> LawOut:
         """Each pass's ahead, estimate and law over its rows."""
         outs = []
-        for drive, rows, platoons in self._passes:
+        for drive, rows, platoons in self.layout.passes:
             if isinstance(drive, ChainPass):
                 outs.append(drive.compute(x[rows], y[rows], v_d[rows], dv_d[rows]))
             else:
                 p = platoons[0]
-                outs.append(drive.compute(self.kernel, self._ids[rows], p.slots, x[rows], y[rows], v_d[rows],
-                                          dv_d[rows], p.road.profile, self._length_ahead[rows]))
+                outs.append(drive.compute(self.kernel, self.layout.ids[rows], p.slots, x[rows], y[rows], v_d[rows],
+                                          dv_d[rows], p.road.profile, self.layout.length_ahead[rows]))
         return outs[0] if len(outs) == 1 else _joined(outs)
 
     def desired(self, x):
         """v_d(x) [m/s] and v_d'(x) [1/s], once for each group of platoons with the same profile."""
-        if len(self._profiles) == 1:
-            profile = self._profiles[0][0]
+        if len(self.layout.profiles) == 1:
+            profile = self.layout.profiles[0][0]
             return profile(x), profile.derivative(x)
         v_d, dv_d = np.empty(x.size), np.empty(x.size)
-        for profile, rows in self._profiles:
+        for profile, rows in self.layout.profiles:
             v_d[rows], dv_d[rows] = profile(x[rows]), profile.derivative(x[rows])
         return v_d, dv_d
 
     def feedforward(self, fb: Feedback, x) -> Feedback:
         """While a platoon's v_d moves in time, its speed branch adds dv_d/dt (so e1 still decays like exp(-t))."""
-        if not self._feedforward:
+        if not self.layout.feedforward:
             return fb
         accel = fb.accel.copy()
-        for road, rows in self._feedforward:
+        for road, rows in self.layout.feedforward:
             accel[rows] += np.where(fb.mode[rows] == SPEED, road.profile.time_derivative(x[rows]), 0.0)
         return fb._replace(accel=accel)
 
@@ -516,12 +400,12 @@ class Fleet:
         """The commanded speeds [m/s]: v + a*dt (not below 0), a the actuator model's response; NaN where SUMO's
         model drives."""
         applied = accel
-        if self._actuated:
+        if self.layout.actuated:
             applied = accel.copy()
-            for p, rows in self._actuated:
+            for p, rows in self.layout.actuated:
                 applied[rows] = p.driver.actuate(p.slots, accel[rows])
         command = np.maximum(y + applied * self.step_length, 0.0)
-        for p, rows in self._observed:
+        for p, rows in self.layout.observed:
             command[rows] = np.nan
         return command
 
@@ -529,7 +413,7 @@ class Fleet:
         """The safety cap, then each lane move's cap; the logged acceleration becomes the one applied."""
         capped = None
         dt = self.step_length
-        for p, rows in self._capping:
+        for p, rows in self.layout.capping:
             b = p.driver.safety_decel
             c0 = c = command[rows]
             a = fb.accel[rows]
@@ -538,7 +422,7 @@ class Fleet:
                 c, a, n = cap_speeds(c, y[rows], a, safe, dt)
                 p.capped_steps += n
             for move in p.road.lane_moves:
-                c, a, _ = move.limit(self._ids[rows], x[rows], y[rows], c, a, p.member_lengths, dt)
+                c, a, _ = move.limit(self.layout.ids[rows], x[rows], y[rows], c, a, p.member_lengths, dt)
             if c is not c0:
                 lowered = c < c0
                 if capped is None:
@@ -552,16 +436,16 @@ class Fleet:
     def apply(self, command, y, accel, requests) -> None:
         """setSpeed for every commanded member; the lane-change requests; each driver's record of the step."""
         kernel = self.kernel
-        if self._commanded:
-            kernel.set_speeds(self._id_list, command)
+        if self.layout.commanded:
+            kernel.set_speeds(self.layout.id_list, command)
         else:
-            for p, rows in zip(self._live, self._rows):
+            for p, rows in zip(self.layout.live, self.layout.rows):
                 if p.driver.commands:
-                    kernel.set_speeds(self._ids[rows].tolist(), command[rows])
+                    kernel.set_speeds(self.layout.ids[rows].tolist(), command[rows])
         for ids, lane, duration in requests:
             kernel.change_lanes(ids, lane, duration)
-        for p, rows in self._committing:
-            p.driver.commit(kernel, self._ids[rows], p.slots, command[rows], y[rows], accel[rows])
+        for p, rows in self.layout.committing:
+            p.driver.commit(kernel, self.layout.ids[rows], p.slots, command[rows], y[rows], accel[rows])
 
     def listener(self):
         """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the fleet after every

@@ -25,6 +25,7 @@ from sumo_platoon.control.law import Feedback, switched_feedback
 from sumo_platoon.control.safety import VTYPE_ACCEL_LIMIT, bound_accel
 from sumo_platoon.control.user_law import LawError, LawGuard, UserLaw
 from sumo_platoon.io.trajectories import read_trajectories
+from sumo_platoon.sumo.prepare.models import PAPER_MAX_SPEED
 
 EXAMPLES = int(os.environ.get("SUMO_PLATOON_FUZZ_EXAMPLES", 300))
 GUARD = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -200,6 +201,8 @@ def test_a_law_that_asks_the_impossible_is_bounded_and_counted(write_scenario, t
     step = traj.groupby("vehicle")["x"].diff().max()
     # 1e308 m/s^2 asked: each step moves a vehicle at most (v + a*dt)*dt, far below the 2,800 m seen before
     assert step <= (traj["speed"].max() + VTYPE_ACCEL_LIMIT * 0.1) * 0.1 + 1e-6
+    # nor past the vType's maxSpeed, which SUMO does not enforce in speed mode 0 (535 m/s were seen before)
+    assert traj["speed"].max() <= PAPER_MAX_SPEED + 1e-9
 
 
 def test_a_module_that_exits_on_import_is_one_line_before_anything_runs(write_scenario, tmp_path, monkeypatch,

@@ -211,14 +211,24 @@ class LawGuard:
 
     The bound is ``[-max_decel, max_accel]`` with each limit the vType's
     (:data:`~.safety.VTYPE_ACCEL_LIMIT`) or the ``[actuator]`` limit where
-    that is lower.  ``clipped`` counts the member-steps it clipped.
+    that is lower.  Once :meth:`limit_speed` has been given the vehicles'
+    maxSpeed [m/s] and the step [s], an acceleration that would take a vehicle
+    past that speed within the step is lowered to reach it.  ``clipped``
+    counts the member-steps it clipped.
     """
 
     def __init__(self, law: UserLaw, max_accel: float = np.inf, max_decel: float = np.inf):
         self.law = law
         self.max_accel = min(VTYPE_ACCEL_LIMIT, float(max_accel))
         self.max_decel = min(VTYPE_ACCEL_LIMIT, float(max_decel))
+        self.max_speed = np.inf
+        self.step_length = 1.0
         self.clipped = 0
+
+    def limit_speed(self, max_speed: float, step_length: float) -> None:
+        """Bound the speed too: no command beyond ``max_speed`` [m/s] at the end of a step of ``step_length`` [s]."""
+        self.max_speed = float(max_speed)
+        self.step_length = float(step_length)
 
     @classmethod
     def of(cls, options) -> "LawGuard | None":
@@ -229,5 +239,11 @@ class LawGuard:
         """Checked and bounded accelerations [m/s^2] and branch codes for the members."""
         accel, mode = call_law(self.law, x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain)
         accel, clipped = bound_accel(accel, self.max_accel, self.max_decel)
+        if self.max_speed < np.inf:
+            top = (self.max_speed - np.asarray(y, dtype=float)) / self.step_length
+            over = accel > top
+            if over.any():
+                accel = np.where(over, np.maximum(top, -self.max_decel), accel)
+                clipped += int(over.sum())
         self.clipped += clipped
         return accel, mode

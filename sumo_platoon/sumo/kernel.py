@@ -303,6 +303,10 @@ class SumoKernel:
         """Vehicle lengths [m]."""
         return np.fromiter(map(self.hot.getLength, ids), float, len(ids))
 
+    def max_speeds(self, ids) -> np.ndarray:
+        """The vehicles' maxSpeed [m/s] (their vType's)."""
+        return np.fromiter(map(self.sumo.vehicle.getMaxSpeed, ids), float, len(ids))
+
     def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
         """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
 

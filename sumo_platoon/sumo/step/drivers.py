@@ -135,8 +135,14 @@ class LawDriver:
         return self.actuator is not None or self.predictor is not None
 
     def attach(self, kernel, ids) -> None:
-        """Take the members over from SUMO's car-following model (speed mode 0, no lane changes)."""
+        """Take the members over from SUMO's car-following model (speed mode 0, no lane changes).
+
+        A user's law is then also bounded by the members' maxSpeed, which SUMO does not enforce in speed mode 0."""
         kernel.take_control(ids)
+        if self.law_guard is not None and len(ids):
+            top = float(np.max(kernel.max_speeds(ids)))
+            self.law_guard.limit_speed(max(top, self.law_guard.max_speed if self.law_guard.max_speed < np.inf
+                                           else top), self.step_length)
 
     def grow(self, ids) -> None:
         """The platoon is now ``ids`` (one joined at the tail): per-member settings and state follow."""

@@ -729,6 +729,10 @@ def child_main(kind: str, args: list[str]) -> None:
         res = CHILDREN[kind](*(extra + ([spawned] if kind == "stages" else [])))
     except Missing as exc:
         res = {"missing": str(exc)}
+    except ModuleNotFoundError as exc:   # a version from before that module: the part is not measured for it
+        if not (exc.name or "").startswith("sumo_platoon"):
+            raise
+        res = {"missing": f"no {exc.name}"}
     # the process's peak resident memory, libsumo included (kB on Linux)
     res["max_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print("RESULT " + json.dumps(res))

@@ -900,8 +900,10 @@ def measured(kinds: list, repeat: int, measure) -> dict:
 
 def missing_note(res: dict, versions: list) -> str:
     """The note of a part that a version could not be measured for."""
+    # a kind is a version's name, or its name and what it measures ("before changing")
+    missing = {k.split()[0]: why for k, why in res["missing"].items()}
     return "".join(f"  The {k} version ({next(v.revision for v in versions if v.name == k)}) is not measured here: "
-                   f"it has {why}." for k, why in res["missing"].items())
+                   f"it has {why}." for k, why in missing.items())
 
 
 def of(results: list, key: str) -> list:

@@ -136,6 +136,8 @@ def draw(out: Path, png: Path | None = None) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    matplotlib.rcParams["svg.hashsalt"] = "sumo_platoon"   # the same ids every time: the same file for the same figure
+
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(15.5, 7.6), gridspec_kw={"width_ratios": [1.2, 1.25]})
     for a in (ax, bx):
         a.set_xlim(0, 1)

@@ -144,3 +144,11 @@ def test_steady_state_flow_follows_the_policy():
     q, k = steady_state([20.0, 10.0], 1.0, offset=5.0 + 2.0)   # length 5 m, s0 = 2 m
     np.testing.assert_allclose(q * 3600, [3600 * 20 / 27, 3600 * 10 / 17])
     np.testing.assert_allclose(q, k * np.array([20.0, 10.0]))
+
+
+@pytest.mark.parametrize("code", [LINEAR, SATURATED, TANH])
+def test_one_law_for_every_vehicle_gives_the_numbers_of_a_law_per_vehicle(code):
+    e = np.array([-30.0, -2.5, -0.1, 0.0, 0.3, 4.0, 80.0, np.nan])
+    k, e0 = np.linspace(0.5, 2.0, e.size), 2.0
+    one, each = decay_rate(e, code, k, e0), decay_rate(e, np.full(e.size, code), k, e0)
+    assert np.array_equal(one, each, equal_nan=True)

@@ -204,6 +204,11 @@ def decay_rate(e, law, k, e0):
     e0 = np.asarray(e0, dtype=float)
     if np.all(law == LINEAR):
         return -k * e
+    if law.ndim == 0:   # one law for every vehicle: only its own branch (the same numbers as the np.where below)
+        if law == SATURATED:
+            return -k * np.clip(e, -e0, e0)
+        with np.errstate(invalid="ignore"):
+            return -k * e0 * np.tanh(e / e0)
     with np.errstate(invalid="ignore"):
         return np.where(law == LINEAR, -k * e,
                         np.where(law == SATURATED, -k * np.clip(e, -e0, e0), -k * e0 * np.tanh(e / e0)))

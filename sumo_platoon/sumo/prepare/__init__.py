@@ -9,4 +9,5 @@
 - :mod:`.equilibrium`  each SUMO model's own steady-state gap, measured
 - :mod:`.command`      SUMO's command line
 - :mod:`.sumocfg`      the command line with a ``.sumocfg``, ``[sumo] options`` and SUMO's fcd-output
+- :mod:`.capacity`     a capacity case's SUMO inputs: the closure found, its detectors, the demand, the vTypes
 """

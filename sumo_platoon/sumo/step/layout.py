@@ -31,6 +31,7 @@ class Layout:
         self.merge = merge
         self.live = [p for p in platoons if p.slots.size]
         self.id_list: list = []
+        self.ids = np.empty(0, dtype=object)   # no platoon driving (or none: [automation] alone): nobody to leave
         self.limit_polls: list = previous.limit_polls if previous is not None else []
         self.polled_for: tuple = previous.polled_for if previous is not None else ()
         if len(self.live) == 1:

@@ -172,13 +172,7 @@ def test_vehicles_join_and_leave_a_platoon_at_any_step(nets, tmp_path):
     """A vehicle of SUMO's own taken over at the tail follows at T; a member released drives by SUMO again."""
     import libsumo
 
-    routes = tmp_path / "p.rou.xml"
-    ids = write_platoon_routes(routes, nets["one"], ROUTE, 3, 1.0, 800.0, id="p")
-    # a vehicle of SUMO's own default type, 18 m behind the platoon's last member (T*v = 20 m)
-    text = routes.read_text().replace("</routes>", '    <vehicle id="late" depart="0" departPos="742" departSpeed="20" '
-                                      'departLane="0" insertionChecks="none"><route edges="up zone down"/></vehicle>\n</routes>')
-    routes.write_text(text)
-    start(libsumo, nets["one"], routes)
+    ids = _platoon_and_a_late_car(libsumo, nets, tmp_path)
     try:
         assert "late" in libsumo.vehicle.getIDList()
         platoon = attach_platoon(libsumo, ids, 1.0)
@@ -208,12 +202,7 @@ def test_a_refused_join_leaves_the_platoon_as_it_was(nets, tmp_path):
 
     from sumo_platoon.control.options import ControlOptions
 
-    routes = tmp_path / "p.rou.xml"
-    ids = write_platoon_routes(routes, nets["one"], ROUTE, 3, 1.0, 800.0, id="p")
-    text = routes.read_text().replace("</routes>", '    <vehicle id="late" depart="0" departPos="742" departSpeed="20" '
-                                      'departLane="0" insertionChecks="none"><route edges="up zone down"/></vehicle>\n</routes>')
-    routes.write_text(text)
-    start(libsumo, nets["one"], routes)
+    ids = _platoon_and_a_late_car(libsumo, nets, tmp_path)
     try:
         platoon = attach_platoon(libsumo, ids, 1.0, options=replace(ControlOptions.paper(3), lag=0.5))
         platoon.step()
@@ -228,3 +217,15 @@ def test_a_refused_join_leaves_the_platoon_as_it_was(nets, tmp_path):
         libsumo.close()
     assert state.ids.tolist() == ids and len(state.x) == len(state.speed) == 3
     assert after.ids.tolist() == ["p.1", "p.3"]
+
+
+def _platoon_and_a_late_car(libsumo, nets, tmp_path):
+    """SUMO started with a platoon of 3 (ids returned) and "late", a car of SUMO's own default type 18 m behind
+    its last member (T*v = 20 m)."""
+    routes = tmp_path / "p.rou.xml"
+    ids = write_platoon_routes(routes, nets["one"], ROUTE, 3, 1.0, 800.0, id="p")
+    text = routes.read_text().replace("</routes>", '    <vehicle id="late" depart="0" departPos="742" departSpeed="20" '
+                                      'departLane="0" insertionChecks="none"><route edges="up zone down"/></vehicle>\n</routes>')
+    routes.write_text(text)
+    start(libsumo, nets["one"], routes)
+    return ids

@@ -33,8 +33,7 @@ class DetectorHook(RunHook):
 
     def sumo_args(self, p) -> list[str]:
         sc = p.scenario
-        self.enabled = bool(sc.detectors.enabled)
-        if not self.enabled:
+        if not sc.detectors.enabled:
             return []
         first = p.reference
         detectors = place_detectors(sc.detectors, first.config, first.geometry, first.profile,
@@ -45,7 +44,7 @@ class DetectorHook(RunHook):
         return ["--additional-files", str(path), "--precision", str(OUTPUT_PRECISION)]
 
     def after_run(self, p, summary: dict) -> None:
-        if self.enabled:
+        if p.scenario.detectors.enabled:
             summary.validation = validate_run(p.out_dir, summary)[1]
 
 

@@ -135,8 +135,14 @@ class LawDriver:
         return self.actuator is not None or self.predictor is not None
 
     def attach(self, kernel, ids) -> None:
-        """Take the members over from SUMO's car-following model (speed mode 0, no lane changes)."""
+        """Take the members over from SUMO's car-following model (speed mode 0, no lane changes).
+
+        A user's law is then also bounded by the members' maxSpeed, which SUMO does not enforce in speed mode 0."""
         kernel.take_control(ids)
+        if self.law_guard is not None and len(ids):
+            top = float(np.max(kernel.max_speeds(ids)))
+            self.law_guard.limit_speed(max(top, self.law_guard.max_speed if self.law_guard.max_speed < np.inf
+                                           else top), self.step_length)
 
     def grow(self, ids) -> None:
         """The platoon is now ``ids`` (one joined at the tail): per-member settings and state follow."""
@@ -144,7 +150,9 @@ class LawDriver:
             raise ValueError("a vehicle cannot join a platoon whose actuator, sensor or predictor models keep "
                              "state per member")
         n = len(ids)
-        self.options = self.options.resized(n)
+        room = np.size(self.options.speed_gain)
+        if n > room:   # room for twice as many: the settings of the places beyond are the last vehicle's either way
+            self.options = self.options.resized(max(n, 2 * room))
         if isinstance(self.leader, Radar):
             self.leader.members = np.asarray(ids, dtype=object)
 

@@ -115,6 +115,14 @@ def test_bad_automation_input_is_one_line_and_exit_2(tmp_path, capsys, table, me
     assert not (tmp_path / "out").exists()
 
 
+def test_a_law_of_ones_own_with_automation_alone_is_refused(tmp_path, capsys):
+    text = MOTORWAY + '[automation]\nvtypes = ["car"]\n[controller]\nlaw = "mylaws:acc"\n'
+    assert main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[controller] law ('mylaws:acc') drives [platoon]s only" in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_platoons_vtype_cannot_be_automated_too(tmp_path, capsys):
     text = MOTORWAY + ('[automation]\nvtypes = ["platoon_type"]\n[platoon]\nvehicles = 3\ntime_headway = 1.0\n'
                        'leader_position = 100.0\nlane = 1\n')

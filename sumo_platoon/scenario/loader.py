@@ -189,6 +189,9 @@ def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, s
     if out["controller"].get("model", "paper") != "paper":
         problems.append(f"{where}: the law drives the automated vehicles: [controller] model must be \"paper\", "
                         f"got {out['controller']['model']!r}")
+    if out["controller"].get("law") and not platoons:
+        problems.append(f"{where}: the automated vehicles drive by the paper's law: [controller] law "
+                        f"({out['controller']['law']!r}) drives [platoon]s only, and this scenario has none")
     if out["sensor"].get("delay") or out["sensor"].get("gap_noise") or out["sensor"].get("speed_noise") \
             or out["v2v"].get("enabled"):
         problems.append(f"{where}: the automated vehicles measure exactly: [sensor] noise and delay and [v2v] "

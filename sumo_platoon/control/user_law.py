@@ -226,8 +226,11 @@ class LawGuard:
         self.clipped = 0
 
     def limit_speed(self, max_speed: float, step_length: float) -> None:
-        """Bound the speed too: no command beyond ``max_speed`` [m/s] at the end of a step of ``step_length`` [s]."""
-        self.max_speed = float(max_speed)
+        """Bound the speed too: no command beyond ``max_speed`` [m/s] at the end of a step of ``step_length`` [s].
+
+        Called again (members that join later), the bound is the highest maxSpeed given."""
+        given = float(max_speed)
+        self.max_speed = given if self.max_speed == np.inf else max(self.max_speed, given)
         self.step_length = float(step_length)
 
     @classmethod

@@ -140,9 +140,7 @@ class LawDriver:
         A user's law is then also bounded by the members' maxSpeed, which SUMO does not enforce in speed mode 0."""
         kernel.take_control(ids)
         if self.law_guard is not None and len(ids):
-            top = float(np.max(kernel.max_speeds(ids)))
-            self.law_guard.limit_speed(max(top, self.law_guard.max_speed if self.law_guard.max_speed < np.inf
-                                           else top), self.step_length)
+            self.law_guard.limit_speed(float(np.max(kernel.max_speeds(ids))), self.step_length)
 
     def grow(self, ids) -> None:
         """The platoon is now ``ids`` (one joined at the tail): per-member settings and state follow."""

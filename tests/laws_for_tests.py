@@ -73,3 +73,16 @@ def hangs_after_1s(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain=1
     while x[0] > 720.0:
         time.sleep(0.1)
     return _paper(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead)
+
+
+
+def recorded_acc(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain=1.0, spacing_gain=1.0):
+    """The example ACC; each call's time headway and size appended to the file $LAW_CALLS (a run steps in a
+    child process)."""
+    import os
+
+    from sumo_platoon.control.laws import linear_acc
+
+    with open(os.environ["LAW_CALLS"], "a", encoding="utf-8") as f:
+        f.write(f"{float(time_headway)} {len(x)}\n")
+    return linear_acc(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain)

@@ -8,6 +8,7 @@ import shlex
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -115,12 +116,25 @@ def test_bad_automation_input_is_one_line_and_exit_2(tmp_path, capsys, table, me
     assert not (tmp_path / "out").exists()
 
 
-def test_a_law_of_ones_own_with_automation_alone_is_refused(tmp_path, capsys):
-    text = MOTORWAY + '[automation]\nvtypes = ["car"]\n[controller]\nlaw = "mylaws:acc"\n'
-    assert main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "[controller] law ('mylaws:acc') drives [platoon]s only" in err[0], err
-    assert not (tmp_path / "out").exists()
+def test_a_law_of_ones_own_drives_the_automated_vehicles(tmp_path, monkeypatch):
+    """[controller] law drives [automation]: called for the members with T and for the heads with head_headway,
+    inside the guard and the caps; the errors logged stay the paper's."""
+    monkeypatch.setenv("LAW_CALLS", str(tmp_path / "calls.txt"))
+    text = MOTORWAY.replace("end = 20.0", "end = 90.0") + (
+        '[automation]\nvtypes = ["car"]\ntime_headway = 1.2\nhead_headway = 2.5\n'
+        '[controller]\nlaw = "laws_for_tests:recorded_acc"\n[detectors]\nenabled = false\n')
+    s = run(write(tmp_path, text), tmp_path / "out")
+    auto = s["automation"]
+    assert s["status"] == "completed" and s["law"] == "laws_for_tests:recorded_acc" and s["collisions"] == 0
+    assert auto["vehicles"] > 20 and auto["platoons_formed"] >= 1
+    calls = [line.split() for line in (tmp_path / "calls.txt").read_text().splitlines()]
+    assert {float(t) for t, _ in calls} == {1.2, 2.5}
+    traj = read_trajectories(tmp_path / "out")
+    steps = traj.groupby("time").size()
+    assert sum(int(n) for _, n in calls) == steps.sum()   # every vehicle of every step, once
+    assert (traj["accel"] <= 2.6 + 1e-9).all()                     # [automation] max_accel bounds the law
+    assert (traj["mode"] == "spacing").any() and (traj["mode"] == "speed").any()
+    np.testing.assert_allclose(traj["e1"], traj["speed"] - traj["v_desired"], atol=1e-9)
 
 
 def test_a_platoons_vtype_cannot_be_automated_too(tmp_path, capsys):

@@ -178,11 +178,27 @@ def test_a_study_on_a_dask_cluster_runs_again_the_case_whose_worker_died(local_s
                 p.kill()
 
 
+#: A user's law in a file next to the study file: the example ACC, each call counted in the file $LAW_CALLS.
+MYLAW = """import os
+
+from sumo_platoon.control.laws import linear_acc
+
+
+def acc(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain=1.0, spacing_gain=1.0):
+    with open(os.environ["LAW_CALLS"], "a") as f:
+        f.write(f"{len(x)}\\n")
+    return linear_acc(x, y, v_d, dv_d, time_headway, x_ahead, y_ahead, speed_gain, spacing_gain)
+"""
+
+
 @pytest.fixture(scope="module")
 def law_study(tmp_path_factory):
-    """The small study, five minutes long, with the paper's law driving half of the vehicles (2 seeds), on 2 workers."""
+    """The small study, five minutes long, with the paper's law and a user's law (``mylaw:acc``, next to the
+    study file) each driving half of the vehicles (2 seeds), on 2 workers."""
     tmp = tmp_path_factory.mktemp("capacity_law")
-    path = write_study(tmp / "road", controllers='["human", "paper"]', shares="[0.0, 0.5]")
+    path = write_study(tmp / "road", controllers='["human", "paper", "mylaw:acc"]', shares="[0.0, 0.5]")
+    (tmp / "road" / "mylaw.py").write_text(MYLAW)
+    os.environ["LAW_CALLS"] = str(tmp / "calls.txt")
     path.write_text(path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 100.0, 300.0]"))  # 5 min
     out = tmp / "study"
     assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
@@ -213,7 +229,43 @@ def test_the_paper_s_law_drives_its_share_and_sumo_s_own_outputs_stay_in_the_cas
         assert "--collision.action warn" in command and "--time-to-teleport -1" in command
         assert cases.loc[name, "collisions"] == summary["collisions"] == 0
     points = pd.read_csv(out / "capacity.csv")
-    assert list(points["controller"]) == ["human", "paper", "paper"] and list(points["share"]) == [0.0, 0.0, 0.5]
+    assert list(points["controller"]) == ["human", "paper", "paper", "mylaw:acc", "mylaw:acc"]
+    assert list(points["share"]) == [0.0, 0.0, 0.5, 0.0, 0.5]
+
+
+@pytest.mark.slow
+def test_a_users_law_drives_its_share_from_the_study_files_folder(law_study):
+    from sumo_platoon.io.summary import read_summary
+
+    path, out = law_study
+    cases = _cases(out).set_index("case")
+    mine = cases.loc[["mylaw-acc-0.50-seed1", "mylaw-acc-0.50-seed2"]]
+    assert (mine["status"] == "completed").all() and (mine["collisions"] == 0).all()
+    assert (mine["queue_intervals"] >= 1).all()         # the demand above the closure's capacity queues
+    calls = 0
+    for name in mine.index:
+        summary = read_summary(out / "cases" / name / "run" / "summary.json")
+        assert summary["law"] == "mylaw:acc" and summary["automation"]["vehicles"] > 50
+        assert 'law = "mylaw:acc"' in (out / "cases" / name / "scenario.toml").read_text()
+        calls += summary["steps"]
+    assert len((path.parent.parent / "calls.txt").read_text().splitlines()) >= calls   # once a step at least
+    # the law and the paper's law at the same share drive differently
+    paper = cases.loc[["paper-0.50-seed1", "paper-0.50-seed2"]]
+    assert not np.allclose(mine["travel_time_s"].to_numpy(), paper["travel_time_s"].to_numpy())
+
+
+def test_a_users_law_case_runs_again_when_its_file_changes(tmp_path):
+    from sumo_platoon.experiments.capacity import case_specs, plan_study
+    from sumo_platoon.scenario.study import load_study
+
+    path = write_study(tmp_path / "road", controllers='["human", "mylaw_changes:acc"]', shares="[0.0, 0.5]")
+    law = tmp_path / "road" / "mylaw_changes.py"
+    law.write_text(MYLAW)
+    before = {s["case"]: s["identity"] for s in case_specs(plan_study(load_study(path)), tmp_path / "out")}
+    law.write_text(MYLAW + "\n# a change\n")
+    after = {s["case"]: s["identity"] for s in case_specs(plan_study(load_study(path)), tmp_path / "out")}
+    assert [c for c in before if before[c] != after[c]] == ["mylaw_changes-acc-0.50-seed1",
+                                                            "mylaw_changes-acc-0.50-seed2"]
 
 
 @pytest.mark.slow

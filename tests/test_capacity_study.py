@@ -28,7 +28,12 @@ def _one_error(capsys, *words) -> str:
     ({"controllers": '["paper"]', "extra": "[paper]\nshare = 0.3\n"}, ["[paper].share", "set by the study"]),
     ({"controllers": '["paper"]', "extra": "[paper.controller]\nspeed_law = \"fast\"\n"},
      ["[paper.controller].speed_law"]),
-    ({"controllers": '["mylaws.strict:law"]'}, ["[study].controllers[0]", "user's law", "[automation]"]),
+    ({"controllers": '["mylaws.strict:law"]'}, ["[study].controllers[0]", "cannot import 'mylaws.strict:law'",
+                                                "looked on Python's path"]),
+    ({"controllers": '["laws_for_tests:two_arguments"]'},
+     ["[study].controllers[0]", "does not take the arguments of switched_feedback"]),
+    ({"controllers": '["sumo_platoon.control.laws:linear_acc"]', "extra": "[paper.controller]\nspacing_law = \"tanh\"\n"},
+     ["[paper.controller].spacing_law", "is a setting of the paper's law"]),
 ])
 def test_a_mistake_in_the_study_is_one_line_before_anything_runs(tmp_path, capsys, change, words):
     path = write_study(tmp_path / "road", **change)

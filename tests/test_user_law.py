@@ -10,7 +10,8 @@ import pytest
 from conftest import SHORT
 from sumo_platoon.cli import main
 from sumo_platoon.control.law import SPACING, SPEED
-from sumo_platoon.control.laws import ACC_LAMBDA, linear_acc
+from sumo_platoon.control.law import switched_feedback
+from sumo_platoon.control.laws import ACC_LAMBDA, linear_acc, spacing_first
 from sumo_platoon.control.user_law import LawError, import_law
 from sumo_platoon.experiments.compare import compare
 from sumo_platoon.scenario import ScenarioError, load_scenario
@@ -30,6 +31,21 @@ def test_linear_acc_by_hand():
     # on a ramp (v_d' = -0.02 1/s) the leader brakes with the feedforward y*v_d' = -0.4 m/s^2
     fb = linear_acc([100.0], [20.0], [20.0], [-0.02], 1.0)
     np.testing.assert_allclose(fb.accel, [-0.4])
+
+
+def test_spacing_first_by_hand():
+    # follower 2 in a queue: 5 m/s below v_d (e1 = -5) and 3 m closer than T*y (e2 = 100 - 88 - 1*15 = -3):
+    # the paper's switch keeps the speed branch (|e1| > |e2|), spacing_first brakes on the spacing branch
+    x, y, v_d = [100.0, 88.0], [15.0, 15.0], [20.0, 20.0]
+    paper = switched_feedback(x, y, v_d, [0.0, 0.0], 1.0)
+    mine = spacing_first(x, y, v_d, [0.0, 0.0], 1.0)
+    assert paper.mode.tolist() == [SPEED, SPEED] and mine.mode.tolist() == [SPEED, SPACING]
+    np.testing.assert_allclose(paper.accel, [5.0, 5.0])
+    np.testing.assert_allclose(mine.accel, [5.0, -3.0])             # (k2*e2 + y_ahead - y)/T = (-3 + 0)/1
+    # e2 >= 0 or nothing ahead: the paper's law exactly
+    x, y, v_d = [100.0, 60.0, 35.0], [20.0, 18.0, 22.0], [20.0, 20.0, 20.0]
+    np.testing.assert_array_equal(spacing_first(x, y, v_d, [0.0] * 3, 1.0).accel,
+                                  switched_feedback(x, y, v_d, [0.0] * 3, 1.0).accel)
 
 
 def test_a_law_is_checked_where_it_is_named():

@@ -12,8 +12,10 @@ replays it; SUMO's outputs beside them; ``measures.json`` and ``record.json``.
   the model's: plain SUMO, run as ``sumo -c`` in a child process.
 - The paper's law at a share is a run of ours (``sumo-platoon run``) on the
   case's own ``case.sumocfg``, whose ``[automation]`` table hands the
-  controller's vType to the law (:func:`run_law`).  A user's law is refused
-  before anything runs: ``[automation]`` drives with the paper's law only.
+  controller's vType to the law (:func:`run_law`).  A user's law
+  (``"package.module:function"``) is such a run with ``[controller] law``; it
+  is imported before anything runs, from Python's path or the study file's
+  folder, and its cases run again when its source file changes.
 
 The cases go through the sweep's executor
 (:func:`sumo_platoon.experiments.sweep.execute_cases`): here ``--workers`` at a
@@ -27,6 +29,7 @@ Student-t interval over the seeds of each measure) is written as cases end.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import os
 import secrets
@@ -42,6 +45,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..analysis.capacity import mean_interval
+from ..control.user_law import LawError, import_law
 from ..io.files import write_csv, write_json, write_text
 from ..io.summary import SummaryError, read_summary
 from ..io.transaction import FolderLock, RunFolderError, target_path
@@ -75,9 +79,6 @@ LAW_OUTPUTS = (TRIPS_FILE, LOG_FILE)
 PAPER_TABLES = ("controller", "profile")
 #: ``[automation]`` keys the study sets itself for each case.
 PAPER_OWNED = ("vtypes", "flows", "share", "seed", "vtype", "log")
-USER_LAW_REFUSED = ("a user's law cannot drive a share yet: the [automation] vehicles are driven by the "
-                    "paper's law only (its options: [paper], [paper.controller]); a user's law drives a "
-                    "[platoon] of a run (docs/plugin-guide.md)")
 
 
 def law_scenario(spec: dict) -> dict:
@@ -86,7 +87,9 @@ def law_scenario(spec: dict) -> dict:
     with the study's ``[paper]`` options, no trajectories and no detectors of ours (SUMO's own are the
     case's)."""
     paper = dict(spec["paper"])
-    tables = {name: paper.pop(name) for name in PAPER_TABLES if isinstance(paper.get(name), dict)}
+    tables = {name: dict(paper.pop(name)) for name in PAPER_TABLES if isinstance(paper.get(name), dict)}
+    if spec["controller"] != PAPER:   # a user's law "package.module:function" in place of the paper's
+        tables["controller"] = {"law": spec["controller"]} | tables.get("controller", {})
     automation = {"vtypes": [spec["vtype_id"]], "seed": int(spec["seed"]), "log": False} | paper
     return {"simulation": dict(spec["simulation"]), "network": {"sumocfg": CONFIG}, "route": {"edges": list(spec["closure"]["route"])},
             "automation": automation, "detectors": {"enabled": False}, **tables}
@@ -100,13 +103,15 @@ def toml_text(tables: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def check_paper_options(study: Study) -> list[str]:
-    """The study's ``[paper]`` table checked as the scenario of a law case checks it (one line per problem)."""
+def check_paper_options(study: Study, controller: str = PAPER) -> list[str]:
+    """The study's ``[paper]`` table checked as the scenario of a case of ``controller`` (the paper's law or a
+    user's) checks it (one line per problem)."""
     owned = [k for k in PAPER_OWNED if k in study.paper]
     if owned:
         return [f"{study.source}: [paper].{k}: set by the study for each case (the controller's vType, the "
                 "case's seed), not in [paper]" for k in owned]
     spec = {"paper": study.paper, "vtype_id": "paper", "seed": 1, "closure": {"route": ["a"]},
+            "controller": controller,
             "simulation": {"step_length": study.study.step_length, "end": study.end, "seed": 1}}
     raw = law_scenario(spec) | {"network": {"net": "network.net.xml"}}
     try:
@@ -115,6 +120,31 @@ def check_paper_options(study: Study) -> list[str]:
         return [line.replace("[automation]", "[paper]").replace("[controller]", "[paper.controller]")
                 .replace("[profile]", "[paper.profile]") for line in exc.problems]
     return []
+
+
+def law_folders(study: Study) -> tuple[str, ...]:
+    """Where a user's law is looked for after Python's path: the study file's folder."""
+    return (str(Path(study.source).resolve().parent),)
+
+
+def check_users_law(study: Study, j: int, name: str) -> list[str]:
+    """A user's law of ``[study].controllers`` imports and takes the arguments of the paper's law; the
+    ``[paper]`` options apply to it."""
+    try:
+        import_law(name, law_folders(study))
+    except LawError as exc:
+        return [f"{study.source}: [study].controllers[{j}]: {exc}"]
+    return check_paper_options(study, name)
+
+
+def law_digest(name: str, folders: tuple[str, ...]) -> str:
+    """A digest of the source file of a user's law (a case runs again when its law's file changes)."""
+    module = sys.modules.get(import_law(name, folders).function.__module__)
+    try:
+        source = inspect.getsourcefile(module) if module is not None else None
+        return hashlib.sha256(Path(source).read_bytes()).hexdigest()[:16] if source else ""
+    except (OSError, TypeError):
+        return ""
 
 
 def run_law(spec: dict, folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
@@ -127,8 +157,12 @@ def run_law(spec: dict, folder: Path, children: ChildProcesses | None) -> tuple[
     warn``); they are copied beside them for the measures.
     """
     write_text(folder / LAW_SCENARIO, toml_text(law_scenario(spec)))
+    env = None
+    if spec.get("law_folders"):   # a user's law next to the study file
+        path = [*spec["law_folders"], *filter(None, [os.environ.get("PYTHONPATH")])]
+        env = os.environ | {"PYTHONPATH": os.pathsep.join(path)}
     code, cpu = run_command([sys.executable, "-m", "sumo_platoon", "run", LAW_SCENARIO, "--out", LAW_RUN,
-                             "--no-progress"], folder, children)
+                             "--no-progress"], folder, children, env)
     for name in LAW_OUTPUTS:
         if (folder / LAW_RUN / name).is_file():
             shutil.copyfile(folder / LAW_RUN / name, folder / name)
@@ -149,15 +183,17 @@ def automation_runner():
     return run_law
 
 
-def run_command(cmd: list[str], folder: Path, children: ChildProcesses | None) -> tuple[int, float]:
-    """Run ``cmd`` in ``folder`` (output into ``sumo.out``); its exit status and CPU seconds (user + system).
+def run_command(cmd: list[str], folder: Path, children: ChildProcesses | None,
+                env: dict | None = None) -> tuple[int, float]:
+    """Run ``cmd`` in ``folder`` (output into ``sumo.out``; ``env``: its environment, None: this process's);
+    its exit status and CPU seconds (user + system).
 
     The process dies with the thread that started it (a Dask worker that dies
     mid-case takes its SUMO with it).
     """
     group = children if children is not None else ChildProcesses()
     with open(folder / "sumo.out", "wb") as out:
-        proc = group.start(cmd, die_with_parent=True, cwd=folder, stdout=out, stderr=subprocess.STDOUT)
+        proc = group.start(cmd, die_with_parent=True, cwd=folder, stdout=out, stderr=subprocess.STDOUT, env=env)
         try:
             _, status, usage = os.wait4(proc.pid, 0)
             proc.returncode = os.waitstatus_to_exitcode(status)
@@ -212,9 +248,9 @@ def _base_network(study: Study, tmp: Path) -> tuple[Path, dict]:
 def plan_study(study: Study) -> Plan:
     """The study's road and closure (netconvert runs in a temporary folder); problems as :class:`ScenarioError`."""
     src = str(study.source)
-    problems = [f"{src}: [study].controllers[{j}]: {name!r}: {USER_LAW_REFUSED}"
-                for j, name in enumerate(study.study.controllers)
-                if controller_kind(name) == "automation" and name != PAPER]
+    problems = [line for j, name in enumerate(study.study.controllers)
+                if controller_kind(name) == "automation" and name != PAPER
+                for line in check_users_law(study, j, name)]
     if PAPER in study.study.controllers:
         problems += check_paper_options(study)
     if problems:
@@ -275,8 +311,13 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
                     "paper": st.paper if kind == "automation" else {},   # the law's options: its cases only
                     "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller),
                     "simulation": {"step_length": st.study.step_length, "end": st.end, "seed": seed}}
+            if kind == "automation" and controller != PAPER:   # a user's law: where it is, and its file's digest
+                spec["law_folders"] = list(law_folders(st))
+                spec["law_digest"] = law_digest(controller, law_folders(st))
             # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
             ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "paper")}
+            if "law_digest" in spec:
+                ident["law_digest"] = spec["law_digest"]
             spec["identity"] = hashlib.sha256((json.dumps(ident, sort_keys=True) + net_digest).encode()).hexdigest()[:16]
             specs.append(spec)
     return specs
@@ -402,7 +443,9 @@ def finished_record(spec: dict) -> dict | None:
         rec = json.loads((Path(spec["out_dir"]) / RECORD).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return rec if finished(rec) and rec.get("identity") == spec["identity"] else None
+    if not (finished(rec) and rec.get("identity") == spec["identity"]):
+        return None
+    return rec | {"run_dir": spec["out_dir"]}   # where it is now: a study folder may have been moved
 
 
 # --- the tables ----------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ import itertools
 import json
 import os
 import shutil
+import sys
 import threading
 import time as wallclock
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -303,7 +304,8 @@ def not_run_record(case: Case, why: str) -> dict:
 
 # --- the executor: a sweep's cases and a capacity study's ----------------------------------------
 class CaseProgress:
-    """Cases done, running, left and failed, on a one-line bar (only on a terminal).
+    """Cases done, running, left and failed: a one-line bar on a terminal; elsewhere (a log file, a batch job) a
+    line for each case that ends.
 
     :meth:`started` and :meth:`update` may be called from several threads.
     """
@@ -311,6 +313,8 @@ class CaseProgress:
     def __init__(self, total: int, enabled: bool = True, stream=None, label: str = "sweep"):
         self.total, self.done, self.failed, self.running = total, 0, 0, 0
         self.bar = Progress(label, enabled, stream)
+        self.label, self.stream = label, stream
+        self.lines = enabled and not self.bar.enabled   # not a terminal: one line per case
         self.t0 = wallclock.perf_counter()
         self._lock = threading.Lock()
 
@@ -335,6 +339,10 @@ class CaseProgress:
             if record.get("status") != "interrupted":
                 self.done += 1
                 self.failed += not finished(record)
+                if self.lines and was_running:
+                    stream = self.stream or sys.stderr
+                    stream.write(f"{self.label}: {record.get('case', '?')} {record.get('status')}; {self.text()}\n")
+                    stream.flush()
             self._show()
 
     def text(self) -> str:

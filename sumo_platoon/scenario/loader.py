@@ -176,7 +176,7 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
 def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, source: str,
                       problems: list[str]) -> None:
     """Which vehicles (``vtypes``, ``flows``, ``share``); no vType both automated and a platoon's; the paper's law
-    on exact measurements."""
+    (or a user's law, ``[controller] law``) on exact measurements."""
     where = f"{source}: [automation]"
     if not given & {"vtypes", "share", "flows"}:
         problems.append(f"{where}: say which vehicles the law drives: vtypes = [\"...\"], flows = [\"...\"] "
@@ -189,9 +189,6 @@ def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, s
     if out["controller"].get("model", "paper") != "paper":
         problems.append(f"{where}: the law drives the automated vehicles: [controller] model must be \"paper\", "
                         f"got {out['controller']['model']!r}")
-    if out["controller"].get("law") and not platoons:
-        problems.append(f"{where}: the automated vehicles drive by the paper's law: [controller] law "
-                        f"({out['controller']['law']!r}) drives [platoon]s only, and this scenario has none")
     if out["sensor"].get("delay") or out["sensor"].get("gap_noise") or out["sensor"].get("speed_noise") \
             or out["v2v"].get("enabled"):
         problems.append(f"{where}: the automated vehicles measure exactly: [sensor] noise and delay and [v2v] "

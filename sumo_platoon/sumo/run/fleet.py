@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from ...control.law import DECAY_LAWS, LINEAR, SATURATED
+from ...control.user_law import LawGuard, import_law
 from ...scenario import Scenario
 from ..prepare.models import SUMO_MODELS
 from ..prepare.inputs import Prepared, PreparedPlatoon
@@ -57,5 +58,7 @@ def make_traffic(kernel, sc: Scenario, p: Prepared) -> Traffic:
     vtypes = demand.types_of(a.vtypes) if demand is not None else frozenset(a.vtypes)
     selection = Selection(vtypes, a.share, None if a.flows is None else frozenset(a.flows), a.seed, a.vtype)
     profiles = RouteProfiles(p.network, sc.profile.ramp_length, a.time_headway)
+    c = sc.controller
+    law = LawGuard(import_law(c.law, sc.law_folders), a.max_accel, a.cut_in_decel) if c.law else None
     return Traffic(kernel, profiles, automation_policy(sc), selection, sc.simulation.step_length, [],
-                   exclude={i for pp in p.platoons for i in pp.ids})
+                   exclude={i for pp in p.platoons for i in pp.ids}, law=law)

@@ -66,6 +66,8 @@ def build_summary(run, status: str, cause: str) -> Summary:
                                     "note": "per-vehicle figures, the theorem's observed figures and the detector "
                                             "checks cover the run up to the first collision of a platoon vehicle"}
     _add_outcomes(summary, p, [pl.outcome() for pl in run.fleet.platoons])
+    if traffic is not None and traffic.law is not None and traffic.law.clipped:
+        summary.law_clipped_steps = (summary.law_clipped_steps or 0) + traffic.law.clipped
     g = run.guarantees[0]
     summary.theorem = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:

@@ -231,13 +231,17 @@ class Traffic:
         The run's vehicle names, by number - 1: each vehicle taken over is appended.
     exclude : set of str
         Vehicles never taken over (the scenario's own platoons).
+    law : LawGuard or None
+        A user's law in place of the switched feedback (``[controller] law``), inside its guard; None: the
+        paper's law with the policy's decay laws.
     """
 
     def __init__(self, kernel, profiles: RouteProfiles, policy: AutomationPolicy, selection: Selection,
-                 step_length: float, names: list, exclude=()):
+                 step_length: float, names: list, exclude=(), law=None):
         self.kernel = kernel
         self.profiles = profiles
         self.policy = policy
+        self.law = law
         self.selection = selection
         self.step_length = float(step_length)
         self.names = names
@@ -314,6 +318,8 @@ class Traffic:
         self.route_ids.append(k.route_ids([vid])[0])
         self.slot[vid] = r
         k.take_control([vid], self.policy.speed_mode, self.policy.lc_mode)
+        if self.law is not None:   # SUMO does not bound a commanded speed by the vType's maxSpeed: the guard does
+            self.law.limit_speed(float(k.max_speeds([vid])[0]), self.step_length)
         self.taken += 1
         self.ever.add(vid)
         self.events.rows.append((time, int(rows["platoon"][r]), vid, "enter", "taken over"))
@@ -398,6 +404,9 @@ class Traffic:
         fb = generalized_feedback(x, y, v_d, dv_d, T, np.where(follow, x_ahead, np.nan),
                                   np.where(follow, y_ahead, np.nan), p.speed_law, p.speed_gain, p.speed_scale,
                                   p.spacing_law, p.spacing_gain, p.spacing_scale)
+        if self.law is not None:
+            fb = self._users_law(fb, x, y, v_d, dv_d, T, np.where(follow, x_ahead, np.nan),
+                                 np.where(follow, y_ahead, np.nan))
         dt = self.step_length
         accel = np.clip(fb.accel, -p.max_decel, p.max_accel)
         command = np.maximum(y + accel * dt, 0.0)
@@ -421,6 +430,20 @@ class Traffic:
                                     platoon=rows["platoon"][:n].copy())
         self._record_sizes(time, link, head)
         return self.last_state
+
+    def _users_law(self, fb: Feedback, x, y, v_d, dv_d, T, x_ahead, y_ahead) -> Feedback:
+        """A user's law in place of the switched feedback: called once for the members (time headway T) and once
+        for the heads (``head_headway``), as the law takes one time headway; the errors stay the paper's."""
+        accel, mode = np.empty_like(x), np.empty(x.size, dtype=np.int8)
+        p = self.policy
+        for headway in dict.fromkeys((p.time_headway, p.head_headway)):
+            group = np.flatnonzero(T == headway)
+            if group.size:
+                ones = np.ones(group.size)
+                accel[group], mode[group] = self.law(x[group], y[group], v_d[group], dv_d[group], headway,
+                                                     x_ahead[group], y_ahead[group], p.speed_gain * ones,
+                                                     p.spacing_gain * ones)
+        return Feedback(accel, mode, fb.speed_error, fb.spacing_error)
 
     def _read(self, time: float):
         """x [m], speed [m/s], lane codes, SUMO's leader of each vehicle and the bumper gap to it [m]; None once

@@ -110,6 +110,41 @@ def test_an_interrupted_study_goes_on_with_its_finished_cases_kept(local_study, 
     pd.testing.assert_frame_equal(_cases(out).drop(columns=MACHINE), _cases(done).drop(columns=MACHINE))
 
 
+def test_a_case_whose_sumo_is_signalled_is_interrupted_not_completed(tmp_path):
+    """SUMO ends its outputs and exits with status 0 on SIGTERM, as if its simulation had ended: the case is
+    interrupted (nothing kept, run again by the next run of the study), never a completed case of half a run."""
+    import threading
+
+    from sumo_platoon.experiments.capacity import case_specs, plan_study, run_capacity_case
+    from sumo_platoon.scenario.study import load_study
+
+    plan = plan_study(load_study(write_study(tmp_path / "road", controllers='["human"]', shares="[0.0]")))
+    spec = case_specs(plan, tmp_path / "study", seeds=[1])[0]
+    (tmp_path / "study" / "inputs").mkdir(parents=True)
+    (tmp_path / "study" / "inputs" / "network.net.xml").write_bytes(plan.net_xml)
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(run_capacity_case(spec)))
+    worker.start()
+    deadline = time.monotonic() + 60
+    while not [p for p in descendants(os.getpid()) if command_name(p) == "sumo"] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)                      # SUMO is stepping
+    for pid in descendants(os.getpid()):
+        if command_name(pid) == "sumo":
+            os.kill(pid, signal.SIGTERM)
+    worker.join(60)
+    assert result["status"] == "interrupted" and "SUMO received an interrupt signal" in result["error"]
+    assert not (tmp_path / "study" / "cases" / spec["case"]).exists()
+    assert not list((tmp_path / "study" / "cases").glob(".*.try-*"))
+    # a folder where such a case was kept as completed (sumo_platoon 0.3.0) is not taken for a finished case
+    from sumo_platoon.experiments.capacity import finished_record
+    done = run_capacity_case(spec)
+    assert done["status"] == "completed" and finished_record(spec)["identity"] == spec["identity"]
+    with open(Path(spec["out_dir"]) / "sumo.out", "a") as f:
+        f.write("Interrupt signal received, trying to exit gracefully.\n")
+    assert finished_record(spec) is None
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

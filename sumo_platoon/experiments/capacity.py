@@ -68,6 +68,8 @@ RECORD, MEASURES_FILE, STUDY_JSON = "record.json", "measures.json", "study.json"
 #: What a case's record copies from its spec (``point``: a calibration's grid point).
 RECORD_KEYS = ("index", "case", "controller", "share", "seed", "kind", "identity", "point")
 POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
+#: What SUMO prints when a signal ends its simulation early (it then exits with status 0).
+SUMO_INTERRUPTED = "Interrupt signal received"
 
 
 # --- the paper's law: a run of ours on the case's own config ---------------------------------------
@@ -368,6 +370,28 @@ def _failure(folder: Path, code: int, kind: str = "sumo") -> tuple[str, str]:
     return "failed", f"{who} exited with status {code}: {tool_errors(text)}"
 
 
+def _interrupted(folder: Path, kind: str, children: ChildProcesses | None) -> str:
+    """Why a case was stopped by a signal before its end, else "".
+
+    SUMO ends its outputs and exits with status 0 on SIGINT and SIGTERM, as if
+    its simulation had ended: its own output says it was interrupted.  A law
+    case's run says so in its summary.
+    """
+    if children is not None and children.stopping:
+        return "not finished: the study was stopping"
+    if kind == "sumo":
+        try:
+            text = (folder / "sumo.out").read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        return "not finished: SUMO received an interrupt signal" if SUMO_INTERRUPTED in text else ""
+    try:
+        status = read_summary(folder / LAW_RUN / "summary.json").get("status")
+    except SummaryError:
+        return ""
+    return "not finished: sumo-platoon run was interrupted" if status == "interrupted" else ""
+
+
 def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dict:
     """Run one case in a fresh folder, measure it, move it into place; its record (never raises).
 
@@ -383,7 +407,10 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
         _write_inputs(spec, folder)
         runner = run_sumo if spec["kind"] == "sumo" else automation_runner()
         code, record["cpu_s"] = runner(spec, folder, children)
-        if code == 0:
+        stopped = _interrupted(folder, spec["kind"], children)
+        if stopped:
+            record |= {"status": "interrupted", "error": stopped}
+        elif code == 0:
             record |= {"status": "completed", "error": ""}
             _measure(spec, folder, record)
         else:
@@ -445,6 +472,8 @@ def finished_record(spec: dict) -> dict | None:
         return None
     if not (finished(rec) and rec.get("identity") == spec["identity"]):
         return None
+    if rec.get("status") == "completed" and _interrupted(Path(spec["out_dir"]), spec["kind"], None):
+        return None   # a case of 0.3.0 whose SUMO a signal ended early, taken for a completed one then
     return rec | {"run_dir": spec["out_dir"]}   # where it is now: a study folder may have been moved
 
 

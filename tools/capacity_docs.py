@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """The tables and figures of docs/capacity.md, from capacity study folders (and, with --run, the studies).
 
-    python tools/capacity_docs.py                  # from runs/capacity_2to1(_law), runs/capacity_3to2, runs/calibrate_2to1
+    python tools/capacity_docs.py                  # from runs/capacity_*, runs/calibrate_{2to1,3to2}
     python tools/capacity_docs.py --run            # run the calibration and the studies first (hours on 2 cores)
     python tools/capacity_docs.py --run --scheduler tcp://HOST:8786   # the studies on a Dask cluster
 
-Writes docs/generated/capacity-{2to1,2to1_law,3to2}.md (the queue discharge and breakdown flow with their intervals,
-then the other measures), capacity-{2to1,2to1_law,3to2}-cost.md (cases, workers, wall and CPU time, efficiency),
-capacity-calibration.md, capacity-keys.md (the study file's keys, from the schema) and
-docs/img/capacity-{2to1,2to1_law,3to2}.png (the main figure).
+Writes docs/generated/capacity-TAG.md for each study TAG of STUDIES (the queue discharge and breakdown flow with
+their intervals, then the other measures), capacity-TAG-cost.md (cases, workers, wall and CPU time, efficiency),
+capacity-calibration.md and capacity-calibration-3to2.md, capacity-keys.md (the study file's keys, from the
+schema) and docs/img/capacity-TAG.png (the main figure).
 """
 from __future__ import annotations
 
@@ -31,8 +31,10 @@ from sumo_platoon.scenario.study import (BaseTable, CalibrateTable, DemandTable,
 GENERATED, IMG = ROOT / "docs" / "generated", ROOT / "docs" / "img"
 RUNS = ROOT / "runs"
 STUDIES = {"2to1": "scenarios/capacity/drop_2to1.toml", "2to1_law": "scenarios/capacity/drop_2to1_law.toml",
+           "2to1_spacing_first": "scenarios/capacity/drop_2to1_spacing_first.toml",
            "3to2": "scenarios/capacity/drop_3to2.toml"}
-CALIBRATION = ("2to1", "scenarios/capacity/drop_2to1.toml")
+#: the roads whose human drivers are calibrated (runs/calibrate_TAG), before the studies run
+CALIBRATIONS = {"2to1": "scenarios/capacity/drop_2to1.toml", "3to2": "scenarios/capacity/drop_3to2.toml"}
 OTHER = [("travel_time_s", "travel time [s]", ".0f"), ("delay_s", "delay [s]", ".0f"),
          ("max_queue_m", "largest queue [m]", ".0f"), ("min_ttc_s", "smallest TTC [s]", ".2f"),
          ("conflicts", "conflicts below 1.5 s", ".0f"), ("collisions", "collisions", ".1f"),
@@ -145,8 +147,8 @@ def _sh(*args) -> None:
 
 def run_studies(scheduler: str | None, workers: int) -> None:
     where = ["--scheduler", scheduler] if scheduler else ["--workers", str(workers)]
-    _sh("calibrate", CALIBRATION[1], "--out", RUNS / f"calibrate_{CALIBRATION[0]}", "--workers", workers,
-        "--no-progress")
+    for tag, study in CALIBRATIONS.items():
+        _sh("calibrate", study, "--out", RUNS / f"calibrate_{tag}", *where, "--no-progress")
     for tag, study in STUDIES.items():
         _sh("capacity", study, "--out", RUNS / f"capacity_{tag}", *where, "--no-progress")
 
@@ -180,9 +182,11 @@ def write_docs() -> list[Path]:
         if (folder / "capacity.png").is_file():
             shutil.copyfile(folder / "capacity.png", IMG / f"capacity-{tag}.png")
             written.append(IMG / f"capacity-{tag}.png")
-    calibration = RUNS / f"calibrate_{CALIBRATION[0]}" / "calibration.csv"
-    if calibration.is_file():
-        put("capacity-calibration.md", calibration_table(pd.read_csv(calibration)))
+    for tag in CALIBRATIONS:
+        calibration = RUNS / f"calibrate_{tag}" / "calibration.csv"
+        if calibration.is_file():
+            put(f"capacity-calibration{'' if tag == '2to1' else '-' + tag}.md",
+                calibration_table(pd.read_csv(calibration)))
     return written
 
 

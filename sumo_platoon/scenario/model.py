@@ -38,7 +38,7 @@ class Scenario:
     detectors: DetectorsTable
     sumo: SumoTable = SumoTable()
     source: str = "<scenario>"
-    automation: AutomationTable | None = None   # None: the law drives the scenario's platoons only
+    automation: AutomationTable | None = None   # None: the law drives the scenario's platoons only, no traffic
 
     @property
     def platoon(self) -> PlatoonTable:

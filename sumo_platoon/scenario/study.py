@@ -12,7 +12,7 @@ problem is one line naming the file and the key.  A study names
   (:mod:`sumo_platoon.analysis.capacity`);
 - ``[human]``, ``[cacc]``, ``[acc]``, ...: SUMO vType attributes of the human
   drivers and of each SUMO model (on top of SUMO's defaults);
-- ``[paper]``: the paper's law's options (the ``[automation]`` table of a run);
+- ``[paper]``: the options of the paper's law and of a user's law (the ``[automation]`` table of a run);
 - ``[calibrate]`` with ``[calibrate.grid]``: what ``sumo-platoon calibrate``
   searches.
 

@@ -62,6 +62,13 @@ def members_in_zone(case: Path, run: Path):
     return rows.dropna(subset=["headway", "e1", "e2"]), measures
 
 
+def platoon_flow(automation: dict) -> float:
+    """[veh/h] platoons of ``max_size`` one behind the other, the members T apart and each head
+    ``head_headway`` behind the platoon ahead."""
+    n, T, head = automation["max_size"], automation["time_headway"], automation["head_headway"]
+    return 3600.0 * n / ((n - 1) * T + head)
+
+
 def column(case: Path) -> dict:
     """One case's figures, by the row labels of :func:`table`."""
     run = logged_run(case)
@@ -82,6 +89,8 @@ def column(case: Path) -> dict:
         "e2 = x_ahead - x - T v [m]: 10 %, median, 90 %": q(rows["e2"]),
         "the headway the switching line predicts, T + e1/v [s]: 10 %, median, 90 %": q(predicted),
         "the flow of the median member headway, 3,600 s/h over it [veh/h/lane]": f"{3600.0 / np.median(h):,.0f}",
+        "the flow of full platoons keeping T, 3,600 n / ((n - 1) T + head_headway) [veh/h/lane]":
+            f"{platoon_flow(summary['automation']):,.0f}",
         "the run's smallest bumper gap [m]": f"{summary['min_gap']:.2f}",
         "the run's collisions": f"{summary['collisions']}",
     }

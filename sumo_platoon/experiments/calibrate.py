@@ -106,7 +106,7 @@ def run_calibration(study_file: str | Path, out_dir: str | Path, workers: int | 
                               CALIBRATION_CSV: calibration_frame(records, points, plan.study)}
     client = dask_client(scheduler) if scheduler else None
     try:
-        tables: StudyTables = run_specs(plan, specs, out_dir, workers, client, progress, frames)
+        tables: StudyTables = run_specs(plan, specs, out_dir, workers, client, progress, frames, label="calibrate")
     finally:
         if client is not None:
             client.close()

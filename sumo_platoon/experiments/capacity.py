@@ -604,9 +604,9 @@ def _cluster_threads(client) -> int:
 
 
 def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None, client,
-              progress: bool, frames=None) -> StudyTables:
+              progress: bool, frames=None, label: str = "capacity") -> StudyTables:
     """Run every spec not finished already into a locked study folder; the tables written as cases end
-    (``frames``: :class:`StudyTables`' table function)."""
+    (``frames``: :class:`StudyTables`' table function; ``label``: the progress's)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lock = FolderLock(out_dir)
     lock.acquire()
@@ -614,7 +614,7 @@ def run_specs(plan: Plan, specs: list[dict], out_dir: Path, workers: int | None,
         (out_dir / INPUTS).mkdir(exist_ok=True)
         (out_dir / INPUTS / NET).write_bytes(plan.net_xml)
         shutil.copyfile(plan.study.source, out_dir / INPUTS / plan.study.source.name)
-        bar = CaseProgress(len(specs), progress, label="capacity")
+        bar = CaseProgress(len(specs), progress, label=label)
         tables = StudyTables(out_dir, plan.study, specs, bar, frames)
         tables.read_earlier()
         local = workers or os.cpu_count() or 1

@@ -55,19 +55,32 @@ def hcm_anchor(closure: dict | None) -> float | None:
     return ANCHORS["hcm"].get((int(closure.get("lanes_before", 0)), int(closure.get("lanes_in", 0))))
 
 
-#: Each controller's colour, the same on every study's figures (others: the palette in the study's order).
+#: Each controller's colour, the same on every study's figures.
 CONTROLLER_COLOURS = {"human": PALETTE["blue"], "cacc": PALETTE["orange"], "acc": PALETTE["green"],
                       "paper": PALETTE["vermillion"]}
+#: The colours of the other controllers (a user's law, SUMO's IDM, ...), in the study's order: none of the
+#: controllers' above, nor the anchors' (pink is the paper's 1/T, black the HCM and Liu et al.).
+OTHER_COLOURS = [PALETTE[c] for c in ("sky", "yellow", "grey")] + \
+    [c for c in MODEL_COLOURS if c not in CONTROLLER_COLOURS.values()
+     and c not in (PALETTE["pink"], PALETTE["black"], PALETTE["sky"], PALETTE["yellow"])]
 
 
-def _colour(name: str, j: int) -> str:
-    return CONTROLLER_COLOURS.get(name, MODEL_COLOURS[j % len(MODEL_COLOURS)])
+def _colour(name: str, others: list) -> str:
+    """A controller's colour; ``others``: the study's controllers without a colour of their own, in order."""
+    if name in CONTROLLER_COLOURS:
+        return CONTROLLER_COLOURS[name]
+    return OTHER_COLOURS[others.index(name) % len(OTHER_COLOURS)]
+
+
+def _others(points: pd.DataFrame) -> list:
+    return [n for n in dict.fromkeys(points["controller"]) if n not in CONTROLLER_COLOURS]
 
 
 def _curves(ax, points: pd.DataFrame, measure: str) -> None:
-    for j, (name, rows) in enumerate(points.groupby("controller", sort=False)):
+    others = _others(points)
+    for name, rows in points.groupby("controller", sort=False):
         rows = rows.sort_values("share")
-        colour = _colour(name, j)
+        colour = _colour(name, others)
         if len(rows) == 1:   # the human drivers: share 0 only, a level across the shares
             r = rows.iloc[0]
             ax.axhline(r[measure], color=colour, lw=1.6, ls="--", label=f"{name} (share 0)")
@@ -84,13 +97,13 @@ def _unqueued(ax, points: pd.DataFrame) -> None:
     capacity is at least that (no discharge to measure)."""
     if "peak_flow_vphpl" not in points or "queued_seeds" not in points:
         return
-    labelled = False
-    for j, (name, rows) in enumerate(points.groupby("controller", sort=False)):
+    labelled, others = False, _others(points)
+    for name, rows in points.groupby("controller", sort=False):
         free = rows[(rows["queued_seeds"] == 0) & rows["peak_flow_vphpl"].notna()]
         if free.empty:
             continue
         ax.plot(free["share"], free["peak_flow_vphpl"], "^", mfc="none", mew=1.5,
-                color=_colour(name, j), ms=8,
+                color=_colour(name, others), ms=8,
                 label=None if labelled else "no queue formed: peak flow (capacity at least this)")
         labelled = True
 

@@ -7,7 +7,7 @@
 
 Writes docs/generated/capacity-TAG.md for each study TAG of STUDIES (the queue discharge and breakdown flow with
 their intervals, then the other measures), capacity-TAG-cost.md (cases, workers, wall and CPU time, efficiency),
-capacity-calibration.md and capacity-calibration-3to2.md, capacity-keys.md (the study file's keys, from the
+capacity-calibration-{2to1,3to2}.md, capacity-keys.md (the study file's keys, from the
 schema) and docs/img/capacity-TAG.png (the main figure).
 """
 from __future__ import annotations
@@ -185,7 +185,7 @@ def write_docs() -> list[Path]:
     for tag in CALIBRATIONS:
         calibration = RUNS / f"calibrate_{tag}" / "calibration.csv"
         if calibration.is_file():
-            put(f"capacity-calibration{'' if tag == '2to1' else '-' + tag}.md",
+            put(f"capacity-calibration-{tag}.md",
                 calibration_table(pd.read_csv(calibration)))
     return written
 

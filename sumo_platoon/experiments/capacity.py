@@ -298,9 +298,13 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
     detectors = detectors_xml(plan.closure, m, st.end)
     net_digest = hashlib.sha256(_without_header(plan.net_xml)).hexdigest()
     specs = []
+    laws: dict[str, dict] = {}   # a user's law: where it is, and its file's digest (read once)
     for controller, share in points or study_points(st):
+        kind = "sumo" if controller_kind(controller) in ("human", "sumo") else "automation"
+        if kind == "automation" and controller != PAPER and controller not in laws:
+            laws[controller] = {"law_folders": list(law_folders(st)),
+                                "law_digest": law_digest(controller, law_folders(st))}
         for seed in seeds or st.seeds:
-            kind = "sumo" if controller_kind(controller) in ("human", "sumo") else "automation"
             mix = Mix(human, controller, controller_vtype(controller, st.vtypes.get(controller, {})), share)
             files = {DEMAND: demand_xml(plan.closure.route, st.demand, mix), DETECTORS: detectors,
                      CONFIG: sumocfg_xml(seed, st.study.step_length, st.end, m, list(plan.additional)),
@@ -312,10 +316,8 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
                     "closure": plan.closure.as_dict(), "measures": asdict(m),
                     "paper": st.paper if kind == "automation" else {},   # the law's options: its cases only
                     "vtype": human if controller == HUMAN else mix.vtype, "vtype_id": vtype_id(controller),
-                    "simulation": {"step_length": st.study.step_length, "end": st.end, "seed": seed}}
-            if kind == "automation" and controller != PAPER:   # a user's law: where it is, and its file's digest
-                spec["law_folders"] = list(law_folders(st))
-                spec["law_digest"] = law_digest(controller, law_folders(st))
+                    "simulation": {"step_length": st.study.step_length, "end": st.end, "seed": seed},
+                    **laws.get(controller, {})}
             # what SUMO is given; the measures' thresholds are not in it: a case is measured again, not run again
             ident = {k: spec[k] for k in ("controller", "share", "seed", "kind", "files", "paper")}
             if "law_digest" in spec:

@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..io import run_folder as rf
 from ..io.files import write_bytes, write_text
-from .figures import MODEL_COLOURS, PALETTE, _figure
+from .figures import PALETTE, _figure
 from .page import CSS, _e, _figure_html, _num
 from .plot import png_bytes
 
@@ -60,9 +60,7 @@ CONTROLLER_COLOURS = {"human": PALETTE["blue"], "cacc": PALETTE["orange"], "acc"
                       "paper": PALETTE["vermillion"]}
 #: The colours of the other controllers (a user's law, SUMO's IDM, ...), in the study's order: none of the
 #: controllers' above, nor the anchors' (pink is the paper's 1/T, black the HCM and Liu et al.).
-OTHER_COLOURS = [PALETTE[c] for c in ("sky", "yellow", "grey")] + \
-    [c for c in MODEL_COLOURS if c not in CONTROLLER_COLOURS.values()
-     and c not in (PALETTE["pink"], PALETTE["black"], PALETTE["sky"], PALETTE["yellow"])]
+OTHER_COLOURS = [PALETTE[c] for c in ("sky", "yellow", "grey")]
 
 
 def _colour(name: str, others: list) -> str:

@@ -47,11 +47,15 @@ def _usage_error(msg: str) -> int:
 
 
 def print_error(msg, prefix: str = "error: ") -> None:
-    """One error line on stderr, with paths inside the working folder shown relative to it (as typed)."""
+    """One error line on stderr, with paths inside the working folder shown relative to it (as typed).
+
+    A character that is not printable (a control character in a value the user gave, say) is shown as its
+    Python escape, so that the message stays one line."""
     here = os.getcwd()
     text = str(msg)
     if here != os.sep:
         text = text.replace(here + os.sep, "")
+    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
     print(prefix + text, file=sys.stderr)
 
 

@@ -42,18 +42,20 @@ def running_phase(out: Path, detail: bool = False) -> str | None:
     return f"{summary['phase']}: {summary.get('detail', '')}" if detail else summary.get("phase")
 
 
-def pause_env(target: str, mark: Path, at: int = 1, env: dict | None = None) -> dict:
+def pause_env(target: str, mark: Path, at: int = 1, env: dict | None = None, only: str = "") -> dict:
     """The environment of a command held at the ``at``-th call of ``target`` (``module:qualname``) in each of its
-    processes (tests/pause/sitecustomize.py): it writes its pid to ``mark`` and goes on when a signal reaches it."""
+    processes (tests/pause/sitecustomize.py): it writes its pid to ``mark`` and goes on when a signal reaches it.
+    With ``only``, just the processes whose command line holds that text are held."""
     paths = [str(ROOT), str(ROOT / "tests" / "pause"), (env or os.environ).get("PYTHONPATH", "")]
     return dict(env or os.environ, PYTHONPATH=os.pathsep.join(p for p in paths if p), SUMO_PLATOON_PAUSE=target,
-                SUMO_PLATOON_PAUSE_MARK=str(mark), SUMO_PLATOON_PAUSE_AT=str(at))
+                SUMO_PLATOON_PAUSE_MARK=str(mark), SUMO_PLATOON_PAUSE_AT=str(at), SUMO_PLATOON_PAUSE_ARGV=only)
 
 
-def start_paused(args: list[str], target: str, mark: Path, at: int = 1, env: dict | None = None) -> subprocess.Popen:
+def start_paused(args: list[str], target: str, mark: Path, at: int = 1, env: dict | None = None,
+                 only: str = "") -> subprocess.Popen:
     """``python -m sumo_platoon ARGS``, held at the ``at``-th call of ``target`` (see :func:`pause_env`)."""
     return subprocess.Popen([sys.executable, "-m", "sumo_platoon", *args], cwd=ROOT,
-                            env=pause_env(target, mark, at, dict(os.environ, **(env or {}))),
+                            env=pause_env(target, mark, at, dict(os.environ, **(env or {})), only),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

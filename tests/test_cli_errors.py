@@ -10,6 +10,7 @@ import pytest
 from sumo_platoon.cli import main
 
 import bad_inputs
+from conftest import SHORT
 
 
 @pytest.mark.parametrize("kind, change, expected", bad_inputs.CASES, ids=[c[0] for c in bad_inputs.CASES])
@@ -42,3 +43,13 @@ def test_exit_status_from_the_shell(write_scenario, tmp_path):
     assert proc.stderr.count("\n") == 1 and "time_headway" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+@pytest.mark.parametrize("value", ["0\x1e0", "a\nb", "tab\there"])
+def test_a_control_character_in_a_value_stays_in_one_error_line(tmp_path, capsys, value):
+    # found by test_fuzz: '\x1e' is a line break for str.splitlines, so the error was two lines
+    code = main(["run", str(SHORT),
+                 "--out", str(tmp_path / "out"), "--no-progress", "--set", f"network.edges={value}"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1 and err.startswith("error: "), repr(err)
+    assert value.encode("unicode_escape").decode("ascii") in err

@@ -26,7 +26,10 @@ def examples(ci: int) -> int:
     return int(os.environ.get("SUMO_PLATOON_FUZZ_EXAMPLES", ci))
 
 
-FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+#: The suite's examples are the same on every run (derandomize): a new example found by chance must not block
+#: a landing that did not touch what it finds.  A deep search (SUMO_PLATOON_FUZZ_EXAMPLES) draws new ones.
+FUZZ = dict(deadline=None, derandomize="SUMO_PLATOON_FUZZ_EXAMPLES" not in os.environ,
+            suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 WEIRD = st.one_of(
     st.integers(-10**12, 10**12),

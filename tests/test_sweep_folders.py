@@ -10,9 +10,10 @@ import pandas as pd
 import pytest
 
 from sumo_platoon.cli import main
+from sumo_platoon.experiments.sweep import load_sweep
 
 from conftest import DATA, dump_toml, scenario_dict
-from processes import alive, descendants, one_run, start, wait_until
+from processes import alive, descendants, one_run, start, start_paused, wait_until
 
 
 def base_scenario(folder: Path, **platoon) -> Path:
@@ -84,8 +85,11 @@ def test_grid_values_of_several_types_still_give_one_table(tmp_path):
 def test_sigterm_ends_the_running_case_and_keeps_the_table(tmp_path):
     base_scenario(tmp_path)
     sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [0.9, 1.0, 1.1, 1.2]\n", end=60.0)
-    out = tmp_path / "out"
-    proc = start(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "1"])
+    out, mark = tmp_path / "out", tmp_path / "held"
+    # the second case is held in its loop (its process's command line names it); the first runs through
+    second = load_sweep(sweep, out)[1].name
+    proc = start_paused(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "1"],
+                        "sumo_platoon.sumo.run.loop:Loop.advance", mark, at=100, only=second)
 
     def one_case_done():
         try:
@@ -93,8 +97,8 @@ def test_sigterm_ends_the_running_case_and_keeps_the_table(tmp_path):
         except (OSError, ValueError):
             return False
 
-    wait_until(one_case_done, proc, timeout=120, what="the first case in the table")
-    wait_until(lambda: bool(descendants(proc.pid)), proc, what="the second case's process")
+    wait_until(mark.exists, proc, timeout=120, what="the second case held in its loop")
+    wait_until(one_case_done, proc, what="the first case in the table")
     kids = descendants(proc.pid)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
@@ -102,8 +106,7 @@ def test_sigterm_ends_the_running_case_and_keeps_the_table(tmp_path):
     assert not any(alive(k) for k in kids)
     table = pd.read_csv(out / "sweep.csv").sort_values("index")
     assert len(table) == 4
-    assert table["status"].iloc[0] == "completed"
-    assert set(table["status"].iloc[1:]) <= {"completed", "interrupted"} and "interrupted" in set(table["status"])
+    assert list(table["status"]) == ["completed"] + ["interrupted"] * 3
     info = json.loads((out / "sweep.json").read_text())
     assert info["interrupted"] == "terminated (SIGTERM)"
     for _, row in table[table["status"] == "interrupted"].iterrows():

@@ -9,7 +9,8 @@ A suite that passes only on a machine of one speed fails on the next one.  This 
 same suite, idle and under load.  Each run is the README's test command (``python -m pytest -q``, with the
 options ``pyproject.toml`` gives) from the repository's root.  With ``--busy N`` it starts N processes
 that spin (``while True: pass``) before the run and ends them after it.  It prints one row per run (wall
-time, passed, failed, skipped) and the id of every failed test, and exits with 1 when any run failed.
+time, passed, failed, skipped) and the id and message of every failed test, and exits with 1 when any run
+failed.  ``--keep DIR`` keeps each run's JUnit file there (``runK.xml``), with the whole failure text.
 """
 from __future__ import annotations
 
@@ -45,9 +46,11 @@ def outcome(junit: Path) -> dict:
     failed = []
     for case in ET.parse(junit).getroot().iter("testcase"):
         name = f"{case.get('classname')}::{case.get('name')}"
-        if case.find("failure") is not None or case.find("error") is not None:
+        bad = case.find("failure") if case.find("failure") is not None else case.find("error")
+        if bad is not None:
             counts["failed"] += 1
-            failed.append(name)
+            message = " ".join((bad.get("message") or "").split())
+            failed.append(f"{name}: {message[:400]}")
         elif case.find("skipped") is not None:
             counts["skipped"] += 1
         else:
@@ -76,16 +79,19 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=3, help="runs in a row (default 3)")
     parser.add_argument("--busy", type=int, default=0, help="processes that keep a core busy during each run")
+    parser.add_argument("--keep", type=Path, help="keep each run's JUnit XML file in this folder")
     parser.add_argument("pytest_args", nargs="*", help="more arguments for pytest (after --)")
     args = parser.parse_args(argv)
     if args.runs < 1 or args.busy < 0:
         parser.error("--runs must be >= 1 and --busy >= 0")
     rows = []
     with tempfile.TemporaryDirectory(prefix="suite-repeat-") as tmp:
+        folder = Path(tmp) if args.keep is None else args.keep
+        folder.mkdir(parents=True, exist_ok=True)
         for k in range(1, args.runs + 1):
             print(f"run {k} of {args.runs}, {args.busy} busy process(es), {os.cpu_count()} cores ...",
                   file=sys.stderr, flush=True)
-            r = one_run(k, args.busy, args.pytest_args, Path(tmp))
+            r = one_run(k, args.busy, args.pytest_args, folder)
             rows.append(r)
             print(f"  {r['wall']:.0f} s: {r['passed']} passed, {r['failed']} failed, {r['skipped']} skipped",
                   file=sys.stderr, flush=True)

@@ -12,6 +12,9 @@ call of that function in a process (the first when it is not set), the process w
   signal takes to arrive (through a parent that passes it on, say);
 - the file ``MARK.go`` exists (a test that wants the function to go on without a signal);
 - 120 s have passed (a test that failed leaves no process held for ever).
+
+With ``SUMO_PLATOON_PAUSE_ARGV`` set, only a process whose command line holds that text is held (one case of
+a sweep, say, whose processes all count their own calls).
 """
 import os
 
@@ -28,6 +31,7 @@ if TARGET:
     MODULE, _, QUALNAME = TARGET.partition(":")
     MARK = os.environ["SUMO_PLATOON_PAUSE_MARK"]
     AT = int(os.environ.get("SUMO_PLATOON_PAUSE_AT", "1"))
+    ONLY = os.environ.get("SUMO_PLATOON_PAUSE_ARGV", "")
     LONGEST_HOLD_S = 120.0
 
     #: Set by every SIGINT or SIGTERM handler of the process (wrapped below) before the handler runs.  A plain
@@ -83,7 +87,7 @@ if TARGET:
         @functools.wraps(function)
         def paused(*args, **kwargs):
             calls[0] += 1
-            if calls[0] == AT:
+            if calls[0] == AT and ONLY in " ".join(sys.argv):
                 _hold()
             return function(*args, **kwargs)
 

@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from capacity_study import write_study
-from processes import alive, command_name, cpu_seconds, descendants, start, wait_until
+from processes import alive, command_name, cpu_seconds, descendants, start, start_paused, wait_until
 from sumo_platoon.analysis.capacity import student_t_quantile
 from sumo_platoon.cli import main
 from sumo_platoon.experiments.capacity import MEASURES
@@ -97,9 +97,13 @@ def test_an_interrupted_study_goes_on_with_its_finished_cases_kept(local_study, 
     for name in again:
         shutil.rmtree(out / "cases" / name)
     stamps = {n: (out / "cases" / n / "record.json").stat().st_mtime_ns for n in kept}
-    proc = start(["capacity", str(path), "--out", str(out), "--workers", "1", "--no-progress"])
-    wait_until(lambda: (out / "cases" / again[0] / "record.json").is_file(), proc, 300, "a case to finish")
-    proc.send_signal(signal.SIGINT)   # while the second one runs
+    mark = tmp_path / "held"
+    # the second case to run is held as it starts (its spec, an argument, names its folder)
+    proc = start_paused(["capacity", str(path), "--out", str(out), "--workers", "1", "--no-progress"],
+                        "sumo_platoon.experiments.capacity:run_capacity_case", mark, only=f"{os.sep}{again[1]}'")
+    wait_until(mark.exists, proc, 300, "the second case")
+    assert (out / "cases" / again[0] / "record.json").is_file()
+    proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "interrupted" in err
     state = json.loads((out / "study.json").read_text())

@@ -173,17 +173,15 @@ def test_a_second_run_into_a_folder_being_written_gets_one_line_and_exit_2(tmp_p
 def test_sigterm_during_a_comparison_keeps_its_table_and_ends_the_model_process(tmp_path):
     import signal
 
-    from processes import alive, descendants
+    from processes import alive, descendants, start_paused
 
-    out = tmp_path / "cmp"
-    proc = start(["compare", str(ROOT / "tests" / "data" / "short.toml"), "--out", str(out), "--no-progress",
-                  "--models", "paper", "krauss", "idm", "--end", "60"])
-
-    def second_model_runs():
-        staging = staging_of(out)
-        return staging is not None and (staging / "paper" / "summary.json").exists() and bool(descendants(proc.pid))
-
-    wait_until(second_model_runs, proc, timeout=120, what="the second model's run")
+    out, mark = tmp_path / "cmp", tmp_path / "held"
+    # the second model's process is held as its run starts (its folder, .../krauss, is an argument)
+    proc = start_paused(["compare", str(ROOT / "tests" / "data" / "short.toml"), "--out", str(out), "--no-progress",
+                         "--models", "paper", "krauss", "idm", "--end", "60"],
+                        "sumo_platoon.sumo.run.supervision:run_scenario", mark, only=f"{os.sep}krauss'")
+    wait_until(mark.exists, proc, timeout=120, what="the second model's run")
+    assert (staging_of(out) / "paper" / "summary.json").exists()
     kids = descendants(proc.pid)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)

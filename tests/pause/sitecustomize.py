@@ -13,8 +13,8 @@ call of that function in a process (the first when it is not set), the process w
 - the file ``MARK.go`` exists (a test that wants the function to go on without a signal);
 - 120 s have passed (a test that failed leaves no process held for ever).
 
-With ``SUMO_PLATOON_PAUSE_ARGV`` set, only a process whose command line holds that text is held (one case of
-a sweep, say, whose processes all count their own calls).
+With ``SUMO_PLATOON_PAUSE_ARGV`` set, only the calls in whose process's command line or arguments that text
+appears count: one case of a sweep or a study, one model of a comparison.
 """
 import os
 
@@ -86,9 +86,10 @@ if TARGET:
 
         @functools.wraps(function)
         def paused(*args, **kwargs):
-            calls[0] += 1
-            if calls[0] == AT and ONLY in " ".join(sys.argv):
-                _hold()
+            if not ONLY or ONLY in " ".join(sys.argv) + repr(args) + repr(kwargs):
+                calls[0] += 1
+                if calls[0] == AT:
+                    _hold()
             return function(*args, **kwargs)
 
         return paused

@@ -425,6 +425,10 @@ class AutomationTable:
     speed_mode: int = key(25, between(0, 63), "",
                           "SUMO's speed mode of the automated vehicles (25: SUMO's safe speed, right of way and red "
                           "lights kept; its acceleration limits off)")
+    cooperative_merge: bool = key(False, None, "",
+                                  "lane changers may merge in front of an automated vehicle with one step's gap "
+                                  "(SUMO's tau of one step) and the law opens the gap behind them; false: they "
+                                  "need the gap a human driver of its vType would need (its vType's tau)")
     log: bool = key(True, None, "", "log the automated vehicles' trajectories")
 
 

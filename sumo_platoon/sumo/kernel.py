@@ -368,13 +368,30 @@ class SumoKernel:
                 self._types.add(type_id)
         self.sumo.vehicle.setType(vehicle, type_id)
 
-    def set_following(self, vehicle: str, tau: float, min_gap: float, speed_factor: float) -> None:
-        """A vehicle's own reaction time tau [s], minGap [m] and speed factor (SUMO's safe speed follows them,
-        and it never drives faster than its lane's limit times the speed factor)."""
+    def set_following(self, vehicle: str, tau: float | None, min_gap: float, speed_factor: float) -> None:
+        """A vehicle's own reaction time tau [s] (None: its vType's), minGap [m] and speed factor (SUMO's safe
+        speed follows them, and it never drives faster than its lane's limit times the speed factor).
+
+        The tau is also what the vehicle asks of others: a lane changer needs the secure gap of its new
+        follower's car-following model, about the follower's speed times its tau."""
         v = self.sumo.vehicle
-        v.setTau(vehicle, float(tau))
+        if tau is not None:
+            v.setTau(vehicle, float(tau))
         v.setMinGap(vehicle, float(min_gap))
         v.setSpeedFactor(vehicle, float(speed_factor))
+
+    def following_parameters(self, vehicle: str) -> tuple[float, float]:
+        """A vehicle's tau [s] and decel [m/s^2] (what SUMO's safe speed uses)."""
+        v = self.sumo.vehicle
+        return v.getTau(vehicle), v.getDecel(vehicle)
+
+    def apparent_decels(self, ids) -> np.ndarray:
+        """Each vehicle's apparentDecel [m/s^2]: the braking that a vehicle behind it assumes in its safe speed."""
+        return np.fromiter(map(self.sumo.vehicle.getApparentDecel, ids), float, len(ids))
+
+    def set_speed_mode(self, vehicle: str, speed_mode: int) -> None:
+        """One vehicle's SUMO speed mode (bit 0: SUMO's safe speed)."""
+        self.sumo.vehicle.setSpeedMode(vehicle, int(speed_mode))
 
     def teleports(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The vehicles whose teleport started, and ended, in the last step."""

@@ -48,7 +48,8 @@ def automation_policy(sc: Scenario) -> AutomationPolicy:
         catch_up_speed=a.catch_up_speed, max_accel=a.max_accel,
         max_decel=a.cut_in_decel, safety_decel=a.safety_decel, min_gap=a.min_gap, sensor_range=a.sensor_range,
         join_distance=a.join_distance, split_distance=a.split_distance, max_size=a.max_size,
-        route_lookahead=a.route_lookahead, speed_mode=a.speed_mode, lc_mode=a.lc_mode)
+        route_lookahead=a.route_lookahead, speed_mode=a.speed_mode, lc_mode=a.lc_mode,
+        cooperative_merge=a.cooperative_merge)
 
 
 def make_traffic(kernel, sc: Scenario, p: Prepared) -> Traffic:

@@ -20,8 +20,11 @@ taking a vehicle over or letting it go costs the same whatever the number of veh
 4. **actuator**: the law's command saturated (``max_decel`` bounds the braking for a cut-in);
 5. **caps**: v_d + ``catch_up_speed`` (members that close a gap one behind the other would otherwise add their
    margins up); the safety cap, which may brake harder to keep ``min_gap`` behind what is ahead; SUMO's own
-   safe speed (speed mode 25) still acts, with the vehicle's tau = one step and minGap = ``min_gap``: it binds
-   below the law's spacing only (a stop, a junction's foes, a red light, the end of a lane it must leave);
+   safe speed (speed mode 25) still acts for a stop, a junction's foes, a red light, the end of a lane it must
+   leave.  The vehicle keeps its vType's tau, so lane changers leave it a human driver's gap; in a step in
+   which SUMO's safe speed, with that tau, would brake it for the vehicle ahead, it is off for that vehicle
+   and the safety cap guards it (:mod:`.sumo_safe_speed`).  With ``cooperative_merge`` the vehicle has
+   SUMO's tau of one step instead: lane changers then need only that one step's gap;
 6. **apply**: ``setSpeed`` for every vehicle.
 """
 from __future__ import annotations
@@ -39,6 +42,7 @@ from ...control.safety import cap_speeds, stopping_speed
 from ..kernel import SumoError
 from ..prepare.network import NetworkError, route_stretches
 from .state import StepState
+from .sumo_safe_speed import SAFE_SPEED_BIT, SumoSafeSpeed
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,7 @@ class AutomationPolicy:
     route_lookahead: float = 500.0   # [m] how far two routes must go on together for a link
     speed_mode: int = 25             # SUMO's speed mode: its safe speed, right of way and red lights kept
     lc_mode: int = 1621              # SUMO's lane-change mode (its default)
+    cooperative_merge: bool = False  # lane changers need one step's gap in front of it (its tau: one step)
 
 
 @dataclass(frozen=True)
@@ -263,6 +268,9 @@ class Traffic:
         self.last_state: StepState | None = None
         self._next_sizes = 0.0
         self._normal = np.zeros(0, dtype=bool)   # by lane code: a normal lane (not a junction's, not none)
+        # bit 0 of the speed mode while the vehicle keeps its vType's tau (None: tau one step, or no bit 0)
+        own_tau = not policy.cooperative_merge and policy.speed_mode & SAFE_SPEED_BIT
+        self.safe_speed = SumoSafeSpeed(kernel, policy.speed_mode) if own_tau else None
 
     def row(self, name: str) -> np.ndarray:
         """One of the row arrays (:data:`_ROWS`), for the vehicles present."""
@@ -299,10 +307,9 @@ class Traffic:
         rows["route"][r] = route
         rows["depart_x"][r] = x - dist[0]
         rows["length"][r] = k.lengths([vid])[0]
-        # SUMO's safe speed (speed mode bit 0) then binds only below the law's spacing: at a stop, at a junction,
-        # before a red light or a lane's end; and its lane limit times the speed factor leaves room for the
-        # catch-up (the law's own cap is v_d + catch_up_speed)
-        k.set_following(vid, self.step_length, self.policy.min_gap,
+        # its vType's tau (None), which lane changers see, or one step's for a cooperative merge; SUMO's lane
+        # limit times the speed factor leaves room for the catch-up (the law's own cap is v_d + catch_up_speed)
+        k.set_following(vid, self.step_length if self.policy.cooperative_merge else None, self.policy.min_gap,
                         1.0 + (self.policy.catch_up_speed + 1.0) / self.profiles.lowest_limit(route))
         rows["sumo_min_gap"][r] = self.policy.min_gap
         lane = int(lane_id.rsplit("_", 1)[1]) if not lane_id.startswith(":") else 0
@@ -318,6 +325,8 @@ class Traffic:
         self.route_ids.append(k.route_ids([vid])[0])
         self.slot[vid] = r
         k.take_control([vid], self.policy.speed_mode, self.policy.lc_mode)
+        if self.safe_speed is not None:
+            self.safe_speed.enter(vid)
         if self.law is not None:   # SUMO does not bound a commanded speed by the vType's maxSpeed: the guard does
             self.law.limit_speed(float(k.max_speeds([vid])[0]), self.step_length)
         self.taken += 1
@@ -359,6 +368,8 @@ class Traffic:
                 continue
             if release:
                 self.kernel.release([vid])
+            if self.safe_speed is not None:
+                self.safe_speed.leave(vid)
             rows = self.rows
             self.events.rows.append((time, int(rows["platoon"][r]), vid, "leave", reason))
             link = rows["link"][:self.n]
@@ -418,6 +429,8 @@ class Traffic:
         safe = stopping_speed(gap - p.min_gap, y_ahead, p.safety_decel, dt)
         capped_command, accel, capped = cap_speeds(command, y, accel, safe, dt)
         self.capped_steps += capped
+        if self.safe_speed is not None:
+            self.safe_speed.apply(self.id_list, capped_command, gap, p.min_gap, leaders, y_ahead)
         self.kernel.set_speeds(self.id_list, capped_command)
         self._watch_speed(y, v_d, codes)
         with np.errstate(divide="ignore", invalid="ignore"):

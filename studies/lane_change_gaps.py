@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""The gap lane changers leave behind them, automated followers against human ones, from SUMO's lanechange-output.
+"""The gap lane changers leave in front of automated followers against human ones, from SUMO's lanechange-output.
 
-    python studies/lane_change_gaps.py --out runs/lane_change_gaps            # both cases (about 4 minutes)
-    python studies/lane_change_gaps.py --out runs/lane_change_gaps --docs BEFORE_OUT   # and the docs' table
+    python studies/lane_change_gaps.py --out runs/lane_change_gaps          # 2 cases x 2 variants
+    python studies/lane_change_gaps.py --out runs/lane_change_gaps --docs   # and docs/generated/lane-change-gaps.md
 
 SUMO's ``--lanechange-output`` writes, for every lane change, the gap to the new follower and the gap that the
 follower's car-following model asks for (``followerGap``, ``followerSecureGap``, ``followerSpeed``).  It does
@@ -19,8 +19,10 @@ from the follower's front to the changer's back), for followers faster than ``--
   (the capacity study's own case folder, docs/capacity.md), run with ``sumo-platoon run`` on its
   ``scenario.toml``.
 
-``gaps.json`` in ``--out`` holds the figures.  ``--docs BEFORE`` writes docs/generated/lane-change-gaps.md: the
-figures of ``BEFORE`` (the same study run on an earlier commit) beside those of ``--out``.
+Each runs twice: ``one_step``, every automated vehicle with SUMO's tau of one step
+(``[automation] cooperative_merge = true``, how they all drove before it was a key), and ``vtype``, each with
+its vType's tau (the default).  ``gaps.json`` in ``--out`` holds the figures; ``--docs`` writes them as the
+table of docs/automation.md.
 """
 from __future__ import annotations
 
@@ -48,6 +50,8 @@ CAPACITY = ROOT / "scenarios" / "capacity" / "drop_2to1_law.toml"
 CASES = ("motorway_mixed", "drop_2to1_law")
 #: The capacity case: the paper's law at this share, this seed.
 SHARE, SEED = 0.6, 1
+#: The variants each case runs in: its scenario keys.
+VARIANTS = {"one_step": {"automation.cooperative_merge": True}, "vtype": {}}
 LANECHANGES, FOLLOWERS, RUN = "lanechanges.xml", "followers.csv", "run"
 #: [m/s] how far the hook's follower speed may be from the output's (written with 2 decimals in a capacity case)
 SPEED_TOLERANCE = 0.006
@@ -103,16 +107,16 @@ def capacity_case(folder: Path) -> Path:
 
 
 def run_case(args: tuple[str, str, dict]) -> str:
-    """Run one case into ``out/<case>/`` with SUMO's lanechange-output and the follower hook."""
-    name, out, overrides = args
-    folder = Path(out) / name
+    """Run one case into ``folder`` with SUMO's lanechange-output and the follower hook."""
+    name, folder, overrides = args
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     scenario = MIXED if name == "motorway_mixed" else capacity_case(folder)
     lc = (folder / LANECHANGES).resolve()
     sc = load_scenario(scenario, {**overrides, "sumo.options": ["--lanechange-output", str(lc)]})
     summary = run_scenario(sc, folder / RUN, progress=False, hooks=[*default_hooks(), Followers(folder / FOLLOWERS)],
                            force=True, isolate=True)
-    return f"{name}: {summary.status}"
+    return f"{folder}: {summary.status}"
 
 
 # --- the measures --------------------------------------------------------------------------------
@@ -196,15 +200,17 @@ def _asked(g: dict | None) -> str:
     return "-" if not g or not g["n"] else f"{g['asked_median_s']:.2f}"
 
 
-def docs_table(before: dict, after: dict) -> str:
-    lines = ["| case | who changes, who follows | time gap left [s] before: median / 5th pct. / share below 0.5 s "
-             "(changes) | after | secure gap asked over speed [s], median: before | after |",
-             "|---|---|---|---|---|---|"]
+def docs_table(result: dict) -> str:
+    before, after = result["one_step"], result["vtype"]
+    lines = ["| case | who changes, who follows | time gap left [s], tau of one step: median / 5th pct. / share "
+             "below 0.5 s (changes) | the vType's tau | secure gap asked over speed [s], median: tau of one step "
+             "| the vType's tau |", "|---|---|---|---|---|---|"]
     for case in CASES:
         for key, label in LABELS.items():
             b, a = before[case]["gaps"].get(key), after[case]["gaps"].get(key)
             lines.append(f"| {case} | {label} | {_cell(b)} | {_cell(a)} | {_asked(b)} | {_asked(a)} |")
-    lines += ["", "| case | collisions before | after | teleports before | after |", "|---|---|---|---|---|"]
+    lines += ["", "| case | collisions, tau of one step | the vType's tau | teleports, tau of one step "
+              "| the vType's tau |", "|---|---|---|---|---|"]
     for case in CASES:
         b, a = before[case]["run"], after[case]["run"]
         lines.append(f"| {case} | {b['collisions']} | {a['collisions']} | {b['teleports']} | {a['teleports']} |")
@@ -213,33 +219,36 @@ def docs_table(before: dict, after: dict) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", required=True, help="study folder (each case in a folder of its own)")
-    ap.add_argument("--workers", type=int, default=2, help="cases run at once")
+    ap.add_argument("--out", required=True, help="study folder (each variant and case in a folder of its own)")
+    ap.add_argument("--workers", type=int, default=2, help="runs at once")
     ap.add_argument("--min-speed", type=float, default=1.0, help="followers slower than this [m/s] are left out")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="a scenario key for both cases, as sumo-platoon run --set (repeatable)")
+                    help="a scenario key for every run, as sumo-platoon run --set (repeatable)")
     ap.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="the cases to run and measure")
-    ap.add_argument("--measure-only", action="store_true", help="read the cases already run in --out")
-    ap.add_argument("--docs", metavar="BEFORE", help="write docs/generated/lane-change-gaps.md: BEFORE's gaps.json "
-                                                    "beside --out's")
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    help="the variants to run and measure")
+    ap.add_argument("--measure-only", action="store_true", help="read the runs already in --out")
+    ap.add_argument("--docs", action="store_true", help="write docs/generated/lane-change-gaps.md (every variant "
+                                                        "and case)")
     args = ap.parse_args()
     out = Path(args.out).resolve()
+    runs = [(v, c) for v in args.variants for c in args.cases]
     if not args.measure_only:
+        extra = parse_assignments(args.set)
+        jobs = [(c, str(out / v / c), {**VARIANTS[v], **extra}) for v, c in runs]
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            overrides = parse_assignments(args.set)
-            for line in pool.map(run_case, [(name, str(out), overrides) for name in args.cases]):
+            for line in pool.map(run_case, jobs):
                 print(line, flush=True)
-    result = {}
-    for name in args.cases:
-        lc = classified(out / name)
-        result[name] = {"gaps": figures(lc, args.min_speed), "run": summary_figures(out / name / RUN),
-                        "min_speed": args.min_speed}
+    result: dict = {}
+    for v, c in runs:
+        folder = out / v / c
+        result.setdefault(v, {})[c] = {"gaps": figures(classified(folder), args.min_speed),
+                                       "run": summary_figures(folder / RUN), "min_speed": args.min_speed}
     (out / "gaps.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
     print(json.dumps(result, indent=1))
     if args.docs:
-        before = json.loads((Path(args.docs) / "gaps.json").read_text(encoding="utf-8"))
         GENERATED.mkdir(parents=True, exist_ok=True)
-        (GENERATED / "lane-change-gaps.md").write_text(docs_table(before, result), encoding="utf-8")
+        (GENERATED / "lane-change-gaps.md").write_text(docs_table(result), encoding="utf-8")
     return 0
 
 

@@ -30,12 +30,12 @@ ROUTES = f"""<routes>
 """
 
 
-def run(tmp_path: Path, name: str, **automation) -> tuple[dict, list[dict], Path]:
+def run(tmp_path: Path, name: str, integrator: str = "euler", **automation) -> tuple[dict, list[dict], Path]:
     """The run's summary, SUMO's lane changes, and its folder."""
     (tmp_path / "gap.rou.xml").write_text(ROUTES, encoding="utf-8")
     lc = tmp_path / f"{name}.lanechanges.xml"
     scenario = {
-        "simulation": {"step_length": 0.1, "end": 40.0, "seed": 1},
+        "simulation": {"step_length": 0.1, "end": 40.0, "seed": 1, "integrator": integrator},
         "network": {"nodes": str(DATA / "short.nod.xml"), "edges": str(DATA / "twolane.edg.xml")},
         "route": {"edges": ["up", "zone", "down"]},
         "traffic": {"routes": [str(tmp_path / "gap.rou.xml")]},
@@ -59,8 +59,9 @@ def change_in_front_of_a(changes: list[dict]) -> dict:
     return mine[0]
 
 
-def test_a_lane_changer_needs_the_gap_the_vtypes_human_driver_would_need(tmp_path):
-    summary, changes, out = run(tmp_path, "default")
+@pytest.mark.parametrize("integrator", ["euler", "ballistic"])
+def test_a_lane_changer_needs_the_gap_the_vtypes_human_driver_would_need(tmp_path, integrator):
+    summary, changes, out = run(tmp_path, "default", integrator)
     assert summary["status"] == "completed" and summary["collisions"] == 0
     c = change_in_front_of_a(changes)
     speed, secure = float(c["followerSpeed"]), float(c["followerSecureGap"])
@@ -69,8 +70,8 @@ def test_a_lane_changer_needs_the_gap_the_vtypes_human_driver_would_need(tmp_pat
     assert float(c["speed"]) <= speed + 1e-6
     assert secure >= TAU * speed - 0.01, c
     assert float(c["followerGap"]) >= secure
-    # the law closes up to T behind the member ahead all the same: SUMO's safe speed with the human tau
-    # would hold b back at about TAU plus a car length over its speed
+    # the law closes up to T behind the member ahead all the same, with SUMO's Euler or ballistic update: SUMO's
+    # safe speed with the human tau would hold b back at about TAU plus a car length over its speed
     t = read_trajectories(out)
     b = t[(t["vehicle"] == "b") & t["headway"].notna()]
     assert b["headway"].min() <= 1.0 + 0.01, b["headway"].describe()
@@ -108,43 +109,3 @@ def test_a_cooperative_merge_that_is_no_boolean_is_refused(tmp_path, capsys, val
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "[automation].cooperative_merge" in err[0], err
 
-
-#: SUMO's safe speed behind a vehicle (libsumo's getFollowSpeed of a Krauss car with tau = TAU) against
-#: krauss_safe_speed over random states: prints the most SUMO's lies below the formula [m/s].
-MEASURE = f"""
-import sys, numpy as np, libsumo
-from sumo_platoon.control.safety import krauss_safe_speed
-libsumo.start(["sumo", "-n", sys.argv[1], "-r", sys.argv[2], "--step-length", "0.1", "--no-step-log", "true",
-               "--no-warnings", "true"])
-libsumo.simulationStep()
-rng = np.random.default_rng(7)
-below = 0.0
-for _ in range(3000):
-    v, va, gap = rng.uniform(0, 40), rng.uniform(0, 40), rng.uniform(0, 150)
-    da = float(rng.choice([2.0, 4.0, 4.5, 7.5, 9.0]))
-    sumo = libsumo.vehicle.getFollowSpeed("a", v, gap, va, da)
-    # SUMO's model also bounds it by one step of its acceleration (2.6 m/s^2)
-    formula = min(float(krauss_safe_speed(gap, va, 4.5, max(4.5, da), {TAU})), v + 2.6 * 0.1)
-    below = max(below, formula - sumo)
-libsumo.close()
-print(below)
-"""
-
-
-def test_sumos_safe_speed_is_never_far_below_the_formula_the_switch_uses(tmp_path):
-    """SUMO's own safe speed behind a vehicle (Krauss, tau 1.3 s) against krauss_safe_speed: never lower by more
-    than the switch's margin, so a command the formula lets through is one SUMO lets through."""
-    import subprocess
-    import sys
-
-    from sumo_platoon.sumo.prepare.network import build_network
-    from sumo_platoon.sumo.step.sumo_safe_speed import MARGIN
-
-    net = build_network(DATA / "short.nod.xml", DATA / "twolane.edg.xml", tmp_path / "net.net.xml")
-    (tmp_path / "r.rou.xml").write_text(
-        f'<routes><vType id="auto" sigma="0" tau="{TAU}"/><vehicle id="a" type="auto" depart="0">'
-        '<route edges="up zone down"/></vehicle></routes>', encoding="utf-8")
-    out = subprocess.run([sys.executable, "-c", MEASURE, str(net), str(tmp_path / "r.rou.xml")], check=True,
-                         capture_output=True, text=True)
-    below = float(out.stdout.strip().splitlines()[-1])
-    assert 0.0 < below <= MARGIN, below

@@ -71,18 +71,3 @@ def cap_speeds(command, speed, accel, safe, dt: float, where=None):
     command = np.where(over, np.maximum(safe, 0.0), command)
     accel = np.where(over, (command - speed) / dt, accel)
     return command, accel, int(over.sum())
-
-
-def krauss_safe_speed(gap, speed_ahead, decel, decel_ahead, tau):
-    """Krauss's safe speed [m/s]: the highest speed from which a vehicle stops behind one ``gap`` metres ahead.
-
-    The one behind reacts after ``tau`` [s], then brakes at ``decel`` [m/s^2]; the one ahead, at
-    ``speed_ahead`` [m/s], brakes at ``decel_ahead``: ``-b*tau + sqrt((b*tau)^2 + 2*b*(gap + v_a^2/(2*b_a)))``.
-    SUMO's default car-following model bounds a vehicle's speed by it (with SUMO's own discretisation; see
-    :mod:`sumo_platoon.sumo.step.sumo_safe_speed`).  With ``decel_ahead = decel`` and ``tau = dt`` it is
-    :func:`stopping_speed`.  Arrays broadcast; a negative gap counts as 0; NaN (nothing ahead) gives NaN.
-    """
-    b = np.asarray(decel, dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        room = np.maximum(gap, 0.0) + np.asarray(speed_ahead) ** 2 / (2.0 * np.asarray(decel_ahead, dtype=float))
-        return -b * tau + np.sqrt((b * tau) ** 2 + 2.0 * b * room)

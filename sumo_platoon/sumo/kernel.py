@@ -380,10 +380,16 @@ class SumoKernel:
         v.setMinGap(vehicle, float(min_gap))
         v.setSpeedFactor(vehicle, float(speed_factor))
 
-    def following_parameters(self, vehicle: str) -> tuple[float, float]:
-        """A vehicle's tau [s] and decel [m/s^2] (what SUMO's safe speed uses)."""
+    def acceleration_limits(self, vehicle: str) -> tuple[float, float]:
+        """A vehicle's accel [m/s^2] and maxSpeed [m/s]: what bounds its car-following model's next speed."""
         v = self.sumo.vehicle
-        return v.getTau(vehicle), v.getDecel(vehicle)
+        return v.getAccel(vehicle), v.getMaxSpeed(vehicle)
+
+    def follow_speeds(self, ids, speeds, gaps, leader_speeds, leader_decels, leaders) -> np.ndarray:
+        """SUMO's safe speed [m/s] of each vehicle behind its leader (``vehicle.getFollowSpeed``: its own
+        car-following model, tau and update method), at its speed, ``gaps`` [m] from its front plus its minGap."""
+        return np.fromiter(map(self.sumo.vehicle.getFollowSpeed, ids, speeds.tolist(), gaps.tolist(),
+                               leader_speeds.tolist(), leader_decels.tolist(), leaders), float, len(ids))
 
     def apparent_decels(self, ids) -> np.ndarray:
         """Each vehicle's apparentDecel [m/s^2]: the braking that a vehicle behind it assumes in its safe speed."""

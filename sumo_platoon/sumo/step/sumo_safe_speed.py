@@ -11,61 +11,67 @@ An automated vehicle keeps its vType's tau, so lane changers leave it the gap th
 that vType.  Its own safe speed with that tau would then hold the law back behind the vehicle ahead (a member
 at T = 1 s behind a tau of 1.3 s, say).  So in a step in which SUMO's safe speed would lower the law's command
 for the vehicle ahead, :class:`SumoSafeSpeed` turns bit 0 off for that vehicle: the law's safety cap, the
-same bound with one step of reaction, guards it then.  In every other step SUMO's safe speed stays on, with
-what it does besides the vehicle ahead: a stop, a junction's foes, a red light, the end of a lane the vehicle
-must leave.  A mode is set only when it changes.
+same bound with one step of reaction, guards it then.  SUMO itself says what its safe speed behind the leader
+is (``vehicle.getFollowSpeed``: its own model, tau and update method).  In every other step SUMO's safe speed
+stays on, with what it does besides the vehicle ahead: a stop, a junction's foes, a red light, the end of a
+lane the vehicle must leave.  A mode is set only when it changes.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ...control.safety import krauss_safe_speed
-
 #: Bit 0 of SUMO's speed mode: SUMO's safe speed bounds the speed TraCI sets.
 SAFE_SPEED_BIT = 1
-#: [m/s] SUMO's safe speed behind a vehicle (its own discretisation, its emergency braking) lies at most this
-#: far below :func:`~sumo_platoon.control.safety.krauss_safe_speed` at the same tau, decel and gap (about
-#: 0.16 m/s over 3000 random states with SUMO 1.28, as tests/test_lane_change_gap.py measures it): a command
-#: above the formula's speed less this margin counts as one that SUMO would lower.
-MARGIN = 0.25
+#: [m/s] rounding allowed when comparing speeds
+EPS = 1e-6
 
 
 class SumoSafeSpeed:
     """Bit 0 of each automated vehicle's speed mode, on unless SUMO's safe speed would brake it for the vehicle
-    ahead (see the module doc).  ``speed_mode`` is the vehicles' mode with bit 0 set."""
+    ahead (see the module doc).  ``speed_mode`` is the vehicles' mode with bit 0 set; ``dt`` the step [s]."""
 
-    def __init__(self, kernel, speed_mode: int):
+    def __init__(self, kernel, speed_mode: int, dt: float):
         self.kernel = kernel
+        self.dt = float(dt)
         self.modes = (int(speed_mode), int(speed_mode) & ~SAFE_SPEED_BIT)   # (on, off)
-        self.tau: dict[str, float] = {}                  # automated vehicle -> its SUMO tau [s]
-        self.decel: dict[str, float] = {}                # automated vehicle -> its decel [m/s^2]
-        self.ahead: dict[str, float] = {"": np.nan}      # any vehicle seen ahead -> its apparentDecel [m/s^2]
-        self.off: set[str] = set()                       # vehicles whose bit 0 is off now
-        self.off_steps = 0                               # vehicle-steps with bit 0 off
+        self.accel: dict[str, float] = {}        # automated vehicle -> its vType's accel [m/s^2]
+        self.max_speed: dict[str, float] = {}    # automated vehicle -> its vType's maxSpeed [m/s]
+        self.decel_of: dict[str, float] = {}     # any vehicle seen ahead -> its apparentDecel [m/s^2]
+        self.off: set[str] = set()               # vehicles whose bit 0 is off now
+        self.off_steps = 0                       # vehicle-steps with bit 0 off
 
     def enter(self, vid: str) -> None:
         """A vehicle taken over (its speed mode is the one with bit 0 set)."""
-        self.tau[vid], self.decel[vid] = self.kernel.following_parameters(vid)
+        self.accel[vid], self.max_speed[vid] = self.kernel.acceleration_limits(vid)
 
     def leave(self, vid: str) -> None:
-        self.tau.pop(vid, None)
-        self.decel.pop(vid, None)
+        self.accel.pop(vid, None)
+        self.max_speed.pop(vid, None)
         self.off.discard(vid)
 
-    def apply(self, ids, command, gap, min_gap: float, leaders, speed_ahead) -> None:
+    def apply(self, ids, speed, command, gap, leaders, speed_ahead) -> None:
         """Bit 0 off for the vehicles whose ``command`` [m/s] SUMO's safe speed would lower behind their
-        ``leaders`` (``gap``: bumper gap [m], NaN: none; ``speed_ahead`` [m/s]); on for the others."""
+        ``leaders``; on for the others.  ``speed`` [m/s] now; ``gap`` [m] from the front plus the minGap to the
+        leader (SUMO's own measure), NaN where there is none; ``speed_ahead`` [m/s] the leader's."""
         n = len(ids)
-        tau = np.fromiter(map(self.tau.__getitem__, ids), float, n)
-        decel = np.fromiter(map(self.decel.__getitem__, ids), float, n)
-        unknown = [v for v in dict.fromkeys(leaders) if v not in self.ahead]
-        if unknown:
-            self.ahead.update(zip(unknown, self.kernel.apparent_decels(unknown).tolist()))
-        decel_ahead = np.fromiter(map(self.ahead.__getitem__, leaders), float, n)
-        # SUMO's leader's braking: the larger of the two (MSCFModel::maximumSafeFollowSpeed)
-        sumo = krauss_safe_speed(gap - min_gap, speed_ahead, decel, np.fmax(decel, decel_ahead), tau)
-        with np.errstate(invalid="ignore"):
-            off = command > sumo - MARGIN   # NaN (nothing ahead): on
+        ahead = np.flatnonzero(~np.isnan(gap))
+        off = np.zeros(n, dtype=bool)
+        if ahead.size:
+            who = [ids[j] for j in ahead.tolist()]
+            lead = [leaders[j] for j in ahead.tolist()]
+            unknown = [v for v in dict.fromkeys(lead) if v not in self.decel_of]
+            if unknown:
+                self.decel_of.update(zip(unknown, self.kernel.apparent_decels(unknown).tolist()))
+            decel = np.fromiter(map(self.decel_of.__getitem__, lead), float, ahead.size)
+            v = speed[ahead]
+            safe = self.kernel.follow_speeds(who, v, gap[ahead], speed_ahead[ahead], decel, lead)
+            # SUMO's model gives at most its next speed under its own accel and maxSpeed: below that, the
+            # leader binds it; at that bound, a command above it is one SUMO's safe speed may lower
+            bound = np.minimum(v + self.dt * np.fromiter(map(self.accel.__getitem__, who), float, ahead.size),
+                               np.fromiter(map(self.max_speed.__getitem__, who), float, ahead.size))
+            binds = safe < bound - EPS
+            c = command[ahead]
+            off[ahead] = np.where(binds, c > safe - EPS, c > bound + EPS)
         self.off_steps += int(off.sum())
         was = np.fromiter(map(self.off.__contains__, ids), bool, n)
         for j in np.flatnonzero(off != was).tolist():

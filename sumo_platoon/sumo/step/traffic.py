@@ -270,7 +270,7 @@ class Traffic:
         self._normal = np.zeros(0, dtype=bool)   # by lane code: a normal lane (not a junction's, not none)
         # bit 0 of the speed mode while the vehicle keeps its vType's tau (None: tau one step, or no bit 0)
         own_tau = not policy.cooperative_merge and policy.speed_mode & SAFE_SPEED_BIT
-        self.safe_speed = SumoSafeSpeed(kernel, policy.speed_mode) if own_tau else None
+        self.safe_speed = SumoSafeSpeed(kernel, policy.speed_mode, step_length) if own_tau else None
 
     def row(self, name: str) -> np.ndarray:
         """One of the row arrays (:data:`_ROWS`), for the vehicles present."""
@@ -430,7 +430,7 @@ class Traffic:
         capped_command, accel, capped = cap_speeds(command, y, accel, safe, dt)
         self.capped_steps += capped
         if self.safe_speed is not None:
-            self.safe_speed.apply(self.id_list, capped_command, gap, p.min_gap, leaders, y_ahead)
+            self.safe_speed.apply(self.id_list, y, capped_command, gap - rows["sumo_min_gap"][:n], leaders, y_ahead)
         self.kernel.set_speeds(self.id_list, capped_command)
         self._watch_speed(y, v_d, codes)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -19,7 +19,8 @@ from the follower's front to the changer's back), for followers faster than ``--
   (the capacity study's own case folder, docs/capacity.md), run with ``sumo-platoon run`` on its
   ``scenario.toml``.
 
-Each runs twice: ``one_step``, every automated vehicle with SUMO's tau of one step
+Both cases log the automated vehicles' trajectories: they give the vehicle-steps in which SUMO's safe speed
+drove a vehicle slower than the law commanded.  Each runs twice: ``one_step``, every automated vehicle with SUMO's tau of one step
 (``[automation] cooperative_merge = true``, how they all drove before it was a key), and ``vtype``, each with
 its vType's tau (the default).  ``gaps.json`` in ``--out`` holds the figures; ``--docs`` writes them as the
 table of docs/automation.md.
@@ -38,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from sumo_platoon.experiments.capacity import INPUTS, LAW_SCENARIO, case_specs, law_scenario, plan_study, toml_text
+from sumo_platoon.io.trajectories import read_trajectories
 from sumo_platoon.scenario import load_scenario, parse_assignments
 from sumo_platoon.scenario.study import load_study
 from sumo_platoon.sumo.run import run_scenario
@@ -53,6 +55,8 @@ SHARE, SEED = 0.6, 1
 #: The variants each case runs in: its scenario keys.
 VARIANTS = {"one_step": {"automation.cooperative_merge": True}, "vtype": {}}
 LANECHANGES, FOLLOWERS, RUN = "lanechanges.xml", "followers.csv", "run"
+#: [m/s] SUMO's safe speed counts as lowering a command by more than this
+LOWERED = 0.05
 #: [m/s] how far the hook's follower speed may be from the output's (written with 2 decimals in a capacity case)
 SPEED_TOLERANCE = 0.006
 
@@ -113,7 +117,8 @@ def run_case(args: tuple[str, str, dict]) -> str:
     folder.mkdir(parents=True, exist_ok=True)
     scenario = MIXED if name == "motorway_mixed" else capacity_case(folder)
     lc = (folder / LANECHANGES).resolve()
-    sc = load_scenario(scenario, {**overrides, "sumo.options": ["--lanechange-output", str(lc)]})
+    # the trajectories say where SUMO's safe speed lowered the law's command (a capacity case logs none)
+    sc = load_scenario(scenario, {"automation.log": True, **overrides, "sumo.options": ["--lanechange-output", str(lc)]})
     summary = run_scenario(sc, folder / RUN, progress=False, hooks=[*default_hooks(), Followers(folder / FOLLOWERS)],
                            force=True, isolate=True)
     return f"{folder}: {summary.status}"
@@ -176,11 +181,25 @@ def figures(lc: pd.DataFrame, min_speed: float) -> dict:
     return out
 
 
+def sumo_lowered(run: Path, dt: float) -> dict:
+    """Vehicle-steps in which SUMO drove an automated vehicle slower than the law commanded, by more than
+    ``LOWERED`` [m/s] (the command is the logged speed plus the applied acceleration times ``dt``), and the
+    edge where most of them were."""
+    t = read_trajectories(run, columns=["time", "vehicle", "speed", "accel", "edge"]).sort_values(["vehicle", "time"])
+    after = t.groupby("vehicle")[["time", "speed"]].shift(-1)
+    next_step = np.isclose(after["time"] - t["time"], dt)
+    lowered = next_step & (np.maximum(t["speed"] + t["accel"] * dt, 0.0) - after["speed"] > LOWERED)
+    edges = t.loc[lowered, "edge"].value_counts()
+    return {"steps": int(next_step.sum()), "lowered": int(lowered.sum()),
+            "where": str(edges.index[0]) if len(edges) else "", "there": int(edges.iloc[0]) if len(edges) else 0}
+
+
 def summary_figures(run: Path) -> dict:
     s = json.loads((run / "summary.json").read_text(encoding="utf-8"))
     log = (run / "sumo.log").read_text(encoding="utf-8", errors="replace") if (run / "sumo.log").is_file() else ""
     return {"collisions": s.get("collisions"), "teleports": log.count("Teleporting vehicle"),
-            "emergency_braking": log.count("performs emergency braking"), "status": s.get("status")}
+            "emergency_braking": log.count("performs emergency braking"), "status": s.get("status"),
+            "sumo_lowered": sumo_lowered(run, float(s["step_length"]))}
 
 
 # --- the docs' table -----------------------------------------------------------------------------
@@ -209,11 +228,14 @@ def docs_table(result: dict) -> str:
         for key, label in LABELS.items():
             b, a = before[case]["gaps"].get(key), after[case]["gaps"].get(key)
             lines.append(f"| {case} | {label} | {_cell(b)} | {_cell(a)} | {_asked(b)} | {_asked(a)} |")
-    lines += ["", "| case | collisions, tau of one step | the vType's tau | teleports, tau of one step "
-              "| the vType's tau |", "|---|---|---|---|---|"]
+    lines += ["", "| case | tau | collisions | teleports | vehicle-steps in which SUMO's safe speed lowered the "
+              f"law's command by more than {LOWERED:g} m/s | most of them on the edge |", "|---|---|---|---|---|---|"]
     for case in CASES:
-        b, a = before[case]["run"], after[case]["run"]
-        lines.append(f"| {case} | {b['collisions']} | {a['collisions']} | {b['teleports']} | {a['teleports']} |")
+        for tau, r in (("one step", before[case]["run"]), ("the vType's", after[case]["run"])):
+            low = r["sumo_lowered"]
+            share = f"{low['lowered']:,} of {low['steps']:,} ({100 * low['lowered'] / max(low['steps'], 1):.2f} %)"
+            where = f"{low['where']} ({low['there']:,})" if low["lowered"] else "-"
+            lines.append(f"| {case} | {tau} | {r['collisions']} | {r['teleports']} | {share} | {where} |")
     return "\n".join(lines) + "\n"
 
 

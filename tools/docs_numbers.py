@@ -372,12 +372,15 @@ def part_delay(ctx: Ctx) -> None:
 
 
 def part_automation(ctx: Ctx) -> None:
-    """Automated vehicles in traffic: the stream, mixed traffic over shares and seeds, formation, A10KW."""
+    """Automated vehicles in traffic: the stream, mixed traffic over shares and seeds, formation, A10KW, the gaps
+    lane changers leave them."""
     out = ctx.runs / "automation"
     shutil.rmtree(out, ignore_errors=True)   # a sweep keeps the cases it ran before, whatever the code then was
     workers = ["--workers", str(ctx.workers)] if ctx.workers else []
     ctx.sh("studies/automation_study.py", "--out", out, "--markdown-dir", GENERATED, "--figure",
            IMG / "automation-sizes.png", *workers)
+    # the gaps lane changers leave in front of automated followers (docs/automation.md#what-other-drivers-see)
+    ctx.sh("studies/lane_change_gaps.py", "--out", ctx.runs / "lane_change_gaps", "--docs", *workers)
 
 
 def part_bench(ctx: Ctx) -> None:
@@ -503,7 +506,8 @@ PARTS = {
     "integration": (part_integration, ["a10kw.md", "rerouter-seeds.md", "compare-law.md"]),
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "automation": (part_automation, ["automation-stream.md", "automation-mixed.md", "automation-formation.md",
-                                     "automation-theorem.md", "automation-a10kw.md", "img/automation-sizes.png"]),
+                                     "automation-theorem.md", "automation-a10kw.md", "lane-change-gaps.md",
+                                     "img/automation-sizes.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg", "code-size.md"]),
     "capacity": (part_capacity, ["capacity-*.md", "img/capacity-*.png"]),

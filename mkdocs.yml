@@ -35,6 +35,7 @@ nav:
       - Delays, estimation and V2V: delay.md
       - Comparison with SUMO's models: comparison.md
       - Work-zone capacity at every market share: capacity.md
+      - How close to a crash, safety and string stability: safety.md
       - Sweeps and clusters: sweeps.md
       - Run folders you can trust: run-folders.md
       - Performance: performance.md
@@ -45,6 +46,7 @@ nav:
       - Delay compensation, derivation: theory/delay-compensation.md
   - Reference:
       - Scenario files: reference/scenario.md
+      - Where keys act: reference/keys.md
       - Run folder: reference/run-folder.md
       - Commands: reference/cli.md
       - Python API: reference/api.md

@@ -56,14 +56,15 @@ from ..scenario.sumocfg import SumoConfigError, read_sumocfg
 from ..sumo.prepare.capacity import (CONFIG, DEMAND, DETECTORS, E1_FILE, LAYOUT_FILE, LOG_FILE, NET, TRIPS_FILE,
                                      Closure, ClosureError, Mix, check_demand, controller_vtype, demand_xml,
                                      detectors_xml, find_closure, place_detectors, read_network, sumocfg_xml, vtype_id)
-from ..sumo.prepare.network import NetworkError, build_network, sumo_binary, tool_errors
+from ..sumo.prepare.network import build_network, sumo_binary, tool_errors
+from ..sumo.route.network import NetworkError
 from ..sumo.process.child import ChildProcesses
-from ..sumo.readouts.capacity import case_measures, time_reached
+from ..sumo.readouts.capacity import SAFETY_MEASURES, case_measures, time_reached
 from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
 
 #: The measures of a case that the table of points averages, in its order (units in the names).
 MEASURES = ("discharge_vphpl", "breakdown_vphpl", "peak_flow_vphpl", "travel_time_s", "delay_s", "max_queue_m", "min_ttc_s",
-            "conflicts", "collisions", "fuel_g_per_vkm", "co2_g_per_vkm")
+            "conflicts", "collisions", "fuel_g_per_vkm", "co2_g_per_vkm", *SAFETY_MEASURES)
 RECORD, MEASURES_FILE, STUDY_JSON = "record.json", "measures.json", "study.json"
 #: What a case's record copies from its spec (``point``: a calibration's grid point).
 RECORD_KEYS = ("index", "case", "controller", "share", "seed", "kind", "identity", "point")
@@ -75,8 +76,9 @@ POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
 LAW_SCENARIO, LAW_RUN = "scenario.toml", "run"
 #: What the run writes into its own folder that the measures read from the case folder (same names).
 LAW_OUTPUTS = (TRIPS_FILE, LOG_FILE)
-#: Sub-tables of ``[paper]`` that become the scenario's own tables; every other key is an ``[automation]`` key.
-PAPER_TABLES = ("controller", "profile")
+#: Sub-tables of ``[paper]`` that become the scenario's own tables (the law's settings and the models of a real
+#: vehicle); every other key is an ``[automation]`` key.
+PAPER_TABLES = ("controller", "profile", "actuator", "sensor", "v2v")
 #: ``[automation]`` keys the study sets itself for each case.
 PAPER_OWNED = ("vtypes", "flows", "share", "seed", "vtype", "log")
 
@@ -117,9 +119,17 @@ def check_paper_options(study: Study, controller: str = PAPER) -> list[str]:
     try:
         validate(raw, str(study.source))
     except ScenarioError as exc:
-        return [line.replace("[automation]", "[paper]").replace("[controller]", "[paper.controller]")
-                .replace("[profile]", "[paper.profile]") for line in exc.problems]
+        return [paper_names(line) for line in exc.problems]
     return []
+
+
+def paper_names(line: str) -> str:
+    """A problem of a law case's scenario in the study file's names: ``[automation]`` is ``[paper]``, each table of
+    :data:`PAPER_TABLES` is ``[paper.<table>]``."""
+    line = line.replace("[automation]", "[paper]")
+    for name in PAPER_TABLES:
+        line = line.replace(f"[{name}]", f"[paper.{name}]")
+    return line
 
 
 def law_folders(study: Study) -> tuple[str, ...]:
@@ -302,10 +312,11 @@ def case_specs(plan: Plan, out_dir: Path, points=None, human: dict | None = None
         if kind == "automation" and controller != PAPER and controller not in laws:
             laws[controller] = {"law_folders": list(law_folders(st)),
                                 "law_digest": law_digest(controller, law_folders(st))}
+        fcd = kind == "sumo" and m.safety   # a law case's run measures its vehicles itself
         for seed in seeds or st.seeds:
-            mix = Mix(human, controller, controller_vtype(controller, st.vtypes.get(controller, {})), share)
+            mix = Mix(human, controller, controller_vtype(controller, st.vtypes.get(controller, {})), share, fcd)
             files = {DEMAND: demand_xml(plan.closure.route, st.demand, mix), DETECTORS: detectors,
-                     CONFIG: sumocfg_xml(seed, st.study.step_length, st.end, m, list(plan.additional)),
+                     CONFIG: sumocfg_xml(seed, st.study.step_length, st.end, m, list(plan.additional), fcd),
                      LAYOUT_FILE: json.dumps(plan.closure.as_dict(), indent=1) + "\n"}
             name = tag + case_name(controller, share, seed)
             spec = {"index": len(specs), "case": name, "controller": controller, "share": share, "seed": seed,
@@ -434,7 +445,8 @@ def run_capacity_case(spec: dict, children: ChildProcesses | None = None) -> dic
 
 def _measure(spec: dict, folder: Path, record: dict) -> None:
     """The case's measures from SUMO's outputs in ``folder``, into the record and ``measures.json``."""
-    record["measures"] = case_measures(folder, Closure(**spec["closure"]), MeasuresTable(**spec["measures"]))
+    record["measures"] = case_measures(folder, Closure(**spec["closure"]), MeasuresTable(**spec["measures"]),
+                                       spec["kind"])
     record["measured_with"] = spec["measures"]
     write_json(folder / MEASURES_FILE, record["measures"])
 

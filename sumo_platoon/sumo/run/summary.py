@@ -12,6 +12,7 @@ import numpy as np
 
 from ... import __version__
 from ...analysis.metrics import RunningStats
+from ...analysis.safety import NO_DISTURBANCE, STRING_STABLE, STRING_UNSTABLE, safety_verdict, string_stability
 from ...analysis.table import Table
 from ...analysis.theorem import observed
 from ...io.files import write_csv
@@ -68,11 +69,32 @@ def build_summary(run, status: str, cause: str) -> Summary:
     _add_outcomes(summary, p, [pl.outcome() for pl in run.fleet.platoons])
     if traffic is not None and traffic.law is not None and traffic.law.clipped:
         summary.law_clipped_steps = (summary.law_clipped_steps or 0) + traffic.law.clipped
+    _add_safety(summary, loop, frames[:len(p.platoons)], [pp.config.id for pp in p.platoons])
     g = run.guarantees[0]
     summary.theorem = g.as_dict() | {"observed": observed(summary, g, run.log.deltas.table(), dt)}
     if several:
         summary.theorem_platoons = {pp.config.id: g.as_dict() for g, pp in zip(run.guarantees, p.platoons)}
     return summary
+
+
+def _add_safety(summary: Summary, loop, frames, platoon_ids) -> None:
+    """The safety measures (``safety``) and each scenario platoon's string stability (``string_stability``),
+    up to the first collision of a controlled vehicle where there was one (as the per-vehicle figures)."""
+    totals = loop.until["safety"] if loop.until else loop.safety.totals()
+    strings = {}
+    for pid, f in zip(platoon_ids, frames):
+        if len(f) >= 2:
+            strings[pid] = string_stability(f["max_spacing_error"], f["max_speed_error"])
+    if strings:
+        summary.string_stability = {pid: r.as_dict() for pid, r in strings.items()}
+    verdicts = {r.verdict for r in strings.values()}
+    string = STRING_UNSTABLE if STRING_UNSTABLE in verdicts else STRING_STABLE if STRING_STABLE in verdicts \
+        else NO_DISTURBANCE if verdicts else None
+    if string == STRING_UNSTABLE:
+        worst = max(r.max_ratio for r in strings.values() if r.verdict == STRING_UNSTABLE)
+        string += f" (a peak grows {worst:.2f}x from one member to the next)"
+    summary.safety = {"verdict": safety_verdict(summary.platoon_collisions or 0, totals, string)} \
+        | totals.as_dict() | {"rss": loop.safety.rss._asdict()}
 
 
 def _add_outcomes(summary: dict, p: Prepared, outcomes) -> None:
@@ -126,10 +148,11 @@ def automation_figures(out_dir, traffic, table, loop, dt: float) -> dict:
         "max_size": int(traffic.policy.max_size),
         "cut_ins": int(ev.cut_ins), "refused_joins": int(ev.refused),
         "joins": sum(1 for r in ev.rows if r[3] == "join"), "splits": sum(1 for r in ev.rows if r[3] == "split"),
-        "max_speed_over_limit": float(traffic.max_overspeed),
+        "max_speed_over_limit": float(traffic.routes.max_overspeed),
         "hardest_braking": float(-np.nanmin(accel)) if accel.size and np.isfinite(accel).any() else None,
-        "safety_capped_steps": int(traffic.capped_steps), "catch_up_capped_steps": int(traffic.speed_capped_steps),
+        "safety_capped_steps": int(traffic.driver.capped_steps),
+        "catch_up_capped_steps": int(traffic.driver.speed_capped_steps),
         "platoon_sizes": size_counts(sizes["size"]), "largest_platoon": int(sizes["size"].max()) if len(sizes) else 1,
         "platoons_formed": int(len(life["platoon"])),
         "lifetime_median": float(np.median(life["lifetime"])) if len(life["platoon"]) else None,
-    }
+    } | ({"v2v_degraded_steps": int(traffic.driver.degraded_steps)} if traffic.driver.v2v else {})

@@ -23,9 +23,11 @@ row, so taking a vehicle over or letting it go costs the same whatever the numbe
    v_d(x) and v_d'(x) of each on its own profile, the switched feedback with the decay laws of the policy (a
    saturated spacing law bounds how fast a member closes a gap: the catch-up), the law's bounds and the
    ``[actuator]`` model, v_d + ``catch_up_speed`` and the safety cap, which may brake harder to keep
-   ``min_gap`` behind what is ahead; SUMO's own safe speed (speed mode 25) still acts, with the vehicle's
-   tau = one step and minGap = ``min_gap``: it binds below the law's spacing only (a stop, a junction's foes,
-   a red light, the end of a lane it must leave);
+   ``min_gap`` behind what is ahead; SUMO's own safe speed (speed mode 25) still acts for a stop, a junction's
+   foes, a red light, the end of a lane it must leave.  The vehicle keeps its vType's tau, so lane changers
+   leave it a human driver's gap; in a step in which SUMO's safe speed, with that tau, would brake it for the
+   vehicle ahead, it is off for that vehicle and the safety cap guards it (:mod:`.sumo_safe_speed`).  With
+   ``cooperative_merge`` the vehicle has SUMO's tau of one step: lane changers then need only one step's gap;
 7. **apply**: ``setSpeed`` for every vehicle, then what each applied is recorded.
 """
 from __future__ import annotations
@@ -40,6 +42,7 @@ from .forming import FormingLinks
 from .routes import RouteFollower
 from .rows import Rows
 from .state import StepState
+from .sumo_safe_speed import SAFE_SPEED_BIT, SumoSafeSpeed
 from .traffic_drive import Ahead, TrafficDriver
 
 
@@ -68,6 +71,7 @@ class AutomationPolicy:
     route_lookahead: float           # [m] how far two routes must go on together for a link
     speed_mode: int                  # SUMO's speed mode: its safe speed, right of way and red lights kept
     lc_mode: int                     # SUMO's lane-change mode
+    cooperative_merge: bool = False  # lane changers need one step's gap in front of it (its tau: one step)
 
 
 @dataclass(frozen=True)
@@ -159,6 +163,9 @@ class Traffic:
         self.humans = 0                # departed vehicles left to SUMO's models
         self._away: set[str] = set()   # automated vehicles teleporting
         self.last_state: StepState | None = None
+        # bit 0 of the speed mode while the vehicles keep their vType's tau (None: tau one step, or no bit 0)
+        own_tau = not policy.cooperative_merge and policy.speed_mode & SAFE_SPEED_BIT
+        self.safe_speed = SumoSafeSpeed(kernel, policy.speed_mode, step_length) if own_tau else None
 
     @property
     def n(self) -> int:
@@ -212,10 +219,9 @@ class Traffic:
         a["ids"][r] = vid
         a["length"][r] = k.lengths([vid])[0]
         self.routes.enter(r, vid, route)
-        # SUMO's safe speed (speed mode bit 0) then binds only below the law's spacing: at a stop, at a junction,
-        # before a red light or a lane's end; and its lane limit times the speed factor leaves room for the
-        # catch-up (the law's own cap is v_d + catch_up_speed)
-        k.set_following(vid, self.step_length, p.min_gap,
+        # its vType's tau (None), which lane changers see, or one step's for a cooperative merge; SUMO's lane
+        # limit times the speed factor leaves room for the catch-up (the law's own cap is v_d + catch_up_speed)
+        k.set_following(vid, self.step_length if p.cooperative_merge else None, p.min_gap,
                         1.0 + (p.catch_up_speed + 1.0) / self.profiles.lowest_limit(route))
         a["sumo_min_gap"][r] = p.min_gap
         self.links.enter(time, r)
@@ -223,6 +229,8 @@ class Traffic:
         self.names.append(vid)
         a["number"][r] = len(self.names)
         k.take_control([vid], p.speed_mode, p.lc_mode)
+        if self.safe_speed is not None:
+            self.safe_speed.enter(vid)
         if self.law is not None:   # SUMO does not bound a commanded speed by the vType's maxSpeed: the guard does
             self.law.limit_speed(float(k.max_speeds([vid])[0]), self.step_length)
         self.taken += 1
@@ -236,6 +244,8 @@ class Traffic:
                 continue
             if release:
                 self.kernel.release([vid])
+            if self.safe_speed is not None:
+                self.safe_speed.leave(vid)
             self.links.leave(time, r, reason)
             self.routes.leave(r)
             self.rows.remove(r)
@@ -255,6 +265,8 @@ class Traffic:
         link, head, place = self.links.update(time, x, lead, gap)
         ahead = self._ahead(leaders, lead, x, y, gap)
         drive = self.driver.drive(rows, x, y, ahead, link, lambda r, down: self.links.note_v2v(time, r, down))
+        if self.safe_speed is not None:
+            self.safe_speed.apply(rows.ids, y, drive.command, gap - rows["sumo_min_gap"], leaders, ahead.y)
         self.kernel.set_speeds(rows.ids, drive.command)
         self.driver.commit(rows, y, drive)
         self.routes.watch_speed(y, drive.v_d, codes)

@@ -79,10 +79,21 @@ def run_block(block: Block, folder: Path, timeout: float) -> subprocess.Complete
     return subprocess.run(cmd, cwd=folder, env=environment(), capture_output=True, text=True, timeout=timeout)
 
 
-def run_example(page: Path, folder: Path, outputs: bool = False, timeout: float = 900.0) -> list:
+def only_lines(block: Block, keep) -> Block | None:
+    """The ``sh`` block with only the lines ``keep(line)`` accepts (None: none left); a ``python`` block whole
+    if it accepts all of its lines, else None."""
+    lines = [ln for ln in block.code.splitlines() if ln.strip()]
+    if block.lang != "sh":
+        return block if all(map(keep, lines)) else None
+    kept = list(filter(keep, lines))
+    return Block(block.lang, block.title, "\n".join(kept) + "\n", block.include) if kept else None
+
+
+def run_example(page: Path, folder: Path, outputs: bool = False, timeout: float = 900.0, keep=None) -> list:
     """Write the files and run the blocks of ``page``'s example in ``folder``; raise on the first failure.
 
-    Returns ``(block, completed process)`` for every block run.
+    ``keep(line)``: run only the commands (lines of ``sh`` blocks) it accepts, a part of an example whose parts
+    are independent (a test runs the parts at once).  Returns ``(block, completed process)`` for every block run.
     """
     folder.mkdir(parents=True, exist_ok=True)
     done = []
@@ -90,6 +101,8 @@ def run_example(page: Path, folder: Path, outputs: bool = False, timeout: float 
         if block.title:
             (folder / block.title).parent.mkdir(parents=True, exist_ok=True)
             (folder / block.title).write_text(block.code, encoding="utf-8")
+        elif block.runs and keep is not None and (block := only_lines(block, keep)) is None:
+            continue
         elif block.runs:
             proc = run_block(block, folder, timeout)
             if proc.returncode != 0:

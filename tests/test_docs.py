@@ -149,11 +149,28 @@ def test_readme_worked_example_runs_as_written(tmp_path):
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "completed"
 
 
+#: The tutorial's three independent parts, each a folder: the command lines of each, and what each leaves.
+TUTORIAL_PARTS = {
+    "run": (lambda ln: " disturbed" not in ln and " cmp" not in ln, ["run/report.html", "run/summary.json"]),
+    "disturbed": (lambda ln: " disturbed" in ln, ["disturbed/summary.json"]),
+    "cmp": (lambda ln: " cmp" in ln, ["cmp/comparison.csv", "cmp/report.html"]),
+}
+
+
+def test_the_tutorial_s_parts_take_every_command_once():
+    lines = [ln for b in doc_examples.blocks((ROOT / "docs" / "tutorial.md").read_text(encoding="utf-8"))
+             if b.runs for ln in b.code.splitlines() if ln.strip()]
+    assert len(lines) >= 8
+    assert all(sum(keep(ln) for keep, _ in TUTORIAL_PARTS.values()) == 1 for ln in lines), lines
+
+
 @pytest.mark.slow
-def test_tutorial_runs_as_written(tmp_path):
-    done = doc_examples.run_example(ROOT / "docs" / "tutorial.md", tmp_path)
-    assert len(done) >= 7
-    assert (tmp_path / "cmp" / "comparison.csv").is_file() and (tmp_path / "run" / "report.html").is_file()
+@pytest.mark.parametrize("part", sorted(TUTORIAL_PARTS))
+def test_tutorial_runs_as_written(tmp_path, part):
+    # each part in a folder of its own (the parts run at once under pytest-xdist), in the page's order
+    keep, leaves = TUTORIAL_PARTS[part]
+    done = doc_examples.run_example(ROOT / "docs" / "tutorial.md", tmp_path, keep=keep)
+    assert done and all((tmp_path / name).is_file() for name in leaves)
 
 
 def test_example_blocks_are_found_in_order():

@@ -448,6 +448,38 @@ def add_capacity_parser(sub) -> None:
     cap.set_defaults(func=cmd_capacity)
 
 
+def cmd_battery(args) -> int:
+    from .experiments.battery import FAIL, MARKDOWN_FILE, PAGE_FILE, run_battery
+    from .report.plot import figures_available
+
+    options = _executor_options(args)
+    options.pop("warn")
+    out = out_folder(args.out)
+    table = run_battery(args.target, out, cases=args.cases, figures=figures_available(), **options)
+    print((out / MARKDOWN_FILE).read_text(encoding="utf-8"), end="")
+    page = out / PAGE_FILE
+    print(f"battery folder: {out}  (battery.csv, battery.md{', ' + PAGE_FILE if page.is_file() else ''})")
+    return EXIT_FAILED if (table["verdict"] == FAIL).any() else EXIT_OK
+
+
+def add_battery_parser(sub) -> None:
+    bat = add_command(sub, "battery", help="the standard tests (braking, sinusoid, stop-and-go, cut-ins, cut-out) "
+                                           "on every controller, each judged by its source's criterion",
+                      description="Run the standard test battery (docs/battery.md): Plexe's braking and sinusoidal "
+                                  "leaders, Euro NCAP CCRb, stop-and-go, an emergency stop, UN R157's cut-ins and a "
+                                  "cut-out, on the paper's law, spacing_first, linear_acc, the delay-compensated law "
+                                  "and SUMO's ACC, CACC and Krauss, or on one law or scenario's controller. Writes "
+                                  "DIR/battery.csv, DIR/battery.md, DIR/battery.html with a figure per case, and "
+                                  "every case's scenario in DIR/scenarios/. Exit 1 when a test fails.")
+    bat.add_argument("target", nargs="?", metavar="LAW or SCENARIO",
+                     help='a law "package.module:function", or a scenario whose [controller], [actuator], '
+                          "[sensor], [v2v] and time headway are the controller (default: every standard one)")
+    bat.add_argument("--out", required=True, help="battery folder (new or empty)")
+    bat.add_argument("--cases", nargs="+", metavar="CASE", help="only these cases or tests (default: all)")
+    _add_executor_arguments(bat)
+    bat.set_defaults(func=cmd_battery)
+
+
 def cmd_calibrate(args) -> int:
     from .experiments.calibrate import CALIBRATION_CSV, best_point, human_table, run_calibration
 
@@ -713,6 +745,7 @@ EXAMPLES = {
     "compare": "sumo-platoon compare scenarios/workzone.toml --out runs/compare --models paper krauss cacc",
     "diff": "sumo-platoon diff runs/before runs/after --tol 1e-9",
     "capacity": "sumo-platoon capacity scenarios/capacity/drop_2to1.toml --out runs/capacity_2to1 --workers 2",
+    "battery": "sumo-platoon battery --out runs/battery --workers 2",
     "calibrate": "sumo-platoon calibrate scenarios/capacity/drop_2to1.toml --out runs/calibrate_2to1",
 }
 
@@ -849,6 +882,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_sweep(sub)
     add_capacity_parser(sub)
+    add_battery_parser(sub)
     add_calibrate_parser(sub)
     _add_checks(sub)
     _add_export(sub)

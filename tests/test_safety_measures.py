@@ -86,6 +86,7 @@ def test_the_accumulator_counts_shares_extremes_by_hand():
     np.testing.assert_allclose(t["share_time_gap_below_0_5"], [1 / 3, 0.0])
     np.testing.assert_allclose(t["share_time_gap_below_0_8"], [2 / 3, 0.0])
     np.testing.assert_allclose(t["time_gap_min_s"], [1 / 3, 1.5])
+    np.testing.assert_allclose(t["gap_min_m"], [8.0, 30.0])   # the smallest bumper gaps, nothing ahead left out
     # headway below T/2 = 0.5 s: none (0.5 is not below)
     np.testing.assert_allclose(t["share_headway_below_half_t"], [0.0, 0.0])
     # TTC: vehicle 0 closes once (8/4 = 2 s, below 2.5: 0.1 s); vehicle 1 once (30/10 = 3 s)
@@ -101,6 +102,7 @@ def test_the_accumulator_counts_shares_extremes_by_hand():
     assert tot.vehicle_time_s == pytest.approx(0.6)
     assert tot.share_with_leader == pytest.approx(5 / 6) and tot.share_closing == pytest.approx(2 / 6)
     assert tot.ttc_min_s == 2.0 and tot.drac_max_mps2 == pytest.approx(100 / 60)
+    assert tot.gap_min_m == 8.0
     assert tot.share_rss_violation == pytest.approx(3 / 6) and tot.rss_margin_min_m == pytest.approx(-57.375)
     # the peaks for string stability
     e1, e2 = acc.peaks()
@@ -213,4 +215,5 @@ def test_a_group_of_vehicles_weighs_shares_by_steps():
     assert g["share_time_gap_below_0_5"] == pytest.approx(3 / 40)
     assert g["share_rss_violation"] == pytest.approx(1.0)   # a vehicle with nothing measured does not count
     assert (g["time_gap_min_s"], g["ttc_min_s"], g["rss_margin_min_m"]) == (0.4, 3.0, -2.5)
+    assert math.isnan(g["gap_min_m"])   # a table written before the column: no figure
     assert g["time_ttc_below_s"] == pytest.approx(0.3) and g["drac_max_mps2"] == 1.5

@@ -219,6 +219,8 @@ class RssParameters(NamedTuple):
 # --- a whole run, in one pass -----------------------------------------------------------------------------
 #: The columns of :meth:`SafetyAccumulator.vehicle_table` (``vehicles.csv``), with their units and meanings.
 VEHICLE_COLUMNS = {
+    "gap_min_m": "smallest bumper gap to whatever is ahead (the head's too: SUMO's leader), m; empty: never "
+                 "anything ahead",
     "time_gap_min_s": "smallest time gap gap/v to whatever is ahead, s; empty: never anything ahead",
     "share_time_gap_below_0_5": "share of its vehicle-time with gap/v below 0.5 s",
     "share_time_gap_below_0_8": "share of its vehicle-time with gap/v below 0.8 s (ISO 15622)",
@@ -235,7 +237,7 @@ VEHICLE_COLUMNS = {
 _COUNTS = ("steps", "seen_steps", "closing_steps", "gap_below_0_5_steps", "gap_below_0_8_steps",
            "headway_below_half_t_steps", "ttc_below_steps", "rss_violation_steps")
 _EXTREMES = (("ttc_min", np.inf, np.fmin), ("drac_max", 0.0, np.fmax), ("rss_margin_min", np.inf, np.fmin),
-             ("time_gap_min", np.inf, np.fmin), ("peak_speed_error", 0.0, np.fmax),
+             ("time_gap_min", np.inf, np.fmin), ("gap_min", np.inf, np.fmin), ("peak_speed_error", 0.0, np.fmax),
              ("peak_spacing_error", 0.0, np.fmax))
 
 
@@ -445,7 +447,7 @@ class SafetyAccumulator:
                       "headway_below_half_t_steps": headway < 0.5 * T,
                       "ttc_below_steps": ttc < self.ttc_threshold_s, "rss_violation_steps": margin < 0}
         extremes = {"ttc_min": (np.fmin, ttc), "drac_max": (np.fmax, need), "rss_margin_min": (np.fmin, margin),
-                    "time_gap_min": (np.fmin, tg), "peak_speed_error": (np.fmax, np.abs(e1)),
+                    "time_gap_min": (np.fmin, tg), "gap_min": (np.fmin, gap), "peak_speed_error": (np.fmax, np.abs(e1)),
                     "peak_spacing_error": (np.fmax, np.abs(e2))}
         return counts, extremes, ttc, need, closing
 
@@ -464,6 +466,7 @@ class SafetyAccumulator:
                 return np.where(np.isfinite(a), a, np.nan)
 
             return {
+                "gap_min_m": finite("gap_min"),
                 "time_gap_min_s": finite("time_gap_min"),
                 "share_time_gap_below_0_5": share("gap_below_0_5_steps"),
                 "share_time_gap_below_0_8": share("gap_below_0_8_steps"),
@@ -504,7 +507,7 @@ class SafetyAccumulator:
             share_closing=share("closing_steps"),
             share_time_gap_below_0_5=share("gap_below_0_5_steps"), share_time_gap_below_0_8=share("gap_below_0_8_steps"),
             share_headway_below_half_t=share("headway_below_half_t_steps"),
-            time_gap_min_s=extreme("time_gap_min", np.min),
+            time_gap_min_s=extreme("time_gap_min", np.min), gap_min_m=extreme("gap_min", np.min),
             ttc_min_s=extreme("ttc_min", np.min), ttc_p1_s=self.ttc_histogram.percentile(TTC_PERCENTILE),
             time_ttc_below_s=total("ttc_below_steps") * self.step_s, ttc_threshold_s=self.ttc_threshold_s,
             drac_max_mps2=extreme("drac_max", np.max) if total("seen_steps") else math.nan,
@@ -516,7 +519,7 @@ class SafetyAccumulator:
 #: weighted by each vehicle's steps, seconds summed, extremes taken.
 _SHARES = ("share_time_gap_below_0_5", "share_time_gap_below_0_8", "share_headway_below_half_t",
            "share_rss_violation")
-_LOWEST = ("time_gap_min_s", "ttc_min_s", "rss_margin_min_m")
+_LOWEST = ("gap_min_m", "time_gap_min_s", "ttc_min_s", "rss_margin_min_m")
 
 
 def group_totals(vehicles, steps) -> dict:
@@ -547,6 +550,8 @@ def group_totals(vehicles, steps) -> dict:
         return float((a[ok] * w[ok]).sum() / w[ok].sum()) if ok.any() else math.nan
 
     def reduce(name, fn):
+        if name not in vehicles:   # a run folder written before the column
+            return math.nan
         a = column(name)
         a = a[~np.isnan(a)]
         return float(fn(a)) if a.size else math.nan
@@ -568,6 +573,7 @@ class SafetyTotals(NamedTuple):
     share_time_gap_below_0_8: float    # share with gap / v < 0.8 s (ISO 15622)
     share_headway_below_half_t: float  # share with the paper's headway below T/2
     time_gap_min_s: float              # [s] smallest gap / v
+    gap_min_m: float                   # [m] smallest bumper gap to whatever is ahead
     ttc_min_s: float                   # [s] smallest TTC (NaN: never closing)
     ttc_p1_s: float                    # [s] 1st percentile of TTC over the closing vehicle-steps
     time_ttc_below_s: float            # [s] vehicle-seconds with TTC below the threshold
@@ -713,3 +719,39 @@ def _floor(peaks, absolute: float, relative: float) -> float:
     """The noise floor of one platoon's peaks: ``absolute``, or ``relative`` times the largest if higher."""
     finite = peaks[np.isfinite(peaks)]
     return max(absolute, relative * float(finite.max())) if finite.size else absolute
+
+
+def speed_amplitudes(time_s, speed_mps, window_s) -> float:
+    """Half the peak-to-peak speed [m/s] of one vehicle over ``window_s`` = (begin, end) [s] (NaN: no sample)."""
+    t, v = _arrays(time_s, speed_mps)
+    inside = (t >= window_s[0]) & (t <= window_s[1])
+    return float(0.5 * (v[inside].max() - v[inside].min())) if inside.any() else math.nan
+
+
+def oscillation_string_stability(amplitudes_mps, floor_mps: float = SPEED_FLOOR_MPS,
+                                 tolerance: float = STRING_TOLERANCE) -> StringStability:
+    """String stability at one frequency: whether a leader's steady oscillation grows down the platoon.
+
+    The frequency-domain definition (Ploeg et al. 2014; Feng et al. 2019): the gain |Gamma(j omega)| from a
+    member's speed to its follower's is at most 1.  At the one frequency a sinusoidal leader forces, that gain
+    is the ratio of consecutive members' speed amplitudes once the oscillation is steady (half its
+    peak-to-peak, :func:`speed_amplitudes`).  A ratio up to ``1 + tolerance`` counts as not growing; a
+    predecessor's amplitude at or below ``floor_mps`` gives no ratio.
+
+    Parameters
+    ----------
+    amplitudes_mps : array_like
+        Each member's speed amplitude [m/s], leader first.
+
+    Returns
+    -------
+    StringStability
+        ``max_ratio`` and ``max_ratio_speed`` the largest ratio, ``growth_speed`` the fitted factor per vehicle,
+        ``pairs`` the ratios measured; no spacing figures (NaN).
+    """
+    a = np.asarray(amplitudes_mps, dtype=float)
+    r = peak_ratios(a, floor_mps)
+    r = r[~np.isnan(r)]
+    top = float(r.max()) if r.size else math.nan
+    verdict = NO_DISTURBANCE if not r.size else STRING_UNSTABLE if top > 1.0 + tolerance else STRING_STABLE
+    return StringStability(verdict, top, math.nan, top, math.nan, growth_per_vehicle(a, floor_mps), int(r.size))

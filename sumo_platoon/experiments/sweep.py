@@ -36,6 +36,7 @@ Locally the cases run ``--workers`` at a time (default: the machine's cores);
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -568,16 +569,25 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
     """
     out_dir = target_path(out_dir)
     cases = load_sweep(sweep_file, out_dir)
-    check_sweep_folder(out_dir)
-    client = dask_client(scheduler) if scheduler else None  # before anything is written
+    with study_folder(out_dir, scheduler) as client:
+        return _run_cases(Path(sweep_file), out_dir, cases, workers, client, progress)
+
+
+@contextlib.contextmanager
+def study_folder(out_dir: Path, scheduler: str | None, marker: str = "sweep.json", what: str = "sweep folder"):
+    """The folder of a study of many cases (a sweep, a battery, a falsification), checked (``marker``, ``what``:
+    :func:`check_sweep_folder`), created and locked while the block runs; yields the Dask client of
+    ``scheduler`` (reached before anything is written), or None."""
+    check_sweep_folder(out_dir, marker, what)
+    client = dask_client(scheduler) if scheduler else None
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise RunFolderError(f"{out_dir}: cannot create the sweep folder ({exc.strerror}: {exc.filename})") from None
+        raise RunFolderError(f"{out_dir}: cannot create the {what} ({exc.strerror}: {exc.filename})") from None
     lock = FolderLock(out_dir)
     lock.acquire()
     try:
-        return _run_cases(Path(sweep_file), out_dir, cases, workers, client, progress)
+        yield client
     finally:
         lock.release()
         if client is not None:

@@ -120,6 +120,7 @@ class Summary(Mapping):
         "share_time_gap_below_0_8": "share with gap / v below 0.8 s (ISO 15622's smallest time gap)",
         "share_headway_below_half_t": "share of platoon members' time with the paper's headway below T/2",
         "time_gap_min_s": "smallest gap / v, s",
+        "gap_min_m": "smallest bumper gap to whatever is ahead (a platoon head's: SUMO's leader), m",
         "ttc_min_s": "smallest time to collision, s (empty: never closing)",
         "ttc_p1_s": "1st percentile of TTC over the closing vehicle-steps, s",
         "time_ttc_below_s": "vehicle-seconds with TTC below ttc_threshold_s",
@@ -163,6 +164,10 @@ class Summary(Mapping):
         "largest_platoon": "the largest platoon seen", "platoons_formed": "platoons of two or more",
         "lifetime_median": "median time a platoon of two or more lived, s",
     }, "[automation]")
+    scripted: dict | None = entry(
+        "per [[scripted]] vehicle (its id): lane_change_start_s (when its lane change started, s), lane_entry (the "
+        "first step on its new lane: time s, gap_m to gap_to, speed_mps, other_speed_mps of gap_to, ttc_s while "
+        "gap_to closes in), gap_to", "[[scripted]]")
     #: entries a run hook of a user's added, by name (written as entries of their own)
     extra: dict = field(default_factory=dict)
 

@@ -18,7 +18,7 @@ import pandas as pd
 from ..io import run_folder as rf
 from ..io.files import write_bytes, write_text
 from .figures import PALETTE, _figure
-from .page import CSS, _e, _figure_html, _num
+from .page import _e, _figure_html, _num, standalone_page
 from .plot import png_bytes
 
 PAGE_FILE, FIGURE_FILE = "capacity.html", "capacity.png"
@@ -198,9 +198,7 @@ def write_capacity_page(folder) -> Path:
             f"<h2>Capacity against share</h2>{''.join(parts)}<h2>Every measure</h2>{points_table(points)}"
             f"<div class=grid>{others}</div><h2>The runs</h2>{_cost(study)}"
             "<footer>sumo-platoon capacity: definitions in docs/capacity.md</footer>")
-    page = (f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>{_e(title)}</title>"
-            f"<style>{CSS}</style></head><body><main>{body}</main></body></html>\n")
-    write_text(d / PAGE_FILE, page)
+    write_text(d / PAGE_FILE, standalone_page(title, body))
     return d / PAGE_FILE
 
 

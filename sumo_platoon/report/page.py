@@ -290,6 +290,13 @@ def _explanations_html() -> str:
             "repository.</p>")
 
 
+def standalone_page(title: str, body: str) -> str:
+    """A self-contained page of a study folder (a capacity study, a battery) in the report's style: ``body``
+    holds its own footer."""
+    return (f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>{_e(title)}</title>"
+            f"<style>{CSS}</style></head><body><main>{body}</main></body></html>\n")
+
+
 def _page(title: str, body: str) -> str:
     from .. import __version__ as version
 

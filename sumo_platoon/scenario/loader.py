@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ..control.user_law import LawError, import_law
 from .model import Scenario
-from .schema import OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, default, keys_of
+from .schema import (ARRAY_TABLES, OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, MotionKeys,
+                     default, keys_of)
 from .sumocfg import SumoConfigError, read_sumocfg
 
 
@@ -123,9 +124,9 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     # with automated traffic alone every vehicle drives its own route: [route] is only the theorem's reference
     route_optional = raw.get("automation") is not None and no_platoon
     for name, table in TABLES.items():
-        if name == "platoon" or (raw.get(name) is None and (name in OPTIONAL_TABLES or
-                                                            (name == "route" and route_optional))):
-            continue   # one [platoon] or several [[platoons]]: below; an optional table left out
+        if name == "platoon" or name in ARRAY_TABLES or (raw.get(name) is None and (
+                name in OPTIONAL_TABLES or (name == "route" and route_optional))):
+            continue   # one [platoon] or several [[platoons]], [[scripted]]: below; an optional table left out
         given = raw.get(name, {})
         if not isinstance(given, dict):
             problems.append(f"{source}: [{name}] must be a table, got {given!r}")
@@ -151,6 +152,7 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     _check_detectors(out["detectors"], source, problems)
     _check_compensation(out, platoons, source, problems)
     _check_law(out["controller"], source, problems)
+    scripted = _check_scripted(raw, out, platoons, source, problems)
 
     sim = out["simulation"]
     asl = out["controller"].get("action_step_length")
@@ -173,8 +175,65 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(problems)
     tables = {name: _build(TABLES[name], values) for name, values in out.items()}
     tables.setdefault("automation", None)
+    tables.setdefault("script", None)
     tables.setdefault("route", None)
-    return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source, **tables)
+    return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source,
+                    scripted=tuple(_build(TABLES["scripted"], v) for v in scripted), **tables)
+
+
+def _check_motion(where: str, given: dict, motion: dict, problems: list[str]) -> None:
+    """A speed profile in time (:class:`~.schema.MotionKeys`): segments in increasing time; the sinusoid's keys only
+    with an amplitude."""
+    ats = [seg.get("at") for seg in motion.get("segments", ())]
+    if all(isinstance(a, float) for a in ats) and any(b <= a for a, b in zip(ats, ats[1:])):
+        problems.append(f"{where}.segments: must be in increasing 'at', got {ats}")
+    if not motion.get("sine_amplitude"):
+        for name in ("sine_frequency", "sine_start", "sine_cycles"):
+            if name in given:
+                problems.append(f"{where}.{name}: acts only with a sine_amplitude > 0")
+
+
+def _check_scripted(raw: dict, out: dict, platoons: list[dict], source: str, problems: list[str]) -> list[dict]:
+    """``[script]`` (a platoon leader's motion) and the ``[[scripted]]`` vehicles: ids of their own, a route to
+    drive on, a lane change's keys only with ``change_lane``; returns the checked ``[[scripted]]`` entries."""
+    script = out.get("script")
+    ids = [p.get("id") for p in platoons]
+    if script is not None:
+        _check_motion(f"{source}: [script]", raw.get("script") or {}, script, problems)
+        if not platoons:
+            problems.append(f"{source}: [script]: drives a platoon's leader: the scenario needs a [platoon]")
+        elif script.get("platoon") is not None and script["platoon"] not in ids:
+            problems.append(f"{source}: [script].platoon: names no platoon (platoons: {', '.join(map(str, ids))}), "
+                            f"got {script['platoon']!r}")
+    given = raw.get("scripted", [])
+    if not isinstance(given, list) or not all(isinstance(t, dict) for t in given):
+        problems.append(f"{source}: [[scripted]]: must be an array of tables, one per vehicle")
+        return []
+    entries = []
+    for j, t in enumerate(given):
+        where, sub = f"[[scripted]][{j}]", []
+        entry = check_table(where, t, TABLES["scripted"], sub)
+        _check_motion(where, t, entry, sub)
+        if entry.get("change_lane") is None:
+            sub += [f"{where}.{name}: acts only with change_lane" for name in
+                    ("change_at", "gap_to", "change_gap", "lateral_speed") if name in t]
+        if (entry.get("gap_to") is None) != (entry.get("change_gap") is None):
+            sub.append(f"{where}: gap_to and change_gap go together (the gap to which vehicle)")
+        entries.append(entry)
+        problems += [f"{source}: {p}" for p in sub]
+    if entries and out.get("route") is None:
+        problems.append(f"{source}: [[scripted]]: a scripted vehicle starts at a position on [route]: give [route]")
+    names = [e.get("id") or f"scripted.{j + 1}" for j, e in enumerate(entries)]
+    members = {f"{p.get('id')}.{i + 1}" for p in platoons if isinstance(p.get("vehicles"), int)
+               for i in range(p["vehicles"])}
+    for j, (name, e) in enumerate(zip(names, entries)):
+        if names.count(name) > 1 or name in members:
+            problems.append(f"{source}: [[scripted]][{j}].id: {name!r} is another vehicle's id")
+        target = e.get("gap_to")
+        if target is not None and (target not in members and target not in names or target == name):
+            problems.append(f"{source}: [[scripted]][{j}].gap_to: must name a platoon member (<id>.<n>) or another "
+                            f"scripted vehicle, got {target!r}")
+    return entries
 
 
 def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, source: str,

@@ -10,8 +10,8 @@ from ..control.law import DECAY_LAWS
 from ..control.options import LAW_KEYS, ControlOptions, V2VOptions
 from ..control.user_law import import_law
 from .schema import (ActuatorTable, AutomationTable, ControllerTable, DetectorsTable, NetworkTable, OutputTable,
-                     PlatoonTable, ProfileTable, RouteTable, SafetyTable, SensorTable, SimulationTable, SumoTable,
-                     TrafficTable, V2VTable)
+                     PlatoonTable, ProfileTable, RouteTable, SafetyTable, ScriptedTable, ScriptTable, SensorTable,
+                     SimulationTable, SumoTable, TrafficTable, V2VTable)
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,13 @@ class Scenario:
     source: str = "<scenario>"
     automation: AutomationTable | None = None   # None: the law drives the scenario's platoons only, no traffic
     safety: SafetyTable = SafetyTable()
+    script: ScriptTable | None = None          # None: every platoon leader is driven (by the law or SUMO's model)
+    scripted: tuple[ScriptedTable, ...] = ()   # the [[scripted]] vehicles
+
+    @property
+    def scripted_ids(self) -> list[str]:
+        """The SUMO ids of the ``[[scripted]]`` vehicles, in order."""
+        return [v.id or f"scripted.{j + 1}" for j, v in enumerate(self.scripted)]
 
     @property
     def platoon(self) -> PlatoonTable:

@@ -452,6 +452,71 @@ class SafetyTable:
                             "of [automation]: their sensor_range)")
 
 
+def accel_ok(v):
+    return None if -MAX_DECEL <= v <= MAX_DECEL else f"must be a number between {-MAX_DECEL:g} and {MAX_DECEL:g}"
+
+
+accel_ok.rule = f"{-MAX_DECEL:g} to {MAX_DECEL:g}"
+
+
+@dataclass(frozen=True)
+class SegmentTable:
+    """One entry of a motion's ``segments``: from SUMO time ``at`` on, the acceleration ``accel`` (until the next
+    entry's ``at``)."""
+
+    at: float = key(REQUIRED, between(0.0, 1e7), "s", "SUMO time the segment starts")
+    accel: float = key(REQUIRED, accel_ok, "m/s^2", "acceleration from then on (negative: braking)")
+
+
+@dataclass(frozen=True)
+class MotionKeys:
+    """The keys of a speed profile in time, shared by ``[script]`` and ``[[scripted]]``
+    (:mod:`sumo_platoon.control.script`).
+
+    The speed is the start speed plus the integral of ``segments``' accelerations (0 before the first
+    entry), held at 0 once it gets there, plus a sinusoid of ``sine_amplitude`` from ``sine_start`` on.
+    """
+
+    segments: tuple[SegmentTable, ...] = key((), None, "",
+                                             "list of {at, accel} tables: a piecewise-constant acceleration in "
+                                             "time, in increasing at; the speed stops at 0")
+    sine_amplitude: float = key(0.0, at_most(MAX_SPEED), "m/s",
+                                "amplitude of a sinusoidal speed on top of the segments' (0: none)")
+    sine_frequency: float = key(0.2, up_to(100.0), "Hz", "frequency of that sinusoid")
+    sine_start: float = key(0.0, between(0.0, 1e7), "s", "SUMO time the sinusoid starts (rising from 0)")
+    sine_cycles: float | None = key(None, up_to(1e7), "",
+                                    "cycles of the sinusoid (omitted: until the end of the run)")
+
+
+@dataclass(frozen=True)
+class ScriptTable(MotionKeys):
+    """``[script]``: the platoon's leader drives a speed profile in time instead of being driven by the law or by
+    SUMO's model (a test's braking or oscillating leader).  It starts at its initial speed; its followers drive
+    as the scenario says."""
+
+    platoon: str | None = key(None, sumo_id, "", "the platoon whose leader drives it (omitted: the first)")
+
+
+@dataclass(frozen=True)
+class ScriptedTable(MotionKeys):
+    """One entry of ``[[scripted]]``: a vehicle of its own on the route that drives a speed profile in time and
+    may change lanes once (a cut-in, a cut-out, a stopped car); nobody controls it, SUMO checks nothing of it."""
+
+    id: str | None = key(None, sumo_id, "", "its SUMO id (omitted: scripted.<n>, n counting from 1)")
+    position: float = key(REQUIRED, finite, "m", "its front bumper along the route at the start")
+    lane: int = key(0, at_least(0), "", "lane index on the route's edges at the start")
+    speed: float = key(REQUIRED, at_most(MAX_SPEED), "m/s", "its speed at the start")
+    length: float = key(5.0, positive, "m", "vehicle length")
+    change_lane: int | None = key(None, at_least(0), "", "the lane index it changes to (omitted: it keeps its lane)")
+    change_at: float = key(0.0, between(0.0, 1e7), "s", "the change starts at this SUMO time at the earliest")
+    gap_to: str | None = key(None, None, "",
+                             "with change_gap: the vehicle (a platoon member or a scripted one) whose gap it waits for")
+    change_gap: float | None = key(None, finite, "m",
+                                   "the change starts once the bumper gap between it and gap_to is at most this")
+    lateral_speed: float = key(2.0, up_to(20.0), "m/s",
+                               "its lateral speed while it changes lanes (SUMO's continuous lane change, maxSpeedLat)")
+
+
 @dataclass(frozen=True)
 class OutputTable:
     """``[output]``: what the run folder holds."""
@@ -512,12 +577,15 @@ TABLES: dict[str, type] = {
     "simulation": SimulationTable, "network": NetworkTable, "route": RouteTable, "platoon": PlatoonTable,
     "profile": ProfileTable, "controller": ControllerTable, "actuator": ActuatorTable, "sensor": SensorTable,
     "v2v": V2VTable, "traffic": TrafficTable, "automation": AutomationTable, "safety": SafetyTable,
-    "output": OutputTable,
+    "script": ScriptTable, "scripted": ScriptedTable, "output": OutputTable,
     "detectors": DetectorsTable, "sumo": SumoTable,
 }
 
 #: Tables a scenario may leave out altogether (their object is then None).
-OPTIONAL_TABLES = ("automation",)
+OPTIONAL_TABLES = ("automation", "script")
+
+#: Tables written as arrays of tables (``[[scripted]]``), each entry with the table's keys; left out: none.
+ARRAY_TABLES = ("scripted",)
 
 #: Tables whose list-of-files keys are resolved relative to the scenario file.
 FILE_LIST_KEYS = {"traffic": ("routes", "additional")}

@@ -40,6 +40,8 @@ class CollisionEvent:
     kind: str        # SUMO's collision type
     lane: str
     pos: float       # [m] lane position
+    collider_speed: float = float("nan")   # [m/s] at the contact
+    victim_speed: float = float("nan")     # [m/s]
 
 
 def _import_backend(name: str):
@@ -408,6 +410,10 @@ class SumoKernel:
         for i in ids:
             self.sumo.vehicle.changeLane(i, int(lane_index), float(duration))
 
+    def lateral_positions(self, ids) -> np.ndarray:
+        """Each vehicle's lateral offset from its lane's centre [m] (left positive)."""
+        return np.fromiter(map(self.sumo.vehicle.getLateralLanePosition, ids), float, len(ids))
+
     def lane_vehicles(self, lane_id: str) -> tuple[list[str], np.ndarray]:
         """Vehicles on a lane and their lane positions [m]."""
         ids = list(self.sumo.lane.getLastStepVehicleIDs(lane_id))
@@ -425,7 +431,8 @@ class SumoKernel:
         if not found:  # the usual step: no second call for the time
             return []
         t = self.time()
-        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]
+        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos, c.colliderSpeed, c.victimSpeed)
+                for c in found]
 
 
 class _StderrCopy:

@@ -80,6 +80,8 @@ RUN_FILES: tuple[RunFile, ...] = (
     RunFile("platoon_sizes.csv", "[automation]", "every platoon of two or more automated vehicles, each second",
             "platoon_sizes"),
     RunFile("fcd.xml", "[output] fcd = \"platoon\" or \"all\"", "SUMO's own fcd-output (floating car data)"),
+    RunFile("scripted.rou.xml", "[[scripted]]", "the route file of the scripted vehicles (insertionChecks=\"none\")"),
+    RunFile("scripted.csv", "[[scripted]]", "where each scripted vehicle was at every step", "scripted"),
     RunFile("report.html", "after sumo-platoon report DIR",
             "one self-contained page: summary, verdicts, the theorem's table, the figures (docs/report.md)"),
     RunFile("headway.png, speed.png, time_space.png, branch.png, lemma_1.png, flow_density.png",
@@ -119,6 +121,8 @@ COLUMNS: dict[str, dict[str, str]] = {
                  "event": "enter (taken over), join, split, refused (a join the size cap refused) or leave",
                  "reason": "closed up; cut-in, lane change, gap, routes, ahead left (a split); size cap; arrived, "
                            "teleport, vanished (a leave)"},
+    "scripted": {"time": "s", "vehicle": "the scripted vehicle's id", "x": "front bumper along the route, m",
+                 "speed": "m/s", "lane": "lane index", "lateral": "offset from the lane's centre, m (left +)"},
     "platoon_sizes": {"time": "s", "platoon": "the platoon's id", "size": "its vehicles then (2 or more)"},
     "limit_changes": {"time": "s", "lane": "SUMO lane id", "old": "limit before, m/s", "new": "limit after, m/s",
                       "lipschitz": "M of the rebuilt v_d, 1/s"},

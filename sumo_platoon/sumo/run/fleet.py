@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 from ...control.law import DECAY_LAWS, LINEAR, SATURATED
+from ...control.script import motions_of
 from ...control.user_law import LawGuard, import_law
 from ...scenario import Scenario
 from ..prepare.models import SUMO_MODELS
 from ..prepare.inputs import Prepared, PreparedPlatoon
 from ..step.fleet import Fleet, Platoon
+from ..step.script import LeaderScript
 from ..step.setup import law_policy, make_platoon, make_road, model_policy
 from ..step.traffic import AutomationPolicy, RouteProfiles, Selection, Traffic
 
@@ -30,7 +32,19 @@ def make_fleet(kernel, sc: Scenario, p: Prepared, on_lost, merge: bool = True) -
     see :class:`~sumo_platoon.sumo.step.fleet.Fleet`)."""
     platoons = [make_platoon_of(sc, pp, on_lost, p.network) for pp in p.platoons]
     traffic = make_traffic(kernel, sc, p) if sc.automation is not None else None
-    return Fleet(kernel, platoons, sc.simulation.step_length, merge, traffic)
+    fleet = Fleet(kernel, platoons, sc.simulation.step_length, merge, traffic)
+    fleet.script = leader_script(sc, p)
+    return fleet
+
+
+def leader_script(sc: Scenario, p: Prepared) -> LeaderScript | None:
+    """The leader of ``[script]``'s platoon driving its profile from the first step on (None: no ``[script]``)."""
+    if sc.script is None:
+        return None
+    pp = next((pp for pp in p.platoons if pp.config.id == sc.script.platoon), p.platoons[0])
+    dt = float(sc.simulation.step_length)
+    first = float(sc.simulation.begin) + dt   # the fleet's first step: the leader has its initial speed then
+    return LeaderScript(pp.ids[0], motions_of([sc.script], first, [float(pp.y0[0])]), dt)
 
 
 def automation_policy(sc: Scenario) -> AutomationPolicy:

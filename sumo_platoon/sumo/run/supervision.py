@@ -34,6 +34,7 @@ from ..step.fleet import Fleet
 from .fleet import make_fleet
 from .gui import GuiOptions
 from .hooks import default_hooks
+from .scripted import scenario_hooks
 from .loop import Loop, NonFiniteState, PluginError, VehicleLost, call_hooks, time_or_nan
 from .outputs import TrajectoryLog, cut_short_outputs, profile_frame, sumo_log_errors
 from .summary import build_summary
@@ -79,7 +80,7 @@ class Run:
         self.on_phase = self.on_signal = None   # callbacks of a supervising process (sumo.process.isolate)
         self.gui = GuiOptions() if gui is True else (gui or None)
         self.backend = "traci" if self.gui else backend
-        self.hooks = default_hooks() if hooks is None else list(hooks)
+        self.hooks = scenario_hooks(sc) + (default_hooks() if hooks is None else list(hooks))
         self.bar = Progress("sumo-platoon", progress)
         self.t_wall = wallclock.perf_counter()
         self.faults: list[dict] = []

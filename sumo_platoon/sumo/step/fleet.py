@@ -168,6 +168,8 @@ class Fleet:
         self._listener = None
         self._stale = False       # members joined or left since the arrays were formed (formed when next needed)
         self.layout: Layout | None = None
+        #: a leader driving a profile in time (``[script]``, :class:`~sumo_platoon.sumo.step.script.LeaderScript`)
+        self.script = None
         self.form()
 
     # --- the members as arrays ---------------------------------------------------------------------
@@ -266,6 +268,8 @@ class Fleet:
         fb = self.feedforward(out.feedback, x)
         command = self.actuate(y, fb.accel)
         command, fb, capped = self.cap(x, y, command, fb, out)
+        if self.script is not None:
+            command, fb = self.script.override(self.kernel, time, self.layout.ids, y, command, fb)
         self.apply(command, y, fb.accel, requests)
         lay = self.layout
         self.last_state = StepState(time, lay.ids, lay.index, x, y, v_d, fb, command, out.headway, out.gap,

@@ -480,6 +480,52 @@ def add_battery_parser(sub) -> None:
     bat.set_defaults(func=cmd_battery)
 
 
+def cmd_falsify(args) -> int:
+    from .experiments.falsify import SHRUNK_FILE, TRIALS_FILE, WORST_FILE, run_falsify
+
+    if args.budget < 1:
+        return _usage_error(f"--budget {args.budget}: must be at least 1 (simulations per search)")
+    options = _executor_options(args)
+    options.pop("warn")
+    out = out_folder(args.out)
+    state = run_falsify(args.study, out, args.budget, samplers=args.sampler, **options)
+    for r in state["searches"]:
+        found = (f"first failure at simulation {r['simulations_to_failure']}" if r["simulations_to_failure"]
+                 else "no failure")
+        print(f"  {r['search']:>7}: {r['complete']} trials, lowest robustness {r['best']}, {found}")
+    worst = state.get("worst")
+    if worst:
+        print(f"worst case: {out / WORST_FILE} ({worst['search']} trial {worst['trial']}, robustness "
+              f"{worst['value']!r}{', fails' if worst['failed'] else ''})")
+    if state.get("shrunk"):
+        print(f"shrunk: {out / SHRUNK_FILE} (size {state['shrunk']['size']:.3g} of the worst's "
+              f"{state['shrunk']['size_worst']:.3g})")
+    cost = state["cost"]
+    rate = cost.get("simulations_per_minute")
+    print(f"falsification folder: {out}  ({TRIALS_FILE}; {cost['simulations']} simulations"
+          f"{f', {rate:.1f} per minute' if rate else ''})")
+    return EXIT_FAILED if worst and worst["failed"] else EXIT_OK
+
+
+def add_falsify_parser(sub) -> None:
+    fal = add_command(sub, "falsify", help="search for the worst case of a scenario: the lowest safety margin",
+                      description="Search the space of a falsification study (STUDY.toml, docs/falsify.md) for the "
+                                  "case with the lowest signed robustness (the smallest gap, TTC or RSS margin, "
+                                  "negative on a collision, or 1 - the string ratio): optuna's TPE or CMA-ES beside "
+                                  "random search, each trial a run in a child process. Writes DIR/trials.csv, "
+                                  "DIR/worst.toml (sumo-platoon run reproduces it), DIR/shrunk.toml (the smallest "
+                                  "perturbation that still fails), DIR/falsify.png and DIR/worst_time_space.png; "
+                                  "DIR/search.db lets the same command go on where it stopped. Exit 1 when a "
+                                  "failure was found.")
+    fal.add_argument("study", metavar="STUDY", help="falsification study TOML file")
+    fal.add_argument("--budget", type=int, required=True, metavar="N", help="simulations of each search (>= 1)")
+    fal.add_argument("--out", required=True, help="falsification folder (new, empty, or one to go on with)")
+    fal.add_argument("--sampler", nargs="+", choices=("tpe", "cmaes", "random"),
+                     help="only these searches (default: the study's samplers)")
+    _add_executor_arguments(fal)
+    fal.set_defaults(func=cmd_falsify)
+
+
 def cmd_calibrate(args) -> int:
     from .experiments.calibrate import CALIBRATION_CSV, best_point, human_table, run_calibration
 
@@ -746,6 +792,7 @@ EXAMPLES = {
     "diff": "sumo-platoon diff runs/before runs/after --tol 1e-9",
     "capacity": "sumo-platoon capacity scenarios/capacity/drop_2to1.toml --out runs/capacity_2to1 --workers 2",
     "battery": "sumo-platoon battery --out runs/battery --workers 2",
+    "falsify": "sumo-platoon falsify studies/falsify/paper_delay.toml --budget 100 --out runs/falsify --workers 2",
     "calibrate": "sumo-platoon calibrate scenarios/capacity/drop_2to1.toml --out runs/calibrate_2to1",
 }
 
@@ -883,6 +930,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     add_capacity_parser(sub)
     add_battery_parser(sub)
+    add_falsify_parser(sub)
     add_calibrate_parser(sub)
     _add_checks(sub)
     _add_export(sub)

@@ -27,12 +27,13 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.robustness import cut_in_reference_impact, first_impact, impact_speed, robustness, string_ratio
-from ..analysis.safety import STRING_UNSTABLE, oscillation_string_stability, speed_amplitudes
+from ..analysis.safety import STRING_TOLERANCE, STRING_UNSTABLE, oscillation_string_stability, speed_amplitudes
 from ..io.files import write_csv, write_json, write_text
 from ..io.summary import SummaryError, read_summary
 from ..io.transaction import target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
-from ..scenario.battery import CASES, CUT_IN, NO_COLLISION, STRING, BatteryCase, case_scenario, road_files
+from ..scenario.battery import CASES, NO_COLLISION, STRING, BatteryCase, case_scenario, road_files, road_name
+from ..sumo.prepare.network import build_network
 from ..scenario.writer import scenario_toml
 from .sweep import CaseProgress, execute_cases, run_case, study_folder
 
@@ -124,9 +125,13 @@ def write_scenarios(out_dir: Path, controllers, cases=CASES) -> dict:
     folder = out_dir / "scenarios"
     (folder / "networks").mkdir(parents=True, exist_ok=True)
     paths = {}
-    for case in cases:
-        for name, text in road_files(case.limit).items():
+    for limit in sorted({c.limit for c in cases}):   # netconvert once per road, not once per run
+        files = road_files(limit)
+        for name, text in files.items():
             write_text(folder / "networks" / name, text)
+        build_network(folder / "networks" / "road.nod.xml", folder / "networks" / f"{road_name(limit)}.edg.xml",
+                      folder / "networks" / f"{road_name(limit)}.net.xml")
+    for case in cases:
         for T in sorted({c.time_headway for c in controllers}):
             stem = case.name if T == 1.0 else f"{case.name}_T{T:g}"
             path = folder / f"{stem}.toml"
@@ -189,7 +194,7 @@ def judge(ctl: Controller, case: BatteryCase, run_dir: Path, error: str = "") ->
         if hit:
             return _row(ctl, case, FAIL, gap_margin, "m/s", why, **measures)
         verdict = FAIL if stability.verdict == STRING_UNSTABLE else PASS
-        return _row(ctl, case, verdict, 1.0 - stability.max_ratio, "", why or (
+        return _row(ctl, case, verdict, 1.0 + STRING_TOLERANCE - stability.max_ratio, "", why or (
             f"the speed amplitude grows {stability.max_ratio:.3f} times from a member to its follower"
             if verdict == FAIL else ""), **measures)
     entry = ((summary.get("scripted") or {}).get("cutter") or {}).get("lane_entry")

@@ -358,7 +358,7 @@ class CaseProgress:
 
 
 def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None = None, client=None,
-                  bar: CaseProgress | None = None, crashed=None, on_interrupt=None) -> None:
+                  bar: CaseProgress | None = None, crashed=None, on_interrupt=None, keep_bar: bool = False) -> None:
     """Run ``runner(spec, children)`` for every spec, ``workers`` at a time here or on a Dask ``client``.
 
     ``on_record(record)`` is called in this thread as each case ends;
@@ -369,7 +369,7 @@ def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None
     death before that runs the case again elsewhere).  SIGINT or SIGTERM end
     the running cases (here) or cancel those not done (on Dask), call
     ``on_interrupt(why)`` (the tables say so) and are raised again.  The bar
-    is closed at the end.
+    is closed at the end, unless ``keep_bar`` (more cases come: a search's next batch).
     """
     runner = runner or run_case
     bar = bar or CaseProgress(len(specs), enabled=False)
@@ -385,7 +385,8 @@ def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None
                 on_interrupt(as_interrupted(exc).describe())
         raise
     finally:
-        bar.close()
+        if not keep_bar:
+            bar.close()
 
 
 def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: CaseProgress) -> None:

@@ -158,7 +158,7 @@ def write_battery_page(folder) -> Path:
     body = (f"<h1>{_e(title)}</h1><p class=sub>{len(state.get('cases', []))} cases, {len(controllers)} "
             f"controllers, {state.get('runs')} runs in {state.get('wall_s', 0):.0f} s. Margin: &gt; 0 passes; "
             "m is the smallest bumper gap, m/s minus the impact speed (or the reference's minus ours for a "
-            "cut-in), no unit 1 - the largest amplitude ratio.</p>"
+            "cut-in), no unit 1.01 - the largest amplitude ratio.</p>"
             f"<h2>Verdicts</h2>{_matrix_html(table, controllers, [c.name for c in cases])}"
             f"<h2>Controllers</h2><table class=kv><tbody>{legend}</tbody></table>"
             f"<h2>The cases</h2>{''.join(sections)}"

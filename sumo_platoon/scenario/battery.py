@@ -81,7 +81,7 @@ def _cases() -> tuple[BatteryCase, ...]:
     out.append(BatteryCase(
         "plexe_sinusoid", "sinusoidal leader", "Plexe's sinusoidal example: the leader's speed 100 km/h +/- 10 km/h "
         "at 0.2 Hz", "no collision, and the oscillation does not grow down the platoon: every member's speed "
-        "amplitude at most its predecessor's (1 + 0.01); margin: 1 - the largest ratio", STRING, kmh(100),
+        "amplitude at most its predecessor's (1 + 0.01); margin: 1.01 - the largest ratio", STRING, kmh(100),
         kmh(110), start + cycles / frequency, script={"sine_amplitude": amplitude, "sine_frequency": frequency,
                                                       "sine_start": start, "sine_cycles": float(cycles)},
         window=(start + 2 / frequency, start + cycles / frequency), frequency=frequency,
@@ -141,16 +141,16 @@ def road_files(limit: float) -> dict[str, str]:
 
 
 def case_scenario(case: BatteryCase, time_headway: float, network_dir: str = "networks") -> dict:
-    """The case's scenario (the file's shape) for a controller keeping ``time_headway`` [s]; network files in
-    ``network_dir`` relative to the scenario file.  The controller's own tables go on top of it."""
+    """The case's scenario (the file's shape) for a controller keeping ``time_headway`` [s]; its network
+    ``<network_dir>/<road_name>.net.xml`` (netconvert's of :func:`road_files`) relative to the scenario file.
+    The controller's own tables go on top of it."""
     v, T, L = case.speed, float(time_headway), VEHICLE_LENGTH_M
     platoon = {"vehicles": case.vehicles, "time_headway": T, "speed": v, "leader_position": LEADER_START_M,
                "vehicle_length": L}
     if case.gap is not None and case.vehicles > 1:   # the first follower starts at the source's bumper gap
         platoon["perturbations"] = [{"vehicle": 2, "dx": T * v - L - case.gap}]
     raw = {"simulation": {"step_length": STEP_S, "end": case.end},
-           "network": {"nodes": f"{network_dir}/road.nod.xml",
-                       "edges": f"{network_dir}/{road_name(case.limit)}.edg.xml"},
+           "network": {"net": f"{network_dir}/{road_name(case.limit)}.net.xml"},
            "route": {"edges": ["road"]}, "platoon": platoon, "detectors": {"enabled": False}}
     if case.script is not None:
         raw["script"] = dict(case.script)

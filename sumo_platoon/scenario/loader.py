@@ -526,8 +526,10 @@ def parse_assignments(items) -> dict:
 def apply_override(raw: dict, dotted: str, value) -> None:
     """Set ``raw[table][key] = value`` for a dotted key ``table.key``; ``None`` removes the key (its default).
 
-    A dotted key that runs through a value that is not a table (``simulation.end.x``
-    while ``simulation.end`` is a number) is a :class:`ScenarioError`.
+    A part ``name[j]`` steps into entry j of a list of tables that is already there
+    (``platoon.perturbations[0].dx``, ``script.segments[1].accel``).  A dotted key that runs through a value
+    that is not a table (``simulation.end.x`` while ``simulation.end`` is a number), or into an entry that is not
+    there, is a :class:`ScenarioError`.
     """
     parts = dotted.split(".")
     if not all(parts):
@@ -535,7 +537,16 @@ def apply_override(raw: dict, dotted: str, value) -> None:
                              "for example platoon.vehicles"])
     node = raw
     for j, p in enumerate(parts[:-1]):
-        node = node.setdefault(p, {})
+        name, index = _indexed(dotted, p)
+        if index is None:
+            node = node.setdefault(name, {})
+        else:
+            entries = node.get(name)
+            if not isinstance(entries, list) or not -len(entries) <= index < len(entries):
+                count = len(entries) if isinstance(entries, list) else 0
+                raise ScenarioError([f"override {dotted}: '{'.'.join(parts[:j] + [name])}' has {count} "
+                                     f"entr{'y' if count == 1 else 'ies'}, so no entry [{index}] to set a key of"])
+            node = entries[index]
         if not isinstance(node, dict):
             inner = ".".join(parts[:j + 1])
             raise ScenarioError([f"override {dotted}: '{inner}' is {node!r}, not a table, so it cannot "
@@ -544,3 +555,14 @@ def apply_override(raw: dict, dotted: str, value) -> None:
         node.pop(parts[-1], None)
     else:
         node[parts[-1]] = value
+
+
+def _indexed(dotted: str, part: str) -> tuple[str, int | None]:
+    """``segments[1]`` -> ("segments", 1); ``segments`` -> ("segments", None)."""
+    if not part.endswith("]") or "[" not in part:
+        return part, None
+    name, _, index = part[:-1].partition("[")
+    try:
+        return name, int(index)
+    except ValueError:
+        raise ScenarioError([f"override {dotted}: '{part}': an entry is a whole number, such as {name}[0]"]) from None

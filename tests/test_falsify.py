@@ -1,0 +1,83 @@
+"""sumo-platoon falsify: a tiny random search in real SUMO, its worst case replayed to the last digit, bad input."""
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from sumo_platoon.analysis.robustness import robustness
+from sumo_platoon.cli import main
+from sumo_platoon.io.summary import read_summary
+from sumo_platoon.scenario.battery import road_files
+from sumo_platoon.scenario.falsification import load_study
+from sumo_platoon.scenario.writer import scenario_toml
+from sumo_platoon.sumo.prepare.network import build_network
+
+pytest.importorskip("optuna")
+
+
+@pytest.fixture
+def study(tmp_path):
+    files = road_files(20.0)
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    build_network(tmp_path / "road.nod.xml", tmp_path / "road_20_00.edg.xml", tmp_path / "road.net.xml")
+    base = {"simulation": {"end": 5.0}, "network": {"net": "road.net.xml"}, "route": {"edges": ["road"]},
+            "platoon": {"vehicles": 3, "time_headway": 1.0, "speed": 20.0, "leader_position": 300.0,
+                        "perturbations": [{"vehicle": 3, "dx": 0.0}]},
+            "detectors": {"enabled": False}, "actuator": {"max_accel": 2.6, "max_decel": 9.0},
+            "script": {"segments": [{"at": 1.0, "accel": -1.0}]}}
+    (tmp_path / "base.toml").write_text(scenario_toml(base))
+
+    def write(space: str, falsify: str = 'samplers = ["random"]', name: str = "study.toml"):
+        path = tmp_path / name
+        path.write_text(f'[falsify]\nscenario = "base.toml"\nseed = 4\n{falsify}\n\n[set]\n"sensor.delay" = 0.2\n\n'
+                        f"[space]\n{space}\n")
+        return path
+
+    return write
+
+
+SPACE = '"script.segments[0].accel" = [-9.0, 0.0]\n"platoon.perturbations[0].dx" = { low = -3.0, high = 3.0 }'
+
+
+def test_a_random_search_of_three_and_its_worst_case_replayed_to_the_last_digit(study, tmp_path, capsys):
+    path = study(SPACE)
+    out = tmp_path / "out"
+    code = main(["falsify", str(path), "--budget", "3", "--out", str(out), "--workers", "2", "--no-progress"])
+    state = json.loads((out / "falsify.json").read_text())
+    trials = pd.read_csv(out / "trials.csv")
+    searched = trials[trials["search"] == "random"]
+    assert len(searched) == 3 and searched["objective.gap"].notna().all()
+    assert ((searched["x.script.segments[0].accel"] >= -9.0) & (searched["x.script.segments[0].accel"] <= 0.0)).all()
+    worst = state["worst"]
+    assert worst["value"] == searched["objective.gap"].min()
+    assert code == (1 if worst["failed"] else 0) and (worst["value"] < 0) == worst["failed"]
+    assert (out / "falsify.png").is_file() and (out / "worst_time_space.png").is_file()
+    capsys.readouterr()
+    assert main(["run", str(out / "worst.toml"), "--out", str(tmp_path / "replay"), "--no-progress"]) == 0
+    assert robustness(read_summary(tmp_path / "replay" / "summary.json"), "gap") == worst["value"]
+
+
+def test_the_nominal_value_is_the_base_scenarios(study):
+    s = load_study(study(SPACE))
+    assert s.nominal() == {"script.segments[0].accel": -1.0, "platoon.perturbations[0].dx": 0.0}
+    assert s.overrides({"platoon.perturbations[0].dx": 1.5}) == {"sensor.delay": 0.2,
+                                                                  "platoon.perturbations[0].dx": 1.5}
+
+
+@pytest.mark.parametrize("space, args, words", [
+    ('"sensor.delay" = [0.3, 0.1]', [], "[space].sensor.delay: low 0.3 > high 0.1"),
+    ('"sensor.dela" = [0.0, 0.1]', [], "[space].sensor.dela = 0.0"),
+    ('"sensor.delay" = [0.0, 0.1]', ["--budget", "0"], "--budget 0: must be at least 1"),
+    ('"script.segments[3].accel" = [-1.0, 0.0]', [], "has 1 entry, so no entry [3]"),
+])
+def test_bad_input_is_one_error_line_and_exit_2(study, tmp_path, capsys, space, args, words):
+    path = study(space)
+    argv = ["falsify", str(path), "--out", str(tmp_path / "f"), "--no-progress"] + (args or ["--budget", "2"])
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, err
+    assert len(err) == 1 and "error: " in err[0] and words in err[0], err
+    assert not (tmp_path / "f").exists()

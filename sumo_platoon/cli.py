@@ -482,13 +482,19 @@ def add_battery_parser(sub) -> None:
 
 def cmd_falsify(args) -> int:
     from .experiments.falsify import SHRUNK_FILE, TRIALS_FILE, WORST_FILE, run_falsify
+    from .scenario import parse_assignments
 
     if args.budget < 1:
         return _usage_error(f"--budget {args.budget}: must be at least 1 (simulations per search)")
     options = _executor_options(args)
     options.pop("warn")
     out = out_folder(args.out)
-    state = run_falsify(args.study, out, args.budget, samplers=args.sampler, **options)
+    try:
+        fixed = parse_assignments(args.set)
+    except ValueError as exc:
+        return _usage_error(f"--set {exc}")
+    state = run_falsify(args.study, out, args.budget, samplers=args.sampler, seed=args.seed,
+                        stop_at_failure=args.stop_at_failure or None, fixed=fixed, **options)
     for r in state["searches"]:
         found = (f"first failure at simulation {r['simulations_to_failure']}" if r["simulations_to_failure"]
                  else "no failure")
@@ -522,6 +528,10 @@ def add_falsify_parser(sub) -> None:
     fal.add_argument("--out", required=True, help="falsification folder (new, empty, or one to go on with)")
     fal.add_argument("--sampler", nargs="+", choices=("tpe", "cmaes", "random"),
                      help="only these searches (default: the study's samplers)")
+    fal.add_argument("--seed", type=int, help="the searches' seed (default: the study's [falsify] seed)")
+    fal.add_argument("--stop-at-failure", action="store_true", help="end each search at its first failure")
+    fal.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="add a dotted scenario key to the study's [set] (repeatable), e.g. sensor.delay=0.0")
     _add_executor_arguments(fal)
     fal.set_defaults(func=cmd_falsify)
 

@@ -17,6 +17,7 @@ search a curve) and ``worst_time_space.png``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import resource
@@ -240,11 +241,18 @@ def _point(row: dict, study: FalsifyStudy) -> dict:
 
 # --- the command -----------------------------------------------------------------------------------------
 def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, scheduler: str | None = None,
-                progress: bool = True, samplers: list[str] | None = None) -> dict:
-    """Run the study's searches with ``budget`` trials each, write the worst case (and shrink it); the figures."""
+                progress: bool = True, samplers: list[str] | None = None, seed: int | None = None,
+                stop_at_failure: bool | None = None, fixed: dict | None = None) -> dict:
+    """Run the study's searches with ``budget`` trials each, write the worst case (and shrink it); the figures.
+
+    ``seed`` and ``stop_at_failure`` replace the study's; ``fixed`` adds dotted keys to its ``[set]``.
+    """
     if budget < 1:
         raise ScenarioError([f"--budget {budget}: must be at least 1 (simulations per search)"])
-    study = load_study(study_file)
+    study = load_study(study_file, fixed)
+    changes = {k: v for k, v in (("seed", seed), ("stop_at_failure", stop_at_failure)) if v is not None}
+    if changes:
+        study = dataclasses.replace(study, table=dataclasses.replace(study.table, **changes))
     names = list(samplers or study.table.samplers)
     unknown = [s for s in names if s not in ("tpe", "cmaes", "random")]
     if unknown:

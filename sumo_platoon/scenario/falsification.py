@@ -162,16 +162,16 @@ def _resolved(sc_dict: dict, dotted: str):
     return node
 
 
-def load_study(path: str | Path) -> FalsifyStudy:
-    """Read and check a study file; every problem (the study's and those of the scenario at the space's bounds)
-    is a line of one :class:`ScenarioError`."""
+def load_study(path: str | Path, fixed: dict | None = None) -> FalsifyStudy:
+    """Read and check a study file (``fixed``: dotted keys added to its ``[set]``); every problem (the study's and
+    those of the scenario at the space's bounds) is a line of one :class:`ScenarioError`."""
     path = Path(path)
     raw = read_toml(path, "falsification study")
     problems = [f"{path}: [{k}]: unknown table (allowed: {', '.join(STUDY_KEYS)})" for k in raw if k not in STUDY_KEYS]
     sub: list[str] = []
     table = check_table("[falsify]", raw.get("falsify") or {}, FalsifyTable, sub)
     problems += [f"{path}: {p}" for p in sub]
-    fixed = _flatten(raw.get("set") or {})
+    fixed = _flatten(raw.get("set") or {}) | dict(fixed or {})
     given = _flatten(raw.get("space") or {})
     if not given:
         problems.append(f"{path}: [space]: must name at least one key to search, as \"table.key\" = [low, high]")

@@ -12,8 +12,10 @@ battery is read, not run again), then for every failed run reads the trajectorie
 - its front-to-front spacing at the contact against the vehicle length: the paper's spacing T v is below the
   length at speeds under L / T.
 
-Writes ``battery-table.md`` (the verdicts, cases down, controllers across) and ``battery-failures.md`` (one row
-per failed run) into ``--markdown-dir``.
+Writes ``battery-cases.md`` (each case: its test, source and pass criterion), ``battery-table.md`` (the verdicts,
+cases down, controllers across), ``battery-failures.md`` (one row per failed run), ``battery-cut-ins.md`` (each
+cut-in run: the cutter's entry, the reference driver, when the ego braked) and ``battery-cost.md`` into
+``--markdown-dir``.
 """
 from __future__ import annotations
 
@@ -27,6 +29,8 @@ import numpy as np
 import pandas as pd
 
 from sumo_platoon.io.trajectories import read_trajectories
+from sumo_platoon.report.battery import read_battery_table
+from sumo_platoon.scenario.battery import CASES
 
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW_S = 5.0
@@ -85,6 +89,32 @@ def failures_table(frame: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cut_in_rows(table: pd.DataFrame, out: Path) -> str:
+    """Each cut-in run: the gap and TTC when the cutter entered the ego's lane, the reference driver's impact speed,
+    and when the ego first braked, counted from the start of the cutter's lane change."""
+    lines = ["| controller | case | gap at the entry [m] | TTC at the entry [s] | the reference's impact [m/s] | "
+             "the ego brakes after the change starts [s] | smallest gap [m] |", "|---|---|---|---|---|---|---|"]
+    for _, r in table[table["test"] == "UN R157 cut-in"].iterrows():
+        if r["verdict"] == "n/a":
+            continue
+        run_dir = out / "runs" / r["controller"] / r["case"]
+        summary = json.loads((run_dir / "summary.json").read_text())
+        start = summary["scripted"]["cutter"]["lane_change_start_s"]
+        ego = read_trajectories(run_dir, columns=["time", "speed"])
+        slower = ego[(ego["time"] >= start) & (ego["speed"] < ego["speed"].iloc[0] - 0.01)]
+        braked = f"{slower['time'].iloc[0] - start:.1f}" if len(slower) else "-"
+        lines.append(f"| {r['controller']} | {r['case']} | {r['entry_gap_m']:.2f} | {r['entry_ttc_s']:.2f} | "
+                     f"{r['reference_impact_mps']:.2f} | {braked} | {r['gap_min_m']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def cases_table() -> str:
+    lines = ["| case | test | source | pass | speed [m/s] | vehicles | end [s] |", "|---|---|---|---|---|---|---|"]
+    for c in CASES:
+        lines.append(f"| `{c.name}` | {c.test} | {c.source} | {c.criterion} | {c.speed:g} | {c.vehicles} | {c.end:g} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -92,14 +122,14 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     run(args.out, args.workers)
-    table = pd.read_csv(args.out / "battery.csv")
+    table = read_battery_table(args.out)
     failed = table[table["verdict"] == "fail"]
     rows = [failure_row(r, args.out / "runs" / r["controller"] / r["case"]) for _, r in failed.iterrows()]
     frame = pd.DataFrame(rows)
     frame.to_csv(args.out / "failures.csv", index=False)
     state = json.loads((args.out / "battery.json").read_text())
-    pages = {"battery-table.md": (args.out / "battery.md").read_text(),
-             "battery-failures.md": failures_table(frame),
+    pages = {"battery-cases.md": cases_table(), "battery-table.md": (args.out / "battery.md").read_text(),
+             "battery-failures.md": failures_table(frame), "battery-cut-ins.md": cut_in_rows(table, args.out),
              "battery-cost.md": f"| runs | wall time [s] | workers |\n|---|---|---|\n| {state['runs']} | "
                                 f"{state['wall_s']:.0f} | {state['workers']} |\n"}
     for name, text in pages.items():

@@ -7,7 +7,7 @@
   paper's law measuring 0.3 s late, no predictor) and of studies/falsify/cacc_step.toml (SUMO's CACC at a step
   of 1 s), each with TPE and with random search, for ``--seeds`` seeds: the simulations each needed to find its
   first collision (``--budget`` at most), the median over the seeds and TPE's median over random's.  The same
-  search of paper_delay with ``sensor.delay = 0`` is the control: the failures are the delay's.
+  search of paper_delay with ``sensor.delay = 0`` (one seed) is the control: the failures are the delay's.
 - **theorem**: studies/falsify/compensated_theorem.toml, the delay-compensated law within the theorem's
   hypotheses, with ``--theorem-budget`` simulations of TPE: the lowest margin found and whether any trial
   collided.
@@ -34,6 +34,8 @@ STUDIES = ROOT / "studies" / "falsify"
 KNOWN = {"paper_delay": ("the paper's law, sensor delay 0.3 s, no predictor", []),
          "paper_delay_control": ("the same search at sensor delay 0 (control)", ["--set", "sensor.delay=0.0"]),
          "cacc_step": ("SUMO's CACC at a step of 1 s", [])}
+#: The control runs its whole budget wherever it finds nothing: one seed of it says enough.
+CONTROL_SEEDS = 1
 
 
 def falsify(study: str, out: Path, budget: int, workers: int, *extra) -> dict:
@@ -51,7 +53,7 @@ def known_failures(out: Path, seeds: int, budget: int, workers: int) -> tuple[pd
     rows, costs = [], []
     for name, (what, extra) in KNOWN.items():
         study = name.removesuffix("_control")
-        for seed in range(1, seeds + 1):
+        for seed in range(1, (CONTROL_SEEDS if name != study else seeds) + 1):
             state = falsify(study, out / name / f"seed{seed}", budget, workers, "--seed", seed, "--stop-at-failure",
                             *extra)
             costs.append({"study": name, "seed": seed} | state["cost"])

@@ -487,6 +487,19 @@ def part_safety(ctx: Ctx) -> None:
            "--workers", str(ctx.workers or 2))
 
 
+def part_battery(ctx: Ctx) -> None:
+    """The standard test battery on every controller, and why each failure happened (studies/battery_study.py)."""
+    ctx.sh("studies/battery_study.py", "--out", ctx.runs / "battery", "--markdown-dir", GENERATED,
+           "--workers", str(ctx.workers or 2))
+
+
+def part_falsify(ctx: Ctx) -> None:
+    """The falsifier on known failures (5 seeds, TPE against random), on the compensated law within the theorem's
+    hypotheses (300 simulations), and its cost (studies/falsify_study.py)."""
+    ctx.sh("studies/falsify_study.py", "--out", ctx.runs / "falsify", "--markdown-dir", GENERATED,
+           "--workers", str(ctx.workers or 2))
+
+
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure, and the code's size before and after issue 21's stepper."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
@@ -515,6 +528,9 @@ PARTS = {
     "architecture": (part_architecture, ["img/architecture.svg", "code-size.md"]),
     "capacity": (part_capacity, ["capacity-*.md", "img/capacity-*.png"]),
     "safety": (part_safety, ["safety-scenarios.md", "safety-strings.md", "safety-target.md", "safety-cost.md"]),
+    "battery": (part_battery, ["battery-cases.md", "battery-table.md", "battery-failures.md", "battery-cut-ins.md",
+                               "battery-cost.md"]),
+    "falsify": (part_falsify, ["falsify-known.md", "falsify-theorem.md", "falsify-cost.md"]),
 }
 
 

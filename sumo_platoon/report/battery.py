@@ -25,6 +25,11 @@ PAGE_FILE, TABLE_FILE, STATE_FILE = "battery.html", "battery.csv", "battery.json
 _VERDICT_CLASS = {"pass": "holds", "fail": "fails", "n/a": "nodata", "error": "notmet"}
 
 
+def read_battery_table(folder) -> pd.DataFrame:
+    """``battery.csv`` as written: only an empty cell is a missing value (a verdict "n/a" stays a verdict)."""
+    return pd.read_csv(Path(folder) / TABLE_FILE, keep_default_na=False, na_values=[""])
+
+
 def figure_file(case: str) -> str:
     return f"battery_{case}.png"
 
@@ -134,7 +139,7 @@ def _why_html(table: pd.DataFrame, case: str) -> str:
 def write_battery_page(folder) -> Path:
     """Write ``battery.html`` and a ``battery_<case>.png`` per case into a battery folder; the page's path."""
     d = Path(folder)
-    table = pd.read_csv(d / TABLE_FILE)
+    table = read_battery_table(d)
     state = json.loads((d / STATE_FILE).read_text(encoding="utf-8"))
     controllers = [c["name"] for c in state["controllers"]]
     labels = {c["name"]: c["label"] for c in state["controllers"]}

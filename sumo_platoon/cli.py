@@ -455,7 +455,11 @@ def cmd_battery(args) -> int:
     options = _executor_options(args)
     options.pop("warn")
     out = out_folder(args.out)
-    table = run_battery(args.target, out, cases=args.cases, figures=figures_available(), **options)
+    table = run_battery(args.target, out, cases=args.cases, **options)
+    if figures_available():
+        from .report.battery import write_battery_page
+
+        write_battery_page(out)
     print((out / MARKDOWN_FILE).read_text(encoding="utf-8"), end="")
     page = out / PAGE_FILE
     print(f"battery folder: {out}  (battery.csv, battery.md{', ' + PAGE_FILE if page.is_file() else ''})")
@@ -495,6 +499,7 @@ def cmd_falsify(args) -> int:
         return _usage_error(f"--set {exc}")
     state = run_falsify(args.study, out, args.budget, samplers=args.sampler, seed=args.seed,
                         stop_at_failure=args.stop_at_failure or None, fixed=fixed, **options)
+    _falsify_figures(out, state)
     for r in state["searches"]:
         found = (f"first failure at simulation {r['simulations_to_failure']}" if r["simulations_to_failure"]
                  else "no failure")
@@ -511,6 +516,22 @@ def cmd_falsify(args) -> int:
     print(f"falsification folder: {out}  ({TRIALS_FILE}; {cost['simulations']} simulations"
           f"{f', {rate:.1f} per minute' if rate else ''})")
     return EXIT_FAILED if worst and worst["failed"] else EXIT_OK
+
+
+def _falsify_figures(out: Path, state: dict) -> None:
+    """falsify.png and worst_time_space.png of a falsification folder (nothing without matplotlib)."""
+    from .report.plot import figures_available
+
+    if not figures_available():
+        return
+    import pandas as pd
+
+    from .experiments.falsify import TRIALS_FILE
+    from .report.falsify import write_figures
+
+    worst = state.get("worst")
+    write_figures(out, pd.read_csv(out / TRIALS_FILE), state["objectives"][0], state.get("fail_below", 0.0),
+                  Path(worst["run_dir"]) if worst else None)
 
 
 def add_falsify_parser(sub) -> None:

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 import math
 
-import pandas as pd
-
 from sumo_platoon.cli import main
+from sumo_platoon.report.battery import read_battery_table, write_battery_page
 from sumo_platoon.experiments.battery import (NOT_APPLICABLE, PASS, case_specs, law_controller,
                                               standard_controllers, run_battery)
 from sumo_platoon.scenario import load_scenario
@@ -38,7 +37,8 @@ def test_a_controller_that_sees_only_the_member_ahead_is_not_run_on_a_cut_in(tmp
 def test_one_case_on_one_law_in_sumo(tmp_path):
     out = tmp_path / "battery"
     table = run_battery("sumo_platoon.control.laws:linear_acc", out, workers=1, progress=False,
-                        cases=["ccrb_40m_2"], figures=True)
+                        cases=["ccrb_40m_2"])
+    write_battery_page(out)
     row = table.iloc[0]
     assert (row["controller"], row["case"]) == ("linear_acc", "ccrb_40m_2")
     # the verdict is the criterion's: no contact passes, with the smallest bumper gap as the margin
@@ -47,7 +47,7 @@ def test_one_case_on_one_law_in_sumo(tmp_path):
         assert row["margin"] == row["gap_min_m"] and row["unit"] == "m"
     else:
         assert row["margin"] == -row["impact_speed_mps"] < 0
-    assert pd.read_csv(out / "battery.csv").shape[0] == 1 and "| ccrb_40m_2 |" in (out / "battery.md").read_text()
+    assert read_battery_table(out).shape[0] == 1 and "| ccrb_40m_2 |" in (out / "battery.md").read_text()
     assert (out / "battery.html").is_file() and (out / "battery_ccrb_40m_2.png").is_file()
     sc = load_scenario(out / "scenarios" / "ccrb_40m_2.toml")   # the case replays on its own
     assert sc.script.segments[0].accel == -2.0 and not math.isnan(row["ttc_min_s"])

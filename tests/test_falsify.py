@@ -81,3 +81,12 @@ def test_bad_input_is_one_error_line_and_exit_2(study, tmp_path, capsys, space, 
     assert code == 2, err
     assert len(err) == 1 and "error: " in err[0] and words in err[0], err
     assert not (tmp_path / "f").exists()
+
+
+def test_an_unknown_objective_or_sampler_is_one_error_line(study, tmp_path, capsys):
+    for falsify, words in (('objectives = ["speed"]', "[falsify].objectives: 'speed' is none of gap, ttc"),
+                           ('samplers = ["grid"]', "[falsify].samplers: must list one or more of")):
+        path = study(SPACE, falsify)
+        code = main(["falsify", str(path), "--budget", "2", "--out", str(tmp_path / "f"), "--no-progress"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and words in err[0], err

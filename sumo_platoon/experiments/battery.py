@@ -8,7 +8,9 @@ the sinusoid) and writes
 
 - ``battery.csv``: one row per controller and case (verdict, margin, the measures);
 - ``battery.md``: the table of verdicts with their margins, cases down, controllers across;
-- ``battery.html`` and ``battery_<case>.png``: the page in the report's style, a figure per case.
+- ``battery.json``: the controllers, the cases with their sources and criteria, the cost;
+- ``battery.html`` and ``battery_<case>.png`` (``sumo-platoon battery`` with matplotlib,
+  :func:`sumo_platoon.report.battery.write_battery_page`): the page in the report's style, a figure per case.
 
 Without an argument the controllers are ours and SUMO's (:func:`standard_controllers`); a law
 (``package.module:function``) or a scenario file (its ``[controller]``, ``[actuator]``, ``[sensor]``, ``[v2v]``
@@ -239,8 +241,9 @@ def _oscillation(run_dir: Path, case: BatteryCase):
 
 # --- the whole battery ---------------------------------------------------------------------------------------
 def run_battery(target: str | None, out_dir, workers: int | None = None, scheduler: str | None = None,
-                progress: bool = True, cases: list[str] | None = None, figures: bool = True) -> pd.DataFrame:
-    """Run the battery for ``target`` (None: every standard controller); write and return the table."""
+                progress: bool = True, cases: list[str] | None = None) -> pd.DataFrame:
+    """Run the battery for ``target`` (None: every standard controller); write and return the table (the page is
+    :func:`sumo_platoon.report.battery.write_battery_page`'s, from the folder)."""
     out_dir = target_path(out_dir)
     controllers = controllers_for(target)
     chosen = [c for c in CASES if cases is None or c.name in cases or c.test in cases]
@@ -268,12 +271,15 @@ def run_battery(target: str | None, out_dir, workers: int | None = None, schedul
         write_text(out_dir / MARKDOWN_FILE, markdown_table(table, controllers, chosen))
         write_json(out_dir / STATE_FILE, {"controllers": [c.__dict__ for c in controllers],
                                           "cases": [c.name for c in chosen], "runs": len(specs),
-                                          "wall_s": wall, "workers": workers})
-        if figures:
-            from ..report.battery import write_battery_page
-
-            write_battery_page(out_dir)
+                                          "wall_s": wall, "workers": workers,
+                                          "case_details": {c.name: _case_details(c) for c in chosen}})
         return table
+
+
+def _case_details(case: BatteryCase) -> dict:
+    """What the battery's page says of a case (``battery.json``: the page reads the folder, not this module)."""
+    return {"test": case.test, "source": case.source, "criterion": case.criterion, "notes": list(case.notes),
+            "speeds": case.judge == STRING}
 
 
 def battery_frame(rows: list[dict], controllers, cases) -> pd.DataFrame:

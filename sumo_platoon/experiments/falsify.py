@@ -13,7 +13,8 @@ reproduces to the last digit; if it fails, it is shrunk towards the nominal valu
 key put back where that still fails) into ``DIR/shrunk.toml``.  The folder also holds ``trials.csv`` (every
 trial: its search, keys, objectives, whether it failed, its run folder), ``falsify.json`` (the searches'
 figures, the first failure of each, the cost), ``falsify.png`` (the best robustness against the trials, each
-search a curve) and ``worst_time_space.png``.
+search a curve) and ``worst_time_space.png`` (``sumo-platoon falsify`` with matplotlib:
+:mod:`sumo_platoon.report.falsify`).
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..analysis.robustness import robustness
+from ..analysis.robustness import OBJECTIVES, robustness
 from ..io.files import write_csv, write_json, write_text
 from ..io.summary import SummaryError, read_summary
 from ..io.transaction import target_path
@@ -250,6 +251,10 @@ def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, sc
     if budget < 1:
         raise ScenarioError([f"--budget {budget}: must be at least 1 (simulations per search)"])
     study = load_study(study_file, fixed)
+    unknown = [o for o in study.table.objectives if o not in OBJECTIVES]
+    if unknown:
+        raise ScenarioError([f"{study.source}: [falsify].objectives: {unknown[0]!r} is none of "
+                             f"{', '.join(OBJECTIVES)} (sumo_platoon.analysis.robustness)"])
     changes = {k: v for k, v in (("seed", seed), ("stop_at_failure", stop_at_failure)) if v is not None}
     if changes:
         study = dataclasses.replace(study, table=dataclasses.replace(study.table, **changes))
@@ -269,7 +274,8 @@ def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, sc
         bar = CaseProgress(budget * len(names), progress, label="falsify")
         results = [search(n, study, trials, budget, batch, workers, client, bar, storage) for n in names]
         state = {"study_file": str(Path(study_file).resolve()), "budget": budget, "workers": batch,
-                 "objectives": list(study.table.objectives), "searches": results}
+                 "objectives": list(study.table.objectives), "fail_below": study.table.fail_below,
+                 "searches": results}
         first = f"objective.{study.table.objectives[0]}"
         ranked = [r for r in trials.rows if r["search"] != "shrink" and not math.isnan(r[first])]
         worst = min(ranked, key=lambda r: r[first]) if ranked else None
@@ -294,7 +300,6 @@ def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, sc
                          "efficiency": cpu / (batch * wall) if client is None and wall > 0 and ran else None,
                          "load_average_15min": os.getloadavg()[2] if hasattr(os, "getloadavg") else None}
         write_json(out_dir / STATE_FILE, state)
-        _figures(out_dir, trials, study, worst)
         return state
 
 
@@ -317,14 +322,3 @@ def _children_cpu() -> float:
     """CPU time [s] of the child processes that ended so far (the cases' runs)."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
-
-
-def _figures(out_dir: Path, trials: Trials, study: FalsifyStudy, worst: dict | None) -> None:
-    from ..report.plot import figures_available
-
-    if not figures_available():
-        return
-    from ..report.falsify import write_figures
-
-    write_figures(out_dir, pd.DataFrame(trials.rows), study.table.objectives[0], study.table.fail_below,
-                  Path(worst["run_dir"]) if worst else None)

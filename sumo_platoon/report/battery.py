@@ -16,7 +16,6 @@ import pandas as pd
 
 from ..io.files import write_bytes, write_text
 from ..io.trajectories import read_trajectories
-from ..scenario.battery import CASES, STRING, BatteryCase
 from .figures import PALETTE, _figure
 from .page import _e, _figure_html, standalone_page
 from .plot import png_bytes
@@ -57,19 +56,19 @@ def ahead_gaps(run_dir: Path, traj: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def case_figure(case: BatteryCase, rows: pd.DataFrame, root: Path):
-    """One panel per controller of one case."""
+def case_figure(case: str, details: dict, rows: pd.DataFrame, root: Path):
+    """One panel per controller of one case (``details``: its entry of ``battery.json``'s ``case_details``)."""
     n = len(rows)
     cols = min(4, max(n, 1))
     fig = _figure(3.2 * cols, 2.5 * math.ceil(max(n, 1) / cols) + 0.3)
-    fig.suptitle(f"{case.test}: {case.name}", fontsize=10)
+    fig.suptitle(f"{details['test']}: {case}", fontsize=10)
     for k, (_, r) in enumerate(rows.iterrows()):
         ax = fig.add_subplot(math.ceil(n / cols), cols, k + 1)
-        _panel(ax, case, r, root / "runs" / r["controller"] / case.name)
+        _panel(ax, details["speeds"], r, root / "runs" / r["controller"] / case)
     return fig
 
 
-def _panel(ax, case: BatteryCase, r, run_dir: Path) -> None:
+def _panel(ax, speeds: bool, r, run_dir: Path) -> None:
     verdict = r["verdict"]
     margin = "" if not np.isfinite(r["margin"]) else f" {r['margin']:+.2f} {r['unit'] or ''}".rstrip()
     colour = {"pass": PALETTE["blue"], "fail": PALETTE["vermillion"]}.get(verdict, "0.4")
@@ -81,7 +80,7 @@ def _panel(ax, case: BatteryCase, r, run_dir: Path) -> None:
                 fontsize=8, color="0.4")
         return
     traj = read_trajectories(run_dir, columns=["time", "index", "x", "speed", "gap", "lane"])
-    if case.judge == STRING:
+    if speeds:
         column, label, data = "speed", "speed [m/s]", traj
     else:
         column, label, data = "gap", "bumper gap ahead [m]", ahead_gaps(run_dir, traj)
@@ -143,28 +142,29 @@ def write_battery_page(folder) -> Path:
     state = json.loads((d / STATE_FILE).read_text(encoding="utf-8"))
     controllers = [c["name"] for c in state["controllers"]]
     labels = {c["name"]: c["label"] for c in state["controllers"]}
-    cases = [c for c in CASES if c.name in state["cases"]]
+    cases, details = state["cases"], state["case_details"]
     sections = []
     for case in cases:
-        rows = table[table["case"] == case.name].set_index("controller").reindex(controllers).reset_index()
+        d_case = details[case]
+        rows = table[table["case"] == case].set_index("controller").reindex(controllers).reset_index()
         rows = rows[rows["verdict"].notna()]
-        fig = case_figure(case, rows, d)
+        fig = case_figure(case, d_case, rows, d)
         w, h = (fig.get_size_inches() * 100).round().astype(int)
         png = png_bytes(fig, 100)
-        write_bytes(d / figure_file(case.name), png)
-        notes = "".join(f"<p class=sub>{_e(n)}</p>" for n in case.notes)
-        sections.append(f'<h3 id="{_e(case.name)}">{_e(case.test)}: {_e(case.name)}</h3>'
-                        f"<p><b>Source.</b> {_e(case.source)}.<br><b>Pass.</b> {_e(case.criterion)}.</p>{notes}"
-                        + _figure_html(png, case.name, "bumper gap of each tested vehicle to what is ahead (speeds "
-                                       "for the sinusoid), first purple to last yellow; x: the first contact",
-                                       int(w), int(h)) + _why_html(table, case.name))
+        write_bytes(d / figure_file(case), png)
+        notes = "".join(f"<p class=sub>{_e(n)}</p>" for n in d_case["notes"])
+        sections.append(f'<h3 id="{_e(case)}">{_e(d_case["test"])}: {_e(case)}</h3>'
+                        f"<p><b>Source.</b> {_e(d_case['source'])}.<br><b>Pass.</b> {_e(d_case['criterion'])}.</p>"
+                        f"{notes}" + _figure_html(png, case, "bumper gap of each tested vehicle to what is ahead "
+                                                  "(speeds for the sinusoid), first purple to last yellow; x: the "
+                                                  "first contact", int(w), int(h)) + _why_html(table, case))
     legend = "".join(f"<tr><td>{_e(k)}</td><td>{_e(v)}</td></tr>" for k, v in labels.items())
     title = "Test battery"
     body = (f"<h1>{_e(title)}</h1><p class=sub>{len(state.get('cases', []))} cases, {len(controllers)} "
             f"controllers, {state.get('runs')} runs in {state.get('wall_s', 0):.0f} s. Margin: &gt; 0 passes; "
             "m is the smallest bumper gap, m/s minus the impact speed (or the reference's minus ours for a "
             "cut-in), no unit 1.01 - the largest amplitude ratio.</p>"
-            f"<h2>Verdicts</h2>{_matrix_html(table, controllers, [c.name for c in cases])}"
+            f"<h2>Verdicts</h2>{_matrix_html(table, controllers, cases)}"
             f"<h2>Controllers</h2><table class=kv><tbody>{legend}</tbody></table>"
             f"<h2>The cases</h2>{''.join(sections)}"
             "<footer>sumo-platoon battery: sources and criteria in docs/battery.md</footer>")

@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.robustness import OBJECTIVES
 from .loader import ScenarioError, _indexed, check_table, load_scenario, read_toml
 from .schema import REQUIRED, at_least, between, finite, key
 
@@ -37,9 +36,8 @@ STUDY_KEYS = ("falsify", "set", "space")
 
 
 def _objectives(v):
-    if not v or not all(o in OBJECTIVES for o in v):
-        return "must list one or more of " + ", ".join(f'"{o}"' for o in OBJECTIVES)
-    return None
+    # which names exist is sumo_platoon.analysis.robustness's (the falsifier checks them before it runs)
+    return None if v and all(isinstance(o, str) and o for o in v) else "must list one or more objectives"
 
 
 def _samplers(v):
@@ -48,7 +46,7 @@ def _samplers(v):
     return None
 
 
-_objectives.rule = ", ".join(OBJECTIVES)
+_objectives.rule = "gap, ttc, rss, string (sumo_platoon.analysis.robustness)"
 _samplers.rule = ", ".join(SAMPLERS)
 
 

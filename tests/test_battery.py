@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from sumo_platoon.cli import main
 from sumo_platoon.report.battery import read_battery_table, write_battery_page
 from sumo_platoon.experiments.battery import (NOT_APPLICABLE, PASS, case_specs, law_controller,
@@ -23,13 +25,15 @@ def test_every_case_names_its_source_and_criterion_and_scripts_what_it_tests():
     # both at 13.89 m/s, T = 1 s: the follower 12 m behind the target's rear, not T v - L = 8.89 m
     dx = case_scenario(ccrb, 1.0)["platoon"]["perturbations"][0]["dx"]
     assert 13.89 - 5.0 - dx == 12.0
+    # the standstill policy starts 2 m + T v apart, bumper to bumper: 15.89 m, moved 3.89 m closer
+    assert case_scenario(ccrb, 1.0, 7.0)["platoon"]["perturbations"][0]["dx"] == pytest.approx(15.89 - 12.0)
 
 
 def test_a_controller_that_sees_only_the_member_ahead_is_not_run_on_a_cut_in(tmp_path):
     compensated = next(c for c in standard_controllers() if c.name == "compensated")
     cut_in = [c for c in CASES if c.name == "r157_cut_in_30m"]
     specs, rows = case_specs(tmp_path, [compensated, law_controller("m:f")], cut_in,
-                             {("r157_cut_in_30m", 1.0): tmp_path / "s.toml"})
+                             {("r157_cut_in_30m", (1.0, 0.0)): tmp_path / "s.toml"})
     assert [r["verdict"] for r in rows] == [NOT_APPLICABLE] and "predictor" in rows[0]["why"]
     assert len(specs) == 1 and specs[0]["overrides"]["platoon.leader"] == "radar"   # a law sees the cutter by radar
 

@@ -19,6 +19,7 @@ a radar; the predictor follows the member ahead only) is ``n/a`` with the reason
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time as wallclock
@@ -34,7 +35,9 @@ from ..io.files import write_csv, write_json, write_text
 from ..io.summary import SummaryError, read_summary
 from ..io.transaction import target_path
 from ..scenario import ScenarioError, load_scenario, read_toml
-from ..scenario.battery import CASES, NO_COLLISION, STRING, BatteryCase, case_scenario, road_files, road_name
+from ..scenario.battery import (CASES, NO_COLLISION, STRING, VEHICLE_LENGTH_M, BatteryCase, case_scenario, road_files,
+                                road_name)
+from ..scenario.schema import ControllerTable, default
 from ..sumo.prepare.network import build_network
 from ..scenario.writer import scenario_toml
 from .sweep import CaseProgress, execute_cases, run_case, study_folder
@@ -50,6 +53,8 @@ COMPENSATED = {"actuator.lag": 0.5, "sensor.delay": 0.2, "sensor.gap_noise": 0.1
 #: The tables of a scenario that make its controller (``sumo-platoon battery SCENARIO``).
 CONTROLLER_TABLES = ("controller", "actuator", "sensor", "v2v")
 PASS, FAIL, NOT_APPLICABLE, ERROR = "pass", "fail", "n/a", "error"
+#: [m] s0 of the standstill policy's controller: the schema's.
+STANDSTILL_S0 = default(ControllerTable, "standstill_distance")
 TABLE_FILE, MARKDOWN_FILE, PAGE_FILE, STATE_FILE = "battery.csv", "battery.md", "battery.html", "battery.json"
 
 
@@ -62,6 +67,12 @@ class Controller:
     overrides: dict = field(default_factory=dict)
     time_headway: float = 1.0
     radar: bool = True    # it may follow what a radar sees ([platoon] leader = "radar"): needed by the cut-ins
+    spacing_offset: float = 0.0   # [m] its spacing on top of T v front to front: L + s0 for the standstill policy
+
+    @property
+    def start(self) -> tuple[float, float]:
+        """What its cases' scenarios depend on: T and the spacing offset."""
+        return (self.time_headway, self.spacing_offset)
 
 
 def _law(name: str, label: str, extra: dict | None = None, radar: bool = True) -> Controller:
@@ -74,8 +85,9 @@ def standard_controllers() -> list[Controller]:
     laws = "sumo_platoon.control.laws"
     return [
         _law("paper", "the paper's switched feedback"),
-        _law("paper_standstill", "the paper's law with the standstill spacing policy (gap = 2 m + T v)",
-             {"controller.spacing_policy": "standstill"}),
+        dataclasses.replace(_law("paper_standstill", "the paper's law with the standstill spacing policy "
+                                 f"(gap = {STANDSTILL_S0:g} m + T v)", {"controller.spacing_policy": "standstill"}),
+                            spacing_offset=VEHICLE_LENGTH_M + STANDSTILL_S0),
         _law("spacing_first", "spacing_first (sumo_platoon.control.laws)",
              {"controller.law": f"{laws}:spacing_first"}),
         _law("linear_acc", "linear_acc (sumo_platoon.control.laws)", {"controller.law": f"{laws}:linear_acc"}),
@@ -109,7 +121,10 @@ def scenario_controller(path: Path) -> Controller:
     if sc.paper_law:
         overrides = LAW_LIMITS | overrides
     radar = sc.sensor.compensation != "predictor"
-    return Controller(path.stem, f"the controller of {path.name}", overrides, float(sc.platoon.time_headway), radar)
+    offset = VEHICLE_LENGTH_M + sc.controller.standstill_distance if sc.controller.spacing_policy == "standstill" \
+        else 0.0
+    return Controller(path.stem, f"the controller of {path.name}", overrides, float(sc.platoon.time_headway), radar,
+                      offset)
 
 
 def controllers_for(target: str | None) -> list[Controller]:
@@ -123,7 +138,7 @@ def controllers_for(target: str | None) -> list[Controller]:
 
 # --- the cases -----------------------------------------------------------------------------------------------
 def write_scenarios(out_dir: Path, controllers, cases=CASES) -> dict:
-    """Each case's scenario for each time headway the controllers keep; {(case, T): path}."""
+    """Each case's scenario for each start the controllers need (T, spacing offset); {(case, start): path}."""
     folder = out_dir / "scenarios"
     (folder / "networks").mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -134,13 +149,14 @@ def write_scenarios(out_dir: Path, controllers, cases=CASES) -> dict:
         build_network(folder / "networks" / "road.nod.xml", folder / "networks" / f"{road_name(limit)}.edg.xml",
                       folder / "networks" / f"{road_name(limit)}.net.xml")
     for case in cases:
-        for T in sorted({c.time_headway for c in controllers}):
-            stem = case.name if T == 1.0 else f"{case.name}_T{T:g}"
+        for T, offset in sorted({c.start for c in controllers}):
+            stem = case.name + ("" if T == 1.0 else f"_T{T:g}") + ("" if offset == 0 else f"_offset{offset:g}")
             path = folder / f"{stem}.toml"
             header = (f"{case.test}: {case.name} (sumo-platoon battery)\nsource: {case.source}\n"
-                      f"pass: {case.criterion}")
-            write_text(path, scenario_toml(case_scenario(case, T), header))
-            paths[(case.name, T)] = path
+                      f"pass: {case.criterion}" + ("\nour laws run it with [platoon] leader = \"radar\""
+                                                  if case.radar else ""))
+            write_text(path, scenario_toml(case_scenario(case, T, offset), header))
+            paths[(case.name, (T, offset))] = path
     return paths
 
 
@@ -157,7 +173,7 @@ def case_specs(out_dir: Path, controllers, cases, paths) -> tuple[list[dict], li
             if case.radar and overrides.get("controller.model", "paper") == "paper":
                 overrides["platoon.leader"] = "radar"   # a law sees the cutter by its radar; SUMO's models see it
             name = f"{ctl.name}/{case.name}"
-            specs.append({"index": len(specs), "case": name, "scenario": str(paths[(case.name, ctl.time_headway)]),
+            specs.append({"index": len(specs), "case": name, "scenario": str(paths[(case.name, ctl.start)]),
                           "overrides": overrides, "out_dir": str(out_dir / "runs" / ctl.name / case.name),
                           "identity": "", "force": True})
     return specs, skipped

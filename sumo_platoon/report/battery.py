@@ -90,9 +90,10 @@ def _panel(ax, speeds: bool, r, run_dir: Path) -> None:
     for j, v in enumerate(vehicles):
         d = data[data["index"] == v]
         ax.plot(d["time"], d[column], lw=0.8, color=cmap(j / max(len(vehicles) - 1, 1)))
-    if column == "gap":
+    if column == "gap":   # below -2 m the cars are inside each other: only the contact counts, not how deep
         ax.axhline(0.0, color="0.3", lw=0.6)
-        ax.set_ylim(bottom=min(-1.0, float(np.nanmin(data["gap"])) if data["gap"].notna().any() else -1.0))
+        top = float(np.nanmax(data["gap"])) if data["gap"].notna().any() else 1.0
+        ax.set_ylim(-2.0, max(top * 1.05, 1.0))
     summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
     hit = next((e for e in summary.get("collision_events") or () if str(e.get("collider", "")).startswith("platoon.")
                 or str(e.get("victim", "")).startswith("platoon.")), None)

@@ -140,15 +140,18 @@ def road_files(limit: float) -> dict[str, str]:
     return {"road.nod.xml": nodes, f"{road_name(limit)}.edg.xml": edges}
 
 
-def case_scenario(case: BatteryCase, time_headway: float, network_dir: str = "networks") -> dict:
-    """The case's scenario (the file's shape) for a controller keeping ``time_headway`` [s]; its network
-    ``<network_dir>/<road_name>.net.xml`` (netconvert's of :func:`road_files`) relative to the scenario file.
-    The controller's own tables go on top of it."""
+def case_scenario(case: BatteryCase, time_headway: float, spacing_offset: float = 0.0,
+                  network_dir: str = "networks") -> dict:
+    """The case's scenario (the file's shape) for a controller keeping ``time_headway`` [s] and
+    ``spacing_offset`` [m] on top of T v front to front (the standstill policy's L + s0; 0: the paper's); its
+    network ``<network_dir>/<road_name>.net.xml`` (netconvert's of :func:`road_files`) relative to the scenario
+    file.  The controller's own tables go on top of it."""
     v, T, L = case.speed, float(time_headway), VEHICLE_LENGTH_M
+    spacing = float(spacing_offset) + T * v   # front to front, as the run places the platoon
     platoon = {"vehicles": case.vehicles, "time_headway": T, "speed": v, "leader_position": LEADER_START_M,
                "vehicle_length": L}
     if case.gap is not None and case.vehicles > 1:   # the first follower starts at the source's bumper gap
-        platoon["perturbations"] = [{"vehicle": 2, "dx": T * v - L - case.gap}]
+        platoon["perturbations"] = [{"vehicle": 2, "dx": spacing - L - case.gap}]
     raw = {"simulation": {"step_length": STEP_S, "end": case.end},
            "network": {"net": f"{network_dir}/{road_name(case.limit)}.net.xml"},
            "route": {"edges": ["road"]}, "platoon": platoon, "detectors": {"enabled": False}}
@@ -157,7 +160,7 @@ def case_scenario(case: BatteryCase, time_headway: float, network_dir: str = "ne
     scripted = []
     for s in case.scripted:
         entry = {k: w for k, w in s.items() if k != "ahead"}
-        ahead = T * v if s["ahead"] == "headway" else s["ahead"]   # front to front, from the leader's start
+        ahead = spacing if s["ahead"] == "headway" else s["ahead"]   # front to front, from the leader's start
         entry["position"] = LEADER_START_M + ahead
         if entry.get("gap_to") == "leader":
             entry["gap_to"] = "platoon.1"

@@ -90,3 +90,46 @@ def test_an_unknown_objective_or_sampler_is_one_error_line(study, tmp_path, caps
         code = main(["falsify", str(path), "--budget", "2", "--out", str(tmp_path / "f"), "--no-progress"])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and words in err[0], err
+
+
+class _Evaluator:
+    """Stands in for the runs of a shrinking: a point fails where x > 0.5 and y > 0.2 (z does not matter)."""
+
+    def __init__(self):
+        self.points = []
+
+    def evaluate(self, phase, points, workers, client, bar, numbers=None):
+        self.points += points
+        return [{"failed": p["x"] > 0.5 and p["y"] > 0.2, "objective.gap": -1.0} for p in points]
+
+
+def test_shrinking_walks_back_to_the_nominal_point_while_it_still_fails(tmp_path):
+    from types import SimpleNamespace
+
+    from sumo_platoon.experiments.falsify import shrink
+    from sumo_platoon.scenario.falsification import Bound, FalsifyStudy, FalsifyTable
+
+    space = (Bound("x", 0.0, 1.0, False, 0.0), Bound("y", 0.0, 1.0, False, 0.0), Bound("z", 0.0, 1.0, False, 0.0))
+    study = FalsifyStudy(tmp_path / "s.toml", FalsifyTable(scenario="b.toml", shrink_rounds=6), tmp_path, {}, space)
+    ev = _Evaluator()
+    out = shrink(study, ev, {"x": 1.0, "y": 1.0, "z": 1.0}, 2, 2, None, SimpleNamespace(total=0))
+    p = out["point"]
+    # the line from (1, 1, 1) towards 0 fails down to s > 0.5 (x decides); then z goes back to 0, x and y stay
+    assert 0.5 < p["x"] < 0.52 and p["y"] == p["x"] and p["z"] == 0.0
+    assert out["size"] < out["size_worst"] and out["runs"] == len(ev.points)
+
+
+def test_the_same_command_goes_on_where_it_stopped(study, tmp_path, capsys):
+    path = study(SPACE)
+    out = tmp_path / "out"
+    argv = ["falsify", str(path), "--out", str(out), "--workers", "1", "--no-progress", "--budget"]
+    main(argv + ["1"])
+    first = pd.read_csv(out / "trials.csv")
+    main(argv + ["2"])   # one trial more, from optuna's search.db
+    again = pd.read_csv(out / "trials.csv")
+    searched = again[again["search"] == "random"]
+    assert list(searched["trial"]) == [0, 1]
+    pd.testing.assert_frame_equal(searched.iloc[:1].reset_index(drop=True),
+                                  first[first["search"] == "random"].reset_index(drop=True), check_dtype=False)
+    point = [c for c in searched.columns if c.startswith("x.")]
+    assert not (searched.iloc[1][point] == searched.iloc[0][point]).all()   # a point of its own, not trial 0 again

@@ -53,7 +53,7 @@ def test_scenario_reference_lists_every_key_under_its_table():
     from sumo_platoon.scenario.schema import TABLES, keys_of
 
     page = (ROOT / "docs" / "reference" / "scenario.md").read_text(encoding="utf-8")
-    sections = dict(re.findall(r"^## `\[(\w+)\]`\n(.*?)(?=^## |\Z)", page, re.M | re.S))
+    sections = dict(re.findall(r"^## `\[\[?(\w+)\]\]?`\n(.*?)(?=^## |\Z)", page, re.M | re.S))   # [[scripted]] too
     assert list(sections) == list(TABLES)
     for name, table in TABLES.items():
         for key in keys_of(table):

@@ -21,7 +21,7 @@ import re
 import sys
 from pathlib import Path
 
-from sumo_platoon.scenario.schema import REQUIRED, TABLES, keys_of
+from sumo_platoon.scenario.schema import ARRAY_TABLES, REQUIRED, TABLES, keys_of
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "reference"
@@ -124,7 +124,8 @@ def scenario_page() -> str:
     parts = [HEADER.format(source="sumo_platoon/scenario/schema.py"), SCENARIO_INTRO]
     header = ["key", "type", "default", "unit", "allowed", "meaning"]
     for name, table_cls in TABLES.items():
-        parts.append(f"\n## `[{name}]`\n\n{table_doc(table_cls)}\n\n")
+        shown = f"[[{name}]]" if name in ARRAY_TABLES else f"[{name}]"   # an array of tables, one entry each
+        parts.append(f"\n## `{shown}`\n\n{table_doc(table_cls)}\n\n")
         parts.append(table(header, key_rows(table_cls)))
         for key_name, spec in keys_of(table_cls).items():
             if spec.table is not None:

@@ -36,6 +36,8 @@ nav:
       - Comparison with SUMO's models: comparison.md
       - Work-zone capacity at every market share: capacity.md
       - How close to a crash, safety and string stability: safety.md
+      - The standard test battery: battery.md
+      - Searching for the worst case: falsify.md
       - Sweeps and clusters: sweeps.md
       - Run folders you can trust: run-folders.md
       - Performance: performance.md

@@ -2,7 +2,7 @@
 
 Each :class:`BatteryCase` is one scenario of a test (a test may have variants: CCRb's gaps and braking),
 with its source, its pass criterion and how it is judged.  :func:`case_scenario` writes it for one
-controller's time headway; :func:`road_files` the straight two-lane road it drives on, at the case's speed
+controller's start (its time headway and spacing policy); :func:`road_files` the straight two-lane road it drives on, at the case's speed
 limit.  Pure: nothing here touches the disk or SUMO (``sumo-platoon battery``,
 :mod:`sumo_platoon.experiments.battery`, writes and runs them).
 
@@ -26,11 +26,11 @@ STEP_S = 0.1
 PLATOON_SIZE = 8
 
 
-
 def kmh(speed_kmh: float) -> float:
     """[m/s] a speed in km/h, to the 2 decimals SUMO keeps of a lane's limit (a vehicle at the limit is then
     exactly at it)."""
     return round(speed_kmh / 3.6, 2)
+
 
 # judging kinds: how a case's run is turned into a verdict (sumo_platoon.experiments.battery)
 NO_COLLISION = "no_collision"      # pass: no contact of a tested vehicle; margin: smallest bumper gap [m]

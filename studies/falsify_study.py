@@ -15,7 +15,7 @@
   the simulations over workers x wall time, as the capacity study reports it).
 
 Writes ``falsify-known.md``, ``falsify-theorem.md`` and ``falsify-cost.md`` into ``--markdown-dir``.  A search
-folder that exists is gone on with (its ``search.db``), not run again.
+folder that holds a finished search is read, not run again (remove it after a change of the code).
 """
 from __future__ import annotations
 
@@ -39,7 +39,11 @@ CONTROL_SEEDS = 1
 
 
 def falsify(study: str, out: Path, budget: int, workers: int, *extra) -> dict:
-    """One ``sumo-platoon falsify`` (its folder gone on with if it is there); its falsify.json."""
+    """One ``sumo-platoon falsify``; its falsify.json.  A folder whose search ended (its falsify.json) is read, not
+    run again: its cost stays that of the run that made it."""
+    if (out / "falsify.json").is_file():
+        print(f"  {out}: a finished search, read as it is")
+        return json.loads((out / "falsify.json").read_text())
     cmd = [sys.executable, "-m", "sumo_platoon", "falsify", str(STUDIES / f"{study}.toml"), "--budget", str(budget),
            "--out", str(out), "--workers", str(workers), "--no-progress", *map(str, extra)]
     print("  $ sumo-platoon " + " ".join(cmd[3:]), flush=True)
@@ -94,9 +98,13 @@ def theorem(out: Path, budget: int, workers: int) -> tuple[str, dict]:
     worst = state.get("worst") or {}
     lowest_ttc = float(searched["objective.ttc"].min())
     point = ", ".join(f"{k} = {v:.3g}" for k, v in (worst.get("point") or {}).items())
-    text = ("| trials | collisions | lowest gap robustness [m] | lowest TTC [s] | worst point |\n"
-            "|---|---|---|---|---|\n"
-            f"| {len(searched)} | {collided} | {worst.get('value', math.nan):.3f} | {lowest_ttc:.2f} | {point} |\n")
+    run = json.loads((Path(worst["run_dir"]) / "summary.json").read_text()) if worst else {}
+    # on the target curve the zone's bumper gap is T inf v_d - L: what the smallest gap is measured against
+    target = run.get("time_headway", math.nan) * run.get("profile_v_min", math.nan) - 5.0
+    text = ("| trials | collisions | smallest gap found [m] | the target curve's gap there, T inf v_d - L [m] | "
+            "lowest TTC [s] | worst point |\n|---|---|---|---|---|---|\n"
+            f"| {len(searched)} | {collided} | {worst.get('value', math.nan):.3f} | {target:.3f} | {lowest_ttc:.2f} | "
+            f"{point} |\n")
     return text, {"study": "compensated_theorem", "seed": 1} | state["cost"]
 
 

@@ -19,6 +19,7 @@ search a curve) and ``worst_time_space.png`` (``sumo-platoon falsify`` with matp
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import resource
@@ -284,7 +285,10 @@ def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, sc
             write_text(out_dir / WORST_FILE, scenario_text(study, point, _header(study, worst, first)))
             state["worst"] = {"search": worst["search"], "trial": worst["trial"], "value": worst[first],
                               "failed": worst["failed"], "point": point, "run_dir": worst["run_dir"]}
-            if worst["failed"] and study.table.shrink:
+            earlier = _earlier_state(out_dir)
+            if earlier.get("shrunk") and (earlier.get("worst") or {}).get("point") == point:
+                state["shrunk"] = earlier["shrunk"]   # the same worst case was shrunk by an earlier run
+            elif worst["failed"] and study.table.shrink:
                 shrunk = shrink(study, trials, point, batch, workers, client, bar)
                 write_text(out_dir / SHRUNK_FILE, scenario_text(study, shrunk["point"], (
                     f"the smallest perturbation found that still fails (sumo-platoon falsify {study.source.name})\n"
@@ -299,8 +303,18 @@ def run_falsify(study_file, out_dir, budget: int, workers: int | None = None, sc
                          "simulations_per_minute": 60.0 * ran / wall if wall > 0 else None,
                          "efficiency": cpu / (batch * wall) if client is None and wall > 0 and ran else None,
                          "load_average_15min": os.getloadavg()[2] if hasattr(os, "getloadavg") else None}
+        # the cost of every run of the command into this folder, this one last
+        state["sessions"] = list(_earlier_state(out_dir).get("sessions") or []) + [state["cost"]]
         write_json(out_dir / STATE_FILE, state)
         return state
+
+
+def _earlier_state(out_dir: Path) -> dict:
+    """``falsify.json`` of an earlier run of the command into the folder ({}: none)."""
+    try:
+        return json.loads((out_dir / STATE_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
 
 
 def _keep_earlier(trials: Trials) -> None:

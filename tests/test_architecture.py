@@ -100,6 +100,30 @@ def test_layers_depend_one_way():
     assert not wrong, wrong
 
 
+#: The rooms of ``sumo_platoon.sumo``, lowest first: each imports only the rooms before it.
+SUMO_ROOMS = ("kernel", "process", "route", "prepare", "step", "readouts", "run", "plugin")
+
+
+def test_the_rooms_of_sumo_are_layers():
+    """No import runs back up: prepare never imports step, readouts never run, process never run."""
+    def room(module):
+        parts = module.split(".")
+        return parts[2] if len(parts) > 2 and parts[1] == "sumo" else None
+
+    rooms = {room(module_name(p)) for p in (PACKAGE / "sumo").rglob("*.py")} - {None, "__init__"}
+    assert rooms == set(SUMO_ROOMS), f"a room of sumo/ is not in SUMO_ROOMS: {sorted(rooms - set(SUMO_ROOMS))}"
+    wrong = []
+    for module, targets in graph().items():
+        mine = room(module)
+        if mine is None:
+            continue
+        for t in targets:
+            other = room(t)
+            if other is not None and other != mine and SUMO_ROOMS.index(other) > SUMO_ROOMS.index(mine):
+                wrong.append(f"{module} imports {t}")
+    assert not wrong, wrong
+
+
 def test_only_the_kernel_imports_libsumo_or_traci():
     found = []
     for path in PACKAGE.rglob("*.py"):
@@ -149,3 +173,50 @@ def test_the_public_api_is_importable_from_the_top():
                  "Scenario", "ControlOptions"):
         assert callable(getattr(sumo_platoon, name)), name
     assert sumo_platoon.switched_feedback is __import__("sumo_platoon.control.law", fromlist=["x"]).switched_feedback
+
+
+def _parameters(node) -> int:
+    a = node.args
+    n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + (a.vararg is not None) + (a.kwarg is not None)
+    first = (a.posonlyargs + a.args)[:1]
+    return n - (1 if first and first[0].arg in ("self", "cls") else 0)
+
+
+#: Classes still over 200 lines, each with the work that grew it: drop one from here once it is split.
+PENDING_CLASSES = {"sumo_platoon.sumo.run.loop.Loop": "issue 31 (the safety measures' record stage)",
+                   "sumo_platoon.analysis.safety.SafetyAccumulator": "issue 31 (the safety measures)"}
+
+
+def test_no_class_over_200_lines_and_no_signature_over_12_parameters():
+    big, wide = [], []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and node.end_lineno - node.lineno >= 200 \
+                    and f"{module_name(path)}.{node.name}" not in PENDING_CLASSES:
+                big.append(f"{module_name(path)}.{node.name}: {node.end_lineno - node.lineno + 1} lines")
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and _parameters(node) > 12:
+                wide.append(f"{module_name(path)}.{node.name}: {_parameters(node)} parameters")
+    assert not big and not wide, big + wide
+
+
+#: A private attribute of another library the kernel needs: libsumo's compiled entry points (the hot path's
+#: per-vehicle calls without their Python wrappers; there is no public way to them).
+FOREIGN_PRIVATE = {"_libsumo"}
+
+
+def test_no_reach_into_another_objects_private_attribute():
+    """``x._name`` only on ``self`` or ``cls`` (a named tuple's ``_replace`` is public)."""
+    found = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            name = None
+            if isinstance(node, ast.Attribute) and not (isinstance(node.value, ast.Name)
+                                                         and node.value.id in ("self", "cls", "os")):
+                name = node.attr
+            elif isinstance(node, ast.Call) and getattr(node.func, "id", "") == "getattr" and len(node.args) > 1 \
+                    and isinstance(node.args[1], ast.Constant) and isinstance(node.args[1].value, str):
+                name = node.args[1].value
+            if name and name.startswith("_") and not name.startswith("__") \
+                    and name not in {"_replace", "_asdict", "_fields", "_fill_text"} | FOREIGN_PRIVATE:
+                found.append(f"{module_name(path)}:{node.lineno} {name}")
+    assert not found, found

@@ -56,7 +56,8 @@ from ..scenario.sumocfg import SumoConfigError, read_sumocfg
 from ..sumo.prepare.capacity import (CONFIG, DEMAND, DETECTORS, E1_FILE, LAYOUT_FILE, LOG_FILE, NET, TRIPS_FILE,
                                      Closure, ClosureError, Mix, check_demand, controller_vtype, demand_xml,
                                      detectors_xml, find_closure, place_detectors, read_network, sumocfg_xml, vtype_id)
-from ..sumo.prepare.network import NetworkError, build_network, sumo_binary, tool_errors
+from ..sumo.prepare.network import build_network, sumo_binary, tool_errors
+from ..sumo.route.network import NetworkError
 from ..sumo.process.child import ChildProcesses
 from ..sumo.readouts.capacity import SAFETY_MEASURES, case_measures, time_reached
 from .sweep import CaseProgress, check_sweep_folder, dask_client, execute_cases, finished
@@ -75,8 +76,9 @@ POINTS_CSV, CASES_CSV, INPUTS = "capacity.csv", "cases.csv", "inputs"
 LAW_SCENARIO, LAW_RUN = "scenario.toml", "run"
 #: What the run writes into its own folder that the measures read from the case folder (same names).
 LAW_OUTPUTS = (TRIPS_FILE, LOG_FILE)
-#: Sub-tables of ``[paper]`` that become the scenario's own tables; every other key is an ``[automation]`` key.
-PAPER_TABLES = ("controller", "profile")
+#: Sub-tables of ``[paper]`` that become the scenario's own tables (the law's settings and the models of a real
+#: vehicle); every other key is an ``[automation]`` key.
+PAPER_TABLES = ("controller", "profile", "actuator", "sensor", "v2v")
 #: ``[automation]`` keys the study sets itself for each case.
 PAPER_OWNED = ("vtypes", "flows", "share", "seed", "vtype", "log")
 
@@ -117,9 +119,17 @@ def check_paper_options(study: Study, controller: str = PAPER) -> list[str]:
     try:
         validate(raw, str(study.source))
     except ScenarioError as exc:
-        return [line.replace("[automation]", "[paper]").replace("[controller]", "[paper.controller]")
-                .replace("[profile]", "[paper.profile]") for line in exc.problems]
+        return [paper_names(line) for line in exc.problems]
     return []
+
+
+def paper_names(line: str) -> str:
+    """A problem of a law case's scenario in the study file's names: ``[automation]`` is ``[paper]``, each table of
+    :data:`PAPER_TABLES` is ``[paper.<table>]``."""
+    line = line.replace("[automation]", "[paper]")
+    for name in PAPER_TABLES:
+        line = line.replace(f"[{name}]", f"[paper.{name}]")
+    return line
 
 
 def law_folders(study: Study) -> tuple[str, ...]:

@@ -163,6 +163,8 @@ class Summary(Mapping):
         "platoon_sizes": "platoon-seconds of each size of two or more",
         "largest_platoon": "the largest platoon seen", "platoons_formed": "platoons of two or more",
         "lifetime_median": "median time a platoon of two or more lived, s",
+        "v2v_degraded_steps": "member-steps driven on the radar with head_headway because V2V messages were "
+                              "missing ([v2v] enabled)",
     }, "[automation]")
     scripted: dict | None = entry(
         "per [[scripted]] vehicle (its id): lane_change_start_s (when its lane change started, s), lane_entry (the "

@@ -118,9 +118,10 @@ COLUMNS: dict[str, dict[str, str]] = {
     "validation": {**VALIDATION_COLUMNS, "platoon": "the platoon the row checks (its id)"},
     "validation_traffic": dict(TRAFFIC_COLUMNS),
     "platoons": {"time": "s", "platoon": "the platoon's id (an integer)", "vehicle": "SUMO vehicle id",
-                 "event": "enter (taken over), join, split, refused (a join the size cap refused) or leave",
+                 "event": "enter (taken over), join, split, refused (a join the size cap refused), leave; with "
+                          "[v2v], degrade (a member drives on its radar with head_headway) and recover",
                  "reason": "closed up; cut-in, lane change, gap, routes, ahead left (a split); size cap; arrived, "
-                           "teleport, vanished (a leave)"},
+                           "teleport, vanished (a leave); v2v lost, v2v back"},
     "scripted": {"time": "s", "vehicle": "the scripted vehicle's id", "x": "front bumper along the route, m",
                  "speed": "m/s", "lane": "lane index", "lateral": "offset from the lane's centre, m (left +)"},
     "platoon_sizes": {"time": "s", "platoon": "the platoon's id", "size": "its vehicles then (2 or more)"},

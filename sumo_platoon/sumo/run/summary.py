@@ -148,10 +148,11 @@ def automation_figures(out_dir, traffic, table, loop, dt: float) -> dict:
         "max_size": int(traffic.policy.max_size),
         "cut_ins": int(ev.cut_ins), "refused_joins": int(ev.refused),
         "joins": sum(1 for r in ev.rows if r[3] == "join"), "splits": sum(1 for r in ev.rows if r[3] == "split"),
-        "max_speed_over_limit": float(traffic.max_overspeed),
+        "max_speed_over_limit": float(traffic.routes.max_overspeed),
         "hardest_braking": float(-np.nanmin(accel)) if accel.size and np.isfinite(accel).any() else None,
-        "safety_capped_steps": int(traffic.capped_steps), "catch_up_capped_steps": int(traffic.speed_capped_steps),
+        "safety_capped_steps": int(traffic.driver.capped_steps),
+        "catch_up_capped_steps": int(traffic.driver.speed_capped_steps),
         "platoon_sizes": size_counts(sizes["size"]), "largest_platoon": int(sizes["size"].max()) if len(sizes) else 1,
         "platoons_formed": int(len(life["platoon"])),
         "lifetime_median": float(np.median(life["lifetime"])) if len(life["platoon"]) else None,
-    }
+    } | ({"v2v_degraded_steps": int(traffic.driver.degraded_steps)} if traffic.driver.v2v else {})

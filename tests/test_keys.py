@@ -15,7 +15,7 @@ import pytest
 from sumo_platoon.cli import main
 from sumo_platoon.io.trajectories import read_trajectories
 from sumo_platoon.scenario.loader import DRIVING_TABLES
-from sumo_platoon.scenario.schema import TABLES, keys_of
+from sumo_platoon.scenario.schema import ARRAY_TABLES, SCRIPT_TABLES, TABLES, keys_of
 from sumo_platoon.sumo.prepare.network import build_network
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -138,6 +138,12 @@ def run(roads, tmp_path_factory, kind: str, sets: dict, capsys=None):
     return result
 
 
+def same_trajectories(a, b) -> bool:
+    """The same vehicles at the same times, at the same places and speeds (to 1e-9)."""
+    return a.shape == b.shape and bool(np.all(a["vehicle"].to_numpy() == b["vehicle"].to_numpy())) and np.allclose(
+        a[["x", "speed"]].to_numpy(float), b[["x", "speed"]].to_numpy(float), rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize("kind, table, name, value, context", list(cells()))
 def test_each_cell_acts_or_is_refused_with_its_reason(roads, tmp_path_factory, capsys, kind, table, name, value,
                                                       context):
@@ -156,10 +162,41 @@ def test_each_cell_acts_or_is_refused_with_its_reason(roads, tmp_path_factory, c
     assert changed is not None, f"[{table}].{name} = {value!r} was refused in {kind}: {err}"
     base = run(roads, tmp_path_factory, kind, dict(context))
     assert base is not None
-    same = base.shape == changed.shape and bool(np.all(base["vehicle"].to_numpy() == changed["vehicle"].to_numpy())) \
-        and np.allclose(base[["x", "speed"]].to_numpy(float), changed[["x", "speed"]].to_numpy(float), rtol=0,
-                        atol=1e-9)
-    assert not same, f"[{table}].{name} = {value!r} does not change the trajectories in {kind}"
+    assert not same_trajectories(base, changed), \
+        f"[{table}].{name} = {value!r} does not change the trajectories in {kind}"
+
+
+#: table -> (dotted key, value, the other keys it needs to act in each kind): the leader brakes gently from t = 3 s; a
+#: car at 5 m/s ahead of the platoon's leader (seen on its radar) and of the flow's first car.
+SCRIPT_CASES = {
+    "script": ("script.segments", [{"at": 3.0, "accel": -0.5}], {"platoons": {}, "traffic": {}}),
+    "scripted": ("scripted", [{"position": 1000.0, "speed": 5.0}],
+                 {"platoons": {"platoon.leader": "radar"}, "traffic": {}}),
+}
+
+
+def test_every_table_of_scripted_vehicles_has_its_cells():
+    assert set(SCRIPT_CASES) == set(SCRIPT_TABLES)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("table", sorted(SCRIPT_CASES))
+def test_each_table_of_scripted_vehicles_acts_or_is_refused_with_its_reason(roads, tmp_path_factory, capsys, kind,
+                                                                           table):
+    dotted, value, contexts = SCRIPT_CASES[table]
+    refusal = SCRIPT_TABLES[table][KINDS.index(kind)]
+    context = contexts[kind]
+    capsys.readouterr()
+    changed = run(roads, tmp_path_factory, kind, dict(context) | {dotted: value})
+    err = capsys.readouterr().err
+    shown = f"[[{table}]]" if table in ARRAY_TABLES else f"[{table}]"
+    if refusal is not None:
+        assert changed is None and err.count("error:") == 1 and f"{shown}: {refusal.why}" in err, err
+        return
+    assert changed is not None, f"{shown} was refused in {kind}: {err}"
+    base = run(roads, tmp_path_factory, kind, dict(context))
+    assert base is not None and not same_trajectories(base, changed), \
+        f"{shown} does not change the trajectories in {kind}"
 
 
 def test_a_member_that_loses_v2v_drives_on_its_radar_with_the_heads_headway(roads, tmp_path):

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from sumo_platoon.scenario.loader import DRIVING_TABLES
-from sumo_platoon.scenario.schema import ARRAY_TABLES, REQUIRED, TABLES, keys_of
+from sumo_platoon.scenario.schema import ARRAY_TABLES, REQUIRED, SCRIPT_TABLES, TABLES, keys_of
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "reference"
@@ -155,6 +155,16 @@ describe the paper's law, which `sumo-platoon compare` runs on the same scenario
 """
 
 
+SCRIPT_INTRO = """
+## Scripted vehicles
+
+`[script]` and `[[scripted]]` set how the vehicles of a test drive (a leader's profile in time, cars of
+their own), not how a controlled vehicle drives. They act or are refused as whole tables: in a scenario
+with platoons, and in a scenario of automated traffic alone.
+
+"""
+
+
 def where_cell(refusal) -> str:
     if refusal is None:
         return "acts"
@@ -169,6 +179,10 @@ def keys_page() -> str:
                 for key_name, spec in keys_of(TABLES[name]).items()]
         parts.append(f"\n## `[{name}]`\n\n")
         parts.append(table(["key", "platoons", "automated traffic"], rows))
+    parts.append(SCRIPT_INTRO)
+    rows = [[f"`[[{name}]]`" if name in ARRAY_TABLES else f"`[{name}]`", where_cell(platoons), where_cell(traffic)]
+            for name, (platoons, traffic) in SCRIPT_TABLES.items()]
+    parts.append(table(["table", "with platoons", "automated traffic alone"], rows))
     return "".join(parts)
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from ..control.user_law import LawError, import_law
 from .model import Scenario
-from .schema import (ARRAY_TABLES, OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, MotionKeys,
-                     default, keys_of)
+from .schema import (ARRAY_TABLES, OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, SCRIPT_TABLES, TABLES, ControllerTable,
+                     MotionKeys, default, keys_of)
 from .sumocfg import SumoConfigError, read_sumocfg
 
 
@@ -202,7 +202,7 @@ def _check_scripted(raw: dict, out: dict, platoons: list[dict], source: str, pro
     if script is not None:
         _check_motion(f"{source}: [script]", raw.get("script") or {}, script, problems)
         if not platoons:
-            problems.append(f"{source}: [script]: drives a platoon's leader: the scenario needs a [platoon]")
+            problems.append(f"{source}: [script]: {SCRIPT_TABLES['script'][1].why}")
         elif script.get("platoon") is not None and script["platoon"] not in ids:
             problems.append(f"{source}: [script].platoon: names no platoon (platoons: {', '.join(map(str, ids))}), "
                             f"got {script['platoon']!r}")

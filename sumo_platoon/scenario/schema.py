@@ -646,6 +646,13 @@ OPTIONAL_TABLES = ("automation", "script")
 #: Tables written as arrays of tables (``[[scripted]]``), each entry with the table's keys; left out: none.
 ARRAY_TABLES = ("scripted",)
 
+#: The tables of scripted vehicles act or are refused as a whole (docs/reference/keys.md): in a scenario with
+#: platoons, and in one of automated traffic alone; a :class:`Refusal` or None (it acts there).
+SCRIPT_TABLES: dict[str, tuple[Refusal | None, Refusal | None]] = {
+    "script": (None, Refusal("drives a platoon's leader: the scenario needs a [platoon]")),
+    "scripted": (None, None),
+}
+
 #: Tables whose list-of-files keys are resolved relative to the scenario file.
 FILE_LIST_KEYS = {"traffic": ("routes", "additional")}
 

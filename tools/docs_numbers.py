@@ -373,7 +373,8 @@ def part_delay(ctx: Ctx) -> None:
 
 def part_automation(ctx: Ctx) -> None:
     """Automated vehicles in traffic: the stream, mixed traffic over shares and seeds, formation, A10KW; real
-    vehicles (sensor delay, V2V with losses, actuator lag) against ideal ones in mixed traffic."""
+    vehicles (sensor delay, V2V with losses, actuator lag) against ideal ones in mixed traffic; the gaps lane
+    changers leave them."""
     out = ctx.runs / "automation"
     shutil.rmtree(out, ignore_errors=True)   # a sweep keeps the cases it ran before, whatever the code then was
     workers = ["--workers", str(ctx.workers)] if ctx.workers else []
@@ -383,6 +384,8 @@ def part_automation(ctx: Ctx) -> None:
     shutil.rmtree(realism, ignore_errors=True)
     ctx.sh("studies/traffic_realism.py", "--out", realism, "--markdown", GENERATED / "automation-realism.md",
            *workers)
+    # the gaps lane changers leave in front of automated followers (docs/automation.md#what-other-drivers-see)
+    ctx.sh("studies/lane_change_gaps.py", "--out", ctx.runs / "lane_change_gaps", "--docs", *workers)
 
 
 def part_bench(ctx: Ctx) -> None:
@@ -529,6 +532,7 @@ PARTS = {
     "report": (part_report, ["report-sizes.md", "img/report-run.png", "img/report-compare.png"]),
     "automation": (part_automation, ["automation-stream.md", "automation-mixed.md", "automation-formation.md",
                                      "automation-theorem.md", "automation-a10kw.md", "automation-realism.md",
+                                     "lane-change-gaps.md",
                                      "img/automation-sizes.png"]),
     "bench": (part_bench, ["bench.md"]),
     "architecture": (part_architecture, ["img/architecture.svg", "code-size.md"]),

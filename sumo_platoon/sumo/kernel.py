@@ -201,6 +201,21 @@ class _RoadReads:
         """Each vehicle's minGap [m] (SUMO measures the gap to the leader from the front plus it)."""
         return np.fromiter((self.sumo.vehicle.getMinGap(i) for i in ids), float, len(ids))
 
+    def acceleration_limits(self, vehicle: str) -> tuple[float, float]:
+        """A vehicle's accel [m/s^2] and maxSpeed [m/s]: what bounds its car-following model's next speed."""
+        v = self.sumo.vehicle
+        return v.getAccel(vehicle), v.getMaxSpeed(vehicle)
+
+    def apparent_decels(self, ids) -> np.ndarray:
+        """Each vehicle's apparentDecel [m/s^2]: the braking that a vehicle behind it assumes in its safe speed."""
+        return np.fromiter(map(self.sumo.vehicle.getApparentDecel, ids), float, len(ids))
+
+    def follow_speeds(self, ids, speeds, gaps, leader_speeds, leader_decels, leaders) -> np.ndarray:
+        """SUMO's safe speed [m/s] of each vehicle behind its leader (``vehicle.getFollowSpeed``: its own
+        car-following model, tau and update method), at its speed, ``gaps`` [m] from its front plus its minGap."""
+        return np.fromiter(map(self.sumo.vehicle.getFollowSpeed, ids, speeds.tolist(), gaps.tolist(),
+                               leader_speeds.tolist(), leader_decels.tolist(), leaders), float, len(ids))
+
 
 class _VehicleWrites:
     """The writes of :class:`SumoKernel`: speeds, modes, lanes, vTypes, taking vehicles over and giving them back."""
@@ -258,13 +273,21 @@ class _VehicleWrites:
                 self._types.add(type_id)
         self.sumo.vehicle.setType(vehicle, type_id)
 
-    def set_following(self, vehicle: str, tau: float, min_gap: float, speed_factor: float) -> None:
-        """A vehicle's own reaction time tau [s], minGap [m] and speed factor (SUMO's safe speed follows them,
-        and it never drives faster than its lane's limit times the speed factor)."""
+    def set_following(self, vehicle: str, tau: float | None, min_gap: float, speed_factor: float) -> None:
+        """A vehicle's own reaction time tau [s] (None: its vType's), minGap [m] and speed factor (SUMO's safe
+        speed follows them, and it never drives faster than its lane's limit times the speed factor).
+
+        The tau is also what the vehicle asks of others: a lane changer needs the secure gap of its new
+        follower's car-following model, about the follower's speed times its tau."""
         v = self.sumo.vehicle
-        v.setTau(vehicle, float(tau))
+        if tau is not None:
+            v.setTau(vehicle, float(tau))
         v.setMinGap(vehicle, float(min_gap))
         v.setSpeedFactor(vehicle, float(speed_factor))
+
+    def set_speed_mode(self, vehicle: str, speed_mode: int) -> None:
+        """One vehicle's SUMO speed mode (bit 0: SUMO's safe speed)."""
+        self.sumo.vehicle.setSpeedMode(vehicle, int(speed_mode))
 
     def change_lanes(self, ids, lane_index: int, duration: float) -> None:
         """Ask each vehicle to move to ``lane_index`` of its edge and stay there for ``duration`` [s]."""

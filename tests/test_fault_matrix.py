@@ -33,6 +33,9 @@ from conftest import SHORT
 from processes import ROOT, alive, descendants, kill_tree, pause_env
 from sumo_platoon.cli import build_parser, main
 from sumo_platoon.io.transaction import FolderLock
+from sumo_platoon.scenario.battery import road_files
+from sumo_platoon.scenario.writer import scenario_toml
+from sumo_platoon.sumo.prepare.network import build_network
 
 #: The states a folder can be in, each built from the session's real folders by :func:`make_state`.
 STATES = ("completed", "missing", "file", "empty", "running", "killed", "interrupted", "failed", "crashed",
@@ -122,6 +125,16 @@ COMMANDS = (
               {"missing": OK, "empty": OK, "file": (2, "exists and is a file, not a folder")},
               "sumo_platoon.experiments.capacity:run_command", default=(2, "exists and is not a capacity study folder"),
               signal_state="missing", slow=("missing", "empty")) for name in ("capacity", "calibrate")),
+    Command("battery", lambda f, s: ["battery", str(SHORT), "--cases", "r157_cut_in_30m", "--out", str(f), "--workers",
+                                     "1", "--no-progress"],
+            {"missing": OK, "empty": OK, "file": (2, "exists and is a file, not a folder")},
+            "sumo_platoon.sumo.run.loop:Loop.step", default=(2, "exists and is not a battery folder"),
+            signal_state="missing", slow=("missing", "empty")),
+    Command("falsify", lambda f, s: ["falsify", str(s["falsify_file"]), "--budget", "2", "--out", str(f), "--workers",
+                                     "1", "--no-progress"],
+            {"missing": OK, "empty": OK, "file": (2, "exists and is a file, not a folder")},
+            "sumo_platoon.sumo.run.loop:Loop.step", default=(2, "exists and is not a falsification folder"),
+            signal_state="missing", slow=("missing", "empty")),
     Command("init", lambda f, s: ["init", str(f)],
             {"missing": OK, "empty": OK, "file": (2, "is a file, not a folder"),
              "compare": (2, "holds a compare folder"), "sweep": (2, "holds a sweep folder"),
@@ -146,7 +159,8 @@ def sources(tmp_path_factory):
     assert main(["sweep", str(sweep_file), "--out", str(base / "sweep"), "--workers", "1", *quiet]) == 0
     assert main(["init", str(base / "init")]) == 0
     return {"run": base / "run", "compare": base / "compare", "sweep": base / "sweep", "init": base / "init",
-            "sweep_file": sweep_file, "study_file": tiny_study(base / "study")}
+            "sweep_file": sweep_file, "study_file": tiny_study(base / "study"),
+            "falsify_file": tiny_falsification(base / "falsify")}
 
 
 def tiny_study(folder: Path) -> Path:
@@ -155,6 +169,23 @@ def tiny_study(folder: Path) -> Path:
     path = write_study(folder, controllers='["human"]', shares="[0.0]", extra=TINY_CALIBRATION)
     text = path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 60.0, 240.0]")
     path.write_text(text.replace("flows = [1200.0, 3200.0, 3200.0]", "flows = [2400.0, 3600.0, 3600.0]"))
+    return path
+
+
+def tiny_falsification(folder: Path) -> Path:
+    """A falsification study of the leader's braking on the battery's straight road: 3 vehicles, 5 s (a trial
+    runs in about a second)."""
+    folder.mkdir()
+    for name, text in road_files(20.0).items():
+        (folder / name).write_text(text)
+    build_network(folder / "road.nod.xml", folder / "road_20_00.edg.xml", folder / "road.net.xml")
+    base = {"simulation": {"end": 5.0}, "network": {"net": "road.net.xml"}, "route": {"edges": ["road"]},
+            "platoon": {"vehicles": 3, "time_headway": 1.0, "speed": 20.0, "leader_position": 300.0},
+            "detectors": {"enabled": False}, "script": {"segments": [{"at": 1.0, "accel": -1.0}]}}
+    (folder / "base.toml").write_text(scenario_toml(base))
+    path = folder / "study.toml"
+    path.write_text('[falsify]\nscenario = "base.toml"\nseed = 4\nsamplers = ["random"]\n\n'
+                    '[space]\n"script.segments[0].accel" = [-3.0, 0.0]\n')
     return path
 
 

@@ -555,7 +555,9 @@ def check_sweep_folder(out_dir: Path, marker: str = "sweep.json", what: str = "s
     if not out_dir.is_dir():
         raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
     entries = {p.name for p in out_dir.iterdir()}
-    if entries and not entries & {marker, "cases"}:
+    # a sweep stopped before its first table has only its cases/ folder; a battery or a falsification has its marker
+    own = {marker, "cases"} if marker == "sweep.json" else {marker}
+    if entries and not entries & own:
         raise RunFolderError(f"{out_dir}: exists and is not a {what} (no {marker}); choose another --out")
 
 

@@ -85,11 +85,12 @@ def _panel(ax, speeds: bool, r, run_dir: Path) -> None:
     else:
         column, label, data = "gap", "bumper gap ahead [m]", ahead_gaps(run_dir, traj)
     ax.set_ylabel(label, fontsize=7.5)
-    vehicles = sorted(data["index"].unique())
+    # only the vehicles with a value (the leader has no gap ahead); viridis up to 0.8, its yellow end is pale on white
+    vehicles = sorted(data.loc[data[column].notna(), "index"].unique())
     cmap = _cmap()
     for j, v in enumerate(vehicles):
         d = data[data["index"] == v]
-        ax.plot(d["time"], d[column], lw=0.8, color=cmap(j / max(len(vehicles) - 1, 1)))
+        ax.plot(d["time"], d[column], lw=0.8, color=cmap(0.8 * j / max(len(vehicles) - 1, 1)))
     if column == "gap":   # below -2 m the cars are inside each other: only the contact counts, not how deep
         ax.axhline(0.0, color="0.3", lw=0.6)
         top = float(np.nanmax(data["gap"])) if data["gap"].notna().any() else 1.0

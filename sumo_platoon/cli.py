@@ -452,6 +452,115 @@ def add_capacity_parser(sub) -> None:
     cap.set_defaults(func=cmd_capacity)
 
 
+def cmd_battery(args) -> int:
+    from .experiments.battery import FAIL, MARKDOWN_FILE, PAGE_FILE, run_battery
+    from .report.plot import figures_available
+
+    options = _executor_options(args)
+    options.pop("warn")
+    out = out_folder(args.out)
+    table = run_battery(args.target, out, cases=args.cases, **options)
+    if figures_available():
+        from .report.battery import write_battery_page
+
+        write_battery_page(out)
+    print((out / MARKDOWN_FILE).read_text(encoding="utf-8"), end="")
+    page = out / PAGE_FILE
+    print(f"battery folder: {out}  (battery.csv, battery.md{', ' + PAGE_FILE if page.is_file() else ''})")
+    return EXIT_FAILED if (table["verdict"] == FAIL).any() else EXIT_OK
+
+
+def add_battery_parser(sub) -> None:
+    bat = add_command(sub, "battery", help="the standard tests (braking, sinusoid, stop-and-go, cut-ins, cut-out) "
+                                           "on every controller, each judged by its source's criterion",
+                      description="Run the standard test battery (docs/battery.md): Plexe's braking and sinusoidal "
+                                  "leaders, Euro NCAP CCRb, stop-and-go, an emergency stop, UN R157's cut-ins and a "
+                                  "cut-out, on the paper's law, spacing_first, linear_acc, the delay-compensated law "
+                                  "and SUMO's ACC, CACC and Krauss, or on one law or scenario's controller. Writes "
+                                  "DIR/battery.csv, DIR/battery.md, DIR/battery.html with a figure per case, and "
+                                  "every case's scenario in DIR/scenarios/. Exit 1 when a test fails.")
+    bat.add_argument("target", nargs="?", metavar="LAW or SCENARIO",
+                     help='a law "package.module:function", or a scenario whose [controller], [actuator], '
+                          "[sensor], [v2v] and time headway are the controller (default: every standard one)")
+    bat.add_argument("--out", required=True, help="battery folder (new or empty)")
+    bat.add_argument("--cases", nargs="+", metavar="CASE", help="only these cases or tests (default: all)")
+    _add_executor_arguments(bat)
+    bat.set_defaults(func=cmd_battery)
+
+
+def cmd_falsify(args) -> int:
+    from .experiments.falsify import SHRUNK_FILE, TRIALS_FILE, WORST_FILE, run_falsify
+    from .scenario import parse_assignments
+
+    if args.budget < 1:
+        return _usage_error(f"--budget {args.budget}: must be at least 1 (simulations per search)")
+    options = _executor_options(args)
+    options.pop("warn")
+    out = out_folder(args.out)
+    try:
+        fixed = parse_assignments(args.set)
+    except ValueError as exc:
+        return _usage_error(f"--set {exc}")
+    state = run_falsify(args.study, out, args.budget, samplers=args.sampler, seed=args.seed,
+                        stop_at_failure=args.stop_at_failure or None, fixed=fixed, **options)
+    _falsify_figures(out, state)
+    for r in state["searches"]:
+        found = (f"first failure at simulation {r['simulations_to_failure']}" if r["simulations_to_failure"]
+                 else "no failure")
+        print(f"  {r['search']:>7}: {r['complete']} trials, lowest robustness {r['best']}, {found}")
+    worst = state.get("worst")
+    if worst:
+        print(f"worst case: {out / WORST_FILE} ({worst['search']} trial {worst['trial']}, robustness "
+              f"{worst['value']!r}{', fails' if worst['failed'] else ''})")
+    if state.get("shrunk"):
+        print(f"shrunk: {out / SHRUNK_FILE} (size {state['shrunk']['size']:.3g} of the worst's "
+              f"{state['shrunk']['size_worst']:.3g})")
+    cost = state["cost"]
+    rate = cost.get("simulations_per_minute")
+    print(f"falsification folder: {out}  ({TRIALS_FILE}; {cost['simulations']} simulations"
+          f"{f', {rate:.1f} per minute' if rate else ''})")
+    return EXIT_FAILED if worst and worst["failed"] else EXIT_OK
+
+
+def _falsify_figures(out: Path, state: dict) -> None:
+    """falsify.png and worst_time_space.png of a falsification folder (nothing without matplotlib)."""
+    from .report.plot import figures_available
+
+    if not figures_available():
+        return
+    import pandas as pd
+
+    from .experiments.falsify import TRIALS_FILE
+    from .report.falsify import write_figures
+
+    worst = state.get("worst")
+    write_figures(out, pd.read_csv(out / TRIALS_FILE), state["objectives"][0], state.get("fail_below", 0.0),
+                  Path(worst["run_dir"]) if worst else None)
+
+
+def add_falsify_parser(sub) -> None:
+    fal = add_command(sub, "falsify", help="search for the worst case of a scenario: the lowest safety margin",
+                      description="Search the space of a falsification study (STUDY.toml, docs/falsify.md) for the "
+                                  "case with the lowest signed robustness (the smallest gap, TTC or RSS margin, "
+                                  "negative on a collision, or 1 - the string ratio): optuna's TPE or CMA-ES beside "
+                                  "random search, each trial a run in a child process. Writes DIR/trials.csv, "
+                                  "DIR/worst.toml (sumo-platoon run reproduces it), DIR/shrunk.toml (the smallest "
+                                  "perturbation that still fails), DIR/falsify.png and DIR/worst_time_space.png; "
+                                  "DIR/search.db lets the same command go on where it stopped. Exit 1 when a "
+                                  "failure was found.")
+    fal.add_argument("study", metavar="STUDY", help="falsification study TOML file")
+    fal.add_argument("--budget", type=int, required=True, metavar="N", help="simulations of each search (>= 1)")
+    fal.add_argument("--out", required=True, help="falsification folder (new, empty, or one to go on with)")
+    fal.add_argument("--sampler", nargs="+", choices=("tpe", "cmaes", "random"),
+                     help="only these searches (default: the study's samplers)")
+    fal.add_argument("--seed", type=int, help="the searches' seed (default: the study's [falsify] seed)")
+    fal.add_argument("--stop-at-failure", action="store_true", help="end each search at its first failure")
+    fal.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="add a dotted scenario key to the study's [set] (repeatable), e.g. sensor.delay=0.0")
+    _add_executor_arguments(fal)
+    fal.set_defaults(func=cmd_falsify)
+
+
 def cmd_calibrate(args) -> int:
     from .experiments.calibrate import CALIBRATION_CSV, best_point, human_table, run_calibration
 
@@ -717,6 +826,8 @@ EXAMPLES = {
     "compare": "sumo-platoon compare scenarios/workzone.toml --out runs/compare --models paper krauss cacc",
     "diff": "sumo-platoon diff runs/before runs/after --tol 1e-9",
     "capacity": "sumo-platoon capacity scenarios/capacity/drop_2to1.toml --out runs/capacity_2to1 --workers 2",
+    "battery": "sumo-platoon battery --out runs/battery --workers 2",
+    "falsify": "sumo-platoon falsify studies/falsify/paper_delay.toml --budget 100 --out runs/falsify --workers 2",
     "calibrate": "sumo-platoon calibrate scenarios/capacity/drop_2to1.toml --out runs/calibrate_2to1",
 }
 
@@ -853,6 +964,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_sweep(sub)
     add_capacity_parser(sub)
+    add_battery_parser(sub)
+    add_falsify_parser(sub)
     add_calibrate_parser(sub)
     _add_checks(sub)
     _add_export(sub)

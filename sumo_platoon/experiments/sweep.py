@@ -36,6 +36,7 @@ Locally the cases run ``--workers`` at a time (default: the machine's cores);
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -357,7 +358,7 @@ class CaseProgress:
 
 
 def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None = None, client=None,
-                  bar: CaseProgress | None = None, crashed=None, on_interrupt=None) -> None:
+                  bar: CaseProgress | None = None, crashed=None, on_interrupt=None, keep_bar: bool = False) -> None:
     """Run ``runner(spec, children)`` for every spec, ``workers`` at a time here or on a Dask ``client``.
 
     ``on_record(record)`` is called in this thread as each case ends;
@@ -368,7 +369,7 @@ def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None
     death before that runs the case again elsewhere).  SIGINT or SIGTERM end
     the running cases (here) or cancel those not done (on Dask), call
     ``on_interrupt(why)`` (the tables say so) and are raised again.  The bar
-    is closed at the end.
+    is closed at the end, unless ``keep_bar`` (more cases come: a search's next batch).
     """
     runner = runner or run_case
     bar = bar or CaseProgress(len(specs), enabled=False)
@@ -384,7 +385,8 @@ def execute_cases(specs: list[dict], on_record, runner=None, workers: int | None
                 on_interrupt(as_interrupted(exc).describe())
         raise
     finally:
-        bar.close()
+        if not keep_bar:
+            bar.close()
 
 
 def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: CaseProgress) -> None:
@@ -553,7 +555,9 @@ def check_sweep_folder(out_dir: Path, marker: str = "sweep.json", what: str = "s
     if not out_dir.is_dir():
         raise RunFolderError(f"{out_dir}: exists and is a file, not a folder; choose another --out")
     entries = {p.name for p in out_dir.iterdir()}
-    if entries and not entries & {marker, "cases"}:
+    # a sweep stopped before its first table has only its cases/ folder; a battery or a falsification has its marker
+    own = {marker, "cases"} if marker == "sweep.json" else {marker}
+    if entries and not entries & own:
         raise RunFolderError(f"{out_dir}: exists and is not a {what} (no {marker}); choose another --out")
 
 
@@ -568,16 +572,25 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, workers: int | None =
     """
     out_dir = target_path(out_dir)
     cases = load_sweep(sweep_file, out_dir)
-    check_sweep_folder(out_dir)
-    client = dask_client(scheduler) if scheduler else None  # before anything is written
+    with study_folder(out_dir, scheduler) as client:
+        return _run_cases(Path(sweep_file), out_dir, cases, workers, client, progress)
+
+
+@contextlib.contextmanager
+def study_folder(out_dir: Path, scheduler: str | None, marker: str = "sweep.json", what: str = "sweep folder"):
+    """The folder of a study of many cases (a sweep, a battery, a falsification), checked (``marker``, ``what``:
+    :func:`check_sweep_folder`), created and locked while the block runs; yields the Dask client of
+    ``scheduler`` (reached before anything is written), or None."""
+    check_sweep_folder(out_dir, marker, what)
+    client = dask_client(scheduler) if scheduler else None
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise RunFolderError(f"{out_dir}: cannot create the sweep folder ({exc.strerror}: {exc.filename})") from None
+        raise RunFolderError(f"{out_dir}: cannot create the {what} ({exc.strerror}: {exc.filename})") from None
     lock = FolderLock(out_dir)
     lock.acquire()
     try:
-        return _run_cases(Path(sweep_file), out_dir, cases, workers, client, progress)
+        yield client
     finally:
         lock.release()
         if client is not None:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ..control.user_law import LawError, import_law
 from .model import Scenario
-from .schema import OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, TABLES, ControllerTable, default, keys_of
+from .schema import (ARRAY_TABLES, OPTIONAL_TABLES, FILE_LIST_KEYS, REQUIRED, SCRIPT_TABLES, TABLES, ControllerTable,
+                     MotionKeys, default, keys_of)
 from .sumocfg import SumoConfigError, read_sumocfg
 
 
@@ -123,9 +124,9 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     # with automated traffic alone every vehicle drives its own route: [route] is only the theorem's reference
     route_optional = raw.get("automation") is not None and no_platoon
     for name, table in TABLES.items():
-        if name == "platoon" or (raw.get(name) is None and (name in OPTIONAL_TABLES or
-                                                            (name == "route" and route_optional))):
-            continue   # one [platoon] or several [[platoons]]: below; an optional table left out
+        if name == "platoon" or name in ARRAY_TABLES or (raw.get(name) is None and (
+                name in OPTIONAL_TABLES or (name == "route" and route_optional))):
+            continue   # one [platoon] or several [[platoons]], [[scripted]]: below; an optional table left out
         given = raw.get(name, {})
         if not isinstance(given, dict):
             problems.append(f"{source}: [{name}] must be a table, got {given!r}")
@@ -152,6 +153,7 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
     _check_compensation(out, platoons, source, problems)
     _check_where(raw, out, bool(platoons), automation is not None, source, problems)
     _check_law(out["controller"], source, problems)
+    scripted = _check_scripted(raw, out, platoons, source, problems)
 
     sim = out["simulation"]
     asl = out["controller"].get("action_step_length")
@@ -174,8 +176,65 @@ def validate(raw: dict, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(problems)
     tables = {name: _build(TABLES[name], values) for name, values in out.items()}
     tables.setdefault("automation", None)
+    tables.setdefault("script", None)
     tables.setdefault("route", None)
-    return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source, **tables)
+    return Scenario(platoons=tuple(_build(TABLES["platoon"], p) for p in platoons), source=source,
+                    scripted=tuple(_build(TABLES["scripted"], v) for v in scripted), **tables)
+
+
+def _check_motion(where: str, given: dict, motion: dict, problems: list[str]) -> None:
+    """A speed profile in time (:class:`~.schema.MotionKeys`): segments in increasing time; the sinusoid's keys only
+    with an amplitude."""
+    ats = [seg.get("at") for seg in motion.get("segments", ())]
+    if all(isinstance(a, float) for a in ats) and any(b <= a for a, b in zip(ats, ats[1:])):
+        problems.append(f"{where}.segments: must be in increasing 'at', got {ats}")
+    if not motion.get("sine_amplitude"):
+        for name in ("sine_frequency", "sine_start", "sine_cycles"):
+            if name in given:
+                problems.append(f"{where}.{name}: acts only with a sine_amplitude > 0")
+
+
+def _check_scripted(raw: dict, out: dict, platoons: list[dict], source: str, problems: list[str]) -> list[dict]:
+    """``[script]`` (a platoon leader's motion) and the ``[[scripted]]`` vehicles: ids of their own, a route to
+    drive on, a lane change's keys only with ``change_lane``; returns the checked ``[[scripted]]`` entries."""
+    script = out.get("script")
+    ids = [p.get("id") for p in platoons]
+    if script is not None:
+        _check_motion(f"{source}: [script]", raw.get("script") or {}, script, problems)
+        if not platoons:
+            problems.append(f"{source}: [script]: {SCRIPT_TABLES['script'][1].why}")
+        elif script.get("platoon") is not None and script["platoon"] not in ids:
+            problems.append(f"{source}: [script].platoon: names no platoon (platoons: {', '.join(map(str, ids))}), "
+                            f"got {script['platoon']!r}")
+    given = raw.get("scripted", [])
+    if not isinstance(given, list) or not all(isinstance(t, dict) for t in given):
+        problems.append(f"{source}: [[scripted]]: must be an array of tables, one per vehicle")
+        return []
+    entries = []
+    for j, t in enumerate(given):
+        where, sub = f"[[scripted]][{j}]", []
+        entry = check_table(where, t, TABLES["scripted"], sub)
+        _check_motion(where, t, entry, sub)
+        if entry.get("change_lane") is None:
+            sub += [f"{where}.{name}: acts only with change_lane" for name in
+                    ("change_at", "gap_to", "change_gap", "lateral_speed") if name in t]
+        if (entry.get("gap_to") is None) != (entry.get("change_gap") is None):
+            sub.append(f"{where}: gap_to and change_gap go together (the gap to which vehicle)")
+        entries.append(entry)
+        problems += [f"{source}: {p}" for p in sub]
+    if entries and out.get("route") is None:
+        problems.append(f"{source}: [[scripted]]: a scripted vehicle starts at a position on [route]: give [route]")
+    names = [e.get("id") or f"scripted.{j + 1}" for j, e in enumerate(entries)]
+    members = {f"{p.get('id')}.{i + 1}" for p in platoons if isinstance(p.get("vehicles"), int)
+               for i in range(p["vehicles"])}
+    for j, (name, e) in enumerate(zip(names, entries)):
+        if names.count(name) > 1 or name in members:
+            problems.append(f"{source}: [[scripted]][{j}].id: {name!r} is another vehicle's id")
+        target = e.get("gap_to")
+        if target is not None and (target not in members and target not in names or target == name):
+            problems.append(f"{source}: [[scripted]][{j}].gap_to: must name a platoon member (<id>.<n>) or another "
+                            f"scripted vehicle, got {target!r}")
+    return entries
 
 
 def _check_automation(auto: dict, given: set, platoons: list[dict], out: dict, source: str,
@@ -481,8 +540,10 @@ def parse_assignments(items) -> dict:
 def apply_override(raw: dict, dotted: str, value) -> None:
     """Set ``raw[table][key] = value`` for a dotted key ``table.key``; ``None`` removes the key (its default).
 
-    A dotted key that runs through a value that is not a table (``simulation.end.x``
-    while ``simulation.end`` is a number) is a :class:`ScenarioError`.
+    A part ``name[j]`` steps into entry j of a list of tables that is already there
+    (``platoon.perturbations[0].dx``, ``script.segments[1].accel``).  A dotted key that runs through a value
+    that is not a table (``simulation.end.x`` while ``simulation.end`` is a number), or into an entry that is not
+    there, is a :class:`ScenarioError`.
     """
     parts = dotted.split(".")
     if not all(parts):
@@ -490,7 +551,16 @@ def apply_override(raw: dict, dotted: str, value) -> None:
                              "for example platoon.vehicles"])
     node = raw
     for j, p in enumerate(parts[:-1]):
-        node = node.setdefault(p, {})
+        name, index = _indexed(dotted, p)
+        if index is None:
+            node = node.setdefault(name, {})
+        else:
+            entries = node.get(name)
+            if not isinstance(entries, list) or not -len(entries) <= index < len(entries):
+                count = len(entries) if isinstance(entries, list) else 0
+                raise ScenarioError([f"override {dotted}: '{'.'.join(parts[:j] + [name])}' has {count} "
+                                     f"entr{'y' if count == 1 else 'ies'}, so no entry [{index}] to set a key of"])
+            node = entries[index]
         if not isinstance(node, dict):
             inner = ".".join(parts[:j + 1])
             raise ScenarioError([f"override {dotted}: '{inner}' is {node!r}, not a table, so it cannot "
@@ -499,3 +569,14 @@ def apply_override(raw: dict, dotted: str, value) -> None:
         node.pop(parts[-1], None)
     else:
         node[parts[-1]] = value
+
+
+def _indexed(dotted: str, part: str) -> tuple[str, int | None]:
+    """``segments[1]`` -> ("segments", 1); ``segments`` -> ("segments", None)."""
+    if not part.endswith("]") or "[" not in part:
+        return part, None
+    name, _, index = part[:-1].partition("[")
+    try:
+        return name, int(index)
+    except ValueError:
+        raise ScenarioError([f"override {dotted}: '{part}': an entry is a whole number, such as {name}[0]"]) from None

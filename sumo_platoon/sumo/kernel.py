@@ -41,6 +41,8 @@ class CollisionEvent:
     kind: str        # SUMO's collision type
     lane: str
     pos: float       # [m] lane position
+    collider_speed: float = float("nan")   # [m/s] at the contact
+    victim_speed: float = float("nan")     # [m/s]
 
 
 def _import_backend(name: str):
@@ -140,6 +142,10 @@ class _RoadReads:
     def lane_limits(self, lane_ids) -> list[float]:
         """:meth:`lane_max_speeds` as a list (a per-step poll compares it without numpy)."""
         return list(map(self._lane_max_speed, lane_ids))
+
+    def lateral_positions(self, ids) -> np.ndarray:
+        """Each vehicle's lateral offset from its lane's centre [m] (left positive)."""
+        return np.fromiter(map(self.sumo.vehicle.getLateralLanePosition, ids), float, len(ids))
 
     def lane_vehicles(self, lane_id: str) -> tuple[list[str], np.ndarray]:
         """Vehicles on a lane and their lane positions [m]."""
@@ -465,7 +471,8 @@ class SumoKernel(_RoadReads, _VehicleWrites):
         if not found:  # the usual step: no second call for the time
             return []
         t = self.time()
-        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in found]
+        return [CollisionEvent(t, c.collider, c.victim, c.type, c.lane, c.pos, c.colliderSpeed, c.victimSpeed)
+                for c in found]
 
 
 class _StderrCopy:

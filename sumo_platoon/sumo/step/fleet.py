@@ -174,6 +174,8 @@ class Fleet:
         self._listener = None
         self._stale = False       # members joined or left since the arrays were formed (formed when next needed)
         self.layout: Layout | None = None
+        #: a leader driving a profile in time (``[script]``, :class:`~sumo_platoon.sumo.step.script.LeaderScript`)
+        self.script = None
         self.form()
 
     # --- the members as arrays ---------------------------------------------------------------------
@@ -261,6 +263,8 @@ class Fleet:
         fb = stages.feedforward(lay, out.feedback, x)
         command = stages.actuate(lay, y, fb.accel)
         command, fb, capped = stages.cap(lay, x, y, command, fb, out)
+        if self.script is not None:
+            command, fb = self.script.override(self.kernel, time, lay.ids, y, command, fb)
         stages.apply(lay, command, y, fb.accel, requests)
         self.last_state = StepState(time, lay.ids, lay.index, x, y, v_d, fb, command, out.headway, out.gap,
                                     out.estimate, capped, lay.number, lay.bounds, tuple(lay.live),

@@ -3,7 +3,9 @@
     python studies/safety_study.py --out runs/safety [--markdown-dir docs/generated] [--workers 2]
 
 - **scenarios**: ``sumo-platoon run`` of motorway_mixed, workzone_stream, a10kw_automation and the paper's
-  work zone (scenarios/workzone.toml); each run's ``summary.json`` ``safety`` entry is one row.
+  work zone (scenarios/workzone.toml); each run's ``summary.json`` ``safety`` entry is one row.  The three with
+  ``[automation]`` run twice: their automated vehicles with the vType's tau (the default), and with SUMO's tau of
+  one step (``automation.cooperative_merge = true``), which every run had before issue 31's item 2.
 - **strings**: ``sumo-platoon compare`` of scenarios/workzone_perturbed.toml and of scenarios/workzone.toml with
   the paper's law, ``spacing_first``, ``linear_acc`` (sumo_platoon/control/laws.py) and SUMO's ACC and CACC.
   Each model's verdict twice: as every run gives it (the peaks of |e1| and |e2| over the whole run), and on
@@ -58,35 +60,45 @@ def num(v, digits) -> str:
     return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
 
 
+#: The scenarios whose automated vehicles lane changers see: each runs twice, with the vType's tau (the default)
+#: and with the tau of one step (``[automation] cooperative_merge``), as every run had before issue 31's item 2.
+AUTOMATED = ("motorway_mixed", "workzone_stream", "a10kw_automation")
+ONE_STEP = "one step (as before item 2)"
+
+
 def scenario_rows(out: Path, workers: int) -> list[dict]:
     def one(item):
-        name, scenario = item
-        run = out / "scenarios" / name.split()[0]
-        sumo_platoon("run", scenario, "--out", run, "--no-progress", "--force")
+        name, scenario, tau = item
+        run = out / "scenarios" / (name.split()[0] + ("_one_step_tau" if tau == ONE_STEP else ""))
+        extra = ["--set", "automation.cooperative_merge=true"] if tau == ONE_STEP else []
+        sumo_platoon("run", scenario, "--out", run, "--no-progress", "--force", *extra)
         s = json.loads((run / "summary.json").read_text(encoding="utf-8"))
-        return {"scenario": name, "summary": s, "run": run}
+        return {"scenario": name, "tau": tau, "summary": s, "run": run}
 
+    items = [(name, scenario, tau) for name, scenario in SCENARIOS.items()
+             for tau in (("the vType's", ONE_STEP) if name in AUTOMATED else ("",))]
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(one, SCENARIOS.items()))
+        return list(pool.map(one, items))
 
 
 def scenarios_table(rows: list[dict]) -> str:
-    lines = ["| scenario | controlled vehicles | vehicle-time [h] | collisions | time gap < 0.5 s [%] | "
+    lines = ["| scenario | automated vehicles' tau | controlled vehicles | vehicle-time [h] | collisions | time gap < 0.5 s [%] | "
              "< 0.8 s [%] | min time gap [s] | min TTC [s] | TTC 1st pct [s] | TTC < 1.5 s [veh-s] | "
              "max DRAC [m/s^2] | gap < RSS [%] | min RSS margin [m] | strings |",
-             "|" + "---|" * 14]
+             "|" + "---|" * 15]
     for r in rows:
         s, f = r["summary"], r["summary"]["safety"]
         strings = s.get("string_stability") or {}
         verdicts = ", ".join(sorted({v["verdict"] for v in strings.values()})) or "no fixed platoon"
-        lines.append(f"| {r['scenario']} | {s.get('vehicles')} | {f['vehicle_time_s'] / 3600:.1f} | "
+        lines.append(f"| {r['scenario']} | {r['tau']} | {s.get('vehicles')} | {f['vehicle_time_s'] / 3600:.1f} | "
                      f"{s.get('platoon_collisions')} | {pct(f['share_time_gap_below_0_5'])} | "
                      f"{pct(f['share_time_gap_below_0_8'])} | {num(f['time_gap_min_s'], 2)} | "
                      f"{num(f['ttc_min_s'], 2)} | {num(f['ttc_p1_s'], 2)} | {num(f['time_ttc_below_s'], 1)} | "
                      f"{num(f['drac_max_mps2'], 2)} | {pct(f['share_rss_violation'])} | "
                      f"{num(f['rss_margin_min_m'], 1)} | {verdicts} |")
     lines += ["", "Each run's one-line verdict:", ""]
-    lines += [f"- {r['scenario']}: `{r['summary']['safety']['verdict']}`" for r in rows]
+    lines += [f"- {r['scenario']}{' (tau of one step)' if r['tau'] == ONE_STEP else ''}: "
+              f"`{r['summary']['safety']['verdict']}`" for r in rows]
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,8 @@
 Writes docs/generated/capacity-TAG.md for each study TAG of STUDIES (the queue discharge and breakdown flow with
 their intervals, then the other measures), capacity-TAG-cost.md (cases, workers, wall and CPU time, efficiency),
 capacity-calibration-{2to1,3to2}.md, capacity-keys.md (the study file's keys, from the
-schema) and docs/img/capacity-TAG.png (the main figure).
+schema), docs/img/capacity-TAG.png (the main figure) and, for a study with the safety measures,
+capacity-TAG-safety.md (the measures per point beside the discharge) and docs/img/capacity-TAG-margin.png.
 """
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ STUDIES = {"2to1": "scenarios/capacity/drop_2to1.toml", "2to1_law": "scenarios/c
            "2to1_spacing_first": "scenarios/capacity/drop_2to1_spacing_first.toml",
            "3to2": "scenarios/capacity/drop_3to2.toml",
            "2to1_ideal": "scenarios/capacity/drop_2to1_ideal.toml",
-           "2to1_realistic": "scenarios/capacity/drop_2to1_realistic.toml"}
+           "2to1_realistic": "scenarios/capacity/drop_2to1_realistic.toml",
+           "2to1_safety": "scenarios/capacity/drop_2to1_safety.toml"}
 #: the roads whose human drivers are calibrated (runs/calibrate_TAG), before the studies run
 CALIBRATIONS = {"2to1": "scenarios/capacity/drop_2to1.toml", "3to2": "scenarios/capacity/drop_3to2.toml"}
 OTHER = [("travel_time_s", "travel time [s]", ".0f"), ("delay_s", "delay [s]", ".0f"),
@@ -75,6 +77,25 @@ def measures_table(points: pd.DataFrame) -> str:
     for _, r in points.iterrows():
         lines.append(f"| {r['controller']} | {r['share']:.1f} | " + " | ".join(_f(r[m], fmt) for m, _, fmt in OTHER)
                      + " |")
+    return "\n".join(lines) + "\n"
+
+
+#: The safety measures per point (docs/safety.md), of the controller's vehicles: (column, heading, format, scale).
+SAFETY = [("share_time_gap_below_0_5", "time gap < 0.5 s [%]", ".2f", 100.0),
+          ("share_time_gap_below_0_8", "< 0.8 s [%]", ".2f", 100.0),
+          ("share_ttc_below", "TTC < 1.5 s [%]", ".3f", 100.0), ("ttc_p1_s", "TTC 1st pct [s]", ".2f", 1.0),
+          ("drac_max_mps2", "max DRAC [m/s^2]", ".2f", 1.0), ("share_rss_violation", "gap < RSS [%]", ".1f", 100.0),
+          ("rss_margin_min_m", "min RSS margin [m]", ".1f", 1.0)]
+
+
+def safety_table(points: pd.DataFrame) -> str:
+    """The safety measures' means over the seeds, beside the queue discharge ('-': a table from before them)."""
+    lines = ["| controller | share | queue discharge [veh/h/lane] | " + " | ".join(h for _, h, _, _ in SAFETY) + " |",
+             "|---|---|---|" + "---|" * len(SAFETY)]
+    for _, r in points.iterrows():
+        cells = [_f(r[m] * k if m in r else math.nan, fmt) for m, _, fmt, k in SAFETY]
+        lines.append(f"| {r['controller']} | {r['share']:.1f} | {_f(r['discharge_vphpl'], ',.0f')} | "
+                     + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -181,9 +202,14 @@ def write_docs() -> list[Path]:
         put(f"capacity-{tag}.md", figure + stopped + capacity_table(points))
         put(f"capacity-{tag}-measures.md", measures_table(points))
         put(f"capacity-{tag}-cost.md", cost_table(study, pd.read_csv(folder / "cases.csv")))
-        if (folder / "capacity.png").is_file():
-            shutil.copyfile(folder / "capacity.png", IMG / f"capacity-{tag}.png")
-            written.append(IMG / f"capacity-{tag}.png")
+        if "share_time_gap_below_0_8" in points:
+            margin = f"![Queue discharge against the time below 0.8 s: {STUDIES[tag]}](img/capacity-{tag}-margin.png)" \
+                "\n\n" if (folder / "capacity-margin.png").is_file() else ""
+            put(f"capacity-{tag}-safety.md", margin + safety_table(points))
+        for name, image in (("capacity.png", f"capacity-{tag}.png"), ("capacity-margin.png", f"capacity-{tag}-margin.png")):
+            if (folder / name).is_file() and (name == "capacity.png" or "share_time_gap_below_0_8" in points):
+                shutil.copyfile(folder / name, IMG / image)
+                written.append(IMG / image)
     for tag in CALIBRATIONS:
         calibration = RUNS / f"calibrate_{tag}" / "calibration.csv"
         if calibration.is_file():

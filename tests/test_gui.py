@@ -91,15 +91,16 @@ def colour_counts(png: Path, tolerance: int = 40) -> dict[str, int]:
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (Debian: apt-get install xvfb)")
 def test_sumo_gui_colours_automated_cars_by_branch_and_leaves_human_drivers_alone(tmp_path):
-    """motorway_mixed (30 % of the cars automated) after 2 minutes, the view on the zone's start: the automated
-    cars in the branch colours, SUMO's own cars in its default yellow."""
+    """motorway_mixed (30 % of the cars automated) after 90 s, the view on the zone's start: the automated
+    cars in the branch colours, SUMO's own cars in its default yellow (at 90 s: 231 branch-coloured pixels and
+    974 yellow ones, twice the bounds below)."""
     pytest.importorskip("PIL.ImageGrab")
     from PIL import Image
 
     png, run = tmp_path / "shot.png", tmp_path / "run"
     proc = subprocess.run([sys.executable, str(ROOT / "tools" / "gui_screenshot.py"),
                            str(ROOT / "scenarios" / "motorway_mixed.toml"), str(png), "--center", "1900", "-5",
-                           "--zoom", "2000", "--exaggeration", "2", "--end", "120", "--run-dir", str(run),
+                           "--zoom", "2000", "--exaggeration", "2", "--end", "90", "--run-dir", str(run),
                            "--timeout", "240"], capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((run / "summary.json").read_text())

@@ -142,3 +142,13 @@ def first_passage_rate(t, d) -> float:
 def row_text(row: dict) -> str:
     """One result row as ``key=value`` words (floats to 4 significant digits)."""
     return " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items())
+
+
+def write_pages(pages: dict, markdown_dir: Path | None) -> None:
+    """Print each generated page (name -> Markdown text) and, with ``markdown_dir``, write it there."""
+    for name, text in pages.items():
+        print(f"\n{name}\n{text}")
+        if markdown_dir:
+            markdown_dir.mkdir(parents=True, exist_ok=True)
+            (markdown_dir / name).write_text(text, encoding="utf-8")
+            print(f"wrote {markdown_dir / name}")

@@ -32,6 +32,8 @@ from sumo_platoon.io.trajectories import read_trajectories
 from sumo_platoon.report.battery import read_battery_table
 from sumo_platoon.scenario.battery import CASES
 
+from _study import write_pages
+
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW_S = 5.0
 
@@ -132,11 +134,7 @@ def main() -> None:
              "battery-failures.md": failures_table(frame), "battery-cut-ins.md": cut_in_rows(table, args.out),
              "battery-cost.md": f"| runs | wall time [s] | workers |\n|---|---|---|\n| {state['runs']} | "
                                 f"{state['wall_s']:.0f} | {state['workers']} |\n"}
-    for name, text in pages.items():
-        print(f"\n{name}\n{text}")
-        if args.markdown_dir:
-            args.markdown_dir.mkdir(parents=True, exist_ok=True)
-            (args.markdown_dir / name).write_text(text, encoding="utf-8")
+    write_pages(pages, args.markdown_dir)
 
 
 if __name__ == "__main__":

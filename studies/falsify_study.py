@@ -29,6 +29,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from _study import write_pages
+
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "studies" / "falsify"
 KNOWN = {"paper_delay": ("the paper's law, sensor delay 0.3 s, no predictor", []),
@@ -146,11 +148,7 @@ def main() -> None:
     for c in costs:
         c["workers"] = args.workers
     pages["falsify-cost.md"] = cost_table(costs)
-    for name, text in pages.items():
-        print(f"\n{name}\n{text}")
-        if args.markdown_dir:
-            args.markdown_dir.mkdir(parents=True, exist_ok=True)
-            (args.markdown_dir / name).write_text(text, encoding="utf-8")
+    write_pages(pages, args.markdown_dir)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,8 @@ from sumo_platoon.analysis import safety as sf
 from sumo_platoon.analysis.string_stability import peak_errors
 from sumo_platoon.io.trajectories import read_trajectories
 
+from _study import write_pages
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {"motorway_mixed": "scenarios/motorway_mixed.toml", "workzone_stream": "scenarios/workzone_stream.toml",
              "a10kw_automation": "scenarios/a10kw_automation.toml", "workzone (the paper's)": "scenarios/workzone.toml"}
@@ -208,12 +210,7 @@ def main(argv=None) -> None:
         texts["safety-scenarios.md"] = scenarios_table(scenario_rows(args.out, args.workers))
     if "strings" in only:
         texts["safety-strings.md"] = strings_table(string_rows(args.out, args.reuse))
-    for name, text in texts.items():
-        print(f"\n{name}\n{text}")
-        if args.markdown_dir:
-            args.markdown_dir.mkdir(parents=True, exist_ok=True)
-            (args.markdown_dir / name).write_text(text, encoding="utf-8")
-            print(f"wrote {args.markdown_dir / name}")
+    write_pages(texts, args.markdown_dir)
 
 
 if __name__ == "__main__":

@@ -183,8 +183,7 @@ def _parameters(node) -> int:
 
 
 #: Classes still over 200 lines, each with the work that grew it: drop one from here once it is split.
-PENDING_CLASSES = {"sumo_platoon.sumo.run.loop.Loop": "issue 31 (the safety measures' record stage)",
-                   "sumo_platoon.analysis.safety.SafetyAccumulator": "issue 31 (the safety measures)"}
+PENDING_CLASSES: dict[str, str] = {}
 
 
 def test_no_class_over_200_lines_and_no_signature_over_12_parameters():

@@ -5,7 +5,7 @@ import numpy as np
 
 from sumo_platoon.control.estimate import Estimator
 from sumo_platoon.control.options import Actuator, ControlOptions, Sensor, V2VOptions
-from sumo_platoon.sumo.step.rows import Rows
+from sumo_platoon.sumo.step.rows import Places, Region, Rows
 
 
 def options(**kw) -> ControlOptions:
@@ -17,16 +17,36 @@ def options(**kw) -> ControlOptions:
 
 def test_a_row_that_goes_is_replaced_by_the_last_and_its_place_is_given_again():
     grown = []
-    rows = Rows({"ids": (object, None), "link": (np.int64, -1)}, refs=("link",), capacity=2, on_grow=grown.append)
-    places = [rows.add(v)[1] for v in "abc"]          # a third row: the arrays double
-    assert places == [0, 1, 2] and grown == [1, 2, 3] and rows.arrays["link"].size == 4
+    rows = Rows({"ids": (object, None), "link": (np.int64, -1)}, refs=("link",), capacity=2)
+    places = Places(on_grow=grown.append)
+    given = {}
+    for v in "abc":                                   # a third row: the arrays double
+        rows.add(v)
+        given[v] = places.take()
+    assert list(given.values()) == [0, 1, 2] and grown == [1, 2, 3] and rows.arrays["link"].size == 4
     rows.arrays["link"][1] = 2                        # b follows c
     rows.remove(0)                                    # a goes: c (the last row) takes row 0
+    places.give(given["a"])
     assert rows.ids == ["c", "b"] and rows.slot == {"c": 0, "b": 1}
     assert rows["link"].tolist() == [-1, 0]           # b still follows c, now in row 0
-    assert rows["place"].tolist() == [2, 1]           # the places stay with their vehicles
-    r, place = rows.add("d")
-    assert (r, place) == (2, 0) and grown == [1, 2, 3]   # a's place again, no new room
+    assert (rows.add("d"), places.take()) == (2, 0) and grown == [1, 2, 3]   # a's place again, no new room
+
+
+def test_the_fixed_blocks_keep_their_order_and_the_rows_behind_them_their_links():
+    rows = Rows({"ids": (object, None), "link": (np.int64, -1)}, refs=("link",), capacity=2)
+    traffic = Region(rows)
+    for v in "xyz":
+        traffic.add(v)
+    traffic.col("link")[2] = 1                        # z follows y
+    assert rows.insert(0, ["p1", "p2"]) == slice(0, 2) and rows.fixed == 2
+    assert rows.ids == ["p1", "p2", "x", "y", "z"] and traffic.ids == ["x", "y", "z"]
+    assert traffic["link"].tolist() == [-1, -1, 1]    # links count from the region's first row: unchanged
+    rows.insert(2, ["p3"])                            # a member joins the block's tail
+    rows.remove(0)                                    # its leader leaves: the order is kept
+    assert rows.ids == ["p2", "p3", "x", "y", "z"] and rows.fixed == 2
+    assert rows.slot == {"p2": 0, "p3": 1, "x": 2, "y": 3, "z": 4}
+    traffic.remove(0)                                 # x goes: z takes its row, y's follower follows it there
+    assert traffic.ids == ["z", "y"] and traffic["link"].tolist() == [1, -1] and traffic.row("y") == 1
 
 
 def test_a_cleared_sensor_place_sees_its_first_measurement_until_the_delay_has_built_up():

@@ -269,6 +269,87 @@ class _LogHistogram:
         return float(10.0 ** (self.lo + (k + min(max(frac, 0.0), 1.0)) / BINS_PER_DECADE))
 
 
+class _StepBlock:
+    """The vehicle-steps not folded yet: gap, v, v_ahead, headway, T, e1, e2 of recent steps, one after another,
+    with each one's row; ``key`` is the rows of every buffered step while they are one slice (else None)."""
+
+    def __init__(self, samples: int):
+        self.samples = samples
+        self.buf = np.empty((7, samples))
+        self.rows = np.empty(samples, dtype=np.int64)
+        self.used = 0
+        self.key: slice | None = None
+        self.steps = 0
+
+    def room(self, m: int) -> bool:
+        """True if ``m`` more vehicle-steps fit."""
+        return self.used + m <= self.samples
+
+    def add(self, rows, arrays) -> None:
+        """One step of ``m`` vehicles at ``rows`` (a slice or row numbers): its seven arrays (or numbers) copied."""
+        m = len(arrays[0])
+        at = slice(self.used, self.used + m)
+        if isinstance(rows, slice):
+            if rows.stop - rows.start != m:
+                raise ValueError(f"rows {rows} do not match {m} vehicles")
+            self.rows[at] = np.arange(rows.start, rows.stop)
+            if self.steps == 0:
+                self.key = rows
+            elif self.key != rows:
+                self.key = None
+        else:
+            self.rows[at] = rows
+            self.key = None
+        buf = self.buf[:, at]
+        for j, a in enumerate(arrays):
+            buf[j] = a
+        self.used += m
+        self.steps += 1
+
+    def take(self):
+        """The buffered columns (shaped (7, steps, vehicles) while ``key`` is a slice), the key, the steps and the
+        rows; the block is empty afterwards.  None when it is empty."""
+        used, key, steps = self.used, self.key, self.steps
+        if not steps:
+            return None
+        self.used = self.steps = 0
+        self.key = None
+        columns = self.buf[:, :used]
+        if key is not None:   # the same vehicles every step: a (steps, vehicles) block reduced along the steps
+            columns = columns.reshape(7, steps, used // steps)
+        return columns, key, steps, self.rows[:used]
+
+
+def step_measures(gap, v, va, headway, T, e1, e2, rss_constants, ttc_threshold_s: float):
+    """The measures of vehicle-steps (arrays of any shape): the masks to count, the values whose extremes are kept
+    (with the ufunc that keeps them), and TTC, DRAC and the closing mask.  ``rss_constants``: rho, a rho^2/2,
+    rho a, 1/(2 b_min), 1/(2 b_max) of RSS's distance."""
+    rho, c0, c1, k_min, k_max = rss_constants
+    with np.errstate(divide="ignore", invalid="ignore"):
+        seen = gap == gap
+        dv = v - va
+        closing = dv > 0   # False where nothing is ahead (NaN)
+        closing &= seen
+        ttc = np.divide(np.maximum(gap, 0.0), dv, out=np.full(gap.shape, np.inf), where=closing)
+        need = np.divide(dv * dv, 2.0 * gap, out=np.zeros(gap.shape), where=closing)
+        contact = closing & (gap <= 0)
+        if contact.any():
+            need[contact] = np.inf
+        tg = np.divide(gap, v, out=np.full(gap.shape, np.inf), where=seen & (v > 0))
+        reach = v + c1
+        d = v * rho + c0 + reach * reach * k_min - va * va * k_max
+        margin = gap - np.maximum(d, 0.0)   # NaN where nothing is ahead
+        counts = {"steps": None, "seen_steps": seen, "closing_steps": closing,
+                  "gap_below_0_5_steps": tg < TIME_GAP_THRESHOLDS_S[0],
+                  "gap_below_0_8_steps": tg < TIME_GAP_THRESHOLDS_S[1],
+                  "headway_below_half_t_steps": headway < 0.5 * T,
+                  "ttc_below_steps": ttc < ttc_threshold_s, "rss_violation_steps": margin < 0}
+    extremes = {"ttc_min": (np.fmin, ttc), "drac_max": (np.fmax, need), "rss_margin_min": (np.fmin, margin),
+                "time_gap_min": (np.fmin, tg), "peak_speed_error": (np.fmax, np.abs(e1)),
+                "peak_spacing_error": (np.fmax, np.abs(e2))}
+    return counts, extremes, ttc, need, closing
+
+
 class SafetyAccumulator:
     """The safety measures of every controlled vehicle over a run, folded in step by step.
 
@@ -318,12 +399,7 @@ class SafetyAccumulator:
             setattr(self, name, np.full(0, fill))
         self.ttc_histogram = _LogHistogram(TTC_DECADES)
         self.drac_histogram = _LogHistogram(DRAC_DECADES)
-        # the block: gap, v, v_ahead, headway, T, e1, e2 of the steps not folded yet, one after another
-        self._buf = np.empty((7, self.BLOCK_SAMPLES))
-        self._rows = np.empty(self.BLOCK_SAMPLES, dtype=np.int64)
-        self._used = 0
-        self._key: slice | None = None   # the rows of every buffered step when they are one slice, else None
-        self._steps = 0
+        self._block = _StepBlock(self.BLOCK_SAMPLES)   # the steps not folded yet
         self.grow(n)
 
     def grow(self, n: int) -> None:
@@ -367,41 +443,21 @@ class SafetyAccumulator:
                 self.update(sub, *(None if a is None else np.broadcast_to(a, (m,))[part] for a in (
                     gap_m, speed_mps, speed_ahead_mps, headway_s, time_headway_s, speed_error, spacing_error)))
             return
-        if self._used + m > self.BLOCK_SAMPLES:
+        if not self._block.room(m):
             self.fold()
-        at = slice(self._used, self._used + m)
-        if isinstance(rows, slice):
-            if rows.stop - rows.start != m:
-                raise ValueError(f"rows {rows} do not match {m} vehicles")
-            self._rows[at] = np.arange(rows.start, rows.stop)
-            if self._steps == 0:
-                self._key = rows
-            elif self._key != rows:
-                self._key = None
-        else:
-            self._rows[at] = rows
-            self._key = None
-        buf = self._buf[:, at]
         if headway_s is None or time_headway_s is None:
             headway_s = time_headway_s = np.nan
-        for j, a in enumerate((gap_m, speed_mps, speed_ahead_mps, headway_s, time_headway_s,
+        self._block.add(rows, (gap_m, speed_mps, speed_ahead_mps, headway_s, time_headway_s,
                                np.nan if speed_error is None else speed_error,
-                               np.nan if spacing_error is None else spacing_error)):
-            buf[j] = a
-        self._used += m
-        self._steps += 1
+                               np.nan if spacing_error is None else spacing_error))
 
     def fold(self) -> None:
         """Compute the buffered steps' measures and fold them into the counts, extremes and histograms."""
-        used, key, steps = self._used, self._key, self._steps
-        if not steps:
+        taken = self._block.take()
+        if taken is None:
             return
-        self._used = self._steps = 0
-        self._key = None
-        columns = self._buf[:, :used]
-        if key is not None:   # the same vehicles every step: a (steps, vehicles) block reduced along the steps
-            columns = columns.reshape(7, steps, used // steps)
-        counts, extremes, ttc, need, closing = self._measures(*columns)
+        columns, key, steps, rows = taken
+        counts, extremes, ttc, need, closing = step_measures(*columns, self._rss, self.ttc_threshold_s)
         if key is not None:
             for name, mask in counts.items():
                 view = getattr(self, name)[key]
@@ -410,7 +466,7 @@ class SafetyAccumulator:
                 view = getattr(self, name)[key]
                 ufunc(view, ufunc.reduce(values, axis=0), out=view)
         else:
-            n, rows = self.n, self._rows[:used]
+            n = self.n
             for name, mask in counts.items():
                 add = np.bincount(rows, weights=mask, minlength=n) if mask is not None else \
                     np.bincount(rows, minlength=n)
@@ -420,34 +476,6 @@ class SafetyAccumulator:
         if closing.any():
             self.ttc_histogram.add(ttc[closing])
             self.drac_histogram.add(need[closing])
-
-    def _measures(self, gap, v, va, headway, T, e1, e2):
-        """The measures of a block's vehicle-steps (arrays of any shape): the masks to count, the values whose
-        extremes are kept (with the ufunc that keeps them), and TTC, DRAC and the closing mask."""
-        rho, c0, c1, k_min, k_max = self._rss
-        with np.errstate(divide="ignore", invalid="ignore"):
-            seen = gap == gap
-            dv = v - va
-            closing = dv > 0   # False where nothing is ahead (NaN)
-            closing &= seen
-            ttc = np.divide(np.maximum(gap, 0.0), dv, out=np.full(gap.shape, np.inf), where=closing)
-            need = np.divide(dv * dv, 2.0 * gap, out=np.zeros(gap.shape), where=closing)
-            contact = closing & (gap <= 0)
-            if contact.any():
-                need[contact] = np.inf
-            tg = np.divide(gap, v, out=np.full(gap.shape, np.inf), where=seen & (v > 0))
-            reach = v + c1
-            d = v * rho + c0 + reach * reach * k_min - va * va * k_max
-            margin = gap - np.maximum(d, 0.0)   # NaN where nothing is ahead
-            counts = {"steps": None, "seen_steps": seen, "closing_steps": closing,
-                      "gap_below_0_5_steps": tg < TIME_GAP_THRESHOLDS_S[0],
-                      "gap_below_0_8_steps": tg < TIME_GAP_THRESHOLDS_S[1],
-                      "headway_below_half_t_steps": headway < 0.5 * T,
-                      "ttc_below_steps": ttc < self.ttc_threshold_s, "rss_violation_steps": margin < 0}
-        extremes = {"ttc_min": (np.fmin, ttc), "drac_max": (np.fmax, need), "rss_margin_min": (np.fmin, margin),
-                    "time_gap_min": (np.fmin, tg), "peak_speed_error": (np.fmax, np.abs(e1)),
-                    "peak_spacing_error": (np.fmax, np.abs(e2))}
-        return counts, extremes, ttc, need, closing
 
     def vehicle_table(self) -> dict:
         """One entry per vehicle (``vehicles.csv``'s safety columns): shares of its vehicle-time, seconds below

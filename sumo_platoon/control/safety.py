@@ -34,9 +34,9 @@ def stopping_speed(gap, speed_ahead, decel: float, dt: float):
     ``-b*dt + sqrt((b*dt)^2 + v_ahead^2 + 2*b*gap)``.  Its stopping distance
     (one step of reaction plus braking) then fits in the gap plus the
     stopping distance of the vehicle ahead.  A negative gap counts as 0; a
-    NaN gap or speed (nothing ahead) gives NaN.
+    NaN gap or speed (nothing ahead) gives NaN.  ``decel`` may be one number or one per vehicle.
     """
-    b = float(decel)
+    b = float(decel) if np.ndim(decel) == 0 else np.asarray(decel, dtype=float)
     with np.errstate(invalid="ignore"):
         return -b * dt + np.sqrt((b * dt) ** 2 + np.asarray(speed_ahead) ** 2 + 2 * b * np.maximum(gap, 0.0))
 

@@ -146,32 +146,18 @@ class _RoadReads:
         ids = list(self.sumo.lane.getLastStepVehicleIDs(lane_id))
         return ids, np.fromiter((self.sumo.vehicle.getLanePosition(i) for i in ids), float, len(ids))
 
-    def leaders(self, ids, sensor_range: float) -> tuple[list[str], np.ndarray]:
-        """What an on-board radar sees: id of the vehicle ahead and its bumper gap [m].
-
-        SUMO's ``getLeader`` measures from the ego's front plus its minGap to
-        the leader's rear; the minGap is added back.  No vehicle within
-        ``sensor_range`` [m]: id ``""`` and gap NaN.
-        """
-        v = self.sumo.vehicle
-        out_id, out_gap = [], np.full(len(ids), np.nan)
-        for j, i in enumerate(ids):
-            hit = v.getLeader(i, sensor_range)
-            if hit and hit[0] and hit[1] <= sensor_range:
-                out_id.append(hit[0])
-                out_gap[j] = hit[1] + v.getMinGap(i)
-            else:
-                out_id.append("")
-        return out_id, out_gap
-
-    def leader_gaps(self, ids, sensor_range: float) -> tuple[list, np.ndarray]:
-        """SUMO's vehicle ahead of each vehicle within ``sensor_range`` [m] and the gap to it from the ego's
-        front plus its minGap [m] (SUMO's own measure): id ``""`` and gap NaN where there is none."""
+    def leader_gaps(self, ids, sensor_range) -> tuple[list, np.ndarray]:
+        """SUMO's vehicle ahead of each vehicle within ``sensor_range`` [m] (one number, or an array of one per
+        vehicle) and the gap to it from the ego's front plus its minGap [m] (SUMO's own measure): id ``""`` and gap
+        NaN where there is none."""
         n = len(ids)
-        hits = list(map(self.hot.getLeader, ids, itertools.repeat(float(sensor_range), n)))
+        scalar = np.ndim(sensor_range) == 0
+        ranges = itertools.repeat(float(sensor_range), n) if scalar else sensor_range.tolist()
+        hits = list(map(self.hot.getLeader, ids, ranges))
         if None in hits:   # traci's getLeader says None for no leader; libsumo's compiled call ("", -1)
-            leaders = [h[0] if h and h[1] <= sensor_range else "" for h in hits]
-            gaps = np.fromiter((h[1] if h and h[0] and h[1] <= sensor_range else np.nan for h in hits), float, n)
+            ranges = [float(sensor_range)] * n if scalar else ranges
+            leaders = [h[0] if h and h[1] <= r else "" for h, r in zip(hits, ranges)]
+            gaps = np.fromiter((h[1] if h and h[0] and h[1] <= r else np.nan for h, r in zip(hits, ranges)), float, n)
             return leaders, gaps
         leaders = list(map(_first, hits))
         dist = np.fromiter(map(_second, hits), float, n)

@@ -62,7 +62,7 @@ def make_traffic(kernel, sc: Scenario, p: Prepared) -> Traffic:
     profiles = RouteProfiles(p.network, sc.profile.ramp_length, a.time_headway)
     c = sc.controller
     law = LawGuard(import_law(c.law, sc.law_folders), a.max_accel, a.cut_in_decel) if c.law else None
-    return Traffic(kernel, profiles, automation_policy(sc), selection, sc.simulation.step_length, [],
+    return Traffic(kernel, profiles, automation_policy(sc), selection, sc.simulation.step_length,
                    exclude={i for pp in p.platoons for i in pp.ids}, law=law, options=traffic_options(sc))
 
 

@@ -14,11 +14,10 @@ import time as wallclock
 
 import numpy as np
 
-from ...analysis.metrics import RunningStats
-from ...analysis.safety import RssParameters, SafetyAccumulator
 from ..kernel import SumoError
 from .gui import BranchColours
 from .hooks import RunHook
+from .measures import FleetMeasures
 
 
 class VehicleLost(SumoError):
@@ -84,17 +83,8 @@ class Loop:
         self.commanded = sc.paper_law
         self.stop_on_collision = sc.simulation.on_collision == "stop"
         self.colours: BranchColours | None = None
-        self.stats = RunningStats(fleet.vehicles)
         self.traffic = fleet.traffic
-        self.traffic_stats = RunningStats(0) if fleet.traffic is not None else None
-        self.safety = SafetyAccumulator(fleet.vehicles, RssParameters(
-            sc.safety.response_time, sc.safety.accel_max, sc.safety.brake_min, sc.safety.brake_max),
-            sc.safety.ttc_threshold, self.dt)
-        self.look_ahead = float(sc.safety.look_ahead)
-        self.min_gap: dict[str, float] = {}   # each head's minGap [m], read once
-        #: each platoon member's T [s], by fleet number - 1 (below T/2 counts against it)
-        self.time_headways = np.concatenate([np.full(pl.ids.size, float(pl.driver.time_headway))
-                                             for pl in fleet.platoons]) if fleet.platoons else np.empty(0)
+        self.measures = FleetMeasures(fleet, kernel, sc.safety, self.dt)
         self.members = {i for pp in p.platoons for i in pp.ids}
         self.steps = 0
         self.collisions: list = []
@@ -164,53 +154,19 @@ class Loop:
         return True
 
     def record(self, st) -> None:
-        """A step's checks (finite), colours, statistics and log."""
+        """A step's checks (finite), colours, statistics, safety measures and log."""
         bad = non_finite(st, self.commanded)
         if bad:
             raise NonFiniteState(bad)
         if self.colours is not None:
             self.colours.show([st])
-        mine, theirs = self.fleet.parts
-        if mine is not None:
-            span = self.fleet.number_span
-            self.stats.update(span, mine.headway, mine.feedback.speed_error, mine.feedback.accel, mine.gap)
-            gap, speed_ahead = self.ahead_of_heads(mine)
-            self.safety.update(span, gap, mine.speed, speed_ahead, mine.headway, self.time_headways[span],
-                               mine.feedback.speed_error, mine.feedback.spacing_error)
-        if theirs is not None:
-            rows = theirs.number - self.fleet.vehicles - 1
-            self.traffic_stats.grow(len(self.fleet.names) - self.fleet.vehicles)
-            self.traffic_stats.update_at(rows, theirs.headway, theirs.feedback.speed_error, theirs.feedback.accel,
-                                      theirs.gap)
-            self.safety.grow(len(self.fleet.names))
-            self.safety.update(theirs.number - 1, theirs.ahead_gap, theirs.speed, theirs.ahead_speed, theirs.headway,
-                               self.traffic.policy.time_headway, theirs.feedback.speed_error,
-                               theirs.feedback.spacing_error)
-        self.log.log(self.kernel, self.fleet.parts, self.steps)
+        self.measures.update(st)
+        self.log.log(self.kernel, st, self.steps)
 
-    def ahead_of_heads(self, st):
-        """The bumper gap [m] and speed [m/s] of what is ahead of each platoon member for the safety measures:
-        the member ahead, and for a head (anyone with nothing ahead in the platoon) SUMO's leader within
-        ``[safety] look_ahead``."""
-        gap = st.gap
-        speed_ahead = st.ahead_speed if st.ahead_speed is not None else np.full(gap.size, np.nan)
-        free = np.flatnonzero(gap != gap)   # nothing ahead in the platoon: the heads
-        copied = False
-        for row in free.tolist():   # a few heads a step: one SUMO call each, no array work
-            vid = st.ids[row]
-            leader, dist, speed = self.kernel.leader_of(vid, self.look_ahead)   # from the front plus the minGap
-            if leader:
-                if not copied:
-                    gap, speed_ahead, copied = gap.copy(), speed_ahead.copy(), True
-                gap[row] = dist + self._min_gap(vid)
-                speed_ahead[row] = speed
-        return gap, speed_ahead
-
-    def _min_gap(self, vid: str) -> float:
-        """A head's minGap [m], read from SUMO once."""
-        if vid not in self.min_gap:
-            self.min_gap[vid] = float(self.kernel.min_gaps([vid])[0])
-        return self.min_gap[vid]
+    @property
+    def safety(self):
+        """The safety measures so far (:class:`~sumo_platoon.analysis.safety.SafetyAccumulator`)."""
+        return self.measures.safety
 
     def _first_contact(self, new) -> None:
         """At the first contact of a platoon vehicle the per-vehicle figures are frozen: after it they mean nothing."""
@@ -242,27 +198,7 @@ class Loop:
 
     def tables(self) -> list:
         """Each platoon's ``vehicles.csv`` rows, from the fleet's statistics (then the automated vehicles')."""
-        out, start = [], 0
-        n = self.fleet.vehicles
-        self.safety.grow(len(self.fleet.names))
-        safety = self.safety.vehicle_table()
-        if self.fleet.platoons:
-            table = self.stats.table(np.concatenate([p.ids for p in self.fleet.platoons]))
-            for name, column in safety.items():
-                table[name] = column[:n]
-            for pl in self.fleet.platoons:
-                part = table.where(slice(start, start + pl.ids.size))
-                part["index"] = np.arange(1, pl.ids.size + 1)
-                out.append(part)
-                start += pl.ids.size
-        if self.traffic_stats is not None:
-            names = self.fleet.names[n:]
-            self.traffic_stats.grow(len(names))
-            table = self.traffic_stats.table(names)
-            for name, column in safety.items():
-                table[name] = column[n:n + len(names)]
-            out.append(table)
-        return out
+        return self.measures.tables()
 
 
 def time_or_nan(kernel) -> float:

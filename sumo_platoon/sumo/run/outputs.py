@@ -62,6 +62,7 @@ class TrajectoryLog:
         self._steps: list = []           # (state, rows, lane codes) of the steps not written yet
         self._rows = 0                   # rows they hold
         self._selection = (None, None, None)   # (the state's numbers, rows chosen, their numbers)
+        self._fixed = (None, None)             # (the state's bounds, its platoon rows' numbers)
 
     def _chunk(self, cols: dict) -> None:
         """Lemma 1's figures of the scenario platoons' rows of a chunk."""
@@ -72,25 +73,31 @@ class TrajectoryLog:
             cols = {k: cols[k][keep] for k in ("vehicle", "index", "e1", "e2", "mode", "time")}
         self.deltas.add(cols["vehicle"], cols["index"], cols["e1"], cols["e2"], cols["mode"], cols["time"])
 
-    def log(self, kernel, parts, step: int) -> None:
-        """Log the fleet's step ``step`` (every ``log_every``-th): ``parts`` are its platoons' part (the chosen
-        vehicles) and its automated traffic's (every vehicle), either None."""
+    def log(self, kernel, state, step: int) -> None:
+        """Log the fleet's step ``step`` (every ``log_every``-th): its platoons' chosen vehicles, and with ``traffic``
+        every automated vehicle (the rows after the platoons')."""
         if not (self.enabled and step % self.every == 0):
             return
-        state, theirs = parts
-        if theirs is not None and self.traffic:
-            self._keep(theirs, None, theirs.lane_codes)
-        if state is None or self.lanes is None:
-            return
-        if self.mask is None:
-            rows, numbers = None, state.number
-            codes = self.lanes.codes(numbers, state.ids, state.x)
-        else:
-            rows, numbers = self._chosen(state.number)
-            if not rows.size:
-                return
-            codes = self.lanes.codes(numbers, state.ids[rows], state.x[rows])
-        self._keep(state, rows, codes)
+        fixed = state.fixed
+        if self.lanes is not None and fixed:
+            if fixed == state.ids.size and self.mask is None:
+                self._keep(state, None, self.lanes.codes(state.number, state.ids, state.x))
+            else:
+                numbers = self._platoon_numbers(state)
+                rows, numbers = (np.arange(fixed), numbers) if self.mask is None else self._chosen(numbers)
+                if rows.size:
+                    self._keep(state, rows, self.lanes.codes(numbers, state.ids[rows], state.x[rows]))
+        if self.traffic and fixed < state.ids.size:
+            rows = None if not fixed else np.arange(fixed, state.ids.size)
+            self._keep(state, rows, state.lane_codes[fixed:])
+
+    def _platoon_numbers(self, state):
+        """The numbers of a step's platoon rows, the same array while the platoons' rows stay the same."""
+        key, numbers = self._fixed
+        if key is not state.bounds:
+            numbers = state.number[:state.fixed].copy()
+            self._fixed = (state.bounds, numbers)
+        return numbers
 
     def _keep(self, state, rows, codes) -> None:
         self._steps.append((state, rows, codes))

@@ -2,7 +2,8 @@
 
 A driver turns one step's states of its platoon into the law's output (:class:`LawOut`) in three stages:
 
-1. **ahead**: what each member follows (:mod:`.leaders`: the member ahead, or a radar);
+1. **ahead**: what each member follows (:mod:`.leaders`: the member ahead, or a radar; the fleet reads SUMO's
+   leaders once for every vehicle that looks ahead);
 2. **estimate**: what the law sees of it (exact; or the sensor's noisy, delayed measurement, with the
    predictor's estimate of the present: :mod:`sumo_platoon.control.delay`);
 3. **law**: the command, by a law chosen when the driver is made: the paper's switched feedback, with
@@ -156,9 +157,9 @@ class LawDriver:
         if isinstance(self.leader, Radar):
             self.leader.members = np.asarray(ids, dtype=object)
 
-    def compute(self, kernel, ids, idx, x, y, v_d, dv_d, profile, length_ahead) -> LawOut:
-        """Ahead, estimate, law for the members ``ids`` (0-based places ``idx`` in the platoon)."""
-        ahead = self.leader.ahead(kernel, ids, x, y)
+    def compute(self, kernel, ids, idx, x, y, v_d, dv_d, profile, length_ahead, ahead) -> LawOut:
+        """Estimate and law for the members ``ids`` (0-based places ``idx`` in the platoon), ``ahead`` what is
+        ahead of each (:mod:`.leaders`)."""
         fb = self.law(idx, x, y, v_d, dv_d, ahead.x, ahead.y, profile)
         headway, gap = headway_gap_seen(x, y, ahead, length_ahead)
         cap_gap = gap if ahead.gap_seen is None else ahead.gap_seen
@@ -253,8 +254,7 @@ class ObserveDriver:
         if isinstance(self.leader, Radar):
             self.leader.members = np.asarray(ids, dtype=object)
 
-    def compute(self, kernel, ids, idx, x, y, v_d, dv_d, profile, length_ahead) -> LawOut:
-        ahead = self.leader.ahead(kernel, ids, x, y)
+    def compute(self, kernel, ids, idx, x, y, v_d, dv_d, profile, length_ahead, ahead) -> LawOut:
         errors = switched_feedback(x, y, v_d, dv_d, self.time_headway, ahead.x, ahead.y)
         accel = kernel.read_accel(ids)
         fb = Feedback(accel, np.full(ids.size, SUMO_DRIVEN, dtype=np.int8), errors.speed_error,

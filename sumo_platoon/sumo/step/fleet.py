@@ -1,44 +1,56 @@
-"""The one stepper: every controlled vehicle of a simulation, stepped as one set of arrays.
+"""The one stepper: every controlled vehicle of a simulation, one row of one set of arrays, stepped as one.
 
-A :class:`Fleet` holds platoons; a :class:`Platoon` is a view on the fleet: its members' ids in order,
-its road and its driver.  Each :meth:`Fleet.step` runs one visible sequence over all of them:
+A :class:`Fleet` holds the scenario's platoons and its automated traffic (:class:`~.traffic.Traffic`), every
+vehicle a row of one :class:`~.rows.Rows`.  A vehicle's kind decides only two things:
 
-1. **members**: vehicles SUMO reports as arrived leave; one that vanished before its route's end is lost;
-2. **read**: every member's odometer and speed, one batched read (x = depart position + odometer);
-3. **road**: the lane limits polled (v_d rebuilt when one changed), SUMO's closures and the planned lane
-   moves asked (:class:`~sumo_platoon.sumo.step.road.Road`);
-4. **law**: v_d(x) and v_d'(x) once per distinct profile, then each driver's ahead, estimate and law
-   (consecutive platoons under the paper's law in platoon order as one
-   :class:`~sumo_platoon.sumo.step.drivers.ChainPass`);
-5. **actuator**: the actuator model's response; the commanded speed v + a*dt;
-6. **caps**: the collision-avoidance cap and the lane moves' stop-before-the-end cap;
-7. **apply**: ``setSpeed`` for every commanded member, the lane-change requests, and each driver's record
+- **how it enters**: a platoon's members are placed at insertion (:meth:`Fleet.attach`, :meth:`Platoon.join`);
+  an automated vehicle is selected when it departs (:meth:`~.traffic.Traffic.comes_and_goes`);
+- **how its links change**: a platoon's are fixed (each member follows the one before it in its block of rows,
+  leader first); the automated vehicles' form and split as they drive (:mod:`.forming`).
+
+Each :meth:`Fleet.step` runs one visible sequence of stages, each once over all the rows
+(:class:`~.stages.Stages`):
+
+1. **members**: vehicles SUMO reports as arrived leave (one that vanished before its route's end is lost);
+   teleports and departures come and go;
+2. **read**: every vehicle's odometer and speed, one batched read (x = depart position + odometer); the lanes of
+   the automated vehicles; SUMO's leader of every vehicle that looks ahead (radar, traffic), one read;
+3. **road**: the lane limits polled (v_d rebuilt when one changed), SUMO's closures and the planned lane moves
+   asked; the automated vehicles' profiles follow their lanes;
+4. **links** and **ahead**: the member ahead from the arrays, anything else from SUMO's leader;
+5. **estimate** and **law**: v_d(x) and v_d'(x) once per distinct profile, then each pass of the law over its
+   rows (consecutive platoons under the paper's law in platoon order share one
+   :class:`~sumo_platoon.sumo.step.drivers.ChainPass`, the paper's chain kernel on their blocks);
+6. **actuator**: the actuator models' response; the commanded speed v + a*dt;
+7. **caps**: the catch-up cap, the collision-avoidance cap of every vehicle, the lane moves' cap;
+8. **apply**: ``setSpeed`` for every commanded vehicle, the lane-change requests, and each group's record
    of what it applied.
 
-Vehicles join (:meth:`Platoon.join`) and leave at any step: the fleet's arrays are formed again after a
-change, so the cost of a step is that of its vehicles, not of its platoons.
+Vehicles join (:meth:`Platoon.join`) and leave at any step; a step costs what its vehicles cost, not a price per
+platoon.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ...analysis.table import isin
-from ...control.law import Feedback
 from ..kernel import step_listener
+from .commands import Commands
 from .layout import Layout
-from .stages import PlatoonStages
+from .members import Members
+from .reading import Reader
+from .rows import Rows
+from .stages import Stages
 from .state import PlatoonOutcome, StepState
+from .traffic import COLUMNS as TRAFFIC_COLUMNS
 
-
-_TRUE = np.ones(1, dtype=bool)
-
-
-class _Empty(Exception):
-    """Every member has left the simulation (found while reading)."""
+#: Every row's columns (name -> dtype, fill value); the automated vehicles add theirs.
+COLUMNS = {"ids": (object, None), "number": (np.int64, 0), "index": (np.int64, 0), "place": (np.int64, -1),
+           "depart_x": (float, 0.0), "length": (float, 0.0), "min_gap": (float, 0.0), "platoon": (np.int64, -1),
+           "time_headway": (float, np.nan), "safety_decel": (float, 0.0), "cap_min_gap": (float, 0.0)}
 
 
 class Platoon:
-    """One platoon of a fleet: its members leader first, its road (lanes and v_d) and its driver.
+    """One platoon of a fleet: its members leader first (a block of the fleet's rows), its road and its driver.
 
     Parameters
     ----------
@@ -61,75 +73,64 @@ class Platoon:
 
     def __init__(self, id: str, vehicle_ids, depart_x, lengths, road, driver, on_lost=None):
         self.id = str(id)
-        self.ids = np.array(list(vehicle_ids), dtype=object)
+        self.ids = np.array(list(vehicle_ids), dtype=object)   # every member it has had, by place
         self.depart_x = np.asarray(depart_x, dtype=float)
         self.lengths = np.array(np.broadcast_to(np.asarray(lengths, dtype=float), self.ids.shape))
         self.road = road
         self.driver = driver
         self.on_lost = on_lost
-        self.active = np.ones(self.ids.size, dtype=bool)
         self.lost: list[tuple[float, str]] = []
         self.capped_steps = 0
         self.first_number = 0   # the fleet's number of the first member, minus 1
         self.fleet: Fleet | None = None
-        self._slots = np.arange(self.ids.size)
-        self._where: dict[str, list[int]] = {}   # each id's places in ids (a vehicle may join again)
-        for k, vid in enumerate(self.ids.tolist()):
-            self._where.setdefault(vid, []).append(k)
+        self.start = self.stop = 0   # its block of the fleet's rows
+
+    @property
+    def block(self) -> slice:
+        """Its rows in the fleet's arrays."""
+        return slice(self.start, self.stop)
 
     @property
     def slots(self) -> np.ndarray:
         """0-based places (in :attr:`ids`) of the members still driving, leader first."""
-        return self._slots
+        return self.fleet.rows.arrays["place"][self.start:self.stop]
 
     @property
     def members(self) -> np.ndarray:
         """Ids still driving, leader first."""
-        return self.ids[self._slots]
+        return self.fleet.rows.arrays["ids"][self.start:self.stop]
 
     @property
     def member_lengths(self) -> np.ndarray:
         """Lengths [m] of the members still driving, leader first."""
-        return self.lengths[self._slots]
+        return self.fleet.rows.arrays["length"][self.start:self.stop]
 
     @property
     def last_state(self) -> StepState | None:
         """This platoon's part of the fleet's last step (None before the first, or once it is empty)."""
         return self.fleet.state_of(self) if self.fleet is not None else None
 
-    def drop(self, gone) -> bool:
-        """Remove vehicles that left the simulation (arrived, removed or released); True if any was a member."""
-        where, active = self._where, self.active
-        hit = [k for vid in gone for k in where.get(vid, ()) if active[k]]
-        if not hit:
-            return False
-        active[hit] = False
-        self._slots = np.flatnonzero(active)
-        return True
-
     def lose(self, lost: list[str], time: float) -> None:
         """Members that vanished before their route's end at ``time`` [s]: recorded, ``on_lost`` told, dropped."""
         self.lost += [(time, v) for v in lost]
         if self.on_lost is not None:
             self.on_lost(lost, time)
-        self.drop(lost)
+        self.fleet.drop(lost)
 
     def join(self, vehicle: str, depart_x: float, length: float) -> None:
         """A vehicle of the simulation taken over at the platoon's tail (its depart point ``depart_x`` [m] on the
-        platoon's route coordinate, its length [m]); the fleet's arrays are formed again."""
+        platoon's route coordinate, its length [m])."""
         vehicle = str(vehicle)
-        k = self.ids.size
         ids = np.concatenate((self.ids, np.array([vehicle], dtype=object)))
         self.driver.grow(ids)  # may refuse: then the platoon is left as it was
         self.ids = ids
-        self._where.setdefault(vehicle, []).append(k)
         self.depart_x = np.concatenate((self.depart_x, [float(depart_x)]))
         self.lengths = np.concatenate((self.lengths, [float(length)]))
-        self.active = np.concatenate((self.active, _TRUE))
-        self._slots = np.concatenate((self._slots, [k]))   # flatnonzero(active): the new place is the last
-        if self.fleet is not None:
-            self.driver.attach(self.fleet.kernel, [vehicle])
-            self.fleet.changed()
+        fleet = self.fleet
+        fleet.place(self, [self.ids.size - 1])
+        self.driver.attach(fleet.kernel, [vehicle])
+        if self.driver.leader.sensor_range is not None:   # the minGap SUMO measures the radar's gap from
+            fleet.rows.arrays["min_gap"][self.stop - 1] = fleet.kernel.min_gaps([vehicle])[0]
 
     def outcome(self) -> PlatoonOutcome:
         """Limit changes, rebuilt profiles, lane moves, capped steps, lost members and closures so far."""
@@ -140,13 +141,12 @@ class Platoon:
 
 
 class Fleet:
-    """Every controlled vehicle of a simulation, in platoons, stepped as one set of arrays.
+    """Every controlled vehicle of a simulation, one row of one set of arrays, stepped as one.
 
-    ``step()`` returns one :class:`~sumo_platoon.sumo.step.state.StepState` over every member still
-    driving, platoon after platoon, then the automated vehicles in traffic; its ``number`` counts the fleet's
-    vehicles (the first platoon's 1..n, then the next one's n+1.., then the automated vehicles as they are
-    taken over), so that one set of statistics and one log serve the whole fleet.  ``parts`` holds the
-    platoons' and the traffic's parts of the step.
+    ``step()`` returns one :class:`~sumo_platoon.sumo.step.state.StepState` over every vehicle still driving:
+    platoon after platoon, then the automated vehicles in traffic; its ``number`` counts the fleet's vehicles
+    (the first platoon's 1..n, then the next one's n+1.., then the automated vehicles as they are taken over),
+    so that one set of statistics and one log serve the whole fleet.
 
     ``merge``: consecutive platoons under the paper's law in platoon order share one pass (False: each
     computes its own; the same numbers, bit for bit).  ``traffic``: the automated vehicles of
@@ -158,25 +158,70 @@ class Fleet:
         self.merge = merge
         self.platoons = list(platoons)
         self.step_length = float(step_length)
+        self.rows = Rows(COLUMNS | TRAFFIC_COLUMNS, refs=("link",))
         self.last_state: StepState | None = None
-        self.parts: tuple = (None, None)
         self.vehicles = 0
         for p in self.platoons:
             p.fleet = self
             p.first_number = self.vehicles
             self.vehicles += p.ids.size
+            p.start = p.stop = self.rows.fixed
+            self.place(p, np.arange(p.ids.size))
         #: every vehicle's name by number - 1 (the automated ones appended as they are taken over)
         self.names: list[str] = [str(i) for p in self.platoons for i in p.ids]
         self.traffic = traffic
         if traffic is not None:
-            traffic.names = self.names
-        self.stages = PlatoonStages(kernel, step_length)
+            traffic.bind(self.rows, self.names)
+        self.members_stage = Members(self)
+        self.reader = Reader(kernel)
+        self.stages = Stages(kernel, step_length)
+        self.commands = Commands(step_length)
         self._listener = None
-        self._stale = False       # members joined or left since the arrays were formed (formed when next needed)
+        self._stale = True        # members joined or left since the arrays were formed (formed when next needed)
         self.layout: Layout | None = None
         self.form()
 
-    # --- the members as arrays ---------------------------------------------------------------------
+    # --- the rows -----------------------------------------------------------------------------------
+    def place(self, p: Platoon, places) -> None:
+        """The members of platoon ``p`` at ``places`` (in ``p.ids``) get rows at the end of the platoon's block."""
+        rows, places = self.rows, np.asarray(places, dtype=np.int64)
+        at = p.stop
+        block = rows.insert(at, [str(v) for v in p.ids[places]])
+        a = rows.arrays
+        a["ids"][block] = p.ids[places]
+        a["place"][block] = places
+        a["index"][block] = places + 1
+        a["number"][block] = p.first_number + places + 1
+        a["depart_x"][block] = p.depart_x[places]
+        a["length"][block] = p.lengths[places]
+        a["time_headway"][block] = p.driver.time_headway
+        a["safety_decel"][block] = p.driver.safety_decel if p.driver.commands else 0.0
+        p.stop += places.size
+        for q in self.platoons:
+            if q is not p and q.start >= at:
+                q.start += places.size
+                q.stop += places.size
+        self.changed()
+
+    def drop(self, gone) -> bool:
+        """Platoon members that left the simulation (arrived, removed or released) lose their rows; True if any
+        was a member."""
+        rows, hit = self.rows, False
+        for vid in gone:
+            r = rows.slot.get(vid)
+            if r is None or r >= rows.fixed:
+                continue
+            rows.remove(r)
+            hit = True
+            for q in self.platoons:
+                if q.start > r:
+                    q.start -= 1
+                if q.stop > r:
+                    q.stop -= 1
+        if hit:
+            self.changed()
+        return hit
+
     def changed(self) -> None:
         """Members joined or left between two steps: the arrays are formed again when next needed (once, however
         many changed)."""
@@ -187,23 +232,22 @@ class Fleet:
             self.form()
 
     def form(self) -> None:
-        """The fleet's arrays (again after members left or joined, or a road changed)."""
+        """What the stages need of the platoons' blocks (again after members left or joined, or a road changed)."""
         self._stale = False
-        self.layout = Layout(self.platoons, self.merge, self.layout)
+        self.layout = Layout(self.rows, self.platoons, self.merge, self.traffic, self.layout)
 
     @property
     def number_span(self):
         """Where the rows of the last step go in the fleet's statistics: a slice, or the rows' numbers - 1."""
+        st = self.last_state
+        if st is None or self.traffic is not None:
+            return None if st is None else st.number - 1
         return self.layout.number_span
 
     @property
     def members(self) -> np.ndarray:
         """Ids still driving, platoon after platoon, then the automated vehicles in traffic."""
-        self._formed()
-        mine = self.layout.ids if self.layout.id_list else np.empty(0, dtype=object)
-        if self.traffic is not None and self.traffic.n:
-            return np.concatenate((mine, self.traffic.rows["ids"][:self.traffic.n]))
-        return mine
+        return self.rows["ids"].copy()
 
     @property
     def predicts(self) -> bool:
@@ -211,10 +255,13 @@ class Fleet:
         return any(p.driver.predicts for p in self.platoons) or (self.traffic is not None and self.traffic.predicts)
 
     def attach(self) -> None:
-        """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept)."""
+        """Take every member over (each driver as it drives: speed mode 0, or SUMO's model kept); a radar reads the
+        minGap SUMO measures its gap from."""
         self._formed()
         for p in self.layout.live:
             p.driver.attach(self.kernel, p.members)
+            if p.driver.leader.sensor_range is not None:
+                self.rows.arrays["min_gap"][p.block] = self.kernel.min_gaps(p.members.tolist())
 
     def state_of(self, platoon: Platoon) -> StepState | None:
         """A platoon's part of the last step."""
@@ -228,103 +275,42 @@ class Fleet:
 
     # --- one step ----------------------------------------------------------------------------------
     def step(self) -> StepState | None:
-        """Members, read, road, law, actuator, caps, apply for the current SUMO time; None when nothing is driven
-        (once every platoon is empty, and with traffic, while no automated vehicle drives)."""
-        self._formed()
-        if self.traffic is None:
-            if not self.layout.id_list:
-                self.last_state = None
-                return None
-            return self._step_platoons(self.kernel.time())
+        """Members, read, road, links, ahead, estimate, law, actuator, caps, apply for the current SUMO time; None
+        when nothing is driven (once every platoon is empty, and with traffic, while no automated vehicle
+        drives)."""
         time = self.kernel.time()
-        self.traffic.comes_and_goes(time)
-        mine = self._step_platoons(time) if self.layout.id_list else None
-        theirs = self.traffic.step(time)
-        self.parts = (mine, theirs)
-        self.last_state = mine if theirs is None else theirs if mine is None else _concatenated(mine, theirs)
-        return self.last_state
-
-    def _step_platoons(self, time: float) -> StepState | None:
-        """The scenario's platoons: members, read, road, law, actuator, caps, apply."""
-        arrived = self.kernel.arrived_ids_at(time)
-        if arrived:
-            self.leave(time, arrived)
-        try:
-            x, y = self.read()
-        except _Empty:
+        self.members_stage.enter_and_leave(time)
+        self._formed()
+        stages = self.stages
+        read = self.reader.read(self, time)
+        if read is None:
             self.last_state = None
             return None
-        lay, stages = self.layout, self.stages
-        requests = stages.follow_roads(lay, time, x, y, self.state_of)
-        v_d, dv_d = stages.desired(lay, x)
-        out = stages.compute(lay, x, y, v_d, dv_d)
-        fb = stages.feedforward(lay, out.feedback, x)
-        command = stages.actuate(lay, y, fb.accel)
-        command, fb, capped = stages.cap(lay, x, y, command, fb, out)
-        stages.apply(lay, command, y, fb.accel, requests)
-        self.last_state = StepState(time, lay.ids, lay.index, x, y, v_d, fb, command, out.headway, out.gap,
-                                    out.estimate, capped, lay.number, lay.bounds, tuple(lay.live),
-                                    ahead_speed=out.speed_ahead)
-        self.parts = (self.last_state, None)
+        lay = self.layout
+        requests = stages.follow_roads(lay, time, read, self.state_of)
+        ahead = stages.ahead(lay, time, read, self.traffic)
+        v_d, dv_d = stages.desired(lay, read)
+        out = stages.compute(lay, time, read, v_d, dv_d, ahead)
+        fb = stages.feedforward(lay, out.feedback, read.x)
+        command, fb = self.commands.actuate(lay, read, fb)
+        command, fb, capped = self.commands.cap(lay, read, command, fb, out, v_d)
+        stages.apply(lay, read, command, fb.accel, requests, v_d, ahead, time)
+        self.last_state = stages.state(lay, time, read, v_d, fb, command, out, capped, ahead)
         return self.last_state
-
-    def read(self):
-        """Route positions [m] and speeds [m/s] of every member.
-
-        Members SUMO no longer knows (a script that stepped SUMO more than once since the last step)
-        arrived or were lost, by the same rule as :meth:`leave`; raises ``_Empty`` once none is left.
-        """
-        while self.layout.id_list:
-            try:
-                dist, y = self.kernel.read_motion(self.layout.id_list)
-                return self.layout.depart_x + dist, y
-            except self.kernel.errors:
-                present = set(self.kernel.vehicle_ids())
-                gone = [i for i in self.layout.id_list if i not in present]
-                if not gone:
-                    raise
-                time = self.kernel.time()
-                if self.last_state is None:   # never seen driving: nothing says it arrived
-                    for p in self.layout.live:
-                        mine = [str(v) for v in p.members if v in set(gone)]
-                        if mine:
-                            p.lose(mine, time)
-                    self.form()
-                else:
-                    self.leave(time, gone)
-        raise _Empty()
-
-    def leave(self, time: float, gone) -> None:
-        """Members no longer in SUMO leave: arrived if they were at their route's end at the last step, else lost.
-
-        SUMO lists a vehicle removed from outside (``vehicle.remove``) among the arrived ones; a real
-        arrival had its front within two steps (plus 1 m) of the route's end at the last step.
-        """
-        self._formed()
-        gone = list(gone)
-        if not self.layout.id_list:
-            return
-        hit = isin(self.layout.ids, gone)
-        if not hit.any():
-            return
-        for p, rows in zip(self.layout.live, self.layout.rows):
-            if not hit[rows].any():
-                continue
-            was = self.state_of(p)
-            if was is not None:
-                early = isin(was.ids, gone) & (was.x + was.speed * self.step_length * 2 + 1.0 < p.road.length)
-                lost = [str(v) for v in was.ids[early]]
-                if lost:
-                    p.lose(lost, time)
-            p.drop(gone)
-        self.form()
 
     def release(self, ids) -> None:
         """Give vehicles back to SUMO's car-following model; they leave their platoons."""
         ids = [str(i) for i in ids]
         self.kernel.release(ids)
-        if any([p.drop(ids) for p in self.platoons]):
-            self.changed()
+        self.drop(ids)
+
+    def leave(self, time: float, gone) -> None:
+        """Members no longer in SUMO leave: arrived if they were at their route's end at the last step, else lost."""
+        self.members_stage.leave(time, gone)
+
+    def vanished(self, time: float, gone: list) -> None:
+        """Vehicles SUMO no longer knows when they are read leave (:meth:`~.members.Members.vanished`)."""
+        self.members_stage.vanished(time, gone)
 
     def listener(self):
         """A ``traci.StepListener``: add it with ``traci.addStepListener`` to step the fleet after every
@@ -332,25 +318,3 @@ class Fleet:
         if self._listener is None:
             self._listener = step_listener(self.step)
         return self._listener
-
-
-def _concatenated(a: StepState, b: StepState) -> StepState:
-    """The platoons' part of a step, then the traffic's, as one state (the platoons' bounds kept)."""
-    def both(u, v, fill):
-        if u is None and v is None:
-            return None
-        return np.concatenate((u if u is not None else np.full(a.ids.size, fill),
-                               v if v is not None else np.full(b.ids.size, fill)))
-
-    fb = Feedback(*(np.concatenate((u, v)) for u, v in zip(a.feedback, b.feedback)))
-    return StepState(a.time, np.concatenate((a.ids, b.ids)), np.concatenate((a.index, b.index)),
-                     np.concatenate((a.x, b.x)), np.concatenate((a.speed, b.speed)),
-                     np.concatenate((a.v_desired, b.v_desired)), fb,
-                     np.concatenate((a.command_speed, b.command_speed)), np.concatenate((a.headway, b.headway)),
-                     np.concatenate((a.gap, b.gap)), both(a.estimate, b.estimate, 0), both(a.capped, b.capped, False),
-                     np.concatenate((a.position, b.number)), a.bounds, a.platoons,
-                     both(a.lane_codes, b.lane_codes, -1), both(a.platoon, b.platoon, -1),
-                     both(a.ahead_speed, b.ahead_speed, np.nan),
-                     None if a.ahead_gap is None and b.ahead_gap is None else
-                     np.concatenate((a.gap if a.ahead_gap is None else a.ahead_gap,
-                                     b.gap if b.ahead_gap is None else b.ahead_gap)))

@@ -28,7 +28,7 @@ class PlatoonEvents:
 
 
 class FormingLinks:
-    """Who follows whom among the automated vehicles (``rows``: their :class:`~.rows.Rows`), and the record.
+    """Who follows whom among the automated vehicles (``rows``: their :class:`~.rows.Region`), and the record.
 
     ``policy`` gives ``join_distance``, ``split_distance``, ``max_size`` and ``route_lookahead``; ``profiles``
     says where two routes part.
@@ -49,29 +49,29 @@ class FormingLinks:
     def enter(self, time: float, r: int) -> None:
         """Row ``r`` is taken over: a platoon of one."""
         rows = self.rows
-        rows.arrays["link"][r] = -1
-        rows.arrays["refused"][r] = False
-        rows.arrays["platoon"][r] = self.new_platoon()
-        self.events.rows.append((time, int(rows.arrays["platoon"][r]), rows.ids[r], "enter", "taken over"))
+        rows.col("link")[r] = -1
+        rows.col("refused")[r] = False
+        rows.col("platoon")[r] = self.new_platoon()
+        self.events.rows.append((time, int(rows.col("platoon")[r]), rows.id(r), "enter", "taken over"))
 
     def leave(self, time: float, r: int, reason: str) -> None:
         """Row ``r`` leaves (before its row goes): the vehicle behind it heads a platoon of its own if ``r`` was
         a member; if ``r`` was a head, the next one leads the same platoon."""
         rows = self.rows
-        platoon = rows.arrays["platoon"]
-        self.events.rows.append((time, int(platoon[r]), rows.ids[r], "leave", reason))
+        platoon = rows.col("platoon")
+        self.events.rows.append((time, int(platoon[r]), rows.id(r), "leave", reason))
         link = rows["link"]
         for f in np.flatnonzero(link == r).tolist():   # at most one follower
             link[f] = -1
             if link[r] >= 0:   # out of the middle: the vehicles behind are a platoon of their own
                 platoon[f] = self.new_platoon()
-                self.events.rows.append((time, int(platoon[f]), rows.ids[f], SPLIT, "ahead left"))
+                self.events.rows.append((time, int(platoon[f]), rows.id(f), SPLIT, "ahead left"))
                 self._relabel(f)
 
     def _relabel(self, head: int) -> None:
         """Every vehicle behind ``head`` in its chain takes its platoon id."""
         top, _ = chains(self.rows["link"])
-        self.rows["platoon"][top == head] = self.rows.arrays["platoon"][head]
+        self.rows["platoon"][top == head] = self.rows.col("platoon")[head]
 
     def update(self, time: float, x, lead, gap):
         """This step's links (joins, splits, refused joins), recorded; each row's platoon id follows its head.
@@ -90,10 +90,10 @@ class FormingLinks:
             has = ~np.isnan(gap)
         link, ev = update_links(rows["link"], lead, has, gap, parts, join_distance=p.join_distance,
                                 split_distance=p.split_distance, max_size=p.max_size)
-        platoon = rows.arrays["platoon"]
+        platoon = rows.col("platoon")
         refused = np.zeros(n, dtype=bool)
         for r, event, reason, other_row in zip(ev.rows, ev.events, ev.reasons, ev.others):
-            vid = rows.ids[r]
+            vid = rows.id(r)
             if event == SPLIT:
                 self.events.rows.append((time, int(platoon[r]), vid, SPLIT, reason))
                 platoon[r] = self.new_platoon()
@@ -115,9 +115,9 @@ class FormingLinks:
 
     def note_v2v(self, time: float, rows_changed, degraded) -> None:
         """Members that began (``degraded`` True) or ended driving on their radar for want of V2V messages."""
-        platoon = self.rows.arrays["platoon"]
+        platoon = self.rows.col("platoon")
         for r, down in zip(rows_changed.tolist(), degraded.tolist()):
-            self.events.rows.append((time, int(platoon[r]), self.rows.ids[r], DEGRADE if down else RECOVER,
+            self.events.rows.append((time, int(platoon[r]), self.rows.id(r), DEGRADE if down else RECOVER,
                                      "v2v lost" if down else "v2v back"))
 
     def record_sizes(self, time: float, link, head) -> None:
@@ -127,5 +127,5 @@ class FormingLinks:
         self._next_sizes = time + 1.0
         size = np.bincount(head, minlength=self.rows.n)
         heads = np.flatnonzero((link < 0) & (size >= 2))
-        platoon = self.rows.arrays["platoon"]
+        platoon = self.rows.col("platoon")
         self.events.sizes.append((time, [(int(platoon[h]), int(size[h])) for h in heads.tolist()]))

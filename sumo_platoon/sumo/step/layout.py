@@ -1,9 +1,9 @@
-"""The fleet's members as arrays: where each platoon's rows lie, and which stages act on which rows.
+"""What the stages need of the platoons' blocks of rows: which stages act on which rows.
 
 A :class:`Layout` is formed from the platoons that still have members driving, when members joined or
-left, or a road changed.  :class:`~sumo_platoon.sumo.step.fleet.Fleet` steps over one layout at a time.
-Forming it is the only cost of a change of members; a step over a layout costs the same however it was
-formed.
+left, or a road changed.  :class:`~sumo_platoon.sumo.step.fleet.Fleet` steps over one layout at a time; the
+automated vehicles' rows after the platoons' come and go without one.  Forming it is the only cost of a change of
+members; a step over a layout costs the same however it was formed.
 """
 from __future__ import annotations
 
@@ -13,100 +13,73 @@ from .drivers import ChainPass
 
 
 class Layout:
-    """The arrays of the platoons driving (``live``), platoon after platoon, and the stage lists over their rows.
+    """The platoons driving (``live``), their blocks of the fleet's rows, and the stage lists over them.
 
     Every list of (platoon, rows) pairs names the platoons a stage acts on, with their rows (a ``slice``) in
-    the fleet's arrays: ``actuated`` (an actuator model), ``capping`` (the safety cap or lane moves),
-    ``observed`` (SUMO's model drives), ``committing`` (a driver with state per member), ``following`` (a road
-    that watches closures or plans lane moves).  ``passes`` holds (pass, rows, platoons): consecutive
-    platoons under the paper's law share one :class:`~sumo_platoon.sumo.step.drivers.ChainPass`.
-    ``profiles`` holds (profile, rows) for each set of platoons with the same v_d, ``limit_polls`` one poll
-    of lane limits per set of lanes: [lanes, roads, the last limits read].
+    the fleet's arrays: ``actuated`` (an actuator model), ``capping`` (the safety cap), ``moving`` (planned lane
+    moves), ``observed`` (SUMO's model drives), ``committing`` (a driver with state per member), ``following`` (a road that watches closures
+    or plans lane moves), ``radar`` (members that read SUMO's leader).  ``passes`` holds (pass, rows,
+    platoons): consecutive platoons under the paper's law share one
+    :class:`~sumo_platoon.sumo.step.drivers.ChainPass`.  ``profiles`` holds (profile, rows) for each set of
+    platoons with the same v_d, ``limit_polls`` one poll of lane limits per set of lanes: [lanes, roads, the
+    last limits read].  ``traffic``: the automated vehicles after the platoons' rows, or None.
 
     ``previous``: the layout this one replaces; its limit polls (and the limits they last read) are kept
-    while the same single platoon drives.
+    while the same platoons drive.
     """
 
-    def __init__(self, platoons, merge: bool, previous: Layout | None = None):
+    def __init__(self, rows, platoons, merge: bool, traffic=None, previous: Layout | None = None):
         self.merge = merge
-        self.live = [p for p in platoons if p.slots.size]
-        self.id_list: list = []
-        self.ids = np.empty(0, dtype=object)   # no platoon driving (or none: [automation] alone): nobody to leave
+        self.store = rows
+        self.traffic = traffic
+        self.fixed = rows.fixed
+        self.live = [p for p in platoons if p.stop > p.start]
         self.limit_polls: list = previous.limit_polls if previous is not None else []
         self.polled_for: tuple = previous.polled_for if previous is not None else ()
-        if len(self.live) == 1:
-            self._form_one(self.live[0])
-        elif self.live:
-            self._form_many(self.live)
-
-    def _form_many(self, live) -> None:
-        self.id_list = [i for p in live for i in p.ids[p.slots].tolist()]
-        sizes = [p.slots.size for p in live]
-        self.bounds = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
-        self.rows = [slice(int(a), int(b)) for a, b in zip(self.bounds[:-1], self.bounds[1:])]
-        self.ids = np.concatenate([p.ids[p.slots] for p in live])
-        self.index = np.concatenate([p.slots + 1 for p in live])
-        self.number = np.concatenate([p.slots + 1 + p.first_number for p in live])
-        self.depart_x = np.concatenate([p.depart_x[p.slots] for p in live])
-        self.length_ahead = np.concatenate([np.concatenate(([0.0], p.member_lengths[:-1])) for p in live])
-        self.commanded = all(p.driver.commands for p in live)
+        F = self.fixed
+        self.bounds = np.array([p.start for p in self.live] + [F], dtype=np.int64)
+        self.rows = [p.block for p in self.live]
+        # the state's arrays of the platoons' rows (not changed afterwards: a log may keep them)
+        self.ids = rows["ids"][:F].copy()
+        self.index = rows["index"][:F].copy()
+        self.number = rows["number"][:F].copy()
+        self.commanded = all(p.driver.commands for p in self.live)
         self.number_span = self._span()
-        pairs = list(zip(live, self.rows))
+        pairs = list(zip(self.live, self.rows))
         self.actuated = [(p, r) for p, r in pairs if p.driver.actuator is not None]
-        self.capping = [(p, r) for p, r in pairs if p.driver.commands
-                        and (p.driver.safety_decel > 0 or p.road.lane_moves)]
+        self.moving = [(p, r) for p, r in pairs if p.driver.commands and p.road.lane_moves]
         self.observed = [(p, r) for p, r in pairs if not p.driver.commands]
         self.committing = [(p, r) for p, r in pairs if p.driver.keeps_state]
         self.following = [(p, r) for p, r in pairs if p.road.watches]
-        self.passes = self._passes(live)
+        self.radar = [(p, r) for p, r in pairs if p.driver.leader.sensor_range is not None]
+        self.capping = [(p, r) for p, r in pairs if p.driver.commands and p.driver.safety_decel > 0]
+        self.caps = bool(self.capping)   # some platoon's rows have the safety cap on
+        self.all_cap = sum(r.stop - r.start for _, r in self.capping) == self.fixed   # every platoon's row
+        self.length_ahead = self._lengths_ahead(rows)
+        self.passes = self._passes()
         self.group_profiles()
-        self.group_limit_polls()
-        self.polled_for = tuple(live)
-
-    def _form_one(self, p) -> None:
-        """The same arrays for one platoon driving, in fewer operations: a platoon whose members change every
-        step pays this once a step."""
-        slots = p.slots
-        ids = p.ids[slots]
-        n = ids.size
-        self.id_list = ids.tolist()
-        self.bounds = np.array([0, n], dtype=np.int64)
-        rows = slice(0, n)
-        self.rows = [rows]
-        self.ids = ids
-        self.index = slots + 1
-        self.number = self.index + p.first_number
-        self.depart_x = p.depart_x[slots]
-        length_ahead = np.empty(n)
-        length_ahead[0] = 0.0
-        length_ahead[1:] = p.lengths[slots[:-1]]
-        self.length_ahead = length_ahead
-        driver, road = p.driver, p.road
-        self.commanded = driver.commands
-        self.number_span = self._span()
-        pair = [(p, rows)]
-        self.actuated = pair if driver.actuator is not None else []
-        self.capping = pair if driver.commands and (driver.safety_decel > 0 or road.lane_moves) else []
-        self.observed = [] if driver.commands else pair
-        self.committing = pair if driver.keeps_state else []
-        self.following = pair if road.watches else []
-        if self.merge and driver.chain:
-            self.passes = [(ChainPass(np.zeros(1, dtype=np.int64), driver.time_headway, length_ahead), rows, [p])]
-        else:
-            self.passes = [(driver, rows, [p])]
-        self.profiles = [(road.profile, slice(None))]
-        self.feedforward = [(road, rows)] if road.blending else []
-        if self.polled_for != (p,):   # the limit polls depend on the platoons driving, not on their members
+        if self.polled_for != tuple(self.live):   # the polls depend on the platoons driving, not on their members
             self.group_limit_polls()
-            self.polled_for = (p,)
+            self.polled_for = tuple(self.live)
+
+    def _lengths_ahead(self, rows) -> np.ndarray:
+        """The length [m] of the member ahead of each platoon row (0 at the leaders)."""
+        length = rows["length"]
+        ahead = np.empty(self.fixed)
+        ahead[1:] = length[:self.fixed - 1]
+        ahead[self.bounds[:-1]] = 0.0
+        return ahead
 
     def _span(self):
         """Where the rows' statistics go: one slice while the fleet's numbers are consecutive."""
+        if not self.number.size:
+            return slice(0, 0)
         first, last = int(self.number[0]), int(self.number[-1])
         return slice(first - 1, last) if last - first + 1 == self.number.size else self.number - 1
 
-    def _passes(self, live) -> list:
+    def _passes(self) -> list:
         """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
+        live = self.live
         runs: list[list] = []
         for k, p in enumerate(live):
             if self.merge and p.driver.chain and runs and live[runs[-1][0]].driver.chain:
@@ -122,7 +95,7 @@ class Layout:
                 leaders = self.bounds[run] - self.bounds[first]
                 headways = {p.driver.time_headway for p in platoons}
                 T = headways.pop() if len(headways) == 1 else \
-                    np.repeat([p.driver.time_headway for p in platoons], [p.slots.size for p in platoons])
+                    np.repeat([p.driver.time_headway for p in platoons], [p.stop - p.start for p in platoons])
                 out.append((ChainPass(leaders, T, self.length_ahead[rows]), rows, platoons))
             else:
                 out.append((platoons[0].driver, rows, platoons))
@@ -143,7 +116,7 @@ class Layout:
             else:
                 groups.append((prof, r))
         if len(groups) == 1:
-            groups = [(groups[0][0], slice(None))]
+            groups = [(groups[0][0], slice(0, self.fixed))]
         self.profiles = groups
         self.feedforward = [(p.road, rows) for p, rows in zip(self.live, self.rows) if p.road.blending]
 

@@ -2,7 +2,8 @@
 
 A leader source gives, for the members still driving, an :class:`Ahead`: the
 position and speed the law follows, and what is really ahead (for the logs
-and the safety cap).
+and the safety cap).  The radar's readings are the fleet's: one read of SUMO's leaders serves every vehicle
+that looks ahead (:meth:`~sumo_platoon.sumo.step.fleet.Fleet.step`).
 """
 from __future__ import annotations
 
@@ -30,8 +31,9 @@ class PlatoonOrder:
     """The paper's choice: each member follows the member ahead of it in the platoon."""
 
     mode = "platoon"
+    sensor_range = None   # it reads no SUMO leader
 
-    def ahead(self, kernel, live, x, y) -> Ahead:
+    def ahead(self, kernel, x, y, seen=None, gap=None) -> Ahead:
         xa, ya = predecessor_states(x, y)
         return Ahead(xa, ya, xa, ya, None)
 
@@ -53,9 +55,10 @@ class Radar:
         self.sensor_range = float(sensor_range)
         self.seen: np.ndarray | None = None   # id each member follows ("" for none), last step
 
-    def ahead(self, kernel, live, x, y) -> Ahead:
-        ids, gap = kernel.leaders(live, self.sensor_range)
-        seen = np.array(ids, dtype=object)
+    def ahead(self, kernel, x, y, seen, gap) -> Ahead:
+        """What the radar sees: SUMO's leader of each member within ``sensor_range`` (``seen``, "" for none) and
+        the bumper gap to it [m] (NaN for none)."""
+        seen = np.array(seen, dtype=object)
         self.seen = seen
         x_ahead = np.full(x.shape, np.nan)
         y_ahead = np.full(y.shape, np.nan)

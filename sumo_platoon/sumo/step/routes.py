@@ -15,7 +15,7 @@ from ..route.network import NetworkError
 
 
 class RouteFollower:
-    """Routes, lanes and profiles of the rows (a :class:`~.rows.Rows` with ``route``, ``depart_x``, ``lane``,
+    """Routes, lanes and profiles of the rows (a :class:`~.rows.Region` with ``route``, ``depart_x``, ``lane``,
     ``key`` and ``settled`` columns) of automated vehicles."""
 
     def __init__(self, kernel, profiles, rows):
@@ -43,19 +43,19 @@ class RouteFollower:
 
     def enter(self, r: int, vid: str, route: int) -> None:
         """Row ``r`` is vehicle ``vid``, just taken over on route ``route``: its depart point, lane and profile."""
-        k, a = self.kernel, self.rows.arrays
+        k, rows = self.kernel, self.rows
         lane_id, x = self.position(vid, route)
         dist, _ = k.read_motion([vid])
-        a["route"][r] = route
-        a["depart_x"][r] = x - dist[0]
+        rows.col("route")[r] = route
+        rows.col("depart_x")[r] = x - dist[0]
         lane = int(lane_id.rsplit("_", 1)[1]) if not lane_id.startswith(":") else 0
-        a["lane"][r] = lane
-        a["key"][r] = self.profiles.profile(route, lane)
-        a["settled"][r] = False
+        rows.col("lane")[r] = lane
+        rows.col("key")[r] = self.profiles.profile(route, lane)
+        rows.col("settled")[r] = False
         self.route_ids.append(k.route_ids([vid])[0])
 
     def leave(self, r: int) -> None:
-        """Row ``r`` goes (before :meth:`Rows.remove`: the last row's route id takes its place)."""
+        """Row ``r`` goes (before :meth:`Region.remove`: the last row's route id takes its place)."""
         self.route_ids[r] = self.route_ids[-1]
         self.route_ids.pop()
 
@@ -71,17 +71,17 @@ class RouteFollower:
                 self._reroute(r, new)
 
     def _reroute(self, r: int, route_id: str) -> None:
-        k, a = self.kernel, self.rows.arrays
-        vid = self.rows.ids[r]
+        k, rows = self.kernel, self.rows
+        vid = self.rows.id(r)
         try:
             route = self.profiles.route(k.routes([vid])[0])
         except NetworkError as exc:
             raise SumoError(f"automated vehicle {vid} was given a new route: {exc}") from None
         _, x = self.position(vid, route)
         dist, _ = k.read_motion([vid])
-        a["route"][r] = route
-        a["depart_x"][r] = x - dist[0]
-        a["key"][r] = self.profiles.profile(route, max(int(a["lane"][r]), 0))
+        rows.col("route")[r] = route
+        rows.col("depart_x")[r] = x - dist[0]
+        rows.col("key")[r] = self.profiles.profile(route, max(int(rows.col("lane")[r]), 0))
         self.route_ids[r] = route_id
 
     def follow_lanes(self, codes) -> None:
@@ -93,8 +93,8 @@ class RouteFollower:
             name = k.lane_names[codes[r]]
             if name.startswith(":"):   # a junction lane: the profile of the lane it came from
                 continue
-            rows.arrays["lane"][r] = index[r]
-            rows.arrays["key"][r] = self.profiles.profile(int(rows.arrays["route"][r]), int(index[r]))
+            rows.col("lane")[r] = index[r]
+            rows.col("key")[r] = self.profiles.profile(int(rows.col("route")[r]), int(index[r]))
 
     def watch_speed(self, y, v_d, codes) -> None:
         """The largest speed above the limit of the (normal) lane each vehicle is on, once the law has brought it

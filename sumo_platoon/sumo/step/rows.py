@@ -1,13 +1,22 @@
-"""Rows of vehicles that come and go: one set of arrays with room to grow, and a place for each row's models.
+"""Every controlled vehicle as a row of one set of arrays, and the places of the models that keep state per vehicle.
 
-:class:`Rows` holds one array per column (``name -> (dtype, fill)``).  A vehicle that comes gets the next row;
-one that goes is replaced by the last row (swap-remove), so a vehicle coming or going costs the same whatever
-the number of rows.  Columns that hold row numbers (``refs``: who follows whom) follow the move.
+:class:`Rows` holds one array per column (``name -> (dtype, fill)``) with room to grow.  Its rows come in two
+regions:
 
-Models that keep state per vehicle from step to step (the sensor's delay line, the predictor's rings, the V2V
-channel, the actuator's lag) do not move with the rows: each row holds a **place** in them (the column
-``place``), given when the vehicle comes and given back when it goes.  A place given again is cleared
-(:meth:`Rows.add` returns it), and ``on_grow(n)`` is called when the models need room for ``n`` places.
+- rows ``[0, fixed)`` are the **fixed groups**, the scenario's platoons: each a contiguous block, leader first,
+  in the fleet's order, so that the paper's chain kernel runs on blocks.  A vehicle that joins a block or leaves
+  it moves the rows behind it (:meth:`Rows.insert`, :meth:`Rows.remove`): the order is kept.
+- rows ``[fixed, n)`` are the vehicles taken over from traffic.  One that comes gets the next row
+  (:meth:`Rows.add`); one that goes is replaced by the last row (swap-remove), so a vehicle coming or going
+  costs the same whatever the number of rows.
+
+Columns that hold row numbers (``refs``: who follows whom among the vehicles of traffic) count from the first
+row of the second region, and follow every swap.  :class:`Region` is that region numbered from 0.
+``generation`` counts the changes: a step's state keeps the arrays it was given until the rows change.
+
+The models that keep state per vehicle from step to step (the sensor's delay line, the predictor's rings, the V2V
+channel, the actuator's lag) do not move with the rows: each row holds a **place** in its group's models.
+:class:`Places` gives places out and takes them back; a place given again is cleared by its caller.
 """
 from __future__ import annotations
 
@@ -17,57 +26,159 @@ import numpy as np
 class Rows:
     """Vehicles as rows of arrays (see the module doc); ``ids[r]`` and ``slot[vehicle id]`` map both ways."""
 
-    def __init__(self, columns: dict, refs=(), capacity: int = 64, on_grow=None):
-        self.columns = dict(columns, place=(np.int64, -1))
+    def __init__(self, columns: dict, refs=(), capacity: int = 64):
+        self.columns = dict(columns)
         self.refs = tuple(refs)
         self.arrays = {name: np.full(capacity, fill, dtype=dtype) for name, (dtype, fill) in self.columns.items()}
         self.n = 0
+        self.fixed = 0                     # rows of the fixed groups, at the front
         self.ids: list[str] = []
         self.slot: dict[str, int] = {}
-        self.places = 0                    # places handed out so far (the models have room for them)
-        self._free: list[int] = []         # places given back
-        self.on_grow = on_grow
+        self.generation = 0                # changes so far (rows added, removed or moved)
 
     def __getitem__(self, name: str) -> np.ndarray:
         """The column ``name`` for the rows present (a view)."""
         return self.arrays[name][:self.n]
 
-    def add(self, vid: str) -> tuple[int, int]:
-        """A new row for vehicle ``vid``: its row and its place in the models (cleared by the caller)."""
-        if self.n == self.arrays["place"].size:
-            for name, (dtype, fill) in self.columns.items():
-                a = self.arrays[name]
-                self.arrays[name] = np.concatenate((a, np.full(a.size, fill, dtype=dtype)))
+    def _room(self, more: int) -> None:
+        size = next(iter(self.arrays.values())).size
+        if self.n + more <= size:
+            return
+        extra = max(size, self.n + more - size)
+        for name, (dtype, fill) in self.columns.items():
+            a = self.arrays[name]
+            self.arrays[name] = np.concatenate((a, np.full(extra, fill, dtype=dtype)))
+
+    def add(self, vid: str) -> int:
+        """A new row at the end for vehicle ``vid`` (a vehicle that comes and goes); its row."""
+        self._room(1)
         r = self.n
         self.n += 1
-        if self._free:
-            place = self._free.pop()
-        else:
-            place = self.places
-            self.places += 1
-            if self.on_grow is not None:
-                self.on_grow(self.places)
-        self.arrays["place"][r] = place
         self.ids.append(vid)
         self.slot[vid] = r
-        return r, place
+        self.generation += 1
+        return r
+
+    def insert(self, at: int, vids) -> slice:
+        """Rows for the vehicles ``vids`` at row ``at`` of the fixed region (``at <= fixed``): the rows from ``at``
+        on move back, the fixed region grows.  Returns the new rows (their columns hold the fills)."""
+        vids = list(vids)
+        k = len(vids)
+        if not k:
+            return slice(at, at)
+        self._room(k)
+        n = self.n
+        for name, (_, fill) in self.columns.items():
+            a = self.arrays[name]
+            a[at + k:n + k] = a[at:n]
+            a[at:at + k] = fill
+        self.ids[at:at] = vids
+        self.n = n + k
+        self.fixed += k
+        self.slot.update(zip(self.ids[at:], range(at, self.n)))
+        self.generation += 1
+        return slice(at, at + k)
 
     def remove(self, r: int) -> None:
-        """Row ``r`` goes: the last row takes its place (and the row references to it follow)."""
+        """Row ``r`` goes.  In the fixed region the rows behind it move up; else the last row takes its place (row
+        references to ``r`` itself must be cleared by the caller first; those to the last row follow it)."""
         vid = self.ids[r]
         del self.slot[vid]
-        self._free.append(int(self.arrays["place"][r]))
         last = self.n - 1
-        if r != last:
-            for name in self.columns:
-                self.arrays[name][r] = self.arrays[name][last]
-            for name in self.refs:
-                ref = self.arrays[name][:self.n]
-                ref[ref == last] = r
-            moved = self.ids[last]
-            self.ids[r] = moved
-            self.slot[moved] = r
-        self.ids.pop()
-        for name, (_, fill) in self.columns.items():
-            self.arrays[name][last] = fill
-        self.n -= 1
+        if r < self.fixed:
+            for name, (_, fill) in self.columns.items():
+                a = self.arrays[name]
+                a[r:last] = a[r + 1:last + 1]
+                a[last] = fill
+            del self.ids[r]
+            self.fixed -= 1
+            self.slot.update(zip(self.ids[r:], range(r, last)))
+        else:
+            if r != last:
+                for name in self.columns:
+                    self.arrays[name][r] = self.arrays[name][last]
+                first = self.fixed
+                for name in self.refs:
+                    ref = self.arrays[name][first:self.n]
+                    ref[ref == last - first] = r - first
+                moved = self.ids[last]
+                self.ids[r] = moved
+                self.slot[moved] = r
+            self.ids.pop()
+            for name, (_, fill) in self.columns.items():
+                self.arrays[name][last] = fill
+        self.n = last
+        self.generation += 1
+
+
+class Region:
+    """The rows ``[fixed, n)`` of a :class:`Rows`, numbered from 0: the vehicles taken over from traffic."""
+
+    def __init__(self, rows: Rows):
+        self.rows = rows
+
+    @property
+    def n(self) -> int:
+        return self.rows.n - self.rows.fixed
+
+    @property
+    def first(self) -> int:
+        """The region's first row in the whole store."""
+        return self.rows.fixed
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The column ``name`` for the region's rows (a view)."""
+        rows = self.rows
+        return rows.arrays[name][rows.fixed:rows.n]
+
+    def col(self, name: str) -> np.ndarray:
+        """The column ``name`` from the region's first row on, room included (a view: index it by region row)."""
+        return self.rows.arrays[name][self.rows.fixed:]
+
+    @property
+    def ids(self) -> list:
+        """The region's vehicle ids (the store's own list when the region is the whole store)."""
+        rows = self.rows
+        return rows.ids[rows.fixed:] if rows.fixed else rows.ids
+
+    def id(self, r: int) -> str:
+        return self.rows.ids[self.rows.fixed + r]
+
+    def row(self, vid: str) -> int | None:
+        """The region row of vehicle ``vid`` (None: not in the region)."""
+        r = self.rows.slot.get(vid)
+        return None if r is None or r < self.rows.fixed else r - self.rows.fixed
+
+    def add(self, vid: str) -> int:
+        """A row for vehicle ``vid``; its region row."""
+        return self.rows.add(vid) - self.rows.fixed
+
+    def remove(self, r: int) -> None:
+        """Region row ``r`` goes (the last takes its place)."""
+        self.rows.remove(self.rows.fixed + r)
+
+
+class Places:
+    """Places in the models that keep state per vehicle: the last one given back first, else a new one.
+
+    ``on_grow(n)`` is called when the models need room for ``n`` places.
+    """
+
+    def __init__(self, on_grow=None):
+        self.count = 0                     # places handed out so far (the models have room for them)
+        self._free: list[int] = []         # places given back
+        self.on_grow = on_grow
+
+    def take(self) -> int:
+        """A place for a vehicle that comes (its models must clear it)."""
+        if self._free:
+            return self._free.pop()
+        place = self.count
+        self.count += 1
+        if self.on_grow is not None:
+            self.on_grow(self.count)
+        return place
+
+    def give(self, place: int) -> None:
+        """A vehicle that goes gives its place back."""
+        self._free.append(int(place))

@@ -1,29 +1,48 @@
-"""The law stages of the scenario's platoons, over the fleet's arrays (a :class:`~.layout.Layout`).
+"""The stages of a fleet's step, each once over all the fleet's rows (:class:`~.layout.Layout` says which stage acts
+on which platoon's block; the automated vehicles are the rows after the platoons').
 
-:class:`PlatoonStages` runs the road, v_d, law, feedforward, actuator, caps and apply stages of
-:meth:`~sumo_platoon.sumo.step.fleet.Fleet.step` over the rows the layout gives each platoon: one visible
-sequence, whose lists of (platoon, rows) say which platoons each stage acts on.  No stage writes into another
-object: each returns what it found, and the fleet passes it on.
+:meth:`~sumo_platoon.sumo.step.fleet.Fleet.step` runs them in one visible sequence: read
+(:class:`~.reading.Reader`), road, links and ahead, v_d, estimate and law, feedforward (:class:`Stages`), actuator
+and caps (:class:`~.commands.Commands`), apply and the step's state (:class:`Stages`).  No stage writes into
+another object: each returns what it found, and the fleet passes it on.  Where the law differs (the chain kernel
+on the platoons' blocks, a platoon's own driver, the automated vehicles' law) a stage runs each pass over its
+rows; what is the same for every vehicle (the read, SUMO's leaders, the commanded speed, the safety cap, the
+apply) runs once over all of them.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from ...control.law import SPEED, Feedback
-from ...control.safety import safety_cap
 from .drivers import ChainPass, LawOut
 from .layout import Layout
+from .reading import Reading
+from .state import StepState
 
 
-class PlatoonStages:
-    """The stages of the platoons' rows, for ``kernel`` and a step of ``step_length`` [s]."""
+class Ahead(NamedTuple):
+    """The ahead stage's result: each radar platoon's :class:`~.leaders.Ahead` (by platoon), and the automated
+    vehicles' links, heads, places in their platoons and what is ahead of them (None: none)."""
+
+    radar: dict
+    traffic: tuple | None
+
+
+class Stages:
+    """The road, ahead, v_d, law, feedforward, apply and state stages of a fleet of ``kernel``, for a step of
+    ``step_length`` [s] (the read stage is :class:`~.reading.Reader`'s, the actuator and caps
+    :class:`~.commands.Commands`')."""
 
     def __init__(self, kernel, step_length: float):
         self.kernel = kernel
         self.step_length = float(step_length)
 
-    def follow_roads(self, lay: Layout, time: float, x, y, state_of) -> list:
+    # --- road, ahead, v_d ---------------------------------------------------------------------------------
+    def follow_roads(self, lay: Layout, time: float, read: Reading, state_of) -> list:
         """The road stage: limits polled, closures and lane moves asked; the lane-change requests to send."""
+        x, y = read.x, read.y
         changed = replanned = False
         for poll in lay.limit_polls:
             lanes, roads, last = poll
@@ -50,27 +69,55 @@ class PlatoonStages:
             lay.group_limit_polls()
         return requests
 
-    def compute(self, lay: Layout, x, y, v_d, dv_d) -> LawOut:
-        """Each pass's ahead, estimate and law over its rows."""
+    def ahead(self, lay: Layout, time: float, read: Reading, traffic) -> Ahead:
+        """The links and ahead stages: what each radar sees, and the automated vehicles' links and what is ahead of
+        them (the member ahead from the arrays, anything else from SUMO's leader)."""
+        radar, start = {}, 0
+        for p, r in lay.radar:
+            k = r.stop - r.start
+            radar[p] = p.driver.leader.ahead(self.kernel, read.x[r], read.y[r], read.seen[start:start + k],
+                                             read.gap[start:start + k])
+            start += k
+        if not read.traffic:
+            return Ahead(radar, None)
+        t = slice(lay.fixed, None)
+        return Ahead(radar, traffic.ahead(time, read.x[t], read.y[t], read.seen[start:], read.gap[start:]))
+
+    def desired(self, lay: Layout, read: Reading):
+        """v_d(x) [m/s] and v_d'(x) [1/s], once for each group of platoons with the same profile, and for the
+        automated vehicles on their own profiles."""
+        x, F = read.x, lay.fixed
+        if not read.traffic and len(lay.profiles) == 1:
+            profile = lay.profiles[0][0]
+            return profile(x), profile.derivative(x)
+        if not F:
+            t = lay.traffic.rows
+            return lay.traffic.profiles.stack.evaluate(x, t["key"])
+        v_d, dv_d = np.empty(x.size), np.empty(x.size)
+        for profile, rows in lay.profiles:
+            v_d[rows], dv_d[rows] = profile(x[rows]), profile.derivative(x[rows])
+        if read.traffic:
+            v_d[F:], dv_d[F:] = lay.traffic.profiles.stack.evaluate(x[F:], lay.traffic.rows["key"])
+        return v_d, dv_d
+
+    # --- estimate and law ------------------------------------------------------------------------------
+    def compute(self, lay: Layout, time: float, read: Reading, v_d, dv_d, ahead: Ahead) -> LawOut:
+        """Each pass's estimate and law over its rows: the chain kernel on the blocks of consecutive platoons under
+        the paper's law, each other platoon's driver, the automated vehicles' law."""
+        x, y = read.x, read.y
         outs = []
         for drive, rows, platoons in lay.passes:
             if isinstance(drive, ChainPass):
                 outs.append(drive.compute(x[rows], y[rows], v_d[rows], dv_d[rows]))
-            else:
-                p = platoons[0]
-                outs.append(drive.compute(self.kernel, lay.ids[rows], p.slots, x[rows], y[rows], v_d[rows],
-                                          dv_d[rows], p.road.profile, lay.length_ahead[rows]))
+                continue
+            p = platoons[0]
+            seen = ahead.radar.get(p) or p.driver.leader.ahead(self.kernel, x[rows], y[rows])
+            outs.append(drive.compute(self.kernel, lay.ids[rows], p.slots, x[rows], y[rows], v_d[rows], dv_d[rows],
+                                      p.road.profile, lay.length_ahead[rows], seen))
+        if read.traffic:
+            t = slice(lay.fixed, None)
+            outs.append(lay.traffic.compute(time, x[t], y[t], v_d[t], dv_d[t], ahead.traffic[3], ahead.traffic[0]))
         return outs[0] if len(outs) == 1 else joined(outs)
-
-    def desired(self, lay: Layout, x):
-        """v_d(x) [m/s] and v_d'(x) [1/s], once for each group of platoons with the same profile."""
-        if len(lay.profiles) == 1:
-            profile = lay.profiles[0][0]
-            return profile(x), profile.derivative(x)
-        v_d, dv_d = np.empty(x.size), np.empty(x.size)
-        for profile, rows in lay.profiles:
-            v_d[rows], dv_d[rows] = profile(x[rows]), profile.derivative(x[rows])
-        return v_d, dv_d
 
     def feedforward(self, lay: Layout, fb: Feedback, x) -> Feedback:
         """While a platoon's v_d moves in time, its speed branch adds dv_d/dt (so e1 still decays like exp(-t))."""
@@ -81,55 +128,47 @@ class PlatoonStages:
             accel[rows] += np.where(fb.mode[rows] == SPEED, road.profile.time_derivative(x[rows]), 0.0)
         return fb._replace(accel=accel)
 
-    def actuate(self, lay: Layout, y, accel):
-        """The commanded speeds [m/s]: v + a*dt (not below 0), a the actuator model's response; NaN where SUMO's
-        model drives."""
-        applied = accel
-        if lay.actuated:
-            applied = accel.copy()
-            for p, rows in lay.actuated:
-                applied[rows] = p.driver.actuate(p.slots, accel[rows])
-        command = np.maximum(y + applied * self.step_length, 0.0)
-        for p, rows in lay.observed:
-            command[rows] = np.nan
-        return command
-
-    def cap(self, lay: Layout, x, y, command, fb: Feedback, out: LawOut):
-        """The safety cap, then each lane move's cap; the logged acceleration becomes the one applied."""
-        capped = None
-        dt = self.step_length
-        for p, rows in lay.capping:
-            b = p.driver.safety_decel
-            c0 = c = command[rows]
-            a = fb.accel[rows]
-            if b > 0:
-                c, a, n = safety_cap(c, y[rows], a, out.cap_gap[rows], out.speed_ahead[rows], b, dt)
-                p.capped_steps += n
-            for move in p.road.lane_moves:
-                c, a, _ = move.limit(lay.ids[rows], x[rows], y[rows], c, a, p.member_lengths, dt)
-            if c is not c0:
-                lowered = c < c0
-                if capped is None:
-                    capped = np.zeros(command.size, dtype=bool)
-                    command, fb = command.copy(), fb._replace(accel=fb.accel.copy())
-                capped[rows] = lowered
-                command[rows] = c
-                fb.accel[rows] = a
-        return command, fb, capped
-
-    def apply(self, lay: Layout, command, y, accel, requests) -> None:
-        """setSpeed for every commanded member; the lane-change requests; each driver's record of the step."""
-        kernel = self.kernel
+    # --- apply and the state ------------------------------------------------------------------------
+    def apply(self, lay: Layout, read: Reading, command, accel, requests, v_d, ahead: Ahead, time: float) -> None:
+        """setSpeed for every commanded row; the lane-change requests; each driver's record of the step."""
+        kernel, F = self.kernel, lay.fixed
         if lay.commanded:
-            kernel.set_speeds(lay.id_list, command)
+            kernel.set_speeds(lay.store.ids, command)
         else:
             for p, rows in zip(lay.live, lay.rows):
                 if p.driver.commands:
                     kernel.set_speeds(lay.ids[rows].tolist(), command[rows])
+            if read.traffic:
+                kernel.set_speeds(lay.traffic.rows.ids, command[F:])
         for ids, lane, duration in requests:
             kernel.change_lanes(ids, lane, duration)
+        y = read.y
         for p, rows in lay.committing:
             p.driver.commit(kernel, lay.ids[rows], p.slots, command[rows], y[rows], accel[rows])
+        if read.traffic:
+            link, head, _, _ = ahead.traffic
+            lay.traffic.after(time, y[F:], v_d[F:], command[F:], accel[F:], read.codes, link, head)
+
+    # --- the step's state ---------------------------------------------------------------------------------
+    def state(self, lay: Layout, time: float, read: Reading, v_d, fb: Feedback, command, out: LawOut, capped,
+              ahead: Ahead) -> StepState:
+        """What the step produced, over every row: the platoons' blocks, then the automated vehicles."""
+        if not read.traffic:
+            return StepState(time, lay.ids, lay.index, read.x, read.y, v_d, fb, command, out.headway, out.gap,
+                             out.estimate, capped, lay.number, lay.bounds, tuple(lay.live),
+                             ahead_speed=out.speed_ahead)
+        F, store = lay.fixed, lay.store
+        place = ahead.traffic[2]
+        t_ahead = ahead.traffic[3]
+        if F:
+            index = np.concatenate((lay.index, place))
+            codes = np.concatenate((np.full(F, -1, dtype=read.codes.dtype), read.codes))
+            ahead_gap = np.concatenate((out.gap[:F], t_ahead.gap))
+        else:
+            index, codes, ahead_gap = place, read.codes, t_ahead.gap
+        return StepState(time, store["ids"].copy(), index, read.x, read.y, v_d, fb, command, out.headway, out.gap,
+                         out.estimate, capped, store["number"].copy(), lay.bounds, tuple(lay.live), codes,
+                         store["platoon"].copy(), out.speed_ahead, ahead_gap)
 
 
 def joined(outs: list[LawOut]) -> LawOut:

@@ -1,7 +1,8 @@
 """What one step of the fleet produced: :class:`StepState`, and a platoon's record of the run.
 
-A step's state covers every controlled vehicle still driving, platoon after
-platoon, each leader first.  :meth:`StepState.part` is one platoon's rows.
+A step's state covers every controlled vehicle still driving: the scenario's platoons, platoon after
+platoon, each leader first, then the vehicles taken over from traffic.  :meth:`StepState.part` is one
+platoon's rows; ``platoon`` says which platoon each vehicle of the traffic is in.
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ def headway_and_gap(spacing, y, length_ahead):
 
 @dataclass
 class StepState:
-    """One step of the controlled vehicles, platoon after platoon, leader first (only vehicles still driving)."""
+    """One step of the controlled vehicles (only vehicles still driving): the scenario's platoons, platoon after
+    platoon, leader first (the rows ``bounds`` divides), then the vehicles taken over from traffic."""
 
     time: float             # [s]
     ids: np.ndarray         # SUMO vehicle ids
@@ -56,6 +58,11 @@ class StepState:
     #: bumper gap [m] to whatever is ahead of each vehicle, a head's SUMO leader included where the step read it
     #: (NaN: nothing seen); None: ``gap``
     ahead_gap: np.ndarray | None = None
+
+    @property
+    def fixed(self) -> int:
+        """Rows of the scenario's platoons (the first rows); the rest are the vehicles taken over from traffic."""
+        return int(self.bounds[-1]) if self.bounds is not None else self.ids.size
 
     @property
     def position(self) -> np.ndarray:

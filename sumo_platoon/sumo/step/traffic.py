@@ -10,23 +10,23 @@ lanes.  Consecutive automated vehicles form platoons (:mod:`sumo_platoon.control
 the time headway T behind the vehicle it is linked to; a platoon's head drives v_d and keeps the larger
 ``head_headway`` to what is ahead.
 
-The vehicles are rows of arrays with room to grow (:mod:`.rows`); a vehicle that leaves is replaced by the last
-row, so taking a vehicle over or letting it go costs the same whatever the number of vehicles.  One step
-(:meth:`Traffic.step`):
+The vehicles are the rows of the fleet's arrays after the scenario's platoons (a :class:`~.rows.Region`); a
+vehicle that leaves is replaced by the last row, so taking a vehicle over or letting it go costs the same whatever
+the number of vehicles.  The fleet steps them with every other controlled vehicle
+(:meth:`~sumo_platoon.sumo.step.fleet.Fleet.step`); :class:`Traffic` holds their parts of the stages:
 
-1. **members**: vehicles SUMO no longer knows leave (the fleet has taken the arrivals and departures);
-2. **read**: odometer, speed and lane of every vehicle; what SUMO reports ahead of each;
-3. **road**: new routes, lanes and limits give each its profile (:mod:`.routes`);
+1. **members**: arrivals, teleports and departures the selection names (:meth:`Traffic.comes_and_goes`);
+2. **read**: each vehicle's route coordinate follows its route (:mod:`.routes`), then its lane (one read);
+3. **road**: new lanes and limits give each its profile (:mod:`.routes`, :class:`RouteProfiles`);
 4. **links**: the links of this step (joins, splits, cut-ins: :mod:`.forming`);
-5. **ahead**: the member ahead from the arrays, anything else from SUMO's leader;
+5. **ahead**: the member ahead from the arrays, anything else from SUMO's leader (:meth:`Traffic.ahead`);
 6. **estimate, law, actuator, caps** (:mod:`.traffic_drive`): what the law sees (``[sensor]``, ``[v2v]``),
-   v_d(x) and v_d'(x) of each on its own profile, the switched feedback with the decay laws of the policy (a
-   saturated spacing law bounds how fast a member closes a gap: the catch-up), the law's bounds and the
-   ``[actuator]`` model, v_d + ``catch_up_speed`` and the safety cap, which may brake harder to keep
-   ``min_gap`` behind what is ahead; SUMO's own safe speed (speed mode 25) still acts, with the vehicle's
-   tau = one step and minGap = ``min_gap``: it binds below the law's spacing only (a stop, a junction's foes,
-   a red light, the end of a lane it must leave);
-7. **apply**: ``setSpeed`` for every vehicle, then what each applied is recorded.
+   the switched feedback with the decay laws of the policy (a saturated spacing law bounds how fast a member
+   closes a gap: the catch-up), the law's bounds and the ``[actuator]`` model, v_d + ``catch_up_speed``; the
+   fleet's safety cap may then brake harder to keep ``min_gap`` behind what is ahead; SUMO's own safe speed
+   (speed mode 25) still acts, with the vehicle's tau = one step and minGap = ``min_gap``: it binds below the
+   law's spacing only (a stop, a junction's foes, a red light, the end of a lane it must leave);
+7. **apply**: the fleet's ``setSpeed``, then what each applied is recorded (:meth:`Traffic.after`).
 """
 from __future__ import annotations
 
@@ -38,8 +38,7 @@ import numpy as np
 from ..route.profiles import RouteProfiles
 from .forming import FormingLinks
 from .routes import RouteFollower
-from .rows import Rows
-from .state import StepState
+from .rows import Places, Region
 from .traffic_drive import Ahead, TrafficDriver
 
 
@@ -107,14 +106,13 @@ def flow_of(vehicle: str) -> str:
     return vehicle.rsplit(".", 1)[0] if "." in vehicle else ""
 
 
-#: Per-row arrays of :class:`Traffic` (name -> dtype, fill value).
-_ROWS = {"ids": (object, None), "number": (np.int64, 0), "depart_x": (float, 0.0), "length": (float, 0.0),
-         "sumo_min_gap": (float, 0.0), "route": (np.int64, 0), "lane": (np.int64, -1), "key": (np.int64, 0),
-         "link": (np.int64, -1), "platoon": (np.int64, -1), "refused": (bool, False), "settled": (bool, False)}
+#: The fleet's columns the automated vehicles need besides everyone's (name -> dtype, fill value).
+COLUMNS = {"route": (np.int64, 0), "lane": (np.int64, -1), "key": (np.int64, 0), "link": (np.int64, -1),
+           "refused": (bool, False), "settled": (bool, False)}
 
 
 class Traffic:
-    """The automated vehicles of a simulation, taken over at departure, stepped as one set of arrays.
+    """The automated vehicles of a simulation, taken over at departure: the fleet's rows after its platoons.
 
     Parameters
     ----------
@@ -126,8 +124,6 @@ class Traffic:
         Which departing vehicles are automated.
     step_length : float
         [s]
-    names : list of str
-        The run's vehicle names, by number - 1: each vehicle taken over is appended.
     exclude : set of str
         Vehicles never taken over (the scenario's own platoons).
     law : LawGuard or None
@@ -135,30 +131,43 @@ class Traffic:
         paper's law with the policy's decay laws.
     options : ControlOptions or None
         The realism of ``[actuator]``, ``[sensor]`` and ``[v2v]`` and the spacing policy; None: exact.
+
+    The fleet gives it its rows and the run's names (:meth:`bind`).
     """
 
     def __init__(self, kernel, profiles: RouteProfiles, policy: AutomationPolicy, selection: Selection,
-                 step_length: float, names: list, exclude=(), law=None, options=None):
+                 step_length: float, exclude=(), law=None, options=None):
         self.kernel = kernel
         self.profiles = profiles
         self.policy = policy
         self.law = law
         self.selection = selection
         self.step_length = float(step_length)
-        self.names = names
         self.exclude = frozenset(exclude)
         self.rng = selection.rng()
         self.driver = TrafficDriver(policy, profiles.stack, step_length, options, law)
-        self.rows = Rows(_ROWS, refs=("link",), on_grow=self.driver.grow)
-        self.slot = self.rows.slot
-        self.links = FormingLinks(self.rows, policy, profiles)
-        self.events = self.links.events
-        self.routes = RouteFollower(kernel, profiles, self.rows)
+        self.places = Places(on_grow=self.driver.grow)
+        self.rows: Region | None = None
+        self.names: list = []
+        self.links: FormingLinks | None = None
+        self.routes: RouteFollower | None = None
         self.taken = 0                 # vehicles taken over so far
         self.ever: set[str] = set()    # every vehicle taken over (for what counts as ours)
         self.humans = 0                # departed vehicles left to SUMO's models
         self._away: set[str] = set()   # automated vehicles teleporting
-        self.last_state: StepState | None = None
+
+    def bind(self, rows, names: list) -> None:
+        """The fleet's rows (its :class:`~.rows.Rows`: this traffic's are those after the platoons) and the run's
+        vehicle names, by number - 1 (each vehicle taken over is appended)."""
+        self.rows = Region(rows)
+        self.names = names
+        self.links = FormingLinks(self.rows, self.policy, self.profiles)
+        self.routes = RouteFollower(self.kernel, self.profiles, self.rows)
+
+    @property
+    def events(self):
+        """What the platoons did (``platoons.csv``)."""
+        return self.links.events
 
     @property
     def n(self) -> int:
@@ -171,16 +180,15 @@ class Traffic:
         return self.driver.predicts
 
     # --- who comes and goes --------------------------------------------------------------------------
-    def comes_and_goes(self, time: float) -> None:
+    def comes_and_goes(self, time: float, arrived) -> None:
         """The members stage: vehicles that arrived or started a teleport leave; those that departed or ended one
         are taken over (the selection decides for the departed)."""
         k = self.kernel
-        arrived = k.arrived_ids_at(time)
         if arrived:
             self.leave(time, arrived, "arrived")
         started, ended = k.teleports()
         for vid in started:
-            if vid in self.slot:
+            if self.rows.row(vid) is not None:
                 self.leave(time, [vid], "teleport")
                 self._away.add(vid)
         for vid in ended:
@@ -191,8 +199,9 @@ class Traffic:
 
     def depart(self, time: float, departed) -> None:
         """Take over the departed vehicles the selection names."""
+        slot = self.rows.rows.slot
         for vid in departed:
-            if vid in self.exclude or vid in self.slot:
+            if vid in self.exclude or vid in slot:
                 continue
             own = self.kernel.type_ids([vid])[0]
             automated, vtype = self.selection.choose(vid, own, self.rng)
@@ -205,23 +214,27 @@ class Traffic:
 
     def take_over(self, time: float, vid: str) -> None:
         """One vehicle of the simulation driven by the law from now on (a platoon of one)."""
-        k, p = self.kernel, self.policy
+        k, p, rows = self.kernel, self.policy, self.rows
         route = self.routes.route_of(vid)
-        r, place = self.rows.add(vid)
-        a = self.rows.arrays
-        a["ids"][r] = vid
-        a["length"][r] = k.lengths([vid])[0]
+        r = rows.add(vid)
+        place = self.places.take()
+        rows.col("place")[r] = place
+        rows.col("ids")[r] = vid
+        rows.col("length")[r] = k.lengths([vid])[0]
         self.routes.enter(r, vid, route)
         # SUMO's safe speed (speed mode bit 0) then binds only below the law's spacing: at a stop, at a junction,
         # before a red light or a lane's end; and its lane limit times the speed factor leaves room for the
         # catch-up (the law's own cap is v_d + catch_up_speed)
         k.set_following(vid, self.step_length, p.min_gap,
                         1.0 + (p.catch_up_speed + 1.0) / self.profiles.lowest_limit(route))
-        a["sumo_min_gap"][r] = p.min_gap
+        rows.col("min_gap")[r] = p.min_gap
+        rows.col("time_headway")[r] = p.time_headway
+        rows.col("safety_decel")[r] = p.safety_decel
+        rows.col("cap_min_gap")[r] = p.min_gap
         self.links.enter(time, r)
         self.driver.enter(place)
         self.names.append(vid)
-        a["number"][r] = len(self.names)
+        rows.col("number")[r] = len(self.names)
         k.take_control([vid], p.speed_mode, p.lc_mode)
         if self.law is not None:   # SUMO does not bound a commanded speed by the vType's maxSpeed: the guard does
             self.law.limit_speed(float(k.max_speeds([vid])[0]), self.step_length)
@@ -230,74 +243,56 @@ class Traffic:
 
     def leave(self, time: float, ids, reason: str, release: bool = False) -> None:
         """Vehicles that left (arrived, teleported, vanished) or are released: their rows go."""
+        rows = self.rows
         for vid in ids:
-            r = self.slot.get(vid)
+            r = rows.row(vid)
             if r is None:
                 continue
             if release:
                 self.kernel.release([vid])
             self.links.leave(time, r, reason)
             self.routes.leave(r)
-            self.rows.remove(r)
+            self.places.give(rows.col("place")[r])
+            rows.remove(r)
 
-    # --- one step -----------------------------------------------------------------------------------
-    def step(self, time: float) -> StepState | None:
-        """Read, road, links, ahead, estimate, law, actuator, caps, apply for every automated vehicle; None when
-        there is none."""
-        self.routes.follow_routes()
-        read = self._read(time)
-        if read is None:
-            self.last_state = None
-            return None
-        x, y, codes, leaders, gap = read
+    # --- its parts of the fleet's stages ------------------------------------------------------------------
+    def read_lanes(self) -> np.ndarray:
+        """The read stage: each vehicle's lane code (its profile follows the lane; the limits are polled)."""
+        codes = self.kernel.read_lanes(self.rows.ids)
+        self.routes.follow_lanes(codes)
+        self.profiles.watch(self.kernel)   # the stack holds the profiles rebuilt after a limit changed
+        return codes
+
+    def ahead(self, time: float, x, y, leaders, gap):
+        """The links and ahead stages: ``leaders`` SUMO's vehicle ahead of each row and ``gap`` the bumper gap to it
+        [m] (NaN: none).  Returns the links, each row's head and place in its platoon, and what is ahead of each
+        (:class:`~.traffic_drive.Ahead`: an automated vehicle from the arrays, anything else from SUMO)."""
         rows = self.rows
-        lead = np.fromiter(map(self.slot.get, leaders, itertools.repeat(-1)), np.int64, rows.n)
+        first, slot = rows.first, rows.rows.slot
+        lead = np.fromiter(map(slot.get, leaders, itertools.repeat(-1)), np.int64, rows.n)
+        if first:
+            lead = np.where(lead >= first, lead - first, -1)   # a platoon member of the scenario is not ours
         link, head, place = self.links.update(time, x, lead, gap)
-        ahead = self._ahead(leaders, lead, x, y, gap)
-        drive = self.driver.drive(rows, x, y, ahead, link, lambda r, down: self.links.note_v2v(time, r, down))
-        self.kernel.set_speeds(rows.ids, drive.command)
-        self.driver.commit(rows, y, drive)
-        self.routes.watch_speed(y, drive.v_d, codes)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            headway = np.where(link >= 0, (ahead.x - x) / y, np.nan)
-        member_gap = np.where(link >= 0, gap, np.nan)
-        self.last_state = StepState(time, rows["ids"].copy(), place, x, y, drive.v_d, drive.feedback,
-                                    drive.command, headway, member_gap, self.driver.source, drive.capped,
-                                    rows["number"].copy(), lane_codes=codes, platoon=rows["platoon"].copy(),
-                                    ahead_speed=ahead.y, ahead_gap=ahead.gap)
-        self.links.record_sizes(time, link, head)
-        return self.last_state
-
-    def _read(self, time: float):
-        """x [m], speed [m/s], lane codes, SUMO's leader of each vehicle and the bumper gap to it [m]; None once
-        no vehicle is left.  A vehicle SUMO no longer knows leaves (vanished)."""
-        k, rows = self.kernel, self.rows
-        while rows.n:
-            try:
-                dist, y = k.read_motion(rows.ids)
-                codes = k.read_lanes(rows.ids)
-                leaders, gap = k.leader_gaps(rows.ids, self.policy.sensor_range)
-            except k.errors:
-                present = set(k.vehicle_ids())
-                gone = [v for v in rows.ids if v not in present]
-                if not gone:
-                    raise
-                self.leave(time, gone, "vanished")
-                continue
-            x = rows["depart_x"] + dist
-            self.routes.follow_lanes(codes)
-            self.profiles.watch(k)   # the stack holds the profiles rebuilt after a limit changed
-            return x, y, codes, leaders, gap + rows["sumo_min_gap"]
-        return None
-
-    def _ahead(self, leaders, lead, x, y, gap) -> Ahead:
-        """What is ahead of each row: an automated vehicle from the arrays, anything else from SUMO."""
         auto = lead >= 0
-        length = np.where(auto, self.rows["length"][np.maximum(lead, 0)], 0.0)
+        length = np.where(auto, rows["length"][np.maximum(lead, 0)], 0.0)
         y_ahead = np.where(auto, y[np.maximum(lead, 0)], np.nan)
         others = np.flatnonzero(~auto & ~np.isnan(gap))
         if others.size:
             ids = [leaders[i] for i in others.tolist()]
             length[others] = self.kernel.lengths(ids)
             y_ahead[others] = self.kernel.speeds(ids)
-        return Ahead(x + gap + length, y_ahead, gap, length, lead, leaders)
+        return link, head, place, Ahead(x + gap + length, y_ahead, gap, length, lead, leaders)
+
+    def compute(self, time: float, x, y, v_d, dv_d, ahead: Ahead, link):
+        """The estimate and law stages (:meth:`~.traffic_drive.TrafficDriver.compute`)."""
+        rows = self.rows
+        return self.driver.compute(rows["place"], rows["number"], x, y, v_d, dv_d, rows["key"], ahead, link,
+                                   lambda r, down: self.links.note_v2v(time, r, down))
+
+    def after(self, time: float, y, v_d, command, accel, codes, link, head) -> None:
+        """After the apply: what each applied (the lag, the predictor, V2V), the speed against the lane limit, the
+        platoons' sizes."""
+        if self.driver.keeps_state:
+            self.driver.commit(self.rows["place"], command, y, accel)
+        self.routes.watch_speed(y, v_d, codes)
+        self.links.record_sizes(time, link, head)

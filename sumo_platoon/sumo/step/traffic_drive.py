@@ -8,11 +8,15 @@ vehicle place (:mod:`.rows`):
    delay, the predictor, V2V); a row whose vehicle ahead changed starts its estimate afresh;
 2. **law**: the switched feedback with the policy's decay laws (or a user's law) on what it sees, with T for a
    member and ``head_headway`` for a head; a member whose V2V messages are missing (with ``[v2v]``) drives on
-   its radar with ``head_headway``, as a CACC falls back to ACC;
+   its radar with ``head_headway``, as a CACC falls back to ACC (:meth:`TrafficDriver.compute`);
 3. **actuator**: the law's command bounded (``max_accel``, ``cut_in_decel``), then the ``[actuator]`` model
-   (saturation, lag);
-4. **caps**: v_d + ``catch_up_speed``, then the safety cap that keeps ``min_gap`` behind what is ahead;
+   (saturation, lag) (:meth:`TrafficDriver.actuate`);
+4. **caps**: v_d + ``catch_up_speed`` (:meth:`TrafficDriver.catch_up`); the fleet's safety cap, which keeps
+   ``min_gap`` behind what is ahead, follows for every controlled vehicle;
 5. **commit** (after the apply): the lag's state, the predictor's history, the V2V message.
+
+The fleet runs each stage once over all its rows (:meth:`~sumo_platoon.sumo.step.fleet.Fleet.step`); these are
+the automated vehicles' parts of them.
 """
 from __future__ import annotations
 
@@ -24,7 +28,8 @@ from ...control.delay import SOURCE_V2V
 from ...control.estimate import Estimator
 from ...control.law import DecayLaws, Feedback, closer_than_headway, generalized_feedback, spacing_error
 from ...control.options import Actuator, ControlOptions
-from ...control.safety import cap_speeds, safety_cap
+from ...control.safety import cap_speeds
+from .drivers import LawOut
 
 #: Numbers that name a vehicle ahead that is not automated (for the estimate's "a new vehicle ahead") start
 #: here, above every automated vehicle's number.
@@ -44,17 +49,6 @@ class Ahead(NamedTuple):
     ids: list
 
 
-class Drive(NamedTuple):
-    """What the law stages give for the rows: the feedback (true errors), the commanded speed, v_d, and which
-    commands the safety cap lowered (None: none)."""
-
-    feedback: Feedback
-    command: np.ndarray
-    v_d: np.ndarray
-    capped: np.ndarray | None
-    time_headway: np.ndarray   # T each row drove with [s]
-
-
 class TrafficDriver:
     """The law of the automated vehicles, with the realism ``options`` (a
     :class:`~sumo_platoon.control.options.ControlOptions` whose actuator, sensor and V2V settings apply; None:
@@ -72,7 +66,7 @@ class TrafficDriver:
         self.estimator = None if options is None or options.senses_exactly else Estimator(0, options, self.dt)
         self.v2v = self.estimator is not None and self.estimator.channel is not None
         self.offset = options.standstill_distance if options is not None and options.standstill else None
-        self.capped_steps = 0          # vehicle-steps the safety cap lowered a command
+        self.capped_steps = 0          # vehicle-steps the safety cap lowered a command (counted by the fleet)
         self.speed_capped_steps = 0    # vehicle-steps the catch-up cap (v_d + catch_up_speed) lowered one
         self.degraded_steps = 0        # member-steps on the radar for want of V2V messages
         self._ahead = np.full(0, -1, dtype=np.int64)    # by place: who was ahead at the last step
@@ -108,16 +102,14 @@ class TrafficDriver:
         self._degraded[place] = False
 
     # --- the stages ------------------------------------------------------------------------------------
-    def drive(self, rows, x, y, ahead: Ahead, link, note_v2v) -> Drive:
-        """Estimate, law, actuator and caps for the rows: ``ahead`` what is ahead of each, ``link`` the row each
-        follows as a platoon member (-1: a head); ``note_v2v(rows, degraded)`` is told of members whose V2V
-        messages went missing (True) or came back (False)."""
-        p, dt = self.policy, self.dt
-        place, key = rows["place"], rows["key"]
+    def compute(self, place, number, x, y, v_d, dv_d, key, ahead: Ahead, link, note_v2v) -> LawOut:
+        """Estimate and law for the rows (their model ``place``, fleet ``number``, x, y, v_d, v_d' and profile
+        ``key``): ``ahead`` what is ahead of each, ``link`` the row each follows as a platoon member (-1: a head);
+        ``note_v2v(rows, degraded)`` is told of members whose V2V messages went missing (True) or came back."""
+        p = self.policy
         T = np.where(link >= 0, p.time_headway, p.head_headway)
-        v_d, dv_d = self.stack.evaluate(x, key)
         offset = 0.0 if self.offset is None else ahead.length + self.offset
-        seen = self._estimate(rows, x, y, ahead, link) if self.estimator is not None else None
+        seen = self._estimate(place, number, x, y, ahead, link) if self.estimator is not None else None
         if seen is None:
             xs, ys, xas, yas, v_ds, dv_ds = x, y, ahead.x, ahead.y, v_d, dv_d
         else:
@@ -134,24 +126,30 @@ class TrafficDriver:
         if seen is not None:   # the errors logged are the true ones
             fb = fb._replace(speed_error=y - v_d,
                              spacing_error=spacing_error(x, y, np.where(follow, ahead.x, np.nan), T, offset))
-        accel = np.clip(fb.accel, -p.max_decel, p.max_accel)
-        applied = accel if self.actuator is None else self.actuator.apply(place, accel)
-        command = np.maximum(y + applied * dt, 0.0)
-        # the catch-up: never faster than v_d plus the catch-up speed (a member behind one that catches up
-        # itself would otherwise add its own margin on top), reached braking at most max_decel
+        member = link >= 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            headway = np.where(member, (ahead.x - x) / y, np.nan)
+        return LawOut(fb, headway, np.where(member, ahead.gap, np.nan), ahead.gap, ahead.y, self.source)
+
+    def actuate(self, place, accel):
+        """The law's command bounded (``max_accel``, ``cut_in_decel``), and what the actuator model applies for
+        it [m/s^2]."""
+        p = self.policy
+        accel = np.clip(accel, -p.max_decel, p.max_accel)
+        return accel, (accel if self.actuator is None else self.actuator.apply(place, accel))
+
+    def catch_up(self, command, y, accel, v_d):
+        """The catch-up cap: never faster than v_d plus the catch-up speed (a member behind one that catches up
+        itself would otherwise add its own margin on top), reached braking at most ``cut_in_decel``."""
+        p, dt = self.policy, self.dt
         bound = np.maximum(v_d + p.catch_up_speed, y - p.max_decel * dt)
         command, accel, over = cap_speeds(command, y, accel, bound, dt)
         self.speed_capped_steps += over
-        capped_command, accel, capped = safety_cap(command, y, accel, ahead.gap, ahead.y, p.safety_decel, dt,
-                                                   p.min_gap)
-        self.capped_steps += capped
-        return Drive(Feedback(accel, fb.mode, fb.speed_error, fb.spacing_error), capped_command, v_d,
-                     capped_command < command if capped else None, T)
+        return command, accel
 
-    def _estimate(self, rows, x, y, ahead: Ahead, link):
+    def _estimate(self, place, number, x, y, ahead: Ahead, link):
         """What the law sees; rows whose vehicle ahead changed start afresh."""
-        place = rows["place"]
-        who = np.where(ahead.row >= 0, rows["number"][np.maximum(ahead.row, 0)], -1)
+        who = np.where(ahead.row >= 0, number[np.maximum(ahead.row, 0)], -1)
         others = np.flatnonzero((ahead.row < 0) & ~np.isnan(ahead.gap))
         if others.size:
             named = self._others
@@ -186,13 +184,16 @@ class TrafficDriver:
                                                      p.spacing_gain * ones)
         return Feedback(accel, mode, fb.speed_error, fb.spacing_error)
 
-    def commit(self, rows, y, drive: Drive) -> None:
-        """What was applied this step: the lag's state, the predictor's history, the V2V message."""
-        if self.actuator is None and self.estimator is None:
-            return
-        place = rows["place"]
-        applied = (drive.command - y) / self.dt
+    @property
+    def keeps_state(self) -> bool:
+        """True if what was applied must be recorded every step (actuator lag, sensor, predictor, V2V)."""
+        return self.actuator is not None or self.estimator is not None
+
+    def commit(self, place, command, y, accel) -> None:
+        """What was applied this step (``command`` [m/s] from speed ``y``, after the law's ``accel``): the lag's
+        state, the predictor's history, the V2V message."""
+        applied = (command - y) / self.dt
         if self.actuator is not None:
             self.actuator.commit(place, applied)
         if self.estimator is not None:
-            self.estimator.commit(place, drive.feedback.accel, applied)
+            self.estimator.commit(place, accel, applied)

@@ -47,7 +47,7 @@ class Layout:
         self.number_span = self._span()
         pairs = list(zip(self.live, self.rows))
         self.actuated = [(p, r) for p, r in pairs if p.driver.actuator is not None]
-        self.moving = [(p, r) for p, r in pairs if p.driver.commands and p.road.lane_moves]
+        self.group_moves()
         self.observed = [(p, r) for p, r in pairs if not p.driver.commands]
         self.committing = [(p, r) for p, r in pairs if p.driver.keeps_state]
         self.following = [(p, r) for p, r in pairs if p.road.watches]
@@ -119,6 +119,10 @@ class Layout:
             groups = [(groups[0][0], slice(0, self.fixed))]
         self.profiles = groups
         self.feedforward = [(p.road, rows) for p, rows in zip(self.live, self.rows) if p.road.blending]
+
+    def group_moves(self) -> None:
+        """(platoon, rows) of the commanded platoons with planned lane moves (again when a closure replans)."""
+        self.moving = [(p, r) for p, r in zip(self.live, self.rows) if p.driver.commands and p.road.lane_moves]
 
     def group_limit_polls(self) -> None:
         """Platoons on the same lanes read one poll of their limits: [lanes, roads, last poll] per set."""

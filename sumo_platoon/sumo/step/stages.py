@@ -67,6 +67,7 @@ class Stages:
             lay.group_profiles()
         if replanned:
             lay.group_limit_polls()
+            lay.group_moves()
         return requests
 
     def ahead(self, lay: Layout, time: float, read: Reading, traffic) -> Ahead:

@@ -98,3 +98,14 @@ def test_equilibrium_gap_of_krauss_and_a_start_on_it(write_scenario, tmp_path):
     # on its own steady state nobody brakes before the zone: the slowest speed over 10 s stays at 20 m/s
     early = traj[traj["time"] <= 10.0]
     assert early["speed"].min() > 19.9
+
+
+@pytest.mark.slow
+def test_equilibrium_gap_at_a_speed_netconvert_would_round():
+    # the measurement road's limit is v: netconvert's default 2 decimals made it 22.22 m/s (the leader at
+    # 22.2222 m/s refused) or 23.46 m/s (both vehicles sped up to it, the gap measured at another speed)
+    pl = PlatoonTable(vehicles=2, time_headway=1.0, leader_position=0.0, vehicle_length=5.0)
+    for v in (22.2222, 23.456):
+        m = measure_gap("krauss", pl, v, 0.05)
+        assert m["follower_speed_mps"] == pytest.approx(v, abs=1e-6), v
+        assert m["gap_m"] == pytest.approx(2.5 + v, abs=0.05) and abs(m["drift_m"]) < 1e-3, v

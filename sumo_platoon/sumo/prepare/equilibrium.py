@@ -33,7 +33,9 @@ from ...io.files import write_json
 from ...io.trajectories import read_trajectories
 from ...scenario import PlatoonTable
 from ..process.child import run_child
+from ..route.network import NetworkError
 from .models import SUMO_MODELS
+from .network import build_network
 
 #: Seconds the two-vehicle measurement runs; the gap at its end is used [s].
 SETTLE_TIME = 300.0
@@ -45,6 +47,9 @@ SETTLED_DRIFT = 1e-3
 START_MARGIN = 1.0
 #: Where the leader starts on the measurement road [m].
 _LEADER_START = 100.0
+#: Decimals of the measurement road's lane speed [m/s], in its edges file and netconvert's ``--precision``
+#: (whose default, 2, would round the limit: 22.2222 -> 22.22 m/s, under the vehicles' depart speed).
+_SPEED_DECIMALS = 9
 
 
 def _scenario(model: str, pl: PlatoonTable, speed: float, step_length: float, integrator: str, tmp: Path,
@@ -57,11 +62,13 @@ def _scenario(model: str, pl: PlatoonTable, speed: float, step_length: float, in
     (tmp / "eq.nod.xml").write_text(
         f'<nodes><node id="a" x="0" y="0"/><node id="b" x="{road:.3f}" y="0"/></nodes>\n', encoding="utf-8")
     (tmp / "eq.edg.xml").write_text(
-        f'<edges><edge id="road" from="a" to="b" numLanes="1" speed="{max(speed, 0.1):.9f}"/></edges>\n',
-        encoding="utf-8")
+        f'<edges><edge id="road" from="a" to="b" numLanes="1" speed="{max(speed, 0.1):.{_SPEED_DECIMALS}f}"/>'
+        '</edges>\n', encoding="utf-8")
+    net = build_network(tmp / "eq.nod.xml", tmp / "eq.edg.xml", tmp / "eq.net.xml",
+                        ["--precision", str(_SPEED_DECIMALS)])
     return {
         "simulation": {"step_length": step_length, "end": SETTLE_TIME, "integrator": integrator},
-        "network": {"nodes": str(tmp / "eq.nod.xml"), "edges": str(tmp / "eq.edg.xml")},
+        "network": {"net": str(net)},
         "route": {"edges": ["road"]},
         "platoon": {"id": "eq", "vehicles": 2, "time_headway": T, "speed": speed,
                     "leader_position": _LEADER_START + length + guess, "vehicle_length": length,
@@ -82,8 +89,11 @@ def measure_gap(model: str, pl: PlatoonTable, speed: float, step_length: float, 
     """
     with tempfile.TemporaryDirectory(prefix="sumo_platoon_eq_") as tmp:
         tmp = Path(tmp)
-        spec = {"scenario_data": _scenario(model, pl, float(speed), float(step_length), integrator, tmp,
-                                           action_step_length),
+        try:
+            data = _scenario(model, pl, float(speed), float(step_length), integrator, tmp, action_step_length)
+        except NetworkError as exc:
+            raise RuntimeError(f"the equilibrium measurement of model '{model}' has no road: {exc}") from None
+        spec = {"scenario_data": data,
                 "source": f"<equilibrium {model}>", "out_dir": str(tmp / "run"), "hooks": []}
         result = run_child(spec, tmp / "spec" / "spec.json")
         if result["status"] not in ("completed",):

@@ -65,6 +65,35 @@ def test_a_stream_of_automated_vehicles_keeps_the_papers_flow_inside_its_platoon
 
 
 @pytest.mark.slow
+def _with_platoon(text: str) -> str:
+    """workzone_stream.toml with a platoon of 10 ahead of the stream (paths made absolute)."""
+    text = text.replace('"networks/', f'"{ROOT}/scenarios/networks/').replace('"traffic/', f'"{ROOT}/scenarios/traffic/')
+    platoon = ('[platoon]\nvehicles = 10\ntime_headway = 1.0\nleader_position = 300.0\nlane = 0\n'
+               'vehicle_length = 5.0\n\n[controller]\nmodel = "paper"\n\n')
+    return text.replace("\n[automation]\n", "\n" + platoon + "[automation]\n", 1)
+
+
+@pytest.mark.slow
+def test_a_scenario_platoon_and_automated_traffic_step_as_one_fleet(tmp_path):
+    """One fleet, both kinds of row: the platoon drives exactly as it does ahead of human drivers (the stream
+    stays behind it on the one lane), and the first automated vehicle follows the platoon's last member."""
+    both = _with_platoon(STREAM.read_text())
+    alone = re.sub(r"\n\[automation\]\n.*?(?=\n\[)", "\n", both, count=1, flags=re.S)
+    assert "[automation]" not in alone.split("[platoon]")[1]
+    for name, text in (("both", both), ("alone", alone)):
+        (tmp_path / f"{name}.toml").write_text(text)
+        run(tmp_path / f"{name}.toml", tmp_path / name, "simulation.end=100")
+    a, b = (read_trajectories(tmp_path / n) for n in ("both", "alone"))
+    mine = [t[t["vehicle"].str.startswith("platoon.")].reset_index(drop=True) for t in (a, b)]
+    assert len(mine[0]) == 10 * 999   # the steps at 0.1 ... 99.9 s
+    pd.testing.assert_frame_equal(mine[0][["time", "vehicle", "x", "speed", "accel", "e1", "e2"]],
+                                  mine[1][["time", "vehicle", "x", "speed", "accel", "e1", "e2"]])
+    vehicles = pd.read_csv(tmp_path / "both" / "vehicles.csv").set_index("vehicle")
+    assert vehicles.loc["platoon.10", "platoon"] == "platoon" and vehicles.loc["stream.0", "platoon"] == "automated"
+    assert np.isfinite(vehicles.loc["stream.0", "gap_min_m"])   # it saw the platoon's last member ahead
+    assert (a["vehicle"] == "stream.0").any()
+
+
 def test_mixed_traffic_through_a_lane_closure_has_no_collision(tmp_path):
     s = run(MIXED, tmp_path / "mixed", "automation.share=0.5", "simulation.end=400.0")
     auto = s["automation"]

@@ -36,15 +36,15 @@ USES = [("cli", "experiments"), ("cli", "report"), ("experiments", "sumo"), ("su
 #: automated traffic go through the same stages; how a vehicle enters and how its links change differ.
 STAGES = [
     ("members", "arrived leave, vanished are lost; departed taken over", "ids", SUMO),
-    ("read", "odometer, speed (traffic: lane, leader)", "x, v", SUMO),
+    ("read", "every row: odometer, speed; lanes, leaders", "x, v", SUMO),
     ("road", "limits, closures, lane moves; routes and lanes", "v_d profiles, lane requests", SUMO),
     ("links", "platoons: fixed; traffic: joins and splits", "who follows whom", PURE),
     ("ahead", "the member ahead, or SUMO's vehicle ahead", "x_ahead, v_ahead", PURE),
     ("estimate", "sensor, predictor, V2V (state per vehicle)", "what the law sees", PURE),
     ("law", "v_d(x); the switched feedback (+ dv_d/dt)", "u, branch, e1, e2", PURE),
     ("actuator", "the law's limits, saturation and lag", "v + u dt", PURE),
-    ("caps", "catch-up, safety cap, lane moves' cap", "commands", PURE),
-    ("apply", "setSpeed, lane changes; the models commit", "StepState", SUMO),
+    ("caps", "catch-up; safety cap of every row; lane moves", "commands", PURE),
+    ("apply", "one setSpeed for every row; the models commit", "one StepState", SUMO),
 ]
 AFTER = ("Loop: record, advance", "statistics, log; SUMO steps; hooks, collisions")
 NEXT = "then the next step, from 1"
@@ -112,9 +112,9 @@ def draw_step(bx) -> None:
     bx.text(x, y - h / 2 - 0.018, NEXT, ha="center", va="center", fontsize=7.5, color="#666666", style="italic")
     _notes(bx, JOINS, ys, x - w / 2, x - w / 2 - 0.045, JOIN, "joins", into=True)
     _notes(bx, LEAVES, ys, x + w / 2, x + w / 2 + 0.045, LEAVE, "leaves", into=False)
-    bx.text(0.5, 0.0, "Fleet.step() runs stages 1-10 for the scenario's platoons and the automated traffic;\n"
+    bx.text(0.5, 0.0, "Fleet.step() runs stages 1-10 once over every row, the scenario's platoons and the automated traffic;\n"
                       "sumo-platoon run and a script's attach_platoon step the same fleet\n"
-                      "(orange: calls SUMO; in stage 5 a radar and SUMO's vehicle ahead are read too)",
+                      "(orange: calls SUMO; stage 5 reads only the speeds and lengths of vehicles not in the fleet)",
             ha="center", fontsize=8, color="#333333")
     bx.set_title("one step of the fleet", fontsize=12)
 

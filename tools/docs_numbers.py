@@ -511,7 +511,7 @@ def part_falsify(ctx: Ctx) -> None:
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure, and the code's size before and after issue 21's stepper and issue 33's pipeline."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
-    ctx.sh("tools/code_size.py", "61d3183", "0c0a9a9", "HEAD", "--markdown", GENERATED / "code-size.md")
+    ctx.sh("tools/code_size.py", "61d3183", "0c0a9a9", "210f7a3", "HEAD", "--markdown", GENERATED / "code-size.md")
 
 
 #: name -> (function, the generated files it writes).

@@ -44,7 +44,7 @@ def test_the_fixed_blocks_keep_their_order_and_the_rows_behind_them_their_links(
     rows.insert(2, ["p3"])                            # a member joins the block's tail
     rows.remove(0)                                    # its leader leaves: the order is kept
     assert rows.ids == ["p2", "p3", "x", "y", "z"] and rows.fixed == 2
-    assert rows.slot == {"p2": 0, "p3": 1, "x": 2, "y": 3, "z": 4}
+    assert rows.slot == {"x": 2, "y": 3, "z": 4} and [rows.fixed_row(v) for v in ("p2", "p3", "x")] == [0, 1, None]
     traffic.remove(0)                                 # x goes: z takes its row, y's follower follows it there
     assert traffic.ids == ["z", "y"] and traffic["link"].tolist() == [1, -1] and traffic.row("y") == 1
 

@@ -210,8 +210,8 @@ class Fleet:
         was a member."""
         rows, hit = self.rows, False
         for vid in gone:
-            r = rows.slot.get(vid)
-            if r is None or r >= rows.fixed:
+            r = rows.fixed_row(vid)
+            if r is None:
                 continue
             rows.remove(r)
             hit = True

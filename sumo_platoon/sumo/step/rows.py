@@ -24,7 +24,9 @@ import numpy as np
 
 
 class Rows:
-    """Vehicles as rows of arrays (see the module doc); ``ids[r]`` and ``slot[vehicle id]`` map both ways."""
+    """Vehicles as rows of arrays (see the module doc).  ``ids[r]`` is row r's vehicle; ``slot[vehicle id]`` the row
+    of a vehicle of the second region (a fixed row is found by :meth:`fixed_row`: its rows move when one ahead
+    goes, and a map of them would be rewritten each time)."""
 
     def __init__(self, columns: dict, refs=(), capacity: int = 64):
         self.columns = dict(columns)
@@ -75,15 +77,21 @@ class Rows:
         self.ids[at:at] = vids
         self.n = n + k
         self.fixed += k
-        self.slot.update(zip(self.ids[at:], range(at, self.n)))
+        if self.n > self.fixed:   # the second region moved back
+            self.slot.update(zip(self.ids[self.fixed:], range(self.fixed, self.n)))
         self.generation += 1
         return slice(at, at + k)
+
+    def fixed_row(self, vid: str) -> int | None:
+        """The row of vehicle ``vid`` in the fixed region (None: not there)."""
+        try:
+            return self.ids.index(vid, 0, self.fixed)
+        except ValueError:
+            return None
 
     def remove(self, r: int) -> None:
         """Row ``r`` goes.  In the fixed region the rows behind it move up; else the last row takes its place (row
         references to ``r`` itself must be cleared by the caller first; those to the last row follow it)."""
-        vid = self.ids[r]
-        del self.slot[vid]
         last = self.n - 1
         if r < self.fixed:
             for name, (_, fill) in self.columns.items():
@@ -92,8 +100,10 @@ class Rows:
                 a[last] = fill
             del self.ids[r]
             self.fixed -= 1
-            self.slot.update(zip(self.ids[r:], range(r, last)))
+            if last > self.fixed:   # the second region moved up
+                self.slot.update(zip(self.ids[self.fixed:], range(self.fixed, last)))
         else:
+            del self.slot[self.ids[r]]
             if r != last:
                 for name in self.columns:
                     self.arrays[name][r] = self.arrays[name][last]

@@ -65,7 +65,7 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 #: The per-vehicle calls of the hot path.
 _HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
-              "getLength", "getLanePosition", "getRouteIndex", "getTypeID")
+              "getLength", "getLanePosition", "getRouteIndex", "getTypeID", "getFollowSpeed")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -199,7 +199,7 @@ class _RoadReads:
     def follow_speeds(self, ids, speeds, gaps, leader_speeds, leader_decels, leaders) -> np.ndarray:
         """SUMO's safe speed [m/s] of each vehicle behind its leader (``vehicle.getFollowSpeed``: its own
         car-following model, tau and update method), at its speed, ``gaps`` [m] from its front plus its minGap."""
-        return np.fromiter(map(self.sumo.vehicle.getFollowSpeed, ids, speeds.tolist(), gaps.tolist(),
+        return np.fromiter(map(self.hot.getFollowSpeed, ids, speeds.tolist(), gaps.tolist(),
                                leader_speeds.tolist(), leader_decels.tolist(), leaders), float, len(ids))
 
 

@@ -64,7 +64,6 @@ def test_a_stream_of_automated_vehicles_keeps_the_papers_flow_inside_its_platoon
     assert auto["max_speed_over_limit"] <= 2.0 + 0.05        # the catch-up cap: v_d + 2 m/s
 
 
-@pytest.mark.slow
 def _with_platoon(text: str) -> str:
     """workzone_stream.toml with a platoon of 10 ahead of the stream (paths made absolute)."""
     text = text.replace('"networks/', f'"{ROOT}/scenarios/networks/').replace('"traffic/', f'"{ROOT}/scenarios/traffic/')
@@ -94,6 +93,7 @@ def test_a_scenario_platoon_and_automated_traffic_step_as_one_fleet(tmp_path):
     assert (a["vehicle"] == "stream.0").any()
 
 
+@pytest.mark.slow
 def test_mixed_traffic_through_a_lane_closure_has_no_collision(tmp_path):
     s = run(MIXED, tmp_path / "mixed", "automation.share=0.5", "simulation.end=400.0")
     auto = s["automation"]

@@ -70,10 +70,11 @@ class Rows:
             return slice(at, at)
         self._room(k)
         n = self.n
-        for name, (_, fill) in self.columns.items():
-            a = self.arrays[name]
-            a[at + k:n + k] = a[at:n]
-            a[at:at + k] = fill
+        if at < n:   # rows behind move back (at the end, the rows beyond n hold the fills already)
+            for name, (_, fill) in self.columns.items():
+                a = self.arrays[name]
+                a[at + k:n + k] = a[at:n]
+                a[at:at + k] = fill
         self.ids[at:at] = vids
         self.n = n + k
         self.fixed += k

@@ -63,21 +63,28 @@ def cap_speeds(command, speed, accel, safe, dt: float, where=None):
     capped : int
         How many vehicles were capped.
     """
+    command, accel, over = capped_speeds(command, speed, accel, safe, dt, where)
+    return command, accel, 0 if over is None else int(over.sum())
+
+
+def capped_speeds(command, speed, accel, safe, dt: float, where=None):
+    """:func:`cap_speeds`, with which vehicles were capped: a mask, or None when none was."""
     over = np.isfinite(safe) & (command > safe)
     if where is not None:
         over &= where
     if not over.any():
-        return command, accel, 0
+        return command, accel, None
     command = np.where(over, np.maximum(safe, 0.0), command)
     accel = np.where(over, (command - speed) / dt, accel)
-    return command, accel, int(over.sum())
+    return command, accel, over
 
 
-def safety_cap(command, speed, accel, gap, speed_ahead, decel: float, dt: float, min_gap: float = 0.0):
+def safety_cap(command, speed, accel, gap, speed_ahead, decel, dt: float, min_gap=0.0, where=None):
     """The collision-avoidance cap of every controlled vehicle: the command lowered to the speed from which it
     still stops ``min_gap`` [m] behind what is ahead (``gap`` [m] bumper to bumper, ``speed_ahead`` [m/s]), both
-    braking at ``decel`` [m/s^2], one step ``dt`` [s] late (:func:`stopping_speed`, :func:`cap_speeds`).
+    braking at ``decel`` [m/s^2], one step ``dt`` [s] late (:func:`stopping_speed`, :func:`capped_speeds`).
+    ``decel`` and ``min_gap`` may be one number or one per vehicle; ``where``: only these vehicles are capped.
 
-    Returns the commands, the accelerations and how many were lowered.
+    Returns the commands, the accelerations and which were lowered (a mask; None: none).
     """
-    return cap_speeds(command, speed, accel, stopping_speed(gap - min_gap, speed_ahead, decel, dt), dt)
+    return capped_speeds(command, speed, accel, stopping_speed(gap - min_gap, speed_ahead, decel, dt), dt, where)

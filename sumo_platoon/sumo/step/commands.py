@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...control.law import Feedback
-from ...control.safety import stopping_speed
+from ...control.safety import safety_cap
 from .drivers import LawOut
 from .layout import Layout
 from .reading import Reading
@@ -61,7 +61,7 @@ class Commands:
         before = command
         theirs = read.traffic and lay.traffic.policy.safety_decel > 0
         if lay.caps or theirs:
-            command, accel = self._safety(lay, read, command, accel, out, lay.all_cap and (theirs or not read.traffic))
+            command, accel = self._safety(lay, read, command, accel, out)
         for p, r in lay.moving:
             c0 = command[r]
             c, a = c0, accel[r]
@@ -73,22 +73,18 @@ class Commands:
         capped = command < before if command is not before else None
         return command, fb._replace(accel=accel) if accel is not fb.accel else fb, capped
 
-    def _safety(self, lay: Layout, read: Reading, command, accel, out: LawOut, every: bool):
+    def _safety(self, lay: Layout, read: Reading, command, accel, out: LawOut):
         """The collision-avoidance cap: each command lowered to the speed from which the vehicle still stops its
         ``cap_min_gap`` behind what is ahead, both braking at its ``safety_decel``, one step late
         (:func:`~sumo_platoon.control.safety.stopping_speed`); the lowered ones counted per platoon and for the
-        automated vehicles.  ``every``: every row has the cap on."""
+        automated vehicles."""
         store = lay.store
         n = read.x.size
         decel = store.arrays["safety_decel"][:n]
-        safe = stopping_speed(out.cap_gap - store.arrays["cap_min_gap"][:n], out.speed_ahead, decel, self.step_length)
-        over = np.isfinite(safe) & (command > safe)
-        if not every:
-            over &= decel > 0
-        if not over.any():
+        command, accel, over = safety_cap(command, read.y, accel, out.cap_gap, out.speed_ahead, decel, self.step_length,
+                                          store.arrays["cap_min_gap"][:n], where=decel > 0)   # a braking of 0: off
+        if over is None:
             return command, accel
-        command = np.where(over, np.maximum(safe, 0.0), command)
-        accel = np.where(over, (command - read.y) / self.step_length, accel)
         for p, r in lay.capping:
             p.capped_steps += int(np.count_nonzero(over[r]))
         if read.traffic:

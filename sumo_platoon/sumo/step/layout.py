@@ -54,7 +54,6 @@ class Layout:
         self.radar = [(p, r) for p, r in pairs if p.driver.leader.sensor_range is not None]
         self.capping = [(p, r) for p, r in pairs if p.driver.commands and p.driver.safety_decel > 0]
         self.caps = bool(self.capping)   # some platoon's rows have the safety cap on
-        self.all_cap = sum(r.stop - r.start for _, r in self.capping) == self.fixed   # every platoon's row
         self.length_ahead = self._lengths_ahead(rows)
         self.passes = self._passes()
         self.group_profiles()

@@ -37,6 +37,7 @@ class Members:
         hit = isin(fleet.rows["ids"][:fleet.rows.fixed], gone)
         if not hit.any():
             return
+        mine = fleet.rows["ids"][:fleet.rows.fixed][hit].tolist()   # before a lost member's row goes
         for p in [q for q in fleet.platoons if q.stop > q.start and hit[q.block].any()]:
             was = fleet.state_of(p)
             if was is not None:
@@ -44,7 +45,7 @@ class Members:
                 lost = [str(v) for v in was.ids[early]]
                 if lost:
                     p.lose(lost, time)
-        fleet.drop(gone)
+        fleet.drop(mine)
 
     def vanished(self, time: float, gone: list) -> None:
         """Vehicles SUMO no longer knows when they are read (a script that stepped SUMO more than once since the last

@@ -12,7 +12,6 @@ regions:
 
 Columns that hold row numbers (``refs``: who follows whom among the vehicles of traffic) count from the first
 row of the second region, and follow every swap.  :class:`Region` is that region numbered from 0.
-``generation`` counts the changes: a step's state keeps the arrays it was given until the rows change.
 
 The models that keep state per vehicle from step to step (the sensor's delay line, the predictor's rings, the V2V
 channel, the actuator's lag) do not move with the rows: each row holds a **place** in its group's models.
@@ -36,7 +35,6 @@ class Rows:
         self.fixed = 0                     # rows of the fixed groups, at the front
         self.ids: list[str] = []
         self.slot: dict[str, int] = {}
-        self.generation = 0                # changes so far (rows added, removed or moved)
 
     def __getitem__(self, name: str) -> np.ndarray:
         """The column ``name`` for the rows present (a view)."""
@@ -58,7 +56,6 @@ class Rows:
         self.n += 1
         self.ids.append(vid)
         self.slot[vid] = r
-        self.generation += 1
         return r
 
     def insert(self, at: int, vids) -> slice:
@@ -80,7 +77,6 @@ class Rows:
         self.fixed += k
         if self.n > self.fixed:   # the second region moved back
             self.slot.update(zip(self.ids[self.fixed:], range(self.fixed, self.n)))
-        self.generation += 1
         return slice(at, at + k)
 
     def fixed_row(self, vid: str) -> int | None:
@@ -119,7 +115,6 @@ class Rows:
             for name, (_, fill) in self.columns.items():
                 self.arrays[name][last] = fill
         self.n = last
-        self.generation += 1
 
 
 class Region:

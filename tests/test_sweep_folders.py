@@ -82,6 +82,27 @@ def test_grid_values_of_several_types_still_give_one_table(tmp_path):
 
 
 @pytest.mark.slow
+def test_sigterm_while_the_cases_are_handed_to_the_workers_ends_the_first_case(tmp_path):
+    """The signal lands while the sweep hands its second case over (the first is starting): no case runs on."""
+    base_scenario(tmp_path)
+    sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [0.9, 1.0, 1.1, 1.2]\n", end=60.0)
+    out, mark = tmp_path / "out", tmp_path / "held"
+    proc = start_paused(["sweep", str(sweep), "--out", str(out), "--no-progress", "--workers", "1"],
+                        "concurrent.futures.thread:ThreadPoolExecutor.submit", mark, at=2, only="_execute_local")
+    wait_until(mark.exists, proc, timeout=120, what="the second case handed over")
+    kids = descendants(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in err, err[-2000:]
+    table = pd.read_csv(out / "sweep.csv")
+    assert list(table["status"]) == ["interrupted"] * 4
+    first = Path(table["run_dir"][0], "summary.json")
+    if first.exists():   # its process had started: the signal reached it (it did not run to its end)
+        assert one_run(first.parent)["status"] == "interrupted"
+    assert not any(alive(k) for k in kids)
+
+
+@pytest.mark.slow
 def test_sigterm_ends_the_running_case_and_keeps_the_table(tmp_path):
     base_scenario(tmp_path)
     sweep = sweep_file(tmp_path, "[grid]\nplatoon.time_headway = [0.9, 1.0, 1.1, 1.2]\n", end=60.0)

@@ -405,11 +405,12 @@ def _execute_local(specs: list[dict], workers: int, on_record, runner, bar: Case
         return runner(spec, children)
 
     # threads suffice: each case is a child process, so the cases do run in parallel
+    futures, seen = [], set()
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(task, s) for s in specs]
-        seen = set()
         try:
-            with signals_raise():
+            with signals_raise():   # a signal while the cases are handed over ends those already running
+                for spec in specs:
+                    futures.append(pool.submit(task, spec))
                 for fut in as_completed(futures):
                     seen.add(fut)
                     rec = fut.result()
@@ -459,11 +460,15 @@ def _execute_dask(specs: list[dict], client, on_record, runner, bar: CaseProgres
     running on a worker go on there: Dask cannot end their processes)."""
     from dask.distributed import wait
 
-    futures = {client.submit(runner, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False): s
-               for s in specs}
-    pending, keys = set(futures), {f.key for f in futures}
+    futures: dict = {}
+    pending: set = set()
     try:
-        with signals_raise():
+        with signals_raise():   # a signal while the cases are handed over cancels those handed over already
+            for s in specs:
+                fut = client.submit(runner, s, key=f"sumo-platoon-{s['case']}-{os.getpid()}", pure=False)
+                futures[fut] = s
+                pending.add(fut)
+            keys = {f.key for f in futures}
             while pending:
                 try:
                     done, pending = wait(pending, timeout=DASK_POLL_S, return_when="FIRST_COMPLETED")

@@ -24,6 +24,9 @@ import numpy as np
 SAFE_SPEED_BIT = 1
 #: [m/s] rounding allowed when comparing speeds
 EPS = 1e-6
+#: The braking of vehicles seen ahead is forgotten, but for those ahead now, once it is kept for more than this
+#: many above the vehicles driven (read again when one comes back ahead).
+FORGET_BEYOND = 256
 
 
 class SumoSafeSpeed:
@@ -36,7 +39,7 @@ class SumoSafeSpeed:
         self.modes = (int(speed_mode), int(speed_mode) & ~SAFE_SPEED_BIT)   # (on, off)
         self.accel: dict[str, float] = {}        # automated vehicle -> its vType's accel [m/s^2]
         self.max_speed: dict[str, float] = {}    # automated vehicle -> its vType's maxSpeed [m/s]
-        self.decel_of: dict[str, float] = {}     # any vehicle seen ahead -> its apparentDecel [m/s^2]
+        self.decel_of: dict[str, float] = {}     # a vehicle seen ahead -> its apparentDecel [m/s^2]
         self.off: set[str] = set()               # vehicles whose bit 0 is off now
         self.off_steps = 0                       # vehicle-steps with bit 0 off
 
@@ -63,6 +66,8 @@ class SumoSafeSpeed:
             if unknown:
                 self.decel_of.update(zip(unknown, self.kernel.apparent_decels(unknown).tolist()))
             decel = np.fromiter(map(self.decel_of.__getitem__, lead), float, ahead.size)
+            if len(self.decel_of) > 2 * n + FORGET_BEYOND:
+                self.decel_of = {v: self.decel_of[v] for v in lead}
             v = speed[ahead]
             safe = self.kernel.follow_speeds(who, v, gap[ahead], speed_ahead[ahead], decel, lead)
             # SUMO's model gives at most its next speed under its own accel and maxSpeed: below that, the

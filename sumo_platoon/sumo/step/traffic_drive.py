@@ -34,6 +34,9 @@ from .drivers import LawOut
 #: Numbers that name a vehicle ahead that is not automated (for the estimate's "a new vehicle ahead") start
 #: here, above every automated vehicle's number.
 _OTHERS = 1 << 40
+#: The names of vehicles seen ahead are forgotten, but for those still ahead, once they are more than this many
+#: above the vehicles driven (a long run sees every car of the demand ahead once).
+_FORGET_BEYOND = 256
 
 
 class Ahead(NamedTuple):
@@ -71,7 +74,8 @@ class TrafficDriver:
         self.degraded_steps = 0        # member-steps on the radar for want of V2V messages
         self._ahead = np.full(0, -1, dtype=np.int64)    # by place: who was ahead at the last step
         self._degraded = np.zeros(0, dtype=bool)        # by place: on the radar for want of V2V at the last step
-        self._others: dict[str, int] = {}
+        self._others: dict[str, int] = {}   # a vehicle seen ahead that is not automated -> its number
+        self._next_other = _OTHERS          # the next such number (never given twice)
 
     @property
     def predicts(self) -> bool:
@@ -152,13 +156,26 @@ class TrafficDriver:
         who = np.where(ahead.row >= 0, number[np.maximum(ahead.row, 0)], -1)
         others = np.flatnonzero((ahead.row < 0) & ~np.isnan(ahead.gap))
         if others.size:
-            named = self._others
-            who[others] = [named.setdefault(ahead.ids[i], _OTHERS + len(named)) for i in others.tolist()]
+            who[others] = self._other_numbers([ahead.ids[i] for i in others.tolist()])
         self.estimator.restart(place[who != self._ahead[place]])
         self._ahead[place] = who
+        if len(self._others) > 2 * self._ahead.size + _FORGET_BEYOND:
+            kept = set(self._ahead.tolist())   # a number no row holds is not compared again: its name may go
+            self._others = {vid: k for vid, k in self._others.items() if k in kept}
         # V2V: a member hears the member ahead of it (its link); nothing is heard from other vehicles
         sender = np.where(link >= 0, place[np.maximum(link, 0)], -1)
         return self.estimator.estimate(place, x, y, ahead.x, ahead.y, who, sender)
+
+    def _other_numbers(self, ids) -> list[int]:
+        """The number of each vehicle ahead that is not automated: the one it had at the last step, else a new one."""
+        named, out = self._others, []
+        for vid in ids:
+            k = named.get(vid)
+            if k is None:
+                k = named[vid] = self._next_other
+                self._next_other += 1
+            out.append(k)
+        return out
 
     def _degrade(self, place, link, note_v2v) -> np.ndarray:
         """Members whose V2V messages are missing (radar with the head's headway); the changes recorded."""

@@ -94,3 +94,15 @@ def test_unknown_model_on_the_command_line_is_a_usage_error(tmp_path, capsys):
     assert main(["compare", str(SHORT), "--out", str(tmp_path), "--models", "paper", "bogus"]) == 2
     err = capsys.readouterr().err
     assert "bogus" in err and "Traceback" not in err
+
+
+def test_start_on_equilibrium_from_a_scenario_of_the_papers_law(tmp_path, capsys):
+    """``--start equilibrium`` on a base scenario of the paper's law: the paper's law starts from the scenario's
+    state, a SUMO model on its own steady-state gap (it was refused: the base scenario's law cannot start there)."""
+    assert load_scenario(SHORT).controller.model == "paper"
+    out = tmp_path / "cmp"
+    code = main(["compare", str(SHORT), "--out", str(out), "--models", "paper", "krauss", "--start", "equilibrium",
+                 "--end", "10", "--set", "platoon.vehicles=3", "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+    assert (out / "krauss" / "equilibrium.json").is_file() and not (out / "paper" / "equilibrium.json").exists()
+    assert "Initial state: equilibrium" in (out / "comparison.md").read_text()

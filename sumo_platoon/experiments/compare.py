@@ -335,9 +335,14 @@ def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None =
     interrupted, the models not run get a row saying so, and the tables are
     written.
     """
-    sc = load_scenario(scenario, overrides)  # a scenario mistake is reported once, before any run
+    # the start (--start) acts on SUMO's models only: a base scenario of the paper's law takes it too
+    start = (overrides or {}).get("controller.initial_state")
+    sc = load_scenario(scenario, {k: v for k, v in (overrides or {}).items() if k != "controller.initial_state"})
     models = list(models or (ALL_MODELS + ([sc.controller.law] if sc.controller.law else [])))
     check_models(models, scenario)
+    if start is not None:   # a scenario mistake is reported once, before any run
+        for m in models:
+            load_scenario(scenario, dict(overrides) | model_overrides(m))
     folder = FolderTransaction(out_dir, force=force, marker="comparison.csv", what="comparison folder")
     staging = folder.begin()
     try:
@@ -349,7 +354,7 @@ def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None =
                     df[c] = np.nan
             df = df[COLUMN_NAMES + ["wall_s"]]
             write_csv(staging / "comparison.csv", df)
-            write_text(staging / "comparison.md", comparison_markdown(df, sc))
+            write_text(staging / "comparison.md", comparison_markdown(df, sc, start))
             folder.commit()
     finally:
         folder.release()
@@ -418,8 +423,9 @@ def check_models(models: list[str], scenario: Path) -> None:
         raise ScenarioError(problems)
 
 
-def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:
-    """comparison.md: what was run, the table, and what each column means."""
+def comparison_markdown(df: pd.DataFrame, sc: Scenario, start: str | None = None) -> str:
+    """comparison.md: what was run, the table, and what each column means; ``start`` the initial state asked for
+    (None: the scenario's own)."""
     pl, sim = sc.platoon, sc.simulation
     no_detectors = df["zone_flow_veh_h"].isna().all()
     lines = [
@@ -447,7 +453,7 @@ def comparison_markdown(df: pd.DataFrame, sc: Scenario) -> str:
         "empty, the scenario has no perturbation (without one, delta is the ramp's own error, not a "
         "disturbance travelling down the platoon); SUMO's models never get one (they are not on the "
         "paper's target curve).")]
-    start = sc.controller.initial_state
+    start = start or sc.controller.initial_state
     lines += ["", "Initial state: " + (
         "shared, every model starts from the scenario's initial state (the paper's target curve unless "
         "`speed` is given); a SUMO model starts out of its own equilibrium."

@@ -508,6 +508,13 @@ def part_falsify(ctx: Ctx) -> None:
            "--workers", str(ctx.workers or 2))
 
 
+def part_switching(ctx: Ctx) -> None:
+    """How the law rides its switching surface |e1| = |e2|: the paper's work zone and motorway_mixed
+    (tools/switching_surface.py)."""
+    runs = [ctx.run(S1, "switching_workzone"), ctx.run("scenarios/motorway_mixed.toml", "switching_motorway_mixed")]
+    write("switching-surface.md", ctx.sh("tools/switching_surface.py", *runs))
+
+
 def part_architecture(ctx: Ctx) -> None:
     """The architecture figure, and the code's size before and after issue 21's stepper and issue 33's pipeline."""
     ctx.sh("tools/architecture_figure.py", "--out", IMG / "architecture.svg")
@@ -541,6 +548,7 @@ PARTS = {
     "battery": (part_battery, ["battery-cases.md", "battery-table.md", "battery-failures.md", "battery-cut-ins.md",
                                "battery-cost.md"]),
     "falsify": (part_falsify, ["falsify-known.md", "falsify-theorem.md", "falsify-cost.md"]),
+    "switching": (part_switching, ["switching-surface.md"]),
 }
 
 

@@ -3,12 +3,12 @@
 The paper's feedback takes the speed branch where |e1| >= |e2| and the spacing branch elsewhere.  Where both
 errors are negative (slower than v_d and closer than T*v: behind a slower vehicle) the two branches disagree:
 the speed branch speeds up, the spacing branch brakes.  This tool measures, from a run folder's trajectories,
-how often the branch changes from one step to the next, the jerk of the law's acceleration, and each logged
+how often the branch changes from one step to the next, the jerk of the commanded acceleration, and each logged
 member's time headway against its speed deficit -v_d + v (how much shorter than T it follows).
 
     python tools/switching_surface.py RUN_DIR [RUN_DIR ...]
 
-Prints one table per run folder (Markdown); reads trajectories.parquet or trajectories.csv.
+Prints two Markdown tables per run folder, under its name; reads trajectories.parquet or trajectories.csv.
 """
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ def trajectories(run_dir: Path) -> pd.DataFrame:
 
 
 def step_figures(t: pd.DataFrame) -> dict:
-    """Per vehicle-step: the share of steps whose branch differs from the step before, the share whose law
-    acceleration changes sign, and the law's jerk |du/dt| [m/s^3] (median, 90th, 99th percentile)."""
+    """Per vehicle-step: the share of steps whose branch differs from the step before, the share whose commanded
+    acceleration changes sign, and its jerk |du/dt| [m/s^3] (median, 90th, 99th percentile)."""
     t = t.sort_values(["vehicle", "time"])
     by = t.groupby("vehicle", observed=True)
     mode = t["mode"].astype(str)
@@ -45,8 +45,10 @@ def step_figures(t: pd.DataFrame) -> dict:
     jerk = (np.abs(accel - accel_before) / dt.to_numpy())[known.to_numpy()]
     flips = (np.sign(accel) * np.sign(accel_before) < 0)[known.to_numpy()]
     return {"vehicle-steps": int(known.sum()), "branch changes per step": float((mode != before)[known].mean()),
-            "law's acceleration changes sign, per step": float(flips.mean()),
-            "jerk of the law [m/s^3], median": float(np.nanquantile(jerk, 0.5)),
+            "commanded acceleration changes sign, per step": float(flips.mean()),
+            "the command's jump where its sign changes [m/s^2], median": float(np.nanmedian(
+                np.abs(accel - accel_before)[known.to_numpy()][flips])) if flips.any() else float("nan"),
+            "jerk of the command [m/s^3], median": float(np.nanquantile(jerk, 0.5)),
             "jerk 90th percentile": float(np.nanquantile(jerk, 0.9)),
             "jerk 99th percentile": float(np.nanquantile(jerk, 0.99))}
 
@@ -67,7 +69,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     for run in args.runs:
         t = trajectories(run)
-        print(f"## {run}\n\n| figure | value |\n|---|---|")
+        print(f"**{run.name}**\n\n| figure | value |\n|---|---|")
         for k, v in step_figures(t).items():
             print(f"| {k} | {v:,.3f} |" if isinstance(v, float) else f"| {k} | {v:,} |")
         table = headway_by_deficit(t)

@@ -27,7 +27,7 @@ class Answers:
         return np.array([4.5 + int(v.split(".")[1]) % 3 for v in ids])
 
     def follow_speeds(self, ids, speeds, gaps, leader_speeds, leader_decels, leaders):
-        return np.minimum(speeds + 1.0, gaps / 1.5 + 0.1 * leader_decels)
+        return np.minimum(speeds + 1.0, gaps / 1.5 + 0.1 * np.asarray(leader_decels))
 
     def set_speed_mode(self, vid, mode):
         self.modes.append((vid, mode))
@@ -36,15 +36,16 @@ class Answers:
 def drive(guard: SumoSafeSpeed, steps: int, n: int = 20) -> None:
     """``n`` automated vehicles, each behind a human car drawn every step from 3,000 (most seen once or twice)."""
     ids = [f"auto.{k}" for k in range(n)]
-    for vid in ids:
-        guard.enter(vid)
+    accel, max_speed = (np.array(x) for x in zip(*map(guard.limits, ids)))
+    off = np.zeros(n, dtype=bool)
     rng = np.random.default_rng(3)
     for step in range(steps):
         leaders = [f"car.{k}" for k in rng.choice(3000, n, replace=False)]
         speed = rng.uniform(10.0, 30.0, n)
         gap = rng.uniform(5.0, 60.0, n)
         gap[::7] = np.nan   # nothing ahead
-        guard.apply(ids, speed, speed + rng.uniform(-1.0, 2.0, n), gap, leaders, rng.uniform(10.0, 30.0, n))
+        guard.apply(ids, speed, speed + rng.uniform(-1.0, 2.0, n), gap, leaders, rng.uniform(10.0, 30.0, n),
+                    accel, max_speed, off)
 
 
 def test_the_braking_of_vehicles_no_longer_ahead_is_forgotten_and_nothing_else_changes(monkeypatch):

@@ -18,6 +18,8 @@ lane the vehicle must leave.  A mode is set only when it changes.
 """
 from __future__ import annotations
 
+from operator import itemgetter
+
 import numpy as np
 
 #: Bit 0 of SUMO's speed mode: SUMO's safe speed bounds the speed TraCI sets.
@@ -37,52 +39,50 @@ class SumoSafeSpeed:
         self.kernel = kernel
         self.dt = float(dt)
         self.modes = (int(speed_mode), int(speed_mode) & ~SAFE_SPEED_BIT)   # (on, off)
-        self.accel: dict[str, float] = {}        # automated vehicle -> its vType's accel [m/s^2]
-        self.max_speed: dict[str, float] = {}    # automated vehicle -> its vType's maxSpeed [m/s]
         self.decel_of: dict[str, float] = {}     # a vehicle seen ahead -> its apparentDecel [m/s^2]
-        self.off: set[str] = set()               # vehicles whose bit 0 is off now
         self.off_steps = 0                       # vehicle-steps with bit 0 off
 
-    def enter(self, vid: str) -> None:
-        """A vehicle taken over (its speed mode is the one with bit 0 set)."""
-        self.accel[vid], self.max_speed[vid] = self.kernel.acceleration_limits(vid)
+    def limits(self, vid: str) -> tuple[float, float]:
+        """A vehicle's vType's accel [m/s^2] and maxSpeed [m/s]: what bounds its model's next speed (:meth:`apply`
+        takes them for every vehicle)."""
+        return self.kernel.acceleration_limits(vid)
 
-    def leave(self, vid: str) -> None:
-        self.accel.pop(vid, None)
-        self.max_speed.pop(vid, None)
-        self.off.discard(vid)
-
-    def apply(self, ids, speed, command, gap, leaders, speed_ahead) -> None:
+    def apply(self, ids, speed, command, gap, leaders, speed_ahead, accel, max_speed, off) -> None:
         """Bit 0 off for the vehicles whose ``command`` [m/s] SUMO's safe speed would lower behind their
         ``leaders``; on for the others.  ``speed`` [m/s] now; ``gap`` [m] from the front plus the minGap to the
-        leader (SUMO's own measure), NaN where there is none; ``speed_ahead`` [m/s] the leader's."""
+        leader (SUMO's own measure), NaN where there is none; ``speed_ahead`` [m/s] the leader's; ``accel``
+        [m/s^2] and ``max_speed`` [m/s] each vehicle's :meth:`limits`; ``off`` whether each vehicle's bit 0 is off
+        now (a bool array, updated here)."""
         n = len(ids)
         ahead = np.flatnonzero(~np.isnan(gap))
-        off = np.zeros(n, dtype=bool)
+        now = np.zeros(n, dtype=bool)
         if ahead.size:
-            who = [ids[j] for j in ahead.tolist()]
-            lead = [leaders[j] for j in ahead.tolist()]
-            unknown = [v for v in dict.fromkeys(lead) if v not in self.decel_of]
-            if unknown:
+            who, lead = _pick(ids, ahead), _pick(leaders, ahead)
+            decel = list(map(self.decel_of.get, lead))
+            if None in decel:
+                unknown = list(dict.fromkeys(v for v, d in zip(lead, decel) if d is None))
                 self.decel_of.update(zip(unknown, self.kernel.apparent_decels(unknown).tolist()))
-            decel = np.fromiter(map(self.decel_of.__getitem__, lead), float, ahead.size)
+                decel = list(map(self.decel_of.__getitem__, lead))
             if len(self.decel_of) > 2 * n + FORGET_BEYOND:
-                self.decel_of = {v: self.decel_of[v] for v in lead}
+                self.decel_of = dict(zip(lead, decel))
             v = speed[ahead]
             safe = self.kernel.follow_speeds(who, v, gap[ahead], speed_ahead[ahead], decel, lead)
             # SUMO's model gives at most its next speed under its own accel and maxSpeed: below that, the
             # leader binds it; at that bound, a command above it is one SUMO's safe speed may lower
-            bound = np.minimum(v + self.dt * np.fromiter(map(self.accel.__getitem__, who), float, ahead.size),
-                               np.fromiter(map(self.max_speed.__getitem__, who), float, ahead.size))
+            bound = np.minimum(v + self.dt * accel[ahead], max_speed[ahead])
             binds = safe < bound - EPS
             c = command[ahead]
-            off[ahead] = np.where(binds, c > safe - EPS, c > bound + EPS)
-        self.off_steps += int(off.sum())
-        was = np.fromiter(map(self.off.__contains__, ids), bool, n)
-        for j in np.flatnonzero(off != was).tolist():
-            vid = ids[j]
-            self.kernel.set_speed_mode(vid, self.modes[int(off[j])])
-            if off[j]:
-                self.off.add(vid)
-            else:
-                self.off.discard(vid)
+            now[ahead] = np.where(binds, c > safe - EPS, c > bound + EPS)
+        self.off_steps += int(np.count_nonzero(now))
+        for j in np.flatnonzero(now != off).tolist():
+            self.kernel.set_speed_mode(ids[j], self.modes[int(now[j])])
+        off[:] = now
+
+
+def _pick(items, rows) -> list:
+    """``items`` at ``rows`` (an array of indices, ascending) as a list."""
+    if rows.size == len(items):   # every one: rows is 0 .. n-1
+        return list(items)
+    if rows.size == 1:
+        return [items[int(rows[0])]]
+    return list(itemgetter(*rows.tolist())(items))

@@ -113,7 +113,9 @@ def flow_of(vehicle: str) -> str:
 
 #: The fleet's columns the automated vehicles need besides everyone's (name -> dtype, fill value).
 COLUMNS = {"route": (np.int64, 0), "lane": (np.int64, -1), "key": (np.int64, 0), "link": (np.int64, -1),
-           "refused": (bool, False), "settled": (bool, False)}
+           "refused": (bool, False), "settled": (bool, False),
+           # the safe-speed guard's: the vType's accel [m/s^2] and maxSpeed [m/s], whether bit 0 is off now
+           "accel_limit": (float, np.nan), "max_speed": (float, np.nan), "safe_off": (bool, False)}
 
 
 class Traffic:
@@ -243,8 +245,8 @@ class Traffic:
         self.names.append(vid)
         rows.col("number")[r] = len(self.names)
         k.take_control([vid], p.speed_mode, p.lc_mode)
-        if self.safe_speed is not None:
-            self.safe_speed.enter(vid)
+        if self.safe_speed is not None:   # its speed mode is the one with bit 0 set
+            rows.col("accel_limit")[r], rows.col("max_speed")[r] = self.safe_speed.limits(vid)
         if self.law is not None:   # SUMO does not bound a commanded speed by the vType's maxSpeed: the guard does
             self.law.limit_speed(float(k.max_speeds([vid])[0]), self.step_length)
         self.taken += 1
@@ -259,8 +261,6 @@ class Traffic:
                 continue
             if release:
                 self.kernel.release([vid])
-            if self.safe_speed is not None:
-                self.safe_speed.leave(vid)
             self.links.leave(time, r, reason)
             self.routes.leave(r)
             self.places.give(rows.col("place")[r])
@@ -305,7 +305,8 @@ class Traffic:
         would lower its ``command`` [m/s] behind the vehicle ahead (:class:`~.sumo_safe_speed.SumoSafeSpeed`)."""
         if self.safe_speed is not None:
             rows = self.rows
-            self.safe_speed.apply(rows.ids, y, command, ahead.gap - rows["min_gap"], ahead.ids, ahead.y)
+            self.safe_speed.apply(rows.ids, y, command, ahead.gap - rows["min_gap"], ahead.ids, ahead.y,
+                                  rows["accel_limit"], rows["max_speed"], rows["safe_off"])
 
     def after(self, time: float, y, v_d, command, accel, codes, link, head) -> None:
         """After the apply: what each applied (the lag, the predictor, V2V), the speed against the lane limit, the

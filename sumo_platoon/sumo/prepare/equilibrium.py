@@ -15,11 +15,13 @@ v, the follower ``minGap + T*v`` behind the leader's rear (Krauss's
 analytic steady state, a first guess), for :data:`SETTLE_TIME` seconds, with
 the same step length and integrator as the scenario.  The follower's gap at
 the end is the steady-state gap; ``drift`` (its change over the last
-:data:`DRIFT_WINDOW` seconds) says whether it has settled.  IDM and EIDM
-have no steady state at their desired speed (their equilibrium gap grows
-without bound as v -> v0), so for them the gap is where the follower is
-after the settle time, still drifting (``drift_m`` in ``equilibrium.json``): such a model
+:data:`DRIFT_WINDOW` seconds) says whether it has settled.  IDM has no
+steady state at its desired speed (its equilibrium gap grows without bound
+as v -> v0), so for it the gap is where the follower is after the settle
+time, still drifting (``drift_m`` in ``equilibrium.json``): such a model
 starts on its desired gap ``minGap + T*v`` instead, marked ``settled: false``.
+SUMO's EIDM settles (at 10, 19.7 and 22.2 m/s its gap moved by less than
+2e-9 m over the window).
 """
 from __future__ import annotations
 

@@ -39,6 +39,33 @@ _OTHERS = 1 << 40
 _FORGET_BEYOND = 256
 
 
+class Numbering:
+    """A number for each name, from ``first`` on, never given twice; :meth:`forget` drops the names whose number is
+    no longer held (a name seen again later gets a new number)."""
+
+    def __init__(self, first: int):
+        self.of: dict[str, int] = {}
+        self.next = int(first)
+
+    def __len__(self) -> int:
+        return len(self.of)
+
+    def numbers(self, names) -> list[int]:
+        """The number of each name: the one it has, else a new one."""
+        of, out = self.of, []
+        for name in names:
+            k = of.get(name)
+            if k is None:
+                k = of[name] = self.next
+                self.next += 1
+            out.append(k)
+        return out
+
+    def forget(self, held) -> None:
+        """Every name whose number is not in ``held`` (a set) is forgotten."""
+        self.of = {name: k for name, k in self.of.items() if k in held}
+
+
 class Ahead(NamedTuple):
     """What is ahead of each row: front position [m] on the row's own coordinate, speed [m/s], bumper gap [m],
     length [m] (NaN, NaN, NaN, 0: nothing within range); the row of an automated vehicle ahead (-1: none, or
@@ -74,8 +101,7 @@ class TrafficDriver:
         self.degraded_steps = 0        # member-steps on the radar for want of V2V messages
         self._ahead = np.full(0, -1, dtype=np.int64)    # by place: who was ahead at the last step
         self._degraded = np.zeros(0, dtype=bool)        # by place: on the radar for want of V2V at the last step
-        self._others: dict[str, int] = {}   # a vehicle seen ahead that is not automated -> its number
-        self._next_other = _OTHERS          # the next such number (never given twice)
+        self._others = Numbering(_OTHERS)   # the vehicles seen ahead that are not automated
 
     @property
     def predicts(self) -> bool:
@@ -156,26 +182,14 @@ class TrafficDriver:
         who = np.where(ahead.row >= 0, number[np.maximum(ahead.row, 0)], -1)
         others = np.flatnonzero((ahead.row < 0) & ~np.isnan(ahead.gap))
         if others.size:
-            who[others] = self._other_numbers([ahead.ids[i] for i in others.tolist()])
+            who[others] = self._others.numbers([ahead.ids[i] for i in others.tolist()])
         self.estimator.restart(place[who != self._ahead[place]])
         self._ahead[place] = who
         if len(self._others) > 2 * self._ahead.size + _FORGET_BEYOND:
-            kept = set(self._ahead.tolist())   # a number no row holds is not compared again: its name may go
-            self._others = {vid: k for vid, k in self._others.items() if k in kept}
+            self._others.forget(set(self._ahead.tolist()))   # a number no row holds is not compared again
         # V2V: a member hears the member ahead of it (its link); nothing is heard from other vehicles
         sender = np.where(link >= 0, place[np.maximum(link, 0)], -1)
         return self.estimator.estimate(place, x, y, ahead.x, ahead.y, who, sender)
-
-    def _other_numbers(self, ids) -> list[int]:
-        """The number of each vehicle ahead that is not automated: the one it had at the last step, else a new one."""
-        named, out = self._others, []
-        for vid in ids:
-            k = named.get(vid)
-            if k is None:
-                k = named[vid] = self._next_other
-                self._next_other += 1
-            out.append(k)
-        return out
 
     def _degrade(self, place, link, note_v2v) -> np.ndarray:
         """Members whose V2V messages are missing (radar with the head's headway); the changes recorded."""

@@ -1,8 +1,9 @@
-"""The safe-speed guard of the automated vehicles keeps what it knows of the vehicles ahead bounded.
+"""What the automated vehicles keep of the vehicles seen ahead stays bounded, and forgetting changes nothing.
 
-A unit test of :class:`~sumo_platoon.sumo.step.sumo_safe_speed.SumoSafeSpeed` alone: the kernel here answers
-with fixed numbers (the guard's own arithmetic is what is tested; the runs in test_automation.py drive it
-through real SUMO).
+Unit tests of the safe-speed guard (:class:`~sumo_platoon.sumo.step.sumo_safe_speed.SumoSafeSpeed`, with a
+kernel that answers fixed numbers: the guard's own arithmetic is what is tested) and of the numbering the
+estimate gives the human vehicles ahead (:class:`~sumo_platoon.sumo.step.traffic_drive.Numbering`).  The runs
+in test_automation.py drive both through real SUMO.
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 
 from sumo_platoon.sumo.step import sumo_safe_speed
 from sumo_platoon.sumo.step.sumo_safe_speed import SumoSafeSpeed
+from sumo_platoon.sumo.step.traffic_drive import Numbering
 
 
 class Answers:
@@ -62,3 +64,19 @@ def test_the_braking_of_vehicles_no_longer_ahead_is_forgotten_and_nothing_else_c
     assert forgetting.modes == kept.modes and guard.off_steps > 0
     assert forgetting.decels_read > kept.decels_read == len(kept_guard.decel_of) > 1000   # read again once forgotten
 
+
+
+def test_a_name_keeps_its_number_a_forgotten_one_gets_a_new_one_and_no_number_is_given_twice():
+    names = Numbering(100)
+    assert names.numbers(["a", "b", "a"]) == [100, 101, 100]
+    names.forget({101})   # "a"'s number is held by no row any more
+    assert len(names) == 1
+    assert names.numbers(["b", "a", "c"]) == [101, 102, 103]   # b kept; a seen again is a new vehicle ahead
+    rng = np.random.default_rng(1)
+    given = set()
+    for _ in range(50):   # what the estimate does each step: number the cars ahead, forget those no row holds
+        ahead = names.numbers([f"car.{k}" for k in rng.choice(400, 30, replace=False)])
+        given |= set(ahead)
+        names.forget(set(ahead))
+        assert len(names) <= 30
+    assert names.next - 100 == len(given) + 4   # every number was new when given (100-103 before the loop)

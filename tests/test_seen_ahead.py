@@ -41,7 +41,7 @@ def drive(guard: SumoSafeSpeed, steps: int, n: int = 20) -> None:
     accel, max_speed = (np.array(x) for x in zip(*map(guard.limits, ids)))
     off = np.zeros(n, dtype=bool)
     rng = np.random.default_rng(3)
-    for step in range(steps):
+    for _ in range(steps):
         leaders = [f"car.{k}" for k in rng.choice(3000, n, replace=False)]
         speed = rng.uniform(10.0, 30.0, n)
         gap = rng.uniform(5.0, 60.0, n)
@@ -63,7 +63,6 @@ def test_the_braking_of_vehicles_no_longer_ahead_is_forgotten_and_nothing_else_c
     assert len(guard.decel_of) <= 2 * 20 + sumo_safe_speed.FORGET_BEYOND
     assert forgetting.modes == kept.modes and guard.off_steps > 0
     assert forgetting.decels_read > kept.decels_read == len(kept_guard.decel_of) > 1000   # read again once forgotten
-
 
 
 def test_a_name_keeps_its_number_a_forgotten_one_gets_a_new_one_and_no_number_is_given_twice():

@@ -8,7 +8,7 @@ member's time headway against its speed deficit -v_d + v (how much shorter than 
 
     python tools/switching_surface.py RUN_DIR [RUN_DIR ...]
 
-Prints two Markdown tables per run folder, under its name; reads trajectories.parquet or trajectories.csv.
+Prints two Markdown tables per run folder, under its name; reads its trajectories.parquet or trajectories.csv.
 """
 from __future__ import annotations
 
@@ -19,16 +19,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sumo_platoon.io.run_folder import FolderProblem
+from sumo_platoon.io.trajectories import read_trajectories
+
 #: [m/s] bins of the speed deficit v_d - v (positive: slower than v_d)
 DEFICIT_BINS = [-np.inf, 0.5, 2.0, 5.0, 10.0, np.inf]
+#: The columns read
+COLUMNS = ["time", "vehicle", "speed", "accel", "mode", "e1", "e2", "headway"]
 
 
 def trajectories(run_dir: Path) -> pd.DataFrame:
-    for name, read in (("trajectories.parquet", pd.read_parquet), ("trajectories.csv", pd.read_csv)):
-        path = run_dir / name
-        if path.is_file():
-            return read(path)
-    raise SystemExit(f"error: {run_dir}: no trajectories.parquet or trajectories.csv (was the log on?)")
+    """The run's trajectories (the package's reader), or an error line naming the folder."""
+    try:
+        return read_trajectories(run_dir, COLUMNS)
+    except (FileNotFoundError, FolderProblem) as exc:
+        raise SystemExit(f"error: {exc} (was the log on?)") from None
 
 
 def step_figures(t: pd.DataFrame) -> dict:
@@ -42,12 +47,14 @@ def step_figures(t: pd.DataFrame) -> dict:
     dt = t["time"] - by["time"].shift()
     accel = t["accel"].to_numpy(dtype=float)
     accel_before = by["accel"].shift().to_numpy(dtype=float)
-    jerk = (np.abs(accel - accel_before) / dt.to_numpy())[known.to_numpy()]
-    flips = (np.sign(accel) * np.sign(accel_before) < 0)[known.to_numpy()]
+    seen = known.to_numpy()
+    jump = np.abs(accel - accel_before)[seen]   # [m/s^2] from one step to the next
+    jerk = jump / dt.to_numpy()[seen]
+    flips = (np.sign(accel) * np.sign(accel_before) < 0)[seen]
     return {"vehicle-steps": int(known.sum()), "branch changes per step": float((mode != before)[known].mean()),
             "commanded acceleration changes sign, per step": float(flips.mean()),
-            "the command's jump where its sign changes [m/s^2], median": float(np.nanmedian(
-                np.abs(accel - accel_before)[known.to_numpy()][flips])) if flips.any() else float("nan"),
+            "the command's jump where its sign changes [m/s^2], median":
+                float(np.nanmedian(jump[flips])) if flips.any() else float("nan"),
             "jerk of the command [m/s^3], median": float(np.nanquantile(jerk, 0.5)),
             "jerk 90th percentile": float(np.nanquantile(jerk, 0.9)),
             "jerk 99th percentile": float(np.nanquantile(jerk, 0.99))}

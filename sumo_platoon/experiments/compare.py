@@ -336,13 +336,15 @@ def compare(scenario: Path, out_dir: Path, models=None, overrides: dict | None =
     written.
     """
     # the start (--start) acts on SUMO's models only: a base scenario of the paper's law takes it too
-    start = (overrides or {}).get("controller.initial_state")
-    sc = load_scenario(scenario, {k: v for k, v in (overrides or {}).items() if k != "controller.initial_state"})
+    overrides = dict(overrides or {})
+    base = {k: v for k, v in overrides.items() if k != "controller.initial_state"}
+    start = overrides.get("controller.initial_state")
+    sc = load_scenario(scenario, base)  # a scenario mistake is reported once, before any run
     models = list(models or (ALL_MODELS + ([sc.controller.law] if sc.controller.law else [])))
     check_models(models, scenario)
-    if start is not None:   # a scenario mistake is reported once, before any run
+    if start is not None:   # and the start's, with each model
         for m in models:
-            load_scenario(scenario, dict(overrides) | model_overrides(m))
+            load_scenario(scenario, overrides | model_overrides(m))
     folder = FolderTransaction(out_dir, force=force, marker="comparison.csv", what="comparison folder")
     staging = folder.begin()
     try:

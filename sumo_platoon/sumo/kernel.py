@@ -85,11 +85,6 @@ def hot_vehicle_calls(backend) -> SimpleNamespace:
 _first, _second = operator.itemgetter(0), operator.itemgetter(1)
 
 
-def _floats(values) -> list:
-    """Numbers as a list of floats (an array's ``tolist``; a list as it is)."""
-    return values if isinstance(values, list) else values.tolist()
-
-
 class _RoadReads:
     """What is around the vehicles, for :class:`SumoKernel`: lane codes, lane limits and permissions, the vehicle
     ahead."""
@@ -204,9 +199,9 @@ class _RoadReads:
     def follow_speeds(self, ids, speeds, gaps, leader_speeds, leader_decels, leaders) -> np.ndarray:
         """SUMO's safe speed [m/s] of each vehicle behind its leader (``vehicle.getFollowSpeed``: its own
         car-following model, tau and update method), at its speed, ``gaps`` [m] from its front plus its minGap;
-        ``leader_decels`` [m/s^2] an array or a list."""
+        ``leader_decels`` [m/s^2] a list."""
         return np.fromiter(map(self.hot.getFollowSpeed, ids, speeds.tolist(), gaps.tolist(), leader_speeds.tolist(),
-                               _floats(leader_decels), leaders), float, len(ids))
+                               leader_decels, leaders), float, len(ids))
 
 
 class _VehicleWrites:

@@ -26,8 +26,9 @@ import numpy as np
 SAFE_SPEED_BIT = 1
 #: [m/s] rounding allowed when comparing speeds
 EPS = 1e-6
-#: The braking of vehicles seen ahead is forgotten, but for those ahead now, once it is kept for more than this
-#: many above the vehicles driven (read again when one comes back ahead).
+#: What the automated vehicles keep of the vehicles seen ahead (here their braking, read again when one comes back
+#: ahead; the estimate's numbers of them) is forgotten, but for those ahead now, once it holds more than twice the
+#: vehicles driven plus this many (a long run sees every car of its demand ahead once).
 FORGET_BEYOND = 256
 
 

@@ -30,13 +30,11 @@ from ...control.law import DecayLaws, Feedback, closer_than_headway, generalized
 from ...control.options import Actuator, ControlOptions
 from ...control.safety import cap_speeds
 from .drivers import LawOut
+from .sumo_safe_speed import FORGET_BEYOND
 
 #: Numbers that name a vehicle ahead that is not automated (for the estimate's "a new vehicle ahead") start
 #: here, above every automated vehicle's number.
 _OTHERS = 1 << 40
-#: The names of vehicles seen ahead are forgotten, but for those still ahead, once they are more than this many
-#: above the vehicles driven (a long run sees every car of the demand ahead once).
-_FORGET_BEYOND = 256
 
 
 class Numbering:
@@ -185,7 +183,7 @@ class TrafficDriver:
             who[others] = self._others.numbers([ahead.ids[i] for i in others.tolist()])
         self.estimator.restart(place[who != self._ahead[place]])
         self._ahead[place] = who
-        if len(self._others) > 2 * self._ahead.size + _FORGET_BEYOND:
+        if len(self._others) > 2 * self._ahead.size + FORGET_BEYOND:
             self._others.forget(set(self._ahead.tolist()))   # a number no row holds is not compared again
         # V2V: a member hears the member ahead of it (its link); nothing is heard from other vehicles
         sender = np.where(link >= 0, place[np.maximum(link, 0)], -1)

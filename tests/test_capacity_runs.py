@@ -123,9 +123,8 @@ def _one_case(tmp_path: Path, long: bool = False) -> dict:
     from sumo_platoon.experiments.capacity import case_specs, plan_study
     from sumo_platoon.scenario.study import load_study
 
-    path = write_study(tmp_path / "road", controllers='["human"]', shares="[0.0]")
-    if long:
-        path.write_text(path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 150.0, 100000.0]"))
+    path = write_study(tmp_path / "road", controllers='["human"]', shares="[0.0]",
+                       **({"times": "[0.0, 90.0, 100000.0]"} if long else {}))
     plan = plan_study(load_study(path))
     spec = case_specs(plan, tmp_path / "study", seeds=[1])[0]
     (tmp_path / "study" / "inputs").mkdir(parents=True)
@@ -158,7 +157,7 @@ def test_a_case_whose_sumo_is_signalled_is_interrupted_not_completed(tmp_path):
 
 def test_a_case_is_completed_only_when_sumos_outputs_reach_its_end(tmp_path, monkeypatch):
     """Exit status 0, and no word of an interrupt in SUMO's log, are not enough: a SUMO that stopped at 100 s of
-    the case's 480 s gives an interrupted case, and a stored case whose outputs end early is not a finished one."""
+    the case's 300 s gives an interrupted case, and a stored case whose outputs end early is not a finished one."""
     from sumo_platoon.experiments import capacity
     from sumo_platoon.experiments.capacity import finished_record, run_capacity_case
 
@@ -174,7 +173,7 @@ def test_a_case_is_completed_only_when_sumos_outputs_reach_its_end(tmp_path, mon
     assert done["status"] == "completed" and finished_record(spec)["identity"] == spec["identity"]
     # the same case as sumo_platoon 0.3.0 kept it after a signal: the statistics of part of the run
     log = Path(spec["out_dir"]) / "sumo.log"
-    log.write_text(log.read_text().replace("Simulation ended at time: 480.00", "Simulation ended at time: 302.40"))
+    log.write_text(log.read_text().replace("Simulation ended at time: 300.00", "Simulation ended at time: 190.40"))
     assert finished_record(spec) is None
 
 
@@ -274,10 +273,10 @@ def law_study(tmp_path_factory):
     """The small study, five minutes long, with the paper's law and a user's law (``mylaw:acc``, next to the
     study file) each driving half of the vehicles (2 seeds), on 2 workers."""
     tmp = tmp_path_factory.mktemp("capacity_law")
-    path = write_study(tmp / "road", controllers='["human", "paper", "mylaw:acc"]', shares="[0.0, 0.5]")
+    path = write_study(tmp / "road", controllers='["human", "paper", "mylaw:acc"]', shares="[0.0, 0.5]",
+                       times="[0.0, 100.0, 300.0]")
     (tmp / "road" / "mylaw.py").write_text(MYLAW)
     os.environ["LAW_CALLS"] = str(tmp / "calls.txt")
-    path.write_text(path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 100.0, 300.0]"))  # 5 min
     out = tmp / "study"
     assert main(["capacity", str(path), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     return path, out

@@ -164,12 +164,10 @@ def sources(tmp_path_factory):
 
 
 def tiny_study(folder: Path) -> Path:
-    """A capacity study of two short cases of human drivers (4 minutes, a queue), with a calibration grid of one
+    """A capacity study of two short cases of human drivers (3 minutes, a queue), with a calibration grid of one
     point: capacity and calibrate run it in seconds."""
-    path = write_study(folder, controllers='["human"]', shares="[0.0]", extra=TINY_CALIBRATION)
-    text = path.read_text().replace("times = [0.0, 150.0, 480.0]", "times = [0.0, 60.0, 240.0]")
-    path.write_text(text.replace("flows = [1200.0, 3200.0, 3200.0]", "flows = [2400.0, 3600.0, 3600.0]"))
-    return path
+    return write_study(folder, controllers='["human"]', shares="[0.0]", extra=TINY_CALIBRATION,
+                       times="[0.0, 20.0, 180.0]", flows="[2400.0, 3600.0, 3600.0]")
 
 
 def tiny_falsification(folder: Path) -> Path:

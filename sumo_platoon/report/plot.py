@@ -87,15 +87,22 @@ def run_drawings(run: RunFolder, tag: str = "", vehicles=None, standstill: float
 
 
 def png_bytes(fig, dpi: int) -> bytes:
-    """A figure as a 256-colour PNG: far fewer bytes than matplotlib's RGBA file, no difference to see."""
+    """A figure as a 256-colour PNG: far fewer bytes than matplotlib's RGBA file, no difference to see.
+
+    The figure is drawn once on its Agg canvas at ``dpi`` on white and its pixels quantized: ``savefig`` would draw
+    it twice (once for the layout engine, once to render) and encode a PNG that is decoded again.  The figure is
+    left at ``dpi`` on white (it is drawn to be written, then dropped)."""
     import io
 
+    import numpy as np
     from PIL import Image
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
+    fig.set_dpi(dpi)
+    fig.patch.set_facecolor("white")
+    fig.canvas.draw()
+    pixels = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
     small = io.BytesIO()
-    Image.open(buf).convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(small, format="PNG")
+    pixels.quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(small, format="PNG")
     return small.getvalue()
 
 

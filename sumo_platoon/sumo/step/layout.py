@@ -4,12 +4,29 @@ A :class:`Layout` is formed from the platoons that still have members driving, w
 left, or a road changed.  :class:`~sumo_platoon.sumo.step.fleet.Fleet` steps over one layout at a time; the
 automated vehicles' rows after the platoons' come and go without one.  Forming it is the only cost of a change of
 members; a step over a layout costs the same however it was formed.
+
+A layout is formed in two parts: **who** (which platoons each stage acts on: the stage lists' platoons, the runs of
+platoons that share a pass, the sets of platoons with the same v_d, the polls of lane limits) and **where** (their
+rows: the blocks' bounds, the state's arrays, the passes and the stage lists with their rows).  While the same
+platoons drive, a change of members changes only the blocks' sizes: the new layout keeps the previous one's
+who and forms only its where.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .drivers import ChainPass
+
+#: The stage lists of (platoon, rows) pairs, and who is in each (see :class:`Layout`).
+STAGE_LISTS = {
+    "actuated": lambda p: p.driver.actuator is not None,
+    "moving": lambda p: p.driver.commands and bool(p.road.lane_moves),
+    "observed": lambda p: not p.driver.commands,
+    "committing": lambda p: p.driver.keeps_state,
+    "following": lambda p: p.road.watches,
+    "radar": lambda p: p.driver.leader.sensor_range is not None,
+    "capping": lambda p: p.driver.commands and p.driver.safety_decel > 0,
+}
 
 
 class Layout:
@@ -25,7 +42,7 @@ class Layout:
     last limits read].  ``traffic``: the automated vehicles after the platoons' rows, or None.
 
     ``previous``: the layout this one replaces; its limit polls (and the limits they last read) are kept
-    while the same platoons drive.
+    while the same platoons drive, and so is the rest of its who (``kept`` is then True).
     """
 
     def __init__(self, rows, platoons, merge: bool, traffic=None, previous: Layout | None = None):
@@ -33,9 +50,68 @@ class Layout:
         self.store = rows
         self.traffic = traffic
         self.fixed = rows.fixed
-        self.live = [p for p in platoons if p.stop > p.start]
+        live = [p for p in platoons if p.stop > p.start]
+        self.kept = previous is not None and previous.live == live
+        if self.kept:   # the same platoons drive: only their blocks' sizes changed
+            self.live, self.commanded, self.chosen = live, previous.commanded, dict(previous.chosen)
+            self.runs, self.profile_sets = previous.runs, previous.profile_sets
+            self.limit_polls, self.polled_for = previous.limit_polls, previous.polled_for
+        else:
+            self._choose(live, previous)
+        self._place(rows)
+
+    # --- who ------------------------------------------------------------------------------------------
+    def _choose(self, live: list, previous: Layout | None) -> None:
+        """Which platoons each stage acts on (by their places in ``live``)."""
+        self.live = live
+        self.commanded = all(p.driver.commands for p in live)
+        self.chosen = {name: [k for k, p in enumerate(live) if wanted(p)] for name, wanted in STAGE_LISTS.items()}
+        self.runs = self._runs()
+        self._choose_profiles()
         self.limit_polls: list = previous.limit_polls if previous is not None else []
         self.polled_for: tuple = previous.polled_for if previous is not None else ()
+        if self.polled_for != tuple(live):   # the polls depend on the platoons driving, not on their members
+            self.group_limit_polls()
+            self.polled_for = tuple(live)
+
+    def _runs(self) -> list:
+        """(first, last, headway) of each pass over consecutive platoons ``live[first..last]``: ``headway`` T [s]
+        of a :class:`ChainPass` (None: one per platoon), or False for a platoon that its own driver steps."""
+        live, runs = self.live, []
+        for k, p in enumerate(live):
+            if self.merge and p.driver.chain and runs and live[runs[-1][0]].driver.chain:
+                runs[-1][1] = k
+            else:
+                runs.append([k, k])
+        out = []
+        for first, last in runs:
+            if self.merge and live[first].driver.chain:
+                headways = {p.driver.time_headway for p in live[first:last + 1]}
+                out.append((first, last, headways.pop() if len(headways) == 1 else None))
+            else:
+                out.append((first, last, False))
+        return out
+
+    def _choose_profiles(self) -> None:
+        """The sets of platoons whose profiles are equal (one v_d evaluation each): [profile, places in live]."""
+        sets: list[list] = []
+        for k, p in enumerate(self.live):
+            prof = p.road.profile
+            for s in sets:
+                q = s[0]
+                if q is prof or (hasattr(q, "knots_x") and hasattr(prof, "knots_x")
+                                 and np.array_equal(q.knots_x, prof.knots_x)
+                                 and np.array_equal(q.knots_v, prof.knots_v)):
+                    s[1].append(k)
+                    break
+            else:
+                sets.append([prof, [k]])
+        self.profile_sets = sets
+        self.chosen["feedforward"] = [k for k, p in enumerate(self.live) if p.road.blending]
+
+    # --- where ----------------------------------------------------------------------------------------
+    def _place(self, rows) -> None:
+        """The rows of the platoons chosen: bounds, the state's arrays, the stage lists, the passes, the profiles."""
         F = self.fixed
         self.bounds = np.array([p.start for p in self.live] + [F], dtype=np.int64)
         self.rows = [p.block for p in self.live]
@@ -43,23 +119,14 @@ class Layout:
         self.ids = rows["ids"][:F].copy()
         self.index = rows["index"][:F].copy()
         self.number = rows["number"][:F].copy()
-        self.commanded = all(p.driver.commands for p in self.live)
         self.number_span = self._span()
-        pairs = list(zip(self.live, self.rows))
-        self.actuated = [(p, r) for p, r in pairs if p.driver.actuator is not None]
-        self.group_moves()
-        self.observed = [(p, r) for p, r in pairs if not p.driver.commands]
-        self.committing = [(p, r) for p, r in pairs if p.driver.keeps_state]
-        self.following = [(p, r) for p, r in pairs if p.road.watches]
-        self.radar = [(p, r) for p, r in pairs if p.driver.leader.sensor_range is not None]
-        self.capping = [(p, r) for p, r in pairs if p.driver.commands and p.driver.safety_decel > 0]
+        live, blocks, chosen = self.live, self.rows, self.chosen
+        for name in STAGE_LISTS:
+            setattr(self, name, [(live[k], blocks[k]) for k in chosen[name]])
         self.caps = bool(self.capping)   # some platoon's rows have the safety cap on
         self.length_ahead = self._lengths_ahead(rows)
         self.passes = self._passes()
-        self.group_profiles()
-        if self.polled_for != tuple(self.live):   # the polls depend on the platoons driving, not on their members
-            self.group_limit_polls()
-            self.polled_for = tuple(self.live)
+        self._place_profiles()
 
     def _lengths_ahead(self, rows) -> np.ndarray:
         """The length [m] of the member ahead of each platoon row (0 at the leaders)."""
@@ -78,50 +145,40 @@ class Layout:
 
     def _passes(self) -> list:
         """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
-        live = self.live
-        runs: list[list] = []
-        for k, p in enumerate(live):
-            if self.merge and p.driver.chain and runs and live[runs[-1][0]].driver.chain:
-                runs[-1].append(k)
-            else:
-                runs.append([k])
-        out = []
-        for run in runs:
-            first, last = run[0], run[-1]
-            rows = slice(int(self.bounds[first]), int(self.bounds[last + 1]))
-            platoons = [live[k] for k in run]
-            if self.merge and platoons[0].driver.chain:
-                leaders = self.bounds[run] - self.bounds[first]
-                headways = {p.driver.time_headway for p in platoons}
-                T = headways.pop() if len(headways) == 1 else \
-                    np.repeat([p.driver.time_headway for p in platoons], [p.stop - p.start for p in platoons])
-                out.append((ChainPass(leaders, T, self.length_ahead[rows]), rows, platoons))
-            else:
+        bounds, out = self.bounds, []
+        for first, last, headway in self.runs:
+            rows = slice(int(bounds[first]), int(bounds[last + 1]))
+            platoons = self.live[first:last + 1]
+            if headway is False:
                 out.append((platoons[0].driver, rows, platoons))
+                continue
+            leaders = bounds[first:last + 1] - bounds[first]
+            T = headway if headway is not None else \
+                np.repeat([p.driver.time_headway for p in platoons], [p.stop - p.start for p in platoons])
+            out.append((ChainPass(leaders, T, self.length_ahead[rows]), rows, platoons))
         return out
 
+    def _place_profiles(self) -> None:
+        """(profile, rows) of each set of platoons with the same profile; (road, rows) of the roads blending."""
+        sets = self.profile_sets
+        if len(sets) == 1:
+            self.profiles = [(sets[0][0], slice(0, self.fixed))]
+        else:
+            blocks = self.rows
+            self.profiles = [(prof, np.concatenate([np.arange(blocks[k].start, blocks[k].stop) for k in places]))
+                             for prof, places in sets]
+        self.feedforward = [(self.live[k].road, self.rows[k]) for k in self.chosen["feedforward"]]
+
+    # --- again when a road changed ---------------------------------------------------------------------
     def group_profiles(self) -> None:
         """(profile, rows) for each set of platoons whose profiles are equal (one v_d evaluation each)."""
-        groups: list[tuple] = []
-        for p, rows in zip(self.live, self.rows):
-            prof = p.road.profile
-            r = np.arange(rows.start, rows.stop)
-            for j, (q, qr) in enumerate(groups):
-                if q is prof or (hasattr(q, "knots_x") and hasattr(prof, "knots_x")
-                                 and np.array_equal(q.knots_x, prof.knots_x)
-                                 and np.array_equal(q.knots_v, prof.knots_v)):
-                    groups[j] = (q, np.concatenate((qr, r)))
-                    break
-            else:
-                groups.append((prof, r))
-        if len(groups) == 1:
-            groups = [(groups[0][0], slice(0, self.fixed))]
-        self.profiles = groups
-        self.feedforward = [(p.road, rows) for p, rows in zip(self.live, self.rows) if p.road.blending]
+        self._choose_profiles()
+        self._place_profiles()
 
     def group_moves(self) -> None:
         """(platoon, rows) of the commanded platoons with planned lane moves (again when a closure replans)."""
-        self.moving = [(p, r) for p, r in zip(self.live, self.rows) if p.driver.commands and p.road.lane_moves]
+        self.chosen["moving"] = [k for k, p in enumerate(self.live) if STAGE_LISTS["moving"](p)]
+        self.moving = [(self.live[k], self.rows[k]) for k in self.chosen["moving"]]
 
     def group_limit_polls(self) -> None:
         """Platoons on the same lanes read one poll of their limits: [lanes, roads, last poll] per set."""

@@ -65,7 +65,8 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 #: The per-vehicle calls of the hot path.
 _HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
-              "getLength", "getLanePosition", "getRouteIndex", "getTypeID", "getFollowSpeed")
+              "getLength", "getLanePosition", "getRouteIndex", "getTypeID", "getFollowSpeed", "setSpeedMode",
+              "setLaneChangeMode")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -213,10 +214,10 @@ class _VehicleWrites:
 
     def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
         """Turn SUMO's own speed checks and lane changes off for ``ids`` (or set the modes given)."""
-        v = self.sumo.vehicle
+        hot = self.hot
         for i in ids:
-            v.setSpeedMode(i, speed_mode)
-            v.setLaneChangeMode(i, lane_change_mode)
+            hot.setSpeedMode(i, speed_mode)
+            hot.setLaneChangeMode(i, lane_change_mode)
 
     def set_colour(self, vehicle: str, rgba) -> None:
         """Colour one vehicle in sumo-gui (RGBA, 0..255)."""
@@ -246,10 +247,10 @@ class _VehicleWrites:
 
     def release(self, ids) -> None:
         """Give vehicles back to SUMO's car-following model."""
-        v = self.sumo.vehicle
+        hot = self.hot
         for i in ids:
-            v.setSpeed(i, -1)
-            v.setSpeedMode(i, 31)
+            hot.setSpeed(i, -1)
+            hot.setSpeedMode(i, 31)
 
     def switch_type(self, vehicle: str, type_id: str, from_type: str | None = None) -> None:
         """Give a vehicle the vType ``type_id``; with ``from_type``, a copy of that type made the first time."""

@@ -49,6 +49,17 @@ COLUMNS = {"ids": (object, None), "number": (np.int64, 0), "index": (np.int64, 0
            "time_headway": (float, np.nan), "safety_decel": (float, 0.0), "cap_min_gap": (float, 0.0)}
 
 
+def appended(buffer: np.ndarray, used: int, value) -> np.ndarray:
+    """``buffer`` (its first ``used`` values in use) with ``value`` at ``used``: itself, or when it is full a copy
+    with twice the room."""
+    if used == buffer.size:
+        bigger = np.empty(max(2 * used, 8), dtype=buffer.dtype)
+        bigger[:used] = buffer
+        buffer = bigger
+    buffer[used] = value
+    return buffer
+
+
 class Platoon:
     """One platoon of a fleet: its members leader first (a block of the fleet's rows), its road and its driver.
 
@@ -73,9 +84,11 @@ class Platoon:
 
     def __init__(self, id: str, vehicle_ids, depart_x, lengths, road, driver, on_lost=None):
         self.id = str(id)
-        self.ids = np.array(list(vehicle_ids), dtype=object)   # every member it has had, by place
-        self.depart_x = np.asarray(depart_x, dtype=float)
-        self.lengths = np.array(np.broadcast_to(np.asarray(lengths, dtype=float), self.ids.shape))
+        # every member it has had, by place, with room for those who join (the first ``had`` are in use)
+        self._ids = np.array(list(vehicle_ids), dtype=object)
+        self._depart_x = np.array(depart_x, dtype=float)
+        self._lengths = np.array(np.broadcast_to(np.asarray(lengths, dtype=float), self._ids.shape))
+        self.had = self._ids.size
         self.road = road
         self.driver = driver
         self.on_lost = on_lost
@@ -84,6 +97,21 @@ class Platoon:
         self.first_number = 0   # the fleet's number of the first member, minus 1
         self.fleet: Fleet | None = None
         self.start = self.stop = 0   # its block of the fleet's rows
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Every member it has had, by place."""
+        return self._ids[:self.had]
+
+    @property
+    def depart_x(self) -> np.ndarray:
+        """Route position [m] of each member's depart point (of every member it has had, by place)."""
+        return self._depart_x[:self.had]
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Vehicle lengths [m] (of every member it has had, by place)."""
+        return self._lengths[:self.had]
 
     @property
     def block(self) -> slice:
@@ -120,14 +148,15 @@ class Platoon:
     def join(self, vehicle: str, depart_x: float, length: float) -> None:
         """A vehicle of the simulation taken over at the platoon's tail (its depart point ``depart_x`` [m] on the
         platoon's route coordinate, its length [m])."""
-        vehicle = str(vehicle)
-        ids = np.concatenate((self.ids, np.array([vehicle], dtype=object)))
-        self.driver.grow(ids)  # may refuse: then the platoon is left as it was
-        self.ids = ids
-        self.depart_x = np.concatenate((self.depart_x, [float(depart_x)]))
-        self.lengths = np.concatenate((self.lengths, [float(length)]))
+        vehicle, had = str(vehicle), self.had
+        ids = appended(self._ids, had, vehicle)
+        self.driver.grow(ids[:had + 1])  # may refuse: then the platoon is left as it was
+        self._ids = ids
+        self._depart_x = appended(self._depart_x, had, float(depart_x))
+        self._lengths = appended(self._lengths, had, float(length))
+        self.had = had + 1
         fleet = self.fleet
-        fleet.place(self, [self.ids.size - 1])
+        fleet.place(self, had)
         self.driver.attach(fleet.kernel, [vehicle])
         if self.driver.leader.sensor_range is not None:   # the minGap SUMO measures the radar's gap from
             fleet.rows.arrays["min_gap"][self.stop - 1] = fleet.kernel.min_gaps([vehicle])[0]
@@ -166,7 +195,7 @@ class Fleet:
             p.first_number = self.vehicles
             self.vehicles += p.ids.size
             p.start = p.stop = self.rows.fixed
-            self.place(p, np.arange(p.ids.size))
+            self.place(p, 0, p.ids.size)
         #: every vehicle's name by number - 1 (the automated ones appended as they are taken over)
         self.names: list[str] = [str(i) for p in self.platoons for i in p.ids]
         self.traffic = traffic
@@ -184,25 +213,29 @@ class Fleet:
         self.form()
 
     # --- the rows -----------------------------------------------------------------------------------
-    def place(self, p: Platoon, places) -> None:
-        """The members of platoon ``p`` at ``places`` (in ``p.ids``) get rows at the end of the platoon's block."""
-        rows, places = self.rows, np.asarray(places, dtype=np.int64)
-        at = p.stop
-        block = rows.insert(at, [str(v) for v in p.ids[places]])
+    def place(self, p: Platoon, first: int, count: int = 1) -> None:
+        """The ``count`` members of platoon ``p`` from place ``first`` on (in ``p.ids``) get rows at the end of the
+        platoon's block."""
+        rows, at = self.rows, p.stop
+        block = rows.insert(at, [str(v) for v in p.ids[first:first + count]])
+        if count == 1:   # one that joins: its row and place as numbers (cheaper than slices of one)
+            block, members, places = at, first, first
+        else:
+            members, places = slice(first, first + count), np.arange(first, first + count)
         a = rows.arrays
-        a["ids"][block] = p.ids[places]
+        a["ids"][block] = p.ids[members]
         a["place"][block] = places
         a["index"][block] = places + 1
-        a["number"][block] = p.first_number + places + 1
-        a["depart_x"][block] = p.depart_x[places]
-        a["length"][block] = p.lengths[places]
+        a["number"][block] = places + (p.first_number + 1)
+        a["depart_x"][block] = p.depart_x[members]
+        a["length"][block] = p.lengths[members]
         a["time_headway"][block] = p.driver.time_headway
         a["safety_decel"][block] = p.driver.safety_decel if p.driver.commands else 0.0
-        p.stop += places.size
+        p.stop += count
         for q in self.platoons:
             if q is not p and q.start >= at:
-                q.start += places.size
-                q.stop += places.size
+                q.start += count
+                q.stop += count
         self.changed()
 
     def drop(self, gone) -> bool:

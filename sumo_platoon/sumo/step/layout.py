@@ -112,27 +112,30 @@ class Layout:
     # --- where ----------------------------------------------------------------------------------------
     def _place(self, rows) -> None:
         """The rows of the platoons chosen: bounds, the state's arrays, the stage lists, the passes, the profiles."""
-        F = self.fixed
-        self.bounds = np.array([p.start for p in self.live] + [F], dtype=np.int64)
-        self.rows = [p.block for p in self.live]
+        F, live = self.fixed, self.live
+        starts = [p.start for p in live] + [F]   # the blocks' bounds, as ints
+        self.bounds = np.array(starts, dtype=np.int64)
+        self.rows = [slice(p.start, p.stop) for p in live]
         # the state's arrays of the platoons' rows (not changed afterwards: a log may keep them)
-        self.ids = rows["ids"][:F].copy()
-        self.index = rows["index"][:F].copy()
-        self.number = rows["number"][:F].copy()
+        a = rows.arrays
+        self.ids = a["ids"][:F].copy()
+        self.index = a["index"][:F].copy()
+        self.number = a["number"][:F].copy()
         self.number_span = self._span()
-        live, blocks, chosen = self.live, self.rows, self.chosen
+        blocks, chosen = self.rows, self.chosen
         for name in STAGE_LISTS:
-            setattr(self, name, [(live[k], blocks[k]) for k in chosen[name]])
+            ks = chosen[name]
+            setattr(self, name, [(live[k], blocks[k]) for k in ks] if ks else [])
         self.caps = bool(self.capping)   # some platoon's rows have the safety cap on
-        self.length_ahead = self._lengths_ahead(rows)
-        self.passes = self._passes()
+        self.length_ahead = self._lengths_ahead(a["length"])
+        self.passes = self._passes(starts)
         self._place_profiles()
 
-    def _lengths_ahead(self, rows) -> np.ndarray:
-        """The length [m] of the member ahead of each platoon row (0 at the leaders)."""
-        length = rows["length"]
+    def _lengths_ahead(self, length) -> np.ndarray:
+        """The length [m] of the member ahead of each platoon row (0 at the leaders), of the rows' ``length``."""
         ahead = np.empty(self.fixed)
-        ahead[1:] = length[:self.fixed - 1]
+        if self.fixed:
+            ahead[1:] = length[:self.fixed - 1]
         ahead[self.bounds[:-1]] = 0.0
         return ahead
 
@@ -140,19 +143,19 @@ class Layout:
         """Where the rows' statistics go: one slice while the fleet's numbers are consecutive."""
         if not self.number.size:
             return slice(0, 0)
-        first, last = int(self.number[0]), int(self.number[-1])
+        first, last = self.number.item(0), self.number.item(-1)
         return slice(first - 1, last) if last - first + 1 == self.number.size else self.number - 1
 
-    def _passes(self) -> list:
+    def _passes(self, starts: list) -> list:
         """(pass, rows, platoons): consecutive chain platoons share one :class:`ChainPass`, the others their own."""
-        bounds, out = self.bounds, []
+        out = []
         for first, last, headway in self.runs:
-            rows = slice(int(bounds[first]), int(bounds[last + 1]))
+            rows = slice(starts[first], starts[last + 1])
             platoons = self.live[first:last + 1]
             if headway is False:
                 out.append((platoons[0].driver, rows, platoons))
                 continue
-            leaders = bounds[first:last + 1] - bounds[first]
+            leaders = self.bounds[first:last + 1] - rows.start
             T = headway if headway is not None else \
                 np.repeat([p.driver.time_headway for p in platoons], [p.stop - p.start for p in platoons])
             out.append((ChainPass(leaders, T, self.length_ahead[rows]), rows, platoons))

@@ -1,7 +1,7 @@
 """Every controlled vehicle as a row of one set of arrays, and the places of the models that keep state per vehicle.
 
-:class:`Rows` holds one array per column (``name -> (dtype, fill)``) with room to grow.  Its rows come in two
-regions:
+:class:`Rows` holds one array per column (``name -> (dtype, fill)``) with room to grow: the columns of one dtype
+are the lines of one 2-D block, so that a row that moves is one copy per block.  Its rows come in two regions:
 
 - rows ``[0, fixed)`` are the **fixed groups**, the scenario's platoons: each a contiguous block, leader first,
   in the fleet's order, so that the paper's chain kernel runs on blocks.  A vehicle that joins a block or leaves
@@ -30,7 +30,15 @@ class Rows:
     def __init__(self, columns: dict, refs=(), capacity: int = 64):
         self.columns = dict(columns)
         self.refs = tuple(refs)
-        self.arrays = {name: np.full(capacity, fill, dtype=dtype) for name, (dtype, fill) in self.columns.items()}
+        # the columns of one dtype are the lines of one 2-D block: a row moves with one copy per block
+        kinds: dict = {}
+        for name, (dtype, _) in self.columns.items():
+            kinds.setdefault(np.dtype(dtype), []).append(name)
+        self._kinds = [(names, np.array([self.columns[c][1] for c in names], dtype=dtype))
+                       for dtype, names in kinds.items()]
+        self.blocks = [np.repeat(fill[:, None], capacity, axis=1) for _, fill in self._kinds]
+        self.arrays: dict[str, np.ndarray] = {}
+        self._views()
         self.n = 0
         self.fixed = 0                     # rows of the fixed groups, at the front
         self.ids: list[str] = []
@@ -40,14 +48,19 @@ class Rows:
         """The column ``name`` for the rows present (a view)."""
         return self.arrays[name][:self.n]
 
+    def _views(self) -> None:
+        """Each column as its line of its block (in the order of ``columns``)."""
+        lines = {name: block[j] for (names, _), block in zip(self._kinds, self.blocks) for j, name in enumerate(names)}
+        self.arrays.update((name, lines[name]) for name in self.columns)
+
     def _room(self, more: int) -> None:
-        size = next(iter(self.arrays.values())).size
+        size = self.blocks[0].shape[1]
         if self.n + more <= size:
             return
         extra = max(size, self.n + more - size)
-        for name, (dtype, fill) in self.columns.items():
-            a = self.arrays[name]
-            self.arrays[name] = np.concatenate((a, np.full(extra, fill, dtype=dtype)))
+        self.blocks = [np.concatenate((block, np.repeat(fill[:, None], extra, axis=1)), axis=1)
+                       for block, (_, fill) in zip(self.blocks, self._kinds)]
+        self._views()
 
     def add(self, vid: str) -> int:
         """A new row at the end for vehicle ``vid`` (a vehicle that comes and goes); its row."""
@@ -68,10 +81,9 @@ class Rows:
         self._room(k)
         n = self.n
         if at < n:   # rows behind move back (at the end, the rows beyond n hold the fills already)
-            for name, (_, fill) in self.columns.items():
-                a = self.arrays[name]
-                a[at + k:n + k] = a[at:n]
-                a[at:at + k] = fill
+            for block, (_, fill) in zip(self.blocks, self._kinds):
+                block[:, at + k:n + k] = block[:, at:n]
+                block[:, at:at + k] = fill[:, None]
         self.ids[at:at] = vids
         self.n = n + k
         self.fixed += k
@@ -91,10 +103,9 @@ class Rows:
         references to ``r`` itself must be cleared by the caller first; those to the last row follow it)."""
         last = self.n - 1
         if r < self.fixed:
-            for name, (_, fill) in self.columns.items():
-                a = self.arrays[name]
-                a[r:last] = a[r + 1:last + 1]
-                a[last] = fill
+            for block, (_, fill) in zip(self.blocks, self._kinds):
+                block[:, r:last] = block[:, r + 1:last + 1]
+                block[:, last] = fill
             del self.ids[r]
             self.fixed -= 1
             if last > self.fixed:   # the second region moved up
@@ -102,8 +113,8 @@ class Rows:
         else:
             del self.slot[self.ids[r]]
             if r != last:
-                for name in self.columns:
-                    self.arrays[name][r] = self.arrays[name][last]
+                for block in self.blocks:
+                    block[:, r] = block[:, last]
                 first = self.fixed
                 for name in self.refs:
                     ref = self.arrays[name][first:self.n]
@@ -112,8 +123,8 @@ class Rows:
                 self.ids[r] = moved
                 self.slot[moved] = r
             self.ids.pop()
-            for name, (_, fill) in self.columns.items():
-                self.arrays[name][last] = fill
+            for block, (_, fill) in zip(self.blocks, self._kinds):
+                block[:, last] = fill
         self.n = last
 
 

@@ -136,6 +136,11 @@ class _RoadReads:
         hot = self.hot
         return list(map(hot.getLaneID, ids)), np.fromiter(map(hot.getLanePosition, ids), float, len(ids))
 
+    def lane_position(self, vehicle: str) -> tuple[str, float]:
+        """One vehicle's lane id and lane position [m] (plain calls: for one vehicle cheaper than
+        :meth:`lane_positions`)."""
+        return self.hot.getLaneID(vehicle), self.hot.getLanePosition(vehicle)
+
     def lane_max_speeds(self, lane_ids) -> np.ndarray:
         """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""
         return np.fromiter(map(self._lane_max_speed, lane_ids), float, len(lane_ids))
@@ -404,6 +409,11 @@ class SumoKernel(_RoadReads, _VehicleWrites):
             return dist, speed
         hot, n = self.hot, len(ids)
         return np.fromiter(map(hot.getDistance, ids), float, n), np.fromiter(map(hot.getSpeed, ids), float, n)
+
+    def odometer_and_length(self, vehicle: str) -> tuple[float, float]:
+        """One vehicle's odometer [m], read as :meth:`read_motion` reads it, and its length [m]."""
+        dist = self.read_motion([vehicle])[0][0] if self.subscribe else self.hot.getDistance(vehicle)
+        return dist, self.hot.getLength(vehicle)
 
     def vehicle_classes(self, ids) -> list[str]:
         """SUMO's vehicle class of each vehicle (``passenger``, ``truck``...)."""

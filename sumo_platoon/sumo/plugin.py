@@ -129,13 +129,13 @@ class AttachedPlatoon:
         """Take over a vehicle of the simulation at the platoon's tail (it must drive on the platoon's route)."""
         vehicle = str(vehicle)
         geometry = self.platoon.road.geometry
-        (lane,), (pos,) = self.kernel.lane_positions([vehicle])
+        lane, pos = self.kernel.lane_position(vehicle)
         edge = lane.rsplit("_", 1)[0]
         if edge not in geometry.edges:
             raise SumoError(f"vehicle '{vehicle}' is on '{lane}', not on the platoon's route")
-        dist, _ = self.kernel.read_motion([vehicle])
-        depart_x = geometry.start[geometry.edges.index(edge)] + pos - dist[0]
-        self.platoon.join(vehicle, depart_x, float(self.kernel.lengths([vehicle])[0]))
+        dist, length = self.kernel.odometer_and_length(vehicle)
+        depart_x = geometry.start[geometry.edges.index(edge)] + pos - dist
+        self.platoon.join(vehicle, depart_x, float(length))
 
     def release(self, vehicle_ids) -> None:
         """Give vehicles back to SUMO's car-following model; they leave the platoon."""

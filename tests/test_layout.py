@@ -78,16 +78,26 @@ def assert_same_layout(kept: Layout, fresh: Layout) -> None:
 def test_a_layout_kept_through_random_joins_and_leaves_is_the_layout_formed_afresh():
     rng = np.random.default_rng(7)
     fleet = fleet_of_every_kind()
-    joined, kept, formed = 0, 0, 0
-    for step in range(300):
-        p = fleet.platoons[rng.integers(len(fleet.platoons))]
-        if rng.random() < (0.7 if step < 150 else 0.3) and p.stop > p.start:   # platoons empty, then drive again
-            fleet.drop([str(fleet.rows.ids[p.start + rng.integers(p.stop - p.start)])])
-        elif p.driver.policy.options is None or not p.driver.keeps_state:   # the actuator's platoon refuses joins
+    joined, kept, same_blocks, formed = 0, 0, 0, 0
+
+    def join(p) -> None:
+        nonlocal joined
+        if p.driver.policy.options is None or not p.driver.keeps_state:   # the actuator's platoon refuses joins
             joined += 1
             p.join(f"{p.id}.new{joined}", -200.0 - joined, 4.0 + rng.random())
+
+    for step in range(400):
+        p = fleet.platoons[rng.integers(len(fleet.platoons))]
+        starts = [q.start for q in fleet.platoons]
+        if rng.random() < (0.7 if step < 150 else 0.3) and p.stop > p.start:   # platoons empty, then drive again
+            fleet.drop([str(fleet.rows.ids[p.start + rng.integers(p.stop - p.start)])])
+            if step >= 150 and rng.random() < 0.4:   # and one joins in its place: the same blocks
+                join(p)
+        else:
+            join(p)
         fleet.form()
         kept += fleet.layout.kept
+        same_blocks += fleet.layout.kept and [q.start for q in fleet.platoons] == starts
         formed += not fleet.layout.kept   # a platoon emptied or drove again: the who formed afresh
         assert_same_layout(fleet.layout, Layout(fleet.rows, fleet.platoons, fleet.merge))
-    assert kept > 100 and formed > 5   # both ways were taken
+    assert kept > 100 and same_blocks > 30 and formed > 5   # every way was taken

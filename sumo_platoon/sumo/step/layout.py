@@ -58,7 +58,7 @@ class Layout:
             self.limit_polls, self.polled_for = previous.limit_polls, previous.polled_for
         else:
             self._choose(live, previous)
-        self._place(rows)
+        self._place(rows, previous if self.kept else None)
 
     # --- who ------------------------------------------------------------------------------------------
     def _choose(self, live: list, previous: Layout | None) -> None:
@@ -110,26 +110,33 @@ class Layout:
         self.chosen["feedforward"] = [k for k, p in enumerate(self.live) if p.road.blending]
 
     # --- where ----------------------------------------------------------------------------------------
-    def _place(self, rows) -> None:
-        """The rows of the platoons chosen: bounds, the state's arrays, the stage lists, the passes, the profiles."""
+    def _place(self, rows, kept: Layout | None) -> None:
+        """The rows of the platoons chosen: bounds, the state's arrays, the stage lists, the passes, the profiles.
+        ``kept``: the layout whose who this one kept; where its blocks are the same (as many members left a
+        platoon as joined it), its bounds, stage lists and profiles are this one's too."""
         F, live = self.fixed, self.live
-        starts = [p.start for p in live] + [F]   # the blocks' bounds, as ints
-        self.bounds = np.array(starts, dtype=np.int64)
-        self.rows = [slice(p.start, p.stop) for p in live]
+        self.starts = [p.start for p in live] + [F]   # the blocks' bounds, as ints
+        if kept is not None and kept.starts == self.starts:
+            self.bounds, self.rows, self.profiles, self.feedforward = kept.bounds, kept.rows, kept.profiles, \
+                kept.feedforward
+            for name in STAGE_LISTS:
+                setattr(self, name, getattr(kept, name))
+        else:
+            self.bounds = np.array(self.starts, dtype=np.int64)
+            self.rows = blocks = [slice(p.start, p.stop) for p in live]
+            for name in STAGE_LISTS:
+                ks = self.chosen[name]
+                setattr(self, name, [(live[k], blocks[k]) for k in ks] if ks else [])
+            self._place_profiles()
         # the state's arrays of the platoons' rows (not changed afterwards: a log may keep them)
         a = rows.arrays
         self.ids = a["ids"][:F].copy()
         self.index = a["index"][:F].copy()
         self.number = a["number"][:F].copy()
         self.number_span = self._span()
-        blocks, chosen = self.rows, self.chosen
-        for name in STAGE_LISTS:
-            ks = chosen[name]
-            setattr(self, name, [(live[k], blocks[k]) for k in ks] if ks else [])
         self.caps = bool(self.capping)   # some platoon's rows have the safety cap on
         self.length_ahead = self._lengths_ahead(a["length"])
-        self.passes = self._passes(starts)
-        self._place_profiles()
+        self.passes = self._passes(self.starts)
 
     def _lengths_ahead(self, length) -> np.ndarray:
         """The length [m] of the member ahead of each platoon row (0 at the leaders), of the rows' ``length``."""

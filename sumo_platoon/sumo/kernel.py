@@ -65,7 +65,8 @@ def sumo_exceptions(backend) -> tuple[type, ...]:
 
 #: The per-vehicle calls of the hot path.
 _HOT_CALLS = ("getDistance", "getSpeed", "setSpeed", "getLaneID", "getLaneIndex", "getLeader", "getRouteID",
-              "getLength", "getLanePosition", "getRouteIndex", "getTypeID", "getFollowSpeed")
+              "getLength", "getLanePosition", "getRouteIndex", "getTypeID", "getFollowSpeed", "setSpeedMode",
+              "setLaneChangeMode")
 
 
 def hot_vehicle_calls(backend) -> SimpleNamespace:
@@ -134,6 +135,11 @@ class _RoadReads:
         """Lane id and lane position [m] of each vehicle."""
         hot = self.hot
         return list(map(hot.getLaneID, ids)), np.fromiter(map(hot.getLanePosition, ids), float, len(ids))
+
+    def lane_position(self, vehicle: str) -> tuple[str, float]:
+        """One vehicle's lane id and lane position [m] (plain calls: for one vehicle cheaper than
+        :meth:`lane_positions`)."""
+        return self.hot.getLaneID(vehicle), self.hot.getLanePosition(vehicle)
 
     def lane_max_speeds(self, lane_ids) -> np.ndarray:
         """Current speed limit [m/s] of each lane (VSS and setMaxSpeed included)."""
@@ -213,10 +219,10 @@ class _VehicleWrites:
 
     def take_control(self, ids, speed_mode=SPEED_MODE_RAW, lane_change_mode=LANE_CHANGE_MODE_NONE) -> None:
         """Turn SUMO's own speed checks and lane changes off for ``ids`` (or set the modes given)."""
-        v = self.sumo.vehicle
+        hot = self.hot
         for i in ids:
-            v.setSpeedMode(i, speed_mode)
-            v.setLaneChangeMode(i, lane_change_mode)
+            hot.setSpeedMode(i, speed_mode)
+            hot.setLaneChangeMode(i, lane_change_mode)
 
     def set_colour(self, vehicle: str, rgba) -> None:
         """Colour one vehicle in sumo-gui (RGBA, 0..255)."""
@@ -246,10 +252,10 @@ class _VehicleWrites:
 
     def release(self, ids) -> None:
         """Give vehicles back to SUMO's car-following model."""
-        v = self.sumo.vehicle
+        hot = self.hot
         for i in ids:
-            v.setSpeed(i, -1)
-            v.setSpeedMode(i, 31)
+            hot.setSpeed(i, -1)
+            hot.setSpeedMode(i, 31)
 
     def switch_type(self, vehicle: str, type_id: str, from_type: str | None = None) -> None:
         """Give a vehicle the vType ``type_id``; with ``from_type``, a copy of that type made the first time."""
@@ -403,6 +409,11 @@ class SumoKernel(_RoadReads, _VehicleWrites):
             return dist, speed
         hot, n = self.hot, len(ids)
         return np.fromiter(map(hot.getDistance, ids), float, n), np.fromiter(map(hot.getSpeed, ids), float, n)
+
+    def odometer_and_length(self, vehicle: str) -> tuple[float, float]:
+        """One vehicle's odometer [m], read as :meth:`read_motion` reads it, and its length [m]."""
+        dist = self.read_motion([vehicle])[0][0] if self.subscribe else self.hot.getDistance(vehicle)
+        return dist, self.hot.getLength(vehicle)
 
     def vehicle_classes(self, ids) -> list[str]:
         """SUMO's vehicle class of each vehicle (``passenger``, ``truck``...)."""

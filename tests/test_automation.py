@@ -93,6 +93,22 @@ def test_a_scenario_platoon_and_automated_traffic_step_as_one_fleet(tmp_path):
     assert (a["vehicle"] == "stream.0").any()
 
 
+def test_a_scenario_platoon_arrives_while_automated_vehicles_drive_on(tmp_path):
+    """The platoon starts 300 m before its route's end and arrives while the stream's automated vehicles drive: the
+    fleet's layout is formed with no platoon row and those vehicles' rows after it (this raised numpy's broadcast
+    error of the members' lengths ahead, and the run failed)."""
+    text = _with_platoon(STREAM.read_text()).replace("leader_position = 300.0", "leader_position = 7200.0", 1)
+    (tmp_path / "near_end.toml").write_text(text)
+    s = run(tmp_path / "near_end.toml", tmp_path / "run", "simulation.end=60")
+    assert s["status"] == "completed" and s["collisions"] == 0
+    trips = (tmp_path / "run" / "tripinfo.xml").read_text()
+    arrivals = [float(t) for t in re.findall(r'<tripinfo id="platoon\.\d+"[^>]*\barrival="([\d.]+)"', trips)]
+    assert len(arrivals) == 10 and max(arrivals) < 50.0   # every member arrived, well before the end
+    traj = read_trajectories(tmp_path / "run")
+    after = traj[(traj["time"] > max(arrivals)) & traj["vehicle"].str.startswith("stream.")]
+    assert after.groupby("time")["vehicle"].nunique().min() >= 3   # and at least three automated ones drove on
+
+
 @pytest.mark.slow
 def test_mixed_traffic_through_a_lane_closure_has_no_collision(tmp_path):
     s = run(MIXED, tmp_path / "mixed", "automation.share=0.5", "simulation.end=400.0")

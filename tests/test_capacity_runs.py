@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from capacity_study import write_study
+from capacity_study import TIMES, write_study
 from processes import alive, command_name, cpu_seconds, descendants, start, start_paused, wait_until
 from sumo_platoon.analysis.capacity import student_t_quantile
 from sumo_platoon.cli import main
@@ -124,7 +124,7 @@ def _one_case(tmp_path: Path, long: bool = False) -> dict:
     from sumo_platoon.scenario.study import load_study
 
     path = write_study(tmp_path / "road", controllers='["human"]', shares="[0.0]",
-                       **({"times": "[0.0, 90.0, 100000.0]"} if long else {}))
+                       times="[0.0, 90.0, 100000.0]" if long else TIMES)
     plan = plan_study(load_study(path))
     spec = case_specs(plan, tmp_path / "study", seeds=[1])[0]
     (tmp_path / "study" / "inputs").mkdir(parents=True)

@@ -1,6 +1,9 @@
 """Shared fixtures: a short real SUMO work zone and scenario writers."""
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 import tomllib
 from pathlib import Path
 
@@ -8,6 +11,22 @@ import pytest
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "short.toml"
+
+#: The suite's own network cache (sumo_platoon.sumo.prepare.network.network_cache): one folder for the whole
+#: session, its processes and pytest-xdist's workers (they inherit the environment), removed at its end; never the
+#: user's.  A test of netconvert itself sets SUMO_PLATOON_CACHE=off.
+_CACHE_OWNER = "SUMO_PLATOON_TEST_CACHE_OWNER"
+
+
+def pytest_configure(config):
+    if "SUMO_PLATOON_CACHE" not in os.environ:
+        os.environ["SUMO_PLATOON_CACHE"] = tempfile.mkdtemp(prefix="sumo-platoon-test-networks-")
+        os.environ[_CACHE_OWNER] = str(os.getpid())
+
+
+def pytest_unconfigure(config):
+    if os.environ.get(_CACHE_OWNER) == str(os.getpid()):
+        shutil.rmtree(os.environ["SUMO_PLATOON_CACHE"], ignore_errors=True)
 
 
 def scenario_dict(base: Path = SHORT) -> dict:

@@ -31,6 +31,10 @@ def finish(proc, timeout: float = 60.0):
     return out, err
 
 
+#: netconvert runs, whatever a network cache holds.
+NETCONVERT_RUNS = {"SUMO_PLATOON_CACHE": "off"}
+
+
 def big_grid(folder: Path, n: int = 100) -> dict:
     """The short road beside an n x n grid: netconvert takes a second or more."""
     nodes = ['<node id="a" x="0" y="0"/>', '<node id="b" x="1500" y="0"/>', '<node id="c" x="3000" y="0"/>',
@@ -72,7 +76,7 @@ def test_sigterm_during_netconvert_ends_netconvert_with_the_command(tmp_path):
     path = tmp_path / "grid.toml"
     path.write_text(dump_toml(big_grid(tmp_path)))
     out = tmp_path / "run"
-    proc = start(["run", str(path), "--out", str(out), "--no-progress"])
+    proc = start(["run", str(path), "--out", str(out), "--no-progress"], env=NETCONVERT_RUNS)
     netconvert = []
 
     def netconvert_runs():
@@ -95,7 +99,7 @@ def test_ctrl_c_during_netconvert_leaves_a_summary(tmp_path):
     path = tmp_path / "grid.toml"
     path.write_text(dump_toml(big_grid(tmp_path)))
     out = tmp_path / "run"
-    proc = start(["run", str(path), "--out", str(out), "--no-progress"])
+    proc = start(["run", str(path), "--out", str(out), "--no-progress"], env=NETCONVERT_RUNS)
     wait_until(lambda: any(command_name(p) == "netconvert" for p in descendants(proc.pid)), proc, what="netconvert")
     proc.send_signal(signal.SIGINT)
     finish(proc)

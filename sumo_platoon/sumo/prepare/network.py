@@ -1,9 +1,11 @@
-"""SUMO networks built: netconvert run on plain nodes and edges, and SUMO's programs found.
+"""SUMO networks built: netconvert run on plain nodes and edges (or taken from the network cache), and SUMO's
+programs found.
 
 Reading a ``.net.xml`` and the route coordinate are :mod:`sumo_platoon.sumo.route.network`.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import xml.etree.ElementTree as ET
@@ -11,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...io.files import signals_deferred
+from ...io.files import OutputError, signals_deferred, write_bytes, write_with
 from ..route.network import NetworkError
 
 
@@ -39,6 +41,64 @@ def sumo_binary(name: str) -> str:
     return found
 
 
+#: The environment variable that says where built networks are kept: a folder, or ``off`` for none.  Unset: the
+#: user's cache folder (``$XDG_CACHE_HOME/sumo-platoon/networks``, else ``~/.cache/sumo-platoon/networks``).
+CACHE_ENV = "SUMO_PLATOON_CACHE"
+
+
+def network_cache() -> Path | None:
+    """The folder built networks are kept in (None: ``SUMO_PLATOON_CACHE=off``)."""
+    value = os.environ.get(CACHE_ENV, "").strip()
+    if value.lower() == "off":
+        return None
+    if value:
+        return Path(value).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or Path.home() / ".cache"
+    return Path(base) / "sumo-platoon" / "networks"
+
+
+def _cache_key(netconvert: str, nodes: Path, edges: Path, options: tuple) -> str:
+    """What a network depends on: the netconvert program (its path, size and time), both files' bytes, the
+    options.  The SHA-256 of them, as hex."""
+    program = Path(netconvert).stat()
+    digest = hashlib.sha256()
+    for part in (f"{netconvert}\0{program.st_size}\0{program.st_mtime_ns}".encode(), nodes.read_bytes(),
+                 edges.read_bytes(), "\0".join(options).encode()):
+        digest.update(len(part).to_bytes(8, "little"))
+        digest.update(part)
+    return digest.hexdigest()
+
+
+#: Where netconvert's own header (its date, its input and output paths) ends and the network begins.
+_NET_START = b"<net "
+
+
+def _kept_network(kept: Path, nodes: Path, edges: Path) -> bytes | None:
+    """A kept network with a header naming this build's files (None: not kept, or not a whole network)."""
+    try:
+        body = kept.read_bytes()
+    except OSError:
+        return None
+    if not (body.startswith(_NET_START) and body.rstrip().endswith(b"</net>")):
+        return None
+    said = (f"netconvert's network of {nodes} and {edges}, kept by sumo-platoon ({CACHE_ENV}={kept.parent}) "
+            "from an earlier build of the same files").replace("--", "- -")   # "--" may not be in an XML comment
+    return f'<?xml version="1.0" encoding="UTF-8"?>\n\n<!-- {said} -->\n\n'.encode() + body
+
+
+def _keep_network(built: Path, kept: Path) -> None:
+    """Keep a built network's body (from ``<net`` on) in the cache; a cache that cannot be written is no cache."""
+    data = built.read_bytes()
+    start = data.find(_NET_START)
+    if start < 0:
+        return
+    try:
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        write_with(kept, lambda tmp: tmp.write_bytes(data[start:]))
+    except (OSError, OutputError):
+        pass
+
+
 def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     """Run netconvert on plain nodes/edges XML; return the written ``.net.xml``.
 
@@ -46,13 +106,33 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     <= 0 without a word).  netconvert's own error lines are in the error.  If
     netconvert fails or is stopped (a signal ends it with the command), no
     half-written network is left behind.
+
+    A network built once from the same files, options and netconvert is taken from the network cache
+    (:func:`network_cache`) instead: the same bytes from ``<net`` on, under a header that says so.
     """
-    out = Path(out)
-    problems = check_plain_edges(Path(edges))
+    out, nodes, edges = Path(out), Path(nodes), Path(edges)
+    problems = check_plain_edges(edges)
     if problems:
         raise NetworkError("; ".join(problems))
-    cmd = [sumo_binary("netconvert"), "--node-files", str(nodes), "--edge-files", str(edges),
-           "--output-file", str(out), "--no-warnings", "true", *extra_args]
+    netconvert = sumo_binary("netconvert")
+    options = ("--no-warnings", "true", *map(str, extra_args))
+    cache = network_cache()
+    kept = None
+    if cache is not None and nodes.is_file() and edges.is_file():
+        kept = cache / f"{_cache_key(netconvert, nodes, edges, options)}.net.xml"
+        data = _kept_network(kept, nodes, edges)
+        if data is not None:
+            write_bytes(out, data)
+            return out
+    _netconvert([netconvert, "--node-files", str(nodes), "--edge-files", str(edges), "--output-file", str(out),
+                 *options], nodes, edges, out)
+    if kept is not None:
+        _keep_network(out, kept)
+    return out
+
+
+def _netconvert(cmd: list[str], nodes: Path, edges: Path, out: Path) -> None:
+    """Run one netconvert command line that writes ``out``."""
     proc = None
     try:
         with signals_deferred():   # a signal inside Popen itself would leave netconvert running on its own
@@ -67,7 +147,6 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     if proc.returncode != 0 or not out.exists():
         out.unlink(missing_ok=True)
         raise NetworkError(f"netconvert failed on {nodes} / {edges}: {tool_errors(stderr or stdout)}")
-    return out
 
 
 def tool_errors(output: str, most: int = 3) -> str:

@@ -932,6 +932,18 @@ def _add_checks(sub) -> None:
     val.set_defaults(func=cmd_validate)
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: :func:`version_text`, looked up only when asked (the package metadata takes 30 ms to read)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show the program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sumo-platoon", formatter_class=_HelpFormatter,
@@ -941,7 +953,7 @@ def build_parser() -> argparse.ArgumentParser:
                f"  {EXAMPLES['run']}\n  {EXAMPLES['report']}\n\n"
                "sumo-platoon COMMAND --help shows a command's options and an example.\n"
                f"docs: docs/getting-started.md; every command: {REFERENCE}")
-    parser.add_argument("--version", action="version", version=version_text())
+    parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
     add_init_parser(sub)

@@ -316,7 +316,9 @@ def part_startup(rep: Report, versions: list, work: Path, repeat: int, ref: Path
     rep.table(f"Start-up: a one-step run, whole process, median of {repeat} [min-max]",
               ["process", "wall [s]", "beyond sumo's [s]"], rows,
               "An upper bound of the time from the command to SUMO's first step: it includes the short finish "
-              "of a one-step run.  The python row is the floor of any Python program driving SUMO through libsumo.")
+              "of a one-step run.  The python row is the floor of any Python program driving SUMO through libsumo.  "
+              "A version with the network cache (c98320b on) takes its network from the cache after its first run "
+              "(docs/getting-started.md#the-network-cache).")
     rep.data["startup"] = wall
     rep.goal("start-up beyond sumo's own [s]", "<= 0.3", fmt(beyond["before"], 2) if "before" in beyond else "-",
              fmt(beyond["after"], 2), spread(beyond["after"])[0] <= 0.3)

@@ -5,8 +5,8 @@
 
 Starts Xvfb on a free display (Debian's ``xvfb`` package), runs ``sumo-platoon run SCENARIO --gui-keep``
 with a sumo-gui settings file whose view is centred on (X, Y) [m, network coordinates], waits until the
-run folder is written (the window then shows the last step), grabs the screen, closes sumo-gui and Xvfb,
-and prints the run's status.  Exit status 2 without Xvfb.  The docs' sumo-gui pictures are made with it;
+run folder is written, grabs the screen once it has stopped changing (the window then shows the last step),
+closes sumo-gui and Xvfb, and prints the run's status.  Exit status 2 without Xvfb.  The docs' sumo-gui pictures are made with it;
 ``tests/test_gui.py`` runs it and counts the branch colours in the picture.
 """
 from __future__ import annotations
@@ -73,6 +73,21 @@ def wait_for_run(out: Path, proc: subprocess.Popen, timeout: float) -> dict:
     raise TimeoutError(f"no finished summary.json in {out} after {timeout:.0f} s")
 
 
+def last_frame(grab, proc: subprocess.Popen, timeout: float, settle: int = 3):
+    """The screen once sumo-gui has drawn its last step: ``grab()`` every 0.2 s until ``settle`` grabs in a row are
+    the same picture (the run has ended, so the window no longer changes once its last frame is drawn)."""
+    t0 = time.monotonic()
+    shots = [grab()]
+    while len(shots) < settle or any(s.tobytes() != shots[-1].tobytes() for s in shots[-settle:]):
+        if proc.poll() is not None:
+            raise RuntimeError(f"sumo-gui closed before its last frame could be seen (exit {proc.returncode})")
+        if time.monotonic() - t0 > timeout:
+            raise TimeoutError(f"sumo-gui's window still changed after {timeout:.0f} s")
+        time.sleep(0.2)
+        shots = [*shots[-settle + 1:], grab()]
+    return shots[-1]
+
+
 def child_pids(pid: int) -> list[int]:
     """The processes whose parent is ``pid`` (from /proc: no procps needed)."""
     out = []
@@ -118,8 +133,7 @@ def screenshot(scenario: Path, png: Path, center, zoom: float = 1500.0, exaggera
     run = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         summary = wait_for_run(out, run, timeout)
-        time.sleep(1.5)   # the last frame drawn
-        ImageGrab.grab(bbox=(0, 0, *WINDOW), xdisplay=display).save(png)
+        last_frame(lambda: ImageGrab.grab(bbox=(0, 0, *WINDOW), xdisplay=display), run, timeout).save(png)
     finally:
         close_window(run)
         xvfb.terminate()

@@ -937,7 +937,7 @@ class _VersionAction(argparse.Action):
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
         super().__init__(option_strings, dest=dest, default=default, nargs=0,
-                         help=help or "show the program's version number and exit")
+                         help=help or "show program's version number and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
         print(version_text())

@@ -95,3 +95,22 @@ def test_a_path_with_two_dashes_leaves_the_header_well_formed(cache, tmp_path):
     second = build_network(folder / "short.nod.xml", folder / "short.edg.xml", folder / "b.net.xml")
     assert KEPT in second.read_bytes()
     ET.parse(second)
+
+
+def test_a_file_that_cannot_be_read_is_netconverts_error_to_name(plain, cache, tmp_path):
+    from sumo_platoon.sumo.route.network import NetworkError
+
+    with pytest.raises(NetworkError, match="netconvert failed on"):
+        build_network(tmp_path / "missing.nod.xml", plain[1], tmp_path / "a.net.xml")
+    assert not (tmp_path / "a.net.xml").exists() and not list(cache.glob("*.net.xml"))
+
+
+def test_no_home_folder_is_no_cache(monkeypatch):
+    monkeypatch.delenv("SUMO_PLATOON_CACHE")
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr("pathlib.Path.home", staticmethod(no_home))
+    assert network_cache() is None

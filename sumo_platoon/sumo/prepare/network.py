@@ -53,7 +53,12 @@ def network_cache() -> Path | None:
         return None
     if value:
         return Path(value).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME", "").strip() or Path.home() / ".cache"
+    base = os.environ.get("XDG_CACHE_HOME", "").strip()
+    if not base:
+        try:
+            base = Path.home() / ".cache"
+        except (RuntimeError, KeyError):   # no home folder to be found: no cache
+            return None
     return Path(base) / "sumo-platoon" / "networks"
 
 
@@ -118,8 +123,12 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     options = ("--no-warnings", "true", *map(str, extra_args))
     cache = network_cache()
     kept = None
-    if cache is not None and nodes.is_file() and edges.is_file():
-        kept = cache / f"{_cache_key(netconvert, nodes, edges, options)}.net.xml"
+    if cache is not None:
+        try:
+            kept = cache / f"{_cache_key(netconvert, nodes, edges, options)}.net.xml"
+        except OSError:   # a file that cannot be read: netconvert says why
+            kept = None
+    if kept is not None:
         data = _kept_network(kept, nodes, edges)
         if data is not None:
             write_bytes(out, data)

@@ -114,3 +114,29 @@ def test_no_home_folder_is_no_cache(monkeypatch):
 
     monkeypatch.setattr("pathlib.Path.home", staticmethod(no_home))
     assert network_cache() is None
+
+
+def test_beyond_its_limit_the_cache_drops_the_networks_used_longest_ago(plain, cache, tmp_path, monkeypatch):
+    import os
+
+    nodes, edges = plain
+    original = edges.read_text()
+
+    def build(speed):
+        edges.write_text(original.replace('speed="10"', f'speed="{speed}"'))
+        return build_network(nodes, edges, tmp_path / f"{speed}.net.xml")
+
+    kept = {}
+    for speed in ("9", "8", "7"):
+        before = set(cache.glob("*.net.xml"))
+        build(speed)
+        (kept[speed],) = set(cache.glob("*.net.xml")) - before
+    for k, speed in enumerate(("8", "9", "7")):   # "8" used longest ago, then "9"
+        os.utime(kept[speed], ns=(10**18 + k, 10**18 + k))
+    assert KEPT in build("8").read_bytes()   # taken: used now, so "9" is the oldest
+    assert kept["8"].stat().st_mtime_ns > 10**18 + 2
+    size = kept["9"].stat().st_size
+    monkeypatch.setattr("sumo_platoon.sumo.prepare.network.CACHE_LIMIT", 3 * size + size // 2)
+    build("6")   # a fourth kept: the one used longest ago goes
+    assert not kept["9"].exists() and kept["8"].exists() and kept["7"].exists()
+    assert len(list(cache.glob("*.net.xml"))) == 3

@@ -44,6 +44,8 @@ def sumo_binary(name: str) -> str:
 #: The environment variable that says where built networks are kept: a folder, or ``off`` for none.  Unset: the
 #: user's cache folder (``$XDG_CACHE_HOME/sumo-platoon/networks``, else ``~/.cache/sumo-platoon/networks``).
 CACHE_ENV = "SUMO_PLATOON_CACHE"
+#: [bytes] the most the cache holds: beyond it, the networks used longest ago are removed when one is kept.
+CACHE_LIMIT = 512 * 2**20
 
 
 def network_cache() -> Path | None:
@@ -100,8 +102,27 @@ def _keep_network(built: Path, kept: Path) -> None:
     try:
         kept.parent.mkdir(parents=True, exist_ok=True)
         write_with(kept, lambda tmp: tmp.write_bytes(data[start:]))
+        _trim_cache(kept.parent, CACHE_LIMIT)
     except (OSError, OutputError):
         pass
+
+
+def _trim_cache(folder: Path, limit: int) -> None:
+    """Remove the networks used longest ago (their files' modification time: a network taken is touched) until the
+    cache holds at most ``limit`` bytes."""
+    kept = []
+    for path in folder.glob("*.net.xml"):
+        try:
+            st = path.stat()
+        except OSError:   # removed by another process meanwhile
+            continue
+        kept.append((st.st_mtime_ns, st.st_size, path))
+    total = sum(size for _, size, _ in kept)
+    for _, size, path in sorted(kept):
+        if total <= limit:
+            break
+        path.unlink(missing_ok=True)
+        total -= size
 
 
 def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
@@ -132,6 +153,10 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
         data = _kept_network(kept, nodes, edges)
         if data is not None:
             write_bytes(out, data)
+            try:
+                os.utime(kept)   # used now: the last to be trimmed
+            except OSError:
+                pass
             return out
     _netconvert([netconvert, "--node-files", str(nodes), "--edge-files", str(edges), "--output-file", str(out),
                  *options], nodes, edges, out)

@@ -106,6 +106,6 @@ def test_equilibrium_gap_at_a_speed_netconvert_would_round():
     # 22.2222 m/s refused) or 23.46 m/s (both vehicles sped up to it, the gap measured at another speed)
     pl = PlatoonTable(vehicles=2, time_headway=1.0, leader_position=0.0, vehicle_length=5.0)
     for v in (22.2222, 23.456):
-        m = measure_gap("krauss", pl, v, 0.05)
+        m = measure_gap("krauss", pl, v, 0.1)
         assert m["follower_speed_mps"] == pytest.approx(v, abs=1e-6), v
         assert m["gap_m"] == pytest.approx(2.5 + v, abs=0.05) and abs(m["drift_m"]) < 1e-3, v

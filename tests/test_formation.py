@@ -29,6 +29,42 @@ def test_chains_give_each_row_its_head_and_place():
     assert place.tolist() == [1, 3, 2, 1]
 
 
+def _random_links(rng, n):
+    """Links of n rows in random chains."""
+    order = rng.permutation(n)
+    link = np.full(n, -1)
+    for a, b in zip(order[:-1], order[1:]):
+        if rng.random() < 0.7:
+            link[b] = a
+    return link
+
+
+def test_the_last_chains_remembered_are_the_chains_of_the_links_asked():
+    from sumo_platoon.sumo.step.forming import LastChains
+
+    rng = np.random.default_rng(5)
+    last, asked = LastChains(), []
+    for _ in range(300):
+        if asked and rng.random() < 0.5:   # the same links again, as a new array
+            link = asked[-1].copy()
+        else:
+            link = _random_links(rng, int(rng.integers(0, 12)))
+        asked.append(link)
+        head, place = last(link)
+        want = chains(link)
+        assert head.tolist() == want[0].tolist() and place.tolist() == want[1].tolist()
+        assert not head.flags.writeable   # its own arrays: a caller cannot change what it remembers
+    for _ in range(50):   # the same answers through update_links as with chains itself
+        n = int(rng.integers(1, 12))
+        link, lead = _random_links(rng, n), rng.integers(-1, n, n)
+        gap = rng.uniform(0.0, 200.0, n)
+        kw = {"join_distance": 100.0, "split_distance": 150.0, "max_size": int(rng.integers(1, 5))}
+        args = (link, lead, ~np.isnan(gap), gap, np.zeros(n, dtype=bool))
+        mine, ev = update_links(*args, **kw, chains_of=last)
+        pure, ev0 = update_links(*args, **kw)
+        assert mine.tolist() == pure.tolist() and ev == ev0
+
+
 def test_a_head_joins_the_automated_vehicle_ahead_within_the_join_distance():
     new, ev = links([-1, -1, -1], lead=[-1, 0, 1], gap=[NONE, 40.0, 120.0])
     assert new.tolist() == [-1, 0, -1]          # 2 is 120 m behind 1: beyond the 100 m join distance

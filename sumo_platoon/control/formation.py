@@ -62,7 +62,7 @@ def chains(link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def update_links(link, leader_row, has_leader, gap, parts, *, join_distance: float, split_distance: float,
-                 max_size: int) -> tuple[np.ndarray, LinkEvents]:
+                 max_size: int, chains_of=chains) -> tuple[np.ndarray, LinkEvents]:
     """This step's links from the last step's and what SUMO reports now (see the module's docstring).
 
     Parameters
@@ -81,6 +81,8 @@ def update_links(link, leader_row, has_leader, gap, parts, *, join_distance: flo
         [m] the largest gap at which a head joins the vehicle ahead, and beyond which a link splits.
     max_size : int
         The most vehicles a platoon may have.
+    chains_of : callable
+        :func:`chains`, or a function that gives the same answer (one that remembers its last, say).
 
     Returns
     -------
@@ -107,15 +109,16 @@ def update_links(link, leader_row, has_leader, gap, parts, *, join_distance: flo
     # heads that may join the automated vehicle ahead; one follower per vehicle
     want = np.flatnonzero((new < 0) & (leader_row >= 0) & near_join & ~parts)
     if want.size:
-        new = _joins(new, want, leader_row, max_size, ev)
+        new = _joins(new, want, leader_row, max_size, ev, chains_of)
     return new, ev
 
 
-def _joins(new, want, leader_row, max_size: int, ev: LinkEvents):
+def _joins(new, want, leader_row, max_size: int, ev: LinkEvents, chains_of=chains):
     """Link the heads ``want`` to the vehicle ahead of each, in row order, within the size cap."""
     taken = np.zeros(new.size, dtype=bool)
     taken[new[new >= 0]] = True
-    head_array, _ = chains(new)
+    head_array, _ = chains_of(new)
+    head_array = head_array.copy()   # changed below at each join
     size = np.bincount(head_array, minlength=new.size).tolist()
     # Python lists in the loop: one element at a time, they are read faster than numpy arrays
     taken, head, leader_row = taken.tolist(), head_array.tolist(), leader_row[want].tolist()

@@ -27,6 +27,24 @@ class PlatoonEvents:
     sizes: list = field(default_factory=list)   # (time [s], sizes of the platoons then), every second
 
 
+class LastChains:
+    """:func:`~sumo_platoon.control.formation.chains`, remembering its last links and answer: the links change only
+    when a platoon forms or splits or a row comes or goes, so most steps ask for the same links again.  The
+    arrays it gives are its own: not to be changed."""
+
+    def __init__(self):
+        self.link = np.zeros(0, dtype=np.int64)
+        self.answer = chains(self.link)
+
+    def __call__(self, link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if link.shape != self.link.shape or not (link == self.link).all():
+            self.link = link.copy()
+            self.answer = chains(self.link)
+            for a in self.answer:
+                a.flags.writeable = False
+        return self.answer
+
+
 class FormingLinks:
     """Who follows whom among the automated vehicles (``rows``: their :class:`~.rows.Region`), and the record.
 
@@ -41,6 +59,7 @@ class FormingLinks:
         self.events = PlatoonEvents()
         self.next_platoon = 0
         self._next_sizes = 0.0
+        self._chains = LastChains()
 
     def new_platoon(self) -> int:
         self.next_platoon += 1
@@ -70,7 +89,7 @@ class FormingLinks:
 
     def _relabel(self, head: int) -> None:
         """Every vehicle behind ``head`` in its chain takes its platoon id."""
-        top, _ = chains(self.rows["link"])
+        top, _ = self._chains(self.rows["link"])
         self.rows["platoon"][top == head] = self.rows.col("platoon")[head]
 
     def update(self, time: float, x, lead, gap):
@@ -89,7 +108,7 @@ class FormingLinks:
         with np.errstate(invalid="ignore"):
             has = ~np.isnan(gap)
         link, ev = update_links(rows["link"], lead, has, gap, parts, join_distance=p.join_distance,
-                                split_distance=p.split_distance, max_size=p.max_size)
+                                split_distance=p.split_distance, max_size=p.max_size, chains_of=self._chains)
         platoon = rows.col("platoon")
         refused = np.zeros(n, dtype=bool)
         for r, event, reason, other_row in zip(ev.rows, ev.events, ev.reasons, ev.others):
@@ -106,7 +125,7 @@ class FormingLinks:
                 if not rows["refused"][r]:   # once, not every step the cap refuses it
                     self.events.rows.append((time, int(platoon[other_row]), vid, REFUSED, reason))
                     self.events.refused += 1
-        head, place = chains(link)
+        head, place = self._chains(link)
         if ev.rows:
             platoon[:n] = platoon[head]
         rows["refused"][:] = refused

@@ -6,8 +6,8 @@
 Starts Xvfb on a free display (Debian's ``xvfb`` package), runs ``sumo-platoon run SCENARIO --gui-keep``
 with a sumo-gui settings file whose view is centred on (X, Y) [m, network coordinates], waits until the
 run folder is written, grabs the screen once it has stopped changing (the window then shows the last step),
-closes sumo-gui and Xvfb, and prints the run's status.  Exit status 2 without Xvfb.  The docs' sumo-gui pictures are made with it;
-``tests/test_gui.py`` runs it and counts the branch colours in the picture.
+closes sumo-gui and Xvfb, and prints the run's status.  Exit status 2 without Xvfb.  The docs' sumo-gui
+pictures are made with it; ``tests/test_gui.py`` runs it and counts the branch colours in the picture.
 """
 from __future__ import annotations
 
@@ -77,15 +77,19 @@ def last_frame(grab, proc: subprocess.Popen, timeout: float, settle: int = 3):
     """The screen once sumo-gui has drawn its last step: ``grab()`` every 0.2 s until ``settle`` grabs in a row are
     the same picture (the run has ended, so the window no longer changes once its last frame is drawn)."""
     t0 = time.monotonic()
-    shots = [grab()]
-    while len(shots) < settle or any(s.tobytes() != shots[-1].tobytes() for s in shots[-settle:]):
+    shot = grab()
+    pixels, same = shot.tobytes(), 1   # same: grabs in a row that are this picture
+    while same < settle:
         if proc.poll() is not None:
             raise RuntimeError(f"sumo-gui closed before its last frame could be seen (exit {proc.returncode})")
         if time.monotonic() - t0 > timeout:
             raise TimeoutError(f"sumo-gui's window still changed after {timeout:.0f} s")
         time.sleep(0.2)
-        shots = [*shots[-settle + 1:], grab()]
-    return shots[-1]
+        shot = grab()
+        now = shot.tobytes()
+        same = same + 1 if now == pixels else 1
+        pixels = now
+    return shot
 
 
 def child_pids(pid: int) -> list[int]:

@@ -66,8 +66,8 @@ def part_simpla(rep: Report, versions: list, work: Path, repeat: int) -> None:
               ["run", "wall time", "/ simpla"], rows,
               "Interleaved; a ratio is the median of each repetition's pair, with the smallest and largest.  "
               "simpla runs over libsumo with CACC vTypes (tau 1 s), platoons of at most 10, on the network ours "
-              "built; ours builds it with netconvert (a version with the network cache, c98320b on, takes it from there "
-              "after its first run: docs/getting-started.md#the-network-cache) (tools/bench/simpla_peer).")
+              "built (tools/bench/simpla_peer); ours builds it with netconvert, or a version with the network cache "
+              "(c98320b on) takes it from there after its first run (docs/getting-started.md#the-network-cache).")
     ours = ratios(wall[f"sumo-platoon run ({after.name})"], wall["simpla"])
     rep.ratio_goal("sumo-platoon run / simpla, motorway_mixed, whole process", 1.0, ours)
     rep.data["simpla"] = {k: res[k] for k in kinds}

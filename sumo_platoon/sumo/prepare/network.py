@@ -147,8 +147,8 @@ def build_network(nodes: Path, edges: Path, out: Path, extra_args=()) -> Path:
     if cache is not None:
         try:
             kept = cache / f"{_cache_key(netconvert, nodes, edges, options)}.net.xml"
-        except OSError:   # a file that cannot be read: netconvert says why
-            kept = None
+        except OSError:   # a file that cannot be read: no cache, netconvert says why
+            pass
     if kept is not None:
         data = _kept_network(kept, nodes, edges)
         if data is not None:

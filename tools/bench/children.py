@@ -5,6 +5,7 @@ import json
 import os
 import resource
 import shlex
+import functools
 import time
 from pathlib import Path
 
@@ -257,10 +258,15 @@ def child_traffic(scenario: Path, out: Path) -> dict:
             "automated": summary.get("automation", {}).get("vehicles"), "collisions": summary["collisions"]}
 
 
-def child_traffic_floor(scenario: Path, out: Path) -> dict:
+def child_traffic_floor(scenario: Path, out: Path, calls: bool = False) -> dict:
     """The same demand through libsumo alone: each departing vehicle's speed and lane-change modes set as ours
     are (25, 1621), then each step every vehicle's odometer, speed and leader (``getLeader`` within 150 m)
-    read and its speed set to v_d at its place; no law, no platoons, no statistics."""
+    read and its speed set to v_d at its place; no law, no platoons, no statistics.
+
+    ``calls``: each step also the calls our features make per vehicle: its lane and route ids (lane moves,
+    per-route v_d) and, behind a leader, SUMO's safe speed (``getFollowSpeed``, the leader's speed taken from
+    this step's reads where it is automated, else read).  That is the floor of the features, not of the task.
+    """
     from collections import deque
     from itertools import repeat
 
@@ -288,8 +294,15 @@ def child_traffic_floor(scenario: Path, out: Path) -> dict:
         n = len(ids)
         if n:
             x = np.fromiter(map(start.__getitem__, ids), float, n) + np.fromiter(map(hot.getDistance, ids), float, n)
-            np.fromiter(map(hot.getSpeed, ids), float, n)
-            deque(map(leader, ids, repeat(150.0, n)), maxlen=0)
+            if calls:
+                y = np.fromiter(map(hot.getSpeed, ids), float, n)
+                hits = list(map(leader, ids, repeat(150.0, n)))
+                deque(map(hot.getLaneID, ids), maxlen=0)
+                deque(map(hot.getRouteID, ids), maxlen=0)
+                _follow_speeds(hot, ids, y, hits)
+            else:
+                np.fromiter(map(hot.getSpeed, ids), float, n)
+                deque(map(leader, ids, repeat(150.0, n)), maxlen=0)
             deque(map(hot.setSpeed, ids, np.interp(x, knots_x, knots_v).tolist()), maxlen=0)
         vehicle_steps += n
         kernel.step()
@@ -297,6 +310,19 @@ def child_traffic_floor(scenario: Path, out: Path) -> dict:
     cpu = time.process_time() - c0
     kernel.close()
     return {"step_cpu_seconds": cpu / steps, "steps": steps, "vehicle_steps": vehicle_steps, "automated": len(start)}
+
+
+def _follow_speeds(hot, ids, speeds, hits) -> None:
+    """SUMO's safe speed of each vehicle with a leader within 150 m (the features' floor in traffic)."""
+    from collections import deque
+    from itertools import repeat
+
+    known = dict(zip(ids, speeds.tolist()))
+    rows = [(i, known[i], gap, lead) for i, (lead, gap) in zip(ids, hits) if lead and gap <= 150.0]
+    if rows:
+        ego, v, gap, lead = map(list, zip(*rows))
+        lead_v = [known[j] if j in known else hot.getSpeed(j) for j in lead]
+        deque(map(hot.getFollowSpeed, ego, v, gap, lead_v, repeat(4.5, len(ego)), lead), maxlen=0)
 
 
 def child_takeover(scenario: Path, out: Path) -> dict:
@@ -475,7 +501,8 @@ def child_memory_floor(run_dir: Path, out: Path) -> dict:
 
 CHILDREN = {"bare": child_bare, "floor": child_floor, "controlled": child_controlled, "paper": child_paper,
             "cacc": child_cacc, "iorun": child_io_run, "stages": child_stages, "traffic": child_traffic,
-            "trafficfloor": child_traffic_floor, "takeover": child_takeover,
+            "trafficfloor": child_traffic_floor, "trafficcalls": functools.partial(child_traffic_floor, calls=True),
+            "takeover": child_takeover,
             "takeoverfloor": child_takeover_floor, "group": child_group,
             "setup": child_setup, "memfloor": child_memory_floor}
 

@@ -223,11 +223,12 @@ def part_traffic(rep: Report, versions: list, work: Path, seconds: float, repeat
     folder = work / "traffic"
     folder.mkdir()
     scen = motorway_hour(folder, seconds, 5000.0)
-    kinds = ["floor"] + [v.name for v in versions]
+    kinds = ["floor", "floor + features' calls"] + [v.name for v in versions]
+    floors = {"floor": "trafficfloor", "floor + features' calls": "trafficcalls"}
 
     def measure(k, r):
-        out = folder / f"{k}{r}"
-        res = child("trafficfloor" if k == "floor" else "traffic", scen, out, version=version_named(versions, k))
+        out = folder / f"{r}-{k.split()[-1]}"
+        res = child(floors.get(k, "traffic"), scen, out, version=version_named(versions, k))
         shutil.rmtree(out, ignore_errors=True)
         return res
 
@@ -238,12 +239,20 @@ def part_traffic(rep: Report, versions: list, work: Path, seconds: float, repeat
              fmt([r["vehicle_steps"] / r["steps"] for r in res[k]], 0), fmt(of(res[k], "automated"), 0)]
             for k in kinds]
     minutes = seconds / 60
+    calls = cpu["floor + features' calls"]
+    budget = [(1.3 * f - c) * 1e3 for f, c in zip(cpu["floor"], calls)]
+    beyond = [(a - c) * 1e3 for a, c in zip(cpu["after"], calls)]
+    rep.data["traffic_beyond_calls_ms"] = {"goal_leaves": budget, "after": beyond}
     rep.table(f"Automated vehicles in traffic: {minutes:g} min of motorway demand (5000 cars/h, 3 lanes, 5 km with a "
               f"1 km zone at 80 km/h), every car automated, no log, median of {repeat}",
               ["kind", "CPU [ms/step]", "CPU / floor", "vehicles driven per step", "vehicles taken over"], rows,
               "The floor takes each departing vehicle over (speed mode 25, lane-change mode 1621), then reads every "
               "vehicle's odometer, speed and leader (getLeader, 150 m) and sets its speed to v_d at its place, "
-              "each step." + missing_note(res, versions))
+              "each step.  The floor + features' calls also reads each vehicle's lane and route and, behind a leader, "
+              "SUMO's safe speed (getFollowSpeed): the calls that lane moves, per-route v_d and the tau that lane "
+              "changers see make, with none of our Python.  Of the goal's 1.3 x floor, those calls leave "
+              f"{fmt(budget, 3)} ms a step for all else ours does; ours spends {fmt(beyond, 3)} ms a step beyond "
+              "them." + missing_note(res, versions))
     rep.data["traffic"] = cpu
     rep.ratio_goal(f"{minutes:g} min of automated motorway traffic / read-and-set floor (CPU per step)", 1.3,
                    ratios(cpu["after"], cpu["floor"]), ratios(cpu["before"], cpu["floor"]) if "before" in cpu else None)

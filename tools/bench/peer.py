@@ -2,8 +2,9 @@
 
 Whole processes, interleaved: ``sumo-platoon run`` with its default log and with the automated vehicles' log
 off, simpla over libsumo at its default control rate (1 s) and at 0.1 s (``simpla_run.py`` with
-``simpla_peer/``: the demand with 30 % connected cars, CACC vTypes with tau 1 s, platoons of at most 10), and
-plain ``sumo`` on the same network and demand without control.  The ratios are those of each repetition's pair.
+``simpla_peer/``: the demand with 30 % connected cars, CACC vTypes with tau 1 s, platoons of at most 10), the
+read-and-set floor of those cars over libsumo (``mixed_floor.py``), and plain ``sumo`` on the same network and
+demand without control.  The ratios are those of each repetition's pair.
 Then where the time of ``sumo-platoon run`` goes on that scenario, stage by stage (the ``stages`` child).
 """
 from __future__ import annotations
@@ -28,10 +29,20 @@ def simpla_command(net: Path, rate: float | None) -> tuple[list, dict]:
     import sumo
 
     home = sumo.SUMO_HOME
-    cmd = [sys.executable, str(BENCH / "simpla_run.py"), "-n", str(net), "-r", str(PEER / "motorway_mixed.rou.xml"),
-           "--step-length", "0.1", "--seed", "7", "--end", "900", *SHARED, "--simpla", str(PEER / "simpla.cfg.xml"),
+    cmd = [sys.executable, str(BENCH / "simpla_run.py"), *_peer_demand(net), "--simpla", str(PEER / "simpla.cfg.xml"),
            "--until", "900"] + ([] if rate is None else ["--control-rate", repr(rate)])
     return cmd, dict(os.environ, SUMO_HOME=home, PYTHONPATH=os.path.join(home, "tools"))
+
+
+def _peer_demand(net: Path) -> list:
+    """SUMO's arguments of the peer's runs: the network, simpla's demand, the shared physics."""
+    return ["-n", str(net), "-r", str(PEER / "motorway_mixed.rou.xml"), "--step-length", "0.1", "--seed", "7",
+            "--end", "900", *SHARED]
+
+
+def floor_command(net: Path) -> list:
+    """The read-and-set floor of the connected cars over libsumo (``mixed_floor.py``): no law, no log."""
+    return [sys.executable, str(BENCH / "mixed_floor.py"), *_peer_demand(net), "--until", "900"]
 
 
 def plain_command(net: Path) -> list:
@@ -48,6 +59,7 @@ def part_simpla(rep: Report, versions: list, work: Path, repeat: int) -> None:
     process(run_command(after, MIXED, ref, "--force"), env=after.env(), cwd=ROOT)
     net = ref / "network.net.xml"
     kinds = {"simpla": simpla_command(net, None), "simpla, control rate 0.1 s": simpla_command(net, 0.1),
+             "read-and-set floor over libsumo: no law, no log": (floor_command(net), None),
              "plain sumo, no control": (plain_command(net), None)}
     for v in versions:
         kinds[f"sumo-platoon run ({v.name})"] = (run_command(v, MIXED, work / f"mixed-{v.name}", "--force"), v.env())
@@ -67,7 +79,10 @@ def part_simpla(rep: Report, versions: list, work: Path, repeat: int) -> None:
               "Interleaved; a ratio is the median of each repetition's pair, with the smallest and largest.  "
               "simpla runs over libsumo with CACC vTypes (tau 1 s), platoons of at most 10, on the network ours "
               "built (tools/bench/simpla_peer); ours builds it with netconvert, or a version with the network cache "
-              "(c98320b on) takes it from there after its first run (docs/getting-started.md#the-network-cache).")
+              "(c98320b on) takes it from there after its first run (docs/getting-started.md#the-network-cache).  "
+              "The read-and-set floor (tools/bench/mixed_floor.py) takes the connected cars over as they depart and "
+              "each step reads their odometer, speed and leader and sets their speed: what any per-step controller "
+              "of those cars in Python over libsumo pays, with no law and no log.")
     ours = ratios(wall[f"sumo-platoon run ({after.name})"], wall["simpla"])
     rep.ratio_goal("sumo-platoon run / simpla, motorway_mixed, whole process", 1.0, ours)
     rep.data["simpla"] = {k: res[k] for k in kinds}

@@ -112,12 +112,15 @@ def child_cacc(scenario: Path, out: Path) -> dict:
     return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
 
 
-def child_io_run(scenario: Path, out: Path) -> dict:
+def child_io_run(scenario: Path, out: Path, log: bool = False) -> dict:
     """The paper scenario's whole run at the libsumo I/O floor: prepared and started as ours is, every platoon
     vehicle read (odometer, speed) and set each step, no law, no statistics, no log.
 
     Each vehicle is set to v_d at its place (one interpolation a step), so that the platoon slows down
     through the zone and stays on the road as long as under the law: SUMO steps as many vehicles.
+
+    ``log``: each step's rows of the trajectory log's 14 columns are also written to Parquet with pyarrow
+    alone (:class:`_FloorLog`): the floor of the default log, with none of our Python.
     """
     from collections import deque
 
@@ -131,17 +134,84 @@ def child_io_run(scenario: Path, out: Path) -> dict:
     v = kernel.hot
     end = float(sc.simulation.end)
     x0 = np.array([depart[i] for i in ids])
+    trace = _FloorLog(out / "floor.parquet", ids, pp.config.time_headway, pp.config.vehicle_length) if log else None
     while kernel.time() < end - 0.05 and ids:
         arrived = set(kernel.arrived_ids())
         if arrived:
             ids = [i for i in ids if i not in arrived]
             x0 = np.array([depart[i] for i in ids])
         x = x0 + np.fromiter(map(v.getDistance, ids), float, len(ids))
-        np.fromiter(map(v.getSpeed, ids), float, len(ids))
-        deque(map(v.setSpeed, ids, pp.profile(x).tolist()), maxlen=0)
+        y = np.fromiter(map(v.getSpeed, ids), float, len(ids))
+        vd = pp.profile(x)
+        deque(map(v.setSpeed, ids, vd.tolist()), maxlen=0)
+        if trace is not None:
+            trace.add(kernel.time(), ids, x, y, vd)   # the ids' codes are kept while the ids are the same
         kernel.step()
+    if trace is not None:
+        trace.close()
     kernel.close()
     return {"wall_seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+
+
+class _FloorLog:
+    """The trajectory log's columns and Parquet settings (snappy, dictionary text, byte-stream-split floats,
+    page checksums, row groups of 20,000 rows), from a step's x [m], speed [m/s] and v_d [m/s] with the fewest
+    array operations: the floor under ``sumo-platoon``'s default log."""
+
+    ROWS = 20_000
+
+    def __init__(self, path: Path, ids: list, T: float, length: float):
+        import numpy as np
+        import pyarrow as pa
+
+        self.path, self.T, self.length, self.pa, self.np = path, T, length, pa, np
+        self.code = {i: k for k, i in enumerate(ids)}
+        self.names = pa.array([str(i) for i in ids])
+        self.ids, self.codes = None, None
+        self.steps: list = []
+        self.rows = 0
+        self.writer = None
+
+    def add(self, t: float, ids: list, x, y, vd) -> None:
+        np = self.np
+        n = len(ids)
+        gap = np.empty(n)
+        gap[0] = np.nan
+        gap[1:] = x[:-1] - x[1:] - self.length
+        if ids is not self.ids:
+            self.ids, self.codes = ids, np.fromiter(map(self.code.__getitem__, ids), np.int32, n)
+        self.steps.append((np.full(n, t), self.codes, x, y, vd, gap))
+        self.rows += n
+        if self.rows >= self.ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.steps:
+            return
+        np, pa = self.np, self.pa
+        t, code, x, y, vd, gap = (np.concatenate(c) for c in zip(*self.steps))
+        self.steps, self.rows = [], 0
+        n = len(t)
+        zeros = np.zeros(n, np.int32)
+        modes = pa.DictionaryArray.from_arrays(zeros, pa.array(["speed", "spacing"]))
+        edges = pa.DictionaryArray.from_arrays(zeros, pa.array(["zone"]))
+        table = pa.table({"time": t, "vehicle": pa.DictionaryArray.from_arrays(code, self.names),
+                          "index": code.astype(np.int64) + 1, "x": x, "speed": y, "accel": np.zeros(n),
+                          "mode": modes, "e1": y - vd, "e2": gap - self.T * y, "v_desired": vd,
+                          "headway": gap / np.maximum(y, 0.1), "gap": gap, "edge": edges,
+                          "lane": np.zeros(n, np.int64)})
+        if self.writer is None:
+            import pyarrow.parquet as pq
+
+            floats = [f.name for f in table.schema if f.type == "double"]
+            self.writer = pq.ParquetWriter(self.path, table.schema, use_dictionary=["vehicle", "mode", "edge"],
+                                           use_byte_stream_split=floats, write_page_checksum=True)
+        self.writer.write_table(table)
+
+    def close(self) -> None:
+        self.flush()
+        if self.writer is not None:
+            self.writer.close()
 
 
 class _Clock:
@@ -500,7 +570,8 @@ def child_memory_floor(run_dir: Path, out: Path) -> dict:
 
 
 CHILDREN = {"bare": child_bare, "floor": child_floor, "controlled": child_controlled, "paper": child_paper,
-            "cacc": child_cacc, "iorun": child_io_run, "stages": child_stages, "traffic": child_traffic,
+            "cacc": child_cacc, "iorun": child_io_run,
+            "iorunlog": functools.partial(child_io_run, log=True), "stages": child_stages, "traffic": child_traffic,
             "trafficfloor": child_traffic_floor, "trafficcalls": functools.partial(child_traffic_floor, calls=True),
             "takeover": child_takeover,
             "takeoverfloor": child_takeover_floor, "group": child_group,

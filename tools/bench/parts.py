@@ -153,11 +153,12 @@ def part_step(rep: Report, versions: list, work: Path, n: int, steps: int, repea
 
 def part_logged(rep: Report, versions: list, work: Path, repeat: int) -> None:
     """The paper scenario with each version's default log (detectors off) against its own libsumo I/O floor."""
-    kinds = [v.name for v in versions] + ["iorun", "cacc"]
+    kinds = [v.name for v in versions] + ["iorun", "iorunlog", "cacc"]
 
     def measure(k, r):
         out = work / f"logged-{k}{r}"
-        res = child(k if k in ("cacc", "iorun") else "paper", WORKZONE, out, version=version_named(versions, k))
+        res = child(k if k in ("cacc", "iorun", "iorunlog") else "paper", WORKZONE, out,
+                    version=version_named(versions, k))
         shutil.rmtree(out, ignore_errors=True)
         return res
 
@@ -165,14 +166,17 @@ def part_logged(rep: Report, versions: list, work: Path, repeat: int) -> None:
     cpu = {k: of(res[k], "cpu_seconds") for k in kinds}
     wall = {k: of(res[k], "wall_seconds") for k in kinds}
     rows = [[{"cacc": "SUMO's CACC (tau = T), no output",
-              "iorun": "libsumo I/O floor: read and set every vehicle, no law, no log"}.get(
+              "iorun": "libsumo I/O floor: read and set every vehicle, no law, no log",
+              "iorunlog": "the I/O floor and the log's 14 columns written with pyarrow alone"}.get(
                   k, f"sumo-platoon, default log ({k})"),
              fmt(cpu[k], 2), fmt(wall[k], 2), fmt(ratios(cpu[k], cpu["iorun"])), fmt(ratios(cpu[k], cpu["cacc"]))]
             for k in kinds]
     rep.table(f"Logged run: the paper scenario (100 vehicles, 4500 steps, detectors off), median of {repeat}",
               ["kind", "CPU [s]", "wall [s]", "CPU / I/O floor", "CPU / CACC"], rows,
               "Measured inside the process from the scenario to the summary (the floor and SUMO's side: preparing "
-              "the same route file and stepping it); the package's own imports are outside.")
+              "the same route file and stepping it); the package's own imports are outside.  The floor with the log "
+              "writes each step's rows with the log's columns and Parquet settings, computed with the fewest array "
+              "operations (no law: accel 0, one mode, one edge).")
     rep.data["logged"] = {"cpu": cpu, "wall": wall}
     b = "before" in cpu
     rep.ratio_goal("logged paper run / its libsumo I/O floor (CPU)", 1.25, ratios(cpu["after"], cpu["iorun"]),

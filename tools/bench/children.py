@@ -156,7 +156,11 @@ def child_io_run(scenario: Path, out: Path, log: bool = False) -> dict:
 class _FloorLog:
     """The trajectory log's columns and Parquet settings (snappy, dictionary text, byte-stream-split floats,
     page checksums, row groups of 20,000 rows), from a step's x [m], speed [m/s] and v_d [m/s] with the fewest
-    array operations: the floor under ``sumo-platoon``'s default log."""
+    array operations: the floor under ``sumo-platoon``'s default log.
+
+    Arrow arrays are made on the arrays' own buffers (``Array.from_buffers``): ``pa.array`` of a numpy array
+    imports pandas first, 0.3-0.4 s of CPU, which ``sumo-platoon`` does not pay either.
+    """
 
     ROWS = 20_000
 
@@ -166,11 +170,27 @@ class _FloorLog:
 
         self.path, self.T, self.length, self.pa, self.np = path, T, length, pa, np
         self.code = {i: k for k, i in enumerate(ids)}
-        self.names = pa.array([str(i) for i in ids])
+        self.names = self._strings([str(i) for i in ids])
         self.ids, self.codes = None, None
         self.steps: list = []
         self.rows = 0
         self.writer = None
+
+    def _strings(self, words: list):
+        pa, np = self.pa, self.np
+        data = [w.encode() for w in words]
+        offsets = np.zeros(len(data) + 1, dtype=np.int32)
+        np.cumsum([len(b) for b in data], out=offsets[1:])
+        return pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+
+    def _numbers(self, a):
+        pa, np = self.pa, self.np
+        missing = np.isnan(a) if a.dtype.kind == "f" else None
+        valid = pa.py_buffer(np.packbits(~missing, bitorder="little")) if missing is not None and missing.any() else None
+        return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [valid, pa.py_buffer(a)])
+
+    def _codes(self, codes, words):
+        return self.pa.DictionaryArray.from_arrays(self._numbers(codes), words)
 
     def add(self, t: float, ids: list, x, y, vd) -> None:
         np = self.np
@@ -192,14 +212,13 @@ class _FloorLog:
         t, code, x, y, vd, gap = (np.concatenate(c) for c in zip(*self.steps))
         self.steps, self.rows = [], 0
         n = len(t)
-        zeros = np.zeros(n, np.int32)
-        modes = pa.DictionaryArray.from_arrays(zeros, pa.array(["speed", "spacing"]))
-        edges = pa.DictionaryArray.from_arrays(zeros, pa.array(["zone"]))
-        table = pa.table({"time": t, "vehicle": pa.DictionaryArray.from_arrays(code, self.names),
-                          "index": code.astype(np.int64) + 1, "x": x, "speed": y, "accel": np.zeros(n),
-                          "mode": modes, "e1": y - vd, "e2": gap - self.T * y, "v_desired": vd,
-                          "headway": gap / np.maximum(y, 0.1), "gap": gap, "edge": edges,
-                          "lane": np.zeros(n, np.int64)})
+        zeros, num = np.zeros(n, np.int32), self._numbers
+        table = pa.table({"time": num(t), "vehicle": self._codes(code, self.names), "index": num(code + 1),
+                          "x": num(x), "speed": num(y), "accel": num(np.zeros(n)),
+                          "mode": self._codes(zeros, self._strings(["speed", "spacing"])), "e1": num(y - vd),
+                          "e2": num(gap - self.T * y), "v_desired": num(vd), "headway": num(gap / np.maximum(y, 0.1)),
+                          "gap": num(gap), "edge": self._codes(zeros, self._strings(["zone"])),
+                          "lane": num(np.zeros(n, np.int64))})
         if self.writer is None:
             import pyarrow.parquet as pq
 

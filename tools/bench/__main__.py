@@ -57,8 +57,8 @@ from pathlib import Path
 
 from breakdown import part_breakdown
 from children import child_main
-from harness import (MARK_BEGIN, MARK_END, ROOT, Report, Version, WORKZONE, baseline_version, current_version, load,
-                     machine, process, run_command)
+from harness import (GOAL_HEAD, MARK_BEGIN, MARK_END, ROOT, Report, Version, WORKZONE, baseline_version, current_version,
+                     load, machine, process, run_command)
 from peer import part_simpla
 from parts import (part_logged, part_many, part_membership, part_memory, part_setup, part_stages, part_startup,
                    part_step, part_sweep, part_takeover, part_traffic, part_whole)
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
         run_parts(rep, parts, versions, work, repeat, args.quick)
         minutes = (time.perf_counter() - t0) / 60
     end_load = load()
-    rep.table("Goals", ["goal", "target", "before", "after", ""], rep.goals)
+    rep.table("Goals", GOAL_HEAD, rep.goals)
     print(f"\nload average {begin_load} at the start, {end_load} at the end; {minutes:.0f} min")
     if args.json:
         args.json.write_text(json.dumps(rep.data | {"goals": rep.goals}, indent=1, default=str) + "\n")

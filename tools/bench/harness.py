@@ -118,6 +118,10 @@ def fmt(values, digits: int = 3, unit: str = "") -> str:
     return f"{m:.{digits}f}{unit} [{lo:.{digits}f}-{hi:.{digits}f}]"
 
 
+#: The goals table's columns: "the floor alone" is a floor of the part on the goal's scale (see Report.goal).
+GOAL_HEAD = ["goal", "target", "before", "after", "the floor alone", ""]
+
+
 class Report:
     """The figures of one bench run: printed as they come, and kept for the summary, JSON and markdown."""
 
@@ -136,15 +140,19 @@ class Report:
             print("  " + note)
         sys.stdout.flush()
 
-    def goal(self, name: str, target: str, before: str, after: str, met: bool | None) -> None:
-        self.goals.append([name, target, before, after, "-" if met is None else ("met" if met else "NOT met")])
+    def goal(self, name: str, target: str, before: str, after: str, met: bool | None, floor: str = "-") -> None:
+        """A goal's row; ``floor``: what a floor measured in the same run gives on the goal's own scale, where the
+        part has one (a floor at or above the target leaves nothing for our code)."""
+        self.goals.append([name, target, before, after, floor, "-" if met is None else ("met" if met else "NOT met")])
 
-    def ratio_goal(self, name: str, limit: float, after: list, before: list | None = None) -> None:
+    def ratio_goal(self, name: str, limit: float, after: list, before: list | None = None,
+                   floor: list | None = None) -> None:
         """A goal on a ratio: met when the median of the working tree's ratios is at most ``limit``."""
-        self.goal(name, f"<= {limit:g}", fmt(before) if before else "-", fmt(after), spread(after)[0] <= limit)
+        self.goal(name, f"<= {limit:g}", fmt(before) if before else "-", fmt(after), spread(after)[0] <= limit,
+                  fmt(floor) if floor else "-")
 
     def markdown(self, header: list[str]) -> str:
-        out = header + ["", "### Goals", "", _md_table(["goal", "target", "before", "after", ""], self.goals)]
+        out = header + ["", "### Goals", "", _md_table(GOAL_HEAD, self.goals)]
         for title, head, rows, note in self.sections:
             out += ["", f"### {title}", "", _md_table(head, rows)]
             if note:

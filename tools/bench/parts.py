@@ -180,7 +180,7 @@ def part_logged(rep: Report, versions: list, work: Path, repeat: int) -> None:
     rep.data["logged"] = {"cpu": cpu, "wall": wall}
     b = "before" in cpu
     rep.ratio_goal("logged paper run / its libsumo I/O floor (CPU)", 1.25, ratios(cpu["after"], cpu["iorun"]),
-                   ratios(cpu["before"], cpu["iorun"]) if b else None)
+                   ratios(cpu["before"], cpu["iorun"]) if b else None, floor=ratios(cpu["iorunlog"], cpu["iorun"]))
 
 
 def part_membership(rep: Report, versions: list, work: Path, sizes, steps: int, repeat: int) -> None:
@@ -259,7 +259,8 @@ def part_traffic(rep: Report, versions: list, work: Path, seconds: float, repeat
               "them." + missing_note(res, versions))
     rep.data["traffic"] = cpu
     rep.ratio_goal(f"{minutes:g} min of automated motorway traffic / read-and-set floor (CPU per step)", 1.3,
-                   ratios(cpu["after"], cpu["floor"]), ratios(cpu["before"], cpu["floor"]) if "before" in cpu else None)
+                   ratios(cpu["after"], cpu["floor"]), ratios(cpu["before"], cpu["floor"]) if "before" in cpu else None,
+                   floor=ratios(calls, cpu["floor"]))
 
 
 def part_takeover(rep: Report, versions: list, work: Path, sizes, newcomers: int, repeat: int) -> None:
@@ -334,7 +335,7 @@ def part_startup(rep: Report, versions: list, work: Path, repeat: int, ref: Path
               "(docs/getting-started.md#the-network-cache).")
     rep.data["startup"] = wall
     rep.goal("start-up beyond sumo's own [s]", "<= 0.3", fmt(beyond["before"], 2) if "before" in beyond else "-",
-             fmt(beyond["after"], 2), spread(beyond["after"])[0] <= 0.3)
+             fmt(beyond["after"], 2), spread(beyond["after"])[0] <= 0.3, fmt(beyond["floor"], 2))
 
 
 def part_memory(rep: Report, versions: list, work: Path, steps: int, ref: Path | None) -> None:

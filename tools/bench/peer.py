@@ -18,6 +18,8 @@ from harness import BENCH, ROOT, Report, child, fmt, measured, process, ratios, 
 from parts import STAGE_ROWS
 
 MIXED = ROOT / "scenarios" / "motorway_mixed.toml"
+#: The simpla table's row of the read-and-set floor (mixed_floor.py)
+FLOOR = "read-and-set floor over libsumo: no law, no log"
 PEER = BENCH / "simpla_peer"
 #: SUMO's options of the physics both sides share (those of the run's own command line)
 SHARED = ["--time-to-teleport", "-1", "--collision.action", "warn", "--collision.mingap-factor", "0",
@@ -59,7 +61,7 @@ def part_simpla(rep: Report, versions: list, work: Path, repeat: int) -> None:
     process(run_command(after, MIXED, ref, "--force"), env=after.env(), cwd=ROOT)
     net = ref / "network.net.xml"
     kinds = {"simpla": simpla_command(net, None), "simpla, control rate 0.1 s": simpla_command(net, 0.1),
-             "read-and-set floor over libsumo: no law, no log": (floor_command(net), None),
+             FLOOR: (floor_command(net), None),
              "plain sumo, no control": (plain_command(net), None)}
     for v in versions:
         kinds[f"sumo-platoon run ({v.name})"] = (run_command(v, MIXED, work / f"mixed-{v.name}", "--force"), v.env())
@@ -84,7 +86,8 @@ def part_simpla(rep: Report, versions: list, work: Path, repeat: int) -> None:
               "each step reads their odometer, speed and leader and sets their speed: what any per-step controller "
               "of those cars in Python over libsumo pays, with no law and no log.")
     ours = ratios(wall[f"sumo-platoon run ({after.name})"], wall["simpla"])
-    rep.ratio_goal("sumo-platoon run / simpla, motorway_mixed, whole process", 1.0, ours)
+    rep.ratio_goal("sumo-platoon run / simpla, motorway_mixed, whole process", 1.0, ours,
+                   floor=ratios(wall[FLOOR], wall["simpla"]))
     rep.data["simpla"] = {k: res[k] for k in kinds}
     part_mixed_stages(rep, versions, work, max(3, repeat // 2))
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import json
 import os
+import functools
 import resource
 import shlex
-import functools
 import time
 from pathlib import Path
 
@@ -119,8 +119,8 @@ def child_io_run(scenario: Path, out: Path, log: bool = False) -> dict:
     Each vehicle is set to v_d at its place (one interpolation a step), so that the platoon slows down
     through the zone and stays on the road as long as under the law: SUMO steps as many vehicles.
 
-    ``log``: each step's rows of the trajectory log's 14 columns are also written to Parquet with pyarrow
-    alone (:class:`_FloorLog`): the floor of the default log, with none of our Python.
+    ``log``: each step's rows of the trajectory log's 14 columns are also written to Parquet by pyarrow's own
+    writer (:class:`_FloorLog`): the floor of the default log, without our log and writer.
     """
     from collections import deque
 
@@ -158,8 +158,8 @@ class _FloorLog:
     page checksums, row groups of 20,000 rows), from a step's x [m], speed [m/s] and v_d [m/s] with the fewest
     array operations: the floor under ``sumo-platoon``'s default log.
 
-    Arrow arrays are made on the arrays' own buffers (``Array.from_buffers``): ``pa.array`` of a numpy array
-    imports pandas first, 0.3-0.4 s of CPU, which ``sumo-platoon`` does not pay either.
+    Arrow arrays are made on the arrays' own buffers, with the trajectory writer's own helpers: ``pa.array`` of a
+    numpy array imports pandas first, 0.3-0.4 s of CPU, which ``sumo-platoon`` does not pay either.
     """
 
     ROWS = 20_000
@@ -168,29 +168,19 @@ class _FloorLog:
         import numpy as np
         import pyarrow as pa
 
+        from sumo_platoon.io.trajectories import _arrow_numbers, _arrow_strings
+
         self.path, self.T, self.length, self.pa, self.np = path, T, length, pa, np
+        self.numbers, self.strings = _arrow_numbers, _arrow_strings
         self.code = {i: k for k, i in enumerate(ids)}
-        self.names = self._strings([str(i) for i in ids])
+        self.names = _arrow_strings(ids)
         self.ids, self.codes = None, None
         self.steps: list = []
         self.rows = 0
         self.writer = None
 
-    def _strings(self, words: list):
-        pa, np = self.pa, self.np
-        data = [w.encode() for w in words]
-        offsets = np.zeros(len(data) + 1, dtype=np.int32)
-        np.cumsum([len(b) for b in data], out=offsets[1:])
-        return pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
-
-    def _numbers(self, a):
-        pa, np = self.pa, self.np
-        missing = np.isnan(a) if a.dtype.kind == "f" else None
-        valid = pa.py_buffer(np.packbits(~missing, bitorder="little")) if missing is not None and missing.any() else None
-        return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [valid, pa.py_buffer(a)])
-
     def _codes(self, codes, words):
-        return self.pa.DictionaryArray.from_arrays(self._numbers(codes), words)
+        return self.pa.DictionaryArray.from_arrays(self.numbers(codes), words)
 
     def add(self, t: float, ids: list, x, y, vd) -> None:
         np = self.np
@@ -212,12 +202,12 @@ class _FloorLog:
         t, code, x, y, vd, gap = (np.concatenate(c) for c in zip(*self.steps))
         self.steps, self.rows = [], 0
         n = len(t)
-        zeros, num = np.zeros(n, np.int32), self._numbers
+        zeros, num = np.zeros(n, np.int32), self.numbers
         table = pa.table({"time": num(t), "vehicle": self._codes(code, self.names), "index": num(code + 1),
                           "x": num(x), "speed": num(y), "accel": num(np.zeros(n)),
-                          "mode": self._codes(zeros, self._strings(["speed", "spacing"])), "e1": num(y - vd),
+                          "mode": self._codes(zeros, self.strings(["speed", "spacing"])), "e1": num(y - vd),
                           "e2": num(gap - self.T * y), "v_desired": num(vd), "headway": num(gap / np.maximum(y, 0.1)),
-                          "gap": num(gap), "edge": self._codes(zeros, self._strings(["zone"])),
+                          "gap": num(gap), "edge": self._codes(zeros, self.strings(["zone"])),
                           "lane": num(np.zeros(n, np.int64))})
         if self.writer is None:
             import pyarrow.parquet as pq
